@@ -1,0 +1,90 @@
+"""Loading configurations from TOML: registered names (``configs/*.toml``) or paths.
+
+A file may start with ``base = "NAME_OR_PATH"``: every table it does not state is inherited from the
+base (tables merge key by key; arrays such as ``[[uam.arm.links]]`` replace the base's array whole).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from aeromanip.params import Config, ConfigError
+
+__all__ = ["load_config", "registered_configs", "read_toml", "config_dir"]
+
+
+def config_dir() -> Path:
+    """Folder of the registered configuration files."""
+    return Path(str(resources.files("aeromanip") / "data"))
+
+
+def registered_configs() -> list[str]:
+    """Names accepted by :func:`load_config` besides paths."""
+    return sorted(p.stem for p in config_dir().glob("*.toml"))
+
+
+def read_toml(path: Path, what: str = "config") -> dict[str, Any]:
+    """Parse one TOML file; a missing or malformed file raises :class:`ConfigError`."""
+    if not path.is_file():
+        raise ConfigError(what, f"an existing TOML file or one of {registered_configs()}", str(path))
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(what, f"valid TOML in {path} ({exc})", show_got=False) from None
+
+
+def _resolve(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists() or "/" in str(name_or_path):
+        return p
+    return config_dir() / f"{name_or_path}.toml"
+
+
+def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
+
+
+def load_raw(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The merged dictionary of a config and its chain of bases (no validation)."""
+    path = _resolve(name_or_path)
+    if path.resolve() in _seen:
+        raise ConfigError("base", "a chain of bases without cycles", str(path))
+    raw = read_toml(path)
+    base = raw.pop("base", None)
+    if base is None:
+        return raw
+    if not isinstance(base, str):
+        raise ConfigError("base", "a config name or path (string)", base)
+    base_path = base if Path(base).is_absolute() or "/" not in base else str(path.parent / base)
+    return _merge(load_raw(base_path, (*_seen, path.resolve())), raw)
+
+
+def load_config(name_or_path: str | Path = "paper", overrides: Mapping[str, Any] | None = None) -> Config:
+    """Load and validate a configuration.
+
+    Parameters
+    ----------
+    name_or_path : a registered name (see :func:`registered_configs`) or a path to a TOML file.
+    overrides : optional nested mapping merged on top (same schema as the file).
+
+    Raises
+    ------
+    ConfigError : a field is wrong or missing; the message names it and what is expected.
+    """
+    raw = load_raw(name_or_path)
+    if overrides:
+        raw = _merge(raw, overrides)
+    return Config.from_dict(raw, source=str(name_or_path))

@@ -1,0 +1,519 @@
+"""Validated parameter models of the UAM, its plant, its controllers and the simulation.
+
+Every model is a frozen dataclass whose vectors are read-only ``numpy`` arrays. Models are built
+from plain dictionaries (parsed TOML) by :func:`aeromanip.config.load_config`; any wrong field raises
+:class:`ConfigError`, whose message names the field and what is expected, e.g.::
+
+    uam.arm.links[1].mass: expected a positive number (kg), got -1.0
+
+Units are SI throughout (kg, m, s, N, N·m, rad).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ConfigError",
+    "LinkParams",
+    "ArmParams",
+    "RotorParams",
+    "UAVParams",
+    "UAMParams",
+    "TranslationMPCParams",
+    "TubeMPCParams",
+    "ControllerParams",
+    "SimParams",
+    "Config",
+]
+
+
+class ConfigError(ValueError):
+    """A configuration field is wrong; the message names the field and what is expected."""
+
+    def __init__(self, field_path: str, expected: str, got: Any = None, *, show_got: bool = True):
+        self.field = field_path
+        self.expected = expected
+        msg = f"{field_path}: expected {expected}"
+        if show_got:
+            msg += f", got {got!r}"
+        super().__init__(msg)
+
+
+# ----------------------------------------------------------------------------------------------
+# Field readers: each takes the raw mapping, the key, and the dotted path used in error messages.
+# ----------------------------------------------------------------------------------------------
+_MISSING = object()
+
+
+def _get(d: Mapping[str, Any], key: str, path: str, default: Any = _MISSING) -> Any:
+    if key in d:
+        return d[key]
+    if default is _MISSING:
+        raise ConfigError(f"{path}.{key}" if path else key, "this field (it is required)", show_got=False)
+    return default
+
+
+def _number(x: Any, path: str, *, positive: bool = False, nonneg: bool = False, unit: str = "") -> float:
+    what = "a positive number" if positive else "a non-negative number" if nonneg else "a finite number"
+    what += f" ({unit})" if unit else ""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise ConfigError(path, what, x)
+    v = float(x)
+    if not math.isfinite(v) or (positive and v <= 0.0) or (nonneg and v < 0.0):
+        raise ConfigError(path, what, x)
+    return v
+
+
+def _integer(x: Any, path: str, *, minimum: int = 1) -> int:
+    if isinstance(x, bool) or not isinstance(x, int) or x < minimum:
+        raise ConfigError(path, f"an integer >= {minimum}", x)
+    return int(x)
+
+
+def _vector(
+    x: Any, path: str, n: int, *, positive: bool = False, nonneg: bool = False, unit: str = ""
+) -> np.ndarray:
+    what = f"a list of {n} {'positive ' if positive else 'non-negative ' if nonneg else ''}numbers"
+    what += f" ({unit})" if unit else ""
+    if not isinstance(x, Sequence) or isinstance(x, str) or len(x) != n:
+        raise ConfigError(path, what, x)
+    out = np.array([_number(v, f"{path}[{i}]", positive=positive, nonneg=nonneg) for i, v in enumerate(x)])
+    out.setflags(write=False)
+    return out
+
+
+def _unit_vector(x: Any, path: str) -> np.ndarray:
+    v = _vector(x, path, 3)
+    norm = float(np.linalg.norm(v))
+    if abs(norm - 1.0) > 1e-9:
+        raise ConfigError(path, "a unit vector of 3 numbers (norm 1)", list(x))
+    return v
+
+
+def _diag(x: Any, path: str, n: int, *, positive: bool = True) -> np.ndarray:
+    """A diagonal weight: a scalar (times identity) or a list of ``n`` entries."""
+    if isinstance(x, (int, float)) and not isinstance(x, bool):
+        v = np.full(n, _number(x, path, positive=positive, nonneg=not positive))
+        v.setflags(write=False)
+        return v
+    return _vector(x, path, n, positive=positive, nonneg=not positive)
+
+
+def _reject_unknown(d: Mapping[str, Any], allowed: set[str], path: str) -> None:
+    unknown = sorted(set(d) - allowed)
+    if unknown:
+        where = f"{path}.{unknown[0]}" if path else unknown[0]
+        raise ConfigError(where, f"one of the known keys {sorted(allowed)}", unknown[0])
+
+
+def _table(x: Any, path: str) -> Mapping[str, Any]:
+    if not isinstance(x, Mapping):
+        raise ConfigError(path, "a table", x)
+    return x
+
+
+def _ro(a: Any) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# UAM
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LinkParams:
+    """One arm link and the joint that moves it.
+
+    Attributes
+    ----------
+    joint_axis : (3,) unit vector of the revolute joint in the parent frame (parent of link 1 = UAV body).
+    joint_pos : (3,) joint origin in the parent frame, m (link 1: the mount point on the UAV).
+    mass : kg.
+    com : (3,) link CoM in the link frame, m. The link frame is the parent frame translated to
+        ``joint_pos`` and rotated by q about ``joint_axis``.
+    inertia : (3,) principal moments about the CoM along the link-frame axes, kg·m².
+    tip : (3,) far end of the link in the link frame, m (next joint / end effector; visuals).
+    torque_limit : joint motor limit, N·m.
+    q_min, q_max : joint angle bounds, rad.  dq_max : joint rate bound, rad/s.
+    """
+
+    joint_axis: np.ndarray
+    joint_pos: np.ndarray
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    tip: np.ndarray
+    torque_limit: float = 5.0
+    q_min: float = -2.0
+    q_max: float = 2.0
+    dq_max: float = 6.0
+
+    KEYS = frozenset(
+        {"joint_axis", "joint_pos", "mass", "com", "inertia", "tip", "torque_limit", "q_min", "q_max", "dq_max"}
+    )
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> LinkParams:
+        d = _table(d, path)
+        _reject_unknown(d, set(cls.KEYS), path)
+        com = _vector(_get(d, "com", path), f"{path}.com", 3, unit="m")
+        q_min = _number(d.get("q_min", -2.0), f"{path}.q_min", unit="rad")
+        q_max = _number(d.get("q_max", 2.0), f"{path}.q_max", unit="rad")
+        if q_max <= q_min:
+            raise ConfigError(f"{path}.q_max", f"a number greater than q_min = {q_min} (rad)", q_max)
+        return cls(
+            joint_axis=_unit_vector(_get(d, "joint_axis", path), f"{path}.joint_axis"),
+            joint_pos=_vector(_get(d, "joint_pos", path), f"{path}.joint_pos", 3, unit="m"),
+            mass=_number(_get(d, "mass", path), f"{path}.mass", positive=True, unit="kg"),
+            com=com,
+            inertia=_vector(_get(d, "inertia", path), f"{path}.inertia", 3, positive=True, unit="kg m^2"),
+            tip=_vector(d["tip"], f"{path}.tip", 3, unit="m") if "tip" in d else _ro(2.0 * com),
+            torque_limit=_number(d.get("torque_limit", 5.0), f"{path}.torque_limit", positive=True, unit="N m"),
+            q_min=q_min,
+            q_max=q_max,
+            dq_max=_number(d.get("dq_max", 6.0), f"{path}.dq_max", positive=True, unit="rad/s"),
+        )
+
+
+@dataclass(frozen=True)
+class ArmParams:
+    """The serial arm, links ordered from base to tip."""
+
+    links: tuple[LinkParams, ...]
+
+    @property
+    def n(self) -> int:
+        """Number of joints n_l."""
+        return len(self.links)
+
+    @property
+    def mass(self) -> float:
+        """Total arm mass, kg."""
+        return float(sum(link.mass for link in self.links))
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """(n,) joint torque limits, N·m."""
+        return np.array([link.torque_limit for link in self.links])
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> ArmParams:
+        d = _table(d, path)
+        _reject_unknown(d, {"links"}, path)
+        links = _get(d, "links", path)
+        if not isinstance(links, Sequence) or isinstance(links, str) or len(links) == 0:
+            raise ConfigError(f"{path}.links", "a non-empty array of link tables ([[uam.arm.links]])", links)
+        return cls(tuple(LinkParams.from_dict(lk, f"{path}.links[{i}]") for i, lk in enumerate(links)))
+
+
+@dataclass(frozen=True)
+class RotorParams:
+    """Rotor layout and actuator model of the multirotor (assumed values, the paper gives none).
+
+    Attributes
+    ----------
+    count : number of rotors, evenly spaced on a circle in the body x-y plane.
+    arm_length : distance of each rotor from the body z axis, m.
+    first_angle : azimuth of rotor 0 from body x, rad (0.0: rotor 0 on the x axis).
+    height : rotor plane height above the body origin, m.
+    yaw_coefficient : k_m, yaw drag torque per unit thrust, N·m/N; rotor i adds s_i·k_m·T_i about body z.
+    thrust_min, thrust_max : per-rotor thrust limits, N.
+    time_constant : first-order motor lag from commanded to actual thrust, s.
+    """
+
+    count: int = 6
+    arm_length: float = 0.4
+    first_angle: float = 0.0
+    height: float = 0.05
+    yaw_coefficient: float = 0.016
+    thrust_min: float = 0.0
+    thrust_max: float = 25.0
+    time_constant: float = 0.02
+
+    @property
+    def spins(self) -> np.ndarray:
+        """(count,) spin direction s_i = +1 (counter-clockwise seen from above) or -1, alternating."""
+        return np.array([1.0 if i % 2 == 0 else -1.0 for i in range(self.count)])
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(count, 3) rotor hub positions in the body frame, m."""
+        ang = self.first_angle + 2.0 * np.pi * np.arange(self.count) / self.count
+        return np.column_stack(
+            [self.arm_length * np.cos(ang), self.arm_length * np.sin(ang), np.full(self.count, self.height)]
+        )
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> RotorParams:
+        d = _table(d, path)
+        _reject_unknown(d, {f.name for f in fields(cls)}, path)
+        dflt = cls()
+        count = _integer(d.get("count", dflt.count), f"{path}.count", minimum=4)
+        if count % 2:
+            raise ConfigError(f"{path}.count", "an even number of rotors (spins alternate)", count)
+        tmin = _number(d.get("thrust_min", dflt.thrust_min), f"{path}.thrust_min", nonneg=True, unit="N")
+        tmax = _number(d.get("thrust_max", dflt.thrust_max), f"{path}.thrust_max", positive=True, unit="N")
+        if tmax <= tmin:
+            raise ConfigError(f"{path}.thrust_max", f"a number greater than thrust_min = {tmin} (N)", tmax)
+        return cls(
+            count=count,
+            arm_length=_number(d.get("arm_length", dflt.arm_length), f"{path}.arm_length", positive=True, unit="m"),
+            first_angle=_number(d.get("first_angle", dflt.first_angle), f"{path}.first_angle", unit="rad"),
+            height=_number(d.get("height", dflt.height), f"{path}.height", unit="m"),
+            yaw_coefficient=_number(
+                d.get("yaw_coefficient", dflt.yaw_coefficient), f"{path}.yaw_coefficient", positive=True, unit="m"
+            ),
+            thrust_min=tmin,
+            thrust_max=tmax,
+            time_constant=_number(
+                d.get("time_constant", dflt.time_constant), f"{path}.time_constant", nonneg=True, unit="s"
+            ),
+        )
+
+
+@dataclass(frozen=True)
+class UAVParams:
+    """The multirotor body: mass, kg; principal inertia about its CoM (= body origin), kg·m²; rotors."""
+
+    mass: float
+    inertia: np.ndarray
+    rotors: RotorParams = field(default_factory=RotorParams)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> UAVParams:
+        d = _table(d, path)
+        _reject_unknown(d, {"mass", "inertia", "rotors"}, path)
+        return cls(
+            mass=_number(_get(d, "mass", path), f"{path}.mass", positive=True, unit="kg"),
+            inertia=_vector(_get(d, "inertia", path), f"{path}.inertia", 3, positive=True, unit="kg m^2"),
+            rotors=RotorParams.from_dict(d.get("rotors", {}), f"{path}.rotors"),
+        )
+
+
+@dataclass(frozen=True)
+class UAMParams:
+    """The whole aerial manipulator: gravity (m/s², acts along -z of the inertial frame), UAV, arm."""
+
+    gravity: float
+    uav: UAVParams
+    arm: ArmParams
+
+    @property
+    def m_uav(self) -> float:
+        """UAV body mass, kg (the m of eqs. 3a, 5a, 12a and of the LMPC model)."""
+        return self.uav.mass
+
+    @property
+    def m_total(self) -> float:
+        """Total UAM mass, kg (the m of the paper's base acceleration f_z/m)."""
+        return self.uav.mass + self.arm.mass
+
+    @property
+    def n_joints(self) -> int:
+        return self.arm.n
+
+    def structure_hash(self) -> str:
+        """Hash of every number the symbolic model bakes in (cache key of generated code)."""
+        payload = json.dumps(_jsonable(asdict(self.arm)) | {"m_uav": self.m_uav, "I": list(self.uav.inertia)})
+        return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str = "uam") -> UAMParams:
+        d = _table(d, path)
+        _reject_unknown(d, {"gravity", "uav", "arm"}, path)
+        return cls(
+            gravity=_number(d.get("gravity", 9.81), f"{path}.gravity", positive=True, unit="m/s^2"),
+            uav=UAVParams.from_dict(_get(d, "uav", path), f"{path}.uav"),
+            arm=ArmParams.from_dict(_get(d, "arm", path), f"{path}.arm"),
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# Controllers and simulation
+# ----------------------------------------------------------------------------------------------
+def _simple_fields(cls: type, d: Mapping[str, Any], path: str, spec: dict[str, Any]) -> dict[str, Any]:
+    """Read the scalar/diagonal fields of a flat controller table. ``spec`` maps name -> reader."""
+    d = _table(d, path)
+    _reject_unknown(d, set(spec), path)
+    dflt = cls()
+    return {
+        name: (reader(d[name], f"{path}.{name}") if name in d else getattr(dflt, name))
+        for name, reader in spec.items()
+    }
+
+
+@dataclass(frozen=True)
+class TranslationMPCParams:
+    """Translational LMPC, eqs. (13)-(18) and Table II.
+
+    Q : (12,) diagonal state weight of the Δ-augmented state (paper: 10·I_12).
+    R : (3,) diagonal weight of Δu (paper: 0.1·I_3).
+    vel_max : |ẋ|,|ẏ|,|ż| bound, m/s.  tilt_max : bound on the tilt of the commanded force, rad.
+    accel_max : bound on the horizontal commanded specific force |u_x|,|u_y|/m, m/s².
+    """
+
+    horizon: int = 8
+    dt: float = 0.05
+    Q: np.ndarray = field(default_factory=lambda: _ro(np.full(12, 10.0)))
+    R: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 0.1)))
+    vel_max: float = 4.0
+    tilt_max: float = 0.6
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> TranslationMPCParams:
+        return cls(
+            **_simple_fields(
+                cls,
+                d,
+                path,
+                {
+                    "horizon": lambda x, p: _integer(x, p),
+                    "dt": lambda x, p: _number(x, p, positive=True, unit="s"),
+                    "Q": lambda x, p: _diag(x, p, 12, positive=False),
+                    "R": lambda x, p: _diag(x, p, 3),
+                    "vel_max": lambda x, p: _number(x, p, positive=True, unit="m/s"),
+                    "tilt_max": lambda x, p: _number(x, p, positive=True, unit="rad"),
+                },
+            )
+        )
+
+
+@dataclass(frozen=True)
+class TubeMPCParams:
+    """A tube-based LPV-MPC (attitude: eqs. 22-38; arm: eqs. 39-48).
+
+    Q, R, P : diagonal weights of the state, input and terminal state (P: see DESIGN.md §4,
+        the design may replace it by the DARE solution and reports which it used).
+    state_max : (n_x,) symmetric state box |x_i| <= state_max_i (rad/s for rates; rad for angles).
+    input_max : (n_u,) symmetric input box, N·m; ``None`` means: from the actuator limits.
+    """
+
+    horizon: int = 4
+    dt: float = 0.025
+    Q: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 15.0)))
+    R: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 0.01)))
+    P: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 15.0)))
+    state_max: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 3.0)))
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str, n_x: int, n_u: int) -> TubeMPCParams:
+        return cls(
+            **_simple_fields(
+                cls,
+                d,
+                path,
+                {
+                    "horizon": lambda x, p: _integer(x, p),
+                    "dt": lambda x, p: _number(x, p, positive=True, unit="s"),
+                    "Q": lambda x, p: _diag(x, p, n_x, positive=False),
+                    "R": lambda x, p: _diag(x, p, n_u),
+                    "P": lambda x, p: _diag(x, p, n_x),
+                    "state_max": lambda x, p: _diag(x, p, n_x),
+                },
+            )
+        )
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """All controllers of the cascade (Algorithm 1).
+
+    attitude_gain : K_η of the attitude-error feedback ω_r = T(η)(η̇_r + K_η (η_r − η)), 1/s
+        (DESIGN.md §4: the printed scheme tracks body rates only and drifts).
+    """
+
+    translation: TranslationMPCParams = field(default_factory=TranslationMPCParams)
+    attitude: TubeMPCParams = field(default_factory=TubeMPCParams)
+    arm: TubeMPCParams | None = None
+    attitude_gain: float = 6.0
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str, n_joints: int) -> ControllerParams:
+        d = _table(d, path)
+        _reject_unknown(d, {"translation", "attitude", "arm", "attitude_gain"}, path)
+        n_arm = 2 * n_joints
+        arm_default = {
+            "horizon": 5,
+            "dt": 0.025,
+            "Q": 100.0,
+            "R": 0.01,
+            "P": 100.0,
+            "state_max": [2.5] * n_joints + [6.0] * n_joints,
+        }
+        arm_raw = dict(arm_default) | dict(_table(d.get("arm", {}), f"{path}.arm"))
+        return cls(
+            translation=TranslationMPCParams.from_dict(d.get("translation", {}), f"{path}.translation"),
+            attitude=TubeMPCParams.from_dict(d.get("attitude", {}), f"{path}.attitude", 3, 3),
+            arm=TubeMPCParams.from_dict(arm_raw, f"{path}.arm", n_arm, n_joints),
+            attitude_gain=_number(d.get("attitude_gain", 6.0), f"{path}.attitude_gain", positive=True, unit="1/s"),
+        )
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Simulation settings: physics step, s; plant mode ("rotors" or "wrench"); sensor noise std devs."""
+
+    physics_dt: float = 0.001
+    mode: str = "rotors"
+    noise_pos: float = 0.0
+    noise_vel: float = 0.0
+    noise_euler: float = 0.0
+    noise_omega: float = 0.0
+    noise_q: float = 0.0
+    noise_dq: float = 0.0
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> SimParams:
+        spec: dict[str, Any] = {"physics_dt": lambda x, p: _number(x, p, positive=True, unit="s")}
+        for name in ("noise_pos", "noise_vel", "noise_euler", "noise_omega", "noise_q", "noise_dq"):
+            spec[name] = lambda x, p: _number(x, p, nonneg=True)
+
+        def mode(x: Any, p: str) -> str:
+            if x not in ("rotors", "wrench"):
+                raise ConfigError(p, "'rotors' or 'wrench'", x)
+            return str(x)
+
+        spec["mode"] = mode
+        return cls(**_simple_fields(cls, d, path, spec))
+
+
+@dataclass(frozen=True)
+class Config:
+    """A complete configuration: the UAM, its controllers and the simulation. ``source`` names its origin."""
+
+    uam: UAMParams
+    controller: ControllerParams
+    sim: SimParams
+    source: str = "<dict>"
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], source: str = "<dict>") -> Config:
+        _reject_unknown(d, {"uam", "controller", "sim"}, "")
+        uam = UAMParams.from_dict(_get(d, "uam", ""), "uam")
+        return cls(
+            uam=uam,
+            controller=ControllerParams.from_dict(d.get("controller", {}), "controller", uam.n_joints),
+            sim=SimParams.from_dict(d.get("sim", {}), "sim"),
+            source=source,
+            raw=d,
+        )
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, np.ndarray):
+        return [float(v) for v in x.ravel()]
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x

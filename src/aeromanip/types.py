@@ -1,0 +1,117 @@
+"""Named, typed state and input of a UAM, and the one object that owns the flat-vector order.
+
+Conventions (DESIGN.md §1): ``pos``, ``vel`` inertial (m, m/s); ``euler`` ZYX (phi, theta, psi), rad;
+``omega`` body rates (p, q, r), rad/s; ``q``, ``dq`` joint angles (rad) and rates (rad/s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["State", "Inputs", "Accelerations", "StateLayout"]
+
+
+def _arr(x: object, n: int | None, name: str) -> np.ndarray:
+    a = np.array(x, dtype=float).reshape(-1)
+    if n is not None and a.shape != (n,):
+        raise ValueError(f"{name}: expected {n} values, got {a.shape[0]}")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class State:
+    """Full UAM state. Arrays of shape (3,) except ``q``, ``dq`` of shape (n_l,)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    euler: np.ndarray
+    omega: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("pos", "vel", "euler", "omega"):
+            object.__setattr__(self, name, _arr(getattr(self, name), 3, name))
+        object.__setattr__(self, "q", _arr(self.q, None, "q"))
+        object.__setattr__(self, "dq", _arr(self.dq, self.q.shape[0], "dq"))
+
+    @classmethod
+    def hover(cls, n_joints: int, pos: np.ndarray | None = None) -> State:
+        """At rest, level, arm hanging (q = 0)."""
+        z3 = np.zeros(3)
+        return cls(pos=z3 if pos is None else pos, vel=z3, euler=z3, omega=z3, q=np.zeros(n_joints),
+                   dq=np.zeros(n_joints))
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.q.shape[0])
+
+    def replace(self, **changes: np.ndarray) -> State:
+        kw = {k: getattr(self, k) for k in ("pos", "vel", "euler", "omega", "q", "dq")} | changes
+        return State(**kw)
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """Actuation: ``f_z`` collective thrust along body z, N; ``tau`` body torque (3,), N·m;
+    ``tau_arm`` joint torques (n_l,), N·m."""
+
+    f_z: float
+    tau: np.ndarray
+    tau_arm: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "f_z", float(self.f_z))
+        object.__setattr__(self, "tau", _arr(self.tau, 3, "tau"))
+        object.__setattr__(self, "tau_arm", _arr(self.tau_arm, None, "tau_arm"))
+
+
+@dataclass(frozen=True)
+class Accelerations:
+    """Result of forward dynamics: ``acc`` inertial ζ̈ (3,), m/s²; ``domega`` body ω̇ (3,), rad/s²;
+    ``ddq`` (n_l,), rad/s²."""
+
+    acc: np.ndarray
+    domega: np.ndarray
+    ddq: np.ndarray
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """The flat order ``[pos, vel, euler, omega, q, dq]`` used at solver and record boundaries."""
+
+    n_joints: int
+    names: tuple[str, ...] = field(init=False)
+    slices: dict[str, slice] = field(init=False)
+
+    def __post_init__(self) -> None:
+        sizes = {"pos": 3, "vel": 3, "euler": 3, "omega": 3, "q": self.n_joints, "dq": self.n_joints}
+        start, sl = 0, {}
+        for k, n in sizes.items():
+            sl[k] = slice(start, start + n)
+            start += n
+        object.__setattr__(self, "slices", sl)
+        object.__setattr__(self, "names", tuple(sizes))
+
+    @property
+    def size(self) -> int:
+        return 12 + 2 * self.n_joints
+
+    def flatten(self, s: State) -> np.ndarray:
+        """State -> (size,) vector."""
+        return np.concatenate([s.pos, s.vel, s.euler, s.omega, s.q, s.dq])
+
+    def unflatten(self, x: np.ndarray) -> State:
+        """(size,) vector -> State."""
+        if x.shape != (self.size,):
+            raise ValueError(f"state vector: expected shape ({self.size},), got {x.shape}")
+        return State(**{k: x[s] for k, s in self.slices.items()})
+
+    def labels(self) -> list[str]:
+        """Per-entry names, e.g. ``x, y, z, vx, ..., q1, dq1``."""
+        n = self.n_joints
+        return (["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"]
+                + [f"q{i + 1}" for i in range(n)] + [f"dq{i + 1}" for i in range(n)])
