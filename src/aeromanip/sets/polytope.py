@@ -1,0 +1,270 @@
+"""H-polytopes P = {x : F x <= f} with the few operations the tube MPC needs (DESIGN.md §4).
+
+Everything here is either closed form (intersection, affine preimage, Pontryagin difference against a
+set with a known support function) or a handful of HiGHS LPs (emptiness, redundancy, support). No vertex
+enumeration is used except by :meth:`HPolytope.vertices`, which exists for 2-D/3-D tests.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+
+from aeromanip.sets.zonotope import Zonotope
+
+__all__ = ["HPolytope", "SetError", "EmptySetError", "NotConvergedError"]
+
+
+class SetError(RuntimeError):
+    """A set computation failed (empty result, LP failure, no convergence)."""
+
+
+class EmptySetError(SetError):
+    """The computed set is empty (e.g. the tube is larger than the constraints)."""
+
+
+class NotConvergedError(SetError):
+    """An iterative set computation did not terminate within its iteration budget."""
+
+
+def _lp_max(c: np.ndarray, F: np.ndarray, f: np.ndarray) -> tuple[int, float, np.ndarray | None]:
+    """``max c·x s.t. F x <= f`` by HiGHS; returns ``(status, value, argmax)`` (scipy status codes)."""
+    res = linprog(-c, A_ub=F, b_ub=f, bounds=(None, None), method="highs")
+    if res.status == 0:
+        return 0, float(-res.fun), res.x
+    return int(res.status), np.inf if res.status == 3 else np.nan, None
+
+
+@dataclass(frozen=True)
+class HPolytope:
+    """Polyhedron ``{x : F x <= f}`` (bounded in all uses here, but not required by the type).
+
+    Parameters
+    ----------
+    F : ndarray, shape (r, n)
+        Constraint normals as rows.
+    f : ndarray, shape (r,)
+        Offsets.
+    """
+
+    F: np.ndarray
+    f: np.ndarray
+
+    def __post_init__(self) -> None:
+        F = np.asarray(self.F, dtype=float)
+        f = np.asarray(self.f, dtype=float).reshape(-1)
+        if F.ndim != 2 or F.shape[0] != f.shape[0]:
+            raise ValueError(f"HPolytope: F {F.shape} and f {f.shape} do not match")
+        object.__setattr__(self, "F", F)
+        object.__setattr__(self, "f", f)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def box(cls, lo: np.ndarray, hi: np.ndarray) -> HPolytope:
+        """``{x : lo <= x <= hi}`` as rows ``[I; -I] x <= [hi; -lo]``; ``lo``, ``hi`` shape (n,).
+
+        Infinite bounds are dropped (those sides are unconstrained).
+        """
+        lo = np.asarray(lo, dtype=float).reshape(-1)
+        hi = np.asarray(hi, dtype=float).reshape(-1)
+        if lo.shape != hi.shape:
+            raise ValueError("box: lo and hi differ in shape")
+        n = lo.shape[0]
+        F = np.vstack([np.eye(n), -np.eye(n)])
+        f = np.concatenate([hi, -lo])
+        keep = np.isfinite(f)
+        return cls(F[keep], f[keep])
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def dim(self) -> int:
+        """Ambient dimension ``n``."""
+        return int(self.F.shape[1])
+
+    @property
+    def n_rows(self) -> int:
+        """Number of inequalities ``r``."""
+        return int(self.F.shape[0])
+
+    # ------------------------------------------------------------------ closed-form operations
+    def contains(self, x: np.ndarray, tol: float = 1e-9) -> bool | np.ndarray:
+        """Membership ``F x <= f + tol``; ``x`` shape (n,) -> bool, or (k, n) -> bool array (k,)."""
+        x = np.asarray(x, dtype=float)
+        ok = np.all(x @ self.F.T <= self.f + tol, axis=-1)
+        return bool(ok) if x.ndim == 1 else ok
+
+    def intersect(self, other: HPolytope) -> HPolytope:
+        """``P ∩ other`` by stacking rows (may contain redundant rows)."""
+        if other.dim != self.dim:
+            raise ValueError(f"intersect: dimensions {self.dim} and {other.dim} differ")
+        return HPolytope(np.vstack([self.F, other.F]), np.concatenate([self.f, other.f]))
+
+    def affine_preimage(self, A: np.ndarray, b: np.ndarray | None = None) -> HPolytope:
+        """``{x : A x + b ∈ P} = {x : F A x <= f - F b}``; ``A`` shape (n, p), ``b`` shape (n,)."""
+        A = np.asarray(A, dtype=float)
+        f = self.f if b is None else self.f - self.F @ np.asarray(b, dtype=float)
+        return HPolytope(self.F @ A, f)
+
+    def pontryagin_diff(self, Z: Zonotope | np.ndarray) -> HPolytope:
+        """``P ⊖ Z = {x : x + Z ⊆ P}`` with rows ``F_r x <= f_r - h_Z(F_r)``.
+
+        Exact for an H-polytope minus any compact set (the rows of ``P`` stay the rows of the result).
+
+        Parameters
+        ----------
+        Z : Zonotope, or ndarray of shape (n, m)
+            A zonotope, or a generator matrix of a zonotope centered at the origin.
+        """
+        if isinstance(Z, Zonotope):
+            h = Z.support(self.F)
+        else:
+            h = np.abs(self.F @ np.asarray(Z, dtype=float)).sum(axis=1)
+        return HPolytope(self.F, self.f - h)
+
+    def normalized(self) -> HPolytope:
+        """Same set with unit-norm rows; all-zero rows (``0 <= f_r``) are dropped if satisfied.
+
+        Raises
+        ------
+        EmptySetError
+            If a zero row has ``f_r < 0`` (the set is empty).
+        """
+        norms = np.linalg.norm(self.F, axis=1)
+        zero = norms <= 1e-14
+        if np.any(self.f[zero] < -1e-12):
+            raise EmptySetError(f"a zero row has offset {self.f[zero].min():.3g} < 0: the set is empty")
+        keep = ~zero
+        return HPolytope(self.F[keep] / norms[keep, None], self.f[keep] / norms[keep])
+
+    # ------------------------------------------------------------------ LP-based operations
+    def support(self, d: np.ndarray) -> float:
+        """``h_P(d) = max_{x∈P} d·x`` (one HiGHS LP); ``inf`` if unbounded, ``-inf`` if P is empty."""
+        status, val, _ = _lp_max(np.asarray(d, dtype=float), self.F, self.f)
+        if status == 2:
+            return -np.inf
+        if status not in (0, 3):
+            raise SetError(f"support LP failed with status {status}")
+        return val
+
+    def chebyshev_ball(self) -> tuple[np.ndarray | None, float]:
+        """Largest inscribed ball: ``max ρ s.t. F_r x + ρ ||F_r|| <= f_r`` with ``ρ`` free in sign.
+
+        A free ``ρ`` makes a negative optimum the (scaled) violation of the least-violated point,
+        so emptiness and the margin come out of one LP.
+
+        Returns
+        -------
+        center : ndarray, shape (n,), or None
+            ``None`` if the LP is unbounded (unbounded set).
+        radius : float
+            ``inf`` for an unbounded set; negative iff the set is empty.
+        """
+        P = self.normalized()
+        n = self.dim
+        if P.n_rows == 0:
+            return None, np.inf
+        A = np.hstack([P.F, np.ones((P.n_rows, 1))])
+        c = np.zeros(n + 1)
+        c[-1] = 1.0
+        status, val, x = _lp_max(c, A, P.f)
+        if status == 3:
+            return None, np.inf
+        if status != 0:
+            raise SetError(f"Chebyshev LP failed with status {status}")
+        return x[:n], val
+
+    def is_empty(self, tol: float = 1e-9) -> bool:
+        """True iff the Chebyshev radius is below ``-tol``: no x has ``F_r x <= f_r + tol`` for all unit rows.
+
+        Lower-dimensional but nonempty sets (radius 0) count as nonempty.
+        """
+        try:
+            _, radius = self.chebyshev_ball()
+        except EmptySetError:
+            return True
+        return bool(radius < -tol)
+
+    def redundant_mask(self, F_new: np.ndarray, f_new: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+        """Which rows ``F_new x <= f_new`` are implied by ``P`` (one LP per row).
+
+        Parameters
+        ----------
+        F_new : ndarray, shape (k, n)
+        f_new : ndarray, shape (k,)
+        tol : float
+            A row is redundant if ``max_{x∈P} F_new_r x <= f_new_r + tol`` (rows of unit norm make this a
+            distance).
+
+        Returns
+        -------
+        ndarray of bool, shape (k,)
+        """
+        F_new = np.atleast_2d(np.asarray(F_new, dtype=float))
+        f_new = np.asarray(f_new, dtype=float).reshape(-1)
+        out = np.zeros(F_new.shape[0], dtype=bool)
+        for k in range(F_new.shape[0]):
+            # The extra row F_new_k x <= f_new_k + 1 keeps the LP bounded without changing the verdict.
+            F = np.vstack([self.F, F_new[k]])
+            f = np.append(self.f, f_new[k] + 1.0)
+            status, val, _ = _lp_max(F_new[k], F, f)
+            if status == 2:
+                raise EmptySetError("redundancy LP infeasible: the polytope is empty")
+            if status != 0:
+                raise SetError(f"redundancy LP failed with status {status}")
+            out[k] = val <= f_new[k] + tol
+        return out
+
+    def remove_redundant(self, tol: float = 1e-9) -> HPolytope:
+        """Equivalent polytope without redundant rows (rows normalised to unit norm).
+
+        Exact duplicates are merged first (keeping the smallest offset); then each row is tested by one
+        HiGHS LP against the rows still kept, so removals never interact wrongly.
+
+        Raises
+        ------
+        EmptySetError
+            If the polytope is empty.
+        """
+        P = self.normalized()
+        if P.n_rows == 0:
+            return P
+        # Merge duplicate normals: keep the tightest offset.
+        key = np.round(P.F, 12)
+        _, inv = np.unique(key, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        f_min = np.full(inv.max() + 1, np.inf)
+        np.minimum.at(f_min, inv, P.f)
+        first = np.unique(inv, return_index=True)[1]
+        F, f = P.F[first], f_min[inv[first]]
+        if HPolytope(F, f).is_empty(tol):
+            _, r = HPolytope(F, f).chebyshev_ball()
+            raise EmptySetError(f"remove_redundant: the polytope is empty (Chebyshev radius {r:.3g})")
+        keep = np.ones(F.shape[0], dtype=bool)
+        for k in range(F.shape[0]):
+            keep[k] = False
+            rest = HPolytope(F[keep], f[keep])
+            if not rest.redundant_mask(F[k], f[k : k + 1], tol)[0]:
+                keep[k] = True
+        return HPolytope(F[keep], f[keep])
+
+    def vertices(self, tol: float = 1e-9) -> np.ndarray:
+        """Vertices by brute force over all ``n``-subsets of rows; shape (v, n). Tests only (n <= 3)."""
+        n = self.dim
+        if n > 3 or self.n_rows > 60:
+            raise ValueError("vertices: only for small 2-D/3-D polytopes")
+        pts = []
+        for idx in itertools.combinations(range(self.n_rows), n):
+            A = self.F[list(idx)]
+            if abs(np.linalg.det(A)) < 1e-12:
+                continue
+            x = np.linalg.solve(A, self.f[list(idx)])
+            if np.all(self.F @ x <= self.f + tol):
+                pts.append(x)
+        if not pts:
+            return np.zeros((0, n))
+        pts = np.array(pts)
+        _, first = np.unique(np.round(pts, 9), axis=0, return_index=True)
+        return pts[np.sort(first)]

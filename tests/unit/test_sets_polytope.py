@@ -1,0 +1,105 @@
+"""H-polytope operations: Pontryagin difference, emptiness, redundancy, preimage, intersection."""
+
+import numpy as np
+import pytest
+
+from aeromanip.sets import EmptySetError, HPolytope, Zonotope
+
+
+def _random_polytope(rng, n, r):
+    """A bounded polytope containing the origin: random unit normals plus a surrounding box."""
+    F = rng.standard_normal((r, n))
+    F /= np.linalg.norm(F, axis=1, keepdims=True)
+    box = HPolytope.box(-2 * np.ones(n), 2 * np.ones(n))
+    return HPolytope(F, rng.uniform(0.8, 1.5, r)).intersect(box)
+
+
+def test_box_and_contains():
+    P = HPolytope.box([-1.0, -2.0], [1.0, 2.0])
+    assert P.contains(np.array([1.0, -2.0]))
+    assert not P.contains(np.array([1.0 + 1e-6, 0.0]))
+    assert P.contains(np.array([1.0 + 1e-10, 0.0]), tol=1e-9)
+    mask = P.contains(np.array([[0.0, 0.0], [3.0, 0.0]]))
+    np.testing.assert_array_equal(mask, [True, False])
+    assert HPolytope.box([-np.inf, 0.0], [1.0, np.inf]).n_rows == 2
+
+
+def test_pontryagin_diff_sampling_and_support():
+    # (X ⊖ Z) ⊕ Z ⊆ X. Sampling: y + z ∈ X for y ∈ X ⊖ Z, z ∈ Z (tolerance 1e-9). Support functions:
+    # h_{X⊖Z}(F_r) + h_Z(F_r) <= f_r for every row (LP; tolerance 1e-9).
+    rng = np.random.default_rng(10)
+    for n in (2, 3):
+        X = _random_polytope(rng, n, 8)
+        Z = Zonotope(0.05 * rng.standard_normal(n), 0.1 * rng.standard_normal((n, 4)))
+        D = X.pontryagin_diff(Z)
+        assert not D.is_empty()
+        for r in range(X.n_rows):
+            assert D.support(X.F[r]) + Z.support(X.F[r]) <= X.f[r] + 1e-9
+        lo = np.array([-D.support(-e) for e in np.eye(n)])
+        hi = np.array([D.support(e) for e in np.eye(n)])
+        y = rng.uniform(lo, hi, size=(20000, n))
+        y = y[D.contains(y)]
+        assert y.shape[0] > 500
+        z = Z.center + rng.uniform(-1, 1, size=(y.shape[0], Z.order)) @ Z.generators.T
+        # Push half the samples to Z's vertices, where violations would show first.
+        z[::2] = Z.center + np.sign(rng.standard_normal((z[::2].shape[0], Z.order))) @ Z.generators.T
+        assert np.all(X.contains(y + z, tol=1e-9))
+        # Passing a generator matrix means a centered zonotope.
+        Z0 = Zonotope(np.zeros(n), Z.generators)
+        np.testing.assert_allclose(X.pontryagin_diff(Z.generators).f, X.pontryagin_diff(Z0).f, atol=1e-14)
+
+
+def test_pontryagin_diff_is_maximal_on_a_box():
+    # For boxes the difference is known in closed form: [lo + r, hi - r] (tolerance 1e-14).
+    X = HPolytope.box([-1.0, -2.0], [1.0, 2.0])
+    Z = Zonotope.box([-0.1, -0.3], [0.1, 0.3])
+    np.testing.assert_allclose(X.pontryagin_diff(Z).f, [0.9, 1.7, 0.9, 1.7], atol=1e-14)
+
+
+def test_chebyshev_and_emptiness():
+    P = HPolytope.box([-1.0, -1.0], [1.0, 3.0])
+    c, r = P.chebyshev_ball()
+    assert abs(r - 1.0) <= 1e-9 and abs(c[0]) <= 1e-9
+    empty = HPolytope(np.array([[1.0, 0.0], [-1.0, 0.0]]), np.array([-1.0, 0.5]))
+    assert empty.is_empty()
+    flat = HPolytope(np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]), np.array([0, 0, 1.0, 1.0]))
+    assert not flat.is_empty()  # a segment: radius 0, nonempty
+    _, r_unb = HPolytope(np.array([[1.0, 0.0]]), np.array([1.0])).chebyshev_ball()
+    assert r_unb == np.inf
+    with pytest.raises(EmptySetError):
+        empty.remove_redundant()
+
+
+def test_remove_redundant_keeps_the_set():
+    # Adding scaled/shifted copies of rows and rows implied by the box must not change the set:
+    # the reduced polytope has the same vertices as the original (tolerance 1e-9).
+    rng = np.random.default_rng(11)
+    P = _random_polytope(rng, 2, 6).remove_redundant()
+    extra_F = np.vstack([3.0 * P.F[:2], rng.standard_normal((5, 2))])
+    extra_f = np.concatenate([3.0 * P.f[:2] + 0.1, 10.0 + rng.uniform(0, 1, 5)])
+    Q = P.intersect(HPolytope(extra_F, extra_f)).remove_redundant()
+    assert Q.n_rows == P.n_rows
+    vp, vq = P.vertices(), Q.vertices()
+    assert vp.shape == vq.shape
+    dist = np.abs(vp[:, None, :] - vq[None, :, :]).max(axis=2).min(axis=1)
+    assert dist.max() <= 1e-9
+    # A 3-D box with duplicated rows keeps exactly its 6 faces.
+    B = HPolytope.box(-np.ones(3), np.ones(3))
+    assert B.intersect(B).intersect(HPolytope(np.ones((1, 3)), [5.0])).remove_redundant().n_rows == 6
+
+
+def test_affine_preimage_and_intersection():
+    rng = np.random.default_rng(12)
+    P = _random_polytope(rng, 3, 5)
+    A, b = rng.standard_normal((3, 3)), rng.standard_normal(3) * 0.1
+    pre = P.affine_preimage(A, b)
+    x = rng.uniform(-3, 3, size=(5000, 3))
+    np.testing.assert_array_equal(pre.contains(x), P.contains(x @ A.T + b))
+    Q = HPolytope.box(-0.5 * np.ones(3), 0.5 * np.ones(3))
+    np.testing.assert_array_equal(P.intersect(Q).contains(x), P.contains(x) & Q.contains(x))
+
+
+def test_vertices_of_a_box():
+    V = HPolytope.box([0.0, 0.0, 0.0], [1.0, 2.0, 3.0]).vertices()
+    assert V.shape == (8, 3)
+    assert {tuple(v) for v in V} == {(a, b, c) for a in (0.0, 1.0) for b in (0.0, 2.0) for c in (0.0, 3.0)}
