@@ -1,0 +1,139 @@
+"""Control allocation: body wrench (f_z, tau) -> rotor thrusts, with a prioritised saturation policy.
+
+The rotor model (see :mod:`aeromanip.plant.mjcf`) makes the body wrench linear in the thrusts,
+``w = [f_z, tau_x, tau_y, tau_z] = A @ T`` with column i of the 4 x N allocation matrix
+``A[:, i] = [1, y_i, -x_i, s_i k_m]`` (thrust along body z at hub (x_i, y_i, h), plus the drag torque
+s_i k_m T_i about body z; the hub height h adds no torque because the force is parallel to z).
+
+Saturation policy
+-----------------
+With ``P = pinv(A)`` (so ``A @ P = I_4``) the thrusts are searched in the family
+
+    T = c * P[:, 0] + alpha * P[:, 1:3] @ tau_rp + beta * P[:, 3] * tau_z,
+
+whose wrench is exactly ``(c, alpha * tau_rp, beta * tau_z)``. Priorities, highest first:
+
+1. roll/pitch torque: ``alpha`` is the largest value in [0, 1] for which *some* collective ``c`` keeps
+   every thrust within [thrust_min, thrust_max] (the torque direction is kept, its size is scaled);
+2. thrust: ``c`` is the commanded f_z clipped to the interval of collectives that fit with ``alpha``;
+3. yaw: ``beta`` is the largest value in [0, 1] that keeps every thrust within limits given ``c``, ``alpha``.
+
+If the pseudo-inverse solution fits the limits, alpha = beta = 1 and c = f_z: the command is reproduced
+exactly. The policy is optimal within this family (not over the whole N - 4 dimensional null space of
+A); it needs no solver (pairwise interval intersections over the rotors, a few µs) and it is continuous
+in the command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aeromanip.params import RotorParams
+
+__all__ = ["AllocationReport", "Allocator", "allocation_matrix"]
+
+
+def allocation_matrix(rotors: RotorParams) -> np.ndarray:
+    """The 4 x N matrix mapping rotor thrusts (N) to the body wrench [f_z (N), tau (N·m)]."""
+    p, s = rotors.positions, rotors.spins
+    return np.vstack([np.ones(rotors.count), p[:, 1], -p[:, 0], s * rotors.yaw_coefficient])
+
+
+@dataclass(frozen=True)
+class AllocationReport:
+    """What the allocation had to give up.
+
+    Attributes
+    ----------
+    saturated : True if the pseudo-inverse solution violated a thrust limit.
+    rollpitch_scale : alpha in [0, 1], achieved / commanded roll-pitch torque (same direction).
+    yaw_scale : beta in [0, 1], achieved / commanded yaw torque.
+    thrust_clip : commanded minus achieved f_z, N.
+    wrench_error : (4,) commanded minus achieved [f_z, tau_x, tau_y, tau_z], N and N·m.
+    """
+
+    saturated: bool
+    rollpitch_scale: float
+    yaw_scale: float
+    thrust_clip: float
+    wrench_error: np.ndarray
+
+
+_EXACT = AllocationReport(False, 1.0, 1.0, 0.0, np.zeros(4))
+_EXACT.wrench_error.setflags(write=False)
+
+
+class Allocator:
+    """Maps a commanded body wrench to rotor thrusts within [thrust_min, thrust_max] (policy: module doc).
+
+    Parameters
+    ----------
+    rotors : rotor layout, yaw coefficient and thrust limits.
+    """
+
+    def __init__(self, rotors: RotorParams):
+        self.A = allocation_matrix(rotors)
+        self.A.setflags(write=False)
+        self.P = np.linalg.pinv(self.A)
+        self.P.setflags(write=False)
+        self.t_min = rotors.thrust_min
+        self.t_max = rotors.thrust_max
+        self._u = self.P[:, 0]  # collective direction: thrusts per newton of f_z
+        if np.any(self._u <= 0.0):
+            raise ValueError("allocation: every rotor must contribute positive thrust to f_z")
+        self._w = np.empty(4)
+
+    def allocate(self, f_z: float, tau: np.ndarray) -> tuple[np.ndarray, AllocationReport]:
+        """Rotor thrusts for a commanded wrench.
+
+        Parameters
+        ----------
+        f_z : collective thrust along body z, N.
+        tau : (3,) body torque, N·m.
+
+        Returns
+        -------
+        thrusts : (N,) rotor thrusts within the limits, N (a new array).
+        report : what was clipped (:class:`AllocationReport`).
+        """
+        w = self._w
+        w[0] = f_z
+        w[1:] = tau
+        thrusts = self.P @ w
+        lo, hi = self.t_min, self.t_max
+        if thrusts.min() >= lo and thrusts.max() <= hi:
+            return thrusts, _EXACT
+        return self._saturate(w)
+
+    def _saturate(self, w: np.ndarray) -> tuple[np.ndarray, AllocationReport]:
+        lo, hi, u = self.t_min, self.t_max, self._u
+        r = self.P[:, 1:3] @ w[1:3]  # roll/pitch part
+        y = self.P[:, 3] * w[3]  # yaw part
+        # 1. largest alpha with a feasible collective: for all i, j
+        #    (lo - alpha r_i) / u_i <= (hi - alpha r_j) / u_j  <=>  alpha (r_j/u_j - r_i/u_i) <= hi/u_j - lo/u_i.
+        ru = r / u
+        coef = ru[None, :] - ru[:, None]  # [i, j]
+        rhs = hi / u[None, :] - lo / u[:, None]
+        pos = coef > 0.0
+        alpha = float(min(1.0, np.min(rhs[pos] / coef[pos]))) if np.any(pos) else 1.0
+        alpha = max(alpha, 0.0)
+        base = alpha * r
+        # 2. collective within the interval that keeps every rotor in range.
+        c_lo = float(np.max((lo - base) / u))
+        c_hi = float(np.min((hi - base) / u))
+        c = min(max(w[0], c_lo), max(c_lo, c_hi))
+        base = base + c * u
+        # 3. largest yaw scale that keeps every rotor in range.
+        beta = 1.0
+        up, dn = y > 0.0, y < 0.0
+        if np.any(up):
+            beta = min(beta, float(np.min((hi - base[up]) / y[up])))
+        if np.any(dn):
+            beta = min(beta, float(np.min((lo - base[dn]) / y[dn])))
+        beta = max(beta, 0.0)
+        thrusts = np.clip(base + beta * y, lo, hi)  # clip only removes round-off
+        err = w - self.A @ thrusts
+        err.setflags(write=False)
+        return thrusts, AllocationReport(True, alpha, beta, float(w[0] - c), err)

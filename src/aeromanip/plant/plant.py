@@ -1,0 +1,344 @@
+"""The MuJoCo plant: a multirotor with an n-link arm, built from the UAM parameters.
+
+MuJoCo's conventions (free-joint layout, actuator order, model fields) stay inside this package; the
+outside sees :class:`~aeromanip.types.State`, :class:`~aeromanip.types.Inputs` and :class:`RotorCommand`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from aeromanip.params import Config
+from aeromanip.plant.allocation import AllocationReport, Allocator
+from aeromanip.plant.disturbances import GustModel, combine_payload
+from aeromanip.plant.mjcf import build_mjcf
+from aeromanip.plant.options import PayloadOptions, PlantOptions, RotorFailure
+from aeromanip.plant.render import OffscreenRenderer
+from aeromanip.plant.sensors import SensorNoise
+from aeromanip.plant.state_io import read_accelerations, read_state, write_state
+from aeromanip.types import Accelerations, Inputs, State
+
+__all__ = ["Plant", "RotorCommand"]
+
+
+@dataclass(frozen=True)
+class RotorCommand:
+    """Per-rotor thrust command, N (N_rotors,), clipped to the thrust limits; joint torques, N·m (n_l,)."""
+
+    thrusts: np.ndarray
+    tau_arm: np.ndarray
+
+
+class _EventQueue:
+    """Callbacks due at physics-step indices; ``next_step`` is the index of the earliest one."""
+
+    NEVER = 1 << 62
+
+    def __init__(self) -> None:
+        self._items: list[tuple[int, int, object]] = []
+        self.next_step = self.NEVER
+
+    def clear(self) -> None:
+        self._items.clear()
+        self.next_step = self.NEVER
+
+    def add(self, step: int, fn: object) -> None:
+        self._items.append((step, len(self._items), fn))
+        self._items.sort(key=lambda e: (e[0], e[1]))
+        self.next_step = self._items[0][0]
+
+    def pop_due(self, step: int) -> list[object]:
+        due = [e[2] for e in self._items if e[0] <= step]
+        self._items = [e for e in self._items if e[0] > step]
+        self.next_step = self._items[0][0] if self._items else self.NEVER
+        return due
+
+
+class Plant:
+    """Simulated UAM (MuJoCo, RK4, ``cfg.sim.physics_dt``).
+
+    Parameters
+    ----------
+    cfg : the configuration (``cfg.uam`` builds the model; ``cfg.sim`` gives the step, mode and noise).
+    options : disturbances and initial rotor state (:class:`~aeromanip.plant.options.PlantOptions`).
+    mode : ``"rotors"`` (allocation, motor lag, thrust limits) or ``"wrench"`` ((f_z, tau) applied exactly
+        at the body origin); default ``cfg.sim.mode``.
+
+    Notes
+    -----
+    Commands are held (zero-order hold) over :meth:`step`. Joint torques are clipped to ±torque_limit in
+    both modes. Events (grasp, rotor failure, gust samples) take effect at physics-step boundaries.
+    """
+
+    def __init__(self, cfg: Config, options: PlantOptions | None = None, mode: str | None = None):
+        self.cfg = cfg
+        self.options = options if options is not None else PlantOptions()
+        self.mode = cfg.sim.mode if mode is None else mode
+        self.dt = cfg.sim.physics_dt
+        uam = cfg.uam
+        self.n_joints = uam.n_joints
+        self.xml = build_mjcf(uam, self.dt, self.mode)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        self._scratch = mujoco.MjData(self.model)  # for forward_dynamics and mj_setConst
+        n = self.n_joints
+        # Actuators: n joint motors, then 6 rotors or 4 wrench actuators (see mjcf.py).
+        self._ctrl_arm = self.data.ctrl[:n]
+        self._ctrl_thr = self.data.ctrl[n:]
+        self._tau_lim = uam.arm.torque_limits
+        self.allocator = Allocator(uam.uav.rotors)
+        self.n_rotors = uam.uav.rotors.count
+        for f in self.options.rotor_failures:
+            if f.rotor >= self.n_rotors:
+                raise ValueError(f"rotor_failure.rotor: expected an index < {self.n_rotors}, got {f.rotor}")
+        self._uav = self.model.body("uav").id
+        self._last_link = self.model.body(f"link{n}").id
+        self._payload_geom = self.model.geom("payload").id
+        self._tip = np.array(uam.arm.links[-1].tip)
+        self._hover = np.array([uam.m_total * uam.gravity, 0.0, 0.0, 0.0])
+        self._pristine = {
+            name: getattr(self.model, name).copy()
+            for name in ("body_mass", "body_ipos", "body_iquat", "body_inertia", "actuator_gear", "geom_rgba")
+        }
+        self._thrust_scale = np.ones(self.n_rotors)
+        self.noise = SensorNoise(cfg.sim)
+        self._gust: GustModel | None = None
+        self._gust_every = 0
+        if self.options.wind is not None:
+            self._gust_every = max(1, round(self.options.wind.update_dt / self.dt))
+            self._gust = GustModel(self.options.wind, self._gust_every * self.dt)
+        self._events = _EventQueue()
+        self._renderer: OffscreenRenderer | None = None
+        self._k = 0
+        self._meas: State | None = None
+        self.last_allocation: AllocationReport | None = None
+        self.reset(State.hover(n))
+
+    # ------------------------------------------------------------------------------------------
+    # Simulation
+    # ------------------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time since :meth:`reset`, s (counted in whole physics steps)."""
+        return self._k * self.dt
+
+    def reset(self, state: State, seed: int | None = None, thrusts: np.ndarray | None = None) -> State:
+        """Restart at ``state`` (time 0) with the undisturbed model and fresh random streams.
+
+        Parameters
+        ----------
+        state : the initial true state.
+        seed : seeds the sensor noise and the gusts (independent streams); None: fresh OS entropy.
+        thrusts : (N_rotors,) initial actual and commanded rotor thrusts, N (rotor mode); default from
+            ``options.initial_thrust`` (``"hover"``: the allocation of f_z = m_total g, tau = 0). In wrench
+            mode the initial wrench command is (m_total g, 0) for "hover", 0 for "zero".
+
+        Returns
+        -------
+        State : the first measurement.
+        """
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        for name, value in self._pristine.items():
+            getattr(m, name)[:] = value
+        self._thrust_scale[:] = 1.0
+        write_state(d.qpos, d.qvel, state)
+        hover = self.options.initial_thrust == "hover"
+        if self.mode == "rotors":
+            if thrusts is None:
+                t0 = self.allocator.allocate(self._hover[0], self._hover[1:])[0] if hover else 0.0
+            else:
+                t0 = np.clip(np.asarray(thrusts, float), self.allocator.t_min, self.allocator.t_max)
+            self._ctrl_thr[:] = t0
+            if m.na:
+                d.act[:] = t0
+        else:
+            self._ctrl_thr[:] = self._hover if hover else 0.0
+        self._ctrl_arm[:] = 0.0
+        self.last_allocation = None
+        noise_ss, gust_ss = np.random.SeedSequence(seed).spawn(2)
+        self._noise_rng = np.random.default_rng(noise_ss)
+        self._events.clear()
+        self._k = 0
+        if self._gust is not None:
+            self._gust.reset(np.random.default_rng(gust_ss))
+            self._gust.force(d.xfrc_applied[self._uav, 0:3])
+            if self._gust.gusty:
+                self._events.add(self._gust_every, self._gust_tick)
+        opt = self.options
+        if opt.payload is not None:
+            self._events.add(self._step_of(opt.payload.time), lambda p=opt.payload: self._attach_payload(p))
+        for f in opt.rotor_failures:
+            self._events.add(self._step_of(f.time), lambda f=f: self._fail_rotor(f))
+        self._fire_due()
+        mujoco.mj_forward(m, d)
+        self._meas = None
+        return self.measure()
+
+    def step(self, command: Inputs | RotorCommand, duration: float | None = None) -> State:
+        """Hold ``command`` for ``round(duration / physics_dt)`` physics steps (default: one step).
+
+        Parameters
+        ----------
+        command : :class:`Inputs` (f_z, N; tau (3,), N·m; tau_arm (n_l,), N·m), allocated to the rotors in
+            rotor mode, applied exactly in wrench mode; or :class:`RotorCommand` (rotor mode only).
+        duration : s.
+
+        Returns
+        -------
+        State : the measurement at the end (as :meth:`measure`).
+        """
+        self._write_command(command, self._ctrl_thr, self._ctrl_arm)
+        n = 1 if duration is None else round(duration / self.dt)
+        self._advance(n)
+        return self.measure()
+
+    def _advance(self, n: int) -> None:
+        m, d, ev = self.model, self.data, self._events
+        while n > 0:
+            k = min(n, ev.next_step - self._k)
+            mujoco.mj_step(m, d, k)  # the whole stretch in C: no Python work per physics step
+            self._k += k
+            n -= k
+            if self._k >= ev.next_step:
+                self._fire_due()
+        self._meas = None
+
+    def _write_command(
+        self, command: Inputs | RotorCommand, ctrl_thr: np.ndarray, ctrl_arm: np.ndarray
+    ) -> None:
+        if isinstance(command, Inputs):
+            if self.mode == "rotors":
+                thrusts, self.last_allocation = self.allocator.allocate(command.f_z, command.tau)
+                ctrl_thr[:] = thrusts
+            else:
+                ctrl_thr[0] = command.f_z
+                ctrl_thr[1:4] = command.tau
+        elif isinstance(command, RotorCommand):
+            if self.mode != "rotors":
+                raise ValueError("RotorCommand needs mode='rotors' (this plant runs in wrench mode)")
+            np.clip(command.thrusts, self.allocator.t_min, self.allocator.t_max, out=ctrl_thr)
+            self.last_allocation = None
+        else:
+            raise TypeError(f"command: expected Inputs or RotorCommand, got {type(command).__name__}")
+        np.clip(command.tau_arm, -self._tau_lim, self._tau_lim, out=ctrl_arm)
+
+    # ------------------------------------------------------------------------------------------
+    # Read-out
+    # ------------------------------------------------------------------------------------------
+    def state(self) -> State:
+        """The true state now."""
+        return read_state(self.data.qpos, self.data.qvel)
+
+    def measure(self) -> State:
+        """The measured state now: the true state plus seeded Gaussian noise (``cfg.sim.noise_*``).
+
+        One noise sample per physics time: repeated calls without stepping return the same measurement.
+        """
+        if self._meas is None:
+            self._meas = self.noise.apply(self.state(), self._noise_rng)
+        return self._meas
+
+    def rotor_thrusts(self) -> np.ndarray:
+        """(N_rotors,) actual rotor thrusts now (after lag, limits and failures), N; zeros in wrench mode."""
+        if self.mode != "rotors":
+            return np.zeros(self.n_rotors)
+        actual = self.data.act if self.model.na else self._ctrl_thr
+        return actual * self._thrust_scale
+
+    def applied_wrench(self) -> Inputs:
+        """The actuation acting now: f_z (N) and tau (3,) (N·m) after allocation, lag, limits and failures,
+        and the clipped joint torques tau_arm (n_l,), N·m."""
+        if self.mode == "rotors":
+            w = self.allocator.A @ self.rotor_thrusts()
+        else:
+            w = self._ctrl_thr
+        return Inputs(f_z=w[0], tau=w[1:4], tau_arm=self._ctrl_arm)
+
+    def forward_dynamics(self, state: State, command: Inputs | RotorCommand) -> Accelerations:
+        """MuJoCo's accelerations (mj_forward, qacc) at ``state`` under ``command``, without disturbing the
+        simulation. Rotor mode: the rotors are taken at their steady state (actual = commanded thrust);
+        wind is not applied; a grasped payload or a rotor failure already in effect is."""
+        s = self._scratch
+        write_state(s.qpos, s.qvel, state)
+        n = self.n_joints
+        s.ctrl[:] = 0.0
+        s.xfrc_applied[:] = 0.0
+        saved = self.last_allocation
+        self._write_command(command, s.ctrl[n:], s.ctrl[:n])
+        self.last_allocation = saved
+        if self.model.na:
+            s.act[:] = s.ctrl[n:]
+        mujoco.mj_forward(self.model, s)
+        return read_accelerations(s.qacc)
+
+    # ------------------------------------------------------------------------------------------
+    # Events and disturbances
+    # ------------------------------------------------------------------------------------------
+    def _step_of(self, t: float) -> int:
+        return max(0, math.ceil(t / self.dt - 1e-9))
+
+    def _fire_due(self) -> None:
+        for fn in self._events.pop_due(self._k):
+            fn()
+
+    def _gust_tick(self) -> None:
+        self._gust.advance()
+        self._gust.force(self.data.xfrc_applied[self._uav, 0:3])
+        self._events.add(self._k + self._gust_every, self._gust_tick)
+
+    def _attach_payload(self, payload: PayloadOptions) -> None:
+        m, b = self.model, self._last_link
+        mass, com, iquat, inertia = combine_payload(
+            float(m.body_mass[b]),
+            m.body_ipos[b].copy(),
+            m.body_iquat[b].copy(),
+            m.body_inertia[b].copy(),
+            self._tip,
+            payload,
+        )
+        m.body_mass[b] = mass
+        m.body_ipos[b] = com
+        m.body_iquat[b] = iquat
+        m.body_inertia[b] = inertia
+        # Derived constants (subtree masses, ...) follow; the scratch data keeps the live state untouched.
+        mujoco.mj_setConst(m, self._scratch)
+        m.geom_rgba[self._payload_geom, 3] = 1.0
+
+    def _fail_rotor(self, failure: RotorFailure) -> None:
+        if self.mode != "rotors":
+            return  # no rotors in wrench mode
+        i = failure.rotor
+        self._thrust_scale[i] *= 1.0 - failure.fraction
+        self.model.actuator_gear[self.n_joints + i] = (
+            self._pristine["actuator_gear"][self.n_joints + i] * (self._thrust_scale[i])
+        )
+
+    # ------------------------------------------------------------------------------------------
+    # Rendering
+    # ------------------------------------------------------------------------------------------
+    def render(self, camera: str | int | None = "chase", width: int = 640, height: int = 480) -> np.ndarray:
+        """RGB image (height, width, 3), uint8, of the current state.
+
+        Parameters
+        ----------
+        camera : ``"chase"`` (follows the UAM), ``"overview"`` (fixed), a camera id, or None (free camera).
+        width, height : pixels (at most 1920 x 1080).
+
+        Raises
+        ------
+        RenderingUnavailable : no OpenGL backend; the message says to set ``MUJOCO_GL=egl`` or ``osmesa``.
+        """
+        if self._renderer is None:
+            self._renderer = OffscreenRenderer(self.model)
+        return self._renderer.render(self.data, camera, width, height)
+
+    def close(self) -> None:
+        """Free rendering resources."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

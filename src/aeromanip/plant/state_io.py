@@ -1,0 +1,41 @@
+"""Conversions between :class:`~aeromanip.types.State` and MuJoCo's generalized coordinates.
+
+MuJoCo's free joint (the only place its conventions live): ``qpos = [pos (3), quat (w, x, y, z), q]``,
+``qvel = [inertial linear velocity of the body origin (3), body-frame angular velocity (3), dq]``, and so
+``qacc = [inertial acceleration ζ̈ of the body origin, body ω̇, q̈]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aeromanip.rotations import euler_to_matrix, matrix_to_euler, matrix_to_quat, quat_to_matrix
+from aeromanip.types import Accelerations, State
+
+__all__ = ["write_state", "read_state", "read_accelerations"]
+
+
+def write_state(qpos: np.ndarray, qvel: np.ndarray, state: State) -> None:
+    """Write ``state`` into MuJoCo's ``qpos`` (7 + n,) and ``qvel`` (6 + n,) in place."""
+    n = state.n_joints
+    if qpos.shape[0] != 7 + n:
+        raise ValueError(f"state: expected {qpos.shape[0] - 7} joints, got {n}")
+    qpos[0:3] = state.pos
+    qpos[3:7] = matrix_to_quat(euler_to_matrix(state.euler))
+    qpos[7:] = state.q
+    qvel[0:3] = state.vel
+    qvel[3:6] = state.omega
+    qvel[6:] = state.dq
+
+
+def read_state(qpos: np.ndarray, qvel: np.ndarray) -> State:
+    """The :class:`State` of MuJoCo's ``qpos``, ``qvel`` (ZYX Euler angles from the quaternion)."""
+    quat = qpos[3:7]
+    # mj_step keeps the quaternion normalised; renormalise anyway so a hand-written qpos reads right.
+    euler = matrix_to_euler(quat_to_matrix(quat / np.sqrt(quat @ quat)))
+    return State(pos=qpos[0:3], vel=qvel[0:3], euler=euler, omega=qvel[3:6], q=qpos[7:], dq=qvel[6:])
+
+
+def read_accelerations(qacc: np.ndarray) -> Accelerations:
+    """Split MuJoCo's ``qacc`` (6 + n,) into inertial ζ̈ (m/s²), body ω̇ (rad/s²) and q̈ (rad/s²)."""
+    return Accelerations(acc=qacc[0:3].copy(), domega=qacc[3:6].copy(), ddq=qacc[6:].copy())
