@@ -86,6 +86,7 @@ def maximal_rpi(
         O = O.remove_redundant(tol)
     except EmptySetError as exc:
         raise EmptySetError(f"maximal_rpi: X ∩ U_K is empty ({exc})") from None
+    O_0 = O
     F_new, f_new = O.F, O.f
     for k in range(1, max_iter + 1):
         # Preimage of the newest rows through every vertex matrix, tightened by W.
@@ -105,7 +106,7 @@ def maximal_rpi(
         if radius < -tol:
             raise EmptySetError(
                 f"maximal_rpi: O_{k} is empty (Chebyshev radius {radius:.3g}); W is too large for X ∩ U_K "
-                f"(max h_W over the rows of O_0: {np.max(_support_W(W, X.normalized().F)):.3g})"
+                f"(max h_W over the rows of O_0: {np.max(_support_W(W, O_0.F)):.3g})"
             )
         O = grown.remove_redundant(tol)
         # Rows of `added` that survived the redundancy pass are the ones to propagate next.

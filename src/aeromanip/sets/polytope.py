@@ -188,7 +188,7 @@ class HPolytope:
         return bool(radius < -tol)
 
     def redundant_mask(self, F_new: np.ndarray, f_new: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-        """Which rows ``F_new x <= f_new`` are implied by ``P`` (one LP per row).
+        """Which rows ``F_new x <= f_new`` are implied by ``P`` (one LP per row); ``P`` must be nonempty.
 
         Parameters
         ----------
@@ -211,7 +211,9 @@ class HPolytope:
             f = np.append(self.f, f_new[k] + 1.0)
             status, val, _ = _lp_max(F_new[k], F, f)
             if status == 2:
-                raise EmptySetError("redundancy LP infeasible: the polytope is empty")
+                # P is nonempty, so the row cuts all of P away by more than 1: certainly not redundant.
+                out[k] = False
+                continue
             if status != 0:
                 raise SetError(f"redundancy LP failed with status {status}")
             out[k] = val <= f_new[k] + tol
