@@ -79,6 +79,8 @@ def test_affine_map_and_sum_operators():
     np.testing.assert_allclose((Z1 + b[[0, 1, 0]]).center, Z1.center + b[[0, 1, 0]])
     box = Zonotope.box(-np.ones(3), np.ones(3))
     assert (Z1 + box).order == Z1.order + 3
+    via_tuple = Z1.minkowski_sum((-np.ones(3), np.ones(3)))
+    np.testing.assert_array_equal(via_tuple.generators, (Z1 + box).generators)
 
 
 def test_contains_by_lp():

@@ -110,10 +110,8 @@ def maximal_rpi(
             )
         O = grown.remove_redundant(tol)
         # Rows of `added` that survived the redundancy pass are the ones to propagate next.
-        is_new = np.zeros(O.n_rows, dtype=bool)
-        for r in range(O.n_rows):
-            d = np.abs(added.F - O.F[r]).max(axis=1) + np.abs(added.f - O.f[r])
-            is_new[r] = bool(np.any(d <= 1e-12))
+        gap = np.abs(O.F[:, None, :] - added.F[None]).max(axis=2) + np.abs(O.f[:, None] - added.f[None])
+        is_new = np.any(gap <= 1e-12, axis=1)
         F_new, f_new = O.F[is_new], O.f[is_new]
         if F_new.shape[0] == 0:
             return O

@@ -99,8 +99,13 @@ class Zonotope:
         """``Z + b`` for a vector ``b`` of shape (n,)."""
         return Zonotope(self.center + _as_vector(b, "b"), self.generators)
 
-    def minkowski_sum(self, other: Zonotope) -> Zonotope:
-        """``Z ⊕ other``: centers add, generators concatenate (exact)."""
+    def minkowski_sum(self, other: Zonotope | tuple[np.ndarray, np.ndarray]) -> Zonotope:
+        """``Z ⊕ other``: centers add, generators concatenate (exact).
+
+        ``other`` is a zonotope or a box ``(lo, hi)`` (each shape (n,)), which adds ``n`` generators.
+        """
+        if isinstance(other, tuple):
+            other = Zonotope.box(*other)
         if other.dim != self.dim:
             raise ValueError(f"minkowski_sum: dimensions {self.dim} and {other.dim} differ")
         return Zonotope(self.center + other.center, np.hstack([self.generators, other.generators]))
