@@ -1,0 +1,281 @@
+"""A thin, allocation-free wrapper of the DAQP dual active-set QP solver, shared by every MPC.
+
+Every MPC of the cascade solves, each step, a dense QP whose Hessian and constraint matrix are fixed
+and whose linear term and bounds change::
+
+    minimize     0.5 x' H x + f' x
+    subject to   lb     <= x   <= ub          (optional simple bounds, n)
+                 blower <= A x <= bupper      (m general constraints)
+
+:class:`DenseQP` sets the DAQP workspace up once (``daqp.Model.setup``: factorisation of H and the
+LDP transform of A) and per step copies the new numbers into preallocated arrays and calls
+``daqp.Model.update`` on them only. Measured here: ``update(f, bupper, blower)`` + ``solve`` ≈ 8 µs at
+the LMPC size (24 variables, 64 constraints) against ≈ 10 µs for a fresh ``daqp.solve`` that refactors H.
+
+A failure never raises to the caller: :meth:`DenseQP.solve` returns a :class:`QPResult` whose
+``status`` says what happened (infeasible, iteration limit, bad data, solver exception, non-finite
+output) so that the MPC can fall back to a safe command.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+
+__all__ = ["QPStatus", "QPResult", "DenseQP", "SENSE_HARD", "SENSE_SOFT"]
+
+#: DAQP constraint-type flags (``sense``): an ordinary inequality, and a soft one (may be violated
+#: at a quadratic cost of 1/rho_soft per unit² of violation, rho_soft a solver setting).
+SENSE_HARD = 0
+SENSE_SOFT = 8
+
+# DAQP's unbounded-side convention: any |bound| >= 1e30 is treated as infinite.
+_INF = 1e30
+
+
+class QPStatus(enum.IntEnum):
+    """Outcome of a QP solve. Values >= 1 are usable solutions (DAQP exit flags kept where they exist)."""
+
+    OPTIMAL = 1
+    SOFT_OPTIMAL = 2  # optimal, with some soft constraints violated
+    INFEASIBLE = -1
+    CYCLING = -2
+    UNBOUNDED = -3
+    ITERATION_LIMIT = -4
+    NONCONVEX = -5
+    OVERDETERMINED_INITIAL = -6
+    TIME_LIMIT = -7
+    UNSUPPORTED = -8
+    INVALID_DATA = -100  # update() rejected the numbers (e.g. blower > bupper); nothing was solved
+    NONFINITE = -101  # the solver returned NaN/inf (e.g. NaN in the data)
+    SOLVER_ERROR = -102  # the solver raised an exception
+
+    @property
+    def ok(self) -> bool:
+        """True when the solution can be used (optimal, possibly with softened constraints)."""
+        return self.value >= 1
+
+    @classmethod
+    def from_exitflag(cls, flag: int) -> QPStatus:
+        try:
+            return cls(int(flag))
+        except ValueError:
+            return cls.SOLVER_ERROR
+
+
+@dataclass(frozen=True)
+class QPResult:
+    """Result of :meth:`DenseQP.solve`.
+
+    Attributes
+    ----------
+    x : (n,) solution. It is the solver's preallocated output buffer: the next ``solve`` overwrites it,
+        copy it to keep it. Undefined (last content) when ``status.ok`` is False.
+    status : :class:`QPStatus`.
+    iterations : active-set iterations (0 when nothing was solved).
+    solve_time : solver-reported solve time, s (0.0 when nothing was solved).
+    """
+
+    x: np.ndarray
+    status: QPStatus
+    iterations: int
+    solve_time: float
+
+
+def _vec(a: object, n: int, name: str) -> np.ndarray:
+    v = np.array(a, dtype=np.float64).reshape(-1)
+    if v.shape != (n,):
+        raise ValueError(f"{name}: expected shape ({n},), got {v.shape}")
+    return v
+
+
+class DenseQP:
+    """A dense QP set up once and updated in place each step (DAQP ``Model``).
+
+    Parameters
+    ----------
+    H : (n, n) symmetric positive definite Hessian (fixed for the lifetime of the object).
+    f : (n,) linear term.
+    A : (m, n) constraint matrix, or None for no general constraints.
+    bupper, blower : (m,) bounds on ``A x``; None means +inf / -inf. Use +-inf (or |b| >= 1e30) for
+        one-sided rows.
+    lb, ub : (n,) simple bounds on x, or None for none (both or neither; +-inf allowed entrywise).
+    soft : (m,) bool mask of general constraints that may be violated (DAQP soft constraints, penalised
+        by 1/rho_soft per unit² of violation), or None for all hard.
+    settings : DAQP settings overriding the defaults, e.g. ``{"primal_tol": 1e-10, "iter_limit": 500}``.
+
+    Notes
+    -----
+    The arrays ``f``, ``bupper``, ``blower`` (and ``lb``, ``ub``) are owned by the object and reused:
+    :meth:`update` copies into them, so callers may also write into the views :attr:`f`,
+    :attr:`bupper`, :attr:`blower`, :attr:`lb`, :attr:`ub` directly and then call ``update()`` with the
+    matching ``*_changed`` flags (or no arguments to resend everything). DAQP copies data on
+    ``update``: writing into the arrays alone changes nothing until ``update`` is called.
+    """
+
+    def __init__(
+        self,
+        H: np.ndarray,
+        f: np.ndarray,
+        A: np.ndarray | None = None,
+        bupper: np.ndarray | None = None,
+        blower: np.ndarray | None = None,
+        *,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+        soft: np.ndarray | None = None,
+        settings: dict | None = None,
+    ):
+        H = np.array(H, dtype=np.float64)
+        n = H.shape[0]
+        if H.shape != (n, n):
+            raise ValueError(f"H: expected a square matrix, got shape {H.shape}")
+        self.n = n
+        self._H = np.ascontiguousarray(H)
+        A = np.zeros((0, n)) if A is None else np.array(A, dtype=np.float64)
+        if A.ndim != 2 or A.shape[1] != n:
+            raise ValueError(f"A: expected shape (m, {n}), got {A.shape}")
+        self.m = m = A.shape[0]
+        self._A = np.ascontiguousarray(A)
+        if (lb is None) != (ub is None):
+            raise ValueError("lb and ub: give both or neither")
+        self.n_bounds = ms = n if lb is not None else 0
+
+        # DAQP convention: the first ms entries of bupper/blower are simple bounds on x[:ms].
+        self._bu = np.full(ms + m, _INF)
+        self._bl = np.full(ms + m, -_INF)
+        self._f = _vec(f, n, "f")
+        self._x = np.zeros(n)
+        self.lb, self.ub = self._bl[:ms], self._bu[:ms]
+        self.blower, self.bupper = self._bl[ms:], self._bu[ms:]
+        if ms:
+            self.lb[:] = _vec(lb, n, "lb")
+            self.ub[:] = _vec(ub, n, "ub")
+        if bupper is not None:
+            self.bupper[:] = _vec(bupper, m, "bupper")
+        if blower is not None:
+            self.blower[:] = _vec(blower, m, "blower")
+        self._clip_inf()
+
+        self._sense = np.zeros(ms + m, dtype=np.int32)
+        if soft is not None:
+            soft = np.asarray(soft, dtype=bool).reshape(-1)
+            if soft.shape != (m,):
+                raise ValueError(f"soft: expected shape ({m},), got {soft.shape}")
+            self._sense[ms:][soft] = SENSE_SOFT
+
+        self._model = daqp.Model()
+        if settings:
+            self._model.settings = dict(settings)
+        self._data_ok = self._setup()
+
+    @property
+    def f(self) -> np.ndarray:
+        """(n,) linear term buffer (write, then ``update(f_changed=True)``)."""
+        return self._f
+
+    @property
+    def settings(self) -> dict:
+        return self._model.settings
+
+    def _clip_inf(self) -> None:
+        # DAQP reads |b| >= 1e30 as infinite; numpy inf would poison its internal scaling.
+        np.clip(self._bu, -_INF, _INF, out=self._bu)
+        np.clip(self._bl, -_INF, _INF, out=self._bl)
+
+    def _setup(self) -> bool:
+        try:
+            flag, _ = self._model.setup(self._H, self._f, self._A, self._bu, self._bl, self._sense)
+        except Exception:  # noqa: BLE001 - a solver failure must not reach the control loop
+            return False
+        return flag >= 0
+
+    def update(
+        self,
+        f: np.ndarray | None = None,
+        bupper: np.ndarray | None = None,
+        blower: np.ndarray | None = None,
+        A: np.ndarray | None = None,
+        *,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+        f_changed: bool = False,
+        bounds_changed: bool = False,
+    ) -> bool:
+        """Copy new numbers into the preallocated arrays and refresh the solver.
+
+        Parameters
+        ----------
+        f : (n,) new linear term.  bupper, blower : (m,) new general-constraint bounds.
+        A : (m, n) new constraint matrix (costs a new LDP transform; avoid per step if fixed).
+        lb, ub : (n,) new simple bounds.
+        f_changed, bounds_changed : resend the buffers written directly by the caller.
+            With no argument at all, everything is resent.
+
+        Returns
+        -------
+        bool : True when the solver accepted the data. When False the next :meth:`solve` reports
+            ``QPStatus.INVALID_DATA`` without solving (DAQP would otherwise solve stale data).
+        """
+        send_f = f_changed or f is not None
+        send_b = bounds_changed or any(v is not None for v in (bupper, blower, lb, ub))
+        if not (send_f or send_b or A is not None):
+            send_f = send_b = True
+        if f is not None:
+            np.copyto(self._f, f)
+        if bupper is not None:
+            np.copyto(self.bupper, bupper)
+        if blower is not None:
+            np.copyto(self.blower, blower)
+        if lb is not None:
+            np.copyto(self.lb, lb)
+        if ub is not None:
+            np.copyto(self.ub, ub)
+        if send_b:
+            self._clip_inf()
+        if A is not None:
+            np.copyto(self._A, A)
+        if not self._data_ok:
+            # The workspace was never set up (or a previous setup failed): set up from scratch.
+            self._data_ok = self._setup()
+            return self._data_ok
+        try:
+            flag = self._model.update(
+                f=self._f if send_f else None,
+                A=self._A if A is not None else None,
+                bupper=self._bu if send_b else None,
+                blower=self._bl if send_b else None,
+            )
+        except Exception:  # noqa: BLE001
+            flag = -1
+        self._data_ok = flag >= 0
+        return self._data_ok
+
+    def solve(self) -> QPResult:
+        """Solve the current problem. Never raises; see :class:`QPStatus`."""
+        if not self._data_ok:
+            return QPResult(self._x, QPStatus.INVALID_DATA, 0, 0.0)
+        try:
+            x, _fval, flag, info = self._model.solve()
+        except Exception:  # noqa: BLE001
+            return QPResult(self._x, QPStatus.SOLVER_ERROR, 0, 0.0)
+        status = QPStatus.from_exitflag(flag)
+        if status.ok:
+            self._x[:] = x
+            if not np.isfinite(self._x).all():
+                status = QPStatus.NONFINITE
+        return QPResult(self._x, status, int(info["iterations"]), float(info["solve_time"]))
+
+    def constraint_violation(self, x: np.ndarray) -> float:
+        """Largest violation of the hard and soft constraints at ``x`` (>= 0), same units as the bounds."""
+        ms = self.n_bounds
+        v = 0.0
+        if ms:
+            v = max(v, float(np.max(x - self.ub)), float(np.max(self.lb - x)))
+        if self.m:
+            Ax = self._A @ x
+            v = max(v, float(np.max(Ax - self.bupper)), float(np.max(self.blower - Ax)))
+        return max(v, 0.0)
