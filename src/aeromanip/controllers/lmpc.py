@@ -1,0 +1,476 @@
+"""Translational LMPC of the UAV, eqs. (13)-(18) of the paper (DESIGN.md §4).
+
+Model (13), (15). Per axis the translational dynamics (5a) are a double integrator driven by the
+inertial force ``u`` that thrust and arm reaction produce together (``u = R F``, eq. 14)::
+
+    m ζ̈ = u - m g e3 + m w,                                                      (13)
+
+with ``w`` (m/s², inertial) the specific-force disturbance of (13), measured or estimated. The state is
+``x_m = [x, ẋ, y, ẏ, z, ż]`` and the input ``u = [u_x, u_y, u_z + m g]`` (N) — the whole force, not its
+deviation from hover.
+
+Which mass. ``m`` is the UAV body mass ``m_uav`` (DESIGN.md §3): the arm acts on the UAV only through the
+reaction force inside ``F`` (eq. 11), so the force the LMPC plans, ``u = R F``, is what accelerates the UAV
+body alone; using the total mass would count the arm's weight twice (once in ``m g``, once in ``F``).
+The attitude reference (19)-(21) then picks ``f_z`` so that thrust plus reaction produce ``u``.
+
+Velocity form (16)-(17). With ``Δx_m(k) = x_m(k) - x_m(k-1)`` and ``Δu(k) = u(k) - u(k-1)`` the augmented
+state ``x_ζ = [Δx_m; y_m]`` (12,) obeys ``x_ζ(k+1) = A_ζ x_ζ(k) + B_ζ Δu(k) + B_ζ^d ε(k)`` with
+``ε = Δw``: gravity and any constant force drop out, which gives the controller integral action.
+
+Cost (18): ``Σ_{i=1..N} |x_ζ(i|k) - x_ζ^r(i)|²_Q + Σ_{i=0..N-1} |Δu(i|k)|²_R``; Q = 10·I_12, R = 0.1·I_3,
+N = 8, dt = 0.05 s (Table II). Constraints: the input set U of (18) on u(i|k), i = 0..N-1 — a polyhedral
+tilt cone ``|u_x|, |u_y| <= tan(tilt_max)·u_z`` and ``u_z ∈ [force_z_min, force_z_max]`` — and the
+velocity bound ``|ẋ|, |ẏ|, |ż| <= vel_max`` of X on the predicted states.
+
+Condensing. The decision variable is ``ΔU = [Δu(0|k); ...; Δu(N-1|k)]`` (3N,). Hessian, prediction and
+constraint matrices are built once in ``__init__``; per step one matrix-vector product gives the linear
+term and the bound shifts, DAQP is updated in place (:class:`~aeromanip.controllers.qp.DenseQP`).
+
+Discretisation. ``discretization="zoh"`` (default) is the exact zero-order-hold model of the double
+integrator (force held over dt, as the cascade applies it), ``B`` rows ``[dt²/2m, dt/m]``; ``"euler"``
+is eq. (15) as printed, ``[0, dt/m]``. The exact model makes the measured increments of a
+ZOH-driven double integrator consistent with (16) (see the note on the uncontrollable mode below).
+
+Infeasibility. Input constraints alone are always feasible (ΔU is free). With the velocity bounds the
+QP can be infeasible (e.g. a gust pushed |v| far above vel_max): the hard QP is tried first (constraints
+then hold to solver precision); if it fails, the same QP with softened velocity rows (DAQP soft
+constraints, violation penalised by 1/rho_soft) is solved; if that fails too, the shifted previous
+plan is used, then the unconstrained finite-horizon LQR law; every fallback command is projected on
+the input set, and counted.
+
+Note on LQR. (A_ζ, B_ζ) has one uncontrollable mode at z = 1 per axis (with ``c = Δp - dt(v - Δv) -
+(b_p/b_v)Δv``, ``c(k+1) = c(k)`` for every input), so the discrete-time ARE of the augmented model has
+no stabilising solution. ``c = 0`` whenever the increments come from the model, and on that invariant
+subspace the augmented model is a minimal realisation of ``(x_m, u(k-1))`` with input ``Δu``: the
+tests compare the long-horizon LMPC with the LQR of that realisation. The fallback law here is the
+first block of the unconstrained minimiser ``-H⁻¹ f`` (the finite-horizon LQR of the same cost).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from aeromanip.config import load_config
+from aeromanip.controllers.qp import DenseQP, QPStatus
+from aeromanip.params import Config, TranslationMPCParams
+
+__all__ = ["TranslationalLMPC", "LMPCInfo", "translational_model", "augment"]
+
+_INF = 1e30
+
+
+@dataclass(frozen=True)
+class LMPCInfo:
+    """What one LMPC step did.
+
+    Attributes
+    ----------
+    solve_time_s : wall time of the whole step (building the QP data, solving, fallback), s.
+    qp_time_s : DAQP's own solve time of the last QP solved, s.
+    status : status of the QP whose solution was used, or of the last QP tried when falling back.
+        ``SOFT_OPTIMAL``: the hard QP was infeasible and the velocity bounds were softened.
+    fallback : True when the command did not come from a QP solution.
+    fallback_kind : ``"none"``, ``"shifted"`` (previous plan, shifted), ``"lqr"`` (unconstrained law),
+        or ``"hold"`` (non-finite data: the previous force was held).
+    fallback_count : fallbacks since the last :meth:`TranslationalLMPC.reset`.
+    iterations : active-set iterations of the QP(s) solved this step.
+    predicted : (N, 6) predicted ``x_m(i|k)``, i = 1..N (m, m/s), for the plan applied.
+    inputs : (N, 3) planned ``u(i|k)``, i = 0..N-1, N.
+    """
+
+    solve_time_s: float
+    qp_time_s: float
+    status: QPStatus
+    fallback: bool
+    fallback_kind: str
+    fallback_count: int
+    iterations: int
+    predicted: np.ndarray
+    inputs: np.ndarray
+
+
+def translational_model(
+    mass: float, dt: float, discretization: str = "zoh"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Discrete translational model of eqs. (13), (15): ``x(k+1) = A x + B u + B_d w``.
+
+    Parameters
+    ----------
+    mass : kg.  dt : s.
+    discretization : ``"zoh"`` (exact for a held force) or ``"euler"`` (eq. 15 as printed).
+
+    Returns
+    -------
+    A : (6, 6), B : (6, 3) (per N), B_d : (6, 3) (per m/s² of specific force), state order
+        ``[x, ẋ, y, ẏ, z, ż]``. Gravity enters as ``B_d @ [0, 0, -g]``.
+    """
+    if discretization == "zoh":
+        bd = np.array([0.5 * dt * dt, dt])
+    elif discretization == "euler":
+        bd = np.array([0.0, dt])
+    else:
+        raise ValueError(f"discretization: expected 'zoh' or 'euler', got {discretization!r}")
+    a = np.array([[1.0, dt], [0.0, 1.0]])
+    A = np.kron(np.eye(3), a)
+    Bd = np.kron(np.eye(3), bd.reshape(2, 1))
+    return A, Bd / mass, Bd
+
+
+def augment(A: np.ndarray, B: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Δ-augmented model (16)-(17) with C_m = I: state ``[Δx_m; y_m]``, input Δu, disturbance ε = Δw.
+
+    Returns ``(A_ζ, B_ζ, B_ζ^d)`` of shapes (2n, 2n), (2n, n_u), (2n, n_w).
+    """
+    n = A.shape[0]
+    Aa = np.block([[A, np.zeros((n, n))], [A, np.eye(n)]])
+    return Aa, np.vstack([B, B]), np.vstack([Bd, Bd])
+
+
+class TranslationalLMPC:
+    """Constrained LMPC of the translational dynamics, eqs. (13)-(18).
+
+    Parameters
+    ----------
+    cfg : configuration (default: the ``paper`` config). Supplies Table II weights
+        (``cfg.controller.translation``), gravity and masses.
+    params : overrides ``cfg.controller.translation`` (horizon, dt, Q (12,), R (3,), vel_max, tilt_max).
+    mass : model mass, kg; default ``cfg.uam.m_uav`` (see the module docstring: the arm acts through
+        the reaction force inside u = R F, so the model mass is the UAV body's).
+    force_z_min, force_z_max : bounds on the vertical component of u, N. Defaults: ``0.2·mass·g`` (keeps
+        the force cone well defined and the thrust positive), and the rotors' total thrust at the tilt
+        limit minus the weight of the mass the model does not carry:
+        ``n_rotors·thrust_max·cos(tilt_max) - (m_total - mass)·g``.
+    discretization : ``"zoh"`` (default) or ``"euler"`` (eq. 15 as printed).
+    velocity_from : first prediction index i whose velocity is bounded, x(i|k) for i = velocity_from..N.
+        Default 1: x(1|k) already depends on Δu(0|k). The paper's (18) starts at 2 (x(i+1|k), i >= 1).
+    qp_settings : DAQP settings; default ``primal_tol = 1e-10`` so that hard constraints hold to 1e-9.
+    rho_soft : DAQP reciprocal weight of softened velocity violations (used only after the hard QP fails).
+
+    Notes
+    -----
+    Call once per control period dt. The increment ``Δx_m(k)`` is the difference of the measured states
+    of two successive calls when they are ``dt`` apart; otherwise (first call, irregular call) it is the
+    model-consistent one, ``x(k-1) = A⁻¹(x(k) - B u(k-1) - B_d(w - g e3))``.
+    """
+
+    def __init__(
+        self,
+        cfg: Config | None = None,
+        *,
+        params: TranslationMPCParams | None = None,
+        mass: float | None = None,
+        force_z_min: float | None = None,
+        force_z_max: float | None = None,
+        discretization: str = "zoh",
+        velocity_from: int = 1,
+        qp_settings: dict | None = None,
+        rho_soft: float = 1e-8,
+    ):
+        cfg = load_config("paper") if cfg is None else cfg
+        p = cfg.controller.translation if params is None else params
+        self.params = p
+        self.N = N = int(p.horizon)
+        self.dt = dt = float(p.dt)
+        self.g = g = float(cfg.uam.gravity)
+        self.mass = m = float(cfg.uam.m_uav if mass is None else mass)
+        if m <= 0.0:
+            raise ValueError(f"mass: expected a positive number (kg), got {m}")
+        rot = cfg.uam.uav.rotors
+        tan_t = math.tan(float(p.tilt_max))
+        self.force_z_min = 0.2 * m * g if force_z_min is None else float(force_z_min)
+        self.force_z_max = (
+            rot.count * rot.thrust_max * math.cos(p.tilt_max) - (cfg.uam.m_total - m) * g
+            if force_z_max is None
+            else float(force_z_max)
+        )
+        if not 0.0 <= self.force_z_min < self.force_z_max:
+            raise ValueError(
+                f"force_z_min, force_z_max: expected 0 <= min < max (N), got {self.force_z_min}, "
+                f"{self.force_z_max}"
+            )
+        if not 1 <= velocity_from <= N:
+            raise ValueError(f"velocity_from: expected an integer in 1..{N}, got {velocity_from}")
+        self.tan_tilt = tan_t
+        self.vel_max = float(p.vel_max)
+
+        # --- model (13), (15) and its augmentation (16)-(17) ----------------------------------------
+        self.A_m, self.B_m, self.Bd_m = translational_model(m, dt, discretization)
+        self.A, self.B, self.Bd = augment(self.A_m, self.B_m, self.Bd_m)
+        self._A_m_inv = np.linalg.inv(self.A_m)
+        nx, nu = 12, 3
+
+        # --- condensed predictions: X = Φ x_ζ(k) + Γ ΔU + Φ_d ε, X stacked over i = 1..N -----------
+        Phi = np.zeros((N * nx, nx))
+        Gam = np.zeros((N * nx, N * nu))
+        Phid = np.zeros((N * nx, nu))
+        Ai = np.eye(nx)  # A^(i-1)
+        for i in range(N):
+            Phid[i * nx : (i + 1) * nx] = Ai @ self.Bd
+            AiB = Ai @ self.B
+            for j in range(N - i):  # block (i+j, j) = A^i B  (row i+j is x(i+j+1))
+                Gam[(i + j) * nx : (i + j + 1) * nx, j * nu : (j + 1) * nu] = AiB
+            Ai = self.A @ Ai
+            Phi[i * nx : (i + 1) * nx] = Ai
+
+        # --- cost (18): H = Γ'Q̄Γ + R̄, f = Γ'Q̄(Φ x_ζ + Φ_d ε - X_r) ------------------------------------
+        qbar = np.tile(np.asarray(p.Q, dtype=float), N)
+        rbar = np.tile(np.asarray(p.R, dtype=float), N)
+        G = Gam.T * qbar  # Γ'Q̄, (3N, 12N)
+        H = G @ Gam + np.diag(rbar)
+        H = 0.5 * (H + H.T)
+        self._G_ref = G  # for trajectory references: f -= Γ'Q̄ X_r
+        # Constant reference X_r = [0; r] at every i: its term is a (3N, 6) matrix on r.
+        G_const = G.reshape(N * nu, N, nx).sum(axis=1)[:, 6:]
+
+        # --- constraints ----------------------------------------------------------------------------
+        # Input set U per stage (5 rows): ±u_x - tan·u_z <= 0, ±u_y - tan·u_z <= 0, u_z in [min, max].
+        Cu = np.array(
+            [
+                [1.0, 0.0, -tan_t],
+                [-1.0, 0.0, -tan_t],
+                [0.0, 1.0, -tan_t],
+                [0.0, -1.0, -tan_t],
+                [0.0, 0.0, 1.0],
+            ]
+        )
+        cu_up = np.array([0.0, 0.0, 0.0, 0.0, self.force_z_max])
+        cu_lo = np.array([-_INF, -_INF, -_INF, -_INF, self.force_z_min])
+        S = np.kron(np.tril(np.ones((N, N))), np.eye(nu))  # U = 1⊗u(k-1) + S ΔU
+        A_u = np.kron(np.eye(N), Cu) @ S
+        M_u = np.tile(Cu, (N, 1))  # bound shift from u(k-1)
+        # Velocity rows of y_m inside x_ζ(i|k): indices 6 + (1, 3, 5).
+        vel_idx = np.array([7, 9, 11])
+        rows = np.concatenate([i * nx + vel_idx for i in range(velocity_from - 1, N)])
+        A_v = Gam[rows]
+        nv = rows.size
+        self.n_input_rows, self.n_vel_rows = 5 * N, nv
+        A_all = np.vstack([A_u, A_v])
+        self._bu_const = np.concatenate([np.tile(cu_up, N), np.full(nv, self.vel_max)])
+        self._bl_const = np.concatenate([np.tile(cu_lo, N), np.full(nv, -self.vel_max)])
+
+        # --- one matrix for every per-step number: [f; shift] = K @ [x_ζ; ε; r; u(k-1)] ----------------
+        # f = Γ'Q̄Φ x_ζ + Γ'Q̄Φ_d ε - G_const r ;  shift = [M_u u(k-1); Φ_v x_ζ + Φ_dv ε]
+        nf, nb = N * nu, A_all.shape[0]
+        K = np.zeros((nf + nb, nx + nu + 6 + nu))
+        K[:nf, :nx] = G @ Phi
+        K[:nf, nx : nx + nu] = G @ Phid
+        K[:nf, nx + nu : nx + nu + 6] = -G_const
+        K[nf : nf + 5 * N, nx + nu + 6 :] = M_u
+        K[nf + 5 * N :, :nx] = Phi[rows]
+        K[nf + 5 * N :, nx : nx + nu] = Phid[rows]
+        self._K = np.ascontiguousarray(K)
+        self._z = np.zeros(K.shape[1])  # [x_ζ; ε; r; u(k-1)]
+        self._fs = np.zeros(K.shape[0])  # [f; shift]
+        self._nf = nf
+
+        # Predicted y_m(i|k) = Φ_y x_ζ + Φ_dy ε + Γ_y ΔU, and planned inputs U = 1⊗u(k-1) + S ΔU.
+        yrows = np.concatenate([i * nx + np.arange(6, 12) for i in range(N)])
+        self._Py = np.ascontiguousarray(np.hstack([Phi[yrows], Phid[yrows]]))
+        self._Gy = np.ascontiguousarray(Gam[yrows])
+        self._S = S
+
+        # Unconstrained law (fallback): ΔU* = -H⁻¹ f; its first block, as a gain on the same z.
+        Hinv_f = -np.linalg.solve(H, K[:nf])
+        self._K_unc = np.ascontiguousarray(Hinv_f[:nu])
+        self._Hinv0 = np.linalg.solve(H, np.eye(nf))[:nu]  # H⁻¹ rows: the trajectory-reference term
+        self.H = H
+
+        settings = {"primal_tol": 1e-10} | (qp_settings or {})
+        self.qp = DenseQP(H, np.zeros(nf), A_all, self._bu_const, self._bl_const, settings=settings)
+        soft = np.zeros(nb, dtype=bool)
+        soft[5 * N :] = True
+        self.qp_soft = DenseQP(
+            H,
+            np.zeros(nf),
+            A_all,
+            self._bu_const,
+            self._bl_const,
+            soft=soft,
+            settings=settings | {"rho_soft": rho_soft},
+        )
+
+        # Per-step buffers.
+        self._xr_traj = np.zeros((N, nx))  # X_r for trajectory references
+        self._fref = np.zeros(nf)
+        self._du = np.zeros(nf)  # ΔU applied this step
+        self._plan = np.zeros(nf)  # last QP plan (for the shifted fallback)
+        self._xprev_model = np.zeros(6)
+        self._tmp6 = np.zeros(6)
+        self._u_out = np.zeros(3)
+        self._hover_w = np.zeros(3)
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the past: previous state, force (back to hover), disturbance and plan."""
+        self._t_prev: float | None = None
+        self._x_prev = np.zeros(6)
+        self._u_prev = np.array([0.0, 0.0, self.mass * self.g])
+        self._w_prev: np.ndarray | None = None
+        self._plan_age = self.N  # no plan to shift
+        self.fallback_count = 0
+
+    @property
+    def u_prev(self) -> np.ndarray:
+        """(3,) the force u(k-1) of the Δu formulation, N (a copy)."""
+        return self._u_prev.copy()
+
+    def project_input(self, u: np.ndarray) -> np.ndarray:
+        """Project a force (3,) in place on the input set U: u_z clipped first, then u_x, u_y to the cone."""
+        u[2] = min(max(u[2], self.force_z_min), self.force_z_max)
+        lim = self.tan_tilt * u[2]
+        u[0] = min(max(u[0], -lim), lim)
+        u[1] = min(max(u[1], -lim), lim)
+        return u
+
+    def __call__(
+        self,
+        t: float,
+        x: np.ndarray,
+        ref: np.ndarray,
+        u_prev: np.ndarray | None = None,
+        disturbance: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, LMPCInfo]:
+        """One LMPC step.
+
+        Parameters
+        ----------
+        t : time, s.
+        x : (6,) measured ``[x, ẋ, y, ẏ, z, ż]`` (m, m/s), inertial.
+        ref : (6,) constant reference of ``x_m`` over the horizon, or (N, 6) reference of x_m(i|k),
+            i = 1..N. Its increments ``r(i) - r(i-1)`` are the reference of Δx_m (zero when constant;
+            the first increment of a trajectory is taken equal to the second).
+        u_prev : (3,) force actually applied over the last period, N (default: the last output).
+        disturbance : (3,) specific-force disturbance w of (13), m/s², held over the horizon.
+
+        Returns
+        -------
+        u_star : (3,) commanded inertial force u(0|k) = [u_x, u_y, u_z + m g], N (a new array).
+        info : :class:`LMPCInfo`.
+        """
+        t0 = time.perf_counter()
+        N, nf = self.N, self._nf
+        x = np.asarray(x, dtype=float)
+        if u_prev is not None:
+            self._u_prev[:] = u_prev
+        up = self._u_prev
+        z = self._z
+        w = self._hover_w if disturbance is None else np.asarray(disturbance, dtype=float)
+
+        # x_ζ(k) = [Δx_m(k); x_m(k)]: measured increment when the last call was one period ago.
+        if self._t_prev is not None and abs(t - self._t_prev - self.dt) <= 1e-9 + 1e-6 * self.dt:
+            np.subtract(x, self._x_prev, out=z[:6])
+        else:
+            # x(k-1) = A⁻¹(x(k) - B u(k-1) - B_d (w - g e3))
+            tmp = self._tmp6
+            np.subtract(x, self.B_m @ up, out=tmp)
+            tmp -= self.Bd_m[:, :2] @ w[:2]
+            tmp -= self.Bd_m[:, 2] * (w[2] - self.g)
+            np.dot(self._A_m_inv, tmp, out=self._xprev_model)
+            np.subtract(x, self._xprev_model, out=z[:6])
+        z[6:12] = x
+        # ε(k) = w(k) - w(k-1), held (zero) afterwards.
+        if self._w_prev is None:
+            z[12:15] = 0.0
+            self._w_prev = np.array(w, dtype=float)
+        else:
+            np.subtract(w, self._w_prev, out=z[12:15])
+            self._w_prev[:] = w
+        ref = np.asarray(ref, dtype=float)
+        traj = ref.ndim == 2
+        if traj:
+            if ref.shape != (N, 6):
+                raise ValueError(f"ref: expected shape (6,) or ({N}, 6), got {ref.shape}")
+            z[15:21] = 0.0
+            xr = self._xr_traj
+            xr[:, 6:] = ref
+            np.subtract(ref[1:], ref[:-1], out=xr[1:, :6])
+            xr[0, :6] = xr[1, :6] if N > 1 else 0.0
+            np.dot(self._G_ref, xr.reshape(-1), out=self._fref)
+        else:
+            if ref.shape != (6,):
+                raise ValueError(f"ref: expected shape (6,) or ({N}, 6), got {ref.shape}")
+            z[15:21] = ref
+        z[21:24] = up
+
+        fs = self._fs
+        np.dot(self._K, z, out=fs)
+        qp = self.qp
+        f = fs[:nf]
+        if traj:
+            f -= self._fref
+        shift = fs[nf:]
+        np.copyto(qp.f, f)
+        np.subtract(self._bu_const, shift, out=qp.bupper)
+        np.subtract(self._bl_const, shift, out=qp.blower)
+
+        kind = "none"
+        iterations = 0
+        qp_time = 0.0
+        status = QPStatus.INVALID_DATA
+        if qp.update(f_changed=True, bounds_changed=True):
+            res = qp.solve()
+            status, iterations, qp_time = res.status, res.iterations, res.solve_time
+        if not status.ok and status != QPStatus.NONFINITE:
+            # Hard velocity bounds infeasible (or a solver failure): soften them.
+            qs = self.qp_soft
+            if qs.update(f=qp.f, bupper=qp.bupper, blower=qp.blower):
+                res = qs.solve()
+                status, qp_time = res.status, res.solve_time
+                iterations += res.iterations
+                if status == QPStatus.OPTIMAL:
+                    status = QPStatus.SOFT_OPTIMAL  # the softened problem was needed
+        du = self._du
+        if status.ok:
+            np.copyto(du, res.x)
+            np.copyto(self._plan, du)
+            self._plan_age = 0
+        else:
+            self._plan_age += 1
+            du[:] = 0.0
+            if self._plan_age < N:
+                kind = "shifted"
+                k = self._plan_age * 3
+                du[: nf - k] = self._plan[k:]
+            else:
+                kind = "lqr"
+                np.dot(self._K_unc, z, out=du[:3])
+                if traj:
+                    du[:3] += self._Hinv0 @ self._fref
+            self.fallback_count += 1
+
+        u = self._u_out
+        np.add(up, du[:3], out=u)
+        if kind != "none":
+            self.project_input(u)
+            if not np.isfinite(u).all():
+                kind = "hold"
+                u[:] = up if np.isfinite(up).all() else (0.0, 0.0, self.mass * self.g)
+            du[:3] = u - up
+
+        # Predictions for the plan applied.
+        pred = (self._Py @ z[:15] + self._Gy @ du).reshape(N, 6)
+        inputs = (self._S @ du).reshape(N, 3) + up
+
+        # Remember for the next step.
+        self._t_prev = float(t)
+        self._x_prev[:] = x
+        u_star = u.copy()
+        self._u_prev[:] = u
+        info = LMPCInfo(
+            solve_time_s=time.perf_counter() - t0,
+            qp_time_s=qp_time,
+            status=status,
+            fallback=kind != "none",
+            fallback_kind=kind,
+            fallback_count=self.fallback_count,
+            iterations=iterations,
+            predicted=pred,
+            inputs=inputs,
+        )
+        return u_star, info
