@@ -112,7 +112,8 @@ class Allocator:
         r = self.P[:, 1:3] @ w[1:3]  # roll/pitch part
         y = self.P[:, 3] * w[3]  # yaw part
         # 1. largest alpha with a feasible collective: for all i, j
-        #    (lo - alpha r_i) / u_i <= (hi - alpha r_j) / u_j  <=>  alpha (r_j/u_j - r_i/u_i) <= hi/u_j - lo/u_i.
+        #    (lo - alpha r_i) / u_i <= (hi - alpha r_j) / u_j
+        #    <=>  alpha (r_j/u_j - r_i/u_i) <= hi/u_j - lo/u_i.
         ru = r / u
         coef = ru[None, :] - ru[:, None]  # [i, j]
         rhs = hi / u[None, :] - lo / u[:, None]

@@ -143,13 +143,15 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors") -> str:
     if mode == "wrench":
         gears = ["0 0 1 0 0 0", "0 0 0 1 0 0", "0 0 0 0 1 0", "0 0 0 0 0 1"]
         thrust_act = [
-            f'<general name="{name}" site="origin" gear="{g}"/>' for name, g in zip(WRENCH_ACTUATORS, gears)
+            f'<general name="{name}" site="origin" gear="{g}"/>'
+            for name, g in zip(WRENCH_ACTUATORS, gears, strict=True)
         ]
     else:
         tau = rk4_lag_time_constant(rot.time_constant, physics_dt) if rot.time_constant > 0 else 0.0
         dyn = f'dyntype="filter" dynprm="{tau!r}"' if rot.time_constant > 0 else ""
+        yaw = [float(s * rot.yaw_coefficient) for s in spins]
         thrust_act = [
-            f'<general name="rotor{i}" site="rotor{i}" gear="0 0 1 0 0 {float(spins[i] * rot.yaw_coefficient)!r}" '
+            f'<general name="rotor{i}" site="rotor{i}" gear="0 0 1 0 0 {yaw[i]!r}" '
             f'{dyn} ctrlrange="{rot.thrust_min!r} {rot.thrust_max!r}"/>'
             for i in range(rot.count)
         ]

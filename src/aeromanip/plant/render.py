@@ -44,7 +44,7 @@ class OffscreenRenderer:
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
 
     def render(self, data: mujoco.MjData, camera: str | int | None, width: int, height: int) -> np.ndarray:
-        """RGB image (height, width, 3) uint8 of ``data`` seen from ``camera`` (name, id, or None: free camera)."""
+        """RGB image (height, width, 3) uint8 of ``data`` from ``camera`` (name, id, or None: free camera)."""
         key = (int(width), int(height))
         r = self._renderers.get(key)
         if r is None:
