@@ -105,6 +105,7 @@ class Plant:
             for name in ("body_mass", "body_ipos", "body_iquat", "body_inertia", "actuator_gear", "geom_rgba")
         }
         self._thrust_scale = np.ones(self.n_rotors)
+        self._model_changed = False
         self.noise = SensorNoise(cfg.sim)
         self._gust: GustModel | None = None
         self._gust_every = 0
@@ -143,8 +144,11 @@ class Plant:
         """
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        for name, value in self._pristine.items():
-            getattr(m, name)[:] = value
+        if self._model_changed:  # undo a grasp / rotor failure of the previous run
+            for name, value in self._pristine.items():
+                getattr(m, name)[:] = value
+            mujoco.mj_setConst(m, self._scratch)
+            self._model_changed = False
         self._thrust_scale[:] = 1.0
         write_state(d.qpos, d.qvel, state)
         hover = self.options.initial_thrust == "hover"
@@ -308,11 +312,13 @@ class Plant:
         # Derived constants (subtree masses, ...) follow; the scratch data keeps the live state untouched.
         mujoco.mj_setConst(m, self._scratch)
         m.geom_rgba[self._payload_geom, 3] = 1.0
+        self._model_changed = True
 
     def _fail_rotor(self, failure: RotorFailure) -> None:
         if self.mode != "rotors":
             return  # no rotors in wrench mode
         i = failure.rotor
+        self._model_changed = True
         self._thrust_scale[i] *= 1.0 - failure.fraction
         self.model.actuator_gear[self.n_joints + i] = (
             self._pristine["actuator_gear"][self.n_joints + i] * (self._thrust_scale[i])
