@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from aeromanip import Inputs, State, load_config
-from aeromanip.plant import Plant, RotorCommand
+from aeromanip.plant import Plant, PlantOptions, RotorCommand
 from aeromanip.plant.mjcf import INTEGRATOR, rk4_lag_time_constant
 from aeromanip.rotations import euler_to_matrix
 
@@ -151,12 +151,14 @@ def test_model_options_leave_only_rigid_body_physics():
         )
 
 
-@pytest.mark.parametrize("tau", [0.02, 0.005, 0.1])
-def test_rk4_lag_is_the_exact_discretisation(tau):
+@pytest.mark.parametrize(
+    ("tau", "integrator"), [(0.02, "RK4"), (0.005, "RK4"), (0.1, "RK4"), (0.02, "implicitfast")]
+)
+def test_motor_lag_is_the_exact_discretisation(tau, integrator):
     """A step of the thrust command: the actual thrust equals u (1 - exp(-t/tau)) at every physics step.
     Tolerance 1e-12 N (round-off; an unmatched RK4 filter is off by ~1e-7 relative, filterexact by 5 %)."""
     cfg = load_config("paper", {"uam": {"uav": {"rotors": {"time_constant": tau}}}})
-    plant = Plant(cfg, mode="rotors")
+    plant = Plant(cfg, PlantOptions(integrator=integrator), mode="rotors")
     plant.reset(State.hover(3), seed=0, thrusts=np.zeros(6))
     cmd = RotorCommand(thrusts=np.full(6, 10.0), tau_arm=np.zeros(3))
     for k in range(1, 101):

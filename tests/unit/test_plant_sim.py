@@ -42,16 +42,18 @@ def hover_inputs(n: int = 3) -> Inputs:
     return Inputs(M_TOT * G, np.zeros(3), np.zeros(n))
 
 
-def test_hover_stays_put_for_10_s():
+@pytest.mark.parametrize("integrator", ["RK4", "implicitfast"])
+def test_hover_stays_put_for_10_s(integrator):
     """Rotor mode, hover allocation of f_z = m_total g, arm hanging at rest, 400 control periods of 25 ms.
     Expected: the initial state (exact equilibrium of the rigid-body model); tolerance 1e-6 m, 1e-6 rad."""
-    plant = Plant(CFG, mode="rotors")
+    plant = Plant(CFG, PlantOptions(integrator=integrator), mode="rotors")
     s0 = State.hover(3, pos=np.array([0.3, -0.2, 1.0]))
     plant.reset(s0, seed=0)
     u = hover_inputs()
     for _ in range(400):
         plant.step(u, 0.025)
     s = plant.state()
+    print(f"{integrator}: hover drift after 10 s {np.max(np.abs(s.pos - s0.pos)):.1e} m")
     assert plant.time == pytest.approx(10.0, abs=1e-12)
     assert np.max(np.abs(s.pos - s0.pos)) <= 1e-6
     assert np.max(np.abs(np.r_[s.euler, s.q])) <= 1e-6

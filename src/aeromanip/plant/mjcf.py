@@ -29,13 +29,15 @@ import numpy as np
 
 from aeromanip.params import UAMParams
 
-__all__ = ["build_mjcf", "rk4_lag_time_constant", "INTEGRATOR", "WRENCH_ACTUATORS"]
+__all__ = ["build_mjcf", "rk4_lag_time_constant", "INTEGRATOR", "INTEGRATORS", "WRENCH_ACTUATORS"]
 
-#: MuJoCo integrator used by the plant. RK4 (4th order, 4 force evaluations per step) rather than
+#: Default MuJoCo integrator of the plant. RK4 (4th order, 4 force evaluations per step) rather than
 #: implicitfast (semi-implicit Euler, 1st order): with no damping and no stiff terms there is nothing for
-#: an implicit method to stabilise, and RK4 tracks the continuous rigid-body dynamics of the model to
-#: ~1e-12 per step instead of O(dt^2). See docs/plant.md for the motor-lag consequence.
+#: an implicit method to stabilise, and RK4 tracks the continuous rigid-body dynamics (measured: 2e-12 m
+#: after 2 s of manoeuvring at 1 kHz, against 2.4e-3 m for implicitfast). implicitfast stays available
+#: (``PlantOptions.integrator``) for speed (about 2.5x faster per step).
 INTEGRATOR = "RK4"
+INTEGRATORS = ("RK4", "implicitfast")
 
 #: Names of the body-wrench actuators of ``mode="wrench"`` (in body axes, at the body origin).
 WRENCH_ACTUATORS = ("f_z", "tau_x", "tau_y", "tau_z")
@@ -89,7 +91,7 @@ def _link_geom(tip: np.ndarray, radius: float, rgba: str) -> str:
     return f'<geom type="capsule" fromto="0 0 0 {_v(tip)}" size="{radius}" rgba="{rgba}"/>'
 
 
-def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors") -> str:
+def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors", integrator: str = INTEGRATOR) -> str:
     """MJCF text of the UAM.
 
     Parameters
@@ -98,11 +100,15 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors") -> str:
     physics_dt : MuJoCo time step, s.
     mode : ``"rotors"`` (per-rotor thrust actuators with lag and limits) or ``"wrench"`` (the body
         wrench (f_z, tau) applied exactly at the body origin, unlimited, no lag).
+    integrator : ``"RK4"`` (default) or ``"implicitfast"``. The motor lag is the exact discretisation
+        under both: ``filter`` with :func:`rk4_lag_time_constant` under RK4, ``filterexact`` otherwise.
 
     Returns
     -------
     str : the MJCF document.
     """
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator: expected one of {INTEGRATORS}, got {integrator!r}")
     if mode not in ("rotors", "wrench"):
         raise ValueError(f"mode: expected 'rotors' or 'wrench', got {mode!r}")
     rot = uam.uav.rotors
@@ -147,8 +153,11 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors") -> str:
             for name, g in zip(WRENCH_ACTUATORS, gears, strict=True)
         ]
     else:
-        tau = rk4_lag_time_constant(rot.time_constant, physics_dt) if rot.time_constant > 0 else 0.0
-        dyn = f'dyntype="filter" dynprm="{tau!r}"' if rot.time_constant > 0 else ""
+        dyn = ""
+        if rot.time_constant > 0 and integrator == "RK4":
+            dyn = f'dyntype="filter" dynprm="{rk4_lag_time_constant(rot.time_constant, physics_dt)!r}"'
+        elif rot.time_constant > 0:
+            dyn = f'dyntype="filterexact" dynprm="{rot.time_constant!r}"'  # exact under Euler-type steps
         yaw = [float(s * rot.yaw_coefficient) for s in spins]
         thrust_act = [
             f'<general name="rotor{i}" site="rotor{i}" gear="0 0 1 0 0 {yaw[i]!r}" '
@@ -164,7 +173,7 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors") -> str:
     return f"""<mujoco model="uam">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true" boundmass="0" boundinertia="0"
             balanceinertia="false" alignfree="false"/>
-  <option timestep="{physics_dt!r}" integrator="{INTEGRATOR}" gravity="0 0 {-uam.gravity!r}"
+  <option timestep="{physics_dt!r}" integrator="{integrator}" gravity="0 0 {-uam.gravity!r}"
           density="0" viscosity="0" wind="0 0 0" magnetic="0 0 0">
     <flag contact="disable" constraint="disable" equality="disable" frictionloss="disable" limit="disable"
           spring="disable" damper="disable" gravity="enable"/>

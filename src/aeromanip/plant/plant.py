@@ -59,7 +59,7 @@ class _EventQueue:
 
 
 class Plant:
-    """Simulated UAM (MuJoCo, RK4, ``cfg.sim.physics_dt``).
+    """Simulated UAM (MuJoCo, RK4 by default, step ``cfg.sim.physics_dt``).
 
     Parameters
     ----------
@@ -81,7 +81,7 @@ class Plant:
         self.dt = cfg.sim.physics_dt
         uam = cfg.uam
         self.n_joints = uam.n_joints
-        self.xml = build_mjcf(uam, self.dt, self.mode)
+        self.xml = build_mjcf(uam, self.dt, self.mode, self.options.integrator)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self._scratch = mujoco.MjData(self.model)  # for forward_dynamics and mj_setConst

@@ -1,0 +1,86 @@
+"""Benchmark of the MuJoCo plant (paper config: hexarotor, 3-link arm, RK4 at 1 kHz).
+
+Prints JSON:
+  physics_step_us            one 1 kHz physics step in rotor mode (6 rotors with motor lag, 3 joint
+                             motors), stepped inside MuJoCo (how Plant.step runs a control period)
+  physics_step_wrench_us     the same in wrench mode (no rotors, no lag)
+  physics_step_implicitfast_us  rotor mode with PlantOptions(integrator="implicitfast")
+  control_period_us          one 25-step (40 Hz) control period: command write (allocation), 25 physics
+                             steps, measurement read (State), as a closed loop calls it
+  control_period_per_step_us control_period_us / 25
+  python_step_1ms_us         Plant.step(command, 1 ms) called once per physics step (Python per step)
+Each figure is the median of ``--repeats`` repeats. Usage: python benchmarks/bench_plant.py [--repeats 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+
+import mujoco
+import numpy as np
+
+from aeromanip import Inputs, State, load_config
+from aeromanip.plant import Plant, PlantOptions
+
+
+def _median_us(fn, n_inner: int, repeats: int, per: int = 1) -> float:
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(n_inner)
+        samples.append((time.perf_counter() - t0) / (n_inner * per) * 1e6)
+    return statistics.median(samples)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args()
+    cfg = load_config("paper")
+    u = Inputs(cfg.uam.m_total * cfg.uam.gravity, np.array([0.02, -0.01, 0.005]), np.array([0.1, -0.1, 0.05]))
+    s0 = State.hover(cfg.uam.n_joints, pos=np.array([0.0, 0.0, 1.0]))
+
+    out: dict[str, object] = {}
+    variants = {
+        "physics_step_us": ("rotors", "RK4"),
+        "physics_step_wrench_us": ("wrench", "RK4"),
+        "physics_step_implicitfast_us": ("rotors", "implicitfast"),
+    }
+    for key, (mode, integrator) in variants.items():
+        plant = Plant(cfg, PlantOptions(integrator=integrator), mode=mode)
+        plant.reset(s0, seed=0)
+        plant.step(u, 0.1)  # warm up; commands held afterwards
+        out[key] = _median_us(lambda n, p=plant: p._advance(n), 2000, args.repeats)
+
+    plant = Plant(cfg, mode="rotors")
+    plant.reset(s0, seed=0)
+
+    def periods(n: int) -> None:
+        for _ in range(n):
+            plant.step(u, 0.025)  # command write, 25 physics steps, measurement (State) read
+
+    plant.reset(s0, seed=0)
+    out["control_period_us"] = _median_us(periods, 200, args.repeats)
+    out["control_period_per_step_us"] = out["control_period_us"] / 25
+
+    def single_steps(n: int) -> None:
+        for _ in range(n):
+            plant.step(u, 0.001)
+
+    plant.reset(s0, seed=0)
+    out["python_step_1ms_us"] = _median_us(single_steps, 1000, args.repeats)
+    out["target_physics_step_us"] = 10.0
+    out["integrator"] = "RK4"
+    out["physics_dt_s"] = cfg.sim.physics_dt
+    out["repeats"] = args.repeats
+    out["mujoco"] = mujoco.__version__
+    out["machine"] = platform.processor() or platform.machine()
+    print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
