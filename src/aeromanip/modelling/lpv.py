@@ -1,0 +1,66 @@
+"""LPV forms of the UAV's rotational dynamics (eqs. 22-25) and of the arm (eqs. 39-42).
+
+Both are discrete (explicit Euler with the controller's dt, as eqs. 24 and 41 print them) and affine
+in their parameters, each parameter scaling a single matrix entry:
+
+- attitude: x = ω, u = τ + τ̄, A = I + dt P1(ρ), B = dt P2(ρ), with P1 of eq. (25) built from the total
+  gyroscopic/reaction coefficients and P2 = (I_t - M_d)^-1; ϑ = [vec(P1), vec(P2)] (18 entries).
+- arm: x = [q, dq], u = τ_arm - T, A = [[I, dt I], [dt P2, I + dt P1]], B = [[0], [dt P3]] with
+  P1 = -M⁻¹C (multiplies dq), P2 = -M⁻¹Q (multiplies q), P3 = M⁻¹; φ = [vec(P2), vec(P1), vec(P3)].
+  DESIGN.md §4: the printed text assigns -M⁻¹C and -M⁻¹Q the other way round; the block that
+  multiplies q must be -M⁻¹Q. The input is τ - T since G = Q q + T sits on the left of eq. (8).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aeromanip.modelling.model import ArmTerms, ReactionTerms
+
+__all__ = ["AttitudeLPV", "ArmLPV", "attitude_lpv", "arm_lpv"]
+
+
+@dataclass(frozen=True)
+class AttitudeLPV:
+    """Discrete attitude LPV model (24): ω⁺ = A ω + B (τ + τ̄). ``theta`` (18,) = [vec P1, vec P2]."""
+
+    A: np.ndarray
+    B: np.ndarray
+    theta: np.ndarray
+    tau_bar: np.ndarray
+
+
+@dataclass(frozen=True)
+class ArmLPV:
+    """Discrete arm LPV model (41): x⁺ = A x + B (τ_arm - T), x = [q, dq]. ``phi`` (3 n²,)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    phi: np.ndarray
+    T: np.ndarray
+
+
+def attitude_lpv(
+    omega: np.ndarray, r: ReactionTerms, inertia: np.ndarray, uav_M_c: np.ndarray, uav_M_s: np.ndarray,
+    dt: float,
+) -> AttitudeLPV:
+    """Eqs. (24)-(25) at the scheduling point (ω = ρ1..3 and the arm terms in ``r``)."""
+    p, q, rr = omega
+    P2 = np.linalg.inv(np.diag(inertia) - r.M_d)
+    P1 = P2 @ ((uav_M_c + r.M_c) * np.array([q, rr, p]) + (uav_M_s + r.M_s) * np.array([p, q, rr]) + r.M_l)
+    I3 = np.eye(3)
+    return AttitudeLPV(A=I3 + dt * P1, B=dt * P2, theta=np.concatenate([P1.ravel(), P2.ravel()]),
+                       tau_bar=r.tau_bar)
+
+
+def arm_lpv(a: ArmTerms, dt: float) -> ArmLPV:
+    """Eqs. (41)-(42) from the arm terms at the scheduling point."""
+    n = a.M.shape[0]
+    Minv = np.linalg.inv(a.M)
+    P1, P2, P3 = -Minv @ a.C, -Minv @ a.Q, Minv
+    I = np.eye(n)
+    A = np.block([[I, dt * I], [dt * P2, I + dt * P1]])
+    B = np.vstack([np.zeros((n, n)), dt * P3])
+    return ArmLPV(A=A, B=B, phi=np.concatenate([P2.ravel(), P1.ravel(), P3.ravel()]), T=a.T)

@@ -1,0 +1,162 @@
+"""Numeric model of the UAM: forward dynamics, reaction decomposition and arm terms.
+
+Wraps the generated functions of :mod:`aeromanip.modelling.derivation` behind named types.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from aeromanip.modelling import codegen, derivation, newton_euler
+from aeromanip.params import UAMParams
+from aeromanip.rotations import euler_to_matrix
+from aeromanip.types import Accelerations, Inputs, State
+
+__all__ = ["UAMModel", "ReactionTerms", "ArmTerms"]
+
+_FUNCTIONS = (
+    "reaction_torque_terms",
+    "reaction_force_terms",
+    "reaction_wrench",
+    "uav_terms",
+    "arm_terms",
+    "floating_terms",
+)
+
+
+@dataclass(frozen=True)
+class ReactionTerms:
+    """Decomposed arm reaction on the UAV, body frame, eqs. (10)-(11).
+
+    tau_rea = M_d dω + M_c [pq, qr, pr] + M_s [p², q², r²] + M_l ω + tau_bar   (N·m)
+    f_rea = M_f f_z + f_bar                                                   (N)
+
+    M_d (3, 3) kg·m²; M_c, M_s (3, 3) kg·m²; M_l (3, 3) kg·m²/s; tau_bar (3,) N·m; M_f (3,); f_bar (3,) N.
+    """
+
+    M_d: np.ndarray
+    M_c: np.ndarray
+    M_s: np.ndarray
+    M_l: np.ndarray
+    tau_bar: np.ndarray
+    M_f: np.ndarray
+    f_bar: np.ndarray
+
+    def torque(self, omega: np.ndarray, domega: np.ndarray) -> np.ndarray:
+        """Rebuild tau_rea (3,) from the decomposition, eq. (10)."""
+        p, q, r = omega
+        return (self.M_d @ domega + self.M_c @ np.array([p * q, q * r, p * r])
+                + self.M_s @ (omega * omega) + self.M_l @ omega + self.tau_bar)
+
+    def force(self, f_z: float) -> np.ndarray:
+        """Rebuild f_rea (3,) from the decomposition, eq. (11)."""
+        return self.M_f * f_z + self.f_bar
+
+
+@dataclass(frozen=True)
+class ArmTerms:
+    """Arm dynamics on the moving base, eqs. (8) and (39): M ddq + C dq + G = tau_arm, G = Q q + T.
+
+    M, C, Q : (n, n); G, T : (n,). Units of joint torque (N·m) per rad, rad/s, rad/s².
+    """
+
+    M: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+    Q: np.ndarray
+    T: np.ndarray
+
+
+class UAMModel:
+    """The decoupled UAM model of the paper, derived symbolically once and cached on disk.
+
+    Parameters
+    ----------
+    uam : the UAM parameters.
+    coupling : ``"exact"`` (floating-base dynamics, algebraic loop solved) or ``"paper"`` (base
+        acceleration [0, 0, f_z / m_total] in the recursion, as printed). See DESIGN.md §3.
+    """
+
+    def __init__(self, uam: UAMParams, coupling: str = "exact"):
+        if coupling not in derivation.COUPLINGS:
+            raise ValueError(f"coupling: expected one of {derivation.COUPLINGS}, got {coupling!r}")
+        self.uam = uam
+        self.coupling = coupling
+        self.n = uam.arm.n
+        key = f"{uam.structure_hash()}_{coupling}_{_FINGERPRINT}"
+        self._fn = codegen.load_or_generate(key, lambda: derivation.derive(uam, coupling), _FUNCTIONS)
+        self._I = np.asarray(uam.uav.inertia)
+        Uc, Us = self._unpack(self._fn["uav_terms"]([0.0]), (3, 3), (3, 3))
+        self.uav_M_c, self.uav_M_s = Uc, Us
+        self._e3 = np.array([0.0, 0.0, 1.0])
+
+    # ------------------------------------------------------------------------------------------
+    @staticmethod
+    def _unpack(values: list[float], *shapes: tuple[int, ...]) -> list[np.ndarray]:
+        flat = np.asarray(values, dtype=float)
+        out, k = [], 0
+        for shp in shapes:
+            size = int(np.prod(shp))
+            out.append(flat[k : k + size].reshape(shp))
+            k += size
+        return out
+
+    def forward_dynamics(self, s: State, u: Inputs) -> Accelerations:
+        """Accelerations of the UAM under ``u`` at ``s``.
+
+        In ``exact`` mode this is the full floating-base dynamics; in ``paper`` mode it is the paper's
+        model: (12b) with the paper's reaction terms, the arm (9) with v_dot_0 = [0, 0, f_z/m_total], and
+        (12a) with m = m_uav.
+        """
+        n = self.n
+        vals = self._fn["floating_terms"](s.q, s.dq, s.omega, [u.f_z])
+        M, bias = self._unpack(vals, (3 + n, 3 + n), (3 + n,))
+        rhs = np.concatenate([u.tau, u.tau_arm]) - bias
+        sol = np.linalg.solve(M, rhs)
+        domega, ddq = sol[:3], sol[3:]
+        f_rea = np.asarray(self._fn["reaction_wrench"](s.q, s.dq, ddq, s.omega, domega, [u.f_z])[:3])
+        R = euler_to_matrix(s.euler)
+        acc = R @ (u.f_z * self._e3 + f_rea) / self.uam.m_uav - self.uam.gravity * self._e3
+        return Accelerations(acc=acc, domega=domega, ddq=ddq)
+
+    def reaction(self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float) -> ReactionTerms:
+        """Decomposition (10)-(11) of the arm's reaction at ``s`` with joint and body accelerations."""
+        Md, Mc, Ms, Ml, tb = self._unpack(
+            self._fn["reaction_torque_terms"](s.q, s.dq, ddq, [f_z]), (3, 3), (3, 3), (3, 3), (3, 3), (3,)
+        )
+        Mf, fb = self._unpack(self._fn["reaction_force_terms"](s.q, s.dq, ddq, s.omega, domega), (3,), (3,))
+        return ReactionTerms(M_d=Md, M_c=Mc, M_s=Ms, M_l=Ml, tau_bar=tb, M_f=Mf, f_bar=fb)
+
+    def reaction_wrench(
+        self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Recursive Newton-Euler reaction (f_rea (3,) N, tau_rea (3,) N·m), body frame, undecomposed."""
+        v = np.asarray(self._fn["reaction_wrench"](s.q, s.dq, ddq, s.omega, domega, [f_z]))
+        return v[:3], v[3:]
+
+    def arm_terms(self, s: State, domega: np.ndarray, f_z: float) -> ArmTerms:
+        """M, C, G, Q, T of eqs. (8) and (39) at ``s`` (ω from ``s``, ω̇ and f_z given)."""
+        n = self.n
+        M, C, G, Q, T = self._unpack(
+            self._fn["arm_terms"](s.q, s.dq, s.omega, domega, [f_z]), (n, n), (n, n), (n,), (n, n), (n,)
+        )
+        return ArmTerms(M=M, C=C, G=G, Q=Q, T=T)
+
+    def rotational_acceleration(self, s: State, tau: np.ndarray, r: ReactionTerms) -> np.ndarray:
+        """ω̇ of the modified UAV model (12b) with the decomposed reaction ``r``. Returns (3,) rad/s²."""
+        p, q, rr = s.omega
+        I = np.diag(self._I)
+        rhs = ((self.uav_M_c + r.M_c) @ np.array([p * q, q * rr, p * rr])
+               + (self.uav_M_s + r.M_s) @ (s.omega * s.omega) + r.M_l @ s.omega + tau + r.tau_bar)
+        return np.linalg.solve(I - r.M_d, rhs)
+
+    def translational_acceleration(self, s: State, f_z: float, r: ReactionTerms) -> np.ndarray:
+        """ζ̈ of the modified UAV model (12a), m = m_uav. Returns (3,) m/s²."""
+        F = f_z * self._e3 + r.force(f_z)
+        return euler_to_matrix(s.euler) @ F / self.uam.m_uav - self.uam.gravity * self._e3
+
+
+_FINGERPRINT = codegen.source_fingerprint(newton_euler, derivation, sys.modules[codegen.__name__])
