@@ -103,6 +103,16 @@ def test_step_duration_is_rounded_to_physics_steps():
     assert plant.time == pytest.approx(0.026)
 
 
+def test_bad_commands_are_refused_clearly():
+    plant = Plant(CFG)
+    with pytest.raises(ValueError, match="tau_arm: expected 3"):
+        plant.step(Inputs(1.0, np.zeros(3), np.zeros(2)))
+    with pytest.raises(ValueError, match="wrench mode"):
+        Plant(CFG, mode="wrench").step(RotorCommand([1.0] * 6, [0.0] * 3))
+    with pytest.raises(TypeError, match="Inputs or RotorCommand"):
+        plant.step(np.zeros(9))
+
+
 def test_joint_torques_are_clipped():
     plant = Plant(CFG)
     plant.reset(State.hover(3))

@@ -32,6 +32,12 @@ class RotorCommand:
     thrusts: np.ndarray
     tau_arm: np.ndarray
 
+    def __post_init__(self) -> None:
+        for name in ("thrusts", "tau_arm"):
+            a = np.array(getattr(self, name), dtype=float).reshape(-1)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
 
 class _EventQueue:
     """Callbacks due at physics-step indices; ``next_step`` is the index of the earliest one."""
@@ -229,6 +235,10 @@ class Plant:
             self.last_allocation = None
         else:
             raise TypeError(f"command: expected Inputs or RotorCommand, got {type(command).__name__}")
+        if command.tau_arm.shape != self._tau_lim.shape:
+            raise ValueError(
+                f"tau_arm: expected {self.n_joints} joint torques, got {command.tau_arm.shape[0]}"
+            )
         np.clip(command.tau_arm, -self._tau_lim, self._tau_lim, out=ctrl_arm)
 
     # ------------------------------------------------------------------------------------------
