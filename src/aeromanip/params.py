@@ -30,6 +30,7 @@ __all__ = [
     "TranslationMPCParams",
     "TubeMPCParams",
     "ControllerParams",
+    "GeometricParams",
     "SimParams",
     "Config",
 ]
@@ -424,22 +425,64 @@ class TubeMPCParams:
 
 
 @dataclass(frozen=True)
+class GeometricParams:
+    """Gains of the ``geometric`` baseline (SE(3) attitude controller, computed-torque PD arm).
+
+    All gains are normalised by the inertia they act on, so they read as closed-loop poles:
+    attitude ``τ = J(-k_R e_R - k_ω e_ω) + ...`` and arm ``τ_arm = M(q̈_r + K_d ė + K_p e) + C q̇ + G``.
+
+    k_R : (3,) attitude stiffness per unit inertia, 1/s² (roll, pitch, yaw).
+    k_omega : (3,) body-rate damping per unit inertia, 1/s.
+    arm_kp : (n_l,) joint stiffness, 1/s².  arm_kd : (n_l,) joint damping, 1/s.
+    """
+
+    k_R: np.ndarray = field(default_factory=lambda: _ro([20.0, 20.0, 20.0]))
+    k_omega: np.ndarray = field(default_factory=lambda: _ro([12.0, 12.0, 12.0]))
+    arm_kp: np.ndarray = field(default_factory=lambda: _ro([64.0, 64.0, 64.0]))
+    arm_kd: np.ndarray = field(default_factory=lambda: _ro([16.0, 16.0, 16.0]))
+
+    @classmethod
+    def default(cls, n_joints: int) -> GeometricParams:
+        """The default gains for an arm of ``n_joints`` joints."""
+        return cls.from_dict({}, "controller.geometric", n_joints)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str, n_joints: int) -> GeometricParams:
+        d = _table(d, path)
+        _reject_unknown(d, {"k_R", "k_omega", "arm_kp", "arm_kd"}, path)
+        dflt = cls()
+
+        def read(name: str, n: int, default: Any) -> np.ndarray:
+            # A scalar (same gain on every axis/joint) or one positive gain per axis/joint.
+            return _diag(d.get(name, default), f"{path}.{name}", n)
+
+        return cls(
+            k_R=read("k_R", 3, list(dflt.k_R)),
+            k_omega=read("k_omega", 3, list(dflt.k_omega)),
+            arm_kp=read("arm_kp", n_joints, float(dflt.arm_kp[0])),
+            arm_kd=read("arm_kd", n_joints, float(dflt.arm_kd[0])),
+        )
+
+
+@dataclass(frozen=True)
 class ControllerParams:
     """All controllers of the cascade (Algorithm 1).
 
     attitude_gain : K_η of the attitude-error feedback ω_r = T(η)(η̇_r + K_η (η_r − η)), 1/s
         (DESIGN.md §4: the printed scheme tracks body rates only and drifts).
+    geometric : gains of the ``geometric`` baseline (``[controller.geometric]``); None: the defaults.
     """
 
     translation: TranslationMPCParams = field(default_factory=TranslationMPCParams)
     attitude: TubeMPCParams = field(default_factory=TubeMPCParams)
     arm: TubeMPCParams | None = None
     attitude_gain: float = 6.0
+    geometric: GeometricParams | None = None
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, n_joints: int) -> ControllerParams:
         d = _table(d, path)
-        _reject_unknown(d, {"translation", "attitude", "arm", "attitude_gain"}, path)
+        _reject_unknown(d, {"translation", "attitude", "arm", "attitude_gain", "geometric"}, path)
         n_arm = 2 * n_joints
         arm_default = {
             "horizon": 5,
@@ -455,12 +498,15 @@ class ControllerParams:
             attitude=TubeMPCParams.from_dict(d.get("attitude", {}), f"{path}.attitude", 3, 3),
             arm=TubeMPCParams.from_dict(arm_raw, f"{path}.arm", n_arm, n_joints),
             attitude_gain=_number(d.get("attitude_gain", 6.0), f"{path}.attitude_gain", positive=True, unit="1/s"),
+            geometric=GeometricParams.from_dict(d.get("geometric", {}), f"{path}.geometric", n_joints),
         )
 
 
 @dataclass(frozen=True)
 class SimParams:
-    """Simulation settings: physics step, s; plant mode ("rotors" or "wrench"); sensor noise std devs."""
+    """Simulation settings: physics step, s; plant mode ("rotors" or "wrench"); sensor noise std devs;
+    ``integrator``: the plant's MuJoCo integrator, "RK4" (default) or "implicitfast" (first order, ~3x faster;
+    for large sweeps where speed matters more than integration accuracy)."""
 
     physics_dt: float = 0.001
     mode: str = "rotors"
@@ -470,6 +516,7 @@ class SimParams:
     noise_omega: float = 0.0
     noise_q: float = 0.0
     noise_dq: float = 0.0
+    integrator: str = "RK4"
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> SimParams:
@@ -483,6 +530,13 @@ class SimParams:
             return str(x)
 
         spec["mode"] = mode
+
+        def integrator(x: Any, p: str) -> str:
+            if x not in ("RK4", "implicitfast"):
+                raise ConfigError(p, "'RK4' or 'implicitfast'", x)
+            return str(x)
+
+        spec["integrator"] = integrator
         return cls(**_simple_fields(cls, d, path, spec))
 
 

@@ -1,0 +1,184 @@
+"""The ``geometric`` baseline: a practitioner's controller for the same cascade.
+
+* Outer loop: the project's LMPC (13)-(18) and attitude reference (19)-(21), with the reaction-force
+  terms ``M_f, f̄`` of eq. (11) from the model at the measured state (:class:`ModelReactionForce`).
+* Attitude: a Lee-style geometric controller on SO(3) (Lee, Leok, McClamroch, CDC 2010)::
+
+      e_R = ½ vee(R_dᵀ R − Rᵀ R_d),     e_ω = ω − ω_r,
+      τ = J(−k_R e_R − k_ω e_ω) + ω × Jω − J(ω × ω_r − ω̇_r) − τ_rea
+
+  ``ω_r`` is the body-rate target of the attitude reference, already expressed in the current body frame
+  (it is T(η) at the measured attitude times the Euler-rate target), so Lee's ``Rᵀ R_d ω_d`` is ``ω_r``
+  itself. ω_r carries the attitude reference's own feedback K_η(η_r − η); the roll/pitch closed loop is
+  then ``s² + k_ω s + (k_R + k_ω K_η)`` per unit inertia (92 rad²/s², i.e. 9.6 rad/s and ζ = 0.63 with
+  the paper config), several times the outer loop's bandwidth and well below the 40 Hz loop's Nyquist
+  rate. Higher gains (k_R = 60, k_ω = 16: 12.5 rad/s) diverge on ``paper-s1``: pitch accelerations the
+  arm's 5 N·m joints cannot follow swing the arm, whose reaction the 40 Hz loop then fights.
+  ``τ_rea`` is the arm's reaction torque on the UAV from recursive Newton-Euler at the measured state
+  with the backward-difference accelerations and the current thrust (``model.reaction_wrench``).
+  τ is clipped per axis to what the rotor layout can produce about the mid-range thrust.
+* Arm: computed-torque PD on the moving base, ``τ_arm = M(q̈_r + K_d ė + K_p e) + C q̇ + G``, e = q_r − q,
+  with M, C, G of eq. (8) from ``model.arm_terms`` at the measured ω and the current f_z, with ω̇ = 0
+  (see :class:`ComputedTorqueArm`), clipped to each joint's torque limit.
+* The attitude reference's ``M_f, f̄`` are the quasi-static ones (ω̇ = q̈ = 0 in eq. 11, see
+  :class:`~aeromanip.controllers.base.ModelReactionForce`); the attitude controller's τ_rea uses the
+  measured accelerations, as the practitioner's RNE feedforward does.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from aeromanip.controllers.base import (
+    AttitudeTarget,
+    CouplingSignals,
+    LoopInfo,
+    ModelReactionForce,
+    OuterLoop,
+    Reference,
+)
+from aeromanip.controllers.cascade import Cascade
+from aeromanip.params import Config, GeometricParams, RotorParams
+from aeromanip.rotations import euler_to_matrix
+from aeromanip.types import State
+
+__all__ = ["GeometricAttitude", "ComputedTorqueArm", "torque_limits", "make_geometric"]
+
+
+def torque_limits(rotors: RotorParams) -> np.ndarray:
+    """(3,) body-torque bounds of a rotor layout, N·m.
+
+    The largest torque about each axis reachable with every rotor centred in its thrust range and moved by
+    at most half of it: ``½ (T_max − T_min) Σ_i |a_i|`` with a_i = (y_i, −x_i, s_i k_m) the rotor's torque per
+    newton. Larger commands are not reachable at a mid-range collective; the allocator saturates what remains.
+    """
+    P = rotors.positions
+    per_newton = np.abs(np.column_stack([P[:, 1], -P[:, 0], rotors.spins * rotors.yaw_coefficient]))
+    return 0.5 * (rotors.thrust_max - rotors.thrust_min) * per_newton.sum(axis=0)
+
+
+def _vee_antisym(M: np.ndarray) -> np.ndarray:
+    """vee(½(M − Mᵀ)) of a 3×3 matrix, (3,)."""
+    return 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+
+
+class GeometricAttitude:
+    """Lee-style SO(3) attitude controller with RNE reaction-torque compensation (module docstring).
+
+    Parameters
+    ----------
+    model : the UAM model (``reaction_wrench``).
+    cfg : configuration (inertia, rotors, ``controller.attitude.dt``).
+    gains : ``k_R`` (3,) 1/s², ``k_omega`` (3,) 1/s; default ``cfg.controller.geometric``.
+    """
+
+    def __init__(self, model: Any, cfg: Config, gains: GeometricParams | None = None):
+        g = gains or cfg.controller.geometric or GeometricParams.default(cfg.uam.n_joints)
+        self.model = model
+        self.dt = float(cfg.controller.attitude.dt)
+        self.J = np.asarray(cfg.uam.uav.inertia, dtype=float)
+        self.kR = self.J * np.asarray(g.k_R)  # N·m/rad
+        self.kw = self.J * np.asarray(g.k_omega)  # N·m·s/rad
+        self.tau_max = torque_limits(cfg.uam.uav.rotors)
+
+    def reset(self) -> None:
+        """Stateless: nothing to forget."""
+
+    def __call__(
+        self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
+    ) -> tuple[np.ndarray, LoopInfo]:
+        t0 = time.perf_counter()
+        R = euler_to_matrix(state.euler)
+        Rd = euler_to_matrix(target.euler)
+        e_R = _vee_antisym(Rd.T @ R)
+        w, wr, J = state.omega, target.omega, self.J
+        e_w = w - wr
+        _, tau_rea = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)
+        tau = (
+            -self.kR * e_R
+            - self.kw * e_w
+            + np.cross(w, J * w)
+            - J * (np.cross(w, wr) - target.domega)
+            - tau_rea
+        )
+        clipped = bool(np.any(np.abs(tau) > self.tau_max))
+        np.clip(tau, -self.tau_max, self.tau_max, out=tau)
+        info = LoopInfo(
+            solve_time_s=time.perf_counter() - t0,
+            status="ok",
+            fallback=False,
+            extra={"e_R": e_R, "tau_rea": tau_rea, "saturated": clipped},
+        )
+        return tau, info
+
+
+class ComputedTorqueArm:
+    """Computed-torque PD joint controller on the moving base (module docstring).
+
+    Parameters
+    ----------
+    model : the UAM model (``arm_terms``).
+    cfg : configuration (joint torque limits, ``controller.arm.dt``).
+    gains : ``arm_kp`` (n,) 1/s², ``arm_kd`` (n,) 1/s; default ``cfg.controller.geometric``.
+    use_domega : evaluate M, C, G with the estimated base angular acceleration (True) or with ω̇ = 0
+        (False, default; see the notes).
+
+    Notes
+    -----
+    Feeding the backward-difference ω̇ into the computed torque closes a loop arm torque -> reaction torque
+    -> ω̇ -> arm torque one period late; with the paper's arm (its inertia about the UAV CoM is comparable to
+    the UAV's, the distal joint's is ~1e-3 of it) that loop is unstable: measured on ``hover``, the run
+    diverges within 5 s with ``use_domega=True`` and tracks with ``use_domega=False``. The base's ω and the
+    thrust f_z (through the base's linear acceleration) are still used.
+    """
+
+    def __init__(
+        self, model: Any, cfg: Config, gains: GeometricParams | None = None, *, use_domega: bool = False
+    ):
+        g = gains or cfg.controller.geometric or GeometricParams.default(cfg.uam.n_joints)
+        self.model = model
+        self.use_domega = use_domega
+        self._zero3 = np.zeros(3)
+        arm = cfg.controller.arm
+        self.dt = float(arm.dt if arm is not None else cfg.controller.attitude.dt)
+        self.kp = np.asarray(g.arm_kp, dtype=float)
+        self.kd = np.asarray(g.arm_kd, dtype=float)
+        self.tau_max = cfg.uam.arm.torque_limits
+
+    def reset(self) -> None:
+        """Stateless: nothing to forget."""
+
+    def __call__(
+        self, t: float, state: State, ref: Reference, sig: CouplingSignals
+    ) -> tuple[np.ndarray, LoopInfo]:
+        t0 = time.perf_counter()
+        a = self.model.arm_terms(state, sig.domega if self.use_domega else self._zero3, sig.f_z)
+        acc = ref.ddq + self.kd * (ref.dq - state.dq) + self.kp * (ref.q - state.q)
+        tau = a.M @ acc + a.C @ state.dq + a.G
+        clipped = bool(np.any(np.abs(tau) > self.tau_max))
+        np.clip(tau, -self.tau_max, self.tau_max, out=tau)
+        info = LoopInfo(
+            solve_time_s=time.perf_counter() - t0, status="ok", fallback=False, extra={"saturated": clipped}
+        )
+        return tau, info
+
+
+def make_geometric(cfg: Config, model: Any | None = None) -> Cascade:
+    """The ``geometric`` controller: LMPC + attitude reference, SO(3) attitude, computed-torque arm.
+
+    Parameters
+    ----------
+    cfg : configuration.  model : a :class:`~aeromanip.modelling.UAMModel` of ``cfg.uam`` (default: built,
+        ``coupling="exact"``, from the on-disk cache).
+    """
+    if model is None:
+        from aeromanip.modelling import UAMModel
+
+        model = UAMModel(cfg.uam)
+    outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False))
+    return Cascade(
+        outer, GeometricAttitude(model, cfg), ComputedTorqueArm(model, cfg), model, cfg, name="geometric"
+    )

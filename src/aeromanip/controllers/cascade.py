@@ -1,0 +1,245 @@
+"""The multi-rate cascade of Algorithm 1: outer loop (20 Hz), then attitude and arm (40 Hz), zero-order hold.
+
+:class:`Cascade` is called by the runner every base control period ``dt`` — the greatest common divisor of
+the loop periods (0.025 s for the paper's 0.05 / 0.025 / 0.025 s). At each call, in the order of
+Algorithm 1:
+
+1. the coupling estimators are updated from the measurement: ω̇ and q̈ by backward differences of the
+   measured ω and q̇ over the last base period;
+2. the outer loop runs when t is on its grid; it fixes f_z and the attitude target;
+3. the attitude loop runs on its grid with the coupling signals (f_z of this step);
+4. the arm loop runs on its grid with the same signals.
+
+A loop that does not run holds its last command (zero-order hold). Grids are counted in base periods from
+t = 0 (the time of the first call after :meth:`Cascade.reset`), so they stay exact for any run length.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from aeromanip.controllers.base import (
+    ArmLoop,
+    AttitudeLoop,
+    AttitudeTarget,
+    CouplingSignals,
+    LoopInfo,
+    OuterLoop,
+    Reference,
+    ReferencePreview,
+)
+from aeromanip.params import Config, ConfigError
+from aeromanip.types import Inputs, State
+
+__all__ = ["Cascade", "CascadeInfo", "LoopRates", "loop_rates"]
+
+
+@dataclass(frozen=True)
+class LoopRates:
+    """Periods of the loops as whole numbers of physics steps.
+
+    Attributes
+    ----------
+    physics_dt : plant step, s.
+    outer, attitude, arm : loop periods in physics steps.
+    base : their greatest common divisor (the runner's control period), physics steps.
+    """
+
+    physics_dt: float
+    outer: int
+    attitude: int
+    arm: int
+    base: int
+
+    @property
+    def control_dt(self) -> float:
+        """The base control period, s."""
+        return self.base * self.physics_dt
+
+    def every(self, loop: str) -> int:
+        """How many base periods lie between two runs of ``loop`` ("outer", "attitude", "arm")."""
+        return getattr(self, loop) // self.base
+
+
+def _steps(dt: float, physics_dt: float, field_path: str) -> int:
+    n = round(dt / physics_dt)
+    if n < 1 or abs(n * physics_dt - dt) > 1e-9 * max(1.0, dt):
+        raise ConfigError(field_path, f"a whole multiple of sim.physics_dt = {physics_dt} s", dt)
+    return int(n)
+
+
+def loop_rates(cfg: Config) -> LoopRates:
+    """Loop periods of ``cfg`` in physics steps.
+
+    Raises
+    ------
+    ConfigError : a loop period (``controller.{translation,attitude,arm}.dt``) is not a whole multiple of
+        ``sim.physics_dt``; the message names the field.
+    """
+    h = float(cfg.sim.physics_dt)
+    c = cfg.controller
+    outer = _steps(c.translation.dt, h, "controller.translation.dt")
+    att = _steps(c.attitude.dt, h, "controller.attitude.dt")
+    arm_dt = c.arm.dt if c.arm is not None else c.attitude.dt
+    arm = _steps(arm_dt, h, "controller.arm.dt")
+    return LoopRates(physics_dt=h, outer=outer, attitude=att, arm=arm, base=math.gcd(outer, att, arm))
+
+
+@dataclass(frozen=True)
+class CascadeInfo:
+    """What one cascade call did.
+
+    Attributes
+    ----------
+    outer, attitude, arm : each loop's :class:`LoopInfo` when it ran in this call, else None (held).
+    f_z : thrust applied, N.  u_star : (3,) the LMPC force held, N.
+    target : the attitude target held.
+    signals : the coupling signals of this call.
+    reaction_force, reaction_torque : (3,) reaction wrench on the UAV estimated by recursive Newton-Euler
+        from the measured state and the signals, body frame, N and N·m.
+    step_time_s : wall time of the whole call, s.
+    """
+
+    outer: LoopInfo | None
+    attitude: LoopInfo | None
+    arm: LoopInfo | None
+    f_z: float
+    u_star: np.ndarray
+    target: AttitudeTarget
+    signals: CouplingSignals
+    reaction_force: np.ndarray
+    reaction_torque: np.ndarray
+    step_time_s: float
+
+
+class _BackwardDifference:
+    """Backward difference of a sampled signal; zero on the first sample and for repeated times."""
+
+    def __init__(self, n: int):
+        self._prev = np.zeros(n)
+        self._t: float | None = None
+        self.value = np.zeros(n)
+
+    def reset(self) -> None:
+        self._t = None
+        self.value = np.zeros_like(self.value)
+
+    def update(self, t: float, x: np.ndarray) -> np.ndarray:
+        if self._t is not None and t > self._t:
+            # A new array each time: the value is handed out inside frozen records.
+            self.value = (x - self._prev) / (t - self._t)
+        self._prev[:] = x
+        self._t = t
+        return self.value
+
+
+class Cascade:
+    """Algorithm 1: multi-rate outer, attitude and arm loops with zero-order hold.
+
+    Parameters
+    ----------
+    outer : the outer loop (LMPC + attitude reference).
+    attitude : an :class:`~aeromanip.controllers.base.AttitudeLoop`.
+    arm : an :class:`~aeromanip.controllers.base.ArmLoop`.
+    model : the UAM model (``reaction_wrench`` for the recorded reaction estimate).
+    cfg : configuration (loop periods and the physics step).
+    name : the controller's registered name (for records).
+
+    Raises
+    ------
+    ConfigError : a loop period is not a whole multiple of the physics step, or a loop's ``dt`` differs
+        from its configured period.
+    """
+
+    def __init__(
+        self, outer: OuterLoop, attitude: AttitudeLoop, arm: ArmLoop, model: Any, cfg: Config, name: str = ""
+    ):
+        self.outer, self.attitude, self.arm = outer, attitude, arm
+        self.model = model
+        self.cfg = cfg
+        self.name = name
+        self.rates = rates = loop_rates(cfg)
+        for loop, path, period in (
+            (outer, "controller.translation.dt", rates.outer),
+            (attitude, "controller.attitude.dt", rates.attitude),
+            (arm, "controller.arm.dt", rates.arm),
+        ):
+            if abs(loop.dt - period * rates.physics_dt) > 1e-9:
+                raise ConfigError(path, f"the period of the {type(loop).__name__} ({loop.dt} s)", period)
+        self.dt = rates.control_dt
+        self._every = {k: rates.every(k) for k in ("outer", "attitude", "arm")}
+        n = cfg.uam.n_joints
+        self.n_joints = n
+        self._d_omega = _BackwardDifference(3)
+        self._d_dq = _BackwardDifference(n)
+        self.reset()
+
+    def reset(self) -> None:
+        """Reset every loop, the estimators and the held commands (hover thrust, zero torques)."""
+        self.outer.reset()
+        self.attitude.reset()
+        self.arm.reset()
+        self._d_omega.reset()
+        self._d_dq.reset()
+        uam = self.cfg.uam
+        self._f_z = uam.m_total * uam.gravity
+        self._u_star = np.array([0.0, 0.0, uam.m_uav * uam.gravity])
+        z3 = np.zeros(3)
+        self._target = AttitudeTarget(euler=z3, omega=z3, domega=z3)
+        self._tau = np.zeros(3)
+        self._tau_arm = np.zeros(self.n_joints)
+
+    def _due(self, k: int, loop: str) -> bool:
+        return k % self._every[loop] == 0
+
+    def __call__(
+        self, t: float, measurement: State, ref: Reference, preview: ReferencePreview | None = None
+    ) -> tuple[Inputs, CascadeInfo]:
+        """One base control period of Algorithm 1.
+
+        Parameters
+        ----------
+        t : time, s (a whole multiple of :attr:`dt`).
+        measurement : the measured state.
+        ref : the reference at t.
+        preview : the reference over the outer loop's horizon (the scenario's reference object).
+
+        Returns
+        -------
+        Inputs : the command to hold over the next base period.
+        CascadeInfo : what each loop did.
+        """
+        t0 = time.perf_counter()
+        k = round(t / self.dt)
+        s = measurement
+        domega = self._d_omega.update(t, s.omega)
+        ddq = self._d_dq.update(t, s.dq)
+        outer_info = att_info = arm_info = None
+        if self._due(k, "outer"):
+            cmd, outer_info = self.outer(t, s, ref, domega=domega, ddq=ddq, preview=preview)
+            self._f_z, self._u_star, self._target = cmd.f_z, cmd.u_star, cmd.target
+        sig = CouplingSignals(f_z=self._f_z, domega=domega, ddq=ddq, ddq_ref=ref.ddq)
+        if self._due(k, "attitude"):
+            self._tau, att_info = self.attitude(t, s, self._target, sig)
+        if self._due(k, "arm"):
+            self._tau_arm, arm_info = self.arm(t, s, ref, sig)
+        f_rea, tau_rea = self.model.reaction_wrench(s, ddq, domega, self._f_z)
+        inputs = Inputs(f_z=self._f_z, tau=self._tau, tau_arm=self._tau_arm)
+        info = CascadeInfo(
+            outer=outer_info,
+            attitude=att_info,
+            arm=arm_info,
+            f_z=self._f_z,
+            u_star=self._u_star,
+            target=self._target,
+            signals=sig,
+            reaction_force=f_rea,
+            reaction_torque=tau_rea,
+            step_time_s=time.perf_counter() - t0,
+        )
+        return inputs, info

@@ -1,0 +1,97 @@
+"""Registered controllers: a name maps to a factory ``factory(cfg) -> Cascade``.
+
+Factories import their modules lazily, so listing names costs nothing and a controller's heavy set-up
+(models, invariant sets) happens only when it is built.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from aeromanip.params import Config
+
+if TYPE_CHECKING:
+    from aeromanip.controllers.cascade import Cascade
+
+__all__ = [
+    "ControllerEntry",
+    "UnknownController",
+    "register",
+    "make_controller",
+    "controller_names",
+    "entries",
+]
+
+ControllerFactory = Callable[[Config], "Cascade"]
+
+
+class UnknownController(KeyError):
+    """No controller of that name is registered."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    """One registered controller: its name, factory and a one-line description."""
+
+    name: str
+    factory: ControllerFactory
+    description: str
+
+
+_REGISTRY: dict[str, ControllerEntry] = {}
+
+
+def register(name: str, factory: ControllerFactory, description: str, *, replace: bool = False) -> None:
+    """Register ``factory`` under ``name`` (``replace=True`` to overwrite an existing entry)."""
+    if name in _REGISTRY and not replace:
+        raise ValueError(f"controller {name!r} is already registered")
+    _REGISTRY[name] = ControllerEntry(name=name, factory=factory, description=description)
+
+
+def controller_names() -> list[str]:
+    """Registered names, sorted."""
+    return sorted(_REGISTRY)
+
+
+def entries() -> list[ControllerEntry]:
+    """Registered controllers, sorted by name."""
+    return [_REGISTRY[k] for k in controller_names()]
+
+
+def make_controller(name: str, cfg: Config) -> Cascade:
+    """Build the controller ``name`` for ``cfg``.
+
+    Raises
+    ------
+    UnknownController : ``name`` is not registered (the message lists the registered names).
+    ConfigError : the configuration does not suit the controller.
+    """
+    if name not in _REGISTRY:
+        raise UnknownController(f"unknown controller {name!r}; registered: {', '.join(controller_names())}")
+    return _REGISTRY[name].factory(cfg)
+
+
+# ------------------------------------------------------------------------------------------------
+# Baselines
+# ------------------------------------------------------------------------------------------------
+def _geometric(cfg: Config) -> Cascade:
+    from aeromanip.controllers.baselines.geometric import make_geometric
+
+    return make_geometric(cfg)
+
+
+register(
+    "geometric",
+    _geometric,
+    "LMPC + attitude reference, Lee SO(3) attitude with RNE reaction feedforward, computed-torque PD arm",
+)
+
+# ------------------------------------------------------------------------------------------------
+# Tube LPV-MPC and the ERTF baseline (controllers/tube*.py, attitude.py, arm.py, baselines/ertf.py):
+# register("lpv-mpc", ..., "..."), register("lpv-mpc-notube", ..., "..."), register("ertf", ..., "...")
+# ------------------------------------------------------------------------------------------------

@@ -1,0 +1,264 @@
+"""Trajectory records: named signals of one run, saved as ``record.npz`` plus ``meta.json``.
+
+Signals are sampled once per base control period at ``t_k = k·dt`` (before the command computed at t_k
+is applied). Every signal is an array whose first axis is time; the catalogue is :data:`SIGNALS`.
+A loop that did not run at a sample has NaN time, empty status and ``False`` fallback there.
+
+Files are written atomically (a temporary file in the same folder, then ``os.replace``): a reader never
+sees half a record, and an interrupted write leaves the previous file intact.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aeromanip.experiment.status import ExitStatus
+
+__all__ = [
+    "SIGNALS",
+    "LOOPS",
+    "RunMeta",
+    "Record",
+    "RecordBuilder",
+    "save_record",
+    "load_record",
+    "write_atomic",
+]
+
+LOOPS = ("outer", "attitude", "arm")
+
+#: name -> (shape after the time axis; "n" = number of joints), unit, description.
+SIGNALS: dict[str, tuple[tuple[str, ...], str, str]] = {
+    "t": ((), "s", "sample time"),
+    **{
+        f"{kind}.{k}": (shape, unit, f"{what} {desc}")
+        for kind, what in (("state", "true"), ("meas", "measured"))
+        for k, shape, unit, desc in (
+            ("pos", ("3",), "m", "position, inertial"),
+            ("vel", ("3",), "m/s", "velocity, inertial"),
+            ("euler", ("3",), "rad", "ZYX Euler angles (phi, theta, psi)"),
+            ("omega", ("3",), "rad/s", "body rates"),
+            ("q", ("n",), "rad", "joint angles"),
+            ("dq", ("n",), "rad/s", "joint rates"),
+        )
+    },
+    "ref.pos": (("3",), "m", "reference position"),
+    "ref.vel": (("3",), "m/s", "reference velocity"),
+    "ref.acc": (("3",), "m/s^2", "reference acceleration"),
+    "ref.yaw": ((), "rad", "reference yaw"),
+    "ref.q": (("n",), "rad", "reference joint angles"),
+    "ref.dq": (("n",), "rad/s", "reference joint rates"),
+    "target.euler": (("3",), "rad", "attitude target of the outer loop (eta_r)"),
+    "target.omega": (("3",), "rad/s", "body-rate target of the outer loop (omega_r)"),
+    "cmd.f_z": ((), "N", "commanded thrust"),
+    "cmd.tau": (("3",), "N m", "commanded body torque"),
+    "cmd.tau_arm": (("n",), "N m", "commanded joint torques"),
+    "cmd.u_star": (("3",), "N", "LMPC force u* (inertial)"),
+    "applied.f_z": ((), "N", "thrust acting (after allocation, motor lag, limits)"),
+    "applied.tau": (("3",), "N m", "body torque acting"),
+    "applied.tau_arm": (("n",), "N m", "joint torques acting (clipped)"),
+    "reaction.force": (("3",), "N", "arm reaction force on the UAV, RNE estimate from measurements, body"),
+    "reaction.torque": (
+        ("3",),
+        "N m",
+        "arm reaction torque on the UAV, RNE estimate from measurements, body",
+    ),
+    "signals.domega": (("3",), "rad/s^2", "body angular acceleration estimate (backward difference)"),
+    "signals.ddq": (("n",), "rad/s^2", "joint acceleration estimate (backward difference)"),
+    "time.step": ((), "s", "wall time of the whole cascade call"),
+    **{f"time.{lp}": ((), "s", f"wall time of the {lp} loop (NaN: not run)") for lp in LOOPS},
+    **{f"status.{lp}": ((), "", f"status of the {lp} loop ('': not run)") for lp in LOOPS},
+    **{f"fallback.{lp}": ((), "", f"the {lp} loop fell back") for lp in LOOPS},
+}
+
+
+@dataclass(frozen=True)
+class RunMeta:
+    """What a record needs to be understood and reproduced.
+
+    Attributes
+    ----------
+    scenario : name; scenario_version, scenario_digest : version and parameter hash.
+    scenario_params : the scenario's parameters (its TOML as a table).
+    controller : registered controller name.
+    seed : seed of the plant's random streams (noise, gusts).
+    duration_s : requested duration, s.  control_dt_s : base control period, s.
+    rates : loop periods, s (``outer``, ``attitude``, ``arm``, ``physics``).
+    status : :class:`ExitStatus` value.  message : why the run stopped (empty when complete).
+    steps : samples recorded.  wall_time_s : wall time of the closed loop, s.
+    real_time_factor : simulated time / wall time.
+    config : the configuration as a table; config_source : its file or name.
+    commit : git commit of the source tree (``+dirty`` when it had local changes; "unknown" outside git).
+    packages : versions of the packages that shape the numbers (and Python).
+    created : ISO 8601 time of the run.
+    """
+
+    scenario: str
+    scenario_version: int
+    scenario_digest: str
+    scenario_params: Mapping[str, Any]
+    controller: str
+    seed: int
+    duration_s: float
+    control_dt_s: float
+    rates: Mapping[str, float]
+    status: str
+    message: str
+    steps: int
+    wall_time_s: float
+    real_time_factor: float
+    config: Mapping[str, Any]
+    config_source: str
+    commit: str
+    packages: Mapping[str, str]
+    created: str
+
+    def to_json(self) -> dict[str, Any]:
+        return _jsonable(asdict(self))
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, Any]) -> RunMeta:
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+
+
+@dataclass(frozen=True)
+class Record:
+    """The named signals of one run and its metadata (see :data:`SIGNALS`).
+
+    ``record["state.pos"]`` is a (K, 3) array; :attr:`t` the (K,) sample times. Arrays are read-only.
+    """
+
+    signals: Mapping[str, np.ndarray]
+    meta: RunMeta = field(compare=False)
+
+    def __post_init__(self) -> None:
+        for a in self.signals.values():
+            a.setflags(write=False)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"no signal {name!r}; signals: {', '.join(sorted(self.signals))}") from None
+
+    @property
+    def names(self) -> list[str]:
+        return sorted(self.signals)
+
+    @property
+    def t(self) -> np.ndarray:
+        """(K,) sample times, s."""
+        return self.signals["t"]
+
+    @property
+    def status(self) -> ExitStatus:
+        return ExitStatus(self.meta.status)
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.signals["state.q"].shape[1])
+
+    def equal_signals(self, other: Record, *, ignore: tuple[str, ...] = ("time.",)) -> bool:
+        """True when every signal (except wall-time ones, prefix ``time.``) is bit-identical."""
+        keys = [k for k in self.signals if not k.startswith(ignore)]
+        if sorted(keys) != sorted(k for k in other.signals if not k.startswith(ignore)):
+            return False
+        return all(
+            np.array_equal(self.signals[k], other.signals[k], equal_nan=_numeric(self.signals[k]))
+            for k in keys
+        )
+
+
+def _numeric(a: np.ndarray) -> bool:
+    return a.dtype.kind in "fc"
+
+
+class RecordBuilder:
+    """Preallocated buffers the runner fills sample by sample; :meth:`finish` truncates to what was run.
+
+    Parameters
+    ----------
+    capacity : the most samples the run can produce.  n_joints : number of joints.
+    """
+
+    def __init__(self, capacity: int, n_joints: int):
+        self.capacity = capacity
+        self.buf: dict[str, np.ndarray] = {}
+        for name, (shape, _, _) in SIGNALS.items():
+            dims = tuple(n_joints if s == "n" else int(s) for s in shape)
+            if name.startswith("status."):
+                self.buf[name] = np.full((capacity, *dims), "", dtype="<U32")
+            elif name.startswith("fallback."):
+                self.buf[name] = np.zeros((capacity, *dims), dtype=bool)
+            else:
+                self.buf[name] = np.full((capacity, *dims), np.nan)
+
+    def finish(self, steps: int, meta: RunMeta) -> Record:
+        """The record of the first ``steps`` samples."""
+        return Record(signals={k: v[:steps].copy() for k, v in self.buf.items()}, meta=meta)
+
+
+# ------------------------------------------------------------------------------------------------
+# Files
+# ------------------------------------------------------------------------------------------------
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def save_record(record: Record, out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``out_dir/record.npz`` (signals) and ``out_dir/meta.json`` atomically; create ``out_dir``.
+
+    Returns the two paths.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    bio = io.BytesIO()
+    np.savez_compressed(bio, **dict(record.signals))
+    npz, meta = out / "record.npz", out / "meta.json"
+    write_atomic(npz, bio.getvalue())
+    write_atomic(meta, (json.dumps(record.meta.to_json(), indent=2, allow_nan=True) + "\n").encode())
+    return npz, meta
+
+
+def load_record(out_dir: str | Path) -> Record:
+    """Read a record written by :func:`save_record`."""
+    out = Path(out_dir)
+    with np.load(out / "record.npz", allow_pickle=False) as z:
+        signals = {k: z[k] for k in z.files}
+    meta = RunMeta.from_json(json.loads((out / "meta.json").read_text()))
+    return Record(signals=signals, meta=meta)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x

@@ -1,0 +1,256 @@
+"""The closed loop: a cascade against the plant, multi-rate with zero-order hold (Algorithm 1).
+
+Every base control period ``dt`` (the GCD of the loop periods; 0.025 s with the paper config):
+
+1. read the measurement, the reference at t and the acting wrench; record them;
+2. check the true state: non-finite -> ``NAN``; outside :class:`DivergenceLimits` -> ``DIVERGED``;
+3. call the cascade (its loops run on their own grids, holding their commands in between);
+4. hold the command on the plant for ``dt`` (``dt / physics_dt`` physics steps).
+
+A run that stops early keeps its record up to and including the sample that stopped it.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import functools
+import math
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from aeromanip.config import load_config
+from aeromanip.controllers.cascade import Cascade, loop_rates
+from aeromanip.experiment.records import LOOPS, Record, RecordBuilder, RunMeta
+from aeromanip.experiment.status import ExitStatus
+from aeromanip.params import Config, ConfigError
+from aeromanip.scenarios import ScenarioReference, ScenarioSpec, get_scenario
+
+__all__ = ["DivergenceLimits", "run", "git_commit", "package_versions"]
+
+_PACKAGES = ("aeromanip", "numpy", "scipy", "sympy", "mujoco", "daqp")
+
+#: ``progress(t, duration)``: called about every simulated half second.
+ProgressFn = Callable[[float, float], None]
+
+
+@dataclass(frozen=True)
+class DivergenceLimits:
+    """When a run counts as diverged.
+
+    position_error : |ζ − ζ_r| (Euclidean), m.  tilt : angle between body z and inertial z, rad.
+    body_rate : |ω| (Euclidean), rad/s.
+    """
+
+    position_error: float = 5.0
+    tilt: float = 1.4
+    body_rate: float = 30.0
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str:
+    """Commit of the source tree the package runs from (``+dirty`` with local changes), or "unknown"."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
+@functools.lru_cache(maxsize=1)
+def package_versions() -> dict[str, str]:
+    """Versions of the packages that shape the numbers, and of Python."""
+    out = {"python": sys.version.split()[0]}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _tilt(euler: np.ndarray) -> float:
+    # Angle between body z and inertial z: cos(tilt) = R[2, 2] = cos(phi) cos(theta).
+    return math.acos(max(-1.0, min(1.0, math.cos(euler[0]) * math.cos(euler[1]))))
+
+
+def _finite(*arrays: np.ndarray) -> bool:
+    return all(bool(np.isfinite(a).all()) for a in arrays)
+
+
+def run(
+    scenario: ScenarioSpec | str,
+    controller: str | Cascade,
+    cfg: Config | None = None,
+    *,
+    duration: float | None = None,
+    seed: int | None = 0,
+    limits: DivergenceLimits | None = None,
+    progress: ProgressFn | None = None,
+) -> Record:
+    """Run ``controller`` on ``scenario`` against the MuJoCo plant.
+
+    Parameters
+    ----------
+    scenario : a :class:`ScenarioSpec`, a registered name or a scenario TOML path.
+    controller : a registered controller name or a built :class:`Cascade` (it is reset first).
+    cfg : configuration (default: ``paper``).
+    duration : s (default: the scenario's).
+    seed : seed of the plant's random streams; None draws one (recorded, so the run can be repeated).
+    limits : divergence limits.
+    progress : called with (t, duration) about every simulated half second.
+
+    Returns
+    -------
+    Record : the signals and metadata; ``record.status`` says how it ended.
+
+    Raises
+    ------
+    ConfigError : a loop period is not a whole multiple of ``sim.physics_dt``, or the scenario does not fit
+        the arm (the message names the field).
+    UnknownScenario, UnknownController : unknown names.
+    """
+    from aeromanip.controllers.registry import make_controller
+    from aeromanip.plant import Plant
+
+    cfg = load_config("paper") if cfg is None else cfg
+    spec = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    limits = DivergenceLimits() if limits is None else limits
+    rates = loop_rates(cfg)  # rejects periods that are not whole multiples of the physics step
+    dt = rates.control_dt
+    T = float(spec.duration if duration is None else duration)
+    if not T > 0.0 or not math.isfinite(T):
+        raise ConfigError("duration", "a positive number (s)", T)
+    n = cfg.uam.n_joints
+    reference = ScenarioReference(spec, n)
+    x0 = spec.initial.state(n)
+    cascade = make_controller(controller, cfg) if isinstance(controller, str) else controller
+    name = controller if isinstance(controller, str) else (cascade.name or type(cascade).__name__)
+    if abs(cascade.dt - dt) > 1e-12:
+        raise ConfigError("controller", f"a cascade with the configured base period {dt} s", cascade.dt)
+    if seed is None:
+        seed = int(np.random.SeedSequence().entropy % (2**63))
+    plant = Plant(cfg, spec.disturbances.plant_options(cfg.sim.integrator))
+
+    steps = int(math.floor(T / dt + 1e-9))
+    rec = RecordBuilder(steps + 1, n)
+    b = rec.buf
+    cascade.reset()
+    meas = plant.reset(x0, seed=int(seed))
+    status, message = ExitStatus.COMPLETE, ""
+    report_every = max(1, round(0.5 / dt))
+    k = 0
+    wall0 = time.perf_counter()
+    try:
+        while True:
+            t = k * dt
+            s = plant.state()
+            ref = reference(t)
+            applied = plant.applied_wrench()
+            b["t"][k] = t
+            for key in ("pos", "vel", "euler", "omega", "q", "dq"):
+                b[f"state.{key}"][k] = getattr(s, key)
+                b[f"meas.{key}"][k] = getattr(meas, key)
+            b["ref.pos"][k], b["ref.vel"][k], b["ref.acc"][k] = ref.pos, ref.vel, ref.acc
+            b["ref.yaw"][k], b["ref.q"][k], b["ref.dq"][k] = ref.yaw, ref.q, ref.dq
+            b["applied.f_z"][k], b["applied.tau"][k] = applied.f_z, applied.tau
+            b["applied.tau_arm"][k] = applied.tau_arm
+            if not _finite(s.pos, s.vel, s.euler, s.omega, s.q, s.dq):
+                status, message = ExitStatus.NAN, f"non-finite true state at t = {t:.3f} s"
+                break
+            err = float(np.linalg.norm(s.pos - ref.pos))
+            tilt, rate = _tilt(s.euler), float(np.linalg.norm(s.omega))
+            if err > limits.position_error or tilt > limits.tilt or rate > limits.body_rate:
+                status = ExitStatus.DIVERGED
+                message = (
+                    f"diverged at t = {t:.3f} s: position error {err:.3g} m (limit {limits.position_error}), "
+                    f"tilt {tilt:.3g} rad (limit {limits.tilt}), body rate {rate:.3g} rad/s "
+                    f"(limit {limits.body_rate})"
+                )
+                break
+            if k >= steps:
+                break
+            try:
+                u, info = cascade(t, meas, ref, preview=reference)
+            except Exception as exc:  # the record up to here is the useful output of a failing controller
+                status, message = ExitStatus.CONTROLLER_ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
+                break
+            _record_command(b, k, u, info)
+            if not _finite(np.array([u.f_z]), u.tau, u.tau_arm):
+                status, message = ExitStatus.CONTROLLER_ERROR, f"non-finite command at t = {t:.3f} s"
+                break
+            try:
+                meas = plant.step(u, dt)
+            except Exception as exc:
+                status, message = ExitStatus.PLANT_ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
+                break
+            k += 1
+            if progress is not None and k % report_every == 0:
+                progress(k * dt, T)
+    except KeyboardInterrupt:
+        status, message = ExitStatus.INTERRUPTED, f"interrupted at t = {k * dt:.3f} s"
+    wall = time.perf_counter() - wall0
+    plant.close()
+    sim_time = k * dt
+    meta = RunMeta(
+        scenario=spec.name,
+        scenario_version=spec.version,
+        scenario_digest=spec.digest(),
+        scenario_params=dict(spec.raw),
+        controller=name,
+        seed=int(seed),
+        duration_s=T,
+        control_dt_s=dt,
+        rates={
+            "outer": rates.outer * rates.physics_dt,
+            "attitude": rates.attitude * rates.physics_dt,
+            "arm": rates.arm * rates.physics_dt,
+            "physics": rates.physics_dt,
+        },
+        status=status.value,
+        message=message,
+        steps=k + 1,
+        wall_time_s=wall,
+        real_time_factor=sim_time / wall if wall > 0 else float("inf"),
+        config=dict(cfg.raw),
+        config_source=cfg.source,
+        commit=git_commit(),
+        packages=package_versions(),
+        created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    )
+    return rec.finish(k + 1, meta)
+
+
+def _record_command(b: dict[str, np.ndarray], k: int, u, info) -> None:
+    b["cmd.f_z"][k], b["cmd.tau"][k], b["cmd.tau_arm"][k] = u.f_z, u.tau, u.tau_arm
+    b["cmd.u_star"][k] = info.u_star
+    b["target.euler"][k], b["target.omega"][k] = info.target.euler, info.target.omega
+    b["reaction.force"][k], b["reaction.torque"][k] = info.reaction_force, info.reaction_torque
+    b["signals.domega"][k], b["signals.ddq"][k] = info.signals.domega, info.signals.ddq
+    b["time.step"][k] = info.step_time_s
+    for lp in LOOPS:
+        li = getattr(info, lp)
+        if li is not None:
+            b[f"time.{lp}"][k] = li.solve_time_s
+            b[f"status.{lp}"][k] = li.status
+            b[f"fallback.{lp}"][k] = li.fallback

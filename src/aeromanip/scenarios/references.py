@@ -1,0 +1,83 @@
+"""References as pure functions of time, with analytic derivatives.
+
+UAV: per axis ``p(t) = c + A sin(ω t + φ) + v·max(0, t − t_0)``, so ``ṗ = A ω cos(ω t + φ) + v·[t ≥ t_0]``
+and ``p̈ = −A ω² sin(ω t + φ)`` (the ramp's kink at t_0 is a velocity step; its acceleration impulse is not
+represented). Joints: square waves, piecewise constant, so q̇_r = q̈_r = 0 (the steps are what the arm
+controller must follow).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aeromanip.controllers.base import Reference
+from aeromanip.scenarios.spec import ScenarioSpec
+
+__all__ = ["ScenarioReference", "square_wave"]
+
+
+def square_wave(t: float, start: float, period: float) -> float:
+    """0 before ``start``; then +1 for the first half of each period and −1 for the second half."""
+    if t < start:
+        return 0.0
+    phase = ((t - start) / period) % 1.0
+    return 1.0 if phase < 0.5 else -1.0
+
+
+class ScenarioReference:
+    """The reference of a scenario: ``ref(t) -> Reference`` and a vectorised horizon preview.
+
+    Parameters
+    ----------
+    spec : the scenario.
+    n_joints : number of joints of the arm (joint signs must match it, or be empty: all zero).
+    """
+
+    def __init__(self, spec: ScenarioSpec, n_joints: int):
+        spec.check_arm(n_joints)
+        axes = (spec.x, spec.y, spec.z)
+        self.A = np.array([a.amplitude for a in axes])
+        self.w = np.array([a.frequency for a in axes])
+        self.phi = np.array([a.phase for a in axes])
+        self.c = np.array([a.offset for a in axes])
+        self.t0 = np.array([a.ramp_start for a in axes])
+        self.v = np.array([a.ramp_rate for a in axes])
+        self.yaw = float(spec.yaw)
+        j = spec.joints
+        self.signs = np.array(j.signs if j.signs else [0.0] * n_joints, dtype=float)
+        self.q_amp, self.q_period, self.q_start = float(j.amplitude), float(j.period), float(j.start)
+        self.n_joints = n_joints
+        self._zeros_q = np.zeros(n_joints)
+        self._zeros_q.setflags(write=False)
+
+    def uav(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position (m), velocity (m/s) and acceleration (m/s²) at t, each (3,)."""
+        arg = self.w * t + self.phi
+        s, c = np.sin(arg), np.cos(arg)
+        on = t >= self.t0
+        pos = self.c + self.A * s + self.v * np.maximum(0.0, t - self.t0)
+        vel = self.A * self.w * c + np.where(on, self.v, 0.0)
+        acc = -self.A * self.w * self.w * s
+        return pos, vel, acc
+
+    def joints(self, t: float) -> np.ndarray:
+        """(n_l,) joint reference at t, rad."""
+        return self.signs * (self.q_amp * square_wave(t, self.q_start, self.q_period))
+
+    def __call__(self, t: float) -> Reference:
+        """The reference at t."""
+        pos, vel, acc = self.uav(t)
+        z = self._zeros_q
+        return Reference(pos=pos, vel=vel, acc=acc, yaw=self.yaw, q=self.joints(t), dq=z, ddq=z)
+
+    def translational(self, times: np.ndarray) -> np.ndarray:
+        """(k, 6) ``[x, ẋ, y, ẏ, z, ż]`` at ``times`` (k,), m and m/s (the LMPC's state order)."""
+        t = np.asarray(times, dtype=float)[:, None]
+        arg = self.w * t + self.phi
+        out = np.empty((t.shape[0], 6))
+        out[:, 0::2] = self.c + self.A * np.sin(arg) + self.v * np.maximum(0.0, t - self.t0)
+        out[:, 1::2] = self.A * self.w * np.cos(arg) + np.where(t >= self.t0, self.v, 0.0)
+        return out
+
+    def __repr__(self) -> str:
+        return f"ScenarioReference(n_joints={self.n_joints}, yaw={self.yaw}, joint_period={self.q_period})"

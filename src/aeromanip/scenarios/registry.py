@@ -1,0 +1,72 @@
+"""The versioned scenario registry: ``configs/scenarios/*.toml`` (installed as package data).
+
+Each registered scenario is one TOML file whose ``name`` is its key and whose ``version`` is bumped when a
+number changes; records store ``name@version`` and a digest of the parameters. A path to any other TOML
+file in the same format (see :mod:`aeromanip.scenarios.spec`) is accepted wherever a name is.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from aeromanip.config import config_dir, read_toml
+from aeromanip.params import ConfigError
+from aeromanip.scenarios.spec import ScenarioSpec, scenario_from_dict
+
+__all__ = ["UnknownScenario", "scenario_dir", "scenario_names", "get_scenario", "load_scenario_file"]
+
+
+class UnknownScenario(KeyError):
+    """No scenario of that name is registered (and it is not a path to a scenario file)."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+def scenario_dir() -> Path:
+    """Folder of the registered scenario files."""
+    return config_dir() / "scenarios"
+
+
+def load_scenario_file(path: str | Path) -> ScenarioSpec:
+    """Read and validate one scenario file. Raises :class:`ConfigError` naming the wrong field."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("scenario", "an existing scenario TOML file", str(p))
+    return scenario_from_dict(read_toml(p, what="scenario"), source=str(p))
+
+
+@lru_cache(maxsize=1)
+def _registered() -> dict[str, ScenarioSpec]:
+    out: dict[str, ScenarioSpec] = {}
+    for p in sorted(scenario_dir().glob("*.toml")):
+        spec = load_scenario_file(p)
+        spec = ScenarioSpec(**{**spec.__dict__, "source": f"registry:{spec.name}"})
+        if spec.name in out:
+            raise ConfigError(f"{p.name}: scenario.name", "a name no other registered file uses", spec.name)
+        out[spec.name] = spec
+    return out
+
+
+def scenario_names() -> list[str]:
+    """Names of the registered scenarios, sorted."""
+    return sorted(_registered())
+
+
+def get_scenario(name_or_path: str | Path) -> ScenarioSpec:
+    """A registered scenario by name, or a scenario file by path (``*.toml`` or an existing file).
+
+    Raises
+    ------
+    UnknownScenario : not a registered name nor a file.
+    ConfigError : the file is malformed (the message names the field).
+    """
+    s = str(name_or_path)
+    if s in _registered():
+        return _registered()[s]
+    if s.endswith(".toml") or Path(s).is_file():
+        return load_scenario_file(s)
+    raise UnknownScenario(
+        f"unknown scenario {s!r}; registered: {', '.join(scenario_names())} (or a .toml path)"
+    )
