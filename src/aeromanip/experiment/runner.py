@@ -107,6 +107,7 @@ def run(
     seed: int | None = 0,
     limits: DivergenceLimits | None = None,
     progress: ProgressFn | None = None,
+    name: str | None = None,
 ) -> Record:
     """Run ``controller`` on ``scenario`` against the MuJoCo plant.
 
@@ -119,6 +120,7 @@ def run(
     seed : seed of the plant's random streams; None draws one (recorded, so the run can be repeated).
     limits : divergence limits.
     progress : called with (t, duration) about every simulated half second.
+    name : the controller's name in the record (default: the registered name, or ``cascade.name``).
 
     Returns
     -------
@@ -145,7 +147,8 @@ def run(
     reference = ScenarioReference(spec, n)
     x0 = spec.initial.state(n)
     cascade = make_controller(controller, cfg) if isinstance(controller, str) else controller
-    name = controller if isinstance(controller, str) else (cascade.name or type(cascade).__name__)
+    if name is None:
+        name = controller if isinstance(controller, str) else (cascade.name or type(cascade).__name__)
     if abs(cascade.dt - dt) > 1e-12:
         raise ConfigError("controller", f"a cascade with the configured base period {dt} s", cascade.dt)
     if seed is None:

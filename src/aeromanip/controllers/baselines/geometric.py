@@ -45,7 +45,7 @@ from aeromanip.params import Config, GeometricParams, RotorParams
 from aeromanip.rotations import euler_to_matrix
 from aeromanip.types import State
 
-__all__ = ["GeometricAttitude", "ComputedTorqueArm", "torque_limits", "make_geometric"]
+__all__ = ["GeometricAttitude", "ComputedTorqueArm", "ReactionWrenchMemo", "torque_limits", "make_geometric"]
 
 
 def torque_limits(rotors: RotorParams) -> np.ndarray:
@@ -60,9 +60,42 @@ def torque_limits(rotors: RotorParams) -> np.ndarray:
     return 0.5 * (rotors.thrust_max - rotors.thrust_min) * per_newton.sum(axis=0)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two (3,) vectors (np.cross costs ~25 µs of axis handling for two 3-vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _vee_antisym(M: np.ndarray) -> np.ndarray:
     """vee(½(M − Mᵀ)) of a 3×3 matrix, (3,)."""
     return 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+
+
+class ReactionWrenchMemo:
+    """``model.reaction_wrench`` remembering its last call.
+
+    The attitude loop and the cascade's recorded estimate evaluate the same RNE with the very same
+    arguments each step (the cascade's state, estimator arrays and thrust); identity of the arguments
+    (the memo holds them, so their ids cannot be reused) returns the last result instead of a second
+    evaluation. Everything else is forwarded to the model.
+    """
+
+    def __init__(self, model: Any):
+        self._model = model
+        self._args: tuple = ()
+        self._out: tuple[np.ndarray, np.ndarray] | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._model, name)
+
+    def reaction_wrench(
+        self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        a = self._args
+        if a and a[0] is s and a[1] is ddq and a[2] is domega and a[3] == f_z and self._out is not None:
+            return self._out
+        self._out = self._model.reaction_wrench(s, ddq, domega, f_z)
+        self._args = (s, ddq, domega, f_z)
+        return self._out
 
 
 class GeometricAttitude:
@@ -98,11 +131,7 @@ class GeometricAttitude:
         e_w = w - wr
         _, tau_rea = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)
         tau = (
-            -self.kR * e_R
-            - self.kw * e_w
-            + np.cross(w, J * w)
-            - J * (np.cross(w, wr) - target.domega)
-            - tau_rea
+            -self.kR * e_R - self.kw * e_w + _cross(w, J * w) - J * (_cross(w, wr) - target.domega) - tau_rea
         )
         clipped = bool(np.any(np.abs(tau) > self.tau_max))
         np.clip(tau, -self.tau_max, self.tau_max, out=tau)
@@ -178,6 +207,7 @@ def make_geometric(cfg: Config, model: Any | None = None) -> Cascade:
         from aeromanip.modelling import UAMModel
 
         model = UAMModel(cfg.uam)
+    model = ReactionWrenchMemo(model)
     outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False))
     return Cascade(
         outer, GeometricAttitude(model, cfg), ComputedTorqueArm(model, cfg), model, cfg, name="geometric"

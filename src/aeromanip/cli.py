@@ -1,0 +1,170 @@
+"""Command line: ``aeromanip run | scenarios | controllers``.
+
+Exit codes: 0 success; 1 a run that did not complete (DIVERGED, NAN, ...; its record is still written);
+2 bad input (unknown scenario or controller, bad configuration, unwritable output folder), reported as one
+line on stderr. Each subcommand is a function ``cmd_<name>(args) -> int`` registered in :data:`COMMANDS`
+with a function that adds its arguments; adding a subcommand means adding both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from aeromanip.params import ConfigError
+
+__all__ = ["main", "UsageError", "COMMANDS"]
+
+
+class UsageError(Exception):
+    """Bad input: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse prints usage + message; we want one line
+        raise UsageError(message)
+
+
+# ------------------------------------------------------------------------------------------------
+# run
+# ------------------------------------------------------------------------------------------------
+def _add_run(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="registered scenario name or path to a scenario TOML file")
+    p.add_argument(
+        "--controller", required=True, help="registered controller name (see `aeromanip controllers`)"
+    )
+    p.add_argument("--config", default="paper", help="config name or TOML path (default: paper)")
+    p.add_argument("--duration", type=float, default=None, help="simulated time, s (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and gusts (default: 0)")
+    p.add_argument(
+        "--out", default=None, help="output folder (default: results/<scenario>-<controller>-s<seed>)"
+    )
+
+
+def _check_writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"output folder {str(out)!r} is not writable ({exc.strerror or exc})") from None
+
+
+def _progress_printer() -> Callable[[float, float], None] | None:
+    if not sys.stderr.isatty():
+        return None
+
+    def show(t: float, duration: float) -> None:
+        width = 30
+        done = int(width * min(t / duration, 1.0))
+        sys.stderr.write(f"\r  [{'#' * done}{'.' * (width - done)}] t = {t:6.2f} / {duration:.2f} s")
+        sys.stderr.flush()
+
+    return show
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from aeromanip.config import load_config
+    from aeromanip.controllers.registry import controller_names, make_controller
+    from aeromanip.experiment import run, save_record
+    from aeromanip.experiment.records import write_atomic
+    from aeromanip.metrics import compute_metrics
+    from aeromanip.scenarios import get_scenario
+
+    cfg = load_config(args.config)
+    spec = get_scenario(args.scenario)
+    spec.check_arm(cfg.uam.n_joints)
+    if args.controller not in controller_names():
+        raise UsageError(
+            f"unknown controller {args.controller!r}; registered: {', '.join(controller_names())}"
+        )
+    if args.duration is not None and not args.duration > 0.0:
+        raise UsageError(f"--duration: expected a positive number of seconds, got {args.duration}")
+    out = Path(args.out or f"results/{spec.name}-{args.controller}-s{args.seed}")
+    _check_writable(out)
+    cascade = make_controller(args.controller, cfg)
+    progress = _progress_printer()
+    record = run(
+        spec, cascade, cfg, duration=args.duration, seed=args.seed, progress=progress, name=args.controller
+    )
+    if progress is not None:
+        sys.stderr.write("\n")
+    save_record(record, out)
+    metrics = compute_metrics(record, cfg).to_json()
+    write_atomic(out / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode())
+    m = record.meta
+    print(
+        f"{m.status}: {spec.name} with {args.controller}, {record.t[-1]:.2f} s simulated, "
+        f"real-time factor {m.real_time_factor:.1f}; wrote {out}/record.npz, meta.json, metrics.json"
+    )
+    if m.message:
+        print(m.message, file=sys.stderr)
+    return 0 if record.status.ok else 1
+
+
+# ------------------------------------------------------------------------------------------------
+# listings
+# ------------------------------------------------------------------------------------------------
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from aeromanip.scenarios import get_scenario, scenario_names
+
+    for name in scenario_names():
+        s = get_scenario(name)
+        print(f"{s.name:<12} v{s.version}  {s.duration:5.1f} s  {s.description}")
+    return 0
+
+
+def cmd_controllers(args: argparse.Namespace) -> int:
+    from aeromanip.controllers.registry import entries
+
+    for e in entries():
+        print(f"{e.name:<16} {e.description}")
+    return 0
+
+
+#: name -> (help, add-arguments function, command function).
+COMMANDS: dict[
+    str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
+] = {
+    "run": ("run one scenario with one controller", _add_run, cmd_run),
+    "scenarios": ("list the registered scenarios", lambda p: None, cmd_scenarios),
+    "controllers": ("list the registered controllers", lambda p: None, cmd_controllers),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="aeromanip", description="Aerial manipulator simulation and control.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name, (help_, add, fn) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_, description=help_)
+        add(p)
+        p.set_defaults(func=fn)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit code (see the module docstring)."""
+    from aeromanip.controllers.registry import UnknownController
+    from aeromanip.scenarios import UnknownScenario
+
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args))
+    except (UsageError, ConfigError, UnknownScenario, UnknownController) as exc:
+        print(f"aeromanip: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("aeromanip: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # e.g. `aeromanip scenarios | head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

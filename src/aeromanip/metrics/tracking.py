@@ -1,0 +1,230 @@
+"""Tracking, constraint and timing metrics of a record (DESIGN.md §7, Table III).
+
+Errors are of the true state against the reference: position against the scenario's ζ_r, attitude against
+the outer loop's attitude target η_r (the reference the attitude loop is asked to track; yaw wrapped to
+(−π, π]), joints against q_r. Integrals use the trapezoidal rule on the record's sample times.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from aeromanip.experiment.records import LOOPS, Record
+from aeromanip.params import Config
+
+__all__ = [
+    "iae",
+    "rmse",
+    "max_abs",
+    "tracking_errors",
+    "TimingStats",
+    "ConstraintViolations",
+    "Metrics",
+    "compute_metrics",
+]
+
+
+def iae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Integral of |e| dt by the trapezoidal rule. t : (K,) s; e : (K,) or (K, m). Returns () or (m,)."""
+    a = np.abs(np.asarray(e, dtype=float))
+    if t.size < 2:
+        return np.zeros(a.shape[1:])
+    dt = np.diff(t).reshape((-1,) + (1,) * (a.ndim - 1))
+    return (0.5 * (a[1:] + a[:-1]) * dt).sum(axis=0)
+
+
+def rmse(t: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Root mean square over time, sqrt(∫e² dt / T) (trapezoidal). Returns () or (m,)."""
+    e = np.asarray(e, dtype=float)
+    if t.size < 2:
+        return np.abs(e[0]) if e.shape[0] else np.zeros(e.shape[1:])
+    dt = np.diff(t).reshape((-1,) + (1,) * (e.ndim - 1))
+    return np.sqrt((0.5 * (e[1:] ** 2 + e[:-1] ** 2) * dt).sum(axis=0) / (t[-1] - t[0]))
+
+
+def max_abs(e: np.ndarray) -> np.ndarray:
+    """max |e| over time. Returns () or (m,)."""
+    e = np.abs(np.asarray(e, dtype=float))
+    return e.max(axis=0) if e.shape[0] else np.zeros(e.shape[1:])
+
+
+def tracking_errors(record: Record) -> dict[str, np.ndarray]:
+    """Error signals (K,) per state: x, y, z (m), phi, theta, psi (rad), q1..qn (rad).
+
+    Samples where the attitude target is undefined (the sample that ended a run) are dropped from the
+    attitude errors by setting them to 0.
+    """
+    pos = record["state.pos"] - record["ref.pos"]
+    eta = record["state.euler"] - record["target.euler"]
+    eta[:, 2] = np.remainder(eta[:, 2] + math.pi, 2.0 * math.pi) - math.pi
+    eta = np.nan_to_num(eta, nan=0.0)
+    q = record["state.q"] - record["ref.q"]
+    out = {
+        "x": pos[:, 0],
+        "y": pos[:, 1],
+        "z": pos[:, 2],
+        "phi": eta[:, 0],
+        "theta": eta[:, 1],
+        "psi": eta[:, 2],
+    }
+    out |= {f"q{i + 1}": q[:, i] for i in range(q.shape[1])}
+    return out
+
+
+@dataclass(frozen=True)
+class TimingStats:
+    """Wall time of one loop's steps, ms: median, 99th percentile, max; ``count`` steps."""
+
+    median: float
+    p99: float
+    max: float
+    count: int
+
+    @classmethod
+    def of(cls, seconds: np.ndarray) -> TimingStats:
+        s = np.asarray(seconds, dtype=float)
+        s = s[np.isfinite(s)] * 1e3
+        if s.size == 0:
+            return cls(median=math.nan, p99=math.nan, max=math.nan, count=0)
+        return cls(
+            median=float(np.median(s)), p99=float(np.percentile(s, 99)), max=float(s.max()), count=int(s.size)
+        )
+
+
+@dataclass(frozen=True)
+class ConstraintViolations:
+    """Samples (count) where a constraint of the configuration was exceeded, and by how much (max excess).
+
+    velocity : |ζ̇_i| > vel_max (m/s).  tilt : tilt of the LMPC force u* above tilt_max (rad).
+    joint_angle : q outside [q_min, q_max] (rad).  joint_rate : |q̇| > dq_max (rad/s).
+    joint_torque : commanded |τ_arm| above the torque limit (N·m; the plant clips it).
+    """
+
+    velocity: int
+    velocity_max_excess: float
+    tilt: int
+    tilt_max_excess: float
+    joint_angle: int
+    joint_angle_max_excess: float
+    joint_rate: int
+    joint_rate_max_excess: float
+    joint_torque: int
+    joint_torque_max_excess: float
+
+
+def _excess(x: np.ndarray, bound: np.ndarray | float) -> tuple[int, float]:
+    ex = np.nan_to_num(np.abs(x) - bound, nan=0.0)
+    ex = ex.reshape(ex.shape[0], -1).max(axis=1) if ex.ndim > 1 else ex
+    bad = ex > 1e-9
+    return int(bad.sum()), float(ex[bad].max()) if bad.any() else 0.0
+
+
+def constraint_violations(record: Record, cfg: Config) -> ConstraintViolations:
+    """Count constraint violations of ``record`` against the limits of ``cfg``."""
+    links = cfg.uam.arm.links
+    tr = cfg.controller.translation
+    v_n, v_x = _excess(record["state.vel"], tr.vel_max)
+    u = record["cmd.u_star"]
+    tilt = np.arctan2(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
+    t_n, t_x = _excess(tilt, tr.tilt_max)
+    q = record["state.q"]
+    lo = np.array([lk.q_min for lk in links])
+    hi = np.array([lk.q_max for lk in links])
+    q_ex = np.maximum(q - hi, lo - q)
+    qa_n, qa_x = _excess(np.maximum(q_ex, 0.0), 0.0)
+    qr_n, qr_x = _excess(record["state.dq"], np.array([lk.dq_max for lk in links]))
+    tq_n, tq_x = _excess(record["cmd.tau_arm"], cfg.uam.arm.torque_limits)
+    return ConstraintViolations(
+        velocity=v_n,
+        velocity_max_excess=v_x,
+        tilt=t_n,
+        tilt_max_excess=t_x,
+        joint_angle=qa_n,
+        joint_angle_max_excess=qa_x,
+        joint_rate=qr_n,
+        joint_rate_max_excess=qr_x,
+        joint_torque=tq_n,
+        joint_torque_max_excess=tq_x,
+    )
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Metrics of one run (``to_json`` gives the ``metrics.json`` shape).
+
+    iae : per state, ∫|e| dt (m·s or rad·s).  rmse, max_error : per state (m or rad).
+    control_step : wall time of the whole cascade call.  loops : per loop ("outer", "attitude", "arm").
+    real_time_factor : simulated / wall time of the closed loop.
+    fallbacks : loop steps that fell back.  infeasible : loop steps whose status was not "ok".
+    constraints : violations.  duration_s : simulated time.
+    """
+
+    status: str
+    scenario: str
+    controller: str
+    iae: Mapping[str, float]
+    rmse: Mapping[str, float]
+    max_error: Mapping[str, float]
+    control_step: TimingStats
+    loops: Mapping[str, TimingStats]
+    real_time_factor: float
+    fallbacks: int
+    infeasible: int
+    fallbacks_by_loop: Mapping[str, int]
+    infeasible_by_loop: Mapping[str, int]
+    constraints: ConstraintViolations
+    duration_s: float
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``metrics.json`` document."""
+        step = asdict(self.control_step)
+        return {
+            "status": self.status,
+            "scenario": self.scenario,
+            "controller": self.controller,
+            "duration_s": self.duration_s,
+            "iae": dict(self.iae),
+            "rmse": dict(self.rmse),
+            "max_error": dict(self.max_error),
+            "timing": {
+                "control_step_ms": {k: step[k] for k in ("median", "p99", "max")},
+                "loops_ms": {k: asdict(v) for k, v in self.loops.items()},
+                "real_time_factor": self.real_time_factor,
+            },
+            "fallbacks": self.fallbacks,
+            "infeasible": self.infeasible,
+            "fallbacks_by_loop": dict(self.fallbacks_by_loop),
+            "infeasible_by_loop": dict(self.infeasible_by_loop),
+            "constraint_violations": asdict(self.constraints),
+        }
+
+
+def compute_metrics(record: Record, cfg: Config) -> Metrics:
+    """All metrics of ``record``; ``cfg`` is the configuration it ran with (constraint limits)."""
+    t = record.t
+    errs = tracking_errors(record)
+    runs = {lp: record[f"status.{lp}"] != "" for lp in LOOPS}
+    fb = {lp: int(record[f"fallback.{lp}"].sum()) for lp in LOOPS}
+    inf = {lp: int(((record[f"status.{lp}"] != "ok") & runs[lp]).sum()) for lp in LOOPS}
+    return Metrics(
+        status=record.meta.status,
+        scenario=record.meta.scenario,
+        controller=record.meta.controller,
+        iae={k: float(iae(t, e)) for k, e in errs.items()},
+        rmse={k: float(rmse(t, e)) for k, e in errs.items()},
+        max_error={k: float(max_abs(e)) for k, e in errs.items()},
+        control_step=TimingStats.of(record["time.step"]),
+        loops={lp: TimingStats.of(record[f"time.{lp}"]) for lp in LOOPS},
+        real_time_factor=float(record.meta.real_time_factor),
+        fallbacks=sum(fb.values()),
+        infeasible=sum(inf.values()),
+        fallbacks_by_loop=fb,
+        infeasible_by_loop=inf,
+        constraints=constraint_violations(record, cfg),
+        duration_s=float(t[-1] - t[0]) if t.size else 0.0,
+    )

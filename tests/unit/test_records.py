@@ -1,0 +1,55 @@
+"""Records: named signals, .npz + meta.json round trip, atomic writes."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from aeromanip.experiment import SIGNALS, load_record, run, save_record, write_atomic
+
+
+@pytest.fixture(scope="module")
+def record():
+    return run("hover", "geometric", duration=0.5, seed=3)
+
+
+def test_every_catalogued_signal_is_recorded_with_its_shape(record):
+    K = record.t.size
+    assert K == 21  # 0.5 s at 0.025 s, both ends
+    for name, (shape, _, _) in SIGNALS.items():
+        dims = tuple(3 if s == "3" else record.n_joints for s in shape)
+        assert record[name].shape == (K, *dims), name
+    np.testing.assert_allclose(record.t, np.arange(K) * 0.025, atol=1e-12)
+    with pytest.raises(KeyError, match="no signal"):
+        record["state.banana"]
+
+
+def test_round_trip_and_metadata(record, tmp_path):
+    npz, meta = save_record(record, tmp_path / "run")
+    back = load_record(tmp_path / "run")
+    assert back.equal_signals(record, ignore=())
+    m = json.loads(meta.read_text())
+    assert m["seed"] == 3 and m["scenario"] == "hover" and m["controller"] == "geometric"
+    assert m["status"] == "COMPLETE"
+    assert m["config"]["uam"]["uav"]["mass"] == 5.0
+    assert {"numpy", "mujoco", "daqp", "python"} <= set(m["packages"])
+    assert m["commit"]
+    assert m["rates"] == {"outer": 0.05, "attitude": 0.025, "arm": 0.025, "physics": 0.001}
+    assert sorted(os.listdir(tmp_path / "run")) == ["meta.json", "record.npz"]  # no temporaries left
+
+
+def test_a_failed_write_keeps_the_previous_file(tmp_path, monkeypatch):
+    p = tmp_path / "f.json"
+    write_atomic(p, b"old")
+
+    def boom(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError, match="disk full"):
+        write_atomic(p, b"new")
+    assert p.read_bytes() == b"old"
+    assert os.listdir(tmp_path) == ["f.json"]
