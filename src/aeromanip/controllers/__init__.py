@@ -10,6 +10,20 @@ from aeromanip.controllers.attitude_reference import (
     reaction_force,
     thrust_from_force,
 )
+from aeromanip.controllers.base import (
+    ArmLoop,
+    AttitudeLoop,
+    AttitudeTarget,
+    CouplingSignals,
+    LoopInfo,
+    ModelReactionForce,
+    OuterCommand,
+    OuterLoop,
+    ReactionForceTerms,
+    Reference,
+    ReferencePreview,
+)
+from aeromanip.controllers.cascade import Cascade, CascadeInfo, LoopRates, loop_rates
 from aeromanip.controllers.lmpc import LMPCInfo, TranslationalLMPC, augment, translational_model
 from aeromanip.controllers.qp import DenseQP, QPResult, QPStatus
 
@@ -29,4 +43,19 @@ __all__ = [
     "angles_from_force",
     "reaction_force",
     "force_from_attitude",
+    "Reference",
+    "ReferencePreview",
+    "CouplingSignals",
+    "AttitudeTarget",
+    "LoopInfo",
+    "OuterCommand",
+    "AttitudeLoop",
+    "ArmLoop",
+    "ReactionForceTerms",
+    "ModelReactionForce",
+    "OuterLoop",
+    "Cascade",
+    "CascadeInfo",
+    "LoopRates",
+    "loop_rates",
 ]
