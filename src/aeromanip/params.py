@@ -480,17 +480,19 @@ class ControllerParams:
     geometric: GeometricParams | None = None
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], path: str, n_joints: int) -> ControllerParams:
+    def from_dict(cls, d: Mapping[str, Any], path: str, arm: ArmParams) -> ControllerParams:
         d = _table(d, path)
         _reject_unknown(d, {"translation", "attitude", "arm", "attitude_gain", "geometric"}, path)
+        n_joints = arm.n
         n_arm = 2 * n_joints
+        # The arm's state box defaults to the joint limits of the UAM (one source of truth).
         arm_default = {
             "horizon": 5,
             "dt": 0.025,
             "Q": 100.0,
             "R": 0.01,
             "P": 100.0,
-            "state_max": [2.5] * n_joints + [6.0] * n_joints,
+            "state_max": [max(-lk.q_min, lk.q_max) for lk in arm.links] + [lk.dq_max for lk in arm.links],
         }
         arm_raw = dict(arm_default) | dict(_table(d.get("arm", {}), f"{path}.arm"))
         return cls(
@@ -556,7 +558,7 @@ class Config:
         uam = UAMParams.from_dict(_get(d, "uam", ""), "uam")
         return cls(
             uam=uam,
-            controller=ControllerParams.from_dict(d.get("controller", {}), "controller", uam.n_joints),
+            controller=ControllerParams.from_dict(d.get("controller", {}), "controller", uam.arm),
             sim=SimParams.from_dict(d.get("sim", {}), "sim"),
             source=source,
             raw=d,

@@ -29,7 +29,7 @@ from aeromanip.modelling import newton_euler as ne
 from aeromanip.modelling.codegen import FunctionSpec
 from aeromanip.params import UAMParams
 
-__all__ = ["COUPLINGS", "derive"]
+__all__ = ["COUPLINGS", "FUNCTIONS", "Derivation"]
 
 COUPLINGS = ("paper", "exact")
 
@@ -68,7 +68,7 @@ def _sinc_split(G: Sequence[sp.Expr], q: Sequence[sp.Symbol]) -> tuple[list[sp.E
     true angle. The result is a polynomial in z with coefficients in the frozen (sinc, cos) values,
     ``T = G(z = 0)``, and ``Q q`` collects all terms of degree >= 1 in z, split between the z_j by
     Euler's identity for homogeneous parts: ``Q_j = integral_0^1 dG/dz_j (s z) ds``, evaluated exactly by
-    Gauss-Legendre quadrature (the integrand is a polynomial in s of degree < 2 * nodes).
+    Gauss-Legendre quadrature with the fewest nodes that are exact for the integrand's degree.
     """
     n = len(q)
     z = sp.symbols(f"z1:{n + 1}", real=True)
@@ -79,7 +79,7 @@ def _sinc_split(G: Sequence[sp.Expr], q: Sequence[sp.Symbol]) -> tuple[list[sp.E
     if leftover:  # sines of sums of angles would need the same treatment; the recursion makes none
         raise RuntimeError("unexpected sine argument in G; only sin(q_j) is handled")
     T = [g.xreplace(dict.fromkeys(z, 0)) for g in Gz]
-    nodes, weights = _gauss_legendre_01(n + 2)
+    nodes, weights = _gauss_legendre_01(max(1, -(-_degree_in(Gz, z) // 2)))
     dG = _jac(Gz, z)
     Q = []
     for row in dG:
@@ -92,122 +92,176 @@ def _sinc_split(G: Sequence[sp.Expr], q: Sequence[sp.Symbol]) -> tuple[list[sp.E
     return _flat(Q), T
 
 
+def _degree_in(exprs: Sequence[sp.Expr], z: Sequence[sp.Symbol], max_degree: int = 40) -> int:
+    """Total polynomial degree of ``exprs`` in ``z``, found numerically along a random ray.
+
+    ``g(l) = exprs(z = l z0)`` at random values of every other symbol is a polynomial in l; its degree
+    is the smallest d whose least-squares fit (Chebyshev basis) reproduces every sample.
+    Expanding symbolically to read the degree would cost more than the rest of the derivation.
+    """
+    others = sorted(set().union(*(e.free_symbols for e in exprs)) - set(z), key=str)
+    lam = sp.Symbol("lam")
+    ray = [e.xreplace({zj: lam * zj for zj in z}) for e in exprs]
+    fn = sp.lambdify([lam, list(z), others], ray, modules=[{"sincq": lambda x: 0.7}, "math"])
+    rng = np.random.default_rng(0)
+    z0, o0 = rng.uniform(0.5, 1.5, len(z)), rng.uniform(0.5, 1.5, len(others))
+    cheb = np.polynomial.chebyshev
+    ls = np.cos(np.pi * (np.arange(max_degree + 3) + 0.5) / (max_degree + 3))  # well-conditioned fits
+    vals = np.array([fn(x, z0, o0) for x in ls])  # (samples, outputs)
+    scale = 1.0 + np.abs(vals).max()
+    for d in range(max_degree + 1):
+        pred = cheb.chebval(ls, cheb.chebfit(ls, vals, d)).T
+        if np.abs(pred - vals).max() <= 1e-10 * scale:
+            return d
+    raise RuntimeError(f"G is not a polynomial of degree <= {max_degree} in the sinc factors")
+
+
 def _gauss_legendre_01(k: int) -> tuple[list[sp.Float], list[sp.Float]]:
     """Nodes and weights of k-point Gauss-Legendre quadrature on [0, 1]."""
     x, w = np.polynomial.legendre.leggauss(k)
     return [sp.Float((xi + 1) / 2, 17) for xi in x], [sp.Float(wi / 2, 17) for wi in w]
 
 
-def derive(uam: UAMParams, coupling: str) -> dict[str, FunctionSpec]:
-    """All generated functions of the model of ``uam`` in ``coupling`` mode (see module docstring)."""
-    if coupling not in COUPLINGS:
-        raise ValueError(f"coupling: expected one of {COUPLINGS}, got {coupling!r}")
-    n = uam.arm.n
-    s = ne.ArmSymbols.make(n)
-    res = ne.newton_euler(uam.arm, s)
-    m_total = sp.Rational(repr(uam.m_total))
+class Derivation:
+    """The symbolic model of ``uam`` in ``coupling`` mode; each generated function is built on demand.
 
-    q, dq, ddq, w, dw, fz = list(s.q), list(s.dq), list(s.ddq), list(s.w), list(s.dw), s.f_z
-    a0s = list(s.a0)
-    a0_zero = dict.fromkeys(a0s, 0)
-    # Every output X of the recursion is linear in a0 with a coefficient that depends on q only:
-    # X = X0 + J_X a0. Substituting the exact a0 (itself a long expression) and differentiating the
-    # result costs minutes for 3 links; applying each linear operation to X0 and to a0 separately
-    # and recombining (chain rule) costs seconds.
-    if coupling == "paper":
-        A = [sp.S.Zero, sp.S.Zero, fz / m_total]
-    else:
-        rest = _subs(res.base_force, a0_zero)
-        A = [-rest[0] / m_total, -rest[1] / m_total, (fz - rest[2]) / m_total]
+    ``spec(name)`` returns the :class:`FunctionSpec` of one function of :data:`FUNCTIONS`. Only the
+    Newton-Euler recursion is shared; a model that needs only its forward dynamics never pays for the
+    sinc split of the arm terms.
+    """
 
-    def split(exprs: Sequence[sp.Expr], sign: int = 1) -> _LinearInA0:
-        exprs = [sign * e for e in exprs]
-        return _LinearInA0(_subs(exprs, a0_zero), _jac(exprs, a0s), A)
+    def __init__(self, uam: UAMParams, coupling: str):
+        if coupling not in COUPLINGS:
+            raise ValueError(f"coupling: expected one of {COUPLINGS}, got {coupling!r}")
+        self.uam, self.coupling, self.n = uam, coupling, uam.arm.n
+        s = self.sym = ne.ArmSymbols.make(self.n)
+        res = ne.newton_euler(uam.arm, s)
+        m_total = sp.Rational(repr(uam.m_total))
+        self.q, self.dq, self.ddq = list(s.q), list(s.dq), list(s.ddq)
+        self.w, self.dw, self.fz = list(s.w), list(s.dw), s.f_z
+        a0s = list(s.a0)
+        a0_zero = dict.fromkeys(a0s, 0)
+        # Every output X of the recursion is linear in a0 with a coefficient that depends on q only:
+        # X = X0 + J_X a0. Substituting the exact a0 (itself a long expression) and differentiating the
+        # result costs minutes for 3 links; applying each linear operation to X0 and to a0 separately
+        # and recombining (chain rule) costs seconds.
+        if coupling == "paper":
+            A = [sp.S.Zero, sp.S.Zero, self.fz / m_total]
+        else:
+            rest = _subs(res.base_force, a0_zero)
+            A = [-rest[0] / m_total, -rest[1] / m_total, (self.fz - rest[2]) / m_total]
 
-    tau_j = split(res.joint_torque)
-    f_rea = split(res.base_force, -1)
-    t_rea = split(res.base_torque, -1)
+        def split(exprs: Sequence[sp.Expr], sign: int = 1) -> _LinearInA0:
+            exprs = [sign * e for e in exprs]
+            return _LinearInA0(_subs(exprs, a0_zero), _jac(exprs, a0s), A)
 
-    zero_wdw = dict.fromkeys(w + dw, 0)
+        self.tau_j = split(res.joint_torque)
+        self.f_rea = split(res.base_force, -1)
+        self.t_rea = split(res.base_torque, -1)
+        self.I_uav = sp.diag(*ne.rational_vector(uam.uav.inertia))
+        wv = sp.Matrix(self.w)
+        self.gyro = list(-wv.cross(self.I_uav * wv))  # -w x I w of eq. (5b)
+        self._zero_wdw = dict.fromkeys(self.w + self.dw, 0)
+        w = self.w
+        self._pairs_c = [(w[0], w[1], 1), (w[1], w[2], 1), (w[0], w[2], 1)]  # columns pq, qr, pr
+        self._pairs_s = [(x, x, sp.Rational(1, 2)) for x in w]  # columns p^2, q^2, r^2
 
-    def at_rest(e: sp.Expr) -> sp.Expr:
-        return e.xreplace(zero_wdw)
+    def spec(self, name: str) -> FunctionSpec:
+        if name not in FUNCTIONS:
+            raise KeyError(f"unknown generated function {name!r}; known: {FUNCTIONS}")
+        return getattr(self, f"_{name}")()
+
+    def _at_rest(self, e: sp.Expr) -> sp.Expr:
+        return e.xreplace(self._zero_wdw)
 
     # --- eq. (10): reaction torque decomposition ------------------------------------------------
-    M_d = _flat(zip(*[t_rea.map(lambda e, x=x: at_rest(sp.diff(e, x))) for x in dw]))
-    M_l = _flat(zip(*[t_rea.map(lambda e, x=x: at_rest(sp.diff(e, x))) for x in w]))
-    pairs_c = [(w[0], w[1], 1), (w[1], w[2], 1), (w[0], w[2], 1)]  # columns pq, qr, pr
-    pairs_s = [(x, x, sp.Rational(1, 2)) for x in w]  # columns p^2, q^2, r^2
-    M_c = _flat(zip(*[t_rea.map(lambda e, a=a, b=b, c=c: c * at_rest(sp.diff(e, a, b))) for a, b, c in pairs_c]))
-    M_s = _flat(zip(*[t_rea.map(lambda e, a=a, b=b, c=c: c * at_rest(sp.diff(e, a, b))) for a, b, c in pairs_s]))
-    tau_bar = t_rea.map(at_rest)
-    # --- eq. (11): reaction force decomposition -------------------------------------------------
-    M_f = f_rea.map(lambda e: sp.diff(e, fz))
-    f_bar = f_rea.map(lambda e: e.xreplace({fz: 0}))
-    # --- eq. (5b): the UAV's own gyroscopic terms, -w x I w = M_c [pq qr pr] + M_s [p^2 q^2 r^2] -
-    I_uav = sp.diag(*ne.rational_vector(uam.uav.inertia))
-    wv = sp.Matrix(w)
-    gyro = list(-wv.cross(I_uav * wv))
-    U_c = _flat(zip(*[[c * sp.diff(e, a, b) for e in gyro] for a, b, c in pairs_c]))
-    U_s = _flat(zip(*[[c * sp.diff(e, a, b) for e in gyro] for a, b, c in pairs_s]))
-    # --- eq. (8) and (39): the arm ------------------------------------------------------------------
-    zero_acc = dict.fromkeys(ddq, 0)
-    zero_vel = dict.fromkeys(dq, 0) | zero_acc
-    half_dq = {d: d / 2 for d in dq}
-    M_arm = _flat(zip(*[tau_j.map(lambda e, x=x: sp.diff(e, x)) for x in ddq]))
-    C = _flat(zip(*[tau_j.map(lambda e, x=x: sp.diff(e.xreplace(zero_acc), x).xreplace(half_dq)) for x in dq]))
-    G = tau_j.map(lambda e: e.xreplace(zero_vel))
-    Q_arm, T_arm = _sinc_split(G, q)
-    # --- floating-base forward dynamics in (dw, ddq) ------------------------------------------------
-    # rows: I dw + w x I w - tau_rea = tau_uav ; tau_joint = tau_arm
-    acc_syms = dw + ddq
-    zero_dd = dict.fromkeys(acc_syms, 0)
-    I_dw = list(I_uav * sp.Matrix(dw))
-    dT = [t_rea.map(lambda e, x=x: sp.diff(e, x)) for x in acc_syms]  # dT[j][k] = d tau_rea_k / d x_j
-    dJ = [tau_j.map(lambda e, x=x: sp.diff(e, x)) for x in acc_syms]
-    M_full = [sp.diff(I_dw[k], x) - dT[j][k] for k in range(3) for j, x in enumerate(acc_syms)]
-    M_full += [dJ[j][k] for k in range(n) for j in range(len(acc_syms))]
-    t_rea_0 = t_rea.map(lambda e: e.xreplace(zero_dd))
-    bias = [-gyro[k] - t_rea_0[k] for k in range(3)] + tau_j.map(lambda e: e.xreplace(zero_dd))
-    f_rea_full = f_rea.map(lambda e: e)  # the undecomposed wrench with a0 of the mode
-    t_rea_full = t_rea.map(lambda e: e)
-
-    nl = f"n_l = {n}"
-    return {
-        "reaction_torque_terms": FunctionSpec(
-            [q, dq, ddq, [fz]],
+    def _reaction_torque_terms(self) -> FunctionSpec:
+        t, rest = self.t_rea, self._at_rest
+        M_d = _flat(zip(*[t.map(lambda e, x=x: rest(sp.diff(e, x))) for x in self.dw]))
+        M_l = _flat(zip(*[t.map(lambda e, x=x: rest(sp.diff(e, x))) for x in self.w]))
+        M_c = _flat(zip(*[t.map(lambda e, a=a, b=b, c=c: c * rest(sp.diff(e, a, b))) for a, b, c in self._pairs_c]))
+        M_s = _flat(zip(*[t.map(lambda e, a=a, b=b, c=c: c * rest(sp.diff(e, a, b))) for a, b, c in self._pairs_s]))
+        tau_bar = t.map(rest)
+        return FunctionSpec(
+            [self.q, self.dq, self.ddq, [self.fz]],
             M_d + M_c + M_s + M_l + tau_bar,
-            f"Eq. (10), coupling={coupling}. Args: q (n), dq (n), ddq (n), [f_z]; {nl}. Returns 39 floats: "
-            "M_d (3x3 row-major), M_c (3x3, columns pq, qr, pr), M_s (3x3, columns p^2, q^2, r^2), "
-            "M_l (3x3), tau_bar (3); body frame, N m.",
-        ),
-        "reaction_force_terms": FunctionSpec(
-            [q, dq, ddq, w, dw],
+            f"Eq. (10), coupling={self.coupling}. Args: q (n), dq (n), ddq (n), [f_z]; n_l = {self.n}. "
+            "Returns 39 floats: M_d (3x3 row-major), M_c (3x3, columns pq, qr, pr), M_s (3x3, columns "
+            "p^2, q^2, r^2), M_l (3x3), tau_bar (3); body frame, N m.",
+        )
+
+    # --- eq. (11): reaction force decomposition -------------------------------------------------
+    def _reaction_force_terms(self) -> FunctionSpec:
+        M_f = self.f_rea.map(lambda e: sp.diff(e, self.fz))
+        f_bar = self.f_rea.map(lambda e: e.xreplace({self.fz: 0}))
+        return FunctionSpec(
+            [self.q, self.dq, self.ddq, self.w, self.dw],
             M_f + f_bar,
-            f"Eq. (11), coupling={coupling}. Args: q, dq, ddq (n each), w (3), dw (3). Returns M_f (3), "
-            "f_bar (3); body frame, N.",
-        ),
-        "reaction_wrench": FunctionSpec(
-            [q, dq, ddq, w, dw, [fz]],
-            f_rea_full + t_rea_full,
-            f"Arm reaction on the UAV, coupling={coupling}. Args: q, dq, ddq (n each), w (3), dw (3), "
+            f"Eq. (11), coupling={self.coupling}. Args: q, dq, ddq (n each), w (3), dw (3). Returns M_f "
+            "(3), f_bar (3); body frame, N.",
+        )
+
+    def _reaction_wrench(self) -> FunctionSpec:
+        same = lambda e: e  # noqa: E731 - the undecomposed wrench with the a0 of the mode
+        return FunctionSpec(
+            [self.q, self.dq, self.ddq, self.w, self.dw, [self.fz]],
+            self.f_rea.map(same) + self.t_rea.map(same),
+            f"Arm reaction on the UAV, coupling={self.coupling}. Args: q, dq, ddq (n each), w (3), dw (3), "
             "[f_z]. Returns f_rea (3, N), tau_rea (3, N m about the body origin), body frame.",
-        ),
-        "uav_terms": FunctionSpec(
-            [[fz]],
-            U_c + U_s,
-            "Eq. (5b) UAV terms. Args: [f_z] (unused). Returns M_c (3x3), M_s (3x3), N m s^2.",
-        ),
-        "arm_terms": FunctionSpec(
-            [q, dq, w, dw, [fz]],
+        )
+
+    # --- eq. (5b): the UAV's own gyroscopic terms, -w x I w = M_c [pq qr pr] + M_s [p^2 q^2 r^2] -
+    def _uav_terms(self) -> FunctionSpec:
+        U_c = _flat(zip(*[[c * sp.diff(e, a, b) for e in self.gyro] for a, b, c in self._pairs_c]))
+        U_s = _flat(zip(*[[c * sp.diff(e, a, b) for e in self.gyro] for a, b, c in self._pairs_s]))
+        return FunctionSpec(
+            [[self.fz]], U_c + U_s, "Eq. (5b) UAV terms. Args: [f_z] (unused). Returns M_c (3x3), M_s (3x3)."
+        )
+
+    # --- eq. (8) and (39): the arm ------------------------------------------------------------------
+    def _arm_terms(self) -> FunctionSpec:
+        tj = self.tau_j
+        zero_acc = dict.fromkeys(self.ddq, 0)
+        zero_vel = dict.fromkeys(self.dq, 0) | zero_acc
+        half_dq = {d: d / 2 for d in self.dq}
+        M_arm = _flat(zip(*[tj.map(lambda e, x=x: sp.diff(e, x)) for x in self.ddq]))
+        C = _flat(
+            zip(*[tj.map(lambda e, x=x: sp.diff(e.xreplace(zero_acc), x).xreplace(half_dq)) for x in self.dq])
+        )
+        G = tj.map(lambda e: e.xreplace(zero_vel))
+        Q_arm, T_arm = _sinc_split(G, self.q)
+        return FunctionSpec(
+            [self.q, self.dq, self.w, self.dw, [self.fz]],
             M_arm + C + G + Q_arm + T_arm,
-            f"Eqs. (8), (39), coupling={coupling}. Args: q, dq (n each), w (3), dw (3), [f_z]. Returns "
+            f"Eqs. (8), (39), coupling={self.coupling}. Args: q, dq (n each), w (3), dw (3), [f_z]. Returns "
             "M (n x n), C (n x n), G (n), Q (n x n), T (n), row-major, joint-torque units.",
-        ),
-        "floating_terms": FunctionSpec(
-            [q, dq, w, [fz]],
+        )
+
+    # --- floating-base forward dynamics in (dw, ddq) ------------------------------------------------
+    def _floating_terms(self) -> FunctionSpec:
+        # rows: I dw + w x I w - tau_rea = tau_uav ; tau_joint = tau_arm
+        n, acc_syms = self.n, self.dw + self.ddq
+        zero_dd = dict.fromkeys(acc_syms, 0)
+        I_dw = list(self.I_uav * sp.Matrix(self.dw))
+        dT = [self.t_rea.map(lambda e, x=x: sp.diff(e, x)) for x in acc_syms]  # dT[j][k] = d tau_k/d x_j
+        dJ = [self.tau_j.map(lambda e, x=x: sp.diff(e, x)) for x in acc_syms]
+        M_full = [sp.diff(I_dw[k], x) - dT[j][k] for k in range(3) for j, x in enumerate(acc_syms)]
+        M_full += [dJ[j][k] for k in range(n) for j in range(len(acc_syms))]
+        t_rea_0 = self.t_rea.map(lambda e: e.xreplace(zero_dd))
+        bias = [-self.gyro[k] - t_rea_0[k] for k in range(3)] + self.tau_j.map(lambda e: e.xreplace(zero_dd))
+        return FunctionSpec(
+            [self.q, self.dq, self.w, [self.fz]],
             M_full + bias,
-            f"Floating-base dynamics in (dw, ddq), coupling={coupling}. Args: q, dq (n each), w (3), "
+            f"Floating-base dynamics in (dw, ddq), coupling={self.coupling}. Args: q, dq (n each), w (3), "
             "[f_z]. Returns M ((3+n)x(3+n), row-major), bias (3+n): M [dw; ddq] + bias = [tau; tau_arm].",
-        ),
-    }
+        )
+
+
+FUNCTIONS = (
+    "reaction_torque_terms",
+    "reaction_force_terms",
+    "reaction_wrench",
+    "uav_terms",
+    "arm_terms",
+    "floating_terms",
+)

@@ -17,15 +17,6 @@ from aeromanip.types import Accelerations, Inputs, State
 
 __all__ = ["UAMModel", "ReactionTerms", "ArmTerms"]
 
-_FUNCTIONS = (
-    "reaction_torque_terms",
-    "reaction_force_terms",
-    "reaction_wrench",
-    "uav_terms",
-    "arm_terms",
-    "floating_terms",
-)
-
 
 @dataclass(frozen=True)
 class ReactionTerms:
@@ -87,13 +78,18 @@ class UAMModel:
         self.coupling = coupling
         self.n = uam.arm.n
         key = f"{uam.structure_hash()}_{coupling}_{_FINGERPRINT}"
-        self._fn = codegen.load_or_generate(key, lambda: derivation.derive(uam, coupling), _FUNCTIONS)
+        self._derivation: derivation.Derivation | None = None
+        self._fn = codegen.GeneratedFunctions(key, derivation.FUNCTIONS, self._spec)
         self._I = np.asarray(uam.uav.inertia)
         Uc, Us = self._unpack(self._fn["uav_terms"]([0.0]), (3, 3), (3, 3))
         self.uav_M_c, self.uav_M_s = Uc, Us
         self._e3 = np.array([0.0, 0.0, 1.0])
 
-    # ------------------------------------------------------------------------------------------
+    def _spec(self, name: str) -> codegen.FunctionSpec:
+        if self._derivation is None:  # the recursion runs once, on the first cache miss
+            self._derivation = derivation.Derivation(self.uam, self.coupling)
+        return self._derivation.spec(name)
+
     @staticmethod
     def _unpack(values: list[float], *shapes: tuple[int, ...]) -> list[np.ndarray]:
         flat = np.asarray(values, dtype=float)
@@ -112,12 +108,12 @@ class UAMModel:
         (12a) with m = m_uav.
         """
         n = self.n
-        vals = self._fn["floating_terms"](s.q, s.dq, s.omega, [u.f_z])
+        vals = self._fn["floating_terms"](s.q.tolist(), s.dq.tolist(), s.omega.tolist(), [u.f_z])
         M, bias = self._unpack(vals, (3 + n, 3 + n), (3 + n,))
         rhs = np.concatenate([u.tau, u.tau_arm]) - bias
         sol = np.linalg.solve(M, rhs)
         domega, ddq = sol[:3], sol[3:]
-        f_rea = np.asarray(self._fn["reaction_wrench"](s.q, s.dq, ddq, s.omega, domega, [u.f_z])[:3])
+        f_rea = np.asarray(self._fn["reaction_wrench"](*_lists(s.q, s.dq, ddq, s.omega, domega), [u.f_z])[:3])
         R = euler_to_matrix(s.euler)
         acc = R @ (u.f_z * self._e3 + f_rea) / self.uam.m_uav - self.uam.gravity * self._e3
         return Accelerations(acc=acc, domega=domega, ddq=ddq)
@@ -125,23 +121,23 @@ class UAMModel:
     def reaction(self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float) -> ReactionTerms:
         """Decomposition (10)-(11) of the arm's reaction at ``s`` with joint and body accelerations."""
         Md, Mc, Ms, Ml, tb = self._unpack(
-            self._fn["reaction_torque_terms"](s.q, s.dq, ddq, [f_z]), (3, 3), (3, 3), (3, 3), (3, 3), (3,)
+            self._fn["reaction_torque_terms"](*_lists(s.q, s.dq, ddq), [float(f_z)]), (3, 3), (3, 3), (3, 3), (3, 3), (3,)
         )
-        Mf, fb = self._unpack(self._fn["reaction_force_terms"](s.q, s.dq, ddq, s.omega, domega), (3,), (3,))
+        Mf, fb = self._unpack(self._fn["reaction_force_terms"](*_lists(s.q, s.dq, ddq, s.omega, domega)), (3,), (3,))
         return ReactionTerms(M_d=Md, M_c=Mc, M_s=Ms, M_l=Ml, tau_bar=tb, M_f=Mf, f_bar=fb)
 
     def reaction_wrench(
         self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """Recursive Newton-Euler reaction (f_rea (3,) N, tau_rea (3,) N·m), body frame, undecomposed."""
-        v = np.asarray(self._fn["reaction_wrench"](s.q, s.dq, ddq, s.omega, domega, [f_z]))
+        v = np.asarray(self._fn["reaction_wrench"](*_lists(s.q, s.dq, ddq, s.omega, domega), [float(f_z)]))
         return v[:3], v[3:]
 
     def arm_terms(self, s: State, domega: np.ndarray, f_z: float) -> ArmTerms:
         """M, C, G, Q, T of eqs. (8) and (39) at ``s`` (ω from ``s``, ω̇ and f_z given)."""
         n = self.n
         M, C, G, Q, T = self._unpack(
-            self._fn["arm_terms"](s.q, s.dq, s.omega, domega, [f_z]), (n, n), (n, n), (n,), (n, n), (n,)
+            self._fn["arm_terms"](*_lists(s.q, s.dq, s.omega, domega), [float(f_z)]), (n, n), (n, n), (n,), (n, n), (n,)
         )
         return ArmTerms(M=M, C=C, G=G, Q=Q, T=T)
 
@@ -157,6 +153,12 @@ class UAMModel:
         """ζ̈ of the modified UAV model (12a), m = m_uav. Returns (3,) m/s²."""
         F = f_z * self._e3 + r.force(f_z)
         return euler_to_matrix(s.euler) @ F / self.uam.m_uav - self.uam.gravity * self._e3
+
+
+def _lists(*arrays: np.ndarray) -> list[list[float]]:
+    # The generated code is scalar Python (math module): Python floats are several times faster there
+    # than numpy scalars.
+    return [np.asarray(a, dtype=float).tolist() for a in arrays]
 
 
 _FINGERPRINT = codegen.source_fingerprint(newton_euler, derivation, sys.modules[codegen.__name__])
