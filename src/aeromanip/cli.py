@@ -1,4 +1,4 @@
-"""Command line: ``aeromanip run | scenarios | controllers``.
+"""Command line: ``aeromanip run | scenarios | controllers | reproduce``.
 
 Exit codes: 0 success; 1 a run that did not complete (DIVERGED, NAN, ...; its record is still written);
 2 bad input (unknown scenario or controller, bad configuration, unwritable output folder), reported as one
@@ -108,6 +108,81 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------------------------
+# reproduce
+# ------------------------------------------------------------------------------------------------
+def _controller_list(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated controller names, got {text!r}")
+    return names
+
+
+def _add_reproduce(p: argparse.ArgumentParser) -> None:
+    from aeromanip.reporting.report import PAPER_CONTROLLERS, QUICK_DURATION_S
+
+    p.add_argument("--out", default="results/paper", help="output folder (default: results/paper)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"{QUICK_DURATION_S:g} s per run instead of the scenario's (tests)",
+    )
+    p.add_argument(
+        "--controllers",
+        type=_controller_list,
+        action="extend",
+        default=None,
+        help=f"comma-separated controllers (default: {','.join(PAPER_CONTROLLERS)}); "
+        "one the project has not registered yet is reported as not available and skipped",
+    )
+    p.add_argument("--config", default="paper", help="config name or TOML path (default: paper)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every run (default: 0)")
+    p.add_argument(
+        "--duration", type=float, default=None, help="simulated time per run, s (overrides --quick)"
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="reuse runs whose metrics.json matches (config, scenario digest, controller, duration, seed)",
+    )
+    p.add_argument(
+        "--readme",
+        default=None,
+        metavar="README",
+        help="also rewrite the results block of this README (figures go to docs/figures/ beside it)",
+    )
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from aeromanip.reporting.report import PAPER_CONTROLLERS, ReproduceOptions, reproduce
+
+    if args.duration is not None and not args.duration > 0.0:
+        raise UsageError(f"--duration: expected a positive number of seconds, got {args.duration}")
+    out = Path(args.out)
+    _check_writable(out)
+    opts = ReproduceOptions(
+        out=out,
+        controllers=tuple(args.controllers or PAPER_CONTROLLERS),
+        config=args.config,
+        seed=args.seed,
+        quick=args.quick,
+        duration=args.duration,
+        resume=args.resume,
+    )
+    result = reproduce(opts, progress=_progress_printer())
+    if args.readme:
+        from aeromanip.reporting.readme import update_readme
+
+        update_readme(out, Path(args.readme))
+    print(
+        f"{'COMPLETE' if result.ok else 'INCOMPLETE'}: {len(result.outcomes)} runs"
+        + (f", not available: {', '.join(result.unavailable)}" if result.unavailable else "")
+        + (f", failed: {', '.join(result.failed)}" if result.failed else "")
+        + f"; wrote {result.report}"
+    )
+    return 0 if result.ok else 1
+
+
+# ------------------------------------------------------------------------------------------------
 # listings
 # ------------------------------------------------------------------------------------------------
 def cmd_scenarios(args: argparse.Namespace) -> int:
@@ -134,6 +209,7 @@ COMMANDS: dict[
     "run": ("run one scenario with one controller", _add_run, cmd_run),
     "scenarios": ("list the registered scenarios", lambda p: None, cmd_scenarios),
     "controllers": ("list the registered controllers", lambda p: None, cmd_controllers),
+    "reproduce": ("run the paper's simulation study and write its report", _add_reproduce, cmd_reproduce),
 }
 
 

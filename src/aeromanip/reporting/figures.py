@@ -1,0 +1,363 @@
+"""Figures of the reproduction report, one function per figure of the paper's Figs. 4–15.
+
+Each ``fig_*`` function takes the records of one scenario (``records[controller]``) and returns a
+:class:`matplotlib.figure.Figure` built without pyplot: no global backend state, no display needed, and the
+figures render with the Agg canvas whatever backend the user configured. :func:`save_png` writes one
+atomically.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from aeromanip.experiment.records import Record, write_atomic
+
+__all__ = [
+    "FIGURES",
+    "TUBE_WINDOW_S",
+    "controller_color",
+    "has_signal",
+    "fig_path3d",
+    "fig_position",
+    "fig_attitude",
+    "fig_joints",
+    "fig_tube_attitude",
+    "fig_tube_arm",
+    "fig_force",
+    "fig_torque",
+    "save_png",
+]
+
+Records = Mapping[str, Record]
+
+#: The paper shows the tubes over the first 15 s (Figs. 8–9).
+TUBE_WINDOW_S = 15.0
+
+# Fixed colours per controller, so a controller looks the same in every figure and scenario.
+_COLORS = {
+    "lpv-mpc": "tab:blue",
+    "ertf": "tab:red",
+    "geometric": "tab:green",
+    "lpv-mpc-notube": "tab:purple",
+    "lpv-mpc-exact": "tab:orange",
+}
+_CYCLE = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+_REF = {"color": "k", "linestyle": "--", "linewidth": 1.0}
+
+
+def controller_color(name: str) -> str:
+    """The colour of controller ``name`` (fixed for the paper's controllers, hashed otherwise)."""
+    if name in _COLORS:
+        return _COLORS[name]
+    return _CYCLE[sum(map(ord, name)) % len(_CYCLE)]
+
+
+def _figure(
+    rows: int, cols: int = 1, *, height: float = 2.0, width: float = 7.0
+) -> tuple[Figure, np.ndarray]:
+    fig = Figure(figsize=(width * max(1, cols) ** 0.6, 0.6 + height * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.asarray(fig.subplots(rows, cols, sharex=True, squeeze=False))
+    return fig, axes
+
+
+def _empty(fig_title: str, why: str) -> Figure:
+    # A figure that says why there is nothing to show, instead of no file (the report links every figure).
+    fig, axes = _figure(1, height=2.0)
+    ax = axes[0, 0]
+    ax.text(0.5, 0.5, why, ha="center", va="center", wrap=True, transform=ax.transAxes)
+    ax.set_axis_off()
+    fig.suptitle(fig_title)
+    return fig
+
+
+def has_signal(record: Record, name: str) -> bool:
+    """True when ``record`` has signal ``name`` with at least one finite value."""
+    if name not in record.signals:
+        return False
+    a = record.signals[name]
+    return a.dtype.kind in "fc" and bool(np.isfinite(a).any())
+
+
+def _first(records: Records) -> Record:
+    return next(iter(records.values()))
+
+
+def _legend(ax) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize="small", ncol=2)
+
+
+def _time_rows(
+    records: Records,
+    title: str,
+    labels: list[str],
+    actual: Callable[[Record], np.ndarray],
+    reference: Callable[[Record], np.ndarray] | None,
+    *,
+    reference_per_controller: bool = False,
+    ref_label: str = "reference",
+) -> Figure:
+    """Rows of time plots: each controller's ``actual`` against ``reference`` (shared or per controller)."""
+    if not records:
+        return _empty(title, "no runs")
+    fig, axes = _figure(len(labels))
+    if reference is not None and not reference_per_controller:
+        r0 = _first(records)
+        ref = reference(r0)
+        for i, ax in enumerate(axes[:, 0]):
+            ax.plot(r0.t, ref[:, i], label=ref_label, **_REF)
+    for name, rec in records.items():
+        col = controller_color(name)
+        y = actual(rec)
+        for i, ax in enumerate(axes[:, 0]):
+            ax.plot(rec.t, y[:, i], color=col, linewidth=1.2, label=name)
+            if reference is not None and reference_per_controller:
+                ax.plot(
+                    rec.t,
+                    reference(rec)[:, i],
+                    color=col,
+                    linestyle="--",
+                    linewidth=0.9,
+                    label=f"{name} {ref_label}",
+                )
+    for ax, lab in zip(axes[:, 0], labels, strict=True):
+        ax.set_ylabel(lab)
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("t (s)")
+    _legend(axes[0, 0])
+    fig.suptitle(title)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------------
+# Figs. 4/10, 5/11, 6/12, 7/13: tracking
+# ------------------------------------------------------------------------------------------------
+def fig_path3d(records: Records, scenario: str) -> Figure:
+    """3-D path of every controller against the reference path (Figs. 4 and 10)."""
+    title = f"{scenario}: 3-D path vs reference (cf. Figs. 4, 10)"
+    if not records:
+        return _empty(title, "no runs")
+    fig = Figure(figsize=(7.0, 6.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(projection="3d")
+    r0 = _first(records)
+    ref = r0["ref.pos"]
+    ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **_REF)
+    for name, rec in records.items():
+        p = rec["state.pos"]
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], color=controller_color(name), linewidth=1.2, label=name)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.legend(loc="upper left", fontsize="small")
+    fig.suptitle(title)
+    return fig
+
+
+def fig_position(records: Records, scenario: str) -> Figure:
+    """x, y, z against the reference (Figs. 5 and 11)."""
+    return _time_rows(
+        records,
+        f"{scenario}: position vs reference (cf. Figs. 5, 11)",
+        ["x (m)", "y (m)", "z (m)"],
+        lambda r: r["state.pos"],
+        lambda r: r["ref.pos"],
+    )
+
+
+def fig_attitude(records: Records, scenario: str) -> Figure:
+    """φ, θ, ψ against each controller's own outer-loop attitude target η_r (Figs. 6 and 12).
+
+    The target differs per controller (it comes out of each one's LMPC), so each is drawn dashed in the
+    controller's colour; this is also the error the attitude IAE integrates.
+    """
+    return _time_rows(
+        records,
+        f"{scenario}: attitude vs the outer loop's target (cf. Figs. 6, 12)",
+        ["φ (rad)", "θ (rad)", "ψ (rad)"],
+        lambda r: r["state.euler"],
+        lambda r: r["target.euler"],
+        reference_per_controller=True,
+        ref_label="target",
+    )
+
+
+def fig_joints(records: Records, scenario: str) -> Figure:
+    """q1..qn against the joint reference (Figs. 7 and 13)."""
+    n = _first(records).n_joints if records else 0
+    return _time_rows(
+        records,
+        f"{scenario}: joint angles vs reference (cf. Figs. 7, 13)",
+        [f"q{i + 1} (rad)" for i in range(n)],
+        lambda r: r["state.q"],
+        lambda r: r["ref.q"],
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# Figs. 8–9: nominal and actual trajectories inside the tube
+# ------------------------------------------------------------------------------------------------
+def _tube_fig(
+    records: Records,
+    title: str,
+    prefix: str,
+    columns: Callable[[Record], slice],
+    actual: Callable[[Record], np.ndarray],
+    labels: Callable[[Record], list[str]],
+    window: float,
+) -> Figure:
+    names = [f"{prefix}.{k}" for k in ("nominal", "lo", "hi")]
+    with_tube = {c: r for c, r in records.items() if all(has_signal(r, s) for s in names)}
+    if not with_tube:
+        why = (
+            f"no tube data: {', '.join(records) or 'no run'} "
+            f"{'has' if len(records) == 1 else 'have'} no finite {prefix}.* signals (not a tube controller)"
+        )
+        return _empty(f"{title} — no tube data", why)
+    rows = len(labels(_first(with_tube)))
+    fig, axes = _figure(rows, len(with_tube), height=1.8)
+    for j, (name, rec) in enumerate(with_tube.items()):
+        keep = rec.t <= window + 1e-9
+        t = rec.t[keep]
+        cols = columns(rec)
+        nom, lo, hi = (rec[s][keep][:, cols] for s in names)
+        act = actual(rec)[keep]
+        for i, ax in enumerate(axes[:, j]):
+            # The paper's styling: tube filled, green lower and brown upper edge, nominal black, actual blue.
+            ax.fill_between(t, lo[:, i], hi[:, i], color="tab:blue", alpha=0.18, linewidth=0, label="tube")
+            ax.plot(t, lo[:, i], color="tab:green", linewidth=0.8)
+            ax.plot(t, hi[:, i], color="tab:brown", linewidth=0.8)
+            ax.plot(t, nom[:, i], color="k", linewidth=1.0, label="nominal")
+            ax.plot(t, act[:, i], color="tab:blue", linewidth=1.0, label="actual")
+            ax.grid(True, alpha=0.3)
+            if j == 0:
+                ax.set_ylabel(labels(rec)[i])
+        axes[0, j].set_title(name)
+        axes[-1, j].set_xlabel("t (s)")
+    _legend(axes[0, 0])
+    fig.suptitle(title)
+    return fig
+
+
+def fig_tube_attitude(records: Records, scenario: str, window: float = TUBE_WINDOW_S) -> Figure:
+    """Nominal and actual p, q inside the attitude tube over 0–``window`` s (Fig. 8).
+
+    Uses ``tube.attitude.{nominal,lo,hi}`` (the nominal prediction made one step earlier and the interval
+    hull of its reachable set); controllers without them are left out, and a figure without any says so.
+    """
+    return _tube_fig(
+        records,
+        f"{scenario}: p, q in the attitude tube, 0–{window:g} s (cf. Fig. 8)",
+        "tube.attitude",
+        lambda r: slice(0, 2),
+        lambda r: r["state.omega"][:, :2],
+        lambda r: ["p (rad/s)", "q (rad/s)"],
+        window,
+    )
+
+
+def fig_tube_arm(records: Records, scenario: str, window: float = TUBE_WINDOW_S) -> Figure:
+    """Nominal and actual q̇1..q̇n inside the arm tube over 0–``window`` s (Fig. 9).
+
+    ``tube.arm.*`` are over [q, q̇]; the figure shows the q̇ half, as the paper does.
+    """
+    return _tube_fig(
+        records,
+        f"{scenario}: joint rates in the arm tube, 0–{window:g} s (cf. Fig. 9)",
+        "tube.arm",
+        lambda r: slice(r.n_joints, 2 * r.n_joints),
+        lambda r: r["state.dq"],
+        lambda r: [f"q̇{i + 1} (rad/s)" for i in range(r.n_joints)],
+        window,
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# Figs. 14–15: UAV wrench against the estimated reaction wrench
+# ------------------------------------------------------------------------------------------------
+def _wrench_fig(
+    records: Records,
+    title: str,
+    uav: Callable[[Record], np.ndarray],
+    reaction: str,
+    uav_label: str,
+    unit: str,
+) -> Figure:
+    if not records:
+        return _empty(title, "no runs")
+    fig, axes = _figure(3, len(records), height=1.8)
+    for j, (name, rec) in enumerate(records.items()):
+        u, r = uav(rec), rec[reaction]
+        for i, ax in enumerate(axes[:, j]):
+            ax.plot(rec.t, u[:, i], color=controller_color(name), linewidth=1.1, label=uav_label)
+            ax.plot(rec.t, r[:, i], color="k", linewidth=0.9, linestyle="--", label="reaction (RNE estimate)")
+            ax.grid(True, alpha=0.3)
+            if j == 0:
+                ax.set_ylabel(f"{'xyz'[i]} ({unit})")
+        axes[0, j].set_title(name)
+        axes[-1, j].set_xlabel("t (s)")
+    _legend(axes[0, 0])
+    fig.suptitle(title)
+    return fig
+
+
+def _uav_force(rec: Record) -> np.ndarray:
+    # The UAV's own force is [0, 0, f_z] in the body frame, the frame of the reaction force estimate.
+    f = np.zeros((rec.t.size, 3))
+    f[:, 2] = rec["applied.f_z"]
+    return f
+
+
+def fig_force(records: Records, scenario: str) -> Figure:
+    """UAV force (body frame, [0, 0, f_z] acting) against the estimated arm reaction force (Fig. 14)."""
+    return _wrench_fig(
+        records,
+        f"{scenario}: UAV force vs estimated reaction force, body frame (cf. Fig. 14)",
+        _uav_force,
+        "reaction.force",
+        "UAV force (acting)",
+        "N",
+    )
+
+
+def fig_torque(records: Records, scenario: str) -> Figure:
+    """UAV torque (body frame, acting) against the estimated arm reaction torque (Fig. 15)."""
+    return _wrench_fig(
+        records,
+        f"{scenario}: UAV torque vs estimated reaction torque, body frame (cf. Fig. 15)",
+        lambda r: r["applied.tau"],
+        "reaction.torque",
+        "UAV torque (acting)",
+        "N·m",
+    )
+
+
+#: file stem -> (figure function, caption, the paper's figures for scenario 1 / scenario 2).
+FIGURES: dict[str, tuple[Callable[[Records, str], Figure], str, str]] = {
+    "path3d": (fig_path3d, "3-D path vs reference", "Figs. 4 / 10"),
+    "position": (fig_position, "position x, y, z vs reference", "Figs. 5 / 11"),
+    "attitude": (fig_attitude, "attitude φ, θ, ψ vs the outer loop's target η_r", "Figs. 6 / 12"),
+    "joints": (fig_joints, "joint angles vs reference", "Figs. 7 / 13"),
+    "tube-attitude": (fig_tube_attitude, "nominal and actual p, q in the attitude tube (0–15 s)", "Fig. 8"),
+    "tube-arm": (fig_tube_arm, "nominal and actual q̇ in the arm tube (0–15 s)", "Fig. 9"),
+    "force": (fig_force, "UAV force vs estimated reaction force", "Fig. 14"),
+    "torque": (fig_torque, "UAV torque vs estimated reaction torque", "Fig. 15"),
+}
+
+
+def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
+    """Render ``fig`` with Agg and write it to ``path`` atomically (temporary file + ``os.replace``)."""
+    buf = io.BytesIO()
+    FigureCanvasAgg(fig)  # whatever canvas the figure had, render with Agg
+    fig.savefig(buf, format="png", dpi=dpi)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, buf.getvalue())
+    return path

@@ -1,0 +1,430 @@
+"""``aeromanip reproduce``: run the paper's simulation study (sec. V) and write its report.
+
+For every scenario (``paper-s1``, ``paper-s2``) and controller (``lpv-mpc``, ``ertf``, ``geometric`` by
+default) it runs the closed loop with :func:`aeromanip.experiment.run`, saves the record and
+:func:`aeromanip.metrics.compute_metrics`' document, then draws the figures and writes ``report.md``::
+
+    DIR/report.md                               the report (tables, figures, timing, links)
+    DIR/summary.json                            what ran, for tools (the README generator)
+    DIR/<scenario>/<controller>/record.npz      signals        (aeromanip.experiment.save_record)
+    DIR/<scenario>/<controller>/meta.json       metadata
+    DIR/<scenario>/<controller>/metrics.json    metrics + "run_key" (what the run was, for --resume)
+    DIR/figures/<scenario>-<figure>.png         figures (reporting.figures.FIGURES)
+
+Every file is written atomically. With ``resume=True`` a run whose ``metrics.json`` carries the same run key
+(config digest, scenario digest, controller, duration, seed) and whose record exists is loaded instead of
+rerun, so an interrupted study picks up where it stopped. The key does not include the source code: after
+changing a controller, rerun without ``--resume``.
+
+A controller the project expects (:data:`KNOWN_CONTROLLERS`) but that is not registered yet is reported as
+"not available" and skipped: the study runs with whatever exists.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from aeromanip.experiment.records import Record, load_record, save_record, write_atomic
+from aeromanip.params import Config
+from aeromanip.reporting import tables
+from aeromanip.reporting.figures import FIGURES, save_png
+from aeromanip.scenarios import ScenarioSpec
+
+__all__ = [
+    "PAPER_SCENARIOS",
+    "PAPER_CONTROLLERS",
+    "KNOWN_CONTROLLERS",
+    "QUICK_DURATION_S",
+    "ReproduceOptions",
+    "RunOutcome",
+    "ReproduceResult",
+    "config_digest",
+    "run_key",
+    "is_current",
+    "split_controllers",
+    "figure_files",
+    "render_report",
+    "reproduce",
+]
+
+PAPER_SCENARIOS = ("paper-s1", "paper-s2")
+#: The controllers of the study: ours, the paper's baseline, and our extra geometric baseline.
+PAPER_CONTROLLERS = ("lpv-mpc", "ertf", "geometric")
+#: Names the project registers (some possibly later): asking for one that is not registered yet is
+#: "not available", any other unregistered name is an error.
+KNOWN_CONTROLLERS = ("lpv-mpc", "lpv-mpc-notube", "ertf", "geometric")
+#: Simulated time per run with ``quick`` (tests): it covers the start-up transient and gives every loop and
+#: figure data, and the first joint step at t = 5 s (the arm's reaction is what the study is about).
+QUICK_DURATION_S = 6.0
+
+Log = Callable[[str], None]
+
+
+def _stderr(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class ReproduceOptions:
+    """What to run and where.
+
+    out : output folder.  controllers, scenarios : what to run (in report order).
+    config : config name or TOML path.  seed : plant seed of every run.
+    quick : :data:`QUICK_DURATION_S` per run (tests).  duration : per-run duration, s (None: the
+    scenario's, or the quick one).  resume : reuse runs whose metrics.json matches (see the module doc).
+    """
+
+    out: Path
+    controllers: tuple[str, ...] = PAPER_CONTROLLERS
+    scenarios: tuple[str, ...] = PAPER_SCENARIOS
+    config: str = "paper"
+    seed: int = 0
+    quick: bool = False
+    duration: float | None = None
+    resume: bool = False
+
+
+@dataclass
+class RunOutcome:
+    """One (scenario, controller) run: where it is, its metrics document, whether it was reused."""
+
+    scenario: str
+    controller: str
+    dir: Path
+    metrics: dict[str, Any]
+    message: str
+    resumed: bool
+    wall_s: float
+
+    @property
+    def complete(self) -> bool:
+        return self.metrics.get("status") == "COMPLETE"
+
+
+@dataclass
+class ReproduceResult:
+    """What :func:`reproduce` did: the runs, the controllers skipped (name -> why), the files written."""
+
+    outcomes: list[RunOutcome]
+    unavailable: dict[str, str]
+    failed: dict[str, str]
+    report: Path
+    figures: list[Path] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """Every run completed, no controller failed to build, and something ran."""
+        return bool(self.outcomes) and not self.failed and all(o.complete for o in self.outcomes)
+
+
+# ------------------------------------------------------------------------------------------------
+# Run keys (--resume)
+# ------------------------------------------------------------------------------------------------
+def config_digest(cfg: Config) -> str:
+    """Hash of the configuration's parameters (its TOML as a table)."""
+    return hashlib.sha256(json.dumps(cfg.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def run_key(cfg: Config, spec: ScenarioSpec, controller: str, duration: float, seed: int) -> dict[str, Any]:
+    """What makes two runs the same run: equal keys, equal numbers (for the same source code)."""
+    return {
+        "config_digest": config_digest(cfg),
+        "scenario": spec.name,
+        "scenario_digest": spec.digest(),
+        "controller": controller,
+        "duration_s": float(duration),
+        "seed": int(seed),
+    }
+
+
+def is_current(run_dir: Path, key: Mapping[str, Any]) -> bool:
+    """True when ``run_dir`` holds a complete set of files written for run ``key``."""
+    try:
+        m = json.loads((run_dir / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return False
+    files = all((run_dir / f).is_file() for f in ("record.npz", "meta.json"))
+    return files and m.get("run_key") == dict(key)
+
+
+def split_controllers(
+    names: Sequence[str], registered: Sequence[str]
+) -> tuple[list[str], list[str], list[str]]:
+    """(registered, known but not registered yet, unknown) — each in the order given, without repeats."""
+    seen: list[str] = []
+    for n in names:
+        if n not in seen:
+            seen.append(n)
+    avail = [n for n in seen if n in registered]
+    later = [n for n in seen if n not in registered and n in KNOWN_CONTROLLERS]
+    unknown = [n for n in seen if n not in registered and n not in KNOWN_CONTROLLERS]
+    return avail, later, unknown
+
+
+def figure_files(scenarios: Sequence[str]) -> list[str]:
+    """The figure files the report links, relative to the output folder."""
+    return [f"figures/{s}-{stem}.png" for s in scenarios for stem in FIGURES]
+
+
+# ------------------------------------------------------------------------------------------------
+# Running
+# ------------------------------------------------------------------------------------------------
+def _run_duration(opts: ReproduceOptions, spec: ScenarioSpec) -> float:
+    if opts.duration is not None:
+        return float(opts.duration)
+    return min(QUICK_DURATION_S, spec.duration) if opts.quick else float(spec.duration)
+
+
+def _run_one(
+    cfg: Config,
+    spec: ScenarioSpec,
+    controller: str,
+    duration: float,
+    seed: int,
+    run_dir: Path,
+    progress: Callable[[float, float], None] | None,
+) -> tuple[Record, dict[str, Any]]:
+    from aeromanip.controllers.registry import make_controller
+    from aeromanip.experiment import run
+    from aeromanip.metrics import compute_metrics
+
+    # A fresh controller per run: a run's numbers must not depend on what ran before it.
+    cascade = make_controller(controller, cfg)
+    record = run(spec, cascade, cfg, duration=duration, seed=seed, progress=progress, name=controller)
+    save_record(record, run_dir)
+    metrics = compute_metrics(record, cfg).to_json()
+    metrics["run_key"] = run_key(cfg, spec, controller, duration, seed)
+    # metrics.json last: its run key is what --resume trusts, so it must not exist before the record does.
+    write_atomic(run_dir / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode())
+    return record, metrics
+
+
+def reproduce(
+    opts: ReproduceOptions,
+    *,
+    log: Log = _stderr,
+    progress: Callable[[float, float], None] | None = None,
+) -> ReproduceResult:
+    """Run the study of ``opts`` and write the report (see the module docstring).
+
+    Parameters
+    ----------
+    opts : what to run.  log : one line per event (default: stderr).
+    progress : per-run progress callback ``(t, duration)`` passed to the runner.
+
+    Returns
+    -------
+    ReproduceResult : the runs, skipped controllers and written files.
+
+    Raises
+    ------
+    UnknownController : a name in ``opts.controllers`` that the project does not know.
+    UnknownScenario, ConfigError : bad scenario or configuration.
+    """
+    from aeromanip.config import load_config
+    from aeromanip.controllers.registry import UnknownController, controller_names
+    from aeromanip.scenarios import get_scenario
+
+    cfg = load_config(opts.config)
+    specs = [get_scenario(s) for s in opts.scenarios]
+    for spec in specs:
+        spec.check_arm(cfg.uam.n_joints)
+    avail, later, unknown = split_controllers(opts.controllers, controller_names())
+    if unknown:
+        raise UnknownController(
+            f"unknown controller {unknown[0]!r}; registered: {', '.join(controller_names())}"
+            f" (expected later: {', '.join(n for n in KNOWN_CONTROLLERS if n not in controller_names())})"
+        )
+    unavailable = {n: "not available (not registered yet)" for n in later}
+    for n in later:
+        log(f"aeromanip reproduce: controller {n!r} is not available (not registered yet); skipped")
+    out = Path(opts.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    outcomes: list[RunOutcome] = []
+    failed: dict[str, str] = {}
+    records: dict[str, dict[str, Record]] = {s.name: {} for s in specs}
+    total = len(specs) * len(avail)
+    i = 0
+    for spec in specs:
+        for c in avail:
+            i += 1
+            if c in failed:
+                continue
+            T = _run_duration(opts, spec)
+            key = run_key(cfg, spec, c, T, opts.seed)
+            run_dir = out / spec.name / c
+            tag = f"[{i}/{total}] {spec.name} / {c}"
+            if opts.resume and is_current(run_dir, key):
+                rec = load_record(run_dir)
+                metrics = json.loads((run_dir / "metrics.json").read_text())
+                log(f"{tag}: up to date ({metrics.get('status')}), reused (--resume)")
+                outcomes.append(RunOutcome(spec.name, c, run_dir, metrics, rec.meta.message, True, 0.0))
+                records[spec.name][c] = rec
+                continue
+            log(f"{tag}: running {T:g} s ...")
+            w0 = time.perf_counter()
+            try:
+                rec, metrics = _run_one(cfg, spec, c, T, opts.seed, run_dir, progress)
+            except (KeyboardInterrupt, UnknownController):
+                raise
+            except Exception as exc:  # a controller that cannot be built is reported, the study goes on
+                failed[c] = f"failed to build or run: {type(exc).__name__}: {exc}"
+                log(f"{tag}: {failed[c]}")
+                continue
+            wall = time.perf_counter() - w0
+            if progress is not None:
+                sys.stderr.write("\n")
+            log(
+                f"{tag}: {rec.meta.status} in {wall:.1f} s "
+                f"(real-time factor {rec.meta.real_time_factor:.1f})"
+                + (f": {rec.meta.message}" if rec.meta.message else "")
+            )
+            outcomes.append(RunOutcome(spec.name, c, run_dir, metrics, rec.meta.message, False, wall))
+            records[spec.name][c] = rec
+
+    figures: list[Path] = []
+    for spec in specs:
+        for stem, (fn, _, _) in FIGURES.items():
+            fig = fn(records[spec.name], spec.name)
+            figures.append(save_png(fig, out / "figures" / f"{spec.name}-{stem}.png"))
+    ran = [c for c in avail if c not in failed]
+    durations = {s.name: _run_duration(opts, s) for s in specs}
+    report = render_report(
+        metrics={s.name: {o.controller: o.metrics for o in outcomes if o.scenario == s.name} for s in specs},
+        messages={(o.scenario, o.controller): o.message for o in outcomes},
+        scenarios=[s.name for s in specs],
+        controllers=ran,
+        unavailable=unavailable,
+        failed=failed,
+        header=_header(opts, cfg, durations),
+    )
+    report_path = out / "report.md"
+    write_atomic(report_path, report.encode())
+    summary = {
+        "scenarios": [s.name for s in specs],
+        "controllers": ran,
+        "not_available": unavailable,
+        "failed": failed,
+        "quick": opts.quick,
+        "durations_s": durations,
+        "seed": opts.seed,
+        "config": opts.config,
+        "config_digest": config_digest(cfg),
+        "commit": _commit(),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "runs": {
+            s.name: {o.controller: f"{s.name}/{o.controller}" for o in outcomes if o.scenario == s.name}
+            for s in specs
+        },
+        "figures": [str(p.relative_to(out)) for p in figures],
+    }
+    write_atomic(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+    log(f"aeromanip reproduce: wrote {report_path} ({len(outcomes)} runs, {len(figures)} figures)")
+    return ReproduceResult(outcomes, unavailable, failed, report_path, figures)
+
+
+def _commit() -> str:
+    from aeromanip.experiment import git_commit
+
+    return git_commit()
+
+
+def _header(opts: ReproduceOptions, cfg: Config, durations: Mapping[str, float]) -> dict[str, str]:
+    return {
+        "command": "aeromanip reproduce"
+        + (" --quick" if opts.quick else "")
+        + (f" --duration {opts.duration:g}" if opts.duration is not None else "")
+        + f" --config {opts.config} --seed {opts.seed}",
+        "commit": _commit(),
+        "config": f"{opts.config} (digest {config_digest(cfg)})",
+        "durations": ", ".join(f"{s} {d:g} s" for s, d in durations.items()),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "quick": "yes" if opts.quick else "no",
+    }
+
+
+# ------------------------------------------------------------------------------------------------
+# The report
+# ------------------------------------------------------------------------------------------------
+IAE_NOTE = (
+    "The paper's columns are its printed Table III (scenario 1, LPV+MPC and ERTF). Its trajectories are not "
+    "published, nor its plant and simulator settings (it ran ROS/Gazebo), so equal numbers are not expected: "
+    "the ranking of the controllers is what can be compared. The paper prints the IAE with the units of "
+    "the state (m, rad); they are integrals over time (m·s, rad·s). Attitude errors are against each "
+    "controller's own outer-loop target η_r, as the attitude loop sees them."
+)
+
+
+def render_report(
+    metrics: Mapping[str, Mapping[str, Mapping[str, Any]]],
+    messages: Mapping[tuple[str, str], str],
+    scenarios: Sequence[str],
+    controllers: Sequence[str],
+    unavailable: Mapping[str, str],
+    failed: Mapping[str, str],
+    header: Mapping[str, str],
+) -> str:
+    """The markdown of ``report.md`` from the runs' metrics documents (pure: no files are read).
+
+    Links are relative to the report's folder: ``<scenario>/<controller>/metrics.json`` and
+    ``figures/<scenario>-<figure>.png``.
+    """
+    links = {(s, c): f"{s}/{c}/metrics.json" for s in scenarios for c in metrics.get(s, {})}
+    L: list[str] = ["# Reproduction of the paper's simulation study (sec. V, Figs. 4–15, Table III)", ""]
+    L += [
+        f"- command: `{header.get('command', '')}`",
+        f"- commit: `{header.get('commit', '')}`",
+        f"- config: {header.get('config', '')}",
+        f"- simulated time per run: {header.get('durations', '')}",
+        f"- created: {header.get('created', '')}",
+        "",
+    ]
+    if header.get("quick") == "yes":
+        L += [
+            "> **Quick run** (for tests): every run is short, so the IAE integrates over a few seconds and "
+            "is not comparable with the paper's 40 s values.",
+            "",
+        ]
+    L += ["## Controllers", ""]
+    L += [f"- ran: {', '.join(f'`{c}`' for c in controllers) or 'none'}"]
+    for c, why in unavailable.items():
+        L += [f"- `{c}`: {why}"]
+    for c, why in failed.items():
+        L += [f"- `{c}`: {why}"]
+    L += ["", "## Runs", "", tables.runs_table(metrics, scenarios, controllers, links, messages), ""]
+    L += ["## IAE (Table III)", "", IAE_NOTE, ""]
+    L += [tables.iae_table(metrics, scenarios, controllers), ""]
+    if any(m.get("status") != "COMPLETE" for by_c in metrics.values() for m in by_c.values()):
+        L += ["† the run stopped early: its IAE covers less time and is not comparable.", ""]
+    L += ["Ranking per state (lowest IAE first; complete runs only):", ""]
+    L += [tables.ranking_table(metrics, scenarios, controllers), ""]
+    L += ["## Figures", ""]
+    for s in scenarios:
+        L += [f"### {s}", ""]
+        for stem, (_, caption, paper) in FIGURES.items():
+            L += [
+                f"**{caption}** (cf. the paper's {paper})",
+                "",
+                f"![{s} {caption}](figures/{s}-{stem}.png)",
+                "",
+            ]
+    L += ["## Solver timing", ""]
+    L += [
+        "Wall time per step of each loop where it ran (ms), of the whole cascade call, and the real-time "
+        "factor (simulated time / wall time of the closed loop, plant included). Fallbacks and infeasible "
+        "solves are counted over all loops; tube containment is the fraction of steps with the actual "
+        "state inside the predicted tube (shown when the controller reports it).",
+        "",
+        tables.timing_table(metrics, scenarios, controllers, links),
+        "",
+    ]
+    return "\n".join(L)
