@@ -179,6 +179,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         + (f", failed: {', '.join(result.failed)}" if result.failed else "")
         + f"; wrote {result.report}"
     )
+    if result.interrupted:
+        print("aeromanip: interrupted (rerun with --resume to continue)", file=sys.stderr)
+        return 130
     return 0 if result.ok else 1
 
 

@@ -249,3 +249,22 @@ def test_readme_block_is_rewritten_from_the_results(quick, tmp_path):
         assert (tmp_path / "docs" / "figures" / name).read_bytes()[:8] == PNG_MAGIC
     with pytest.raises(ValueError, match="results:begin"):
         readme.replace_block("no markers", "x")
+
+
+def test_interrupt_stops_the_study_and_is_not_resumed(tmp_path):
+    def ctrl_c(t, duration):  # the runner turns Ctrl-C during a run into an INTERRUPTED record
+        raise KeyboardInterrupt
+
+    opts = report.ReproduceOptions(out=tmp_path, controllers=("geometric",), duration=1.0)
+    res = report.reproduce(opts, log=lambda s: None, progress=ctrl_c)
+    assert res.interrupted and not res.ok and len(res.outcomes) == 1  # paper-s2 was not started
+    assert res.outcomes[0].metrics["status"] == "INTERRUPTED"
+    assert "**Interrupted**" in res.report.read_text()
+    key = res.outcomes[0].metrics["run_key"]
+    assert not report.is_current(tmp_path / "paper-s1" / "geometric", key)
+    log: list[str] = []
+    res = report.reproduce(
+        report.ReproduceOptions(out=tmp_path, controllers=("geometric",), duration=1.0, resume=True),
+        log=log.append,
+    )
+    assert res.ok and sum("running 1 s" in ln for ln in log) == 2

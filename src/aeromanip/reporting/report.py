@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from aeromanip.experiment.records import Record, load_record, save_record, write_atomic
+from aeromanip.experiment.status import ExitStatus
 from aeromanip.params import Config
 from aeromanip.reporting import tables
 from aeromanip.reporting.figures import FIGURES, save_png
@@ -118,6 +119,7 @@ class ReproduceResult:
     failed: dict[str, str]
     report: Path
     figures: list[Path] = field(default_factory=list)
+    interrupted: bool = False
 
     @property
     def ok(self) -> bool:
@@ -152,7 +154,8 @@ def is_current(run_dir: Path, key: Mapping[str, Any]) -> bool:
     except (OSError, ValueError):
         return False
     files = all((run_dir / f).is_file() for f in ("record.npz", "meta.json"))
-    return files and m.get("run_key") == dict(key)
+    finished = m.get("status") != ExitStatus.INTERRUPTED.value  # a run cut short by the user is redone
+    return files and finished and m.get("run_key") == dict(key)
 
 
 def split_controllers(
@@ -252,44 +255,47 @@ def reproduce(
     outcomes: list[RunOutcome] = []
     failed: dict[str, str] = {}
     records: dict[str, dict[str, Record]] = {s.name: {} for s in specs}
-    total = len(specs) * len(avail)
-    i = 0
-    for spec in specs:
-        for c in avail:
-            i += 1
-            if c in failed:
-                continue
-            T = _run_duration(opts, spec)
-            key = run_key(cfg, spec, c, T, opts.seed)
-            run_dir = out / spec.name / c
-            tag = f"[{i}/{total}] {spec.name} / {c}"
-            if opts.resume and is_current(run_dir, key):
-                rec = load_record(run_dir)
-                metrics = json.loads((run_dir / "metrics.json").read_text())
-                log(f"{tag}: up to date ({metrics.get('status')}), reused (--resume)")
-                outcomes.append(RunOutcome(spec.name, c, run_dir, metrics, rec.meta.message, True, 0.0))
-                records[spec.name][c] = rec
-                continue
-            log(f"{tag}: running {T:g} s ...")
-            w0 = time.perf_counter()
-            try:
-                rec, metrics = _run_one(cfg, spec, c, T, opts.seed, run_dir, progress)
-            except (KeyboardInterrupt, UnknownController):
-                raise
-            except Exception as exc:  # a controller that cannot be built is reported, the study goes on
-                failed[c] = f"failed to build or run: {type(exc).__name__}: {exc}"
-                log(f"{tag}: {failed[c]}")
-                continue
-            wall = time.perf_counter() - w0
-            if progress is not None:
-                sys.stderr.write("\n")
-            log(
-                f"{tag}: {rec.meta.status} in {wall:.1f} s "
-                f"(real-time factor {rec.meta.real_time_factor:.1f})"
-                + (f": {rec.meta.message}" if rec.meta.message else "")
-            )
-            outcomes.append(RunOutcome(spec.name, c, run_dir, metrics, rec.meta.message, False, wall))
+    plan = [(spec, c) for spec in specs for c in avail]
+    interrupted = False
+    for i, (spec, c) in enumerate(plan, start=1):
+        if c in failed:
+            continue
+        T = _run_duration(opts, spec)
+        key = run_key(cfg, spec, c, T, opts.seed)
+        run_dir = out / spec.name / c
+        tag = f"[{i}/{len(plan)}] {spec.name} / {c}"
+        if opts.resume and is_current(run_dir, key):
+            rec = load_record(run_dir)
+            metrics = json.loads((run_dir / "metrics.json").read_text())
+            log(f"{tag}: up to date ({metrics.get('status')}), reused (--resume)")
+            outcomes.append(RunOutcome(spec.name, c, run_dir, metrics, rec.meta.message, True, 0.0))
             records[spec.name][c] = rec
+            continue
+        log(f"{tag}: running {T:g} s ...")
+        w0 = time.perf_counter()
+        try:
+            rec, metrics = _run_one(cfg, spec, c, T, opts.seed, run_dir, progress)
+        except (KeyboardInterrupt, UnknownController):
+            raise
+        except Exception as exc:  # a controller that cannot be built is reported, the study goes on
+            failed[c] = f"failed to build or run: {type(exc).__name__}: {exc}"
+            log(f"{tag}: {failed[c]}")
+            continue
+        wall = time.perf_counter() - w0
+        if progress is not None:
+            sys.stderr.write("\n")
+        log(
+            f"{tag}: {rec.meta.status} in {wall:.1f} s "
+            f"(real-time factor {rec.meta.real_time_factor:.1f})"
+            + (f": {rec.meta.message}" if rec.meta.message else "")
+        )
+        outcomes.append(RunOutcome(spec.name, c, run_dir, metrics, rec.meta.message, False, wall))
+        records[spec.name][c] = rec
+        if rec.status is ExitStatus.INTERRUPTED:
+            # The runner turns Ctrl-C into an INTERRUPTED record; stop the study there, but still write the
+            # report of what ran (--resume continues: an interrupted run is never reused).
+            interrupted = True
+            break
 
     figures: list[Path] = []
     for spec in specs:
@@ -305,7 +311,7 @@ def reproduce(
         controllers=ran,
         unavailable=unavailable,
         failed=failed,
-        header=_header(opts, cfg, durations),
+        header=_header(opts, cfg, durations) | {"interrupted": "yes" if interrupted else "no"},
     )
     report_path = out / "report.md"
     write_atomic(report_path, report.encode())
@@ -326,10 +332,11 @@ def reproduce(
             for s in specs
         },
         "figures": [str(p.relative_to(out)) for p in figures],
+        "interrupted": interrupted,
     }
     write_atomic(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
     log(f"aeromanip reproduce: wrote {report_path} ({len(outcomes)} runs, {len(figures)} figures)")
-    return ReproduceResult(outcomes, unavailable, failed, report_path, figures)
+    return ReproduceResult(outcomes, unavailable, failed, report_path, figures, interrupted)
 
 
 def _commit() -> str:
@@ -394,6 +401,8 @@ def render_report(
             "is not comparable with the paper's 40 s values.",
             "",
         ]
+    if header.get("interrupted") == "yes":
+        L += ["> **Interrupted**: the study stopped early; `--resume` continues it.", ""]
     L += ["## Controllers", ""]
     L += [f"- ran: {', '.join(f'`{c}`' for c in controllers) or 'none'}"]
     for c, why in unavailable.items():
