@@ -30,6 +30,7 @@ __all__ = [
     "TranslationMPCParams",
     "TubeMPCParams",
     "ControllerParams",
+    "TubeDesignParams",
     "GeometricParams",
     "SimParams",
     "Config",
@@ -465,6 +466,60 @@ class GeometricParams:
 
 
 @dataclass(frozen=True)
+class TubeDesignParams:
+    """Offline design of the tube LPV-MPCs (DESIGN.md §4): the operating envelope and rate bounds.
+
+    The envelope is the box of scheduling signals the design samples (parameter box, Schur check,
+    terminal weight, rate bounds) and over which the disturbance sets W(i|k) bound the states and
+    inputs. The rates bound how fast each scheduling signal may change; through sampled Jacobians
+    they give the parameter-rate bounds Δθ̄ (times ``margin``).
+
+    omega : |p|, |q|, |r| envelope, rad/s.  q : |q_i| envelope, rad (0.6 covers paper-s2's 0.55 rad
+        steps; at 1.0 the arm's input gain M⁻¹ varies 4x and no single ancillary gain is Schur on all samples).  dq : |q̇_i| envelope, rad/s.
+    domega : |ω̇| envelope, rad/s².  f_z : (min, max) thrust envelope as multiples of m_total·g.
+    rate_omega : |ω̇| bound for Δω, rad/s².  rate_q : |q̇| bound for Δq, rad/s.
+    rate_dq : |q̈| bound for Δq̇, rad/s².  rate_domega : |ω̈| bound for Δω̇, rad/s³.
+    rate_f_z : |ḟ_z| bound, N/s.  margin : factor on the sampled rate bounds (>= 1).
+    samples : number of parameter samples of the design.  input_fraction : share of the actuator box
+        the terminal set may use (the rest is left for the per-step offsets τ̄, T).
+    """
+
+    omega: float = 1.5
+    q: float = 0.6
+    dq: float = 3.0
+    domega: float = 10.0
+    f_z: tuple[float, float] = (0.6, 1.6)
+    rate_omega: float = 10.0
+    rate_q: float = 3.0
+    rate_dq: float = 30.0
+    rate_domega: float = 200.0
+    rate_f_z: float = 200.0
+    margin: float = 1.2
+    samples: int = 400
+    input_fraction: float = 0.5
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> TubeDesignParams:
+        d = _table(d, path)
+        names = {f.name for f in fields(cls)}
+        _reject_unknown(d, names, path)
+        dflt = cls()
+        kw: dict[str, Any] = {}
+        for name in names - {"f_z", "samples"}:
+            kw[name] = _number(d.get(name, getattr(dflt, name)), f"{path}.{name}", positive=True)
+        if kw["margin"] < 1.0:
+            raise ConfigError(f"{path}.margin", "a number >= 1", kw["margin"])
+        if kw["input_fraction"] > 1.0:
+            raise ConfigError(f"{path}.input_fraction", "a number in (0, 1]", kw["input_fraction"])
+        fz = _vector(d.get("f_z", list(dflt.f_z)), f"{path}.f_z", 2, positive=True)
+        if fz[1] <= fz[0]:
+            raise ConfigError(f"{path}.f_z", "[min, max] with max > min (multiples of m_total g)", list(fz))
+        kw["f_z"] = (float(fz[0]), float(fz[1]))
+        kw["samples"] = _integer(d.get("samples", dflt.samples), f"{path}.samples", minimum=10)
+        return cls(**kw)
+
+
+@dataclass(frozen=True)
 class ControllerParams:
     """All controllers of the cascade (Algorithm 1).
 
@@ -478,11 +533,12 @@ class ControllerParams:
     arm: TubeMPCParams | None = None
     attitude_gain: float = 6.0
     geometric: GeometricParams | None = None
+    tube: TubeDesignParams = field(default_factory=TubeDesignParams)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, arm: ArmParams) -> ControllerParams:
         d = _table(d, path)
-        _reject_unknown(d, {"translation", "attitude", "arm", "attitude_gain", "geometric"}, path)
+        _reject_unknown(d, {"translation", "attitude", "arm", "attitude_gain", "geometric", "tube"}, path)
         n_joints = arm.n
         n_arm = 2 * n_joints
         # The arm's state box defaults to the joint limits of the UAM (one source of truth).
@@ -501,6 +557,7 @@ class ControllerParams:
             arm=TubeMPCParams.from_dict(arm_raw, f"{path}.arm", n_arm, n_joints),
             attitude_gain=_number(d.get("attitude_gain", 6.0), f"{path}.attitude_gain", positive=True, unit="1/s"),
             geometric=GeometricParams.from_dict(d.get("geometric", {}), f"{path}.geometric", n_joints),
+            tube=TubeDesignParams.from_dict(d.get("tube", {}), f"{path}.tube"),
         )
 
 

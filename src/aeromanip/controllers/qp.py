@@ -200,6 +200,7 @@ class DenseQP:
         blower: np.ndarray | None = None,
         A: np.ndarray | None = None,
         *,
+        H: np.ndarray | None = None,
         lb: np.ndarray | None = None,
         ub: np.ndarray | None = None,
         f_changed: bool = False,
@@ -211,6 +212,7 @@ class DenseQP:
         ----------
         f : (n,) new linear term.  bupper, blower : (m,) new general-constraint bounds.
         A : (m, n) new constraint matrix (costs a new LDP transform; avoid per step if fixed).
+        H : (n, n) new Hessian (costs a new factorisation; the LPV-MPCs need it every step).
         lb, ub : (n,) new simple bounds.
         f_changed, bounds_changed : resend the buffers written directly by the caller.
             With no argument at all, everything is resent.
@@ -222,7 +224,7 @@ class DenseQP:
         """
         send_f = f_changed or f is not None
         send_b = bounds_changed or any(v is not None for v in (bupper, blower, lb, ub))
-        if not (send_f or send_b or A is not None):
+        if not (send_f or send_b or A is not None or H is not None):
             send_f = send_b = True
         if f is not None:
             np.copyto(self._f, f)
@@ -238,12 +240,15 @@ class DenseQP:
             self._clip_inf()
         if A is not None:
             np.copyto(self._A, A)
+        if H is not None:
+            np.copyto(self._H, H)
         if not self._data_ok:
             # The workspace was never set up (or a previous setup failed): set up from scratch.
             self._data_ok = self._setup()
             return self._data_ok
         try:
             flag = self._model.update(
+                H=self._H if H is not None else None,
                 f=self._f if send_f else None,
                 A=self._A if A is not None else None,
                 bupper=self._bu if send_b else None,

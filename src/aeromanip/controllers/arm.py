@@ -1,0 +1,166 @@
+"""Tube-based LPV-MPC of the arm on the moving UAV, eqs. (39)-(48).
+
+State x_γ = [q, q̇], input u_γ = τ_arm − T (G = Q q + T on the left of eq. 8), model (41)-(42) with the
+A_γ block fix of DESIGN.md §4. The parameters φ = [vec P2, vec P1, vec P3] (3 n²) depend on
+ρ = (q, q̇, ω, ω̇, f_z): the UAV's motion enters through C (ω), Q and T (ω, ω̇, f_z).
+
+Nominal parameters θ̃(i|k): frozen at the measurement over the horizon. Evaluating the arm terms along the
+previous prediction costs one model evaluation per horizon step (~0.1 ms each for the paper's arm in
+``exact`` coupling); the tube covers the drift through i·Δφ̄ instead.
+
+``fixed_base=True`` gives the ERTF baseline's arm MPC (DESIGN.md §5): the arm model with the base at rest
+(ω = ω̇ = 0, proper acceleration g e3), no UAV coupling.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from aeromanip.controllers.attitude import RateMonitor, tube_sample
+from aeromanip.controllers.base import CouplingSignals, LoopInfo, Reference
+from aeromanip.controllers.design_cache import cached_design
+from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
+from aeromanip.modelling import UAMModel, arm_lpv
+from aeromanip.params import Config
+from aeromanip.sets import EntryMap
+from aeromanip.types import State
+
+__all__ = ["ArmTubeMPC", "arm_design", "arm_entry_map"]
+
+
+def arm_entry_map(n: int, dt: float) -> EntryMap:
+    """φ = [vec P2 → A[n+r, c], vec P1 → A[n+r, n+c], vec P3 → B[n+r, c]], each scaled by dt (eq. 41)."""
+    entries = [("A", n + r, c, dt) for r in range(n) for c in range(n)]
+    entries += [("A", n + r, n + c, dt) for r in range(n) for c in range(n)]
+    entries += [("B", n + r, c, dt) for r in range(n) for c in range(n)]
+    return EntryMap.from_entries(entries, 2 * n, n)
+
+
+def _A0(n: int, dt: float) -> np.ndarray:
+    I = np.eye(n)
+    return np.block([[I, dt * I], [np.zeros((n, n)), I]])
+
+
+class _ArmParameters:
+    def __init__(self, model: UAMModel, dt: float, fixed_base: bool):
+        self.model, self.dt, self.fixed_base = model, dt, fixed_base
+        uam = model.uam
+        self._f_rest = uam.m_total * uam.gravity  # with paper coupling: base proper acceleration g e3
+        self._zero3 = np.zeros(3)
+
+    def lpv(self, s: State, domega: np.ndarray, f_z: float):
+        if self.fixed_base:
+            s = s.replace(omega=self._zero3)
+            domega, f_z = self._zero3, self._f_rest
+        return arm_lpv(self.model.arm_terms(s, domega, f_z), self.dt)
+
+
+def arm_design(cfg: Config, model: UAMModel, *, fixed_base: bool = False) -> TubeDesign:
+    """Offline design of the arm tube LPV-MPC (cached on disk)."""
+    key = {"kind": "arm", "fixed_base": fixed_base, "cfg": cfg.raw.get("controller", {}),
+           "uam": model.uam.structure_hash(), "coupling": model.coupling}
+    return cached_design(key, lambda: _arm_design(cfg, model, fixed_base))
+
+
+def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
+    c, env = cfg.controller.arm, cfg.controller.tube
+    n, uam = model.n, model.uam
+    dt = float(c.dt)
+    params = _ArmParameters(model, dt, fixed_base)
+    rng = np.random.default_rng(20240601)
+    mg = uam.m_total * uam.gravity
+    lo_f, hi_f = env.f_z[0] * mg, env.f_z[1] * mg
+
+    def sample() -> tuple[State, np.ndarray, float]:
+        s = State(pos=np.zeros(3), vel=np.zeros(3), euler=np.zeros(3),
+                  omega=rng.uniform(-env.omega, env.omega, 3),
+                  q=rng.uniform(-env.q, env.q, n), dq=rng.uniform(-env.dq, env.dq, n))
+        return s, rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
+
+    pts = [sample() for _ in range(env.samples)]
+    thetas = np.array([params.lpv(*p).phi for p in pts])
+    nominal = params.lpv(State.hover(n), np.zeros(3), mg).phi
+    # Rate bounds through sampled Jacobians (central differences) of φ(ρ), ρ = (q, dq, ω, ω̇, f_z).
+    h = 1e-6
+    rho_rates = [("q", n, env.rate_q), ("dq", n, env.rate_dq), ("omega", 3, env.rate_omega)]
+    rate = np.zeros(thetas.shape[1])
+    for s, dw, fz in pts[: max(20, env.samples // 8)]:
+        acc = np.zeros_like(rate)
+        for name, size, r in rho_rates:
+            v = getattr(s, name)
+            for j in range(size):
+                e = np.zeros(size)
+                e[j] = h
+                d = params.lpv(s.replace(**{name: v + e}), dw, fz).phi - params.lpv(s.replace(**{name: v - e}), dw, fz).phi
+                acc += np.abs(d / (2 * h)) * r * dt
+        for j in range(3):
+            e = np.zeros(3)
+            e[j] = h
+            d = params.lpv(s, dw + e, fz).phi - params.lpv(s, dw - e, fz).phi
+            acc += np.abs(d / (2 * h)) * env.rate_domega * dt
+        d = params.lpv(s, dw, fz + 1e-3).phi - params.lpv(s, dw, fz - 1e-3).phi
+        acc += np.abs(d / 2e-3) * env.rate_f_z * dt
+        rate = np.maximum(rate, acc)
+    rate *= env.margin
+    tau_max = uam.arm.torque_limits
+    T_max = np.array([np.abs(params.lpv(*p).T) for p in pts[:50]]).max(axis=0)
+    x_env = np.concatenate([np.full(n, env.q), np.full(n, env.dq)])
+    x_env = np.minimum(x_env, np.asarray(c.state_max))
+    return design_tube(
+        arm_entry_map(n, dt), _A0(n, dt), np.zeros((2 * n, n)), thetas, nominal, rate,
+        np.diag(c.Q), np.diag(c.R), np.diag(c.P), np.asarray(c.state_max), tau_max, x_env, tau_max + T_max,
+        env.input_fraction,
+    )
+
+
+class ArmTubeMPC:
+    """Arm loop of the cascade (``ArmLoop``): tube LPV-MPC of eqs. (39)-(48).
+
+    Parameters
+    ----------
+    cfg : configuration (``controller.arm``, ``controller.tube``).  model : the UAM model.
+    tube : False gives the nominal LPV-MPC.  fixed_base : the ERTF baseline's fixed-base arm model.
+    """
+
+    def __init__(self, cfg: Config, model: UAMModel, *, tube: bool = True, fixed_base: bool = False):
+        c = cfg.controller.arm
+        self.dt, self.model, self.n = float(c.dt), model, model.n
+        t0 = time.perf_counter()
+        self.design = arm_design(cfg, model, fixed_base=fixed_base)
+        self.design_time_s = time.perf_counter() - t0
+        self.mpc = TubeLPVMPC(self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), tube=tube)
+        self.tau_max = model.uam.arm.torque_limits
+        self._params = _ArmParameters(model, self.dt, fixed_base)
+        N, n = c.horizon, self.n
+        self._A = np.zeros((N, 2 * n, 2 * n))
+        self._B = np.zeros((N, 2 * n, n))
+        self.monitor = RateMonitor(self.design.rate_bound)
+        self.reset()
+
+    def reset(self) -> None:
+        self.mpc.reset()
+        self.monitor.reset()
+        self._prev_step = None
+
+    def __call__(self, t: float, state: State, ref: Reference, sig: CouplingSignals) -> tuple[np.ndarray, LoopInfo]:
+        t0 = time.perf_counter()
+        lpv = self._params.lpv(state, sig.domega, sig.f_z)
+        self._A[:] = lpv.A
+        self._B[:] = lpv.B
+        rate_exceeded = self.monitor(lpv.phi)
+        t_lpv = time.perf_counter() - t0
+        x = np.concatenate([state.q, state.dq])
+        sample = tube_sample(self._prev_step, x)
+        x_ref = np.concatenate([ref.q, ref.dq])
+        step = self.mpc(x, x_ref, self._A, self._B, -self.tau_max - lpv.T, self.tau_max - lpv.T)
+        self._prev_step = step
+        tau = np.clip(step.u + lpv.T, -self.tau_max, self.tau_max)
+        info = LoopInfo(
+            solve_time_s=time.perf_counter() - t0,
+            status=step.status,
+            fallback=step.status != "ok",
+            extra={"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": t_lpv},
+        )
+        return tau, info

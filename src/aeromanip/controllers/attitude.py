@@ -1,0 +1,264 @@
+"""Tube-based LPV-MPC of the UAV's rotational dynamics, eqs. (22)-(38).
+
+State x_η = ω = (p, q, r), input u_η = τ + τ̄ (eq. 22), model (24)-(25) built from the decomposed
+reaction (10) at the measured scheduling signals. The parameters θ = [vec P1, vec P2] (18) depend on
+ρ = (ω, q, q̇) (DESIGN.md §4: M_l depends on q̇ too); τ̄ depends on q̈ and f_z as well and is taken at the
+measured values, held over the horizon, as part of the input coordinates.
+
+Nominal parameters θ̃(i|k): i = 0 at the measurement; i >= 1 along the previous step's nominal ω̃ with the
+arm signals held (only the ω-dependent part of P1 changes, so this costs no model evaluation).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from aeromanip.controllers.base import AttitudeTarget, CouplingSignals, LoopInfo
+from aeromanip.controllers.design_cache import cached_design
+from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
+from aeromanip.modelling import ReactionTerms, UAMModel
+from aeromanip.params import Config, RotorParams
+from aeromanip.sets import EntryMap
+from aeromanip.types import State
+
+__all__ = ["AttitudeTubeMPC", "attitude_design", "torque_limits", "attitude_entry_map", "RateMonitor"]
+
+
+def torque_limits(rotors: RotorParams, thrust: float, fraction: float = 0.8) -> np.ndarray:
+    """Body torque the rotor layout can add at collective ``thrust`` (N), per axis, N·m.
+
+    Each rotor may move by δ = min(T_hover − T_min, T_max − T_hover) around the even share T_hover
+    without changing the collective thrust's feasibility; roll/pitch gain Σ|y_i|·δ, Σ|x_i|·δ and yaw
+    k_m·count·δ. ``fraction`` keeps headroom for thrust changes within a control period.
+    """
+    share = thrust / rotors.count
+    delta = max(0.0, min(share - rotors.thrust_min, rotors.thrust_max - share))
+    pos = rotors.positions
+    return fraction * delta * np.array(
+        [np.abs(pos[:, 1]).sum(), np.abs(pos[:, 0]).sum(), rotors.yaw_coefficient * rotors.count]
+    )
+
+
+def attitude_entry_map(dt: float) -> EntryMap:
+    """A = I + dt·P1, B = dt·P2: θ_1..9 scale A's entries, θ_10..18 B's, each by dt (eq. 24)."""
+    entries = [("A", r, c, dt) for r in range(3) for c in range(3)]
+    entries += [("B", r, c, dt) for r in range(3) for c in range(3)]
+    return EntryMap.from_entries(entries, 3, 3)
+
+
+class _AttitudeParameters:
+    """θ(ρ) of eq. (25) from the reaction terms; P2 and the ω-free part of P1 are shared along the horizon."""
+
+    def __init__(self, model: UAMModel):
+        self.model = model
+        self.I = np.diag(model.uam.uav.inertia)
+
+    def parts(self, r: ReactionTerms) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(P2, P2·M_c_tot, P2·M_s_tot, P2·M_l): P1(ω) = (P2 M_c)·diag(q, r, p) + (P2 M_s)·diag(p, q, r) + P2 M_l."""
+        P2 = np.linalg.inv(self.I - r.M_d)
+        return P2, P2 @ (self.model.uav_M_c + r.M_c), P2 @ (self.model.uav_M_s + r.M_s), P2 @ r.M_l
+
+    @staticmethod
+    def P1(parts, omega: np.ndarray) -> np.ndarray:
+        _, Pc, Ps, Pl = parts
+        p, q, r = omega
+        return Pc * np.array([q, r, p]) + Ps * np.array([p, q, r]) + Pl
+
+    def theta(self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float) -> np.ndarray:
+        parts = self.parts(self.model.reaction(s, ddq, domega, f_z))
+        return np.concatenate([self.P1(parts, s.omega).ravel(), parts[0].ravel()])
+
+
+def _envelope_states(rng: np.random.Generator, n: int, env, count: int) -> list[State]:
+    out = []
+    for _ in range(count):
+        out.append(
+            State(
+                pos=np.zeros(3), vel=np.zeros(3), euler=np.zeros(3),
+                omega=rng.uniform(-env.omega, env.omega, 3),
+                q=rng.uniform(-env.q, env.q, n), dq=rng.uniform(-env.dq, env.dq, n),
+            )
+        )
+    return out
+
+
+def attitude_design(cfg: Config, model: UAMModel, *, rigid: bool = False) -> TubeDesign:
+    """Offline design of the attitude tube LPV-MPC (cached on disk).
+
+    ``rigid=True`` designs for the rigid-UAV model of the ERTF baseline (the arm's reaction terms left
+    out of the model: θ from the UAV inertia and gyroscopic terms only).
+    """
+    key = {"kind": "attitude", "rigid": rigid, "cfg": cfg.raw.get("controller", {}),
+           "uam": model.uam.structure_hash(), "coupling": model.coupling}
+    return cached_design(key, lambda: _attitude_design(cfg, model, rigid))
+
+
+def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
+    c, env = cfg.controller.attitude, cfg.controller.tube
+    n = model.n
+    uam = model.uam
+    params = _AttitudeParameters(model)
+    rng = np.random.default_rng(20240531)
+    f_hover = uam.m_total * uam.gravity
+    zero_n, zero3 = np.zeros(n), np.zeros(3)
+
+    def theta_of(s: State) -> np.ndarray:
+        if rigid:
+            s = s.replace(q=zero_n, dq=zero_n)
+            r = _rigid_terms(n)
+        else:
+            r = model.reaction(s, zero_n, zero3, f_hover)
+        parts = params.parts(r)
+        return np.concatenate([params.P1(parts, s.omega).ravel(), parts[0].ravel()])
+
+    states = _envelope_states(rng, n, env, env.samples)
+    thetas = np.array([theta_of(s) for s in states])
+    nominal = theta_of(State.hover(n))
+    # Rate bounds: |Δθ| <= Σ_k |∂θ/∂ρ_k| Δρ̄_k over samples (central differences), times the margin.
+    rates = np.concatenate([np.full(3, env.rate_omega), np.full(n, env.rate_q), np.full(n, env.rate_dq)]) * c.dt
+    rate = np.zeros(18)
+    h = 1e-6
+    for s in states[: max(20, env.samples // 8)]:
+        jac_abs = np.zeros(18)
+        for field_name, size, base in (("omega", 3, 0), ("q", n, 3), ("dq", n, 3 + n)):
+            for j in range(size):
+                e = np.zeros(size)
+                e[j] = h
+                v = getattr(s, field_name)
+                d = (theta_of(s.replace(**{field_name: v + e})) - theta_of(s.replace(**{field_name: v - e}))) / (2 * h)
+                jac_abs += np.abs(d) * rates[base + j]
+        rate = np.maximum(rate, jac_abs)
+    rate *= env.margin
+    tau_max = torque_limits(uam.uav.rotors, f_hover)
+    # Inputs in W: u = τ + τ̄; τ̄ over the envelope (arm weight offset and inertial terms at rest).
+    tau_bar = np.array([np.abs(model.reaction(s, zero_n, zero3, f_hover).tau_bar) for s in states[:50]]).max(axis=0)
+    x_env = np.full(3, env.omega)
+    u_env = tau_max + (0.0 if rigid else tau_bar)
+    return design_tube(
+        attitude_entry_map(c.dt), np.eye(3), np.zeros((3, 3)), thetas, nominal, rate,
+        np.diag(c.Q), np.diag(c.R), np.diag(c.P), np.asarray(c.state_max), tau_max, x_env, u_env,
+        env.input_fraction,
+    )
+
+
+def _rigid_terms(n: int) -> ReactionTerms:
+    z = np.zeros((3, 3))
+    return ReactionTerms(M_d=z, M_c=z, M_s=z, M_l=z, tau_bar=np.zeros(3), M_f=np.zeros(3), f_bar=np.zeros(3))
+
+
+class RateMonitor:
+    """Counts steps whose measured parameter change left the assumed bounds |Δθ| <= Δθ̄."""
+
+    def __init__(self, bound: np.ndarray):
+        self.bound = bound
+        self.reset()
+
+    def reset(self) -> None:
+        self._prev: np.ndarray | None = None
+        self.exceeded = 0
+        self.steps = 0
+
+    def __call__(self, theta: np.ndarray) -> bool:
+        out = False
+        if self._prev is not None:
+            self.steps += 1
+            out = bool(np.any(np.abs(theta - self._prev) > self.bound))
+            self.exceeded += out
+        self._prev = theta
+        return out
+
+
+@dataclass(frozen=True)
+class TubeSample:
+    """The tube's cross-section for the current sample, predicted one step earlier.
+
+    nominal, lo, hi : (n,) x̃(1|k−1) and the interval hull of x̃(1|k−1) ⊕ R(1|k−1).
+    inside : the measured state lies in [lo, hi].
+    """
+
+    nominal: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    inside: bool
+
+
+def tube_sample(prev, x: np.ndarray, tol: float = 1e-9) -> TubeSample | None:
+    """Containment of ``x`` in the previous step's one-step tube (None before the first step)."""
+    if prev is None:
+        return None
+    lo, hi = prev.tube_lo[1], prev.tube_hi[1]
+    return TubeSample(prev.nominal_x[1], lo, hi, bool(np.all(x >= lo - tol) and np.all(x <= hi + tol)))
+
+
+class AttitudeTubeMPC:
+    """Attitude loop of the cascade (``AttitudeLoop``): tube LPV-MPC of eqs. (22)-(38).
+
+    Parameters
+    ----------
+    cfg : configuration (``controller.attitude``, ``controller.tube``).
+    model : the UAM model whose reaction decomposition schedules the LPV model.
+    tube : False gives the nominal LPV-MPC (ablation ``lpv-mpc-notube``).
+    rigid : the ERTF baseline's attitude MPC (DESIGN.md §5): the rigid-UAV model, and the arm's reaction
+        torque estimated by recursive Newton-Euler from the measured signals, held over the horizon as a
+        measured disturbance (u = τ + τ_rea). Use with ``tube=False``.
+    """
+
+    def __init__(self, cfg: Config, model: UAMModel, *, tube: bool = True, rigid: bool = False):
+        c = cfg.controller.attitude
+        self.dt, self.model, self.rigid = float(c.dt), model, rigid
+        t0 = time.perf_counter()
+        self.design = attitude_design(cfg, model, rigid=rigid)
+        self.design_time_s = time.perf_counter() - t0
+        self.mpc = TubeLPVMPC(self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), tube=tube)
+        uam = model.uam
+        self.tau_max = torque_limits(uam.uav.rotors, uam.m_total * uam.gravity)
+        self._params = _AttitudeParameters(model)
+        N = c.horizon
+        self._A = np.zeros((N, 3, 3))
+        self._B = np.zeros((N, 3, 3))
+        self.monitor = RateMonitor(self.design.rate_bound)
+        self._rigid = _rigid_terms(model.n)
+        self.reset()
+
+    def reset(self) -> None:
+        self.mpc.reset()
+        self.monitor.reset()
+        self._prev_step = None
+
+    def __call__(
+        self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
+    ) -> tuple[np.ndarray, LoopInfo]:
+        t0 = time.perf_counter()
+        if self.rigid:
+            r = self._rigid
+            offset = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)[1]
+        else:
+            r = self.model.reaction(state, sig.ddq, sig.domega, sig.f_z)
+            offset = r.tau_bar
+        parts = self._params.parts(r)
+        dt, N = self.dt, self.mpc.N
+        prev = self.mpc.previous_nominal
+        A, B = self._A, self._B
+        P1_now = self._params.P1(parts, state.omega)
+        for i in range(N):
+            omega_i = state.omega if (i == 0 or prev is None) else prev[min(i + 1, N)]
+            P1 = P1_now if i == 0 else self._params.P1(parts, omega_i)
+            A[i] = np.eye(3) + dt * P1
+            B[i] = dt * parts[0]
+        rate_exceeded = self.monitor(np.concatenate([P1_now.ravel(), parts[0].ravel()]))
+        t_lpv = time.perf_counter() - t0
+        sample = tube_sample(self._prev_step, state.omega)
+        step = self.mpc(state.omega, target.omega, A, B, offset - self.tau_max, offset + self.tau_max)
+        self._prev_step = step
+        tau = step.u - offset
+        info = LoopInfo(
+            solve_time_s=time.perf_counter() - t0,
+            status=step.status,
+            fallback=step.status != "ok",
+            extra={"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": t_lpv,
+                   "input_offset": offset},
+        )
+        return tau, info

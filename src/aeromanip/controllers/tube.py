@@ -1,0 +1,490 @@
+"""Tube-based LPV-MPC (paper sec. III-B/III-C and IV), one implementation for the attitude and the arm.
+
+The system is the discrete LPV model ``x+ = A(θ) x + B(θ) u`` whose parameters each scale one matrix
+entry (:class:`~aeromanip.sets.EntryMap`). Offline (:func:`design_tube`): the ancillary gain K (LQR at
+a nominal parameter), a Schur check of A_K(θ) on samples of the parameter box, a terminal weight P that
+satisfies Definition 1 (49) on those samples, and the terminal set X_f (maximal RPI set). Online
+(:class:`TubeLPVMPC`), every step:
+
+1. the nominal model along θ̃(i|k) (supplied by the caller, eqs. 26-31);
+2. W(i|k) in closed form (eq. 34; DESIGN.md §4): ``|w| <= (i+1)·w̄₁`` componentwise, w̄₁ the box of one
+   step's parameter drift over the operating envelope — the parameter measured at the start of a
+   step drifts during it, so the first predicted state is already uncertain (the paper's Σ_{p=1}^{i}
+   would make R(1) = {0});
+3. reachable sets (35) as zonotopes, tightening (36) by support functions;
+4. the condensed QP (37)/(47) with ũ(0|k) constrained too and x̃(N) ∈ X_f ⊖ R(N), solved by DAQP;
+5. u = K e + ũ (eq. 32). As in the paper the nominal starts at the measurement (R(0) = {0}), so e(0) = 0
+   and the applied input is ũ(0|k); K shapes the tube and acts in the fallback.
+
+A failed QP never stops the loop: the shifted previous nominal input plus ancillary feedback on the
+error to the previous prediction is used, then the LQR law; both are clipped to the input box and
+counted.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from aeromanip.controllers.qp import DenseQP
+from aeromanip.sets import EntryMap, HPolytope, SetError, disturbance_box, maximal_rpi, reachable_tube, tighten_box
+
+__all__ = ["TubeDesign", "TubeStep", "TubeLPVMPC", "design_tube", "lqr_gain", "TubeDesignError"]
+
+
+class TubeDesignError(ValueError):
+    """The offline design failed; the message carries the numbers that caused it."""
+
+
+def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Discrete LQR: ``K`` with ``u = K x`` (A_K = A + B K) and the DARE solution ``P``."""
+    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    K = -np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    return K, P
+
+
+@dataclass(frozen=True)
+class TubeDesign:
+    """Offline ingredients of one tube LPV-MPC.
+
+    Attributes
+    ----------
+    emap : parameter structure; A0, B0 : (n, n), (n, m) parameter-free parts.
+    theta_nominal : (p,) the design point of K.  theta_lo, theta_hi : (p,) the sampled parameter box.
+    rate_bound : (p,) Δθ̄, bound on one step's parameter change.
+    K : (m, n) ancillary gain (u = K x).  P : (n, n) terminal weight; ``P_source`` says where it came from
+        ("config"; "lyapunov": the nominal cost-to-go of K; "lyapunov-scaled": it scaled to hold at every
+        sample; "lmi": the LMI over the samples) and ``lyapunov_margin`` is the largest eigenvalue of
+        A_Kᵀ P A_K − P + Q + Kᵀ R K over the samples (<= 0: eq. 49 holds).
+    schur_radius : largest spectral radius of A_K(θ) over the samples (< 1 required).
+    w1 : (n,) half-widths of one step's W over the whole envelope (online: until a previous plan exists).
+    x_env, u_env : (n,), (m,) half-widths of the envelope boxes bounding x and u in W.
+    X_f : terminal set: maximal RPI set of the LQR closed loop, for every A_K in the convex hull of
+        ``vertices`` (the nominal and extreme sampled closed loops) and every w in the box
+        ``w_terminal`` (one step's drift on the region itself); ``terminal_robust`` False when that set
+        was empty and the disturbance-free (positively invariant) set was taken instead.
+    vertices : (V, n, n) those closed-loop matrices.
+    report : human-readable design numbers (one entry per check).
+    """
+
+    emap: EntryMap
+    A0: np.ndarray
+    B0: np.ndarray
+    theta_nominal: np.ndarray
+    theta_lo: np.ndarray
+    theta_hi: np.ndarray
+    rate_bound: np.ndarray
+    K: np.ndarray
+    P: np.ndarray
+    P_source: str
+    lyapunov_margin: float
+    schur_radius: float
+    w1: np.ndarray
+    x_env: np.ndarray
+    u_env: np.ndarray
+    X_f: HPolytope
+    vertices: np.ndarray
+    w_terminal: np.ndarray
+    terminal_robust: bool
+    design_time_s: float
+    report: dict = field(default_factory=dict)
+
+    def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A(θ), B(θ) of the LPV model."""
+        return self.emap.matrices(theta, self.A0, self.B0)
+
+
+def _lyapunov_margin(P: np.ndarray, AKs: np.ndarray, QK: np.ndarray) -> float:
+    lhs = np.einsum("sji,jk,skl->sil", AKs, P, AKs) - P + QK
+    return float(np.max(np.linalg.eigvalsh(0.5 * (lhs + lhs.transpose(0, 2, 1)))))
+
+
+def _terminal_weight(
+    P_cfg: np.ndarray, P_dare: np.ndarray, AKs: np.ndarray, QK: np.ndarray
+) -> tuple[np.ndarray, str, float]:
+    """A P satisfying (49) at every sample: the configured one, else K's nominal cost-to-go, else it scaled.
+
+    (49) reads A_Kᵀ P A_K − P ⪯ −(Q + Kᵀ R K). When K's nominal cost-to-go P is a strict Lyapunov matrix at
+    every sample (A_Kᵀ P A_K − P ≺ 0), c·P satisfies (49) for c >= max_s λ_max(QK, −(A_Kᵀ P A_K − P));
+    otherwise an LMI over the samples gives P (:func:`_lmi_terminal_weight`).
+    """
+    for P, src in ((P_cfg, "config"), (P_dare, "lyapunov")):
+        margin = _lyapunov_margin(P, AKs, QK)
+        if margin <= 1e-9:
+            return P, src, margin
+    L = np.einsum("sji,jk,skl->sil", AKs, P_dare, AKs) - P_dare
+    worst = float(np.max(np.linalg.eigvalsh(0.5 * (L + L.transpose(0, 2, 1)))))
+    if worst < 0:
+        c = max(float(np.max(scipy.linalg.eigvalsh(QK, -0.5 * (Li + Li.T)))) for Li in L) * 1.01
+        P = max(c, 1.0) * P_dare
+        return P, "lyapunov-scaled", _lyapunov_margin(P, AKs, QK)
+    return _lmi_terminal_weight(AKs, QK)
+
+
+def _lmi_terminal_weight(AKs: np.ndarray, QK: np.ndarray, rounds: int = 4) -> tuple[np.ndarray, str, float]:
+    """The LMI of DESIGN.md §4: min trace P s.t. A_Kᵀ P A_K − P + 1.05 (Q + Kᵀ R K) ⪯ 0 on the samples.
+
+    Solved offline with cvxpy/Clarabel on a working set of samples (the worst ones first), adding every
+    sample that still violates (49) and solving again (cutting planes).
+    """
+    import cvxpy as cp
+
+    n = QK.shape[0]
+    active = list(np.argsort([-np.abs(np.linalg.eigvals(a)).max() for a in AKs])[:16])
+    P_val = None
+    for _ in range(rounds):
+        P = cp.Variable((n, n), symmetric=True)
+        cons = [P >> QK]
+        cons += [AKs[i].T @ P @ AKs[i] - P + 1.05 * QK << 0 for i in active]
+        prob = cp.Problem(cp.Minimize(cp.trace(P)), cons)
+        prob.solve(solver=cp.CLARABEL)
+        if P.value is None:
+            raise TubeDesignError(
+                f"no terminal weight: the LMI of (49) over {len(active)} parameter samples is infeasible "
+                f"({prob.status}); shrink the envelope (controller.tube)"
+            )
+        P_val = 0.5 * (P.value + P.value.T)
+        lhs = np.einsum("sji,jk,skl->sil", AKs, P_val, AKs) - P_val + QK
+        bad = np.flatnonzero(np.linalg.eigvalsh(lhs).max(axis=1) > 1e-9)
+        new = [int(i) for i in bad if i not in active]
+        if not new:
+            break
+        active += new
+    return P_val, "lmi", _lyapunov_margin(P_val, AKs, QK)
+
+
+def design_tube(
+    emap: EntryMap,
+    A0: np.ndarray,
+    B0: np.ndarray,
+    theta_samples: np.ndarray,
+    theta_nominal: np.ndarray,
+    rate_bound: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray,
+    P_cfg: np.ndarray,
+    x_max: np.ndarray,
+    u_max: np.ndarray,
+    x_env: np.ndarray,
+    u_env: np.ndarray,
+    input_fraction: float,
+) -> TubeDesign:
+    """Offline design of a tube LPV-MPC (see the module docstring).
+
+    Parameters
+    ----------
+    emap : parameter structure of the LPV model; A0, B0 : its parameter-free parts.
+    theta_samples : (S, p) parameters at samples of the operating envelope.
+    theta_nominal : (p,) design point of K.  rate_bound : (p,) Δθ̄.
+    Q, R, P_cfg : (n, n), (m, m), (n, n) weights (Table II).
+    x_max, u_max : (n,), (m,) half-widths of the state and actuator boxes X, U.
+    x_env, u_env : (n,), (m,) half-widths of the envelope boxes used to bound w (<= x_max, u_max).
+    input_fraction : share of the actuator box the terminal set may use for u = K x.
+
+    Raises
+    ------
+    TubeDesignError : K does not stabilise every sample, no terminal weight satisfies (49), or the
+        terminal set is empty; the message has the numbers.
+    """
+    t0 = time.perf_counter()
+    mats = [emap.matrices(th, A0, B0) for th in theta_samples]
+
+    def closed_loops(K: np.ndarray) -> tuple[np.ndarray, float]:
+        AKs = np.array([a + b @ K for a, b in mats])
+        return AKs, float(np.max(np.abs(np.linalg.eigvals(AKs))))
+
+    A_nom, B_nom = emap.matrices(theta_nominal, A0, B0)
+    # The ancillary gain only shapes the tube, the terminal set and the fallback; the MPC's cost keeps
+    # Q and R. When the LQR gain at the nominal point does not stabilise every sample, it is designed
+    # with a prescribed degree of stability α (LQR of (A/α, B/α): nominal closed-loop poles inside the
+    # circle of radius α, the pole-placement-by-LQR of the paper's ref. [50]), lowering α until it does.
+    # With Table II's arm weights (Q = 100 I on q and q̇ alike) the nominal q-modes sit at 0.975 and the
+    # Euler-discretised arm's stiffness variation pushes half the samples past 1.
+    for alpha in (1.0, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6, 0.5):
+        K, _ = lqr_gain(A_nom / alpha, B_nom / alpha, Q, R)
+        AKs, radius = closed_loops(K)
+        if radius < 1.0:
+            break
+    gain_point = f"nominal, alpha = {alpha:g}"
+    AK_nom = A_nom + B_nom @ K
+    # The cost-to-go of this gain at the nominal point: (49) with equality there.
+    P_dare = scipy.linalg.solve_discrete_lyapunov(AK_nom.T, Q + K.T @ R @ K)
+    if radius >= 1.0:
+        raise TubeDesignError(
+            f"no LQR gain stabilises every parameter sample (max spectral radius of A_K = {radius:.4f} "
+            f">= 1 down to a prescribed stability degree of {alpha}); shrink the envelope (controller.tube)"
+        )
+    QK = Q + K.T @ R @ K
+    P, P_source, lyap = _terminal_weight(P_cfg, P_dare, AKs, QK)
+
+    # W per prediction step over the whole envelope (used online before there is a previous plan).
+    w1 = disturbance_box(emap, rate_bound, x_env, u_env, 1)
+    # Terminal set. A_K(θ) is affine in θ, so invariance under the closed loops at the extreme samples
+    # (min and max of every θ_j) and the nominal gives invariance on their convex hull. (Treating the
+    # parameter offset as a disturbance instead, |ΔB u| over the envelope, empties the set for the
+    # paper's UAM: the arm's inertia about the UAV CoM changes P2 = (I_t − M_d)^-1 by ~2x over the joints.)
+    lo, hi = theta_samples.min(axis=0), theta_samples.max(axis=0)
+    picks = np.unique(np.concatenate([theta_samples.argmin(axis=0), theta_samples.argmax(axis=0)]))
+    vertices = np.concatenate([(A_nom + B_nom @ K)[None], AKs[picks]])
+    n = B0.shape[0]
+    u_f = input_fraction * u_max
+    X = HPolytope.box(-x_env, x_env)
+    U_K = HPolytope(np.vstack([K, -K]), np.concatenate([u_f, u_f]))
+    # Its disturbance: one step's parameter drift acting on the states and inputs (u = K x) of the
+    # region itself — the box hull of X ∩ U_K — not on the whole envelope.
+    O0 = X.intersect(U_K)
+    x_f = np.array([O0.support(e) for e in np.eye(n)])
+    w_f = disturbance_box(emap, rate_bound, x_f, np.abs(K) @ x_f, 1)
+    try:
+        X_f, robust = maximal_rpi(list(vertices), w_f, X, U_K), True
+        why = ""
+    except SetError as exc:
+        # Say so with the numbers, then settle for invariance of the nominal LPV family (W = 0).
+        why = f"robust terminal set empty ({exc}); using the maximal positively invariant set of the nominal family"
+        X_f, robust = maximal_rpi(list(vertices), None, X, U_K), False
+    report = {
+        "schur_radius_max": radius,
+        "gain_point": gain_point,
+        "P_source": P_source,
+        "lyapunov_margin": lyap,
+        "w1": w1.tolist(),
+        "terminal_vertices": int(vertices.shape[0]),
+        "terminal_region_box": x_f.tolist(),
+        "terminal_w": w_f.tolist(),
+        "terminal_robust": robust,
+        "terminal_note": why,
+        "terminal_rows": int(X_f.F.shape[0]),
+        "samples": int(theta_samples.shape[0]),
+    }
+    return TubeDesign(
+        emap=emap, A0=A0, B0=B0, theta_nominal=theta_nominal, theta_lo=lo, theta_hi=hi,
+        rate_bound=rate_bound, K=K, P=P, P_source=P_source, lyapunov_margin=lyap, schur_radius=radius,
+        w1=w1, x_env=np.asarray(x_env, float), u_env=np.asarray(u_env, float), X_f=X_f, vertices=vertices,
+        w_terminal=w_f, terminal_robust=robust,
+        design_time_s=time.perf_counter() - t0, report=report,
+    )
+
+
+@dataclass(frozen=True)
+class TubeStep:
+    """What one tube LPV-MPC step produced.
+
+    u : (m,) input to apply.  status : "ok", "fallback_shifted" or "fallback_lqr".
+    nominal_x : (N+1, n) x̃(0..N|k).  nominal_u : (N, m) ũ(0..N-1|k).
+    tube_lo, tube_hi : (N+1, n) interval hull of x̃(i|k) ⊕ R(i|k).
+    qp_time_s, tighten_time_s : s.  tightened_empty : a tightened state or input set was empty.
+    """
+
+    u: np.ndarray
+    status: str
+    nominal_x: np.ndarray
+    nominal_u: np.ndarray
+    tube_lo: np.ndarray
+    tube_hi: np.ndarray
+    qp_time_s: float
+    tighten_time_s: float
+    tightened_empty: bool
+
+
+class TubeLPVMPC:
+    """The online tube LPV-MPC of eqs. (31)-(38) / (43)-(48) for one system.
+
+    Parameters
+    ----------
+    design : the offline design.  N : horizon.  Q, R : stage weights (n, n), (m, m).
+    x_max : (n,) state box half-widths.  tube : False gives the nominal LPV-MPC (no tightening, no
+        terminal set shrinkage by R(N): the ``lpv-mpc-notube`` ablation and the ERTF baseline).
+    terminal : impose x̃(N) ∈ X_f ⊖ R(N).
+
+    Notes
+    -----
+    Cost (38) with the tracking error at the terminal state too: Σ_{i<N} ||x̃(i) − r||²_Q + ||ũ(i)||²_R
+    + ||x̃(N) − r||²_P (the printed terminal cost x̃(N)ᵀ P x̃(N) would pull every reference to zero).
+    The QP is condensed (decision variables ũ(0..N-1)); its Hessian and constraint matrix change with
+    θ̃(i|k) every step and are written into preallocated arrays and handed to DAQP's update.
+    """
+
+    def __init__(
+        self,
+        design: TubeDesign,
+        N: int,
+        Q: np.ndarray,
+        R: np.ndarray,
+        x_max: np.ndarray,
+        *,
+        tube: bool = True,
+        terminal: bool = True,
+    ):
+        self.design, self.N, self.tube, self.terminal = design, int(N), tube, terminal
+        n, m = design.B0.shape
+        self.n, self.m = n, m
+        self.x_max = np.asarray(x_max, float)
+        self.K = design.K
+        Ff, ff = design.X_f.F, design.X_f.f
+        self._Ff, self._ff = Ff, ff
+        N = self.N
+        self._Qbar = np.kron(np.eye(N), Q)
+        self._Qbar[-n:, -n:] = design.P
+        self._Rbar = np.kron(np.eye(N), R)
+        # State rows x̃(1..N-1) (box) and terminal rows; inputs are DAQP simple bounds.
+        self._n_state_rows = (N - 1) * n
+        self._n_term = Ff.shape[0] if terminal else 0
+        mrows = self._n_state_rows + self._n_term
+        self._Phi = np.zeros((N * n, n))
+        self._Gam = np.zeros((N * n, N * m))
+        self._A = np.zeros((mrows, N * m))
+        H0 = self._Gam.T @ self._Qbar @ self._Gam + self._Rbar
+        self.qp = DenseQP(2 * H0, np.zeros(N * m), self._A, np.zeros(mrows), np.zeros(mrows),
+                          lb=np.zeros(N * m), ub=np.zeros(N * m), settings={"primal_tol": 1e-10})
+        self._steps = np.arange(1, N + 1)[:, None]  # W(i) = (i+1)·w̄(i), i = 0..N-1, affects x̃(i+1)
+        self._W_env = self._steps * design.w1
+        self._G = np.zeros((N + 1, n, N * n))
+        self._w_zero = np.zeros_like(self._W_env)
+        em = design.emap
+        # w̄ = Σ_j Δθ̄_j |s_j| |z_j| scattered to row r_j, z = (x, u)[xu_index]: one matmul per step.
+        self._w_gain = np.zeros((em.n_params, n))
+        self._w_gain[np.arange(em.n_params), em.row] = design.rate_bound * np.abs(em.scale)
+        self._xu_index = em.xu_index
+        self._floor = 0.05 * np.concatenate([design.x_env, design.u_env])
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous solution and the counters."""
+        self._prev_x: np.ndarray | None = None
+        self._prev_u: np.ndarray | None = None
+        self._shifted_in_a_row = 0
+        self._prev_hull: np.ndarray | None = None
+        self.w_assumption_exceeded = 0
+        self.fallbacks = {"fallback_shifted": 0, "fallback_lqr": 0}
+
+    @property
+    def previous_nominal(self) -> np.ndarray | None:
+        """(N+1, n) the nominal state trajectory of the previous step (None before the first)."""
+        return self._prev_x
+
+    def __call__(
+        self,
+        x: np.ndarray,
+        x_ref: np.ndarray,
+        A_seq: np.ndarray,
+        B_seq: np.ndarray,
+        u_lo: np.ndarray,
+        u_hi: np.ndarray,
+    ) -> TubeStep:
+        """One step.
+
+        Parameters
+        ----------
+        x : (n,) measured state.  x_ref : (n,) reference (held over the horizon, eq. 38).
+        A_seq, B_seq : (N, n, n), (N, n, m) nominal model along θ̃(i|k), i = 0..N-1.
+        u_lo, u_hi : (m,) actuator box of the input u in this step's coordinates.
+        """
+        N, n, m = self.N, self.n, self.m
+        t0 = time.perf_counter()
+        Phi, Gam = self._Phi, self._Gam
+        # Prediction matrices of x̃(1..N) = Φ x + Γ U (eq. 31 stacked).
+        Ak = np.eye(n)
+        Gam.fill(0.0)
+        for i in range(N):
+            r = slice(i * n, (i + 1) * n)
+            if i:
+                Gam[r, : i * m] = A_seq[i] @ Gam[(i - 1) * n : i * n, : i * m]
+            Gam[r, i * m : (i + 1) * m] = B_seq[i]
+            Ak = A_seq[i] @ Ak
+            Phi[r] = Ak
+        # Tube (35) and tightening (36).
+        K = self.K
+        W, xu_bound = self._disturbance_bounds()
+        G = reachable_tube(A_seq + B_seq @ K, W, out=self._G)
+        # Input margins for ũ(i) ∈ U ⊖ K R(i), i = 0..N-1, and state margins for i = 1..N.
+        u_margin = np.abs(K @ G[:N]).sum(axis=-1)  # (N, m)
+        x_margin = np.abs(G[1:]).sum(axis=-1)  # (N, n)
+        t_tight = time.perf_counter() - t0
+        lb, ub = self.qp.lb, self.qp.ub
+        lb[:] = (u_lo + u_margin).ravel()
+        ub[:] = (u_hi - u_margin).ravel()
+        free = Phi @ x
+        nsr = self._n_state_rows
+        A = self._A
+        A[:nsr] = Gam[: nsr]
+        xm = np.tile(self.x_max, N - 1) - x_margin[:-1].ravel()
+        bu, bl = self.qp.bupper, self.qp.blower
+        bu[:nsr] = xm - free[:nsr]
+        bl[:nsr] = -xm - free[:nsr]
+        if self._n_term:
+            Fl = self._Ff
+            A[nsr:] = Fl @ Gam[-n:]
+            ft = tighten_box(Fl, self._ff, G[N]) if self.tube else self._ff
+            bu[nsr:] = ft - Fl @ free[-n:]
+            bl[nsr:] = -1e30
+        empty = bool(np.any(lb > ub) or np.any(bl[:nsr] > bu[:nsr]))
+        GQ = Gam.T @ self._Qbar
+        H = 2.0 * (GQ @ Gam + self._Rbar)
+        f = 2.0 * GQ @ (free - np.tile(x_ref, N))
+        self.qp.update(f=f, A=A, H=H, bounds_changed=True)
+        res = self.qp.solve() if not empty else None
+        status = "ok"
+        if res is not None and res.status.ok:
+            U = res.x.reshape(N, m).copy()
+            Xn = np.vstack([x, (free + Gam @ res.x).reshape(N, n)])
+            u = U[0].copy()
+            self._shifted_in_a_row = 0
+        else:
+            U, Xn, u, status = self._fallback(x, x_ref, A_seq, B_seq, u_lo, u_hi)
+            self.fallbacks[status] += 1
+        hull = np.abs(G).sum(axis=-1)  # (N+1, n) half-widths of R(i)
+        if xu_bound is not None and status == "ok":
+            # x(i|k), u(i|k) with their tubes, i = 0..N-1, against what W(i|k) assumed for them.
+            used = np.concatenate([np.abs(Xn[:N]) + hull[:N], np.abs(U) + hull[:N] @ np.abs(K).T], axis=1)
+            self.w_assumption_exceeded += bool(np.any(used > xu_bound + 1e-9))
+        self._prev_x, self._prev_u, self._prev_hull = Xn, U, hull
+        return TubeStep(
+            u=u, status=status, nominal_x=Xn, nominal_u=U, tube_lo=Xn - hull, tube_hi=Xn + hull,
+            qp_time_s=res.solve_time if res is not None else 0.0, tighten_time_s=t_tight,
+            tightened_empty=empty,
+        )
+
+    def _disturbance_bounds(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """W(i|k), i = 0..N-1, as (N, n) half-widths, and the |x|, |u| bounds it assumed.
+
+        DESIGN.md §4: over the whole envelope the tube empties the tightened input sets for the paper's
+        UAM (see :func:`design_tube`'s report), so w is bounded over the operating region actually used:
+        the previous step's nominal trajectory plus its tube, shifted by one step (with a floor of 5 % of
+        the envelope). Whether the new plan stays within what was assumed is counted in
+        ``w_assumption_exceeded``.
+        """
+        if not self.tube:
+            return self._w_zero, None
+        if self._prev_x is None or self._prev_hull is None:
+            return self._W_env, None
+        N, n, K = self.N, self.n, self.K
+        idx = np.minimum(np.arange(1, N + 1), N)
+        hull = self._prev_hull[idx]  # (N, n)
+        xb = np.abs(self._prev_x[idx]) + hull
+        ub = np.abs(self._prev_u[np.minimum(idx, N - 1)]) + hull @ np.abs(K).T
+        xu = np.maximum(np.concatenate([xb, ub], axis=1), self._floor)
+        return self._steps * (xu[:, self._xu_index] @ self._w_gain), xu
+
+    def _fallback(self, x, x_ref, A_seq, B_seq, u_lo, u_hi):
+        """Shifted previous nominal input + ancillary feedback, else LQR around the reference."""
+        N, n = self.N, self.n
+        # The shifted plan is a plan for at most N steps; after that only feedback is left.
+        if self._prev_u is not None and self._shifted_in_a_row < N:
+            self._shifted_in_a_row += 1
+            U = np.vstack([self._prev_u[1:], self._prev_u[-1:]])
+            u = np.clip(U[0] + self.K @ (x - self._prev_x[1]), u_lo, u_hi)
+            status = "fallback_shifted"
+        else:
+            # Input that holds x_ref under the current model, plus LQR feedback.
+            u_ss = np.linalg.lstsq(B_seq[0], x_ref - A_seq[0] @ x_ref, rcond=None)[0]
+            u = np.clip(u_ss + self.K @ (x - x_ref), u_lo, u_hi)
+            U = np.tile(u, (N, 1))
+            status = "fallback_lqr"
+        Xn = np.zeros((N + 1, n))
+        Xn[0] = x
+        for i in range(N):
+            Xn[i + 1] = A_seq[i] @ Xn[i] + B_seq[i] @ U[i]
+        return U, Xn, u, status
