@@ -322,7 +322,7 @@ def fig_force(records: Records, scenario: str) -> Figure:
         f"{scenario}: UAV force vs estimated reaction force, body frame (cf. Fig. 14)",
         _uav_force,
         "reaction.force",
-        "UAV force (acting)",
+        "UAV force [0, 0, f_z] (acting)",
         "N",
     )
 
