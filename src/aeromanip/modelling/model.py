@@ -5,7 +5,12 @@ Wraps the generated functions of :mod:`aeromanip.modelling.derivation` behind na
 
 from __future__ import annotations
 
+import ast
+import inspect
+import math
 import sys
+import textwrap
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +20,7 @@ from aeromanip.params import UAMParams
 from aeromanip.rotations import euler_to_matrix
 from aeromanip.types import Accelerations, Inputs, State
 
-__all__ = ["UAMModel", "ReactionTerms", "ArmTerms"]
+__all__ = ["UAMModel", "ReactionTerms", "ArmTerms", "leading_outputs"]
 
 
 @dataclass(frozen=True)
@@ -39,8 +44,13 @@ class ReactionTerms:
     def torque(self, omega: np.ndarray, domega: np.ndarray) -> np.ndarray:
         """Rebuild tau_rea (3,) from the decomposition, eq. (10)."""
         p, q, r = omega
-        return (self.M_d @ domega + self.M_c @ np.array([p * q, q * r, p * r])
-                + self.M_s @ (omega * omega) + self.M_l @ omega + self.tau_bar)
+        return (
+            self.M_d @ domega
+            + self.M_c @ np.array([p * q, q * r, p * r])
+            + self.M_s @ (omega * omega)
+            + self.M_l @ omega
+            + self.tau_bar
+        )
 
     def force(self, f_z: float) -> np.ndarray:
         """Rebuild f_rea (3,) from the decomposition, eq. (11)."""
@@ -79,6 +89,7 @@ class UAMModel:
         self.n = uam.arm.n
         key = f"{uam.structure_hash()}_{coupling}_{_FINGERPRINT}"
         self._derivation: derivation.Derivation | None = None
+        self._arm_mcg: Callable | None = None  # built from arm_terms on first use
         self._fn = codegen.GeneratedFunctions(key, derivation.FUNCTIONS, self._spec)
         self._I = np.asarray(uam.uav.inertia)
         Uc, Us = self._unpack(self._fn["uav_terms"]([0.0]), (3, 3), (3, 3))
@@ -95,7 +106,7 @@ class UAMModel:
         flat = np.asarray(values, dtype=float)
         out, k = [], 0
         for shp in shapes:
-            size = int(np.prod(shp))
+            size = math.prod(shp)  # np.prod costs ~3 µs per call on a tuple
             out.append(flat[k : k + size].reshape(shp))
             k += size
         return out
@@ -121,10 +132,26 @@ class UAMModel:
     def reaction(self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float) -> ReactionTerms:
         """Decomposition (10)-(11) of the arm's reaction at ``s`` with joint and body accelerations."""
         Md, Mc, Ms, Ml, tb = self._unpack(
-            self._fn["reaction_torque_terms"](*_lists(s.q, s.dq, ddq), [float(f_z)]), (3, 3), (3, 3), (3, 3), (3, 3), (3,)
+            self._fn["reaction_torque_terms"](*_lists(s.q, s.dq, ddq), [float(f_z)]),
+            (3, 3),
+            (3, 3),
+            (3, 3),
+            (3, 3),
+            (3,),
         )
-        Mf, fb = self._unpack(self._fn["reaction_force_terms"](*_lists(s.q, s.dq, ddq, s.omega, domega)), (3,), (3,))
+        Mf, fb = self._unpack(
+            self._fn["reaction_force_terms"](*_lists(s.q, s.dq, ddq, s.omega, domega)), (3,), (3,)
+        )
         return ReactionTerms(M_d=Md, M_c=Mc, M_s=Ms, M_l=Ml, tau_bar=tb, M_f=Mf, f_bar=fb)
+
+    def reaction_force_terms(
+        self, s: State, ddq: np.ndarray, domega: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """M_f (3,) and f_bar (3,) N of eq. (11) alone: ``reaction(...)``'s, without its torque terms."""
+        Mf, fb = self._unpack(
+            self._fn["reaction_force_terms"](*_lists(s.q, s.dq, ddq, s.omega, domega)), (3,), (3,)
+        )
+        return Mf, fb
 
     def reaction_wrench(
         self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float
@@ -137,22 +164,93 @@ class UAMModel:
         """M, C, G, Q, T of eqs. (8) and (39) at ``s`` (ω from ``s``, ω̇ and f_z given)."""
         n = self.n
         M, C, G, Q, T = self._unpack(
-            self._fn["arm_terms"](*_lists(s.q, s.dq, s.omega, domega), [float(f_z)]), (n, n), (n, n), (n,), (n, n), (n,)
+            self._fn["arm_terms"](*_lists(s.q, s.dq, s.omega, domega), [float(f_z)]),
+            (n, n),
+            (n, n),
+            (n,),
+            (n, n),
+            (n,),
         )
         return ArmTerms(M=M, C=C, G=G, Q=Q, T=T)
+
+    def arm_mcg(self, s: State, domega: np.ndarray, f_z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """M (n, n), C (n, n), G (n,) of eq. (8) alone: ``arm_terms``' values without its sinc split (Q, T),
+        at a twentieth of the cost. For controllers that need only eq. (8), e.g. computed torque."""
+        n = self.n
+        if self._arm_mcg is None:
+            self._arm_mcg = leading_outputs(self._fn["arm_terms"], 2 * n * n + n, "arm_mcg")
+        M, C, G = self._unpack(
+            self._arm_mcg(*_lists(s.q, s.dq, s.omega, domega), [float(f_z)]), (n, n), (n, n), (n,)
+        )
+        return M, C, G
 
     def rotational_acceleration(self, s: State, tau: np.ndarray, r: ReactionTerms) -> np.ndarray:
         """ω̇ of the modified UAV model (12b) with the decomposed reaction ``r``. Returns (3,) rad/s²."""
         p, q, rr = s.omega
         I = np.diag(self._I)
-        rhs = ((self.uav_M_c + r.M_c) @ np.array([p * q, q * rr, p * rr])
-               + (self.uav_M_s + r.M_s) @ (s.omega * s.omega) + r.M_l @ s.omega + tau + r.tau_bar)
+        rhs = (
+            (self.uav_M_c + r.M_c) @ np.array([p * q, q * rr, p * rr])
+            + (self.uav_M_s + r.M_s) @ (s.omega * s.omega)
+            + r.M_l @ s.omega
+            + tau
+            + r.tau_bar
+        )
         return np.linalg.solve(I - r.M_d, rhs)
 
     def translational_acceleration(self, s: State, f_z: float, r: ReactionTerms) -> np.ndarray:
         """ζ̈ of the modified UAV model (12a), m = m_uav. Returns (3,) m/s²."""
         F = f_z * self._e3 + r.force(f_z)
         return euler_to_matrix(s.euler) @ F / self.uam.m_uav - self.uam.gravity * self._e3
+
+
+def leading_outputs(fn: Callable, keep: int, name: str) -> Callable:
+    """The generated function ``fn`` reduced to its first ``keep`` outputs, with the very same arithmetic.
+
+    ``fn`` (from :mod:`codegen`) is a sequence of common-subexpression assignments and one ``return [...]``.
+    The reduced function keeps the returned expressions ``[:keep]`` and the assignments they depend on,
+    statement for statement as generated, so its outputs equal ``fn(...)[:keep]`` bit for bit. (Generating
+    the subset afresh would not: a different set of outputs gives a different CSE, whose groupings of sums
+    and products round differently.)
+    """
+    src = textwrap.dedent(inspect.getsource(fn))
+    tree = ast.parse(src)
+    fdef = tree.body[0]
+    if not isinstance(fdef, ast.FunctionDef) or not isinstance(fdef.body[-1], ast.Return):
+        raise ValueError(f"{fn.__name__}: not a generated function (def ... return [...])")
+    ret = fdef.body[-1].value
+    if not isinstance(ret, ast.List) or len(ret.elts) < keep:
+        raise ValueError(f"{fn.__name__}: expected a returned list of at least {keep} outputs")
+
+    def names(node: ast.AST) -> set[str]:
+        return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
+
+    needed = set().union(*(names(e) for e in ret.elts[:keep]))
+    kept: list[ast.stmt] = []
+    for stmt in reversed(fdef.body[:-1]):
+        targets = stmt.targets if isinstance(stmt, ast.Assign) else []
+        if len(targets) == 1 and isinstance(targets[0], ast.Name) and targets[0].id not in needed:
+            continue  # a temporary only the dropped outputs use
+        needed |= names(stmt)
+        kept.append(stmt)
+    lines = src.splitlines()
+
+    def seg(node: ast.AST) -> str:  # ast.get_source_segment re-splits the whole source on every call
+        first, last = node.lineno - 1, node.end_lineno - 1
+        if first == last:
+            return lines[first][node.col_offset : node.end_col_offset]
+        return "\n".join(
+            [lines[first][node.col_offset :], *lines[first + 1 : last], lines[last][: node.end_col_offset]]
+        )
+
+    if not src.isascii():  # col offsets are UTF-8 byte offsets; generated code is ASCII
+        raise ValueError(f"{fn.__name__}: expected ASCII source")
+    args = ", ".join(a.arg for a in fdef.args.args)
+    body = [f"    {seg(st)}" for st in reversed(kept)]
+    body.append("    return [" + ", ".join(seg(e) for e in ret.elts[:keep]) + "]")
+    text = f"def {name}({args}):\n" + "\n".join(body) + "\n"
+    namespace = dict(fn.__globals__)  # math functions and sincq of the generated module
+    exec(compile(text, f"<{name}: first {keep} outputs of {fn.__code__.co_filename}>", "exec"), namespace)
+    return namespace[name]
 
 
 def _lists(*arrays: np.ndarray) -> list[list[float]]:
