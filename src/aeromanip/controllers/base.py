@@ -220,6 +220,10 @@ class ModelReactionForce:
         if not self.use_accelerations:
             ddq, domega = np.zeros(state.n_joints), np.zeros(3)
         # f_z enters only the torque terms of the decomposition; the force terms do not depend on it.
+        force_terms = getattr(self.model, "reaction_force_terms", None)
+        if force_terms is not None:  # the same M_f, f_bar without evaluating the torque terms
+            M_f, f_bar = force_terms(state, ddq, domega)
+            return ReactionForceTerms(M_f=M_f, f_bar=f_bar)
         r = self.model.reaction(state, ddq, domega, 0.0)
         return ReactionForceTerms(M_f=r.M_f, f_bar=r.f_bar)
 

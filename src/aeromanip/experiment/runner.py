@@ -94,8 +94,11 @@ def _tilt(euler: np.ndarray) -> float:
     return math.acos(max(-1.0, min(1.0, math.cos(euler[0]) * math.cos(euler[1]))))
 
 
+_STATE_FIELDS = ("pos", "vel", "euler", "omega", "q", "dq")
+
+
 def _finite(*arrays: np.ndarray) -> bool:
-    return all(bool(np.isfinite(a).all()) for a in arrays)
+    return bool(np.isfinite(np.concatenate(arrays)).all())
 
 
 def run(
@@ -162,6 +165,12 @@ def run(
     meas = plant.reset(x0, seed=int(seed))
     status, message = ExitStatus.COMPLETE, ""
     report_every = max(1, round(0.5 / dt))
+    # Per-step work is a few dozen small array copies; bind the buffers once (no f-string keys per step).
+    state_rows = [(b[f"state.{key}"], b[f"meas.{key}"], key) for key in _STATE_FIELDS]
+    b_t, b_ref = b["t"], [(b[f"ref.{key}"], key) for key in ("pos", "vel", "acc", "yaw", "q", "dq")]
+    b_fz, b_tau, b_tau_arm = b["applied.f_z"], b["applied.tau"], b["applied.tau_arm"]
+    cmd_rows = _CommandRows(b)
+    pos_limit, tilt_limit, rate_limit = limits.position_error, limits.tilt, limits.body_rate
     k = 0
     wall0 = time.perf_counter()
     try:
@@ -170,20 +179,20 @@ def run(
             s = plant.state()
             ref = reference(t)
             applied = plant.applied_wrench()
-            b["t"][k] = t
-            for key in ("pos", "vel", "euler", "omega", "q", "dq"):
-                b[f"state.{key}"][k] = getattr(s, key)
-                b[f"meas.{key}"][k] = getattr(meas, key)
-            b["ref.pos"][k], b["ref.vel"][k], b["ref.acc"][k] = ref.pos, ref.vel, ref.acc
-            b["ref.yaw"][k], b["ref.q"][k], b["ref.dq"][k] = ref.yaw, ref.q, ref.dq
-            b["applied.f_z"][k], b["applied.tau"][k] = applied.f_z, applied.tau
-            b["applied.tau_arm"][k] = applied.tau_arm
+            b_t[k] = t
+            for buf_s, buf_m, key in state_rows:
+                buf_s[k] = getattr(s, key)
+                buf_m[k] = getattr(meas, key)
+            for buf, key in b_ref:
+                buf[k] = getattr(ref, key)
+            b_fz[k], b_tau[k], b_tau_arm[k] = applied.f_z, applied.tau, applied.tau_arm
             if not _finite(s.pos, s.vel, s.euler, s.omega, s.q, s.dq):
                 status, message = ExitStatus.NAN, f"non-finite true state at t = {t:.3f} s"
                 break
-            err = float(np.linalg.norm(s.pos - ref.pos))
-            tilt, rate = _tilt(s.euler), float(np.linalg.norm(s.omega))
-            if err > limits.position_error or tilt > limits.tilt or rate > limits.body_rate:
+            d = s.pos - ref.pos
+            err = math.sqrt(d @ d)  # = np.linalg.norm(d), which computes sqrt(d . d) for a vector
+            tilt, rate = _tilt(s.euler), math.sqrt(s.omega @ s.omega)
+            if err > pos_limit or tilt > tilt_limit or rate > rate_limit:
                 status = ExitStatus.DIVERGED
                 message = (
                     f"diverged at t = {t:.3f} s: position error {err:.3g} m (limit {limits.position_error}), "
@@ -198,8 +207,8 @@ def run(
             except Exception as exc:  # the record up to here is the useful output of a failing controller
                 status, message = ExitStatus.CONTROLLER_ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
                 break
-            _record_command(b, k, u, info)
-            if not _finite(np.array([u.f_z]), u.tau, u.tau_arm):
+            cmd_rows.record(k, u, info)
+            if not (math.isfinite(u.f_z) and _finite(u.tau, u.tau_arm)):
                 status, message = ExitStatus.CONTROLLER_ERROR, f"non-finite command at t = {t:.3f} s"
                 break
             try:
@@ -244,16 +253,31 @@ def run(
     return rec.finish(k + 1, meta)
 
 
-def _record_command(b: dict[str, np.ndarray], k: int, u, info) -> None:
-    b["cmd.f_z"][k], b["cmd.tau"][k], b["cmd.tau_arm"][k] = u.f_z, u.tau, u.tau_arm
-    b["cmd.u_star"][k] = info.u_star
-    b["target.euler"][k], b["target.omega"][k] = info.target.euler, info.target.omega
-    b["reaction.force"][k], b["reaction.torque"][k] = info.reaction_force, info.reaction_torque
-    b["signals.domega"][k], b["signals.ddq"][k] = info.signals.domega, info.signals.ddq
-    b["time.step"][k] = info.step_time_s
-    for lp in LOOPS:
-        li = getattr(info, lp)
-        if li is not None:
-            b[f"time.{lp}"][k] = li.solve_time_s
-            b[f"status.{lp}"][k] = li.status
-            b[f"fallback.{lp}"][k] = li.fallback
+class _CommandRows:
+    """The command, target, reaction and loop signals of one sample, written into the record buffers."""
+
+    def __init__(self, b: dict[str, np.ndarray]):
+        self.fz, self.tau, self.tau_arm, self.u_star = (
+            b["cmd.f_z"],
+            b["cmd.tau"],
+            b["cmd.tau_arm"],
+            b["cmd.u_star"],
+        )
+        self.euler, self.omega = b["target.euler"], b["target.omega"]
+        self.force, self.torque = b["reaction.force"], b["reaction.torque"]
+        self.domega, self.ddq, self.step = b["signals.domega"], b["signals.ddq"], b["time.step"]
+        self.loops = [(lp, b[f"time.{lp}"], b[f"status.{lp}"], b[f"fallback.{lp}"]) for lp in LOOPS]
+
+    def record(self, k: int, u, info) -> None:
+        self.fz[k], self.tau[k], self.tau_arm[k] = u.f_z, u.tau, u.tau_arm
+        self.u_star[k] = info.u_star
+        self.euler[k], self.omega[k] = info.target.euler, info.target.omega
+        self.force[k], self.torque[k] = info.reaction_force, info.reaction_torque
+        self.domega[k], self.ddq[k] = info.signals.domega, info.signals.ddq
+        self.step[k] = info.step_time_s
+        for lp, b_time, b_status, b_fallback in self.loops:
+            li = getattr(info, lp)
+            if li is not None:
+                b_time[k] = li.solve_time_s
+                b_status[k] = li.status
+                b_fallback[k] = li.fallback

@@ -96,6 +96,7 @@ class Plant:
         self._ctrl_arm = self.data.ctrl[:n]
         self._ctrl_thr = self.data.ctrl[n:]
         self._tau_lim = uam.arm.torque_limits
+        self._neg_tau_lim = -self._tau_lim
         self.allocator = Allocator(uam.uav.rotors)
         self.n_rotors = uam.uav.rotors.count
         for f in self.options.rotor_failures:
@@ -122,6 +123,7 @@ class Plant:
         self._renderer: OffscreenRenderer | None = None
         self._k = 0
         self._meas: State | None = None
+        self._state: State | None = None  # the true state of the current physics time, read once
         self.last_allocation: AllocationReport | None = None
         self.reset(State.hover(n))
 
@@ -186,7 +188,7 @@ class Plant:
             self._events.add(self._step_of(f.time), lambda f=f: self._fail_rotor(f))
         self._fire_due()
         mujoco.mj_forward(m, d)
-        self._meas = None
+        self._meas = self._state = None
         return self.measure()
 
     def step(self, command: Inputs | RotorCommand, duration: float | None = None) -> State:
@@ -216,7 +218,7 @@ class Plant:
             n -= k
             if self._k >= ev.next_step:
                 self._fire_due()
-        self._meas = None
+        self._meas = self._state = None
 
     def _write_command(
         self, command: Inputs | RotorCommand, ctrl_thr: np.ndarray, ctrl_arm: np.ndarray
@@ -239,14 +241,21 @@ class Plant:
             raise ValueError(
                 f"tau_arm: expected {self.n_joints} joint torques, got {command.tau_arm.shape[0]}"
             )
-        np.clip(command.tau_arm, -self._tau_lim, self._tau_lim, out=ctrl_arm)
+        # = np.clip(tau_arm, -lim, lim, out=ctrl_arm), without np.clip's ~3 µs of Python dispatch
+        np.minimum(np.maximum(command.tau_arm, self._neg_tau_lim, out=ctrl_arm), self._tau_lim, out=ctrl_arm)
 
     # ------------------------------------------------------------------------------------------
     # Read-out
     # ------------------------------------------------------------------------------------------
     def state(self) -> State:
-        """The true state now."""
-        return read_state(self.data.qpos, self.data.qvel)
+        """The true state now.
+
+        Read from MuJoCo once per physics time (the runner and :meth:`measure` share it; a State is
+        immutable); code that writes ``plant.data`` directly must call :meth:`reset` or step afterwards.
+        """
+        if self._state is None:
+            self._state = read_state(self.data.qpos, self.data.qvel)
+        return self._state
 
     def measure(self) -> State:
         """The measured state now: the true state plus seeded Gaussian noise (``cfg.sim.noise_*``).

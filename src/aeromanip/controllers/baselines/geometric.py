@@ -61,13 +61,25 @@ def torque_limits(rotors: RotorParams) -> np.ndarray:
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b of two (3,) vectors (np.cross costs ~25 µs of axis handling for two 3-vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    """a × b of two (3,) vectors (np.cross costs ~25 µs of axis handling for two 3-vectors; numpy scalar
+    arithmetic ~3 µs; Python floats <1 µs, with the same IEEE products and differences)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _clip_into(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """``np.clip(x, lo, hi, out=x)`` (same values: max then min) without np.clip's Python dispatch;
+    returns whether anything was clipped (lo = -hi here, so: any |x| > hi)."""
+    clipped = bool((np.abs(x) > hi).any())
+    np.minimum(np.maximum(x, lo, out=x), hi, out=x)
+    return clipped
 
 
 def _vee_antisym(M: np.ndarray) -> np.ndarray:
     """vee(½(M − Mᵀ)) of a 3×3 matrix, (3,)."""
-    return 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = M.tolist()
+    return 0.5 * np.array([m21 - m12, m02 - m20, m10 - m01])
 
 
 class ReactionWrenchMemo:
@@ -116,6 +128,7 @@ class GeometricAttitude:
         self.kR = self.J * np.asarray(g.k_R)  # N·m/rad
         self.kw = self.J * np.asarray(g.k_omega)  # N·m·s/rad
         self.tau_max = torque_limits(cfg.uam.uav.rotors)
+        self._neg_tau_max = -self.tau_max
 
     def reset(self) -> None:
         """Stateless: nothing to forget."""
@@ -133,8 +146,7 @@ class GeometricAttitude:
         tau = (
             -self.kR * e_R - self.kw * e_w + _cross(w, J * w) - J * (_cross(w, wr) - target.domega) - tau_rea
         )
-        clipped = bool(np.any(np.abs(tau) > self.tau_max))
-        np.clip(tau, -self.tau_max, self.tau_max, out=tau)
+        clipped = _clip_into(tau, self._neg_tau_max, self.tau_max)
         info = LoopInfo(
             solve_time_s=time.perf_counter() - t0,
             status="ok",
@@ -149,7 +161,7 @@ class ComputedTorqueArm:
 
     Parameters
     ----------
-    model : the UAM model (``arm_terms``).
+    model : the UAM model (``arm_mcg`` when it has one, else ``arm_terms``: the same M, C, G).
     cfg : configuration (joint torque limits, ``controller.arm.dt``).
     gains : ``arm_kp`` (n,) 1/s², ``arm_kd`` (n,) 1/s; default ``cfg.controller.geometric``.
     use_domega : evaluate M, C, G with the estimated base angular acceleration (True) or with ω̇ = 0
@@ -169,6 +181,7 @@ class ComputedTorqueArm:
     ):
         g = gains or cfg.controller.geometric or GeometricParams.default(cfg.uam.n_joints)
         self.model = model
+        self._mcg = getattr(model, "arm_mcg", None)
         self.use_domega = use_domega
         self._zero3 = np.zeros(3)
         arm = cfg.controller.arm
@@ -176,6 +189,7 @@ class ComputedTorqueArm:
         self.kp = np.asarray(g.arm_kp, dtype=float)
         self.kd = np.asarray(g.arm_kd, dtype=float)
         self.tau_max = cfg.uam.arm.torque_limits
+        self._neg_tau_max = -self.tau_max
 
     def reset(self) -> None:
         """Stateless: nothing to forget."""
@@ -184,11 +198,15 @@ class ComputedTorqueArm:
         self, t: float, state: State, ref: Reference, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
         t0 = time.perf_counter()
-        a = self.model.arm_terms(state, sig.domega if self.use_domega else self._zero3, sig.f_z)
+        domega = sig.domega if self.use_domega else self._zero3
+        if self._mcg is not None:  # eq. (8) alone: the model's arm_terms also computes the sinc split Q, T
+            M, C, G = self._mcg(state, domega, sig.f_z)
+        else:
+            a = self.model.arm_terms(state, domega, sig.f_z)
+            M, C, G = a.M, a.C, a.G
         acc = ref.ddq + self.kd * (ref.dq - state.dq) + self.kp * (ref.q - state.q)
-        tau = a.M @ acc + a.C @ state.dq + a.G
-        clipped = bool(np.any(np.abs(tau) > self.tau_max))
-        np.clip(tau, -self.tau_max, self.tau_max, out=tau)
+        tau = M @ acc + C @ state.dq + G
+        clipped = _clip_into(tau, self._neg_tau_max, self.tau_max)
         info = LoopInfo(
             solve_time_s=time.perf_counter() - t0, status="ok", fallback=False, extra={"saturated": clipped}
         )
