@@ -66,9 +66,14 @@ def load_raw(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str
     base = raw.pop("base", None)
     if base is None:
         return raw
+    expected = f"a config name {registered_configs()} or a TOML path (relative to {path.parent})"
     if not isinstance(base, str):
-        raise ConfigError("base", "a config name or path (string)", base)
-    base_path = base if Path(base).is_absolute() or "/" not in base else str(path.parent / base)
+        raise ConfigError("base", expected, base)
+    # A registered name, or a path relative to the folder of the file that names it (not the CWD).
+    named = "/" not in base and Path(base).suffix != ".toml"
+    base_path = _resolve(base) if named else Path(base) if Path(base).is_absolute() else path.parent / base
+    if not base_path.is_file():
+        raise ConfigError("base", expected, base)
     return _merge(load_raw(base_path, (*_seen, path.resolve())), raw)
 
 
