@@ -480,6 +480,9 @@ class TubeDesignParams:
     rate_omega : |ω̇| bound for Δω, rad/s².  rate_q : |q̇| bound for Δq, rad/s.
     rate_dq : |q̈| bound for Δq̇, rad/s².  rate_domega : |ω̈| bound for Δω̇, rad/s³.
     rate_f_z : |ḟ_z| bound, N/s.  margin : factor on the sampled rate bounds (>= 1).
+    The default rates are the 99th percentiles of the measured signals of the ``geometric`` cascade on
+    ``paper-s1`` (|ω̇| 16.7 rad/s², |q̇| 1.85 rad/s, |q̈| 22.7 rad/s², |ω̈| 564 rad/s³, |ḟ_z| 17.8 N/s;
+    the maxima are 2-3x higher: the joint square waves are steps).
     samples : number of parameter samples of the design.  input_fraction : share of the actuator box
         the terminal set may use (the rest is left for the per-step offsets τ̄, T).
     """
@@ -487,13 +490,13 @@ class TubeDesignParams:
     omega: float = 1.5
     q: float = 0.6
     dq: float = 3.0
-    domega: float = 10.0
+    domega: float = 20.0
     f_z: tuple[float, float] = (0.6, 1.6)
-    rate_omega: float = 10.0
-    rate_q: float = 3.0
-    rate_dq: float = 30.0
-    rate_domega: float = 200.0
-    rate_f_z: float = 200.0
+    rate_omega: float = 20.0
+    rate_q: float = 2.0
+    rate_dq: float = 25.0
+    rate_domega: float = 600.0
+    rate_f_z: float = 20.0
     margin: float = 1.2
     samples: int = 400
     input_fraction: float = 0.5
@@ -526,6 +529,11 @@ class ControllerParams:
     attitude_gain : K_η of the attitude-error feedback ω_r = T(η)(η̇_r + K_η (η_r − η)), 1/s
         (DESIGN.md §4: the printed scheme tracks body rates only and drifts).
     geometric : gains of the ``geometric`` baseline (``[controller.geometric]``); None: the defaults.
+    tube : offline design of the tube LPV-MPCs (``[controller.tube]``).
+    rate_feedforward : include η̇_r (backward difference of successive attitude references, eq. 2) in
+        ω_r. Off by default: the difference turns the outer loop's 20 Hz steps into rate spikes that a
+        Table II attitude MPC follows within one period; measured on ``paper-s1`` (wrench plant), roll
+        and pitch then chatter at the torque limits, without it every step solves normally.
     """
 
     translation: TranslationMPCParams = field(default_factory=TranslationMPCParams)
@@ -534,11 +542,17 @@ class ControllerParams:
     attitude_gain: float = 6.0
     geometric: GeometricParams | None = None
     tube: TubeDesignParams = field(default_factory=TubeDesignParams)
+    rate_feedforward: bool = False
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, arm: ArmParams) -> ControllerParams:
         d = _table(d, path)
-        _reject_unknown(d, {"translation", "attitude", "arm", "attitude_gain", "geometric", "tube"}, path)
+        _reject_unknown(
+            d, {"translation", "attitude", "arm", "attitude_gain", "geometric", "tube", "rate_feedforward"}, path
+        )
+        ff = d.get("rate_feedforward", False)
+        if not isinstance(ff, bool):
+            raise ConfigError(f"{path}.rate_feedforward", "true or false", ff)
         n_joints = arm.n
         n_arm = 2 * n_joints
         # The arm's state box defaults to the joint limits of the UAM (one source of truth).
@@ -558,6 +572,7 @@ class ControllerParams:
             attitude_gain=_number(d.get("attitude_gain", 6.0), f"{path}.attitude_gain", positive=True, unit="1/s"),
             geometric=GeometricParams.from_dict(d.get("geometric", {}), f"{path}.geometric", n_joints),
             tube=TubeDesignParams.from_dict(d.get("tube", {}), f"{path}.tube"),
+            rate_feedforward=ff,
         )
 
 

@@ -4,6 +4,8 @@ State x_γ = [q, q̇], input u_γ = τ_arm − T (G = Q q + T on the left of eq.
 A_γ block fix of DESIGN.md §4. The parameters φ = [vec P2, vec P1, vec P3] (3 n²) depend on
 ρ = (q, q̇, ω, ω̇, f_z): the UAV's motion enters through C (ω), Q and T (ω, ω̇, f_z).
 
+Discretisation: the symplectic form of (41) (q⁺ = q + dt q̇⁺, see :func:`aeromanip.modelling.arm_lpv`).
+
 Nominal parameters θ̃(i|k): frozen at the measurement over the horizon. Evaluating the arm terms along the
 previous prediction costs one model evaluation per horizon step (~0.1 ms each for the paper's arm in
 ``exact`` coupling); the tube covers the drift through i·Δφ̄ instead.
@@ -15,6 +17,7 @@ previous prediction costs one model evaluation per horizon step (~0.1 ms each fo
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -31,16 +34,24 @@ __all__ = ["ArmTubeMPC", "arm_design", "arm_entry_map"]
 
 
 def arm_entry_map(n: int, dt: float) -> EntryMap:
-    """φ = [vec P2 → A[n+r, c], vec P1 → A[n+r, n+c], vec P3 → B[n+r, c]], each scaled by dt (eq. 41)."""
-    entries = [("A", n + r, c, dt) for r in range(n) for c in range(n)]
-    entries += [("A", n + r, n + c, dt) for r in range(n) for c in range(n)]
-    entries += [("B", n + r, c, dt) for r in range(n) for c in range(n)]
+    """Symplectic form of (41): φ = [vec P2, vec P1, vec P3] twice — once on the q̇ rows (scale dt),
+    once on the q rows (scale dt²) — so that every parameter still scales a single entry."""
+    entries = []
+    for row0, scale in ((n, dt), (0, dt * dt)):
+        entries += [("A", row0 + r, c, scale) for r in range(n) for c in range(n)]
+        entries += [("A", row0 + r, n + c, scale) for r in range(n) for c in range(n)]
+        entries += [("B", row0 + r, c, scale) for r in range(n) for c in range(n)]
     return EntryMap.from_entries(entries, 2 * n, n)
 
 
 def _A0(n: int, dt: float) -> np.ndarray:
     I = np.eye(n)
     return np.block([[I, dt * I], [np.zeros((n, n)), I]])
+
+
+def _phi2(phi: np.ndarray) -> np.ndarray:
+    """The parameter vector of :func:`arm_entry_map` (φ on the q̇ rows, then on the q rows)."""
+    return np.concatenate([phi, phi])
 
 
 class _ArmParameters:
@@ -54,7 +65,7 @@ class _ArmParameters:
         if self.fixed_base:
             s = s.replace(omega=self._zero3)
             domega, f_z = self._zero3, self._f_rest
-        return arm_lpv(self.model.arm_terms(s, domega, f_z), self.dt)
+        return arm_lpv(self.model.arm_terms(s, domega, f_z), self.dt, scheme="symplectic")
 
 
 def arm_design(cfg: Config, model: UAMModel, *, fixed_base: bool = False) -> TubeDesign:
@@ -80,12 +91,12 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
         return s, rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
 
     pts = [sample() for _ in range(env.samples)]
-    thetas = np.array([params.lpv(*p).phi for p in pts])
-    nominal = params.lpv(State.hover(n), np.zeros(3), mg).phi
+    thetas = np.array([_phi2(params.lpv(*p).phi) for p in pts])
+    nominal = _phi2(params.lpv(State.hover(n), np.zeros(3), mg).phi)
     # Rate bounds through sampled Jacobians (central differences) of φ(ρ), ρ = (q, dq, ω, ω̇, f_z).
     h = 1e-6
     rho_rates = [("q", n, env.rate_q), ("dq", n, env.rate_dq), ("omega", 3, env.rate_omega)]
-    rate = np.zeros(thetas.shape[1])
+    rate = np.zeros(thetas.shape[1] // 2)
     for s, dw, fz in pts[: max(20, env.samples // 8)]:
         acc = np.zeros_like(rate)
         for name, size, r in rho_rates:
@@ -103,7 +114,7 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
         d = params.lpv(s, dw, fz + 1e-3).phi - params.lpv(s, dw, fz - 1e-3).phi
         acc += np.abs(d / 2e-3) * env.rate_f_z * dt
         rate = np.maximum(rate, acc)
-    rate *= env.margin
+    rate = _phi2(rate) * env.margin
     tau_max = uam.arm.torque_limits
     T_max = np.array([np.abs(params.lpv(*p).T) for p in pts[:50]]).max(axis=0)
     x_env = np.concatenate([np.full(n, env.q), np.full(n, env.dq)])
@@ -122,6 +133,8 @@ class ArmTubeMPC:
     ----------
     cfg : configuration (``controller.arm``, ``controller.tube``).  model : the UAM model.
     tube : False gives the nominal LPV-MPC.  fixed_base : the ERTF baseline's fixed-base arm model.
+    domega_source : (attribute) where ω̇ for the arm terms comes from; None: the cascade's backward
+        difference of the measured ω.
     """
 
     def __init__(self, cfg: Config, model: UAMModel, *, tube: bool = True, fixed_base: bool = False):
@@ -137,6 +150,7 @@ class ArmTubeMPC:
         self._A = np.zeros((N, 2 * n, 2 * n))
         self._B = np.zeros((N, 2 * n, n))
         self.monitor = RateMonitor(self.design.rate_bound)
+        self.domega_source: Callable[[], np.ndarray] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -144,12 +158,20 @@ class ArmTubeMPC:
         self.monitor.reset()
         self._prev_step = None
 
+    def planned_ddq(self) -> np.ndarray:
+        """q̈ over the period after this one from the latest nominal plan, (q̃̇(2|k) − q̃̇(1|k))/dt, rad/s²."""
+        st, n = self._prev_step, self.n
+        if st is None:
+            return np.zeros(n)
+        return (st.nominal_x[2, n:] - st.nominal_x[1, n:]) / self.dt
+
     def __call__(self, t: float, state: State, ref: Reference, sig: CouplingSignals) -> tuple[np.ndarray, LoopInfo]:
         t0 = time.perf_counter()
-        lpv = self._params.lpv(state, sig.domega, sig.f_z)
+        domega = sig.domega if self.domega_source is None else self.domega_source()
+        lpv = self._params.lpv(state, domega, sig.f_z)
         self._A[:] = lpv.A
         self._B[:] = lpv.B
-        rate_exceeded = self.monitor(lpv.phi)
+        rate_exceeded = self.monitor(_phi2(lpv.phi))
         t_lpv = time.perf_counter() - t0
         x = np.concatenate([state.q, state.dq])
         sample = tube_sample(self._prev_step, x)
@@ -160,7 +182,7 @@ class ArmTubeMPC:
         info = LoopInfo(
             solve_time_s=time.perf_counter() - t0,
             status=step.status,
-            fallback=step.status != "ok",
+            fallback=step.status.startswith("fallback"),
             extra={"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": t_lpv},
         )
         return tau, info

@@ -12,6 +12,7 @@ arm signals held (only the ω-dependent part of P1 changes, so this costs no mod
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -201,6 +202,8 @@ class AttitudeTubeMPC:
     cfg : configuration (``controller.attitude``, ``controller.tube``).
     model : the UAM model whose reaction decomposition schedules the LPV model.
     tube : False gives the nominal LPV-MPC (ablation ``lpv-mpc-notube``).
+    ddq_source : (attribute) where q̈ for τ̄ comes from; None: the cascade's backward difference of the
+        measured q̇ (see :mod:`aeromanip.controllers.lpv_mpc` for the choice of ``lpv-mpc``).
     rigid : the ERTF baseline's attitude MPC (DESIGN.md §5): the rigid-UAV model, and the arm's reaction
         torque estimated by recursive Newton-Euler from the measured signals, held over the horizon as a
         measured disturbance (u = τ + τ_rea). Use with ``tube=False``.
@@ -221,12 +224,18 @@ class AttitudeTubeMPC:
         self._B = np.zeros((N, 3, 3))
         self.monitor = RateMonitor(self.design.rate_bound)
         self._rigid = _rigid_terms(model.n)
+        self.ddq_source: Callable[[], np.ndarray] | None = None
         self.reset()
 
     def reset(self) -> None:
         self.mpc.reset()
         self.monitor.reset()
         self._prev_step = None
+
+    def planned_domega(self) -> np.ndarray:
+        """ω̇ over the coming period from the latest nominal plan, (ω̃(1|k) − ω̃(0|k))/dt, rad/s² (0 before)."""
+        st = self._prev_step
+        return np.zeros(3) if st is None else (st.nominal_x[1] - st.nominal_x[0]) / self.dt
 
     def __call__(
         self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
@@ -236,7 +245,8 @@ class AttitudeTubeMPC:
             r = self._rigid
             offset = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)[1]
         else:
-            r = self.model.reaction(state, sig.ddq, sig.domega, sig.f_z)
+            ddq = sig.ddq if self.ddq_source is None else self.ddq_source()
+            r = self.model.reaction(state, ddq, sig.domega, sig.f_z)
             offset = r.tau_bar
         parts = self._params.parts(r)
         dt, N = self.dt, self.mpc.N
@@ -257,7 +267,7 @@ class AttitudeTubeMPC:
         info = LoopInfo(
             solve_time_s=time.perf_counter() - t0,
             status=step.status,
-            fallback=step.status != "ok",
+            fallback=step.status.startswith("fallback"),
             extra={"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": t_lpv,
                    "input_offset": offset},
         )

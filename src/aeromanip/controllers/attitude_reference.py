@@ -179,8 +179,9 @@ class AttitudeReference:
     its time for the backward difference η̇_r (zero on the first call after :meth:`reset`).
     """
 
-    def __init__(self, gain: float | np.ndarray = 6.0):
+    def __init__(self, gain: float | np.ndarray = 6.0, feedforward: bool = True):
         self.gain = np.broadcast_to(np.asarray(gain, dtype=float), (3,)).copy()
+        self.feedforward = bool(feedforward)
         self._eta = np.zeros(3)
         self._err = np.zeros(3)
         self.reset()
@@ -236,7 +237,8 @@ class AttitudeReference:
         np.subtract(eta, euler, out=err)
         err[2] = math.remainder(err[2], 2.0 * math.pi)
         err *= self.gain
-        err += rate
+        if self.feedforward:
+            err += rate
         omega = euler_rates_to_body(euler) @ err
         self._t_prev = float(t)
         self._eta_prev[:] = eta

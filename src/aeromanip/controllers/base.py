@@ -261,7 +261,7 @@ class OuterLoop:
     ):
         self.lmpc = TranslationalLMPC(cfg) if lmpc is None else lmpc
         self.attitude_reference = (
-            AttitudeReference(cfg.controller.attitude_gain)
+            AttitudeReference(cfg.controller.attitude_gain, feedforward=cfg.controller.rate_feedforward)
             if attitude_reference is None
             else attitude_reference
         )

@@ -92,6 +92,33 @@ register(
 )
 
 # ------------------------------------------------------------------------------------------------
-# Tube LPV-MPC and the ERTF baseline (controllers/tube*.py, attitude.py, arm.py, baselines/ertf.py):
-# register("lpv-mpc", ..., "..."), register("lpv-mpc-notube", ..., "..."), register("ertf", ..., "...")
+# The paper's controller, its ablations and the ERTF baseline
 # ------------------------------------------------------------------------------------------------
+def _lpv_mpc(cfg: Config) -> Cascade:
+    from aeromanip.controllers.lpv_mpc import make_lpv_mpc
+
+    return make_lpv_mpc(cfg, name="lpv-mpc")
+
+
+def _lpv_mpc_notube(cfg: Config) -> Cascade:
+    from aeromanip.controllers.lpv_mpc import make_lpv_mpc
+
+    return make_lpv_mpc(cfg, tube=False, name="lpv-mpc-notube")
+
+
+def _lpv_mpc_exact(cfg: Config) -> Cascade:
+    from aeromanip.controllers.lpv_mpc import make_lpv_mpc
+
+    return make_lpv_mpc(cfg, coupling="exact", name="lpv-mpc-exact")
+
+
+def _ertf(cfg: Config) -> Cascade:
+    from aeromanip.controllers.baselines.ertf import make_ertf
+
+    return make_ertf(cfg)
+
+
+register("lpv-mpc", _lpv_mpc, "Algorithm 1: LMPC + tube LPV-MPC attitude and arm, paper coupling (the paper)")
+register("lpv-mpc-notube", _lpv_mpc_notube, "ablation: lpv-mpc with nominal LPV-MPCs (no tubes)")
+register("lpv-mpc-exact", _lpv_mpc_exact, "ablation: lpv-mpc on the exact floating-base coupling")
+register("ertf", _ertf, "baseline: RNE reaction estimate held as a disturbance, rigid-UAV and fixed-base MPCs")

@@ -171,6 +171,7 @@ def design_tube(
     x_env: np.ndarray,
     u_env: np.ndarray,
     input_fraction: float,
+    max_vertices: int = 8,
 ) -> TubeDesign:
     """Offline design of a tube LPV-MPC (see the module docstring).
 
@@ -183,6 +184,7 @@ def design_tube(
     x_max, u_max : (n,), (m,) half-widths of the state and actuator boxes X, U.
     x_env, u_env : (n,), (m,) half-widths of the envelope boxes used to bound w (<= x_max, u_max).
     input_fraction : share of the actuator box the terminal set may use for u = K x.
+    max_vertices : extreme samples (least stable first) besides the nominal in the terminal set's family.
 
     Raises
     ------
@@ -227,7 +229,10 @@ def design_tube(
     # parameter offset as a disturbance instead, |ΔB u| over the envelope, empties the set for the
     # paper's UAM: the arm's inertia about the UAV CoM changes P2 = (I_t − M_d)^-1 by ~2x over the joints.)
     lo, hi = theta_samples.min(axis=0), theta_samples.max(axis=0)
+    # The least stable closed loops matter most; more vertices multiply the LP work of the iteration.
+    radii = np.abs(np.linalg.eigvals(AKs)).max(axis=1)
     picks = np.unique(np.concatenate([theta_samples.argmin(axis=0), theta_samples.argmax(axis=0)]))
+    picks = picks[np.argsort(-radii[picks])][:max_vertices]
     vertices = np.concatenate([(A_nom + B_nom @ K)[None], AKs[picks]])
     n = B0.shape[0]
     u_f = input_fraction * u_max
@@ -272,10 +277,12 @@ def design_tube(
 class TubeStep:
     """What one tube LPV-MPC step produced.
 
-    u : (m,) input to apply.  status : "ok", "fallback_shifted" or "fallback_lqr".
+    u : (m,) input to apply.  status : "ok"; "no_terminal" (solved without the terminal constraint);
+        "fallback_shifted" or "fallback_lqr" (the QP failed).
     nominal_x : (N+1, n) x̃(0..N|k).  nominal_u : (N, m) ũ(0..N-1|k).
     tube_lo, tube_hi : (N+1, n) interval hull of x̃(i|k) ⊕ R(i|k).
-    qp_time_s, tighten_time_s : s.  tightened_empty : a tightened state or input set was empty.
+    qp_time_s, tighten_time_s : s.  tightened_empty : the (clamped) tightened bounds crossed.
+    clamped : the tube was wider than 90 % of a constraint box and the tightening was capped.
     """
 
     u: np.ndarray
@@ -287,6 +294,7 @@ class TubeStep:
     qp_time_s: float
     tighten_time_s: float
     tightened_empty: bool
+    clamped: bool
 
 
 class TubeLPVMPC:
@@ -358,7 +366,8 @@ class TubeLPVMPC:
         self._shifted_in_a_row = 0
         self._prev_hull: np.ndarray | None = None
         self.w_assumption_exceeded = 0
-        self.fallbacks = {"fallback_shifted": 0, "fallback_lqr": 0}
+        self.clamped_steps = 0
+        self.fallbacks = {"no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
 
     @property
     def previous_nominal(self) -> np.ndarray | None:
@@ -402,6 +411,13 @@ class TubeLPVMPC:
         # Input margins for ũ(i) ∈ U ⊖ K R(i), i = 0..N-1, and state margins for i = 1..N.
         u_margin = np.abs(K @ G[:N]).sum(axis=-1)  # (N, m)
         x_margin = np.abs(G[1:]).sum(axis=-1)  # (N, n)
+        # A tube wider than the constraints would empty the tightened sets; keep 10 % of each box and
+        # count the step (the tube's guarantee does not hold there).
+        u_cap = 0.45 * (u_hi - u_lo)
+        x_cap = 0.9 * self.x_max
+        clamped = bool(np.any(u_margin > u_cap) or np.any(x_margin > x_cap))
+        np.minimum(u_margin, u_cap, out=u_margin)
+        np.minimum(x_margin, x_cap, out=x_margin)
         t_tight = time.perf_counter() - t0
         lb, ub = self.qp.lb, self.qp.ub
         lb[:] = (u_lo + u_margin).ravel()
@@ -417,21 +433,32 @@ class TubeLPVMPC:
         if self._n_term:
             Fl = self._Ff
             A[nsr:] = Fl @ Gam[-n:]
-            ft = tighten_box(Fl, self._ff, G[N]) if self.tube else self._ff
-            bu[nsr:] = ft - Fl @ free[-n:]
+            ft = np.maximum(tighten_box(Fl, self._ff, G[N]), 0.1 * self._ff) if self.tube else self._ff
+            # Tracking: the terminal set is the LQR's invariant set of the error, centred on the reference.
+            bu[nsr:] = ft + Fl @ x_ref - Fl @ free[-n:]
             bl[nsr:] = -1e30
-        empty = bool(np.any(lb > ub) or np.any(bl[:nsr] > bu[:nsr]))
+        empty = bool(np.any(lb > ub) or np.any(bl[:nsr] > bu[:nsr]))  # the box itself excludes x's path
+        self.clamped_steps += clamped
         GQ = Gam.T @ self._Qbar
         H = 2.0 * (GQ @ Gam + self._Rbar)
         f = 2.0 * GQ @ (free - np.tile(x_ref, N))
         self.qp.update(f=f, A=A, H=H, bounds_changed=True)
         res = self.qp.solve() if not empty else None
         status = "ok"
+        if res is not None and not res.status.ok and self._n_term:
+            # Second try without the terminal constraint (the state may start too far from the
+            # reference to reach X_f in N steps): a degraded but still optimised step.
+            bu[nsr:] = 1e30
+            self.qp.update(bounds_changed=True)
+            res = self.qp.solve()
+            status = "no_terminal"
         if res is not None and res.status.ok:
             U = res.x.reshape(N, m).copy()
             Xn = np.vstack([x, (free + Gam @ res.x).reshape(N, n)])
             u = U[0].copy()
             self._shifted_in_a_row = 0
+            if status != "ok":
+                self.fallbacks[status] += 1
         else:
             U, Xn, u, status = self._fallback(x, x_ref, A_seq, B_seq, u_lo, u_hi)
             self.fallbacks[status] += 1
@@ -444,7 +471,7 @@ class TubeLPVMPC:
         return TubeStep(
             u=u, status=status, nominal_x=Xn, nominal_u=U, tube_lo=Xn - hull, tube_hi=Xn + hull,
             qp_time_s=res.solve_time if res is not None else 0.0, tighten_time_s=t_tight,
-            tightened_empty=empty,
+            tightened_empty=empty, clamped=clamped,
         )
 
     def _disturbance_bounds(self) -> tuple[np.ndarray, np.ndarray | None]:

@@ -55,12 +55,25 @@ def attitude_lpv(
                        tau_bar=r.tau_bar)
 
 
-def arm_lpv(a: ArmTerms, dt: float) -> ArmLPV:
-    """Eqs. (41)-(42) from the arm terms at the scheduling point."""
+def arm_lpv(a: ArmTerms, dt: float, scheme: str = "euler") -> ArmLPV:
+    """Eqs. (41)-(42) from the arm terms at the scheduling point.
+
+    ``scheme="euler"`` is eq. (41) as printed (explicit Euler). ``"symplectic"`` updates q with the new
+    rate, q⁺ = q + dt q̇⁺: then the input reaches q within the step (dt² P3), as it does in the
+    zero-order-held plant; with the explicit form a high-gain MPC believes q cannot move in one step and
+    chatters (measured: ±τ_max every 25 ms on ``paper-s1``). Each parameter then scales two entries
+    (by dt² and by dt).
+    """
     n = a.M.shape[0]
     Minv = np.linalg.inv(a.M)
     P1, P2, P3 = -Minv @ a.C, -Minv @ a.Q, Minv
     I = np.eye(n)
-    A = np.block([[I, dt * I], [dt * P2, I + dt * P1]])
-    B = np.vstack([np.zeros((n, n)), dt * P3])
+    if scheme == "euler":
+        A = np.block([[I, dt * I], [dt * P2, I + dt * P1]])
+        B = np.vstack([np.zeros((n, n)), dt * P3])
+    elif scheme == "symplectic":
+        A = np.block([[I + dt * dt * P2, dt * I + dt * dt * P1], [dt * P2, I + dt * P1]])
+        B = np.vstack([dt * dt * P3, dt * P3])
+    else:
+        raise ValueError(f"scheme: expected 'euler' or 'symplectic', got {scheme!r}")
     return ArmLPV(A=A, B=B, phi=np.concatenate([P2.ravel(), P1.ravel(), P3.ravel()]), T=a.T)
