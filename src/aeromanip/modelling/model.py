@@ -6,12 +6,17 @@ Wraps the generated functions of :mod:`aeromanip.modelling.derivation` behind na
 from __future__ import annotations
 
 import ast
+import hashlib
+import importlib.util
 import inspect
 import math
+import os
 import sys
+import tempfile
 import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -20,7 +25,7 @@ from aeromanip.params import UAMParams
 from aeromanip.rotations import euler_to_matrix
 from aeromanip.types import Accelerations, Inputs, State
 
-__all__ = ["UAMModel", "ReactionTerms", "ArmTerms", "leading_outputs"]
+__all__ = ["UAMModel", "ReactionTerms", "ArmTerms", "leading_outputs", "leading_source"]
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,7 @@ class UAMModel:
         self.uam = uam
         self.coupling = coupling
         self.n = uam.arm.n
-        key = f"{uam.structure_hash()}_{coupling}_{_FINGERPRINT}"
+        key = self._key = f"{uam.structure_hash()}_{coupling}_{_FINGERPRINT}"
         self._derivation: derivation.Derivation | None = None
         self._arm_mcg: Callable | None = None  # built from arm_terms on first use
         self._fn = codegen.GeneratedFunctions(key, derivation.FUNCTIONS, self._spec)
@@ -178,11 +183,29 @@ class UAMModel:
         at a twentieth of the cost. For controllers that need only eq. (8), e.g. computed torque."""
         n = self.n
         if self._arm_mcg is None:
-            self._arm_mcg = leading_outputs(self._fn["arm_terms"], 2 * n * n + n, "arm_mcg")
+            self._arm_mcg = self._leading("arm_terms", 2 * n * n + n, "arm_mcg")
         M, C, G = self._unpack(
             self._arm_mcg(*_lists(s.q, s.dq, s.omega, domega), [float(f_z)]), (n, n), (n, n), (n,)
         )
         return M, C, G
+
+    def _leading(self, source: str, keep: int, name: str) -> Callable:
+        """``leading_outputs(self._fn[source], keep, name)``, cached on disk next to the generated modules
+        (pruning the exact ``arm_terms`` takes ~80 ms; importing the result, a millisecond)."""
+        path = codegen.cache_dir() / f"uam_{self._key}_{name}_{_LEADING_FINGERPRINT}.py"
+        if not path.is_file():
+            fn = self._fn[source]
+            text = Path(fn.__code__.co_filename).read_text()
+            header = text[: text.index(f"\ndef {fn.__name__}(") + 1]  # imports and sincq of the module
+            body = header + "\n" + leading_source(fn, keep, name)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+            with os.fdopen(fd, "w") as fh:
+                fh.write(body)
+            os.replace(tmp, path)  # atomic, as codegen writes its modules
+        spec = importlib.util.spec_from_file_location(f"aeromanip_generated_{self._key}_{name}", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return getattr(module, name)
 
     def rotational_acceleration(self, s: State, tau: np.ndarray, r: ReactionTerms) -> np.ndarray:
         """ω̇ of the modified UAV model (12b) with the decomposed reaction ``r``. Returns (3,) rad/s²."""
@@ -204,7 +227,15 @@ class UAMModel:
 
 
 def leading_outputs(fn: Callable, keep: int, name: str) -> Callable:
-    """The generated function ``fn`` reduced to its first ``keep`` outputs, with the very same arithmetic.
+    """The generated function ``fn`` reduced to its first ``keep`` outputs (see :func:`leading_source`)."""
+    namespace = dict(fn.__globals__)  # math functions and sincq of the generated module
+    text = leading_source(fn, keep, name)
+    exec(compile(text, f"<{name}: first {keep} outputs of {fn.__code__.co_filename}>", "exec"), namespace)
+    return namespace[name]
+
+
+def leading_source(fn: Callable, keep: int, name: str) -> str:
+    """Source of the generated function ``fn`` reduced to its first ``keep`` outputs, same arithmetic.
 
     ``fn`` (from :mod:`codegen`) is a sequence of common-subexpression assignments and one ``return [...]``.
     The reduced function keeps the returned expressions ``[:keep]`` and the assignments they depend on,
@@ -247,10 +278,7 @@ def leading_outputs(fn: Callable, keep: int, name: str) -> Callable:
     args = ", ".join(a.arg for a in fdef.args.args)
     body = [f"    {seg(st)}" for st in reversed(kept)]
     body.append("    return [" + ", ".join(seg(e) for e in ret.elts[:keep]) + "]")
-    text = f"def {name}({args}):\n" + "\n".join(body) + "\n"
-    namespace = dict(fn.__globals__)  # math functions and sincq of the generated module
-    exec(compile(text, f"<{name}: first {keep} outputs of {fn.__code__.co_filename}>", "exec"), namespace)
-    return namespace[name]
+    return f"def {name}({args}):\n" + "\n".join(body) + "\n"
 
 
 def _lists(*arrays: np.ndarray) -> list[list[float]]:
@@ -259,4 +287,5 @@ def _lists(*arrays: np.ndarray) -> list[list[float]]:
     return [np.asarray(a, dtype=float).tolist() for a in arrays]
 
 
+_LEADING_FINGERPRINT = hashlib.sha256(inspect.getsource(leading_source).encode()).hexdigest()[:12]
 _FINGERPRINT = codegen.source_fingerprint(newton_euler, derivation, sys.modules[codegen.__name__])
