@@ -277,12 +277,13 @@ def design_tube(
 class TubeStep:
     """What one tube LPV-MPC step produced.
 
-    u : (m,) input to apply.  status : "ok"; "no_terminal" (solved without the terminal constraint);
+    u : (m,) input to apply.  status : "ok"; "tube_clamped" (tube wider than the constraints: solved
+        without tightening); "no_terminal" (solved without the terminal constraint);
         "fallback_shifted" or "fallback_lqr" (the QP failed).
     nominal_x : (N+1, n) x̃(0..N|k).  nominal_u : (N, m) ũ(0..N-1|k).
     tube_lo, tube_hi : (N+1, n) interval hull of x̃(i|k) ⊕ R(i|k).
     qp_time_s, tighten_time_s : s.  tightened_empty : the (clamped) tightened bounds crossed.
-    clamped : the tube was wider than 90 % of a constraint box and the tightening was capped.
+    clamped : the tube was wider than 90 % of a constraint box; the step solved the nominal problem.
     """
 
     u: np.ndarray
@@ -356,7 +357,8 @@ class TubeLPVMPC:
         self._w_gain = np.zeros((em.n_params, n))
         self._w_gain[np.arange(em.n_params), em.row] = design.rate_bound * np.abs(em.scale)
         self._xu_index = em.xu_index
-        self._floor = 0.05 * np.concatenate([design.x_env, design.u_env])
+        self._ceiling = np.concatenate([design.x_env, design.u_env])
+        self._floor = 0.05 * self._ceiling
         self.reset()
 
     def reset(self) -> None:
@@ -367,7 +369,7 @@ class TubeLPVMPC:
         self._prev_hull: np.ndarray | None = None
         self.w_assumption_exceeded = 0
         self.clamped_steps = 0
-        self.fallbacks = {"no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
+        self.fallbacks = {"tube_clamped": 0, "no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
 
     @property
     def previous_nominal(self) -> np.ndarray | None:
@@ -411,13 +413,13 @@ class TubeLPVMPC:
         # Input margins for ũ(i) ∈ U ⊖ K R(i), i = 0..N-1, and state margins for i = 1..N.
         u_margin = np.abs(K @ G[:N]).sum(axis=-1)  # (N, m)
         x_margin = np.abs(G[1:]).sum(axis=-1)  # (N, n)
-        # A tube wider than the constraints would empty the tightened sets; keep 10 % of each box and
-        # count the step (the tube's guarantee does not hold there).
-        u_cap = 0.45 * (u_hi - u_lo)
-        x_cap = 0.9 * self.x_max
-        clamped = bool(np.any(u_margin > u_cap) or np.any(x_margin > x_cap))
-        np.minimum(u_margin, u_cap, out=u_margin)
-        np.minimum(x_margin, x_cap, out=x_margin)
+        # A tube wider than the constraints empties the tightened sets: no robust solution exists for the
+        # assumed bounds. The step then solves the nominal problem (no tightening) and says so
+        # (status "tube_clamped"), rather than alternating between fallbacks.
+        clamped = bool(np.any(u_margin > 0.45 * (u_hi - u_lo)) or np.any(x_margin > 0.9 * self.x_max))
+        if clamped:
+            u_margin.fill(0.0)
+            x_margin.fill(0.0)
         t_tight = time.perf_counter() - t0
         lb, ub = self.qp.lb, self.qp.ub
         lb[:] = (u_lo + u_margin).ravel()
@@ -433,7 +435,9 @@ class TubeLPVMPC:
         if self._n_term:
             Fl = self._Ff
             A[nsr:] = Fl @ Gam[-n:]
-            ft = np.maximum(tighten_box(Fl, self._ff, G[N]), 0.1 * self._ff) if self.tube else self._ff
+            ft = self._ff
+            if self.tube and not clamped:  # keep 10 % of X_f: the tightened X_f may be empty
+                ft = np.maximum(tighten_box(Fl, self._ff, G[N]), 0.1 * self._ff)
             # Tracking: the terminal set is the LQR's invariant set of the error, centred on the reference.
             bu[nsr:] = ft + Fl @ x_ref - Fl @ free[-n:]
             bl[nsr:] = -1e30
@@ -444,7 +448,7 @@ class TubeLPVMPC:
         f = 2.0 * GQ @ (free - np.tile(x_ref, N))
         self.qp.update(f=f, A=A, H=H, bounds_changed=True)
         res = self.qp.solve() if not empty else None
-        status = "ok"
+        status = "tube_clamped" if clamped else "ok"
         if res is not None and not res.status.ok and self._n_term:
             # Second try without the terminal constraint (the state may start too far from the
             # reference to reach X_f in N steps): a degraded but still optimised step.
@@ -479,8 +483,8 @@ class TubeLPVMPC:
 
         DESIGN.md §4: over the whole envelope the tube empties the tightened input sets for the paper's
         UAM (see :func:`design_tube`'s report), so w is bounded over the operating region actually used:
-        the previous step's nominal trajectory plus its tube, shifted by one step (with a floor of 5 % of
-        the envelope). Whether the new plan stays within what was assumed is counted in
+        the previous step's nominal trajectory plus its tube, shifted by one step, within [5 %, 100 %] of
+        the envelope. Whether the new plan stays within what was assumed is counted in
         ``w_assumption_exceeded``.
         """
         if not self.tube:
@@ -492,7 +496,9 @@ class TubeLPVMPC:
         hull = self._prev_hull[idx]  # (N, n)
         xb = np.abs(self._prev_x[idx]) + hull
         ub = np.abs(self._prev_u[np.minimum(idx, N - 1)]) + hull @ np.abs(K).T
-        xu = np.maximum(np.concatenate([xb, ub], axis=1), self._floor)
+        # Capped by the envelope: the tube feeds the next step's bound, which without a cap grows
+        # geometrically (measured: 1e125 after 6 s on the arm).
+        xu = np.clip(np.concatenate([xb, ub], axis=1), self._floor, self._ceiling)
         return self._steps * (xu[:, self._xu_index] @ self._w_gain), xu
 
     def _fallback(self, x, x_ref, A_seq, B_seq, u_lo, u_hi):

@@ -78,6 +78,18 @@ SIGNALS: dict[str, tuple[tuple[str, ...], str, str]] = {
     **{f"time.{lp}": ((), "s", f"wall time of the {lp} loop (NaN: not run)") for lp in LOOPS},
     **{f"status.{lp}": ((), "", f"status of the {lp} loop ('': not run)") for lp in LOOPS},
     **{f"fallback.{lp}": ((), "", f"the {lp} loop fell back") for lp in LOOPS},
+    # Tube controllers only (NaN elsewhere): the cross-section of the tube at this sample as predicted one
+    # loop period earlier — x̃(1|k−1) and the interval hull of x̃(1|k−1) ⊕ R(1|k−1) — and containment.
+    **{
+        f"tube.{lp}.{k}": ((size,), unit, f"{what} of the {lp} tube at this sample ({desc})")
+        for lp, size, unit, desc in (("attitude", "3", "rad/s", "p, q, r"), ("arm", "2n", "rad, rad/s", "q, dq"))
+        for k, what in (("nominal", "nominal prediction"), ("lo", "lower bound"), ("hi", "upper bound"))
+    },
+    **{f"tube.{lp}.inside": ((), "", f"1 when the {lp} state lay inside its tube, 0 outside") for lp in ("attitude", "arm")},
+    **{
+        f"rate.{lp}.exceeded": ((), "", f"1 when the measured {lp} parameter change exceeded the assumed bound")
+        for lp in ("attitude", "arm")
+    },
 }
 
 
@@ -182,6 +194,13 @@ def _numeric(a: np.ndarray) -> bool:
     return a.dtype.kind in "fc"
 
 
+def _dim(token: str, n_joints: int) -> int:
+    """A shape token of :data:`SIGNALS`: an integer, ``n`` (joints) or ``kn`` (k times the joints)."""
+    if token.endswith("n"):
+        return n_joints * int(token[:-1] or 1)
+    return int(token)
+
+
 class RecordBuilder:
     """Preallocated buffers the runner fills sample by sample; :meth:`finish` truncates to what was run.
 
@@ -194,7 +213,7 @@ class RecordBuilder:
         self.capacity = capacity
         self.buf: dict[str, np.ndarray] = {}
         for name, (shape, _, _) in SIGNALS.items():
-            dims = tuple(n_joints if s == "n" else int(s) for s in shape)
+            dims = tuple(_dim(s, n_joints) for s in shape)
             if name.startswith("status."):
                 self.buf[name] = np.full((capacity, *dims), "", dtype="<U32")
             elif name.startswith("fallback."):

@@ -267,6 +267,11 @@ class _CommandRows:
         self.force, self.torque = b["reaction.force"], b["reaction.torque"]
         self.domega, self.ddq, self.step = b["signals.domega"], b["signals.ddq"], b["time.step"]
         self.loops = [(lp, b[f"time.{lp}"], b[f"status.{lp}"], b[f"fallback.{lp}"]) for lp in LOOPS]
+        self.tubes = [
+            (lp, b[f"tube.{lp}.nominal"], b[f"tube.{lp}.lo"], b[f"tube.{lp}.hi"], b[f"tube.{lp}.inside"],
+             b[f"rate.{lp}.exceeded"])
+            for lp in ("attitude", "arm")
+        ]
 
     def record(self, k: int, u, info) -> None:
         self.fz[k], self.tau[k], self.tau_arm[k] = u.f_z, u.tau, u.tau_arm
@@ -281,3 +286,12 @@ class _CommandRows:
                 b_time[k] = li.solve_time_s
                 b_status[k] = li.status
                 b_fallback[k] = li.fallback
+        for lp, nominal, lo, hi, inside, exceeded in self.tubes:
+            li = getattr(info, lp)
+            if li is None or not li.extra:
+                continue
+            sample = li.extra.get("tube_now")
+            if sample is not None:
+                nominal[k], lo[k], hi[k], inside[k] = sample.nominal, sample.lo, sample.hi, sample.inside
+            if "rate_exceeded" in li.extra:
+                exceeded[k] = li.extra["rate_exceeded"]

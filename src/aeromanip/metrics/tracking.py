@@ -179,6 +179,8 @@ class Metrics:
     infeasible_by_loop: Mapping[str, int]
     constraints: ConstraintViolations
     duration_s: float
+    tube: Mapping[str, float] | None = None
+    rate_bound_exceeded: Mapping[str, int] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The ``metrics.json`` document."""
@@ -201,7 +203,39 @@ class Metrics:
             "fallbacks_by_loop": dict(self.fallbacks_by_loop),
             "infeasible_by_loop": dict(self.infeasible_by_loop),
             "constraint_violations": asdict(self.constraints),
+            **({"tube": dict(self.tube)} if self.tube else {}),
+            **({"rate_bound_exceeded": dict(self.rate_bound_exceeded)} if self.rate_bound_exceeded else {}),
         }
+
+
+def tube_containment(record: Record) -> dict[str, float] | None:
+    """Fraction of the samples with a tube prediction where the actual state lay inside it, per loop.
+
+    Keys ``attitude_containment`` and ``arm_containment``; None for a record without tube data.
+    """
+    out = {}
+    for lp in ("attitude", "arm"):
+        name = f"tube.{lp}.inside"
+        if name not in record.signals:
+            continue
+        v = record[name]
+        v = v[np.isfinite(v)]
+        if v.size:
+            out[f"{lp}_containment"] = float(v.mean())
+    return out or None
+
+
+def rate_bound_exceedances(record: Record) -> dict[str, int] | None:
+    """Steps whose measured parameter change left the assumed rate bound, per loop (None: no data)."""
+    out = {}
+    for lp in ("attitude", "arm"):
+        name = f"rate.{lp}.exceeded"
+        if name in record.signals:
+            v = record[name]
+            v = v[np.isfinite(v)]
+            if v.size:
+                out[lp] = int(v.sum())
+    return out or None
 
 
 def compute_metrics(record: Record, cfg: Config) -> Metrics:
@@ -227,4 +261,6 @@ def compute_metrics(record: Record, cfg: Config) -> Metrics:
         infeasible_by_loop=inf,
         constraints=constraint_violations(record, cfg),
         duration_s=float(t[-1] - t[0]) if t.size else 0.0,
+        tube=tube_containment(record),
+        rate_bound_exceeded=rate_bound_exceedances(record),
     )
