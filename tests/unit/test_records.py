@@ -20,7 +20,7 @@ def test_every_catalogued_signal_is_recorded_with_its_shape(record):
     K = record.t.size
     assert K == 21  # 0.5 s at 0.025 s, both ends
     for name, (shape, _, _) in SIGNALS.items():
-        dims = tuple(3 if s == "3" else record.n_joints for s in shape)
+        dims = tuple(int(s) if s.isdigit() else record.n_joints * int(s[:-1] or 1) for s in shape)
         assert record[name].shape == (K, *dims), name
     np.testing.assert_allclose(record.t, np.arange(K) * 0.025, atol=1e-12)
     with pytest.raises(KeyError, match="no signal"):
