@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent / "conformance"))
+sys.path.insert(0, str(Path(__file__).parent / "regression"))
 
 from aeromanip import load_config  # noqa: E402
 from aeromanip.params import Config  # noqa: E402
