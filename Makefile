@@ -20,7 +20,7 @@ $(STAMP_DEV): pyproject.toml | $(BIN)/python
 	touch $@ $(STAMP_RUN)
 
 run: $(STAMP_RUN)
-	$(BIN)/aeromanip reproduce --out results/paper
+	$(BIN)/aeromanip reproduce --out results/paper --controllers lpv-mpc,ertf,geometric,lpv-mpc-notube,lpv-mpc-exact
 
 test: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q
