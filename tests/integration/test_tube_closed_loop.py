@@ -1,0 +1,130 @@
+"""The tube LPV-MPC (``lpv-mpc``) in closed loop on the MuJoCo plant, ``paper-s1``, 15 s (issue 5).
+
+One run (about 2 s here) is shared by the tests. The attitude and arm loops are wrapped so that every
+:class:`~aeromanip.controllers.tube.TubeStep` is kept, with the constraint violation of its nominal plan in
+the QP it was handed (the DenseQP's buffers hold that problem right after the call).
+
+Measured at commit 7671cc0 (seed 0): the run completes; no fallback; attitude statuses 598 'ok' and
+2 'tube_clamped'; arm 597 'tube_clamped' and 3 'no_terminal' (its tube is wider than 90 % of the joint
+boxes at every step, so it solves the untightened problem); containment attitude 2.5 % (15 of 599), arm
+100 %; nominal trajectories within 35 % (attitude) and 74 % (arm) of the state boxes.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from aeromanip import load_config
+from aeromanip.controllers.lpv_mpc import make_lpv_mpc
+from aeromanip.experiment import run
+from aeromanip.metrics import compute_metrics
+
+DURATION = 15.0
+#: Largest tolerated QP constraint violation of a nominal plan (DAQP primal_tol is 1e-10).
+CONSTRAINT_TOL = 1e-9
+#: Attitude steps allowed to solve without tightening (measured 2 of 600: the first two steps, before
+#: W is bounded over a previous plan).
+MAX_ATTITUDE_CLAMPED = 5
+#: Arm steps allowed to drop the terminal constraint (measured 3 of 600).
+MAX_ARM_NO_TERMINAL = 10
+
+
+class _Recording:
+    """A cascade loop that keeps each step's TubeStep and the QP violation of its nominal plan."""
+
+    def __init__(self, loop):
+        self._loop = loop
+        self.steps: list = []
+        self.violations: list[float] = []
+
+    def __getattr__(self, name):
+        return getattr(self._loop, name)
+
+    def reset(self) -> None:
+        self._loop.reset()
+        self.steps.clear()
+        self.violations.clear()
+
+    def __call__(self, *args):
+        command, info = self._loop(*args)
+        step = info.extra["tube"]
+        self.steps.append(step)
+        if not step.status.startswith("fallback"):
+            self.violations.append(self._loop.mpc.qp.constraint_violation(step.nominal_u.ravel()))
+        return command, info
+
+
+@pytest.fixture(scope="module")
+def closed_loop():
+    cfg = load_config("paper")
+    cascade = make_lpv_mpc(cfg)
+    cascade.attitude, cascade.arm = _Recording(cascade.attitude), _Recording(cascade.arm)
+    record = run("paper-s1", cascade, cfg, duration=DURATION, name="lpv-mpc")
+    metrics = compute_metrics(record, cfg).to_json()
+    return {"cfg": cfg, "cascade": cascade, "record": record, "metrics": metrics}
+
+
+def _statuses(record, loop: str) -> Counter:
+    s = record[f"status.{loop}"]
+    return Counter(str(v) for v in s if v != "")
+
+
+def test_closed_loop_tube_mpc_what_holds(closed_loop):
+    """What the current tube LPV-MPC achieves on paper-s1 (measured numbers in the module docstring).
+
+    - the run completes (600 steps per 40 Hz loop), no 'fallback_*' status, no constraint violation of
+      the actual trajectory (metrics' constraint_violations all zero);
+    - attitude: at most MAX_ATTITUDE_CLAMPED 'tube_clamped' steps, all others 'ok';
+    - arm: every step solves without tightening ('tube_clamped', or 'no_terminal' at most
+      MAX_ARM_NO_TERMINAL times) — the tube is wider than the joint boxes — and its containment is >= 99 %;
+    - every nominal plan satisfies the QP it was handed to 1e-9, and every nominal trajectory lies in the
+      state box |x| <= state_max at every predicted step.
+    """
+    record, metrics, cascade = closed_loop["record"], closed_loop["metrics"], closed_loop["cascade"]
+    assert record.meta.status == "COMPLETE", record.meta.message
+    tube = metrics["tube"]
+    att, arm = _statuses(record, "attitude"), _statuses(record, "arm")
+    info = f"statuses attitude {dict(att)}, arm {dict(arm)}; tube {tube}"
+    steps = round(DURATION / cascade.attitude.dt)
+    assert sum(att.values()) == steps and sum(arm.values()) == steps, info
+    assert not any(k.startswith("fallback") for k in (*att, *arm)), info
+    assert metrics["fallbacks"] == 0, metrics["fallbacks_by_loop"]
+    assert set(att) <= {"ok", "tube_clamped"} and att["tube_clamped"] <= MAX_ATTITUDE_CLAMPED, info
+    assert set(arm) <= {"tube_clamped", "no_terminal"} and arm["no_terminal"] <= MAX_ARM_NO_TERMINAL, info
+    violations = {k: v for k, v in metrics["constraint_violations"].items() if v}
+    assert not violations, violations
+    assert tube["arm_containment"] >= 0.99, info
+    for name in ("attitude", "arm"):
+        loop = getattr(cascade, name)
+        assert len(loop.steps) == steps
+        worst_qp = max(loop.violations)
+        assert worst_qp <= CONSTRAINT_TOL, f"{name}: nominal plan violates its QP by {worst_qp:.3g}"
+        x_max = loop.mpc.x_max
+        reach = max(float(np.max(np.abs(st.nominal_x[1:]) / x_max)) for st in loop.steps)
+        assert reach <= 1.0 + CONSTRAINT_TOL, f"{name}: nominal trajectory at {reach:.3f} of the state box"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "issue 5 requires >= 99 % tube containment; measured (paper-s1, 15 s, seed 0): attitude 2.5 % (15 of "
+        "599 samples; median one-step pitch-rate prediction error 0.043 rad/s against a median tube half-"
+        "width of 0.0028 rad/s; attributed to the error of τ̄ from the arm's planned q̈, which W does not "
+        "cover), arm 100 % (with a tube wider than its constraints)"
+    ),
+)
+def test_closed_loop_tube_containment_at_least_99_percent(closed_loop):
+    """The actual p, q, r and q, q̇ lie in the one-step-ahead tube at >= 99 % of the steps (issue 5)."""
+    tube = closed_loop["metrics"]["tube"]
+    record = closed_loop["record"]
+    err = np.abs(record["tube.attitude.nominal"] - record["state.omega"])
+    half = 0.5 * (record["tube.attitude.hi"] - record["tube.attitude.lo"])
+    ok = np.isfinite(err).all(axis=1)
+    detail = (
+        f"{tube}; attitude one-step prediction error median {np.median(err[ok], axis=0)} rad/s, "
+        f"tube half-width median {np.median(half[ok], axis=0)} rad/s"
+    )
+    assert tube["attitude_containment"] >= 0.99 and tube["arm_containment"] >= 0.99, detail

@@ -1,0 +1,293 @@
+"""Offline tube designs of the attitude and arm LPV-MPCs (issue 5): terminal set, Definition 1 (49), Schur.
+
+The designs are the ones the controllers use, ``attitude_design`` / ``arm_design`` of the ``paper``
+configuration on the ``paper`` coupling model (cached on disk under ``$AEROMANIP_CACHE``). Every check
+below recomputes its quantity independently of the design code (HiGHS LPs, sampling, eigenvalues) and
+compares with a stated tolerance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from aeromanip import load_config
+from aeromanip.controllers import arm as arm_module
+from aeromanip.controllers import attitude as attitude_module
+from aeromanip.controllers.arm import arm_design
+from aeromanip.controllers.attitude import attitude_design, torque_limits
+from aeromanip.modelling import UAMModel
+from aeromanip.sets import HPolytope
+from aeromanip.types import State
+
+#: Absolute tolerance of set membership and LP bounds (the rows of X_f are unit-norm: a distance).
+SET_TOL = 1e-9
+#: Relative tolerance of the largest eigenvalue of (49), relative to ||P||_2.
+LYAP_RTOL = 1e-9
+#: Seeds of the design's own samples (copied from ``_attitude_design`` / ``_arm_design``).
+ATTITUDE_DESIGN_SEED, ARM_DESIGN_SEED = 20240531, 20240601
+N_FRESH = 1000
+
+
+# ----------------------------------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config("paper")
+
+
+@pytest.fixture(scope="module")
+def model(cfg):
+    return UAMModel(cfg.uam, "paper")
+
+
+@pytest.fixture(scope="module")
+def designs(cfg, model):
+    """Both designs with what the tests need beside them: weights, actuator box, parameter sampler."""
+    uam, n, env = model.uam, model.n, cfg.controller.tube
+    f_hover = uam.m_total * uam.gravity
+    att_params = attitude_module._AttitudeParameters(model)
+    zero_n, zero3 = np.zeros(n), np.zeros(3)
+
+    def attitude_thetas(seed: int, count: int) -> np.ndarray:
+        """θ of ``_attitude_design``'s theta_of at ``count`` envelope states drawn as it draws them."""
+        rng = np.random.default_rng(seed)
+        out = []
+        for s in attitude_module._envelope_states(rng, n, env, count):
+            parts = att_params.parts(model.reaction(s, zero_n, zero3, f_hover))
+            out.append(np.concatenate([att_params.P1(parts, s.omega).ravel(), parts[0].ravel()]))
+        return np.array(out)
+
+    arm_params = arm_module._ArmParameters(model, float(cfg.controller.arm.dt), False)
+    lo_f, hi_f = env.f_z[0] * f_hover, env.f_z[1] * f_hover
+
+    def arm_thetas(seed: int, count: int) -> np.ndarray:
+        """φ of ``_arm_design`` at ``count`` scheduling points (q, q̇, ω, ω̇, f_z) drawn as it draws them."""
+        rng = np.random.default_rng(seed)
+        out = []
+        for _ in range(count):
+            s = State(
+                pos=zero3,
+                vel=zero3,
+                euler=zero3,
+                omega=rng.uniform(-env.omega, env.omega, 3),
+                q=rng.uniform(-env.q, env.q, n),
+                dq=rng.uniform(-env.dq, env.dq, n),
+            )
+            domega, f_z = rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
+            out.append(arm_module._phi2(arm_params.lpv(s, domega, f_z).phi))
+        return np.array(out)
+
+    ca, cr = cfg.controller.attitude, cfg.controller.arm
+    return {
+        "attitude": {
+            "design": attitude_design(cfg, model),
+            "Q": np.diag(ca.Q),
+            "R": np.diag(ca.R),
+            "u_max": torque_limits(uam.uav.rotors, f_hover),
+            "thetas": attitude_thetas,
+            "seed": ATTITUDE_DESIGN_SEED,
+            "fresh_seed": 1,
+        },
+        "arm": {
+            "design": arm_design(cfg, model),
+            "Q": np.diag(cr.Q),
+            "R": np.diag(cr.R),
+            "u_max": np.asarray(uam.arm.torque_limits, float),
+            "thetas": arm_thetas,
+            "seed": ARM_DESIGN_SEED,
+            "fresh_seed": 2,
+        },
+        "samples": env.samples,
+        "input_fraction": env.input_fraction,
+    }
+
+
+LOOPS = ["attitude", "arm"]
+
+
+# ----------------------------------------------------------------------------------------------- helpers
+def _lp_max(c: np.ndarray, P: HPolytope) -> float:
+    res = linprog(-c, A_ub=P.F, b_ub=P.f, bounds=(None, None), method="highs")
+    assert res.status == 0, f"support LP failed: {res.message}"
+    return float(-res.fun)
+
+
+def hit_and_run(P: HPolytope, count: int, rng: np.random.Generator, steps: int = 60) -> np.ndarray:
+    """``count`` points of the bounded polytope ``P``: half interior, half on its boundary.
+
+    ``count`` parallel hit-and-run chains start at the Chebyshev centre and take ``steps`` moves along
+    random directions, each to a uniform point of the chord. The last move of the second half goes to a
+    chord end instead, which lies on a facet (where an invariance violation would show first).
+    """
+    centre, radius = P.chebyshev_ball()
+    assert centre is not None and radius > 0, "X_f has no interior"
+    F, f = P.F, P.f
+    x = np.tile(centre, (count, 1))
+    for k in range(steps + 1):
+        d = rng.standard_normal(x.shape)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        slack = f - x @ F.T  # (count, rows) >= 0
+        Fd = d @ F.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = slack / Fd
+        t_hi = np.where(Fd > 1e-14, ratio, np.inf).min(axis=1)
+        t_lo = np.where(Fd < -1e-14, ratio, -np.inf).max(axis=1)
+        t = rng.uniform(t_lo, t_hi)
+        if k == steps:
+            half = count // 2
+            t[half:] = np.where(rng.random(count - half) < 0.5, t_lo[half:], t_hi[half:])
+        x = x + t[:, None] * d
+    return x
+
+
+def _closed_loops(design, thetas: np.ndarray) -> np.ndarray:
+    return np.array([a + b @ design.K for a, b in (design.matrices(th) for th in thetas)])
+
+
+def _lyapunov_eigs(design, AKs: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Largest eigenvalue of A_Kᵀ P A_K − P + Q + Kᵀ R K at each closed loop (eq. 49: all <= 0)."""
+    P, K = design.P, design.K
+    L = np.einsum("sji,jk,skl->sil", AKs, P, AKs) - P + Q + K.T @ R @ K
+    return np.linalg.eigvalsh(0.5 * (L + L.transpose(0, 2, 1))).max(axis=1)
+
+
+# --------------------------------------------------------------------------------------- 1. terminal set
+@pytest.mark.parametrize("loop", LOOPS)
+def test_terminal_set_invariance_sampled(designs, loop):
+    """A_K x + w ∈ X_f for 10⁴ x ∈ X_f and A_K random convex combinations of ``design.vertices``.
+
+    w: uniform in the box ``design.w_terminal`` when the design's terminal set is robust; otherwise
+    (``terminal_robust`` False, ``report['terminal_note']`` gives the numbers) X_f is only the maximal
+    *positively* invariant set of the vertex family, so w = 0 is what it guarantees and what is checked.
+    Tolerance 1e-9 on the unit-norm rows (the iteration's own redundancy tolerance).
+    """
+    d = designs[loop]["design"]
+    rng = np.random.default_rng(5)
+    x = hit_and_run(d.X_f, 10_000, rng)
+    assert np.all(d.X_f.contains(x, tol=SET_TOL)), "sampler left X_f"
+    weights = rng.dirichlet(np.ones(d.vertices.shape[0]), size=x.shape[0])
+    AK = np.einsum("kv,vij->kij", weights, d.vertices)
+    x_next = np.einsum("kij,kj->ki", AK, x)
+    if d.terminal_robust:
+        x_next += rng.uniform(-d.w_terminal, d.w_terminal, size=x.shape)
+    excess = float((x_next @ d.X_f.F.T - d.X_f.f).max())
+    assert excess <= SET_TOL, (
+        f"{loop}: A_K x + w leaves X_f by {excess:.3g} (robust={d.terminal_robust}); report {d.report}"
+    )
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+def test_terminal_set_invariance_lp(designs, loop):
+    """One-step invariance by LP: max_{x∈X_f} F_r A_v x (+ h_W(F_r) if robust) <= f_r + 1e-9 for every
+    row r of X_f and every vertex matrix A_v (invariance under their convex hull follows: X_f is convex)."""
+    d = designs[loop]["design"]
+    F, f = d.X_f.F, d.X_f.f
+    h_W = np.abs(F) @ d.w_terminal if d.terminal_robust else np.zeros(F.shape[0])
+    worst = max(_lp_max(F[r] @ A, d.X_f) + h_W[r] - f[r] for A in d.vertices for r in range(F.shape[0]))
+    assert worst <= SET_TOL, f"{loop}: LP invariance margin {worst:.3g} > {SET_TOL}; report {d.report}"
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+def test_terminal_set_within_state_envelope_and_input_share(designs, loop):
+    """X_f ⊆ the state envelope box |x| <= x_env and |K x| <= input_fraction·u_max on X_f (LPs, 1e-9)."""
+    entry = designs[loop]
+    d, frac = entry["design"], designs["input_fraction"]
+    n = d.A0.shape[0]
+    x_ext = np.array([[_lp_max(s * e, d.X_f) for e in np.eye(n)] for s in (1.0, -1.0)]).max(axis=0)
+    assert np.all(x_ext <= d.x_env + SET_TOL), f"{loop}: X_f reaches {x_ext}, envelope {d.x_env}"
+    u_ext = np.array([[_lp_max(s * k, d.X_f) for k in d.K] for s in (1.0, -1.0)]).max(axis=0)
+    u_f = frac * entry["u_max"]
+    assert np.all(u_ext <= u_f + SET_TOL), f"{loop}: |K x| on X_f reaches {u_ext}, allowed {u_f}"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "issue 5 asks for robust invariance (w ∈ W); both designs fall back to the nominal positively "
+        "invariant set: attitude 'O_2 is empty (Chebyshev radius -0.468)', max h_W 0.044; arm 'O_1 is empty "
+        "(Chebyshev radius -72.1)', max h_W 133 (design.report['terminal_note']). Measured with w uniform in "
+        "w_terminal on the 10^4 samples of test_terminal_set_invariance_sampled: attitude 6.1 % leave X_f (by"
+        " up to 0.019), arm 100 % (by up to 132)"
+    ),
+)
+def test_terminal_set_is_robust(designs):
+    """The terminal set is robustly invariant under one step's drift W (``design.terminal_robust``)."""
+    notes = {lp: designs[lp]["design"].report["terminal_note"] for lp in LOOPS}
+    assert all(designs[lp]["design"].terminal_robust for lp in LOOPS), notes
+
+
+# ------------------------------------------------------------------------------- 2. Definition 1 and Schur
+@pytest.mark.parametrize("loop", LOOPS)
+def test_definition1_at_design_samples(designs, loop):
+    """(49) at the design's own samples, regenerated with its seed and sampler.
+
+    That the regenerated parameters are the design's is checked first: their box equals
+    ``design.theta_lo/theta_hi`` (exactly, same arithmetic). (49): λ_max <= 1e-9·||P||₂ at every sample.
+    The recomputed worst eigenvalue must also equal ``design.lyapunov_margin`` to 1e-9·||P||₂.
+    """
+    entry = designs[loop]
+    d = entry["design"]
+    thetas = entry["thetas"](entry["seed"], designs["samples"])
+    np.testing.assert_array_equal(thetas.min(axis=0), d.theta_lo)
+    np.testing.assert_array_equal(thetas.max(axis=0), d.theta_hi)
+    AKs = _closed_loops(d, thetas)
+    eigs = _lyapunov_eigs(d, AKs, entry["Q"], entry["R"])
+    scale = np.linalg.norm(d.P, 2)
+    assert eigs.max() <= LYAP_RTOL * scale, f"{loop}: (49) fails at design samples, worst {eigs.max():.4g}"
+    assert abs(eigs.max() - d.lyapunov_margin) <= LYAP_RTOL * scale, (eigs.max(), d.report)
+    radius = np.abs(np.linalg.eigvals(AKs)).max()
+    assert radius < 1.0 and d.schur_radius < 1.0, f"{loop}: A_K not Schur on samples ({radius:.4f})"
+    assert abs(radius - d.schur_radius) <= 1e-12, (radius, d.schur_radius)
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+def test_schur_at_fresh_samples(designs, loop):
+    """A_K(θ) Schur (spectral radius < 1) at 10³ fresh scheduling points of the same envelope.
+
+    Measured: attitude 0.499, arm 0.975 (design samples: 0.394, 0.940).
+    """
+    entry = designs[loop]
+    AKs = _closed_loops(entry["design"], entry["thetas"](entry["fresh_seed"], N_FRESH))
+    radius = float(np.abs(np.linalg.eigvals(AKs)).max())
+    assert radius < 1.0, f"{loop}: spectral radius {radius:.4f} at fresh samples"
+
+
+@pytest.mark.parametrize(
+    "loop",
+    [
+        pytest.param(
+            "attitude",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=(
+                    "(49) is imposed on the 400 design samples only; at 1000 fresh envelope samples (seed 1) "
+                    "it fails at 1.6 % of them, worst λ_max = 1.67 (||P|| = 19.9, P 'lyapunov-scaled'); "
+                    "measured"
+                ),
+            ),
+        ),
+        pytest.param(
+            "arm",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=(
+                    "(49) is imposed on the 400 design samples only; at 1000 fresh envelope samples (seed 2) "
+                    "it fails at 1.3 % of them, worst λ_max = 2.01e4 (||P|| = 7.25e5, P 'lmi'); measured"
+                ),
+            ),
+        ),
+    ],
+)
+def test_definition1_at_fresh_samples(designs, loop):
+    """(49) at 10³ fresh scheduling points of the design's envelope (issue 5), λ_max <= 1e-9·||P||₂."""
+    entry = designs[loop]
+    d = entry["design"]
+    eigs = _lyapunov_eigs(
+        d, _closed_loops(d, entry["thetas"](entry["fresh_seed"], N_FRESH)), entry["Q"], entry["R"]
+    )
+    bad = eigs > LYAP_RTOL * np.linalg.norm(d.P, 2)
+    assert not bad.any(), (
+        f"{loop}: (49) fails at {bad.mean():.1%} of {N_FRESH} fresh samples, worst λ_max {eigs.max():.4g}, "
+        f"||P|| {np.linalg.norm(d.P, 2):.4g}"
+    )

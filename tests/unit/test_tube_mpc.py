@@ -1,0 +1,296 @@
+"""Online tube LPV-MPC (issue 5): QP cross-check (quadprog), tightened constraints, fallbacks, rate monitor.
+
+The QPs are the ones :class:`~aeromanip.controllers.tube.TubeLPVMPC` builds for the ``paper`` attitude and
+arm designs, at realistic non-hover states, along a few steps of the nominal LPV model (the first step
+bounds W over the whole envelope, the later ones over the previous plan). quadprog (Goldfarb–Idnani, a
+primal-dual active-set method) is an independent solver of the same condensed QP.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aeromanip import load_config
+from aeromanip.controllers import arm as arm_module
+from aeromanip.controllers.arm import ArmTubeMPC, arm_design
+from aeromanip.controllers.attitude import (
+    AttitudeTubeMPC,
+    RateMonitor,
+    _AttitudeParameters,
+    attitude_design,
+    torque_limits,
+)
+from aeromanip.controllers.base import AttitudeTarget, CouplingSignals, Reference
+from aeromanip.controllers.tube import TubeLPVMPC
+from aeromanip.modelling import UAMModel
+from aeromanip.types import State
+
+quadprog = pytest.importorskip("quadprog")
+
+#: Agreement of two QP solvers on the same problem (issue 5).
+QP_TOL = 1e-6
+#: Constraint satisfaction of the returned nominal trajectory (DAQP runs with primal_tol 1e-10).
+CONSTRAINT_TOL = 1e-9
+STEPS = 4
+LOOPS = ["attitude", "arm"]
+
+
+# ----------------------------------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config("paper")
+
+
+@pytest.fixture(scope="module")
+def model(cfg):
+    return UAMModel(cfg.uam, "paper")
+
+
+def _state(omega, q, dq) -> State:
+    z = np.zeros(3)
+    return State(
+        pos=z,
+        vel=z,
+        euler=z,
+        omega=np.asarray(omega, float),
+        q=np.asarray(q, float),
+        dq=np.asarray(dq, float),
+    )
+
+
+#: A non-hover arm configuration with the arm moving, and the UAV rotating.
+STATE = _state([0.2, -0.3, 0.05], [0.4, -0.3, 0.5], [0.5, -0.4, 0.2])
+#: The same far from the references (ω = 0; arm: q_r = (0.6, -0.4, 0.2)), so that input bounds are active.
+STATE_FAR = _state([1.4, -1.3, 0.6], [-0.5, 0.5, -0.5], [2.5, -2.5, 2.5])
+
+
+class _System:
+    """One loop's tube MPC with the LPV model, input box and reference at a scheduling point."""
+
+    def __init__(self, loop: str, cfg, model):
+        uam, n = model.uam, model.n
+        self.f_z = uam.m_total * uam.gravity
+        self.loop, self.model = loop, model
+        if loop == "attitude":
+            c = cfg.controller.attitude
+            self.design = attitude_design(cfg, model)
+            self.u_max = torque_limits(uam.uav.rotors, self.f_z)
+            self._params = _AttitudeParameters(model)
+            self.x_ref = np.zeros(3)
+        else:
+            c = cfg.controller.arm
+            self.design = arm_design(cfg, model)
+            self.u_max = np.asarray(uam.arm.torque_limits, float)
+            self._params = arm_module._ArmParameters(model, float(c.dt), False)
+            self.x_ref = np.concatenate([[0.6, -0.4, 0.2], np.zeros(n)])
+        self.N, self.n = c.horizon, model.n
+        self.mpc = TubeLPVMPC(self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max))
+
+    def x_of(self, s: State) -> np.ndarray:
+        return s.omega.copy() if self.loop == "attitude" else np.concatenate([s.q, s.dq])
+
+    def with_x(self, s: State, x: np.ndarray) -> State:
+        n = self.n
+        return s.replace(omega=x) if self.loop == "attitude" else s.replace(q=x[:n], dq=x[n:])
+
+    def model_at(self, s: State) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A, B (frozen over the horizon) and the actuator box (u_lo, u_hi) in the input coordinates."""
+        zn, z3 = np.zeros(self.n), np.zeros(3)
+        if self.loop == "attitude":
+            theta = self._params.theta(s, zn, z3, self.f_z)
+            offset = self.model.reaction(s, zn, z3, self.f_z).tau_bar  # u = τ + τ̄
+        else:
+            lpv = self._params.lpv(s, np.array([1.0, -2.0, 0.5]), 1.1 * self.f_z)
+            theta, offset = arm_module._phi2(lpv.phi), -lpv.T  # u = τ − T
+        A, B = self.design.matrices(theta)
+        return A, B, offset - self.u_max, offset + self.u_max
+
+    def step(self, x: np.ndarray, A, B, u_lo, u_hi):
+        N = self.N
+        return self.mpc(x, self.x_ref, np.tile(A, (N, 1, 1)), np.tile(B, (N, 1, 1)), u_lo, u_hi)
+
+
+@pytest.fixture(params=LOOPS)
+def system(request, cfg, model) -> _System:
+    return _System(request.param, cfg, model)
+
+
+def solve_with_quadprog(qp) -> tuple[np.ndarray, int]:
+    """The QP held in a :class:`DenseQP` (its buffers: the last problem handed to DAQP), by quadprog.
+
+    min ½ xᵀ H x + fᵀ x s.t. lb <= x <= ub, blower <= A x <= bupper; |b| >= 1e30 means no bound.
+    Returns the solution and the number of active constraints.
+    """
+    rows, rhs = [], []
+    for M, lo, hi in ((qp._A, qp.blower, qp.bupper), (np.eye(qp.n), qp.lb, qp.ub)):
+        for i in range(M.shape[0]):
+            if hi[i] < 1e30:
+                rows.append(-M[i])
+                rhs.append(-hi[i])
+            if lo[i] > -1e30:
+                rows.append(M[i])
+                rhs.append(lo[i])
+    H = 0.5 * (qp._H + qp._H.T)
+    x, _, _, _, _, active = quadprog.solve_qp(H, -qp._f, np.array(rows).T, np.array(rhs), 0)
+    return x, int(np.count_nonzero(active))
+
+
+# --------------------------------------------------------------------------------------- 3. QP cross-check
+def test_entry_map_reproduces_the_model(system):
+    """The design's LPV structure at θ(ρ) gives the controllers' matrices (attitude_lpv / arm_lpv), 1e-12."""
+    s = STATE
+    zn, z3 = np.zeros(system.n), np.zeros(3)
+    if system.loop == "attitude":
+        from aeromanip.modelling.lpv import attitude_lpv
+
+        r = system.model.reaction(s, zn, z3, system.f_z)
+        ref = attitude_lpv(
+            s.omega,
+            r,
+            system.model.uam.uav.inertia,
+            system.model.uav_M_c,
+            system.model.uav_M_s,
+            system.design.emap.scale[0],
+        )
+        theta = system._params.theta(s, zn, z3, system.f_z)
+    else:
+        ref = system._params.lpv(s, z3, system.f_z)
+        theta = arm_module._phi2(ref.phi)
+    A, B = system.design.matrices(theta)
+    np.testing.assert_allclose(A, ref.A, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(B, ref.B, rtol=0, atol=1e-12)
+
+
+def test_qp_matches_quadprog_and_constraints_hold(system):
+    """Along 4 steps on the LPV model: DAQP's plan equals quadprog's (1e-6) and satisfies its constraints.
+
+    Constraints (1e-9): the QP's own rows and bounds (``DenseQP.constraint_violation``, the tightened
+    problem it was handed), and in state space: the returned x̃ follows the model from x with ũ (1e-9
+    relative), and |x̃(i)| + hull(i) <= x_max for i = 1..N−1 (hull = tube_hi − x̃: the tightening of (36)
+    is the support of R(i) along ±e_j, which is this hull), hull dropped on 'tube_clamped' steps.
+    From STATE (the issue's ω = (0.2, −0.3, 0.05)) and from STATE_FAR; at least one step must have an
+    active constraint, so that the comparison involves the constraints.
+    """
+    active_total, statuses = 0, []
+    for start in (STATE, STATE_FAR):
+        system.mpc.reset()
+        x = system.x_of(start)
+        for _ in range(STEPS):
+            A, B, u_lo, u_hi = system.model_at(system.with_x(start, x))
+            st = system.step(x, A, B, u_lo, u_hi)
+            statuses.append(st.status)
+            active_total += _check_step(system, st, x, A, B, u_lo, u_hi)
+            x = A @ x + B @ st.u
+    assert active_total > 0, f"{system.loop}: no constraint active in {len(statuses)} steps ({statuses})"
+
+
+def _check_step(system: _System, st, x, A, B, u_lo, u_hi) -> int:
+    """The checks of one step of test_qp_matches_quadprog_and_constraints_hold; returns the active count."""
+    assert st.status in ("ok", "tube_clamped", "no_terminal"), st.status
+    U = st.nominal_u.ravel()
+    U_ref, n_active = solve_with_quadprog(system.mpc.qp)
+    np.testing.assert_allclose(U, U_ref, rtol=0, atol=QP_TOL, err_msg=f"{system.loop}: DAQP vs quadprog")
+    assert system.mpc.qp.constraint_violation(U) <= CONSTRAINT_TOL
+    # State-space recomputation of the nominal trajectory and of the tightened state box.
+    xs = [x]
+    for u in st.nominal_u:
+        xs.append(A @ xs[-1] + B @ u)
+    np.testing.assert_allclose(st.nominal_x, np.array(xs), rtol=1e-9, atol=1e-12)
+    hull = st.tube_hi - st.nominal_x
+    np.testing.assert_allclose(st.nominal_x - st.tube_lo, hull, rtol=0, atol=1e-12)
+    margin = np.zeros_like(hull) if st.clamped else hull
+    excess = (np.abs(st.nominal_x) + margin - system.mpc.x_max)[1 : system.N]
+    assert excess.max() <= CONSTRAINT_TOL, f"{system.loop}: tightened state box violated by {excess.max()}"
+    assert np.all(st.u >= u_lo - CONSTRAINT_TOL) and np.all(st.u <= u_hi + CONSTRAINT_TOL)
+    return n_active
+
+
+# --------------------------------------------------------------------------------------------- 4. fallbacks
+def _far(system: _System) -> np.ndarray:
+    """A state far outside the state box (4x its half-widths): no input reaches the box in one step."""
+    return 4.0 * system.mpc.x_max * np.where(np.arange(system.mpc.n) % 2, -1.0, 1.0)
+
+
+def test_first_step_infeasible_falls_back_to_lqr(system):
+    """Infeasible first step: 'fallback_lqr', a finite input within the actuator box, counted once."""
+    A, B, u_lo, u_hi = system.model_at(STATE)
+    st = system.step(_far(system), A, B, u_lo, u_hi)
+    assert st.status == "fallback_lqr"
+    assert np.all(np.isfinite(st.u)) and np.all(st.u >= u_lo) and np.all(st.u <= u_hi)
+    assert system.mpc.fallbacks["fallback_lqr"] == 1 and system.mpc.fallbacks["fallback_shifted"] == 0
+
+
+def test_fallback_after_good_step_shifts_then_lqr(system):
+    """After a solved step, infeasible steps use the shifted plan N times in a row, then LQR; counted."""
+    A, B, u_lo, u_hi = system.model_at(STATE)
+    good = system.step(system.x_of(STATE), A, B, u_lo, u_hi)
+    assert not good.status.startswith("fallback")
+    far = _far(system)
+    N = system.N
+    statuses = [system.step(far, A, B, u_lo, u_hi) for _ in range(N + 2)]
+    assert [s.status for s in statuses] == ["fallback_shifted"] * N + ["fallback_lqr"] * 2
+    first = statuses[0]
+    # The shifted plan: ũ(1|k−1) plus K (x − x̃(1|k−1)), clipped to the actuator box.
+    expected = np.clip(good.nominal_u[1] + system.mpc.K @ (far - good.nominal_x[1]), u_lo, u_hi)
+    np.testing.assert_allclose(first.u, expected, rtol=0, atol=1e-12)
+    for s in statuses:
+        assert np.all(np.isfinite(s.u)) and np.all(s.u >= u_lo) and np.all(s.u <= u_hi)
+    assert system.mpc.fallbacks["fallback_shifted"] == N and system.mpc.fallbacks["fallback_lqr"] == 2
+    # A feasible state afterwards solves again.
+    again = system.step(system.x_of(STATE), A, B, u_lo, u_hi)
+    assert not again.status.startswith("fallback")
+
+
+def test_impossible_input_bounds_never_raise(system):
+    """u_lo > u_hi (an empty actuator box): a finite input and a fallback status, not an exception."""
+    A, B, u_lo, u_hi = system.model_at(STATE)
+    st = system.step(system.x_of(STATE), A, B, u_hi, u_lo)
+    assert st.status == "fallback_lqr" and st.tightened_empty
+    assert np.all(np.isfinite(st.u))
+    assert sum(system.mpc.fallbacks[k] for k in ("fallback_shifted", "fallback_lqr")) == 1
+
+
+def test_loops_report_fallback_in_loop_info(cfg, model):
+    """The cascade loops (AttitudeTubeMPC, ArmTubeMPC) pass a fallback on: finite command, info.fallback."""
+    uam, n = model.uam, model.n
+    f_z = uam.m_total * uam.gravity
+    z3, zn = np.zeros(3), np.zeros(n)
+    sig = CouplingSignals(f_z=f_z, domega=z3, ddq=zn, ddq_ref=zn)
+    att = AttitudeTubeMPC(cfg, model)
+    far_att = STATE.replace(omega=np.array([12.0, -12.0, 12.0]))
+    tau, info = att(0.0, far_att, AttitudeTarget(euler=z3, omega=z3, domega=z3), sig)
+    assert info.fallback and info.status == "fallback_lqr" and np.all(np.isfinite(tau))
+    arm = ArmTubeMPC(cfg, model)
+    x_max = arm.mpc.x_max
+    far_arm = STATE.replace(q=4.0 * x_max[:n], dq=-4.0 * x_max[n:])
+    ref = Reference(pos=z3, vel=z3, acc=z3, yaw=0.0, q=zn, dq=zn, ddq=zn)
+    tau_arm, info = arm(0.0, far_arm, ref, sig)
+    assert info.fallback and info.status == "fallback_lqr" and np.all(np.isfinite(tau_arm))
+    assert np.all(np.abs(tau_arm) <= uam.arm.torque_limits)
+
+
+# ------------------------------------------------------------------------------------------ 5. rate monitor
+def test_rate_monitor_counts_exactly():
+    """Synthetic θ sequence with bound (0.25, 0.5): exceedances counted exactly (|Δθ| > bound, strict).
+
+    Values are dyadic, so the differences are exact and the equality cases (|Δθ| = bound) are real ties.
+    """
+    mon = RateMonitor(np.array([0.25, 0.5]))
+    seq = np.array(
+        [
+            [0.0, 0.0],  # first sample: nothing to compare
+            [0.25, 0.5],  # both at the bound: not exceeded
+            [0.5, 0.0],  # Δ = (0.25, -0.5): at the bound
+            [0.875, 0.0],  # Δθ_1 = 0.375 > 0.25: exceeded
+            [0.875, 0.625],  # Δθ_2 = 0.625 > 0.5: exceeded
+            [0.75, 0.5],  # within
+            [0.0, 1.25],  # both exceed: one step counted once
+            [0.0, 1.25],  # no change
+        ]
+    )
+    flags = [mon(th) for th in seq]
+    assert flags == [False, False, False, True, True, False, True, False]
+    assert mon.exceeded == 3 and mon.steps == len(seq) - 1
+    mon.reset()
+    assert mon.exceeded == 0 and mon.steps == 0 and mon(seq[3]) is False
