@@ -60,10 +60,11 @@ class QPStatus(enum.IntEnum):
 
     @classmethod
     def from_exitflag(cls, flag: int) -> QPStatus:
-        try:
-            return cls(int(flag))
-        except ValueError:
-            return cls.SOLVER_ERROR
+        # A dict lookup: ``cls(int(flag))`` goes through the enum machinery (~1 µs per solve).
+        return _STATUS_BY_FLAG.get(int(flag), cls.SOLVER_ERROR)
+
+
+_STATUS_BY_FLAG = {s.value: s for s in QPStatus}
 
 
 @dataclass(frozen=True)
@@ -178,13 +179,25 @@ class DenseQP:
         return self._f
 
     @property
+    def H(self) -> np.ndarray:
+        """(n, n) Hessian buffer (write, then ``update(H_changed=True)``)."""
+        return self._H
+
+    @property
+    def A(self) -> np.ndarray:
+        """(m, n) constraint-matrix buffer (write, then ``update(A_changed=True)``)."""
+        return self._A
+
+    @property
     def settings(self) -> dict:
         return self._model.settings
 
     def _clip_inf(self) -> None:
         # DAQP reads |b| >= 1e30 as infinite; numpy inf would poison its internal scaling.
-        np.clip(self._bu, -_INF, _INF, out=self._bu)
-        np.clip(self._bl, -_INF, _INF, out=self._bl)
+        # np.clip(b, -_INF, _INF, out=b), whose values are max then min, without its Python dispatch.
+        bu, bl = self._bu, self._bl
+        np.minimum(np.maximum(bu, -_INF, out=bu), _INF, out=bu)
+        np.minimum(np.maximum(bl, -_INF, out=bl), _INF, out=bl)
 
     def _setup(self) -> bool:
         try:
@@ -205,6 +218,8 @@ class DenseQP:
         ub: np.ndarray | None = None,
         f_changed: bool = False,
         bounds_changed: bool = False,
+        H_changed: bool = False,
+        A_changed: bool = False,
     ) -> bool:
         """Copy new numbers into the preallocated arrays and refresh the solver.
 
@@ -214,8 +229,9 @@ class DenseQP:
         A : (m, n) new constraint matrix (costs a new LDP transform; avoid per step if fixed).
         H : (n, n) new Hessian (costs a new factorisation; the LPV-MPCs need it every step).
         lb, ub : (n,) new simple bounds.
-        f_changed, bounds_changed : resend the buffers written directly by the caller.
-            With no argument at all, everything is resent.
+        f_changed, bounds_changed, H_changed, A_changed : resend the buffers written directly by the
+            caller (:attr:`f`, the bounds, :attr:`H`, :attr:`A`). With no argument at all, f and the
+            bounds are resent.
 
         Returns
         -------
@@ -223,8 +239,10 @@ class DenseQP:
             ``QPStatus.INVALID_DATA`` without solving (DAQP would otherwise solve stale data).
         """
         send_f = f_changed or f is not None
-        send_b = bounds_changed or any(v is not None for v in (bupper, blower, lb, ub))
-        if not (send_f or send_b or A is not None or H is not None):
+        send_b = bounds_changed or not (bupper is None and blower is None and lb is None and ub is None)
+        send_A = A_changed or A is not None
+        send_H = H_changed or H is not None
+        if not (send_f or send_b or send_A or send_H):
             send_f = send_b = True
         if f is not None:
             np.copyto(self._f, f)
@@ -248,9 +266,9 @@ class DenseQP:
             return self._data_ok
         try:
             flag = self._model.update(
-                H=self._H if H is not None else None,
+                H=self._H if send_H else None,
                 f=self._f if send_f else None,
-                A=self._A if A is not None else None,
+                A=self._A if send_A else None,
                 bupper=self._bu if send_b else None,
                 blower=self._bl if send_b else None,
             )

@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg
 
 from aeromanip.controllers.qp import DenseQP
-from aeromanip.sets import EntryMap, HPolytope, SetError, disturbance_box, maximal_rpi, reachable_tube, tighten_box
+from aeromanip.sets import EntryMap, HPolytope, SetError, disturbance_box, maximal_rpi, tighten_box
 
 __all__ = ["TubeDesign", "TubeStep", "TubeLPVMPC", "design_tube", "lqr_gain", "TubeDesignError"]
 
@@ -248,7 +248,10 @@ def design_tube(
         why = ""
     except SetError as exc:
         # Say so with the numbers, then settle for invariance of the nominal LPV family (W = 0).
-        why = f"robust terminal set empty ({exc}); using the maximal positively invariant set of the nominal family"
+        why = (
+            f"robust terminal set empty ({exc}); "
+            "using the maximal positively invariant set of the nominal family"
+        )
         X_f, robust = maximal_rpi(list(vertices), None, X, U_K), False
     report = {
         "schur_radius_max": radius,
@@ -265,11 +268,27 @@ def design_tube(
         "samples": int(theta_samples.shape[0]),
     }
     return TubeDesign(
-        emap=emap, A0=A0, B0=B0, theta_nominal=theta_nominal, theta_lo=lo, theta_hi=hi,
-        rate_bound=rate_bound, K=K, P=P, P_source=P_source, lyapunov_margin=lyap, schur_radius=radius,
-        w1=w1, x_env=np.asarray(x_env, float), u_env=np.asarray(u_env, float), X_f=X_f, vertices=vertices,
-        w_terminal=w_f, terminal_robust=robust,
-        design_time_s=time.perf_counter() - t0, report=report,
+        emap=emap,
+        A0=A0,
+        B0=B0,
+        theta_nominal=theta_nominal,
+        theta_lo=lo,
+        theta_hi=hi,
+        rate_bound=rate_bound,
+        K=K,
+        P=P,
+        P_source=P_source,
+        lyapunov_margin=lyap,
+        schur_radius=radius,
+        w1=w1,
+        x_env=np.asarray(x_env, float),
+        u_env=np.asarray(u_env, float),
+        X_f=X_f,
+        vertices=vertices,
+        w_terminal=w_f,
+        terminal_robust=robust,
+        design_time_s=time.perf_counter() - t0,
+        report=report,
     )
 
 
@@ -346,8 +365,16 @@ class TubeLPVMPC:
         self._Gam = np.zeros((N * n, N * m))
         self._A = np.zeros((mrows, N * m))
         H0 = self._Gam.T @ self._Qbar @ self._Gam + self._Rbar
-        self.qp = DenseQP(2 * H0, np.zeros(N * m), self._A, np.zeros(mrows), np.zeros(mrows),
-                          lb=np.zeros(N * m), ub=np.zeros(N * m), settings={"primal_tol": 1e-10})
+        self.qp = DenseQP(
+            2 * H0,
+            np.zeros(N * m),
+            self._A,
+            np.zeros(mrows),
+            np.zeros(mrows),
+            lb=np.zeros(N * m),
+            ub=np.zeros(N * m),
+            settings={"primal_tol": 1e-10},
+        )
         self._steps = np.arange(1, N + 1)[:, None]  # W(i) = (i+1)·w̄(i), i = 0..N-1, affects x̃(i+1)
         self._W_env = self._steps * design.w1
         self._G = np.zeros((N + 1, n, N * n))
@@ -359,6 +386,40 @@ class TubeLPVMPC:
         self._xu_index = em.xu_index
         self._ceiling = np.concatenate([design.x_env, design.u_env])
         self._floor = 0.05 * self._ceiling
+        # Per-step constants and work buffers (the hot path allocates only what it hands out).
+        self._eye = np.eye(n)
+        self._rows = [slice(i * n, (i + 1) * n) for i in range(N)]
+        self._cols = [slice(i * m, (i + 1) * m) for i in range(N)]
+        self._AK = np.zeros((N, n, n))
+        # The diagonal of block i of R(i+1) in G (where W(i) goes): G[i+1, r, i n + r], a strided view.
+        Nn = N * n
+        self._G_diag = np.lib.stride_tricks.as_strided(
+            self._G[1:], shape=(N, n), strides=((n * Nn + n) * 8, (Nn + 1) * 8), writeable=True
+        )
+        self._KG = np.zeros((N, m, Nn))
+        self._absG = np.zeros_like(self._G)
+        self._free = np.zeros(Nn)
+        self._x_lim = 0.9 * self.x_max
+        self._xm_max = np.tile(self.x_max, N - 1)
+        self._xm = np.zeros(self._n_state_rows)
+        self._xm_neg = np.zeros(self._n_state_rows)
+        self._ff_floor = 0.1 * ff
+        self._xr = np.zeros(Nn)
+        self._GQ = np.zeros((N * m, Nn))
+        self._GQ2 = np.zeros((N * m, Nn))
+        self._zero_u_margin = np.zeros((N, m))
+        self._zero_x_margin = np.zeros((N, n))
+        self._absKT = np.abs(self.K).T  # a transposed view, as ``np.abs(K).T`` was in the expressions
+        self._idx = np.minimum(np.arange(1, N + 1), N)
+        self._idx_u = np.minimum(self._idx, N - 1)
+        self._xu = np.zeros((N, n + m))
+        self._hull_u = np.zeros((N, m))
+        self._W = np.zeros((N, n))
+        self._used = np.zeros((N, n + m))
+        self._used_u = np.zeros((N, m))
+        # The DAQP buffers are written in place: the constraint matrix is the QP's own.
+        self._A = self.qp.A
+        self._lb2, self._ub2 = self.qp.lb.reshape(N, m), self.qp.ub.reshape(N, m)
         self.reset()
 
     def reset(self) -> None:
@@ -396,69 +457,81 @@ class TubeLPVMPC:
         N, n, m = self.N, self.n, self.m
         t0 = time.perf_counter()
         Phi, Gam = self._Phi, self._Gam
-        # Prediction matrices of x̃(1..N) = Φ x + Γ U (eq. 31 stacked).
-        Ak = np.eye(n)
-        Gam.fill(0.0)
-        for i in range(N):
-            r = slice(i * n, (i + 1) * n)
-            if i:
-                Gam[r, : i * m] = A_seq[i] @ Gam[(i - 1) * n : i * n, : i * m]
-            Gam[r, i * m : (i + 1) * m] = B_seq[i]
-            Ak = A_seq[i] @ Ak
-            Phi[r] = Ak
+        rows, cols = self._rows, self._cols
+        # Prediction matrices of x̃(1..N) = Φ x + Γ U (eq. 31 stacked). Γ's blocks above the diagonal stay
+        # zero (set at construction, never written).
+        np.matmul(A_seq[0], self._eye, out=Phi[rows[0]])
+        Gam[rows[0], cols[0]] = B_seq[0]
+        for i in range(1, N):
+            r, rp = rows[i], rows[i - 1]
+            np.matmul(A_seq[i], Gam[rp, : i * m], out=Gam[r, : i * m])
+            Gam[r, cols[i]] = B_seq[i]
+            np.matmul(A_seq[i], Phi[rp], out=Phi[r])
         # Tube (35) and tightening (36).
         K = self.K
         W, xu_bound = self._disturbance_bounds()
-        G = reachable_tube(A_seq + B_seq @ K, W, out=self._G)
+        G = self._reachable_tube(A_seq, B_seq, W)
         # Input margins for ũ(i) ∈ U ⊖ K R(i), i = 0..N-1, and state margins for i = 1..N.
-        u_margin = np.abs(K @ G[:N]).sum(axis=-1)  # (N, m)
-        x_margin = np.abs(G[1:]).sum(axis=-1)  # (N, n)
+        KG = np.matmul(K, G[:N], out=self._KG)
+        u_margin = np.abs(KG, out=KG).sum(axis=-1)  # (N, m)
+        hull = np.abs(G, out=self._absG).sum(axis=-1)  # (N+1, n) half-widths of R(i)
+        x_margin = hull[1:]  # (N, n)
         # A tube wider than the constraints empties the tightened sets: no robust solution exists for the
         # assumed bounds. The step then solves the nominal problem (no tightening) and says so
         # (status "tube_clamped"), rather than alternating between fallbacks.
-        clamped = bool(np.any(u_margin > 0.45 * (u_hi - u_lo)) or np.any(x_margin > 0.9 * self.x_max))
+        clamped = bool((u_margin > 0.45 * (u_hi - u_lo)).any() or (x_margin > self._x_lim).any())
         if clamped:
-            u_margin.fill(0.0)
-            x_margin.fill(0.0)
+            u_margin, x_margin = self._zero_u_margin, self._zero_x_margin
         t_tight = time.perf_counter() - t0
-        lb, ub = self.qp.lb, self.qp.ub
-        lb[:] = (u_lo + u_margin).ravel()
-        ub[:] = (u_hi - u_margin).ravel()
-        free = Phi @ x
+        qp = self.qp
+        lb, ub = qp.lb, qp.ub
+        np.add(u_lo, u_margin, out=self._lb2)
+        np.subtract(u_hi, u_margin, out=self._ub2)
+        free = np.matmul(Phi, x, out=self._free)
         nsr = self._n_state_rows
         A = self._A
-        A[:nsr] = Gam[: nsr]
-        xm = np.tile(self.x_max, N - 1) - x_margin[:-1].ravel()
-        bu, bl = self.qp.bupper, self.qp.blower
-        bu[:nsr] = xm - free[:nsr]
-        bl[:nsr] = -xm - free[:nsr]
+        A[:nsr] = Gam[:nsr]
+        xm = np.subtract(self._xm_max, x_margin[:-1].reshape(-1), out=self._xm)
+        bu, bl = qp.bupper, qp.blower
+        np.subtract(xm, free[:nsr], out=bu[:nsr])
+        np.subtract(np.negative(xm, out=self._xm_neg), free[:nsr], out=bl[:nsr])
         if self._n_term:
             Fl = self._Ff
-            A[nsr:] = Fl @ Gam[-n:]
+            np.matmul(Fl, Gam[-n:], out=A[nsr:])
             ft = self._ff
             if self.tube and not clamped:  # keep 10 % of X_f: the tightened X_f may be empty
-                ft = np.maximum(tighten_box(Fl, self._ff, G[N]), 0.1 * self._ff)
+                ft = np.maximum(tighten_box(Fl, self._ff, G[N]), self._ff_floor)
             # Tracking: the terminal set is the LQR's invariant set of the error, centred on the reference.
-            bu[nsr:] = ft + Fl @ x_ref - Fl @ free[-n:]
+            np.subtract(ft + Fl @ x_ref, Fl @ free[-n:], out=bu[nsr:])
             bl[nsr:] = -1e30
-        empty = bool(np.any(lb > ub) or np.any(bl[:nsr] > bu[:nsr]))  # the box itself excludes x's path
+        empty = bool((lb > ub).any() or (bl[:nsr] > bu[:nsr]).any())  # the box itself excludes x's path
         self.clamped_steps += clamped
-        GQ = Gam.T @ self._Qbar
-        H = 2.0 * (GQ @ Gam + self._Rbar)
-        f = 2.0 * GQ @ (free - np.tile(x_ref, N))
-        self.qp.update(f=f, A=A, H=H, bounds_changed=True)
-        res = self.qp.solve() if not empty else None
+        # H = 2 (Γᵀ Q̄ Γ + R̄), f = 2 Γᵀ Q̄ (Φ x − r), written into the solver's buffers.
+        GQ = np.matmul(Gam.T, self._Qbar, out=self._GQ)
+        H = np.matmul(GQ, Gam, out=qp.H)
+        H += self._Rbar
+        H *= 2.0
+        xr = self._xr
+        xr.reshape(N, n)[:] = x_ref
+        np.subtract(free, xr, out=xr)
+        np.matmul(np.multiply(2.0, GQ, out=self._GQ2), xr, out=qp.f)
+        qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
+        res = qp.solve() if not empty else None
         status = "tube_clamped" if clamped else "ok"
         if res is not None and not res.status.ok and self._n_term:
             # Second try without the terminal constraint (the state may start too far from the
             # reference to reach X_f in N steps): a degraded but still optimised step.
             bu[nsr:] = 1e30
-            self.qp.update(bounds_changed=True)
-            res = self.qp.solve()
+            qp.update(bounds_changed=True)
+            res = qp.solve()
             status = "no_terminal"
         if res is not None and res.status.ok:
             U = res.x.reshape(N, m).copy()
-            Xn = np.vstack([x, (free + Gam @ res.x).reshape(N, n)])
+            Xn = np.empty((N + 1, n))
+            Xn[0] = x
+            Xf = Xn.reshape(-1)[n:]
+            np.matmul(Gam, res.x, out=Xf)
+            Xf += free
             u = U[0].copy()
             self._shifted_in_a_row = 0
             if status != "ok":
@@ -466,17 +539,44 @@ class TubeLPVMPC:
         else:
             U, Xn, u, status = self._fallback(x, x_ref, A_seq, B_seq, u_lo, u_hi)
             self.fallbacks[status] += 1
-        hull = np.abs(G).sum(axis=-1)  # (N+1, n) half-widths of R(i)
         if xu_bound is not None and status == "ok":
             # x(i|k), u(i|k) with their tubes, i = 0..N-1, against what W(i|k) assumed for them.
-            used = np.concatenate([np.abs(Xn[:N]) + hull[:N], np.abs(U) + hull[:N] @ np.abs(K).T], axis=1)
-            self.w_assumption_exceeded += bool(np.any(used > xu_bound + 1e-9))
+            used = self._used
+            used_x, used_u = used[:, :n], used[:, n:]
+            np.abs(Xn[:N], out=used_x)
+            used_x += hull[:N]
+            np.abs(U, out=used_u)
+            used_u += np.matmul(hull[:N], self._absKT, out=self._used_u)
+            self.w_assumption_exceeded += bool((used > xu_bound + 1e-9).any())
         self._prev_x, self._prev_u, self._prev_hull = Xn, U, hull
         return TubeStep(
-            u=u, status=status, nominal_x=Xn, nominal_u=U, tube_lo=Xn - hull, tube_hi=Xn + hull,
-            qp_time_s=res.solve_time if res is not None else 0.0, tighten_time_s=t_tight,
-            tightened_empty=empty, clamped=clamped,
+            u=u,
+            status=status,
+            nominal_x=Xn,
+            nominal_u=U,
+            tube_lo=Xn - hull,
+            tube_hi=Xn + hull,
+            qp_time_s=res.solve_time if res is not None else 0.0,
+            tighten_time_s=t_tight,
+            tightened_empty=empty,
+            clamped=clamped,
         )
+
+    def _reachable_tube(self, A_seq: np.ndarray, B_seq: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """:func:`~aeromanip.sets.reachable_tube` of A_K(i) = A(i) + B(i) K and the boxes W, into ``self._G``.
+
+        The same products in the same order as that function's box case (so the same numbers), with its
+        index arrays and checks done once at construction.
+        """
+        AK = np.matmul(B_seq, self.K, out=self._AK)
+        np.add(A_seq, AK, out=AK)
+        G, n = self._G, self.n
+        G.fill(0.0)
+        self._G_diag[:] = W
+        for i in range(1, self.N):
+            a = i * n
+            np.matmul(AK[i], G[i, :, :a], out=G[i + 1, :, :a])
+        return G
 
     def _disturbance_bounds(self) -> tuple[np.ndarray, np.ndarray | None]:
         """W(i|k), i = 0..N-1, as (N, n) half-widths, and the |x|, |u| bounds it assumed.
@@ -485,21 +585,26 @@ class TubeLPVMPC:
         UAM (see :func:`design_tube`'s report), so w is bounded over the operating region actually used:
         the previous step's nominal trajectory plus its tube, shifted by one step, within [5 %, 100 %] of
         the envelope. Whether the new plan stays within what was assumed is counted in
-        ``w_assumption_exceeded``.
+        ``w_assumption_exceeded``. Both arrays are work buffers, overwritten by the next step.
         """
         if not self.tube:
             return self._w_zero, None
         if self._prev_x is None or self._prev_hull is None:
             return self._W_env, None
-        N, n, K = self.N, self.n, self.K
-        idx = np.minimum(np.arange(1, N + 1), N)
+        n, idx = self.n, self._idx
         hull = self._prev_hull[idx]  # (N, n)
-        xb = np.abs(self._prev_x[idx]) + hull
-        ub = np.abs(self._prev_u[np.minimum(idx, N - 1)]) + hull @ np.abs(K).T
+        xu = self._xu
+        xb, ub = xu[:, :n], xu[:, n:]
+        np.abs(self._prev_x[idx], out=xb)
+        xb += hull
+        np.abs(self._prev_u[self._idx_u], out=ub)
+        ub += np.matmul(hull, self._absKT, out=self._hull_u)
         # Capped by the envelope: the tube feeds the next step's bound, which without a cap grows
-        # geometrically (measured: 1e125 after 6 s on the arm).
-        xu = np.clip(np.concatenate([xb, ub], axis=1), self._floor, self._ceiling)
-        return self._steps * (xu[:, self._xu_index] @ self._w_gain), xu
+        # geometrically (measured: 1e125 after 6 s on the arm). np.clip's values (max, then min).
+        np.minimum(np.maximum(xu, self._floor, out=xu), self._ceiling, out=xu)
+        # xu[:, index] as it is (advanced indexing hands back a transposed layout; np.take's C-ordered copy
+        # would take another BLAS path through the product and change the last bits).
+        return np.multiply(self._steps, xu[:, self._xu_index] @ self._w_gain, out=self._W), xu
 
     def _fallback(self, x, x_ref, A_seq, B_seq, u_lo, u_hi):
         """Shifted previous nominal input + ancillary feedback, else LQR around the reference."""
