@@ -70,8 +70,13 @@ class _ArmParameters:
 
 def arm_design(cfg: Config, model: UAMModel, *, fixed_base: bool = False) -> TubeDesign:
     """Offline design of the arm tube LPV-MPC (cached on disk)."""
-    key = {"kind": "arm", "fixed_base": fixed_base, "cfg": cfg.raw.get("controller", {}),
-           "uam": model.uam.structure_hash(), "coupling": model.coupling}
+    key = {
+        "kind": "arm",
+        "fixed_base": fixed_base,
+        "cfg": cfg.raw.get("controller", {}),
+        "uam": model.uam.structure_hash(),
+        "coupling": model.coupling,
+    }
     return cached_design(key, lambda: _arm_design(cfg, model, fixed_base))
 
 
@@ -85,9 +90,14 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     lo_f, hi_f = env.f_z[0] * mg, env.f_z[1] * mg
 
     def sample() -> tuple[State, np.ndarray, float]:
-        s = State(pos=np.zeros(3), vel=np.zeros(3), euler=np.zeros(3),
-                  omega=rng.uniform(-env.omega, env.omega, 3),
-                  q=rng.uniform(-env.q, env.q, n), dq=rng.uniform(-env.dq, env.dq, n))
+        s = State(
+            pos=np.zeros(3),
+            vel=np.zeros(3),
+            euler=np.zeros(3),
+            omega=rng.uniform(-env.omega, env.omega, 3),
+            q=rng.uniform(-env.q, env.q, n),
+            dq=rng.uniform(-env.dq, env.dq, n),
+        )
         return s, rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
 
     pts = [sample() for _ in range(env.samples)]
@@ -104,7 +114,10 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
             for j in range(size):
                 e = np.zeros(size)
                 e[j] = h
-                d = params.lpv(s.replace(**{name: v + e}), dw, fz).phi - params.lpv(s.replace(**{name: v - e}), dw, fz).phi
+                d = (
+                    params.lpv(s.replace(**{name: v + e}), dw, fz).phi
+                    - params.lpv(s.replace(**{name: v - e}), dw, fz).phi
+                )
                 acc += np.abs(d / (2 * h)) * r * dt
         for j in range(3):
             e = np.zeros(3)
@@ -120,8 +133,19 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     x_env = np.concatenate([np.full(n, env.q), np.full(n, env.dq)])
     x_env = np.minimum(x_env, np.asarray(c.state_max))
     return design_tube(
-        arm_entry_map(n, dt), _A0(n, dt), np.zeros((2 * n, n)), thetas, nominal, rate,
-        np.diag(c.Q), np.diag(c.R), np.diag(c.P), np.asarray(c.state_max), tau_max, x_env, tau_max + T_max,
+        arm_entry_map(n, dt),
+        _A0(n, dt),
+        np.zeros((2 * n, n)),
+        thetas,
+        nominal,
+        rate,
+        np.diag(c.Q),
+        np.diag(c.R),
+        np.diag(c.P),
+        np.asarray(c.state_max),
+        tau_max,
+        x_env,
+        tau_max + T_max,
         env.input_fraction,
     )
 
@@ -143,8 +167,11 @@ class ArmTubeMPC:
         t0 = time.perf_counter()
         self.design = arm_design(cfg, model, fixed_base=fixed_base)
         self.design_time_s = time.perf_counter() - t0
-        self.mpc = TubeLPVMPC(self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), tube=tube)
+        self.mpc = TubeLPVMPC(
+            self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), tube=tube
+        )
         self.tau_max = model.uam.arm.torque_limits
+        self._neg_tau_max = -self.tau_max
         self._params = _ArmParameters(model, self.dt, fixed_base)
         N, n = c.horizon, self.n
         self._A = np.zeros((N, 2 * n, 2 * n))
@@ -165,7 +192,9 @@ class ArmTubeMPC:
             return np.zeros(n)
         return (st.nominal_x[2, n:] - st.nominal_x[1, n:]) / self.dt
 
-    def __call__(self, t: float, state: State, ref: Reference, sig: CouplingSignals) -> tuple[np.ndarray, LoopInfo]:
+    def __call__(
+        self, t: float, state: State, ref: Reference, sig: CouplingSignals
+    ) -> tuple[np.ndarray, LoopInfo]:
         t0 = time.perf_counter()
         domega = sig.domega if self.domega_source is None else self.domega_source()
         lpv = self._params.lpv(state, domega, sig.f_z)
@@ -176,9 +205,10 @@ class ArmTubeMPC:
         x = np.concatenate([state.q, state.dq])
         sample = tube_sample(self._prev_step, x)
         x_ref = np.concatenate([ref.q, ref.dq])
-        step = self.mpc(x, x_ref, self._A, self._B, -self.tau_max - lpv.T, self.tau_max - lpv.T)
+        step = self.mpc(x, x_ref, self._A, self._B, self._neg_tau_max - lpv.T, self.tau_max - lpv.T)
         self._prev_step = step
-        tau = np.clip(step.u + lpv.T, -self.tau_max, self.tau_max)
+        # np.clip(v, -τ_max, τ_max): its values (max, then min) without its Python dispatch.
+        tau = np.minimum(np.maximum(step.u + lpv.T, self._neg_tau_max), self.tau_max)
         info = LoopInfo(
             solve_time_s=time.perf_counter() - t0,
             status=step.status,

@@ -38,8 +38,10 @@ def torque_limits(rotors: RotorParams, thrust: float, fraction: float = 0.8) -> 
     share = thrust / rotors.count
     delta = max(0.0, min(share - rotors.thrust_min, rotors.thrust_max - share))
     pos = rotors.positions
-    return fraction * delta * np.array(
-        [np.abs(pos[:, 1]).sum(), np.abs(pos[:, 0]).sum(), rotors.yaw_coefficient * rotors.count]
+    return (
+        fraction
+        * delta
+        * np.array([np.abs(pos[:, 1]).sum(), np.abs(pos[:, 0]).sum(), rotors.yaw_coefficient * rotors.count])
     )
 
 
@@ -58,7 +60,10 @@ class _AttitudeParameters:
         self.I = np.diag(model.uam.uav.inertia)
 
     def parts(self, r: ReactionTerms) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(P2, P2·M_c_tot, P2·M_s_tot, P2·M_l): P1(ω) = (P2 M_c)·diag(q, r, p) + (P2 M_s)·diag(p, q, r) + P2 M_l."""
+        """(P2, P2·M_c_tot, P2·M_s_tot, P2·M_l).
+
+        P1(ω) = (P2 M_c)·diag(q, r, p) + (P2 M_s)·diag(p, q, r) + P2 M_l.
+        """
         P2 = np.linalg.inv(self.I - r.M_d)
         return P2, P2 @ (self.model.uav_M_c + r.M_c), P2 @ (self.model.uav_M_s + r.M_s), P2 @ r.M_l
 
@@ -78,9 +83,12 @@ def _envelope_states(rng: np.random.Generator, n: int, env, count: int) -> list[
     for _ in range(count):
         out.append(
             State(
-                pos=np.zeros(3), vel=np.zeros(3), euler=np.zeros(3),
+                pos=np.zeros(3),
+                vel=np.zeros(3),
+                euler=np.zeros(3),
                 omega=rng.uniform(-env.omega, env.omega, 3),
-                q=rng.uniform(-env.q, env.q, n), dq=rng.uniform(-env.dq, env.dq, n),
+                q=rng.uniform(-env.q, env.q, n),
+                dq=rng.uniform(-env.dq, env.dq, n),
             )
         )
     return out
@@ -92,8 +100,13 @@ def attitude_design(cfg: Config, model: UAMModel, *, rigid: bool = False) -> Tub
     ``rigid=True`` designs for the rigid-UAV model of the ERTF baseline (the arm's reaction terms left
     out of the model: θ from the UAV inertia and gyroscopic terms only).
     """
-    key = {"kind": "attitude", "rigid": rigid, "cfg": cfg.raw.get("controller", {}),
-           "uam": model.uam.structure_hash(), "coupling": model.coupling}
+    key = {
+        "kind": "attitude",
+        "rigid": rigid,
+        "cfg": cfg.raw.get("controller", {}),
+        "uam": model.uam.structure_hash(),
+        "coupling": model.coupling,
+    }
     return cached_design(key, lambda: _attitude_design(cfg, model, rigid))
 
 
@@ -119,7 +132,9 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
     thetas = np.array([theta_of(s) for s in states])
     nominal = theta_of(State.hover(n))
     # Rate bounds: |Δθ| <= Σ_k |∂θ/∂ρ_k| Δρ̄_k over samples (central differences), times the margin.
-    rates = np.concatenate([np.full(3, env.rate_omega), np.full(n, env.rate_q), np.full(n, env.rate_dq)]) * c.dt
+    rates = (
+        np.concatenate([np.full(3, env.rate_omega), np.full(n, env.rate_q), np.full(n, env.rate_dq)]) * c.dt
+    )
     rate = np.zeros(18)
     h = 1e-6
     for s in states[: max(20, env.samples // 8)]:
@@ -129,18 +144,33 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
                 e = np.zeros(size)
                 e[j] = h
                 v = getattr(s, field_name)
-                d = (theta_of(s.replace(**{field_name: v + e})) - theta_of(s.replace(**{field_name: v - e}))) / (2 * h)
+                d = (
+                    theta_of(s.replace(**{field_name: v + e})) - theta_of(s.replace(**{field_name: v - e}))
+                ) / (2 * h)
                 jac_abs += np.abs(d) * rates[base + j]
         rate = np.maximum(rate, jac_abs)
     rate *= env.margin
     tau_max = torque_limits(uam.uav.rotors, f_hover)
     # Inputs in W: u = τ + τ̄; τ̄ over the envelope (arm weight offset and inertial terms at rest).
-    tau_bar = np.array([np.abs(model.reaction(s, zero_n, zero3, f_hover).tau_bar) for s in states[:50]]).max(axis=0)
+    tau_bar = np.array([np.abs(model.reaction(s, zero_n, zero3, f_hover).tau_bar) for s in states[:50]]).max(
+        axis=0
+    )
     x_env = np.full(3, env.omega)
     u_env = tau_max + (0.0 if rigid else tau_bar)
     return design_tube(
-        attitude_entry_map(c.dt), np.eye(3), np.zeros((3, 3)), thetas, nominal, rate,
-        np.diag(c.Q), np.diag(c.R), np.diag(c.P), np.asarray(c.state_max), tau_max, x_env, u_env,
+        attitude_entry_map(c.dt),
+        np.eye(3),
+        np.zeros((3, 3)),
+        thetas,
+        nominal,
+        rate,
+        np.diag(c.Q),
+        np.diag(c.R),
+        np.diag(c.P),
+        np.asarray(c.state_max),
+        tau_max,
+        x_env,
+        u_env,
         env.input_fraction,
     )
 
@@ -166,7 +196,7 @@ class RateMonitor:
         out = False
         if self._prev is not None:
             self.steps += 1
-            out = bool(np.any(np.abs(theta - self._prev) > self.bound))
+            out = bool((np.abs(theta - self._prev) > self.bound).any())
             self.exceeded += out
         self._prev = theta
         return out
@@ -191,7 +221,7 @@ def tube_sample(prev, x: np.ndarray, tol: float = 1e-9) -> TubeSample | None:
     if prev is None:
         return None
     lo, hi = prev.tube_lo[1], prev.tube_hi[1]
-    return TubeSample(prev.nominal_x[1], lo, hi, bool(np.all(x >= lo - tol) and np.all(x <= hi + tol)))
+    return TubeSample(prev.nominal_x[1], lo, hi, bool((x >= lo - tol).all() and (x <= hi + tol).all()))
 
 
 class AttitudeTubeMPC:
@@ -215,7 +245,9 @@ class AttitudeTubeMPC:
         t0 = time.perf_counter()
         self.design = attitude_design(cfg, model, rigid=rigid)
         self.design_time_s = time.perf_counter() - t0
-        self.mpc = TubeLPVMPC(self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), tube=tube)
+        self.mpc = TubeLPVMPC(
+            self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), tube=tube
+        )
         uam = model.uam
         self.tau_max = torque_limits(uam.uav.rotors, uam.m_total * uam.gravity)
         self._params = _AttitudeParameters(model)
@@ -224,6 +256,15 @@ class AttitudeTubeMPC:
         self._B = np.zeros((N, 3, 3))
         self.monitor = RateMonitor(self.design.rate_bound)
         self._rigid = _rigid_terms(model.n)
+        # The rigid model's parameters do not depend on the state: P2 and the P1 parts, once.
+        self._rigid_parts = self._params.parts(self._rigid) if rigid else None
+        self._eye = np.eye(3)
+        # Scheduling rates along the horizon, (N, 3): ω̃(i) and its cyclic shift (q, r, p) for eq. (25).
+        self._omegas = np.zeros((N, 3))
+        self._omegas_qrp = np.zeros((N, 3))
+        self._qrp = np.array([1, 2, 0])
+        self._P1 = np.zeros((N, 3, 3))
+        self._P1_tmp = np.zeros((N, 3, 3))
         self.ddq_source: Callable[[], np.ndarray] | None = None
         self.reset()
 
@@ -242,22 +283,31 @@ class AttitudeTubeMPC:
     ) -> tuple[np.ndarray, LoopInfo]:
         t0 = time.perf_counter()
         if self.rigid:
-            r = self._rigid
+            parts = self._rigid_parts
             offset = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)[1]
         else:
             ddq = sig.ddq if self.ddq_source is None else self.ddq_source()
             r = self.model.reaction(state, ddq, sig.domega, sig.f_z)
             offset = r.tau_bar
-        parts = self._params.parts(r)
+            parts = self._params.parts(r)
         dt, N = self.dt, self.mpc.N
         prev = self.mpc.previous_nominal
+        # θ̃(i|k): i = 0 at the measured ω, i >= 1 along the previous nominal, ω̃(i+1|k-1). P1(ω) of every
+        # step at once: the same products and sums, entry by entry, as _AttitudeParameters.P1 on each ω.
+        omegas = self._omegas
+        omegas[0] = state.omega
+        omegas[1:] = state.omega if prev is None else prev[2 : N + 1]
+        _, Pc, Ps, Pl = parts
+        P1, tmp = self._P1, self._P1_tmp
+        qrp = np.take(omegas, self._qrp, axis=1, out=self._omegas_qrp)  # (q, r, p) of each ω
+        np.multiply(Pc, qrp[:, None, :], out=P1)
+        P1 += np.multiply(Ps, omegas[:, None, :], out=tmp)
+        P1 += Pl
+        P1_now = P1[0]
         A, B = self._A, self._B
-        P1_now = self._params.P1(parts, state.omega)
-        for i in range(N):
-            omega_i = state.omega if (i == 0 or prev is None) else prev[min(i + 1, N)]
-            P1 = P1_now if i == 0 else self._params.P1(parts, omega_i)
-            A[i] = np.eye(3) + dt * P1
-            B[i] = dt * parts[0]
+        np.multiply(dt, P1, out=A)
+        A += self._eye
+        np.multiply(dt, parts[0], out=B)
         rate_exceeded = self.monitor(np.concatenate([P1_now.ravel(), parts[0].ravel()]))
         t_lpv = time.perf_counter() - t0
         sample = tube_sample(self._prev_step, state.omega)
@@ -268,7 +318,12 @@ class AttitudeTubeMPC:
             solve_time_s=time.perf_counter() - t0,
             status=step.status,
             fallback=step.status.startswith("fallback"),
-            extra={"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": t_lpv,
-                   "input_offset": offset},
+            extra={
+                "tube": step,
+                "tube_now": sample,
+                "rate_exceeded": rate_exceeded,
+                "lpv_time_s": t_lpv,
+                "input_offset": offset,
+            },
         )
         return tau, info

@@ -56,7 +56,7 @@ class QPStatus(enum.IntEnum):
     @property
     def ok(self) -> bool:
         """True when the solution can be used (optimal, possibly with softened constraints)."""
-        return self.value >= 1
+        return self >= 1  # int comparison (``self.value`` goes through the enum descriptor)
 
     @classmethod
     def from_exitflag(cls, flag: int) -> QPStatus:

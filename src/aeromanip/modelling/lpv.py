@@ -43,7 +43,11 @@ class ArmLPV:
 
 
 def attitude_lpv(
-    omega: np.ndarray, r: ReactionTerms, inertia: np.ndarray, uav_M_c: np.ndarray, uav_M_s: np.ndarray,
+    omega: np.ndarray,
+    r: ReactionTerms,
+    inertia: np.ndarray,
+    uav_M_c: np.ndarray,
+    uav_M_s: np.ndarray,
     dt: float,
 ) -> AttitudeLPV:
     """Eqs. (24)-(25) at the scheduling point (ω = ρ1..3 and the arm terms in ``r``)."""
@@ -51,8 +55,9 @@ def attitude_lpv(
     P2 = np.linalg.inv(np.diag(inertia) - r.M_d)
     P1 = P2 @ ((uav_M_c + r.M_c) * np.array([q, rr, p]) + (uav_M_s + r.M_s) * np.array([p, q, rr]) + r.M_l)
     I3 = np.eye(3)
-    return AttitudeLPV(A=I3 + dt * P1, B=dt * P2, theta=np.concatenate([P1.ravel(), P2.ravel()]),
-                       tau_bar=r.tau_bar)
+    return AttitudeLPV(
+        A=I3 + dt * P1, B=dt * P2, theta=np.concatenate([P1.ravel(), P2.ravel()]), tau_bar=r.tau_bar
+    )
 
 
 def arm_lpv(a: ArmTerms, dt: float, scheme: str = "euler") -> ArmLPV:
@@ -64,16 +69,29 @@ def arm_lpv(a: ArmTerms, dt: float, scheme: str = "euler") -> ArmLPV:
     chatters (measured: ±τ_max every 25 ms on ``paper-s1``). Each parameter then scales two entries
     (by dt² and by dt).
     """
+    if scheme not in ("euler", "symplectic"):
+        raise ValueError(f"scheme: expected 'euler' or 'symplectic', got {scheme!r}")
     n = a.M.shape[0]
     Minv = np.linalg.inv(a.M)
     P1, P2, P3 = -Minv @ a.C, -Minv @ a.Q, Minv
     I = np.eye(n)
+    # The blocks written into preallocated arrays (np.block / np.vstack cost ~10 µs of Python per call).
+    A = np.empty((2 * n, 2 * n))
+    B = np.empty((2 * n, n))
+    top, bottom = A[:n], A[n:]
     if scheme == "euler":
-        A = np.block([[I, dt * I], [dt * P2, I + dt * P1]])
-        B = np.vstack([np.zeros((n, n)), dt * P3])
-    elif scheme == "symplectic":
-        A = np.block([[I + dt * dt * P2, dt * I + dt * dt * P1], [dt * P2, I + dt * P1]])
-        B = np.vstack([dt * dt * P3, dt * P3])
+        top[:, :n] = I
+        top[:, n:] = dt * I
+        B[:n] = 0.0
     else:
-        raise ValueError(f"scheme: expected 'euler' or 'symplectic', got {scheme!r}")
-    return ArmLPV(A=A, B=B, phi=np.concatenate([P2.ravel(), P1.ravel(), P3.ravel()]), T=a.T)
+        top[:, :n] = I + dt * dt * P2
+        top[:, n:] = dt * I + dt * dt * P1
+        B[:n] = dt * dt * P3
+    bottom[:, :n] = dt * P2
+    bottom[:, n:] = I + dt * P1
+    B[n:] = dt * P3
+    phi = np.empty(3 * n * n)
+    phi[: n * n] = P2.reshape(-1)
+    phi[n * n : 2 * n * n] = P1.reshape(-1)
+    phi[2 * n * n :] = P3.reshape(-1)
+    return ArmLPV(A=A, B=B, phi=phi, T=a.T)
