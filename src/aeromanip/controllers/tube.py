@@ -410,8 +410,6 @@ class TubeLPVMPC:
         self._zero_u_margin = np.zeros((N, m))
         self._zero_x_margin = np.zeros((N, n))
         self._absKT = np.abs(self.K).T  # a transposed view, as ``np.abs(K).T`` was in the expressions
-        self._idx = np.minimum(np.arange(1, N + 1), N)
-        self._idx_u = np.minimum(self._idx, N - 1)
         self._xu = np.zeros((N, n + m))
         self._hull_u = np.zeros((N, m))
         self._W = np.zeros((N, n))
@@ -571,7 +569,8 @@ class TubeLPVMPC:
         AK = np.matmul(B_seq, self.K, out=self._AK)
         np.add(A_seq, AK, out=AK)
         G, n = self._G, self.n
-        G.fill(0.0)
+        # Only the W(i) diagonals and the propagated blocks G[i+1, :, :i n] are ever written: the rest of G
+        # keeps the zeros it was created with (reachable_tube refills it with zeros first).
         self._G_diag[:] = W
         for i in range(1, self.N):
             a = i * n
@@ -591,13 +590,16 @@ class TubeLPVMPC:
             return self._w_zero, None
         if self._prev_x is None or self._prev_hull is None:
             return self._W_env, None
-        n, idx = self.n, self._idx
-        hull = self._prev_hull[idx]  # (N, n)
+        N, n = self.N, self.n
+        # The previous plan shifted by one step: x̃(1..N|k-1) and its tube; ũ(1..N-1|k-1), the last repeated.
+        hull = self._prev_hull[1:]  # (N, n), C-contiguous rows (as a gather of rows 1..N would be)
         xu = self._xu
         xb, ub = xu[:, :n], xu[:, n:]
-        np.abs(self._prev_x[idx], out=xb)
+        np.abs(self._prev_x[1:], out=xb)
         xb += hull
-        np.abs(self._prev_u[self._idx_u], out=ub)
+        prev_u = self._prev_u
+        np.abs(prev_u[1:], out=ub[: N - 1])
+        np.abs(prev_u[N - 1], out=ub[N - 1])
         ub += np.matmul(hull, self._absKT, out=self._hull_u)
         # Capped by the envelope: the tube feeds the next step's bound, which without a cap grows
         # geometrically (measured: 1e125 after 6 s on the arm). np.clip's values (max, then min).
