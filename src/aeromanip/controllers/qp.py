@@ -146,8 +146,9 @@ class DenseQP:
         self.n_bounds = ms = n if lb is not None else 0
 
         # DAQP convention: the first ms entries of bupper/blower are simple bounds on x[:ms].
-        self._bu = np.full(ms + m, _INF)
-        self._bl = np.full(ms + m, -_INF)
+        # Both bound vectors are rows of one array, so that clipping them is one pass.
+        self._b = np.array([np.full(ms + m, _INF), np.full(ms + m, -_INF)])
+        self._bu, self._bl = self._b[0], self._b[1]
         self._f = _vec(f, n, "f")
         self._x = np.zeros(n)
         self.lb, self.ub = self._bl[:ms], self._bu[:ms]
@@ -179,6 +180,16 @@ class DenseQP:
         return self._f
 
     @property
+    def lower(self) -> np.ndarray:
+        """(n_bounds + m,) :attr:`lb` followed by :attr:`blower`, one array (DAQP's layout)."""
+        return self._bl
+
+    @property
+    def upper(self) -> np.ndarray:
+        """(n_bounds + m,) :attr:`ub` followed by :attr:`bupper`, one array (DAQP's layout)."""
+        return self._bu
+
+    @property
     def H(self) -> np.ndarray:
         """(n, n) Hessian buffer (write, then ``update(H_changed=True)``)."""
         return self._H
@@ -195,9 +206,8 @@ class DenseQP:
     def _clip_inf(self) -> None:
         # DAQP reads |b| >= 1e30 as infinite; numpy inf would poison its internal scaling.
         # np.clip(b, -_INF, _INF, out=b), whose values are max then min, without its Python dispatch.
-        bu, bl = self._bu, self._bl
-        np.minimum(np.maximum(bu, -_INF, out=bu), _INF, out=bu)
-        np.minimum(np.maximum(bl, -_INF, out=bl), _INF, out=bl)
+        b = self._b
+        np.minimum(np.maximum(b, -_INF, out=b), _INF, out=b)
 
     def _setup(self) -> bool:
         try:

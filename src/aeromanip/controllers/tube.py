@@ -482,7 +482,7 @@ class TubeLPVMPC:
             u_margin, x_margin = self._zero_u_margin, self._zero_x_margin
         t_tight = time.perf_counter() - t0
         qp = self.qp
-        lb, ub = qp.lb, qp.ub
+        n_lb = qp.lb.shape[0]
         np.add(u_lo, u_margin, out=self._lb2)
         np.subtract(u_hi, u_margin, out=self._ub2)
         free = np.matmul(Phi, x, out=self._free)
@@ -502,7 +502,10 @@ class TubeLPVMPC:
             # Tracking: the terminal set is the LQR's invariant set of the error, centred on the reference.
             np.subtract(ft + Fl @ x_ref, Fl @ free[-n:], out=bu[nsr:])
             bl[nsr:] = -1e30
-        empty = bool((lb > ub).any() or (bl[:nsr] > bu[:nsr]).any())  # the box itself excludes x's path
+        # The box itself excludes x's path: lb > ub or blower > bupper on a state row. The solver's bound
+        # vectors hold the simple bounds, then the state rows: one comparison covers both.
+        k = n_lb + nsr
+        empty = bool((qp.lower[:k] > qp.upper[:k]).any())
         self.clamped_steps += clamped
         # H = 2 (Γᵀ Q̄ Γ + R̄), f = 2 Γᵀ Q̄ (Φ x − r), written into the solver's buffers.
         GQ = np.matmul(Gam.T, self._Qbar, out=self._GQ)
