@@ -16,20 +16,50 @@ from aeromanip.params import Config  # noqa: E402
 # Arms besides the paper's: other joint axes, a mount offset, n_l = 2 and n_l = 4.
 OTHER_ARMS = {
     "xy2-offset": [
-        {"joint_axis": [1.0, 0.0, 0.0], "joint_pos": [0.05, 0.0, -0.1], "mass": 0.3, "com": [0.0, 0.01, -0.12],
-         "inertia": [2e-3, 3e-3, 1e-4]},
-        {"joint_axis": [0.0, 1.0, 0.0], "joint_pos": [0.0, 0.0, -0.25], "mass": 0.2, "com": [0.02, 0.0, -0.1],
-         "inertia": [1e-3, 1e-3, 5e-5]},
+        {
+            "joint_axis": [1.0, 0.0, 0.0],
+            "joint_pos": [0.05, 0.0, -0.1],
+            "mass": 0.3,
+            "com": [0.0, 0.01, -0.12],
+            "inertia": [2e-3, 3e-3, 1e-4],
+        },
+        {
+            "joint_axis": [0.0, 1.0, 0.0],
+            "joint_pos": [0.0, 0.0, -0.25],
+            "mass": 0.2,
+            "com": [0.02, 0.0, -0.1],
+            "inertia": [1e-3, 1e-3, 5e-5],
+        },
     ],
     "mixed4": [
-        {"joint_axis": [0.0, 0.0, 1.0], "joint_pos": [0.0, 0.02, -0.05], "mass": 0.25, "com": [0.0, 0.0, -0.05],
-         "inertia": [4e-4, 4e-4, 2e-4]},
-        {"joint_axis": [0.0, 1.0, 0.0], "joint_pos": [0.0, 0.0, -0.1], "mass": 0.2, "com": [0.0, 0.0, -0.1],
-         "inertia": [8e-4, 8e-4, 6e-5]},
-        {"joint_axis": [0.0, 1.0, 0.0], "joint_pos": [0.0, 0.0, -0.2], "mass": 0.15, "com": [0.01, 0.0, -0.08],
-         "inertia": [5e-4, 6e-4, 4e-5]},
-        {"joint_axis": [1.0, 0.0, 0.0], "joint_pos": [0.0, 0.0, -0.16], "mass": 0.1, "com": [0.0, 0.0, -0.05],
-         "inertia": [2e-4, 2e-4, 1e-5]},
+        {
+            "joint_axis": [0.0, 0.0, 1.0],
+            "joint_pos": [0.0, 0.02, -0.05],
+            "mass": 0.25,
+            "com": [0.0, 0.0, -0.05],
+            "inertia": [4e-4, 4e-4, 2e-4],
+        },
+        {
+            "joint_axis": [0.0, 1.0, 0.0],
+            "joint_pos": [0.0, 0.0, -0.1],
+            "mass": 0.2,
+            "com": [0.0, 0.0, -0.1],
+            "inertia": [8e-4, 8e-4, 6e-5],
+        },
+        {
+            "joint_axis": [0.0, 1.0, 0.0],
+            "joint_pos": [0.0, 0.0, -0.2],
+            "mass": 0.15,
+            "com": [0.01, 0.0, -0.08],
+            "inertia": [5e-4, 6e-4, 4e-5],
+        },
+        {
+            "joint_axis": [1.0, 0.0, 0.0],
+            "joint_pos": [0.0, 0.0, -0.16],
+            "mass": 0.1,
+            "com": [0.0, 0.0, -0.05],
+            "inertia": [2e-4, 2e-4, 1e-5],
+        },
     ],
 }
 

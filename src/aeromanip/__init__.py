@@ -15,5 +15,14 @@ def __getattr__(name: str):  # lazy: the symbolic model pulls in sympy
     raise AttributeError(name)
 
 
-__all__ = ["load_config", "Config", "ConfigError", "UAMParams", "State", "Inputs", "Accelerations",
-           "StateLayout", "UAMModel"]
+__all__ = [
+    "load_config",
+    "Config",
+    "ConfigError",
+    "UAMParams",
+    "State",
+    "Inputs",
+    "Accelerations",
+    "StateLayout",
+    "UAMModel",
+]

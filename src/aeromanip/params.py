@@ -160,7 +160,18 @@ class LinkParams:
     dq_max: float = 6.0
 
     KEYS = frozenset(
-        {"joint_axis", "joint_pos", "mass", "com", "inertia", "tip", "torque_limit", "q_min", "q_max", "dq_max"}
+        {
+            "joint_axis",
+            "joint_pos",
+            "mass",
+            "com",
+            "inertia",
+            "tip",
+            "torque_limit",
+            "q_min",
+            "q_max",
+            "dq_max",
+        }
     )
 
     @classmethod
@@ -179,7 +190,9 @@ class LinkParams:
             com=com,
             inertia=_vector(_get(d, "inertia", path), f"{path}.inertia", 3, positive=True, unit="kg m^2"),
             tip=_vector(d["tip"], f"{path}.tip", 3, unit="m") if "tip" in d else _ro(2.0 * com),
-            torque_limit=_number(d.get("torque_limit", 5.0), f"{path}.torque_limit", positive=True, unit="N m"),
+            torque_limit=_number(
+                d.get("torque_limit", 5.0), f"{path}.torque_limit", positive=True, unit="N m"
+            ),
             q_min=q_min,
             q_max=q_max,
             dq_max=_number(d.get("dq_max", 6.0), f"{path}.dq_max", positive=True, unit="rad/s"),
@@ -268,11 +281,16 @@ class RotorParams:
             raise ConfigError(f"{path}.thrust_max", f"a number greater than thrust_min = {tmin} (N)", tmax)
         return cls(
             count=count,
-            arm_length=_number(d.get("arm_length", dflt.arm_length), f"{path}.arm_length", positive=True, unit="m"),
+            arm_length=_number(
+                d.get("arm_length", dflt.arm_length), f"{path}.arm_length", positive=True, unit="m"
+            ),
             first_angle=_number(d.get("first_angle", dflt.first_angle), f"{path}.first_angle", unit="rad"),
             height=_number(d.get("height", dflt.height), f"{path}.height", unit="m"),
             yaw_coefficient=_number(
-                d.get("yaw_coefficient", dflt.yaw_coefficient), f"{path}.yaw_coefficient", positive=True, unit="m"
+                d.get("yaw_coefficient", dflt.yaw_coefficient),
+                f"{path}.yaw_coefficient",
+                positive=True,
+                unit="N m per N",
             ),
             thrust_min=tmin,
             thrust_max=tmax,
@@ -475,7 +493,8 @@ class TubeDesignParams:
     they give the parameter-rate bounds Δθ̄ (times ``margin``).
 
     omega : |p|, |q|, |r| envelope, rad/s.  q : |q_i| envelope, rad (0.6 covers paper-s2's 0.55 rad
-        steps; at 1.0 the arm's input gain M⁻¹ varies 4x and no single ancillary gain is Schur on all samples).  dq : |q̇_i| envelope, rad/s.
+        steps; at 1.0 the arm's input gain M⁻¹ varies 4x and no single ancillary gain is Schur on all
+        samples).  dq : |q̇_i| envelope, rad/s.
     domega : |ω̇| envelope, rad/s².  f_z : (min, max) thrust envelope as multiples of m_total·g.
     rate_omega : |ω̇| bound for Δω, rad/s².  rate_q : |q̇| bound for Δq, rad/s.
     rate_dq : |q̈| bound for Δq̇, rad/s².  rate_domega : |ω̈| bound for Δω̇, rad/s³.
@@ -548,7 +567,9 @@ class ControllerParams:
     def from_dict(cls, d: Mapping[str, Any], path: str, arm: ArmParams) -> ControllerParams:
         d = _table(d, path)
         _reject_unknown(
-            d, {"translation", "attitude", "arm", "attitude_gain", "geometric", "tube", "rate_feedforward"}, path
+            d,
+            {"translation", "attitude", "arm", "attitude_gain", "geometric", "tube", "rate_feedforward"},
+            path,
         )
         ff = d.get("rate_feedforward", False)
         if not isinstance(ff, bool):
@@ -569,7 +590,9 @@ class ControllerParams:
             translation=TranslationMPCParams.from_dict(d.get("translation", {}), f"{path}.translation"),
             attitude=TubeMPCParams.from_dict(d.get("attitude", {}), f"{path}.attitude", 3, 3),
             arm=TubeMPCParams.from_dict(arm_raw, f"{path}.arm", n_arm, n_joints),
-            attitude_gain=_number(d.get("attitude_gain", 6.0), f"{path}.attitude_gain", positive=True, unit="1/s"),
+            attitude_gain=_number(
+                d.get("attitude_gain", 6.0), f"{path}.attitude_gain", positive=True, unit="1/s"
+            ),
             geometric=GeometricParams.from_dict(d.get("geometric", {}), f"{path}.geometric", n_joints),
             tube=TubeDesignParams.from_dict(d.get("tube", {}), f"{path}.tube"),
             rate_feedforward=ff,

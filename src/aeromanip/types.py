@@ -42,8 +42,14 @@ class State:
     def hover(cls, n_joints: int, pos: np.ndarray | None = None) -> State:
         """At rest, level, arm hanging (q = 0)."""
         z3 = np.zeros(3)
-        return cls(pos=z3 if pos is None else pos, vel=z3, euler=z3, omega=z3, q=np.zeros(n_joints),
-                   dq=np.zeros(n_joints))
+        return cls(
+            pos=z3 if pos is None else pos,
+            vel=z3,
+            euler=z3,
+            omega=z3,
+            q=np.zeros(n_joints),
+            dq=np.zeros(n_joints),
+        )
 
     @property
     def n_joints(self) -> int:
@@ -113,5 +119,8 @@ class StateLayout:
     def labels(self) -> list[str]:
         """Per-entry names, e.g. ``x, y, z, vx, ..., q1, dq1``."""
         n = self.n_joints
-        return (["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"]
-                + [f"q{i + 1}" for i in range(n)] + [f"dq{i + 1}" for i in range(n)])
+        return (
+            ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"]
+            + [f"q{i + 1}" for i in range(n)]
+            + [f"dq{i + 1}" for i in range(n)]
+        )

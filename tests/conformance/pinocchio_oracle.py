@@ -22,7 +22,8 @@ def build(uam: UAMParams) -> tuple[pin.Model, pin.Data]:
         jm = pin.JointModelRevoluteUnaligned(np.asarray(link.joint_axis, dtype=float))
         jid = model.addJoint(parent, jm, pin.SE3(np.eye(3), np.asarray(link.joint_pos, dtype=float)), f"j{i}")
         model.appendBodyToJoint(
-            jid, pin.Inertia(link.mass, np.asarray(link.com, dtype=float), np.diag(link.inertia)),
+            jid,
+            pin.Inertia(link.mass, np.asarray(link.com, dtype=float), np.diag(link.inertia)),
             pin.SE3.Identity(),
         )
         parent = jid

@@ -22,8 +22,18 @@ from aeromanip.experiment import run
 GOLDEN = Path(__file__).resolve().parents[1] / "golden" / "lpv-mpc_paper-s1_5s.npz"
 SCENARIO, CONTROLLER, DURATION, SEED = "paper-s1", "lpv-mpc", 5.0, 0
 #: Signals compared: the closed loop's states and commands (timings are machine-dependent).
-SIGNALS = ("t", "state.pos", "state.vel", "state.euler", "state.omega", "state.q", "state.dq",
-           "cmd.f_z", "cmd.tau", "cmd.tau_arm")
+SIGNALS = (
+    "t",
+    "state.pos",
+    "state.vel",
+    "state.euler",
+    "state.omega",
+    "state.q",
+    "state.dq",
+    "cmd.f_z",
+    "cmd.tau",
+    "cmd.tau_arm",
+)
 
 
 def golden_signals() -> dict[str, np.ndarray]:

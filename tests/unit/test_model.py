@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio_oracle as oracle
 import pytest
-from conftest import OTHER_ARMS, config_with_arm
 
 from aeromanip import Inputs, State
 from aeromanip.modelling import UAMModel, arm_lpv, attitude_lpv
+from conftest import OTHER_ARMS, config_with_arm
 
 ARMS = ["paper", *OTHER_ARMS]
 
@@ -64,7 +64,9 @@ def test_decomposition_rebuilds_newton_euler(arm, coupling, paper_cfg):
         ddq, domega, f_z = rng.normal(size=n) * 5, rng.normal(size=3) * 3, rng.uniform(10, 90)
         r = model.reaction(s, ddq, domega, f_z)
         f, tau = model.reaction_wrench(s, ddq, domega, f_z)
-        np.testing.assert_allclose(r.torque(s.omega, domega), tau, rtol=0, atol=1e-12 * (1 + np.abs(tau).max()))
+        np.testing.assert_allclose(
+            r.torque(s.omega, domega), tau, rtol=0, atol=1e-12 * (1 + np.abs(tau).max())
+        )
         np.testing.assert_allclose(r.force(f_z), f, rtol=0, atol=1e-12 * (1 + np.abs(f).max()))
 
 
@@ -72,7 +74,9 @@ def test_reaction_force_coefficient_is_constant(paper_cfg):
     """Closed form: the recursion moves a0 by rotations only, so d f_rea / d f_z = -(m_arm/m_total) e3."""
     uam = paper_cfg.uam
     for coupling in ("paper", "exact"):
-        r = UAMModel(uam, coupling).reaction(_random_state(np.random.default_rng(3), 3), np.ones(3), np.ones(3), 40.0)
+        r = UAMModel(uam, coupling).reaction(
+            _random_state(np.random.default_rng(3), 3), np.ones(3), np.ones(3), 40.0
+        )
         np.testing.assert_allclose(r.M_f, [0, 0, -uam.arm.mass / uam.m_total], atol=1e-14)
 
 
@@ -169,7 +173,9 @@ def test_paper_coupling_gap_away_from_hover(paper_cfg):
     for _ in range(200):
         s, u = _random_state(rng, 3, scale=0.5), _random_inputs(rng, 3)
         a, b = exact.forward_dynamics(s, u), paper.forward_dynamics(s, u)
-        gaps.append([np.abs(a.acc - b.acc).max(), np.abs(a.domega - b.domega).max(), np.abs(a.ddq - b.ddq).max()])
+        gaps.append(
+            [np.abs(a.acc - b.acc).max(), np.abs(a.domega - b.domega).max(), np.abs(a.ddq - b.ddq).max()]
+        )
     gaps = np.array(gaps)
     assert gaps.max() > 1e-3
     med = np.median(gaps, axis=0)

@@ -203,7 +203,7 @@ class ArmTubeMPC:
         rate_exceeded = self.monitor(_phi2(lpv.phi))
         t_lpv = time.perf_counter() - t0
         x = np.concatenate([state.q, state.dq])
-        sample = tube_sample(self._prev_step, x)
+        sample = tube_sample(self._prev_step, x) if self.mpc.tube else None  # no tube: nothing to contain
         x_ref = np.concatenate([ref.q, ref.dq])
         step = self.mpc(x, x_ref, self._A, self._B, self._neg_tau_max - lpv.T, self.tau_max - lpv.T)
         self._prev_step = step

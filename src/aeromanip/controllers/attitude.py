@@ -310,7 +310,9 @@ class AttitudeTubeMPC:
         np.multiply(dt, parts[0], out=B)
         rate_exceeded = self.monitor(np.concatenate([P1_now.ravel(), parts[0].ravel()]))
         t_lpv = time.perf_counter() - t0
-        sample = tube_sample(self._prev_step, state.omega)
+        sample = (
+            tube_sample(self._prev_step, state.omega) if self.mpc.tube else None
+        )  # no tube: nothing to contain
         step = self.mpc(state.omega, target.omega, A, B, offset - self.tau_max, offset + self.tau_max)
         self._prev_step = step
         tau = step.u - offset

@@ -22,8 +22,13 @@ __all__ = ["cached_design"]
 
 T = TypeVar("T")
 
-_SOURCES = ("aeromanip.controllers.tube", "aeromanip.controllers.attitude", "aeromanip.controllers.arm",
-            "aeromanip.sets.invariant", "aeromanip.sets.disturbance")
+_SOURCES = (
+    "aeromanip.controllers.tube",
+    "aeromanip.controllers.attitude",
+    "aeromanip.controllers.arm",
+    "aeromanip.sets.invariant",
+    "aeromanip.sets.disturbance",
+)
 
 
 def _fingerprint() -> str:

@@ -31,7 +31,9 @@ from aeromanip.params import Config
 __all__ = ["make_lpv_mpc"]
 
 
-def make_lpv_mpc(cfg: Config, *, tube: bool = True, coupling: str = "paper", name: str = "lpv-mpc") -> Cascade:
+def make_lpv_mpc(
+    cfg: Config, *, tube: bool = True, coupling: str = "paper", name: str = "lpv-mpc"
+) -> Cascade:
     """Build Algorithm 1 with tube (``tube=True``) or nominal LPV-MPCs on the ``coupling`` model."""
     model = ReactionWrenchMemo(UAMModel(cfg.uam, coupling=coupling))
     outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False))

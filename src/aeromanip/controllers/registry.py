@@ -91,6 +91,7 @@ register(
     "LMPC + attitude reference, Lee SO(3) attitude with RNE reaction feedforward, computed-torque PD arm",
 )
 
+
 # ------------------------------------------------------------------------------------------------
 # The paper's controller, its ablations and the ERTF baseline
 # ------------------------------------------------------------------------------------------------
@@ -121,4 +122,6 @@ def _ertf(cfg: Config) -> Cascade:
 register("lpv-mpc", _lpv_mpc, "Algorithm 1: LMPC + tube LPV-MPC attitude and arm, paper coupling (the paper)")
 register("lpv-mpc-notube", _lpv_mpc_notube, "ablation: lpv-mpc with nominal LPV-MPCs (no tubes)")
 register("lpv-mpc-exact", _lpv_mpc_exact, "ablation: lpv-mpc on the exact floating-base coupling")
-register("ertf", _ertf, "baseline: RNE reaction estimate held as a disturbance, rigid-UAV and fixed-base MPCs")
+register(
+    "ertf", _ertf, "baseline: RNE reaction estimate held as a disturbance, rigid-UAV and fixed-base MPCs"
+)

@@ -82,12 +82,22 @@ SIGNALS: dict[str, tuple[tuple[str, ...], str, str]] = {
     # loop period earlier — x̃(1|k−1) and the interval hull of x̃(1|k−1) ⊕ R(1|k−1) — and containment.
     **{
         f"tube.{lp}.{k}": ((size,), unit, f"{what} of the {lp} tube at this sample ({desc})")
-        for lp, size, unit, desc in (("attitude", "3", "rad/s", "p, q, r"), ("arm", "2n", "rad, rad/s", "q, dq"))
+        for lp, size, unit, desc in (
+            ("attitude", "3", "rad/s", "p, q, r"),
+            ("arm", "2n", "rad, rad/s", "q, dq"),
+        )
         for k, what in (("nominal", "nominal prediction"), ("lo", "lower bound"), ("hi", "upper bound"))
     },
-    **{f"tube.{lp}.inside": ((), "", f"1 when the {lp} state lay inside its tube, 0 outside") for lp in ("attitude", "arm")},
     **{
-        f"rate.{lp}.exceeded": ((), "", f"1 when the measured {lp} parameter change exceeded the assumed bound")
+        f"tube.{lp}.inside": ((), "", f"1 when the {lp} state lay inside its tube, 0 outside")
+        for lp in ("attitude", "arm")
+    },
+    **{
+        f"rate.{lp}.exceeded": (
+            (),
+            "",
+            f"1 when the measured {lp} parameter change exceeded the assumed bound",
+        )
         for lp in ("attitude", "arm")
     },
 }

@@ -268,8 +268,14 @@ class _CommandRows:
         self.domega, self.ddq, self.step = b["signals.domega"], b["signals.ddq"], b["time.step"]
         self.loops = [(lp, b[f"time.{lp}"], b[f"status.{lp}"], b[f"fallback.{lp}"]) for lp in LOOPS]
         self.tubes = [
-            (lp, b[f"tube.{lp}.nominal"], b[f"tube.{lp}.lo"], b[f"tube.{lp}.hi"], b[f"tube.{lp}.inside"],
-             b[f"rate.{lp}.exceeded"])
+            (
+                lp,
+                b[f"tube.{lp}.nominal"],
+                b[f"tube.{lp}.lo"],
+                b[f"tube.{lp}.hi"],
+                b[f"tube.{lp}.inside"],
+                b[f"rate.{lp}.exceeded"],
+            )
             for lp in ("attitude", "arm")
         ]
 

@@ -10,7 +10,8 @@ Coupling modes (DESIGN.md §3). The base proper acceleration ``a0`` of the recur
 Either way the arm terms become functions of (q, dq, ddq, w, dw, f_z). Coefficients are extracted
 by differentiation, never by expansion:
 
-- eq. (10): ``M_d = d tau/d dw``; ``M_c``, ``M_s`` from the Hessian in ``w``; ``M_l = d tau/d w`` at ``w = 0``;
+- eq. (10): ``M_d = d tau/d dw``; ``M_c``, ``M_s`` from the Hessian in ``w``; ``M_l = d tau/d w`` at
+  ``w = 0``;
   ``tau_bar`` = the rest (it depends on q, dq, ddq and f_z);
 - eq. (11): ``M_f = d f/d f_z``, ``f_bar = f`` at ``f_z = 0``;
 - eq. (8): ``M = d tau/d ddq``, ``G = tau`` at ``dq = ddq = 0``, ``C(q, dq, w) = d tau/d dq`` evaluated at
@@ -179,8 +180,12 @@ class Derivation:
         t, rest = self.t_rea, self._at_rest
         M_d = _flat(zip(*[t.map(lambda e, x=x: rest(sp.diff(e, x))) for x in self.dw]))
         M_l = _flat(zip(*[t.map(lambda e, x=x: rest(sp.diff(e, x))) for x in self.w]))
-        M_c = _flat(zip(*[t.map(lambda e, a=a, b=b, c=c: c * rest(sp.diff(e, a, b))) for a, b, c in self._pairs_c]))
-        M_s = _flat(zip(*[t.map(lambda e, a=a, b=b, c=c: c * rest(sp.diff(e, a, b))) for a, b, c in self._pairs_s]))
+        M_c = _flat(
+            zip(*[t.map(lambda e, a=a, b=b, c=c: c * rest(sp.diff(e, a, b))) for a, b, c in self._pairs_c])
+        )
+        M_s = _flat(
+            zip(*[t.map(lambda e, a=a, b=b, c=c: c * rest(sp.diff(e, a, b))) for a, b, c in self._pairs_s])
+        )
         tau_bar = t.map(rest)
         return FunctionSpec(
             [self.q, self.dq, self.ddq, [self.fz]],

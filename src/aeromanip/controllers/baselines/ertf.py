@@ -17,7 +17,13 @@ import numpy as np
 
 from aeromanip.controllers.arm import ArmTubeMPC
 from aeromanip.controllers.attitude import AttitudeTubeMPC
-from aeromanip.controllers.base import AttitudeTarget, CouplingSignals, LoopInfo, OuterLoop, ReactionForceTerms
+from aeromanip.controllers.base import (
+    AttitudeTarget,
+    CouplingSignals,
+    LoopInfo,
+    OuterLoop,
+    ReactionForceTerms,
+)
 from aeromanip.controllers.baselines.geometric import ReactionWrenchMemo
 from aeromanip.controllers.cascade import Cascade
 from aeromanip.modelling import UAMModel
@@ -52,8 +58,9 @@ class _ThrustTap:
         self.loop.reset()
         self.force.reset()
 
-    def __call__(self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
-                 ) -> tuple[np.ndarray, LoopInfo]:
+    def __call__(
+        self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
+    ) -> tuple[np.ndarray, LoopInfo]:
         self.force.f_z = sig.f_z
         return self.loop(t, state, target, sig)
 
