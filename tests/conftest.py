@@ -64,6 +64,33 @@ OTHER_ARMS = {
 }
 
 
+# The plant tests' second arm: axes x then y, a mount offset, off-axis CoMs (a config override).
+PLANT_OTHER_ARM = {
+    "uam": {
+        "arm": {
+            "links": [
+                {
+                    "joint_axis": [1.0, 0.0, 0.0],
+                    "joint_pos": [0.05, 0.0, -0.1],
+                    "mass": 0.3,
+                    "com": [0.01, 0.02, -0.12],
+                    "inertia": [2e-3, 1.8e-3, 4e-4],
+                    "tip": [0.0, 0.0, -0.25],
+                },
+                {
+                    "joint_axis": [0.0, 1.0, 0.0],
+                    "joint_pos": [0.0, 0.0, -0.25],
+                    "mass": 0.2,
+                    "com": [0.03, -0.01, -0.1],
+                    "inertia": [1e-3, 9e-4, 2e-4],
+                    "tip": [0.0, 0.0, -0.2],
+                },
+            ]
+        }
+    },
+}
+
+
 def config_with_arm(links: list[dict]) -> Config:
     return load_config("paper", overrides={"uam": {"arm": {"links": links}}})
 

@@ -13,32 +13,9 @@ import pytest
 from aeromanip import Inputs, State, load_config
 from aeromanip.modelling import UAMModel
 from aeromanip.plant import Plant
+from conftest import PLANT_OTHER_ARM
 
-OTHER_ARM = {
-    "uam": {
-        "arm": {
-            "links": [
-                {
-                    "joint_axis": [1.0, 0.0, 0.0],
-                    "joint_pos": [0.05, 0.0, -0.1],
-                    "mass": 0.3,
-                    "com": [0.01, 0.02, -0.12],
-                    "inertia": [2e-3, 1.8e-3, 4e-4],
-                    "tip": [0.0, 0.0, -0.25],
-                },
-                {
-                    "joint_axis": [0.0, 1.0, 0.0],
-                    "joint_pos": [0.0, 0.0, -0.25],
-                    "mass": 0.2,
-                    "com": [0.03, -0.01, -0.1],
-                    "inertia": [1e-3, 9e-4, 2e-4],
-                    "tip": [0.0, 0.0, -0.2],
-                },
-            ]
-        }
-    },
-    "controller": {"arm": {"state_max": [2.0, 2.0, 6.0, 6.0]}},
-}
+OTHER_ARM = PLANT_OTHER_ARM
 
 
 @pytest.mark.parametrize("overrides", [None, OTHER_ARM], ids=["paper-arm", "xy-arm-with-mount-offset"])

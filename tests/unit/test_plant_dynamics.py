@@ -11,35 +11,12 @@ from aeromanip import Inputs, State, load_config
 from aeromanip.plant import Plant, PlantOptions, RotorCommand
 from aeromanip.plant.mjcf import INTEGRATOR, rk4_lag_time_constant
 from aeromanip.rotations import euler_to_matrix
+from conftest import PLANT_OTHER_ARM
 
 pin = pytest.importorskip("pinocchio")  # test-only oracle (package "pin")
 
 # A second, non-planar arm: axes x then y, a mount offset, off-axis CoMs and a non-trivial second joint.
-OTHER_ARM = {
-    "uam": {
-        "arm": {
-            "links": [
-                {
-                    "joint_axis": [1.0, 0.0, 0.0],
-                    "joint_pos": [0.05, 0.0, -0.1],
-                    "mass": 0.3,
-                    "com": [0.01, 0.02, -0.12],
-                    "inertia": [2e-3, 1.8e-3, 4e-4],
-                    "tip": [0.0, 0.0, -0.25],
-                },
-                {
-                    "joint_axis": [0.0, 1.0, 0.0],
-                    "joint_pos": [0.0, 0.0, -0.25],
-                    "mass": 0.2,
-                    "com": [0.03, -0.01, -0.1],
-                    "inertia": [1e-3, 9e-4, 2e-4],
-                    "tip": [0.0, 0.0, -0.2],
-                },
-            ]
-        }
-    },
-    "controller": {"arm": {"state_max": [2.0, 2.0, 6.0, 6.0]}},
-}
+OTHER_ARM = PLANT_OTHER_ARM
 CONFIGS = {"paper": load_config("paper"), "other": load_config("paper", OTHER_ARM)}
 
 

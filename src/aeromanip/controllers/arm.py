@@ -23,7 +23,7 @@ import numpy as np
 
 from aeromanip.controllers.attitude import RateMonitor, tube_sample
 from aeromanip.controllers.base import CouplingSignals, LoopInfo, Reference
-from aeromanip.controllers.design_cache import cached_design
+from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
 from aeromanip.modelling import UAMModel, arm_lpv
 from aeromanip.params import Config
@@ -70,13 +70,7 @@ class _ArmParameters:
 
 def arm_design(cfg: Config, model: UAMModel, *, fixed_base: bool = False) -> TubeDesign:
     """Offline design of the arm tube LPV-MPC (cached on disk)."""
-    key = {
-        "kind": "arm",
-        "fixed_base": fixed_base,
-        "cfg": cfg.raw.get("controller", {}),
-        "uam": model.uam.structure_hash(),
-        "coupling": model.coupling,
-    }
+    key = design_key("arm", cfg, model, fixed_base=fixed_base)
     return cached_design(key, lambda: _arm_design(cfg, model, fixed_base))
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aeromanip.controllers.base import AttitudeTarget, CouplingSignals, LoopInfo
-from aeromanip.controllers.design_cache import cached_design
+from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
 from aeromanip.modelling import ReactionTerms, UAMModel
 from aeromanip.params import Config, RotorParams
@@ -100,13 +100,7 @@ def attitude_design(cfg: Config, model: UAMModel, *, rigid: bool = False) -> Tub
     ``rigid=True`` designs for the rigid-UAV model of the ERTF baseline (the arm's reaction terms left
     out of the model: θ from the UAV inertia and gyroscopic terms only).
     """
-    key = {
-        "kind": "attitude",
-        "rigid": rigid,
-        "cfg": cfg.raw.get("controller", {}),
-        "uam": model.uam.structure_hash(),
-        "coupling": model.coupling,
-    }
+    key = design_key("attitude", cfg, model, rigid=rigid)
     return cached_design(key, lambda: _attitude_design(cfg, model, rigid))
 
 

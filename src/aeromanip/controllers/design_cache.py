@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 from aeromanip.modelling.codegen import cache_dir
 from aeromanip.sets import cache_key
 
-__all__ = ["cached_design"]
+__all__ = ["cached_design", "design_key"]
 
 T = TypeVar("T")
 
@@ -40,6 +40,18 @@ def _fingerprint() -> str:
             module = sys.modules[name]
         parts.append(inspect.getsource(module))
     return cache_key({"src": "".join(parts)})
+
+
+def design_key(kind: str, cfg: Any, model: Any, **flags: bool) -> dict[str, Any]:
+    """The cache key of a tube design: what it is, its flags, the controller configuration, the UAM
+    structure and the coupling mode of the model it was designed on."""
+    return {
+        "kind": kind,
+        **flags,
+        "cfg": cfg.raw.get("controller", {}),
+        "uam": model.uam.structure_hash(),
+        "coupling": model.coupling,
+    }
 
 
 def cached_design(key: Mapping[str, Any], compute: Callable[[], T]) -> T:
