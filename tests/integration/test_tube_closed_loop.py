@@ -4,10 +4,10 @@ One run (about 2 s here) is shared by the tests. The attitude and arm loops are 
 :class:`~aeromanip.controllers.tube.TubeStep` is kept, with the constraint violation of its nominal plan in
 the QP it was handed (the DenseQP's buffers hold that problem right after the call).
 
-Measured at commit 7671cc0 (seed 0): the run completes; no fallback; attitude statuses 598 'ok' and
-2 'tube_clamped'; arm 597 'tube_clamped' and 3 'no_terminal' (its tube is wider than 90 % of the joint
-boxes at every step, so it solves the untightened problem); containment attitude 2.5 % (15 of 599), arm
-100 %; nominal trajectories within 35 % (attitude) and 74 % (arm) of the state boxes.
+Measured (seed 0): the run completes; no fallback; attitude statuses 597 'ok' and 3 'tube_clamped'; arm
+597 'tube_clamped' and 3 'no_terminal' (its tube is wider than 90 % of the joint boxes at every step, so
+it solves the untightened problem); containment attitude 93.2 % since W carries the error of τ̄ from
+the q̈ estimate (`controller.tube.ddq_error`; 2.5 % without it), arm 100 %.
 """
 
 from __future__ import annotations
@@ -110,10 +110,9 @@ def test_closed_loop_tube_mpc_what_holds(closed_loop):
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "issue 5 requires >= 99 % tube containment; measured (paper-s1, 15 s, seed 0): attitude 2.5 % (15 of "
-        "599 samples; median one-step pitch-rate prediction error 0.043 rad/s against a median tube half-"
-        "width of 0.0028 rad/s; attributed to the error of τ̄ from the arm's planned q̈, which W does not "
-        "cover), arm 100 % (with a tube wider than its constraints)"
+        "issue 5 requires >= 99 % tube containment; measured (paper-s1, 15 s, seed 0): attitude 93.2 % "
+        "(W covers parameter drift and the τ̄ error of a q̈ error up to 10 rad/s²; 2.5 % without the latter), "
+        "arm 100 % (with a tube wider than its constraints, status tube_clamped)"
     ),
 )
 def test_closed_loop_tube_containment_at_least_99_percent(closed_loop):

@@ -124,6 +124,13 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     rate = _phi2(rate) * env.margin
     tau_max = uam.arm.torque_limits
     T_max = np.array([np.abs(params.lpv(*p).T) for p in pts[:50]]).max(axis=0)
+    # T is affine in ω̇: its error from the ω̇ estimate is |∂T/∂ω̇| δω̇, entering like an input error B δT.
+    w_offset = np.zeros(2 * n)
+    if not fixed_base:
+        for s, dw, fz in pts[:50]:
+            base = params.lpv(s, np.zeros(3), fz)
+            J = np.column_stack([params.lpv(s, np.eye(3)[j], fz).T - base.T for j in range(3)])
+            w_offset = np.maximum(w_offset, np.abs(base.B) @ (np.abs(J) @ np.full(3, env.domega_error)))
     x_env = np.concatenate([np.full(n, env.q), np.full(n, env.dq)])
     x_env = np.minimum(x_env, np.asarray(c.state_max))
     return design_tube(
@@ -141,6 +148,7 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
         x_env,
         tau_max + T_max,
         env.input_fraction,
+        w_offset=w_offset,
     )
 
 

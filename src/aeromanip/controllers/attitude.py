@@ -151,6 +151,16 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
     )
     x_env = np.full(3, env.omega)
     u_env = tau_max + (0.0 if rigid else tau_bar)
+    # τ̄ is affine in q̈: its error from the q̈ estimate is |∂τ̄/∂q̈| δq̈, entering like an input error B δτ̄.
+    w_offset = np.zeros(3)
+    if not rigid:
+        for s in states[:50]:
+            base = model.reaction(s, zero_n, zero3, f_hover)
+            J = np.column_stack(
+                [model.reaction(s, np.eye(n)[j], zero3, f_hover).tau_bar - base.tau_bar for j in range(n)]
+            )
+            B = c.dt * params.parts(base)[0]
+            w_offset = np.maximum(w_offset, np.abs(B) @ (np.abs(J) @ np.full(n, env.ddq_error)))
     return design_tube(
         attitude_entry_map(c.dt),
         np.eye(3),
@@ -166,6 +176,7 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
         x_env,
         u_env,
         env.input_fraction,
+        w_offset=w_offset,
     )
 
 

@@ -61,6 +61,7 @@ class TubeDesign:
         A_Kᵀ P A_K − P + Q + Kᵀ R K over the samples (<= 0: eq. 49 holds).
     schur_radius : largest spectral radius of A_K(θ) over the samples (< 1 required).
     w1 : (n,) half-widths of one step's W over the whole envelope (online: until a previous plan exists).
+    w_offset : (n,) the input-offset error's share of every W(i|k) (see :func:`design_tube`).
     x_env, u_env : (n,), (m,) half-widths of the envelope boxes bounding x and u in W.
     X_f : terminal set: maximal RPI set of the LQR closed loop, for every A_K in the convex hull of
         ``vertices`` (the nominal and extreme sampled closed loops) and every w in the box
@@ -83,6 +84,7 @@ class TubeDesign:
     lyapunov_margin: float
     schur_radius: float
     w1: np.ndarray
+    w_offset: np.ndarray
     x_env: np.ndarray
     u_env: np.ndarray
     X_f: HPolytope
@@ -172,6 +174,7 @@ def design_tube(
     u_env: np.ndarray,
     input_fraction: float,
     max_vertices: int = 8,
+    w_offset: np.ndarray | None = None,
 ) -> TubeDesign:
     """Offline design of a tube LPV-MPC (see the module docstring).
 
@@ -185,6 +188,9 @@ def design_tube(
     x_env, u_env : (n,), (m,) half-widths of the envelope boxes used to bound w (<= x_max, u_max).
     input_fraction : share of the actuator box the terminal set may use for u = K x.
     max_vertices : extreme samples (least stable first) besides the nominal in the terminal set's family.
+    w_offset : (n,) per-step disturbance from the error of the input offset (τ̄ of the attitude, T of the
+        arm: u = τ + τ̄ is known only as well as the accelerations it is evaluated at); added to every
+        W(i|k). None: zero.
 
     Raises
     ------
@@ -259,6 +265,7 @@ def design_tube(
         "P_source": P_source,
         "lyapunov_margin": lyap,
         "w1": w1.tolist(),
+        "w_offset": [] if w_offset is None else np.asarray(w_offset, float).tolist(),
         "terminal_vertices": int(vertices.shape[0]),
         "terminal_region_box": x_f.tolist(),
         "terminal_w": w_f.tolist(),
@@ -281,6 +288,7 @@ def design_tube(
         lyapunov_margin=lyap,
         schur_radius=radius,
         w1=w1,
+        w_offset=np.zeros(B0.shape[0]) if w_offset is None else np.asarray(w_offset, float),
         x_env=np.asarray(x_env, float),
         u_env=np.asarray(u_env, float),
         X_f=X_f,
@@ -376,7 +384,8 @@ class TubeLPVMPC:
             settings={"primal_tol": 1e-10},
         )
         self._steps = np.arange(1, N + 1)[:, None]  # W(i) = (i+1)·w̄(i), i = 0..N-1, affects x̃(i+1)
-        self._W_env = self._steps * design.w1
+        self._W_env = self._steps * design.w1 + design.w_offset
+        self._design_w_offset = design.w_offset
         self._G = np.zeros((N + 1, n, N * n))
         self._w_zero = np.zeros_like(self._W_env)
         em = design.emap
@@ -609,7 +618,9 @@ class TubeLPVMPC:
         np.minimum(np.maximum(xu, self._floor, out=xu), self._ceiling, out=xu)
         # xu[:, index] as it is (advanced indexing hands back a transposed layout; np.take's C-ordered copy
         # would take another BLAS path through the product and change the last bits).
-        return np.multiply(self._steps, xu[:, self._xu_index] @ self._w_gain, out=self._W), xu
+        W = np.multiply(self._steps, xu[:, self._xu_index] @ self._w_gain, out=self._W)
+        W += self._design_w_offset
+        return W, xu
 
     def _fallback(self, x, x_ref, A_seq, B_seq, u_lo, u_hi):
         """Shifted previous nominal input + ancillary feedback, else LQR around the reference."""
