@@ -499,8 +499,10 @@ class TubeDesignParams:
     rate_omega : |ω̇| bound for Δω, rad/s².  rate_q : |q̇| bound for Δq, rad/s.
     rate_dq : |q̈| bound for Δq̇, rad/s².  rate_domega : |ω̈| bound for Δω̇, rad/s³.
     rate_f_z : |ḟ_z| bound, N/s.  margin : factor on the sampled rate bounds (>= 1).
-    ddq_error : bound on the error of the q̈ at which the attitude's τ̄ is evaluated (the arm's plan), rad/s².
-    domega_error : bound on the error of the ω̇ at which the arm's T is evaluated (the attitude's plan), rad/s².
+    ddq_error : bound on the error of the q̈ at which the attitude's τ̄ is evaluated (the arm's plan),
+        rad/s² (assumed).
+    domega_error : bound on the error of the ω̇ at which the arm's T is evaluated (the attitude's plan),
+        rad/s² (assumed).
     The default rates are the 99th percentiles of the measured signals of the ``geometric`` cascade on
     ``paper-s1`` (|ω̇| 16.7 rad/s², |q̇| 1.85 rad/s, |q̈| 22.7 rad/s², |ω̈| 564 rad/s³, |ḟ_z| 17.8 N/s;
     the maxima are 2-3x higher: the joint square waves are steps).

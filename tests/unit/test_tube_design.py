@@ -53,9 +53,10 @@ def designs(cfg, model):
         """θ of ``_attitude_design``'s theta_of at ``count`` envelope states drawn as it draws them."""
         rng = np.random.default_rng(seed)
         out = []
-        for s in attitude_module._envelope_states(rng, n, env, count):
+        for _ in range(count):
+            s = attitude_module.envelope_state(rng, n, env)
             parts = att_params.parts(model.reaction(s, zero_n, zero3, f_hover))
-            out.append(np.concatenate([att_params.P1(parts, s.omega).ravel(), parts[0].ravel()]))
+            out.append(np.concatenate([parts.P1(s.omega).ravel(), parts.P2.ravel()]))
         return np.array(out)
 
     arm_params = arm_module._ArmParameters(model, float(cfg.controller.arm.dt), False)

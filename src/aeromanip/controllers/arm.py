@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from aeromanip.controllers.attitude import RateMonitor, tube_sample
+from aeromanip.controllers.attitude import RateMonitor, envelope_state, tube_sample
 from aeromanip.controllers.base import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
@@ -84,14 +84,7 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     lo_f, hi_f = env.f_z[0] * mg, env.f_z[1] * mg
 
     def sample() -> tuple[State, np.ndarray, float]:
-        s = State(
-            pos=np.zeros(3),
-            vel=np.zeros(3),
-            euler=np.zeros(3),
-            omega=rng.uniform(-env.omega, env.omega, 3),
-            q=rng.uniform(-env.q, env.q, n),
-            dq=rng.uniform(-env.dq, env.dq, n),
-        )
+        s = envelope_state(rng, n, env)
         return s, rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
 
     pts = [sample() for _ in range(env.samples)]
@@ -127,7 +120,7 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     # T is affine in ω̇: its error from the ω̇ estimate is |∂T/∂ω̇| δω̇, entering like an input error B δT.
     w_offset = np.zeros(2 * n)
     if not fixed_base:
-        for s, dw, fz in pts[:50]:
+        for s, _dw, fz in pts[:50]:  # T is affine in ω̇: its slope is the same at ω̇ = 0
             base = params.lpv(s, np.zeros(3), fz)
             J = np.column_stack([params.lpv(s, np.eye(3)[j], fz).T - base.T for j in range(3)])
             w_offset = np.maximum(w_offset, np.abs(base.B) @ (np.abs(J) @ np.full(3, env.domega_error)))

@@ -20,8 +20,8 @@ import numpy as np
 from aeromanip.controllers.base import AttitudeTarget, CouplingSignals, LoopInfo
 from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
-from aeromanip.modelling import ReactionTerms, UAMModel
-from aeromanip.params import Config, RotorParams
+from aeromanip.modelling import AttitudeParts, ReactionTerms, UAMModel, attitude_parts
+from aeromanip.params import Config, RotorParams, TubeDesignParams
 from aeromanip.sets import EntryMap
 from aeromanip.types import State
 
@@ -53,45 +53,31 @@ def attitude_entry_map(dt: float) -> EntryMap:
 
 
 class _AttitudeParameters:
-    """θ(ρ) of eq. (25) from the reaction terms; P2 and the ω-free part of P1 are shared along the horizon."""
+    """θ(ρ) = [vec P1, vec P2] of eq. (25) for one model (:func:`aeromanip.modelling.attitude_parts`)."""
 
     def __init__(self, model: UAMModel):
         self.model = model
-        self.I = np.diag(model.uam.uav.inertia)
 
-    def parts(self, r: ReactionTerms) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(P2, P2·M_c_tot, P2·M_s_tot, P2·M_l).
-
-        P1(ω) = (P2 M_c)·diag(q, r, p) + (P2 M_s)·diag(p, q, r) + P2 M_l.
-        """
-        P2 = np.linalg.inv(self.I - r.M_d)
-        return P2, P2 @ (self.model.uav_M_c + r.M_c), P2 @ (self.model.uav_M_s + r.M_s), P2 @ r.M_l
-
-    @staticmethod
-    def P1(parts, omega: np.ndarray) -> np.ndarray:
-        _, Pc, Ps, Pl = parts
-        p, q, r = omega
-        return Pc * np.array([q, r, p]) + Ps * np.array([p, q, r]) + Pl
+    def parts(self, r: ReactionTerms) -> AttitudeParts:
+        m = self.model
+        return attitude_parts(r, m.uam.uav.inertia, m.uav_M_c, m.uav_M_s)
 
     def theta(self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float) -> np.ndarray:
         parts = self.parts(self.model.reaction(s, ddq, domega, f_z))
-        return np.concatenate([self.P1(parts, s.omega).ravel(), parts[0].ravel()])
+        return np.concatenate([parts.P1(s.omega).ravel(), parts.P2.ravel()])
 
 
-def _envelope_states(rng: np.random.Generator, n: int, env, count: int) -> list[State]:
-    out = []
-    for _ in range(count):
-        out.append(
-            State(
-                pos=np.zeros(3),
-                vel=np.zeros(3),
-                euler=np.zeros(3),
-                omega=rng.uniform(-env.omega, env.omega, 3),
-                q=rng.uniform(-env.q, env.q, n),
-                dq=rng.uniform(-env.dq, env.dq, n),
-            )
-        )
-    return out
+def envelope_state(rng: np.random.Generator, n: int, env: TubeDesignParams) -> State:
+    """A state with ω, q, q̇ drawn uniformly from the design envelope (in that order), the rest zero."""
+    z = np.zeros(3)
+    return State(
+        pos=z,
+        vel=z,
+        euler=z,
+        omega=rng.uniform(-env.omega, env.omega, 3),
+        q=rng.uniform(-env.q, env.q, n),
+        dq=rng.uniform(-env.dq, env.dq, n),
+    )
 
 
 def attitude_design(cfg: Config, model: UAMModel, *, rigid: bool = False) -> TubeDesign:
@@ -116,13 +102,13 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
     def theta_of(s: State) -> np.ndarray:
         if rigid:
             s = s.replace(q=zero_n, dq=zero_n)
-            r = _rigid_terms(n)
+            r = _RIGID
         else:
             r = model.reaction(s, zero_n, zero3, f_hover)
         parts = params.parts(r)
-        return np.concatenate([params.P1(parts, s.omega).ravel(), parts[0].ravel()])
+        return np.concatenate([parts.P1(s.omega).ravel(), parts.P2.ravel()])
 
-    states = _envelope_states(rng, n, env, env.samples)
+    states = [envelope_state(rng, n, env) for _ in range(env.samples)]
     thetas = np.array([theta_of(s) for s in states])
     nominal = theta_of(State.hover(n))
     # Rate bounds: |Δθ| <= Σ_k |∂θ/∂ρ_k| Δρ̄_k over samples (central differences), times the margin.
@@ -159,7 +145,7 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
             J = np.column_stack(
                 [model.reaction(s, np.eye(n)[j], zero3, f_hover).tau_bar - base.tau_bar for j in range(n)]
             )
-            B = c.dt * params.parts(base)[0]
+            B = c.dt * params.parts(base).P2
             w_offset = np.maximum(w_offset, np.abs(B) @ (np.abs(J) @ np.full(n, env.ddq_error)))
     return design_tube(
         attitude_entry_map(c.dt),
@@ -180,9 +166,11 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
     )
 
 
-def _rigid_terms(n: int) -> ReactionTerms:
-    z = np.zeros((3, 3))
-    return ReactionTerms(M_d=z, M_c=z, M_s=z, M_l=z, tau_bar=np.zeros(3), M_f=np.zeros(3), f_bar=np.zeros(3))
+# The rigid UAV of the ERTF baseline: no arm terms in the model.
+_Z3 = np.zeros((3, 3))
+_RIGID = ReactionTerms(
+    M_d=_Z3, M_c=_Z3, M_s=_Z3, M_l=_Z3, tau_bar=np.zeros(3), M_f=np.zeros(3), f_bar=np.zeros(3)
+)
 
 
 class RateMonitor:
@@ -260,9 +248,8 @@ class AttitudeTubeMPC:
         self._A = np.zeros((N, 3, 3))
         self._B = np.zeros((N, 3, 3))
         self.monitor = RateMonitor(self.design.rate_bound)
-        self._rigid = _rigid_terms(model.n)
         # The rigid model's parameters do not depend on the state: P2 and the P1 parts, once.
-        self._rigid_parts = self._params.parts(self._rigid) if rigid else None
+        self._rigid_parts = self._params.parts(_RIGID) if rigid else None
         self._eye = np.eye(3)
         # Scheduling rates along the horizon, (N, 3): ω̃(i) and its cyclic shift (q, r, p) for eq. (25).
         self._omegas = np.zeros((N, 3))
@@ -298,11 +285,11 @@ class AttitudeTubeMPC:
         dt, N = self.dt, self.mpc.N
         prev = self.mpc.previous_nominal
         # θ̃(i|k): i = 0 at the measured ω, i >= 1 along the previous nominal, ω̃(i+1|k-1). P1(ω) of every
-        # step at once: the same products and sums, entry by entry, as _AttitudeParameters.P1 on each ω.
+        # step at once: the same products and sums, entry by entry, as AttitudeParts.P1 on each ω.
         omegas = self._omegas
         omegas[0] = state.omega
         omegas[1:] = state.omega if prev is None else prev[2 : N + 1]
-        _, Pc, Ps, Pl = parts
+        Pc, Ps, Pl = parts.Pc, parts.Ps, parts.Pl
         P1, tmp = self._P1, self._P1_tmp
         qrp = np.take(omegas, self._qrp, axis=1, out=self._omegas_qrp)  # (q, r, p) of each ω
         np.multiply(Pc, qrp[:, None, :], out=P1)
@@ -312,8 +299,8 @@ class AttitudeTubeMPC:
         A, B = self._A, self._B
         np.multiply(dt, P1, out=A)
         A += self._eye
-        np.multiply(dt, parts[0], out=B)
-        rate_exceeded = self.monitor(np.concatenate([P1_now.ravel(), parts[0].ravel()]))
+        np.multiply(dt, parts.P2, out=B)
+        rate_exceeded = self.monitor(np.concatenate([P1_now.ravel(), parts.P2.ravel()]))
         t_lpv = time.perf_counter() - t0
         sample = (
             tube_sample(self._prev_step, state.omega) if self.mpc.tube else None

@@ -19,7 +19,7 @@ import numpy as np
 
 from aeromanip.modelling.model import ArmTerms, ReactionTerms
 
-__all__ = ["AttitudeLPV", "ArmLPV", "attitude_lpv", "arm_lpv"]
+__all__ = ["AttitudeLPV", "AttitudeParts", "ArmLPV", "attitude_lpv", "attitude_parts", "arm_lpv"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,33 @@ class ArmLPV:
     T: np.ndarray
 
 
+@dataclass(frozen=True)
+class AttitudeParts:
+    """The ω-free factors of eq. (25): P2 = (I_t − M_d)⁻¹ and P2 times the total coefficient matrices.
+
+    P1(ω) = Pc·diag(q, r, p) + Ps·diag(p, q, r) + Pl (columns scaled), so a whole horizon of ω̃(i)
+    shares one model evaluation. All (3, 3).
+    """
+
+    P2: np.ndarray
+    Pc: np.ndarray
+    Ps: np.ndarray
+    Pl: np.ndarray
+
+    def P1(self, omega: np.ndarray) -> np.ndarray:
+        """P1(ω) of eq. (25), (3, 3)."""
+        p, q, r = omega
+        return self.Pc * np.array([q, r, p]) + self.Ps * np.array([p, q, r]) + self.Pl
+
+
+def attitude_parts(
+    r: ReactionTerms, inertia: np.ndarray, uav_M_c: np.ndarray, uav_M_s: np.ndarray
+) -> AttitudeParts:
+    """The factors of eq. (25) from the reaction terms ``r`` and the UAV's own terms of (5b)."""
+    P2 = np.linalg.inv(np.diag(inertia) - r.M_d)
+    return AttitudeParts(P2=P2, Pc=P2 @ (uav_M_c + r.M_c), Ps=P2 @ (uav_M_s + r.M_s), Pl=P2 @ r.M_l)
+
+
 def attitude_lpv(
     omega: np.ndarray,
     r: ReactionTerms,
@@ -51,12 +78,13 @@ def attitude_lpv(
     dt: float,
 ) -> AttitudeLPV:
     """Eqs. (24)-(25) at the scheduling point (ω = ρ1..3 and the arm terms in ``r``)."""
-    p, q, rr = omega
-    P2 = np.linalg.inv(np.diag(inertia) - r.M_d)
-    P1 = P2 @ ((uav_M_c + r.M_c) * np.array([q, rr, p]) + (uav_M_s + r.M_s) * np.array([p, q, rr]) + r.M_l)
-    I3 = np.eye(3)
+    parts = attitude_parts(r, inertia, uav_M_c, uav_M_s)
+    P1 = parts.P1(omega)
     return AttitudeLPV(
-        A=I3 + dt * P1, B=dt * P2, theta=np.concatenate([P1.ravel(), P2.ravel()]), tau_bar=r.tau_bar
+        A=np.eye(3) + dt * P1,
+        B=dt * parts.P2,
+        theta=np.concatenate([P1.ravel(), parts.P2.ravel()]),
+        tau_bar=r.tau_bar,
     )
 
 
