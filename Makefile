@@ -7,7 +7,12 @@ STAMP_DEV := $(VENV)/.installed-dev
 
 .PHONY: run test lint bench clean
 
+# The model's generated functions are compiled C when a compiler works (aeromanip.modelling.codegen);
+# without one they fall back to plain Python, 10-30x slower per call. Install gcc where apt can.
 $(BIN)/python:
+	@command -v $(CC) >/dev/null 2>&1 || { echo "no C compiler ($(CC)): installing gcc"; \
+	  (apt-get install -y -q gcc >/dev/null 2>&1 || (apt-get update -q && apt-get install -y -q gcc)) \
+	  || echo "warning: gcc not installed; generated model functions will run as plain Python"; }
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 

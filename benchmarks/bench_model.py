@@ -3,12 +3,14 @@
 Prints JSON, for the paper arm (``configs/paper.toml``) and both couplings:
   cold_s                 {paper, exact}: in a fresh process with an empty temporary ``AEROMANIP_CACHE``,
                          ``UAMModel(cfg.uam, coupling)`` plus touching every generated function of
-                         ``model._fn`` (derivation, lambdify, writing the cache), s
+                         ``model._fn`` (derivation, code generation, compiling, writing the cache), s
   cached_load_s          {paper, exact}: in a fresh process with that (now warm) cache, the same: model
                          construction and importing every generated function, s (``import_s``: importing
                          aeromanip.modelling itself, sympy included, before the clock starts)
-  function_us            {coupling: {name: µs}}: one call of each generated function with Python-float
-                         list arguments, as model.py passes them
+  function_us            {coupling: {name: µs}}: one call of each generated function with the argument
+                         arrays model.py passes (``arm_mcg``: the M, C, G part of ``arm_terms``)
+  backend                the code-generation backend measured (``c`` or ``python``, see
+                         aeromanip.modelling.codegen; ``AEROMANIP_CODEGEN`` chooses)
   method_us              {coupling: {name: µs}}: the public methods forward_dynamics, reaction,
                          reaction_wrench, arm_terms (argument conversion and unpacking included)
   targets                cached load <= 0.5 s, each generated function <= 10 µs/call, cold <= 30 s (3 links)
@@ -71,7 +73,7 @@ def _per_call_us(fn, batches: int, calls: int) -> float:
     return statistics.median(samples)
 
 
-def _timings(coupling: str, batches: int, calls: int) -> tuple[dict[str, float], dict[str, float]]:
+def _timings(coupling: str, batches: int, calls: int) -> tuple[dict[str, float], dict[str, float], str]:
     import numpy as np
 
     from aeromanip import Inputs, State, load_config
@@ -92,8 +94,7 @@ def _timings(coupling: str, batches: int, calls: int) -> tuple[dict[str, float],
     u = Inputs(f_z=55.0, tau=rng.normal(size=3), tau_arm=rng.normal(size=n))
     ddq, domega, f_z = rng.normal(size=n), rng.normal(size=3), 55.0
     # The argument groups of each generated function (see derivation.py), as model.py passes them.
-    L = {k: v.tolist() for k, v in dict(q=s.q, dq=s.dq, ddq=ddq, w=s.omega, dw=domega).items()}
-    L["fz"] = [f_z]
+    L = dict(q=s.q, dq=s.dq, ddq=ddq, w=s.omega, dw=domega, fz=(f_z,))
     groups = {
         "reaction_torque_terms": ("q", "dq", "ddq", "fz"),
         "reaction_force_terms": ("q", "dq", "ddq", "w", "dw"),
@@ -114,13 +115,11 @@ def _timings(coupling: str, batches: int, calls: int) -> tuple[dict[str, float],
         "reaction": lambda: model.reaction(s, ddq, domega, f_z),
         "reaction_wrench": lambda: model.reaction_wrench(s, ddq, domega, f_z),
         "arm_terms": lambda: model.arm_terms(s, domega, f_z),
+        "arm_mcg": lambda: model.arm_mcg(s, domega, f_z),
+        "reaction_force_terms": lambda: model.reaction_force_terms(s, ddq, domega),
     }
-    if hasattr(model, "arm_mcg"):
-        methods["arm_mcg"] = lambda: model.arm_mcg(s, domega, f_z)
-    if hasattr(model, "reaction_force_terms"):
-        methods["reaction_force_terms"] = lambda: model.reaction_force_terms(s, ddq, domega)
     m_us = {k: _per_call_us(fn, batches, calls) for k, fn in methods.items()}
-    return fn_us, m_us
+    return fn_us, m_us, model._fn.backend
 
 
 def main() -> None:
@@ -150,7 +149,7 @@ def main() -> None:
         os.environ["AEROMANIP_CACHE"] = os.path.join(root, "exact")  # per-call timings use the fresh caches
         for coupling in COUPLINGS:
             os.environ["AEROMANIP_CACHE"] = os.path.join(root, coupling)
-            out["function_us"][coupling], out["method_us"][coupling] = _timings(
+            out["function_us"][coupling], out["method_us"][coupling], out["backend"] = _timings(
                 coupling, args.batches, args.calls
             )
     misses = []

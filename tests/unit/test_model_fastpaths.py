@@ -7,7 +7,7 @@ import pytest
 
 from aeromanip import State
 from aeromanip.modelling import UAMModel
-from aeromanip.modelling.model import leading_outputs
+from aeromanip.modelling.codegen import leading_source
 from conftest import OTHER_ARMS, config_with_arm
 
 
@@ -36,9 +36,9 @@ def test_arm_mcg_and_force_terms_equal_full_evaluation(arm, coupling, paper_cfg)
         assert np.array_equal(M_f, r.M_f) and np.array_equal(f_bar, r.f_bar)
 
 
-def test_leading_outputs_rejects_other_functions():
+def test_leading_source_rejects_other_functions():
     def f(a):
         return a
 
     with pytest.raises(ValueError, match="returned list"):
-        leading_outputs(f, 1, "g")
+        leading_source(f, 1, "g")

@@ -5,18 +5,9 @@ Wraps the generated functions of :mod:`aeromanip.modelling.derivation` behind na
 
 from __future__ import annotations
 
-import ast
-import hashlib
-import importlib.util
-import inspect
 import math
-import os
 import sys
-import tempfile
-import textwrap
-from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -25,7 +16,7 @@ from aeromanip.params import UAMParams
 from aeromanip.rotations import euler_to_matrix
 from aeromanip.types import Accelerations, Inputs, State
 
-__all__ = ["UAMModel", "ReactionTerms", "ArmTerms", "leading_outputs", "leading_source"]
+__all__ = ["UAMModel", "ReactionTerms", "ArmTerms"]
 
 
 @dataclass(frozen=True)
@@ -94,8 +85,11 @@ class UAMModel:
         self.n = uam.arm.n
         key = self._key = f"{uam.structure_hash()}_{coupling}_{_FINGERPRINT}"
         self._derivation: derivation.Derivation | None = None
-        self._arm_mcg: Callable | None = None  # built from arm_terms on first use
-        self._fn = codegen.GeneratedFunctions(key, derivation.FUNCTIONS, self._spec)
+        n = self.n
+        # arm_mcg: the M, C, G outputs of arm_terms (its first 2 n^2 + n) without the sinc split.
+        self._fn = codegen.GeneratedFunctions(
+            key, derivation.FUNCTIONS, self._spec, leading={"arm_mcg": ("arm_terms", 2 * n * n + n)}
+        )
         self._I = np.asarray(uam.uav.inertia)
         Uc, Us = self._unpack(self._fn["uav_terms"]([0.0]), (3, 3), (3, 3))
         self.uav_M_c, self.uav_M_s = Uc, Us
@@ -124,12 +118,12 @@ class UAMModel:
         (12a) with m = m_uav.
         """
         n = self.n
-        vals = self._fn["floating_terms"](s.q.tolist(), s.dq.tolist(), s.omega.tolist(), [u.f_z])
+        vals = self._fn["floating_terms"](s.q, s.dq, s.omega, (u.f_z,))
         M, bias = self._unpack(vals, (3 + n, 3 + n), (3 + n,))
         rhs = np.concatenate([u.tau, u.tau_arm]) - bias
         sol = np.linalg.solve(M, rhs)
         domega, ddq = sol[:3], sol[3:]
-        f_rea = np.asarray(self._fn["reaction_wrench"](*_lists(s.q, s.dq, ddq, s.omega, domega), [u.f_z])[:3])
+        f_rea = np.asarray(self._fn["reaction_wrench"](s.q, s.dq, ddq, s.omega, domega, (u.f_z,))[:3])
         R = euler_to_matrix(s.euler)
         acc = R @ (u.f_z * self._e3 + f_rea) / self.uam.m_uav - self.uam.gravity * self._e3
         return Accelerations(acc=acc, domega=domega, ddq=ddq)
@@ -137,39 +131,35 @@ class UAMModel:
     def reaction(self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float) -> ReactionTerms:
         """Decomposition (10)-(11) of the arm's reaction at ``s`` with joint and body accelerations."""
         Md, Mc, Ms, Ml, tb = self._unpack(
-            self._fn["reaction_torque_terms"](*_lists(s.q, s.dq, ddq), [float(f_z)]),
+            self._fn["reaction_torque_terms"](s.q, s.dq, ddq, (float(f_z),)),
             (3, 3),
             (3, 3),
             (3, 3),
             (3, 3),
             (3,),
         )
-        Mf, fb = self._unpack(
-            self._fn["reaction_force_terms"](*_lists(s.q, s.dq, ddq, s.omega, domega)), (3,), (3,)
-        )
+        Mf, fb = self._unpack(self._fn["reaction_force_terms"](s.q, s.dq, ddq, s.omega, domega), (3,), (3,))
         return ReactionTerms(M_d=Md, M_c=Mc, M_s=Ms, M_l=Ml, tau_bar=tb, M_f=Mf, f_bar=fb)
 
     def reaction_force_terms(
         self, s: State, ddq: np.ndarray, domega: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """M_f (3,) and f_bar (3,) N of eq. (11) alone: ``reaction(...)``'s, without its torque terms."""
-        Mf, fb = self._unpack(
-            self._fn["reaction_force_terms"](*_lists(s.q, s.dq, ddq, s.omega, domega)), (3,), (3,)
-        )
+        Mf, fb = self._unpack(self._fn["reaction_force_terms"](s.q, s.dq, ddq, s.omega, domega), (3,), (3,))
         return Mf, fb
 
     def reaction_wrench(
         self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """Recursive Newton-Euler reaction (f_rea (3,) N, tau_rea (3,) N·m), body frame, undecomposed."""
-        v = np.asarray(self._fn["reaction_wrench"](*_lists(s.q, s.dq, ddq, s.omega, domega), [float(f_z)]))
+        v = np.asarray(self._fn["reaction_wrench"](s.q, s.dq, ddq, s.omega, domega, (float(f_z),)))
         return v[:3], v[3:]
 
     def arm_terms(self, s: State, domega: np.ndarray, f_z: float) -> ArmTerms:
         """M, C, G, Q, T of eqs. (8) and (39) at ``s`` (ω from ``s``, ω̇ and f_z given)."""
         n = self.n
         M, C, G, Q, T = self._unpack(
-            self._fn["arm_terms"](*_lists(s.q, s.dq, s.omega, domega), [float(f_z)]),
+            self._fn["arm_terms"](s.q, s.dq, s.omega, domega, (float(f_z),)),
             (n, n),
             (n, n),
             (n,),
@@ -182,30 +172,10 @@ class UAMModel:
         """M (n, n), C (n, n), G (n,) of eq. (8) alone: ``arm_terms``' values without its sinc split (Q, T),
         at a twentieth of the cost. For controllers that need only eq. (8), e.g. computed torque."""
         n = self.n
-        if self._arm_mcg is None:
-            self._arm_mcg = self._leading("arm_terms", 2 * n * n + n, "arm_mcg")
         M, C, G = self._unpack(
-            self._arm_mcg(*_lists(s.q, s.dq, s.omega, domega), [float(f_z)]), (n, n), (n, n), (n,)
+            self._fn["arm_mcg"](s.q, s.dq, s.omega, domega, (float(f_z),)), (n, n), (n, n), (n,)
         )
         return M, C, G
-
-    def _leading(self, source: str, keep: int, name: str) -> Callable:
-        """``leading_outputs(self._fn[source], keep, name)``, cached on disk next to the generated modules
-        (pruning the exact ``arm_terms`` takes ~80 ms; importing the result, a millisecond)."""
-        path = codegen.cache_dir() / f"uam_{self._key}_{name}_{_LEADING_FINGERPRINT}.py"
-        if not path.is_file():
-            fn = self._fn[source]
-            text = Path(fn.__code__.co_filename).read_text()
-            header = text[: text.index(f"\ndef {fn.__name__}(") + 1]  # imports and sincq of the module
-            body = header + "\n" + leading_source(fn, keep, name)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(body)
-            os.replace(tmp, path)  # atomic, as codegen writes its modules
-        spec = importlib.util.spec_from_file_location(f"aeromanip_generated_{self._key}_{name}", path)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return getattr(module, name)
 
     def rotational_acceleration(self, s: State, tau: np.ndarray, r: ReactionTerms) -> np.ndarray:
         """ω̇ of the modified UAV model (12b) with the decomposed reaction ``r``. Returns (3,) rad/s²."""
@@ -226,66 +196,4 @@ class UAMModel:
         return euler_to_matrix(s.euler) @ F / self.uam.m_uav - self.uam.gravity * self._e3
 
 
-def leading_outputs(fn: Callable, keep: int, name: str) -> Callable:
-    """The generated function ``fn`` reduced to its first ``keep`` outputs (see :func:`leading_source`)."""
-    namespace = dict(fn.__globals__)  # math functions and sincq of the generated module
-    text = leading_source(fn, keep, name)
-    exec(compile(text, f"<{name}: first {keep} outputs of {fn.__code__.co_filename}>", "exec"), namespace)
-    return namespace[name]
-
-
-def leading_source(fn: Callable, keep: int, name: str) -> str:
-    """Source of the generated function ``fn`` reduced to its first ``keep`` outputs, same arithmetic.
-
-    ``fn`` (from :mod:`codegen`) is a sequence of common-subexpression assignments and one ``return [...]``.
-    The reduced function keeps the returned expressions ``[:keep]`` and the assignments they depend on,
-    statement for statement as generated, so its outputs equal ``fn(...)[:keep]`` bit for bit. (Generating
-    the subset afresh would not: a different set of outputs gives a different CSE, whose groupings of sums
-    and products round differently.)
-    """
-    src = textwrap.dedent(inspect.getsource(fn))
-    tree = ast.parse(src)
-    fdef = tree.body[0]
-    if not isinstance(fdef, ast.FunctionDef) or not isinstance(fdef.body[-1], ast.Return):
-        raise ValueError(f"{fn.__name__}: not a generated function (def ... return [...])")
-    ret = fdef.body[-1].value
-    if not isinstance(ret, ast.List) or len(ret.elts) < keep:
-        raise ValueError(f"{fn.__name__}: expected a returned list of at least {keep} outputs")
-
-    def names(node: ast.AST) -> set[str]:
-        return {n.id for n in ast.walk(node) if isinstance(n, ast.Name)}
-
-    needed = set().union(*(names(e) for e in ret.elts[:keep]))
-    kept: list[ast.stmt] = []
-    for stmt in reversed(fdef.body[:-1]):
-        targets = stmt.targets if isinstance(stmt, ast.Assign) else []
-        if len(targets) == 1 and isinstance(targets[0], ast.Name) and targets[0].id not in needed:
-            continue  # a temporary only the dropped outputs use
-        needed |= names(stmt)
-        kept.append(stmt)
-    lines = src.splitlines()
-
-    def seg(node: ast.AST) -> str:  # ast.get_source_segment re-splits the whole source on every call
-        first, last = node.lineno - 1, node.end_lineno - 1
-        if first == last:
-            return lines[first][node.col_offset : node.end_col_offset]
-        return "\n".join(
-            [lines[first][node.col_offset :], *lines[first + 1 : last], lines[last][: node.end_col_offset]]
-        )
-
-    if not src.isascii():  # col offsets are UTF-8 byte offsets; generated code is ASCII
-        raise ValueError(f"{fn.__name__}: expected ASCII source")
-    args = ", ".join(a.arg for a in fdef.args.args)
-    body = [f"    {seg(st)}" for st in reversed(kept)]
-    body.append("    return [" + ", ".join(seg(e) for e in ret.elts[:keep]) + "]")
-    return f"def {name}({args}):\n" + "\n".join(body) + "\n"
-
-
-def _lists(*arrays: np.ndarray) -> list[list[float]]:
-    # The generated code is scalar Python (math module): Python floats are several times faster there
-    # than numpy scalars.
-    return [np.asarray(a, dtype=float).tolist() for a in arrays]
-
-
-_LEADING_FINGERPRINT = hashlib.sha256(inspect.getsource(leading_source).encode()).hexdigest()[:12]
 _FINGERPRINT = codegen.source_fingerprint(newton_euler, derivation, sys.modules[codegen.__name__])

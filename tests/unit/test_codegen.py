@@ -1,0 +1,70 @@
+"""The two code-generation backends: the compiled C functions against the plain-Python ones.
+
+Both are printed from the same sympy expressions by different printers (``sympy.ccode`` compiled by
+gcc; ``lambdify`` run by CPython), so agreement to round-off on random inputs checks the C printing,
+the argument packing and the output order. Tolerance: 1e-12 relative to the largest output of the
+call (the outputs are O(1) to O(100) sums of a few thousand products; both evaluate in IEEE double).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aeromanip.modelling import UAMModel, codegen
+
+# The argument groups of each generated function (see derivation.py): their sizes for n joints.
+GROUPS = {
+    "reaction_torque_terms": ("q", "dq", "ddq", "fz"),
+    "reaction_force_terms": ("q", "dq", "ddq", "w", "dw"),
+    "reaction_wrench": ("q", "dq", "ddq", "w", "dw", "fz"),
+    "uav_terms": ("fz",),
+    "arm_terms": ("q", "dq", "w", "dw", "fz"),
+    "arm_mcg": ("q", "dq", "w", "dw", "fz"),
+    "floating_terms": ("q", "dq", "w", "fz"),
+}
+
+
+def test_c_and_python_backends_agree_to_round_off(paper_cfg, monkeypatch):
+    compiled = UAMModel(paper_cfg.uam, "paper")
+    if compiled._fn.backend != "c":
+        pytest.skip("no working C compiler: only the Python backend exists here")
+    monkeypatch.setenv("AEROMANIP_CODEGEN", "python")
+    python = UAMModel(paper_cfg.uam, "paper")
+    assert python._fn.backend == "python"
+    assert set(compiled._fn) == set(python._fn) == set(GROUPS)
+    n = paper_cfg.uam.n_joints
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        args = {"q": rng.uniform(-2, 2, n), "dq": 3 * rng.normal(size=n), "ddq": 5 * rng.normal(size=n)}
+        args |= {"w": rng.normal(size=3), "dw": 5 * rng.normal(size=3), "fz": (rng.uniform(0, 90),)}
+        for name, groups in GROUPS.items():
+            a = np.asarray(compiled._fn[name](*[args[g] for g in groups]))
+            b = np.asarray(python._fn[name](*[args[g] for g in groups]))
+            assert a.shape == b.shape, name
+            err = np.abs(a - b).max() / max(1.0, np.abs(b).max())
+            assert err <= 1e-12, f"{name}: C and Python differ by {err:.2e} (relative)"
+
+
+def test_compiled_function_checks_its_argument_count(paper_cfg):
+    model = UAMModel(paper_cfg.uam, "paper")
+    if model._fn.backend != "c":
+        pytest.skip("no working C compiler")
+    with pytest.raises(TypeError, match="expected 1 argument groups, got 2"):
+        model._fn["uav_terms"]([0.0], [0.0])
+
+
+def test_unknown_backend_names_the_variable(monkeypatch):
+    monkeypatch.setenv("AEROMANIP_CODEGEN", "fortran")
+    with pytest.raises(ValueError, match="AEROMANIP_CODEGEN: expected one of c, python, auto"):
+        codegen.default_backend()
+
+
+def test_missing_compiler_falls_back_to_python_or_names_the_fix(monkeypatch):
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    monkeypatch.setenv("AEROMANIP_CODEGEN", "auto")
+    with pytest.warns(RuntimeWarning, match="fall back to plain Python"):
+        assert codegen.default_backend() == "python"
+    monkeypatch.setenv("AEROMANIP_CODEGEN", "c")
+    with pytest.raises(ValueError, match="install gcc"):
+        codegen.default_backend()
