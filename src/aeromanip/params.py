@@ -608,8 +608,9 @@ class ControllerParams:
 @dataclass(frozen=True)
 class SimParams:
     """Simulation settings: physics step, s; plant mode ("rotors" or "wrench"); sensor noise std devs;
-    ``integrator``: the plant's MuJoCo integrator, "RK4" (default) or "implicitfast" (first order, ~3x faster;
-    for large sweeps where speed matters more than integration accuracy)."""
+    ``integrator``: the plant's MuJoCo integrator of closed-loop runs, "implicitfast" (default; semi-implicit
+    Euler, ~3.5x faster per step) or "RK4" (4th order; the plant's accuracy reference). See docs/plant.md
+    for what the choice changes in closed loop."""
 
     physics_dt: float = 0.001
     mode: str = "rotors"
@@ -619,7 +620,7 @@ class SimParams:
     noise_omega: float = 0.0
     noise_q: float = 0.0
     noise_dq: float = 0.0
-    integrator: str = "RK4"
+    integrator: str = "implicitfast"
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> SimParams:

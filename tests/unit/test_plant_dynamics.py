@@ -101,7 +101,10 @@ def test_model_options_leave_only_rigid_body_physics():
     cfg = CONFIGS["other"]
     plant = Plant(cfg)
     m = plant.model
-    assert m.opt.integrator == getattr(mujoco.mjtIntegrator, f"mjINT_{INTEGRATOR.upper()}")
+    # The config's integrator (sim.integrator) unless PlantOptions names one; the MJCF default is RK4.
+    assert m.opt.integrator == getattr(mujoco.mjtIntegrator, f"mjINT_{cfg.sim.integrator.upper()}")
+    rk4 = Plant(cfg, PlantOptions(integrator="RK4")).model
+    assert rk4.opt.integrator == getattr(mujoco.mjtIntegrator, f"mjINT_{INTEGRATOR.upper()}")
     assert m.opt.timestep == cfg.sim.physics_dt
     np.testing.assert_array_equal(m.opt.gravity, [0, 0, -cfg.uam.gravity])
     for flag in ("CONTACT", "CONSTRAINT", "LIMIT", "DAMPER", "SPRING", "FRICTIONLOSS"):

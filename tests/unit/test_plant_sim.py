@@ -81,8 +81,9 @@ def test_state_round_trip_through_mujoco():
 
 def test_wrench_mode_free_fall_and_exact_thrust():
     """Wrench mode, level, arm at rest: f_z = m_total (g + a) gives ζ̈ = (0, 0, a) exactly
-    (Newton's law for the whole UAM; tolerance 1e-12 m/s²) and z(t) = a t²/2 (1e-9 m after 1 s)."""
-    plant = Plant(CFG, mode="wrench")
+    (Newton's law for the whole UAM; tolerance 1e-12 m/s²) and z(t) = a t²/2 (1e-9 m after 1 s: RK4 is
+    exact for constant acceleration; semi-implicit Euler is off by a h t / 2 = 3.5e-4 m)."""
+    plant = Plant(CFG, PlantOptions(integrator="RK4"), mode="wrench")
     plant.reset(State.hover(3))
     a = 0.7
     u = Inputs(M_TOT * (G + a), np.zeros(3), np.zeros(3))
@@ -166,8 +167,8 @@ def test_noise_statistics_and_repeatable_measure():
 def test_constant_wind_accelerates_the_uam():
     """Wrench mode hover with a constant 1.6 N wind along x for 0.1 s: the horizontal momentum of the whole
     UAM grows as F t, so the CoM velocity is 1.6 t / m_total (Newton; the body origin itself moves
-    differently since the arm swings). Tolerance 1e-12 m/s."""
-    plant = Plant(CFG, PlantOptions(wind=WindOptions(mean=[1.6, 0, 0])), mode="wrench")
+    differently since the arm swings). Tolerance 1e-12 m/s (RK4; measured 3e-4 m/s off under implicitfast)."""
+    plant = Plant(CFG, PlantOptions(wind=WindOptions(mean=[1.6, 0, 0]), integrator="RK4"), mode="wrench")
     plant.reset(State.hover(3))
     plant.step(hover_inputs(), 0.1)
     mujoco.mj_subtreeVel(plant.model, plant.data)

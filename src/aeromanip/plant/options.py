@@ -116,19 +116,19 @@ class PlantOptions:
     initial_thrust : rotor state after :meth:`Plant.reset` when no thrusts are given: ``"hover"``
         (actual and commanded thrust = allocation of f_z = m_total g, tau = 0, so a UAM reset at rest
         starts trimmed) or ``"zero"``.
-    integrator : MuJoCo integrator, ``"RK4"`` (default, 4th order) or ``"implicitfast"`` (1st order,
-        about 2.5x faster); the motor lag is the exact discretisation under both.
+    integrator : MuJoCo integrator, ``"RK4"`` (4th order) or ``"implicitfast"`` (1st order, about 3.5x
+        faster); None (default): ``cfg.sim.integrator``. The motor lag is the exact discretisation under both.
     """
 
     wind: WindOptions | None = None
     payload: PayloadOptions | None = None
     rotor_failures: tuple[RotorFailure, ...] = ()
     initial_thrust: str = "hover"
-    integrator: str = "RK4"
+    integrator: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "rotor_failures", tuple(self.rotor_failures))
         if self.initial_thrust not in ("hover", "zero"):
             raise ValueError(f"initial_thrust: expected 'hover' or 'zero', got {self.initial_thrust!r}")
-        if self.integrator not in ("RK4", "implicitfast"):
+        if self.integrator not in (None, "RK4", "implicitfast"):
             raise ValueError(f"integrator: expected 'RK4' or 'implicitfast', got {self.integrator!r}")

@@ -65,7 +65,8 @@ class _EventQueue:
 
 
 class Plant:
-    """Simulated UAM (MuJoCo, RK4 by default, step ``cfg.sim.physics_dt``).
+    """Simulated UAM (MuJoCo, ``cfg.sim.integrator`` unless ``options`` says otherwise, step
+    ``cfg.sim.physics_dt``).
 
     Parameters
     ----------
@@ -87,7 +88,8 @@ class Plant:
         self.dt = cfg.sim.physics_dt
         uam = cfg.uam
         self.n_joints = uam.n_joints
-        self.xml = build_mjcf(uam, self.dt, self.mode, self.options.integrator)
+        self.integrator = self.options.integrator or cfg.sim.integrator
+        self.xml = build_mjcf(uam, self.dt, self.mode, self.integrator)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         self._scratch = mujoco.MjData(self.model)  # for forward_dynamics and mj_setConst

@@ -269,8 +269,8 @@ class Disturbances:
             raise ConfigError(path, f"valid disturbances ({exc})", show_got=False) from None
         return cls(wind=wind, payload=payload, rotor_failures=tuple(failures))
 
-    def plant_options(self, integrator: str = "RK4") -> PlantOptions:
-        """The plant options of these disturbances."""
+    def plant_options(self, integrator: str | None = None) -> PlantOptions:
+        """The plant options of these disturbances (``integrator`` None: the config's)."""
         return PlantOptions(
             wind=self.wind, payload=self.payload, rotor_failures=self.rotor_failures, integrator=integrator
         )
