@@ -8,9 +8,11 @@ Prints JSON:
   outer_loop_us            {median, p99}: the whole outer loop (preview, LMPC, reaction terms, reference)
   control_step_us          {median, p99}: one whole cascade call of geometric
   real_time_factor         {RK4, implicitfast}: simulated / wall time of the full paper-s1 (40 s) with
-                           geometric, plant integrator RK4 (the default) and implicitfast
+                           geometric, plant integrator RK4 and implicitfast: the median of ``--repeats``
+                           runs, each on a cascade warmed by a 1 s run (``runs``: every run's figure)
+  default_integrator       the paper config's ``sim.integrator``; its figure is the one held to the target
   targets                  lmpc median <= 100 us; real-time factor >= 100
-Usage: python benchmarks/bench_loop.py [--duration 40]
+Usage: python benchmarks/bench_loop.py [--duration 40] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ class _Timed:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=40.0)
+    ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     cfg = load_config("paper")
     cascade = make_controller("geometric", cfg)
@@ -68,13 +71,15 @@ def main() -> None:
     for integrator in ("RK4", "implicitfast"):
         c = load_config("paper", overrides={"sim": {"integrator": integrator}})
         casc = make_controller("geometric", c)
-        r = run("paper-s1", casc, c, duration=args.duration)
+        run("paper-s1", casc, c, duration=1.0)  # first calls outside the measurement
+        runs = [run("paper-s1", casc, c, duration=args.duration) for _ in range(args.repeats)]
         rtf[integrator] = {
-            "real_time_factor": r.meta.real_time_factor,
-            "wall_s": r.meta.wall_time_s,
-            "status": r.meta.status,
+            "real_time_factor": float(np.median([r.meta.real_time_factor for r in runs])),
+            "runs": [round(r.meta.real_time_factor, 1) for r in runs],
+            "status": sorted({r.meta.status for r in runs}),
         }
     out["real_time_factor"] = rtf
+    out["default_integrator"] = cfg.sim.integrator
     out["duration_s"] = args.duration
     out["targets"] = {"lmpc_median_us": 100.0, "real_time_factor": 100.0}
     out["machine"] = platform.processor() or platform.machine()
