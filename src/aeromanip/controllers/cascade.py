@@ -161,6 +161,8 @@ class Cascade:
     ):
         self.outer, self.attitude, self.arm = outer, attitude, arm
         self.model = model
+        if hasattr(model, "load"):  # generate and compile now: the first control step must not
+            model.load()
         self.cfg = cfg
         self.name = name
         self.rates = rates = loop_rates(cfg)

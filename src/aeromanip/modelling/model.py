@@ -95,6 +95,14 @@ class UAMModel:
         self.uav_M_c, self.uav_M_s = Uc, Us
         self._e3 = np.array([0.0, 0.0, 1.0])
 
+    def load(self) -> None:
+        """Load (derive and compile on a cache miss) every generated function now, not on first use.
+
+        A closed loop calls this before its clock starts, so no control step pays for code generation.
+        """
+        for name in self._fn:
+            self._fn[name]
+
     def _spec(self, name: str) -> codegen.FunctionSpec:
         if self._derivation is None:  # the recursion runs once, on the first cache miss
             self._derivation = derivation.Derivation(self.uam, self.coupling)
