@@ -28,6 +28,7 @@ _SOURCES = (
     "aeromanip.controllers.arm",
     "aeromanip.sets.invariant",
     "aeromanip.sets.disturbance",
+    "aeromanip.modelling.lpv",
 )
 
 
@@ -44,13 +45,15 @@ def _fingerprint() -> str:
 
 def design_key(kind: str, cfg: Any, model: Any, **flags: bool) -> dict[str, Any]:
     """The cache key of a tube design: what it is, its flags, the controller configuration, the UAM
-    structure and the coupling mode of the model it was designed on."""
+    structure, the coupling mode and the derivation and code-generation backend of the model it was
+    designed on."""
     return {
         "kind": kind,
         **flags,
         "cfg": cfg.raw.get("controller", {}),
         "uam": model.uam.structure_hash(),
         "coupling": model.coupling,
+        "model": getattr(model, "cache_key", None),
     }
 
 

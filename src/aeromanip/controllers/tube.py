@@ -30,6 +30,7 @@ import numpy as np
 import scipy.linalg
 
 from aeromanip.controllers.qp import DenseQP
+from aeromanip.controllers.tube_kernel import TubeKernel
 from aeromanip.sets import EntryMap, HPolytope, SetError, disturbance_box, maximal_rpi, tighten_box
 
 __all__ = ["TubeDesign", "TubeStep", "TubeLPVMPC", "design_tube", "lqr_gain", "TubeDesignError"]
@@ -362,19 +363,14 @@ class TubeLPVMPC:
         Ff, ff = design.X_f.F, design.X_f.f
         self._Ff, self._ff = Ff, ff
         N = self.N
-        self._Qbar = np.kron(np.eye(N), Q)
-        self._Qbar[-n:, -n:] = design.P
-        self._Rbar = np.kron(np.eye(N), R)
         # State rows x̃(1..N-1) (box) and terminal rows; inputs are DAQP simple bounds.
         self._n_state_rows = (N - 1) * n
         self._n_term = Ff.shape[0] if terminal else 0
         mrows = self._n_state_rows + self._n_term
-        self._Phi = np.zeros((N * n, n))
-        self._Gam = np.zeros((N * n, N * m))
+        self.kernel = TubeKernel(N, n, m, self.K, Q, design.P, R)
         self._A = np.zeros((mrows, N * m))
-        H0 = self._Gam.T @ self._Qbar @ self._Gam + self._Rbar
         self.qp = DenseQP(
-            2 * H0,
+            2 * np.kron(np.eye(N), R),  # H at Γ = 0; every step writes its own
             np.zeros(N * m),
             self._A,
             np.zeros(mrows),
@@ -383,45 +379,26 @@ class TubeLPVMPC:
             ub=np.zeros(N * m),
             settings={"primal_tol": 1e-10},
         )
-        self._steps = np.arange(1, N + 1)[:, None]  # W(i) = (i+1)·w̄(i), i = 0..N-1, affects x̃(i+1)
-        self._W_env = self._steps * design.w1 + design.w_offset
-        self._design_w_offset = design.w_offset
-        self._G = np.zeros((N + 1, n, N * n))
+        self.kernel.bind_qp(self.qp.H, self.qp.f)
+        steps = np.arange(1, N + 1)[:, None]  # W(i) = (i+1)·w̄(i), i = 0..N-1, affects x̃(i+1)
+        self._W_env = steps * design.w1 + design.w_offset
         self._w_zero = np.zeros_like(self._W_env)
         em = design.emap
-        # w̄ = Σ_j Δθ̄_j |s_j| |z_j| scattered to row r_j, z = (x, u)[xu_index]: one matmul per step.
-        self._w_gain = np.zeros((em.n_params, n))
-        self._w_gain[np.arange(em.n_params), em.row] = design.rate_bound * np.abs(em.scale)
-        self._xu_index = em.xu_index
-        self._ceiling = np.concatenate([design.x_env, design.u_env])
-        self._floor = 0.05 * self._ceiling
+        # w̄ = Σ_j Δθ̄_j |s_j| |z_j| scattered to row r_j, z = (x, u)[xu_index]: one matmul per step,
+        # z within [5 %, 100 %] of the envelope.
+        w_gain = np.zeros((em.n_params, n))
+        w_gain[np.arange(em.n_params), em.row] = design.rate_bound * np.abs(em.scale)
+        ceiling = np.concatenate([design.x_env, design.u_env])
+        self.kernel.set_disturbance(w_gain, em.xu_index, 0.05 * ceiling, ceiling, design.w_offset)
         # Per-step constants and work buffers (the hot path allocates only what it hands out).
-        self._eye = np.eye(n)
-        self._rows = [slice(i * n, (i + 1) * n) for i in range(N)]
-        self._cols = [slice(i * m, (i + 1) * m) for i in range(N)]
-        self._AK = np.zeros((N, n, n))
-        # The diagonal of block i of R(i+1) in G (where W(i) goes): G[i+1, r, i n + r], a strided view.
-        Nn = N * n
-        self._G_diag = np.lib.stride_tricks.as_strided(
-            self._G[1:], shape=(N, n), strides=((n * Nn + n) * 8, (Nn + 1) * 8), writeable=True
-        )
-        self._KG = np.zeros((N, m, Nn))
-        self._absG = np.zeros_like(self._G)
-        self._free = np.zeros(Nn)
         self._x_lim = 0.9 * self.x_max
         self._xm_max = np.tile(self.x_max, N - 1)
         self._xm = np.zeros(self._n_state_rows)
         self._xm_neg = np.zeros(self._n_state_rows)
         self._ff_floor = 0.1 * ff
-        self._xr = np.zeros(Nn)
-        self._GQ = np.zeros((N * m, Nn))
-        self._GQ2 = np.zeros((N * m, Nn))
         self._zero_u_margin = np.zeros((N, m))
         self._zero_x_margin = np.zeros((N, n))
         self._absKT = np.abs(self.K).T  # a transposed view, as ``np.abs(K).T`` was in the expressions
-        self._xu = np.zeros((N, n + m))
-        self._hull_u = np.zeros((N, m))
-        self._W = np.zeros((N, n))
         self._used = np.zeros((N, n + m))
         self._used_u = np.zeros((N, m))
         # The DAQP buffers are written in place: the constraint matrix is the QP's own.
@@ -463,26 +440,14 @@ class TubeLPVMPC:
         """
         N, n, m = self.N, self.n, self.m
         t0 = time.perf_counter()
-        Phi, Gam = self._Phi, self._Gam
-        rows, cols = self._rows, self._cols
-        # Prediction matrices of x̃(1..N) = Φ x + Γ U (eq. 31 stacked). Γ's blocks above the diagonal stay
-        # zero (set at construction, never written).
-        np.matmul(A_seq[0], self._eye, out=Phi[rows[0]])
-        Gam[rows[0], cols[0]] = B_seq[0]
-        for i in range(1, N):
-            r, rp = rows[i], rows[i - 1]
-            np.matmul(A_seq[i], Gam[rp, : i * m], out=Gam[r, : i * m])
-            Gam[r, cols[i]] = B_seq[i]
-            np.matmul(A_seq[i], Phi[rp], out=Phi[r])
-        # Tube (35) and tightening (36).
-        K = self.K
+        # Prediction matrices of x̃(1..N) = Φ x + Γ U (eq. 31 stacked), the tube (35) of A_K(i) = A(i) + B(i) K
+        # under the boxes W(i|k), and the margins (36): ũ(i) ∈ U ⊖ K R(i), i = 0..N-1; x̃(i) ∈ X ⊖ R(i),
+        # i = 1..N (the kernel's hull rows 1..N).
         W, xu_bound = self._disturbance_bounds()
-        G = self._reachable_tube(A_seq, B_seq, W)
-        # Input margins for ũ(i) ∈ U ⊖ K R(i), i = 0..N-1, and state margins for i = 1..N.
-        KG = np.matmul(K, G[:N], out=self._KG)
-        u_margin = np.abs(KG, out=KG).sum(axis=-1)  # (N, m)
-        hull = np.abs(G, out=self._absG).sum(axis=-1)  # (N+1, n) half-widths of R(i)
-        x_margin = hull[1:]  # (N, n)
+        kern = self.kernel
+        kern.predict(A_seq, B_seq, W)
+        Gam, G, hull = kern.Gam, kern.G, kern.hull
+        u_margin, x_margin = kern.u_margin, hull[1:]
         # A tube wider than the constraints empties the tightened sets: no robust solution exists for the
         # assumed bounds. The step then solves the nominal problem (no tightening) and says so
         # (status "tube_clamped"), rather than alternating between fallbacks.
@@ -494,7 +459,9 @@ class TubeLPVMPC:
         n_lb = qp.lb.shape[0]
         np.add(u_lo, u_margin, out=self._lb2)
         np.subtract(u_hi, u_margin, out=self._ub2)
-        free = np.matmul(Phi, x, out=self._free)
+        # H = 2 (Γᵀ Q̄ Γ + R̄), f = 2 Γᵀ Q̄ (Φ x − r) into the solver's buffers, and the free response Φ x.
+        kern.qp_data(x, x_ref)
+        free = kern.free
         nsr = self._n_state_rows
         A = self._A
         A[:nsr] = Gam[:nsr]
@@ -516,15 +483,6 @@ class TubeLPVMPC:
         k = n_lb + nsr
         empty = bool((qp.lower[:k] > qp.upper[:k]).any())
         self.clamped_steps += clamped
-        # H = 2 (Γᵀ Q̄ Γ + R̄), f = 2 Γᵀ Q̄ (Φ x − r), written into the solver's buffers.
-        GQ = np.matmul(Gam.T, self._Qbar, out=self._GQ)
-        H = np.matmul(GQ, Gam, out=qp.H)
-        H += self._Rbar
-        H *= 2.0
-        xr = self._xr
-        xr.reshape(N, n)[:] = x_ref
-        np.subtract(free, xr, out=xr)
-        np.matmul(np.multiply(2.0, GQ, out=self._GQ2), xr, out=qp.f)
         qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
         res = qp.solve() if not empty else None
         status = "tube_clamped" if clamped else "ok"
@@ -558,7 +516,7 @@ class TubeLPVMPC:
             np.abs(U, out=used_u)
             used_u += np.matmul(hull[:N], self._absKT, out=self._used_u)
             self.w_assumption_exceeded += bool((used > xu_bound + 1e-9).any())
-        self._prev_x, self._prev_u, self._prev_hull = Xn, U, hull
+        self._prev_x, self._prev_u, self._prev_hull = Xn, U, hull.copy()  # the kernel reuses hull
         return TubeStep(
             u=u,
             status=status,
@@ -571,23 +529,6 @@ class TubeLPVMPC:
             tightened_empty=empty,
             clamped=clamped,
         )
-
-    def _reachable_tube(self, A_seq: np.ndarray, B_seq: np.ndarray, W: np.ndarray) -> np.ndarray:
-        """:func:`~aeromanip.sets.reachable_tube` of A_K(i) = A(i) + B(i) K and the boxes W, into ``self._G``.
-
-        The same products in the same order as that function's box case (so the same numbers), with its
-        index arrays and checks done once at construction.
-        """
-        AK = np.matmul(B_seq, self.K, out=self._AK)
-        np.add(A_seq, AK, out=AK)
-        G, n = self._G, self.n
-        # Only the W(i) diagonals and the propagated blocks G[i+1, :, :i n] are ever written: the rest of G
-        # keeps the zeros it was created with (reachable_tube refills it with zeros first).
-        self._G_diag[:] = W
-        for i in range(1, self.N):
-            a = i * n
-            np.matmul(AK[i], G[i, :, :a], out=G[i + 1, :, :a])
-        return G
 
     def _disturbance_bounds(self) -> tuple[np.ndarray, np.ndarray | None]:
         """W(i|k), i = 0..N-1, as (N, n) half-widths, and the |x|, |u| bounds it assumed.
@@ -602,24 +543,12 @@ class TubeLPVMPC:
             return self._w_zero, None
         if self._prev_x is None or self._prev_hull is None:
             return self._W_env, None
-        N, n = self.N, self.n
-        # The previous plan shifted by one step: x̃(1..N|k-1) and its tube; ũ(1..N-1|k-1), the last repeated.
-        hull = self._prev_hull[1:]  # (N, n), C-contiguous rows (as a gather of rows 1..N would be)
-        xu = self._xu
-        xb, ub = xu[:, :n], xu[:, n:]
-        np.abs(self._prev_x[1:], out=xb)
-        xb += hull
-        prev_u = self._prev_u
-        np.abs(prev_u[1:], out=ub[: N - 1])
-        np.abs(prev_u[N - 1], out=ub[N - 1])
-        ub += np.matmul(hull, self._absKT, out=self._hull_u)
-        # Capped by the envelope: the tube feeds the next step's bound, which without a cap grows
-        # geometrically (measured: 1e125 after 6 s on the arm). np.clip's values (max, then min).
-        np.minimum(np.maximum(xu, self._floor, out=xu), self._ceiling, out=xu)
-        # xu[:, index] as it is (advanced indexing hands back a transposed layout; np.take's C-ordered copy
-        # would take another BLAS path through the product and change the last bits).
-        W = np.multiply(self._steps, xu[:, self._xu_index] @ self._w_gain, out=self._W)
-        W += self._design_w_offset
+        # The previous plan shifted by one step: x̃(1..N|k-1) and its tube; ũ(1..N-1|k-1), the last repeated,
+        # capped by the envelope: the tube feeds the next step's bound, which without a cap grows
+        # geometrically (measured: 1e125 after 6 s on the arm).
+        kern = self.kernel
+        kern.disturbance(self._prev_x, self._prev_hull, self._prev_u)
+        W, xu = kern.W, kern.xu
         return W, xu
 
     def _fallback(self, x, x_ref, A_seq, B_seq, u_lo, u_hi):

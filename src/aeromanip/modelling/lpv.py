@@ -13,13 +13,14 @@ in their parameters, each parameter scaling a single matrix entry:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from aeromanip.modelling.model import ArmTerms, ReactionTerms
 
-__all__ = ["AttitudeLPV", "AttitudeParts", "ArmLPV", "attitude_lpv", "attitude_parts", "arm_lpv"]
+__all__ = ["AttitudeLPV", "AttitudeParts", "ArmLPV", "attitude_lpv", "attitude_parts", "arm_lpv", "inverse"]
 
 
 @dataclass(frozen=True)
@@ -61,11 +62,36 @@ class AttitudeParts:
         return self.Pc * np.array([q, r, p]) + self.Ps * np.array([p, q, r]) + self.Pl
 
 
+def inverse(M: np.ndarray) -> np.ndarray:
+    """M⁻¹ of a small non-singular matrix: the adjugate formula for 3 x 3 (on Python floats, ~2 µs), else
+    ``np.linalg.inv`` (whose ~10 µs are LAPACK dispatch at this size). Agrees with LAPACK to round-off.
+
+    Raises
+    ------
+    np.linalg.LinAlgError : M is singular (as ``np.linalg.inv``).
+    """
+    if M.shape != (3, 3):
+        return np.linalg.inv(M)
+    (a, b, c), (d, e, f), (g, h, i) = M.tolist()
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g  # cofactors of the first row
+    det = a * A + b * B + c * C
+    if det == 0.0 or not math.isfinite(det):
+        raise np.linalg.LinAlgError("Singular matrix")
+    r = 1.0 / det
+    return np.array(
+        [
+            [A * r, (c * h - b * i) * r, (b * f - c * e) * r],
+            [B * r, (a * i - c * g) * r, (c * d - a * f) * r],
+            [C * r, (b * g - a * h) * r, (a * e - b * d) * r],
+        ]
+    )
+
+
 def attitude_parts(
     r: ReactionTerms, inertia: np.ndarray, uav_M_c: np.ndarray, uav_M_s: np.ndarray
 ) -> AttitudeParts:
     """The factors of eq. (25) from the reaction terms ``r`` and the UAV's own terms of (5b)."""
-    P2 = np.linalg.inv(np.diag(inertia) - r.M_d)
+    P2 = inverse(np.diag(inertia) - r.M_d)
     return AttitudeParts(P2=P2, Pc=P2 @ (uav_M_c + r.M_c), Ps=P2 @ (uav_M_s + r.M_s), Pl=P2 @ r.M_l)
 
 
@@ -100,7 +126,7 @@ def arm_lpv(a: ArmTerms, dt: float, scheme: str = "euler") -> ArmLPV:
     if scheme not in ("euler", "symplectic"):
         raise ValueError(f"scheme: expected 'euler' or 'symplectic', got {scheme!r}")
     n = a.M.shape[0]
-    Minv = np.linalg.inv(a.M)
+    Minv = inverse(a.M)
     P1, P2, P3 = -Minv @ a.C, -Minv @ a.Q, Minv
     I = np.eye(n)
     # The blocks written into preallocated arrays (np.block / np.vstack cost ~10 µs of Python per call).

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aeromanip import native
 from aeromanip.modelling import codegen, derivation, newton_euler
 from aeromanip.params import UAMParams
 from aeromanip.rotations import euler_to_matrix
@@ -94,6 +95,11 @@ class UAMModel:
         Uc, Us = self._unpack(self._fn["uav_terms"]([0.0]), (3, 3), (3, 3))
         self.uav_M_c, self.uav_M_s = Uc, Us
         self._e3 = np.array([0.0, 0.0, 1.0])
+
+    @property
+    def cache_key(self) -> str:
+        """What this model's numbers depend on: arm structure, coupling, derivation source, backend."""
+        return f"{self._key}_{self._fn.backend}"
 
     def load(self) -> None:
         """Load (derive and compile on a cache miss) every generated function now, not on first use.
@@ -204,4 +210,4 @@ class UAMModel:
         return euler_to_matrix(s.euler) @ F / self.uam.m_uav - self.uam.gravity * self._e3
 
 
-_FINGERPRINT = codegen.source_fingerprint(newton_euler, derivation, sys.modules[codegen.__name__])
+_FINGERPRINT = codegen.source_fingerprint(newton_euler, derivation, sys.modules[codegen.__name__], native)

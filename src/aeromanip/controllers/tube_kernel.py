@@ -1,0 +1,402 @@
+"""The per-step arithmetic of the tube LPV-MPC: prediction matrices, reachable tube, margins, QP data.
+
+:class:`~aeromanip.controllers.tube.TubeLPVMPC` does, every step, a few dozen products of matrices of a
+few rows (attitude: N = 4, n = m = 3; arm: N = 5, n = 6, m = 3). In NumPy each product costs its ~1 µs
+of dispatch, not its arithmetic, and inside the closed loop (cold caches) two to three times that. This
+module does the same arithmetic in one C function per stage (compiled on first use, see
+:mod:`aeromanip.native`), with the NumPy implementation kept as the reference and as the fallback
+without a compiler (``AEROMANIP_NATIVE=0``). The two agree to round-off (tests/unit/test_tube_kernel.py);
+they sum in different orders, so not bit for bit.
+
+The quantities, for x̃(i+1) = A(i) x̃(i) + B(i) ũ(i), i = 0..N-1, and the ancillary gain K:
+
+* prediction (eq. 31 stacked): x̃(1..N) = Φ x + Γ U, U = ũ(0..N-1);
+* tube (35): R(0) = {0}, R(i+1) = A_K(i) R(i) ⊕ W(i), A_K(i) = A(i) + B(i) K, boxes W(i) given by their
+  half-widths; R(i) as zonotope generators G(i) (n × N n);
+* margins (36): ``hull(i)`` = half-widths of the interval hull of R(i), i = 0..N; ``u_margin(i)`` = the
+  support of K R(i) along each input axis, i = 0..N-1;
+* QP data (38), condensed: H = 2 (Γᵀ Q̄ Γ + R̄), f = 2 Γᵀ Q̄ (Φ x − r), Q̄ = blkdiag(Q, .., Q, P),
+  R̄ = blkdiag(R, .., R), and the free response Φ x.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from aeromanip import native
+
+__all__ = ["TubeKernel"]
+
+_C_SOURCE = r"""
+/* The per-step arithmetic of aeromanip's tube LPV-MPC (aeromanip/controllers/tube_kernel.py).
+   Every array is row-major double. N: horizon, n: states, m: inputs. */
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* A (N,n,n), B (N,n,m), K (m,n), W (N,n) -> Phi (N n, n), Gam (N n, N m), AK (N,n,n),
+   G (N+1, n, N n), u_margin (N, m), hull (N+1, n). Gam's blocks above the diagonal are not written. */
+void tube_predict(int N, int n, int m, const double *A, const double *B, const double *K,
+                  const double *W, double *Phi, double *Gam, double *AK, double *G,
+                  double *u_margin, double *hull)
+{
+    const int Nn = N * n, Nm = N * m;
+    for (int r = 0; r < n * n; r++) Phi[r] = A[r];
+    for (int i = 1; i < N; i++) {
+        const double *Ai = A + i * n * n, *Pp = Phi + (i - 1) * n * n;
+        double *Pi = Phi + i * n * n;
+        for (int r = 0; r < n; r++)
+            for (int c = 0; c < n; c++) {
+                double s = 0.0;
+                for (int k = 0; k < n; k++) s += Ai[r * n + k] * Pp[k * n + c];
+                Pi[r * n + c] = s;
+            }
+    }
+    for (int i = 0; i < N; i++) {
+        const double *Ai = A + i * n * n, *Bi = B + i * n * m;
+        double *Gi = Gam + i * n * Nm;
+        if (i > 0) {
+            const double *Gp = Gam + (i - 1) * n * Nm;
+            for (int r = 0; r < n; r++)
+                for (int c = 0; c < i * m; c++) {
+                    double s = 0.0;
+                    for (int k = 0; k < n; k++) s += Ai[r * n + k] * Gp[k * Nm + c];
+                    Gi[r * Nm + c] = s;
+                }
+        }
+        for (int r = 0; r < n; r++)
+            for (int c = 0; c < m; c++) Gi[r * Nm + i * m + c] = Bi[r * m + c];
+        double *AKi = AK + i * n * n;
+        for (int r = 0; r < n; r++)
+            for (int c = 0; c < n; c++) {
+                double s = Ai[r * n + c];
+                for (int j = 0; j < m; j++) s += Bi[r * m + j] * K[j * n + c];
+                AKi[r * n + c] = s;
+            }
+    }
+    memset(G, 0, sizeof(double) * (size_t)((N + 1) * n * Nn));
+    for (int i = 0; i < N; i++) {
+        const double *Gc = G + i * n * Nn, *AKi = AK + i * n * n;
+        double *Gn = G + (i + 1) * n * Nn;
+        const int a = i * n;
+        if (i > 0)
+            for (int r = 0; r < n; r++)
+                for (int c = 0; c < a; c++) {
+                    double s = 0.0;
+                    for (int k = 0; k < n; k++) s += AKi[r * n + k] * Gc[k * Nn + c];
+                    Gn[r * Nn + c] = s;
+                }
+        for (int r = 0; r < n; r++) Gn[r * Nn + a + r] = W[i * n + r];
+    }
+    for (int i = 0; i <= N; i++) {
+        const double *Gi = G + i * n * Nn;
+        const int cols = i * n; /* R(i) has i n generators; the rest of G(i) is zero */
+        for (int r = 0; r < n; r++) {
+            double s = 0.0;
+            for (int c = 0; c < cols; c++) s += fabs(Gi[r * Nn + c]);
+            hull[i * n + r] = s;
+        }
+        if (i == N) break;
+        for (int j = 0; j < m; j++) {
+            double s = 0.0;
+            for (int c = 0; c < cols; c++) {
+                double kg = 0.0;
+                for (int k = 0; k < n; k++) kg += K[j * n + k] * Gi[k * Nn + c];
+                s += fabs(kg);
+            }
+            u_margin[i * m + j] = s;
+        }
+    }
+}
+
+/* W(i|k), i = 0..N-1 (tube.py, TubeLPVMPC._disturbance_bounds): the bound z of |x|, |u| along the
+   previous plan shifted by one step (x: |x~(i+1|k-1)| + hull(i+1); u: |u~(i+1|k-1)| (the last repeated)
+   + |K| hull(i+1)), clipped to [lo, hi]; then W(i) = (i+1) (z[idx] w_gain) + w_offset.
+   prev_x, prev_hull (N+1, n); prev_u (N, m); absK (m, n) = |K|; lo, hi (n+m); idx (np_) indices into z;
+   w_gain (np_, n); w_offset (n) -> z (N, n+m), W (N, n). */
+void tube_disturbance(int N, int n, int m, int np_, const double *prev_x, const double *prev_hull,
+                      const double *prev_u, const double *absK, const double *lo, const double *hi,
+                      const int64_t *idx, const double *w_gain, const double *w_offset, double *z,
+                      double *W)
+{
+    const int nm = n + m;
+    for (int i = 0; i < N; i++) {
+        const double *h = prev_hull + (i + 1) * n, *x = prev_x + (i + 1) * n;
+        const double *u = prev_u + (i + 1 < N ? i + 1 : N - 1) * m;
+        double *zi = z + i * nm, *Wi = W + i * n;
+        for (int r = 0; r < n; r++) zi[r] = fabs(x[r]) + h[r];
+        for (int j = 0; j < m; j++) {
+            double s = 0.0;
+            for (int r = 0; r < n; r++) s += h[r] * absK[j * n + r];
+            zi[n + j] = fabs(u[j]) + s;
+        }
+        for (int c = 0; c < nm; c++) {
+            double v = zi[c] > lo[c] ? zi[c] : lo[c];
+            zi[c] = v < hi[c] ? v : hi[c];
+        }
+        for (int r = 0; r < n; r++) Wi[r] = 0.0;
+        for (int p = 0; p < np_; p++) {
+            const double zp = zi[idx[p]];
+            for (int r = 0; r < n; r++) Wi[r] += zp * w_gain[p * n + r];
+        }
+        for (int r = 0; r < n; r++) Wi[r] = (i + 1) * Wi[r] + w_offset[r];
+    }
+}
+
+/* Phi, Gam as above; Q, P (n,n); R (m,m); x, x_ref (n) -> free = Phi x (N n), H (N m, N m), f (N m).
+   QG (N n, N m) is work space. */
+void tube_qp(int N, int n, int m, const double *Phi, const double *Gam, const double *Q,
+             const double *P, const double *R, const double *x, const double *x_ref, double *freev,
+             double *QG, double *E, double *H, double *f)
+{
+    const int Nn = N * n, Nm = N * m;
+    for (int r = 0; r < Nn; r++) {
+        double s = 0.0;
+        for (int c = 0; c < n; c++) s += Phi[r * n + c] * x[c];
+        freev[r] = s;
+    }
+    for (int k = 0; k < N; k++) {
+        const double *Qk = k == N - 1 ? P : Q;
+        const int cols = (k + 1) * m;
+        for (int r = 0; r < n; r++) {
+            double e = 0.0;
+            for (int s = 0; s < n; s++) e += Qk[r * n + s] * (freev[k * n + s] - x_ref[s]);
+            E[k * n + r] = e;
+            for (int c = 0; c < cols; c++) {
+                double v = 0.0;
+                for (int s = 0; s < n; s++) v += Qk[r * n + s] * Gam[(k * n + s) * Nm + c];
+                QG[(k * n + r) * Nm + c] = v;
+            }
+        }
+    }
+    for (int a = 0; a < Nm; a++) {
+        const int ba = a / m;
+        double fa = 0.0;
+        for (int row = ba * n; row < Nn; row++) fa += Gam[row * Nm + a] * E[row];
+        f[a] = 2.0 * fa;
+        for (int b = a; b < Nm; b++) {
+            const int bb = b / m, first = (ba > bb ? ba : bb) * n;
+            double s = 0.0;
+            for (int row = first; row < Nn; row++) s += Gam[row * Nm + a] * QG[row * Nm + b];
+            if (ba == bb) s += R[(a % m) * m + (b % m)];
+            H[a * Nm + b] = H[b * Nm + a] = 2.0 * s;
+        }
+    }
+}
+"""
+
+_P = ctypes.c_void_p
+_I = ctypes.c_int
+
+
+def _library() -> ctypes.CDLL:
+    lib = native.library_for(_C_SOURCE, "tube_kernel")
+    lib.tube_predict.argtypes = (_I, _I, _I) + (_P,) * 10
+    lib.tube_predict.restype = None
+    lib.tube_qp.argtypes = (_I, _I, _I) + (_P,) * 12
+    lib.tube_qp.restype = None
+    lib.tube_disturbance.argtypes = (_I, _I, _I, _I) + (_P,) * 11
+    lib.tube_disturbance.restype = None
+    return lib
+
+
+class TubeKernel:
+    """Buffers and arithmetic of one tube LPV-MPC's step (see the module docstring).
+
+    Parameters
+    ----------
+    N, n, m : horizon, states, inputs.
+    K : (m, n) ancillary gain.  Q, P : (n, n) stage and terminal weights.  R : (m, m) input weight.
+    compiled : use the C implementation (default: when :func:`aeromanip.native.native_enabled`).
+
+    Attributes (written by :meth:`predict` and :meth:`qp_data`; read them, do not keep them)
+    ----------
+    A, B, W : (N, n, n), (N, n, m), (N, n) inputs of :meth:`predict` (pass these arrays to skip a copy).
+    Phi (N n, n), Gam (N n, N m), G (N+1, n, N n), u_margin (N, m), hull (N+1, n), free (N n,).
+    """
+
+    def __init__(
+        self,
+        N: int,
+        n: int,
+        m: int,
+        K: np.ndarray,
+        Q: np.ndarray,
+        P: np.ndarray,
+        R: np.ndarray,
+        *,
+        compiled: bool | None = None,
+    ):
+        self.N, self.n, self.m = N, n, m
+        self.K = np.ascontiguousarray(K, dtype=float)
+        self.Q, self.P, self.R = (np.ascontiguousarray(a, dtype=float) for a in (Q, P, R))
+        self.A, self.B, self.W = np.zeros((N, n, n)), np.zeros((N, n, m)), np.zeros((N, n))
+        self.Phi, self.Gam = np.zeros((N * n, n)), np.zeros((N * n, N * m))
+        self.G, self.AK = np.zeros((N + 1, n, N * n)), np.zeros((N, n, n))
+        self.u_margin, self.hull = np.zeros((N, m)), np.zeros((N + 1, n))
+        self.free = np.zeros(N * n)
+        self._x, self._x_ref = np.zeros(n), np.zeros(n)
+        self._QG, self._E = np.zeros((N * n, N * m)), np.zeros(N * n)
+        self.compiled = native.native_enabled() if compiled is None else compiled
+        if self.compiled:
+            lib = _library()
+            self._lib = lib  # keeps the library loaded
+            ptr = lambda a: a.ctypes.data  # noqa: E731
+            self._predict_args = (N, n, m, ptr(self.A), ptr(self.B), ptr(self.K), ptr(self.W)) + tuple(
+                ptr(a) for a in (self.Phi, self.Gam, self.AK, self.G, self.u_margin, self.hull)
+            )
+            self._predict_c = lib.tube_predict
+            self._qp_c = lib.tube_qp
+            self._disturbance_c = lib.tube_disturbance
+            self._qp_head = (N, n, m) + tuple(ptr(a) for a in (self.Phi, self.Gam, self.Q, self.P, self.R))
+            self._qp_mid = tuple(ptr(a) for a in (self._x, self._x_ref, self.free, self._QG, self._E))
+        else:
+            self._init_numpy()
+
+    # ------------------------------------------------------------------------------------------
+    def set_disturbance(
+        self,
+        w_gain: np.ndarray,
+        xu_index: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        w_offset: np.ndarray,
+    ) -> None:
+        """The map of :meth:`disturbance`: W(i) = (i+1) (z[xu_index] @ w_gain) + w_offset, z clipped to
+        [lo, hi]; w_gain (p, n), xu_index (p,) indices into z = (|x|, |u|) bounds (n + m)."""
+        N, n, m = self.N, self.n, self.m
+        self._w_gain = np.ascontiguousarray(w_gain, dtype=float)
+        self._xu_index = np.ascontiguousarray(xu_index, dtype=np.int64)
+        self._lo, self._hi = (np.ascontiguousarray(a, dtype=float) for a in (lo, hi))
+        self._w_offset = np.ascontiguousarray(w_offset, dtype=float)
+        self._absK = np.abs(self.K)
+        self._absKT = self._absK.T  # a transposed view, as the products of the reference use it
+        self._steps = np.arange(1, N + 1)[:, None]
+        self.xu = np.zeros((N, n + m))
+        self.prev_x, self.prev_hull, self.prev_u = (
+            np.zeros((N + 1, n)),
+            np.zeros((N + 1, n)),
+            np.zeros((N, m)),
+        )
+        self._hull_u = np.zeros((N, m))
+        if self.compiled:
+            ptr = lambda a: a.ctypes.data  # noqa: E731
+            arrays = (self.prev_x, self.prev_hull, self.prev_u, self._absK, self._lo, self._hi)
+            arrays += (self._xu_index, self._w_gain, self._w_offset, self.xu, self.W)
+            self._dist_args = (N, n, m, self._xu_index.shape[0]) + tuple(ptr(a) for a in arrays)
+
+    def disturbance(self, prev_x: np.ndarray, prev_hull: np.ndarray, prev_u: np.ndarray) -> None:
+        """W (into :attr:`W`) and the |x|, |u| bounds it assumed (into :attr:`xu`) from the previous
+        plan x̃(0..N|k-1) (N+1, n), its hull (N+1, n) and ũ(0..N-1|k-1) (N, m); see :meth:`set_disturbance`."""
+        np.copyto(self.prev_x, prev_x)
+        np.copyto(self.prev_hull, prev_hull)
+        np.copyto(self.prev_u, prev_u)
+        if self.compiled:
+            self._disturbance_c(*self._dist_args)
+        else:
+            self._disturbance_numpy()
+
+    def predict(self, A: np.ndarray, B: np.ndarray, W: np.ndarray) -> None:
+        """Φ, Γ, the tube generators G, ``hull`` and ``u_margin`` for the model A, B and the boxes W."""
+        if A is not self.A:
+            np.copyto(self.A, A)
+        if B is not self.B:
+            np.copyto(self.B, B)
+        if W is not self.W:
+            np.copyto(self.W, W)
+        if self.compiled:
+            self._predict_c(*self._predict_args)
+        else:
+            self._predict_numpy()
+
+    def bind_qp(self, H: np.ndarray, f: np.ndarray) -> None:
+        """Where :meth:`qp_data` writes H (N m, N m) and f (N m,): the solver's own buffers, bound once."""
+        Nm = self.N * self.m
+        for name, a, shape in (("H", H, (Nm, Nm)), ("f", f, (Nm,))):
+            if a.shape != shape or a.dtype != np.float64 or not a.flags.c_contiguous or not a.flags.writeable:
+                raise ValueError(f"{name}: expected a writable C-contiguous float64 array of shape {shape}")
+        self._H, self._f = H, f
+        self._qp_out = (H.ctypes.data, f.ctypes.data)
+
+    def qp_data(self, x: np.ndarray, x_ref: np.ndarray) -> None:
+        """``free`` = Φ x, and H, f of the condensed QP written into the arrays of :meth:`bind_qp`."""
+        self._x[:] = x
+        self._x_ref[:] = x_ref
+        if self.compiled:
+            self._qp_c(*self._qp_head, *self._qp_mid, *self._qp_out)
+        else:
+            self._qp_numpy(self._H, self._f)
+
+    # ------------------------------------------------------------------------------------------
+    # The NumPy reference implementation
+    # ------------------------------------------------------------------------------------------
+    def _init_numpy(self) -> None:
+        N, n, m = self.N, self.n, self.m
+        self._rows = [slice(i * n, (i + 1) * n) for i in range(N)]
+        self._cols = [slice(i * m, (i + 1) * m) for i in range(N)]
+        self._eye = np.eye(n)
+        Nn = N * n
+        # The diagonal of block i of R(i+1) in G (where W(i) goes): G[i+1, r, i n + r], a strided view.
+        self._G_diag = np.lib.stride_tricks.as_strided(
+            self.G[1:], shape=(N, n), strides=((n * Nn + n) * 8, (Nn + 1) * 8), writeable=True
+        )
+        self._KG, self._absG = np.zeros((N, m, Nn)), np.zeros_like(self.G)
+        self._Qbar = np.kron(np.eye(N), self.Q)
+        self._Qbar[-n:, -n:] = self.P
+        self._Rbar = np.kron(np.eye(N), self.R)
+        self._GQ, self._xr = np.zeros((N * m, Nn)), np.zeros(Nn)
+
+    def _predict_numpy(self) -> None:
+        N, n = self.N, self.n
+        A, B, Phi, Gam, rows, cols = self.A, self.B, self.Phi, self.Gam, self._rows, self._cols
+        m = self.m
+        # Γ's blocks above the diagonal stay zero (set at construction, never written).
+        np.matmul(A[0], self._eye, out=Phi[rows[0]])
+        Gam[rows[0], cols[0]] = B[0]
+        for i in range(1, N):
+            r, rp = rows[i], rows[i - 1]
+            np.matmul(A[i], Gam[rp, : i * m], out=Gam[r, : i * m])
+            Gam[r, cols[i]] = B[i]
+            np.matmul(A[i], Phi[rp], out=Phi[r])
+        AK = np.matmul(B, self.K, out=self.AK)
+        np.add(A, AK, out=AK)
+        G = self.G
+        # Only the W(i) diagonals and the propagated blocks G[i+1, :, :i n] are ever written: the rest of G
+        # keeps the zeros it was created with.
+        self._G_diag[:] = self.W
+        for i in range(1, N):
+            a = i * n
+            np.matmul(AK[i], G[i, :, :a], out=G[i + 1, :, :a])
+        KG = np.matmul(self.K, G[:N], out=self._KG)
+        np.abs(KG, out=KG).sum(axis=-1, out=self.u_margin)
+        np.abs(G, out=self._absG).sum(axis=-1, out=self.hull)
+
+    def _disturbance_numpy(self) -> None:
+        N, n = self.N, self.n
+        hull = self.prev_hull[1:]
+        xu = self.xu
+        xb, ub = xu[:, :n], xu[:, n:]
+        np.abs(self.prev_x[1:], out=xb)
+        xb += hull
+        prev_u = self.prev_u
+        np.abs(prev_u[1:], out=ub[: N - 1])
+        np.abs(prev_u[N - 1], out=ub[N - 1])
+        ub += np.matmul(hull, self._absKT, out=self._hull_u)
+        np.minimum(np.maximum(xu, self._lo, out=xu), self._hi, out=xu)  # np.clip's values
+        np.multiply(self._steps, xu[:, self._xu_index] @ self._w_gain, out=self.W)
+        self.W += self._w_offset
+
+    def _qp_numpy(self, H: np.ndarray, f: np.ndarray) -> None:
+        Gam, N, n = self.Gam, self.N, self.n
+        free = np.matmul(self.Phi, self._x, out=self.free)
+        GQ = np.matmul(Gam.T, self._Qbar, out=self._GQ)
+        np.matmul(GQ, Gam, out=H)
+        H += self._Rbar
+        H *= 2.0
+        xr = self._xr
+        xr.reshape(N, n)[:] = self._x_ref
+        np.subtract(free, xr, out=xr)
+        np.matmul(GQ, xr, out=f)
+        f *= 2.0

@@ -1,0 +1,120 @@
+"""Compiled C for the hot paths: finding a working compiler, compiling into the cache, loading.
+
+Two users: the model's generated functions (:mod:`aeromanip.modelling.codegen`) and the tube MPC's
+per-step kernel (:mod:`aeromanip.controllers.tube_kernel`). Both keep a NumPy/Python implementation that
+runs without a compiler; ``AEROMANIP_NATIVE=0`` forces it (``AEROMANIP_CODEGEN`` chooses the model's
+backend on its own).
+
+Libraries are written to ``$AEROMANIP_CACHE`` (default ``~/.cache/aeromanip``) under a temporary name and
+renamed, so concurrent processes never load half a file. Flags: ``-O2 -ffp-contract=off`` (IEEE
+arithmetic as written: no fast-math, no fused multiply-add whatever the CPU offers), ``$CC`` (default
+``cc``) as the compiler.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shlex
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+__all__ = [
+    "CFLAGS",
+    "cache_dir",
+    "compile_c",
+    "compiler_works",
+    "library_for",
+    "native_enabled",
+    "write_atomic",
+]
+
+CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+
+_compiler_ok: dict[str, bool] = {}
+
+
+def cache_dir() -> Path:
+    """Where generated and compiled files live; ``AEROMANIP_CACHE`` overrides the default."""
+    root = os.environ.get("AEROMANIP_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "aeromanip"
+
+
+def _compiler() -> list[str]:
+    return shlex.split(os.environ.get("CC", "cc"))
+
+
+def compiler_works() -> bool:
+    """Whether ``$CC`` compiles and loads a trivial shared library (checked once per process and CC)."""
+    cc = " ".join(_compiler())
+    if cc not in _compiler_ok:
+        ok = shutil.which(_compiler()[0]) is not None
+        if ok:
+            with tempfile.TemporaryDirectory() as tmp:
+                src, lib = Path(tmp) / "probe.c", Path(tmp) / "probe.so"
+                src.write_text("double aeromanip_probe(double x) { return 2.0 * x; }\n")
+                try:
+                    subprocess.run(
+                        [*_compiler(), *CFLAGS, "-o", str(lib), str(src)],
+                        check=True,
+                        capture_output=True,
+                        timeout=60,
+                    )
+                    ok = ctypes.CDLL(str(lib)) is not None
+                except (OSError, subprocess.SubprocessError):
+                    ok = False
+        _compiler_ok[cc] = ok
+    return _compiler_ok[cc]
+
+
+def native_enabled() -> bool:
+    """Compiled kernels are used: ``AEROMANIP_NATIVE`` is not ``0`` and a compiler works."""
+    return os.environ.get("AEROMANIP_NATIVE", "1").strip() != "0" and compiler_works()
+
+
+def write_atomic(path: Path, data: str) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same directory and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(data)
+    os.replace(tmp, path)
+
+
+def compile_c(c_path: Path, lib_path: Path) -> None:
+    """Compile ``c_path`` into the shared library ``lib_path`` (atomically: complete or absent).
+
+    Raises
+    ------
+    RuntimeError : the compiler failed; the message carries its diagnostics.
+    """
+    fd, tmp = tempfile.mkstemp(dir=lib_path.parent, suffix=".so.tmp")
+    os.close(fd)
+    try:
+        res = subprocess.run(
+            [*_compiler(), *CFLAGS, "-o", tmp, str(c_path), "-lm"], capture_output=True, text=True
+        )
+        if res.returncode != 0:
+            raise RuntimeError(f"compiling {c_path} failed: {res.stderr.strip()[:2000]}")
+        os.replace(tmp, lib_path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def library_for(source: str, stem: str) -> ctypes.CDLL:
+    """Load the library compiled from C ``source``, compiling it into the cache on first use.
+
+    The file name carries a hash of the source and the flags, so an edited kernel gets a new library.
+    """
+    digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:16]
+    lib = cache_dir() / f"{stem}_{digest}_{platform.machine()}.so"
+    if not lib.is_file():
+        c_path = lib.with_suffix(".c")
+        write_atomic(c_path, source)
+        compile_c(c_path, lib)
+    return ctypes.CDLL(str(lib))
