@@ -39,6 +39,35 @@ class State:
         object.__setattr__(self, "dq", _arr(self.dq, self.q.shape[0], "dq"))
 
     @classmethod
+    def from_arrays(cls, qpos_like: np.ndarray, qvel_like: np.ndarray, euler: np.ndarray) -> State:
+        """A State over private read-only copies of ``[pos, ·, ·, ·, ·, q]`` (positions: pos at 0:3, the
+        joint angles from 7 on) and ``[vel, omega, dq]`` (rates), with ``euler`` (3,) given separately.
+
+        For the plant's read-out (MuJoCo's qpos/qvel layout): two copies instead of six validated
+        conversions. The caller guarantees the layout; nothing is checked but the lengths.
+        """
+        qp = np.array(qpos_like, dtype=float)
+        qv = np.array(qvel_like, dtype=float)
+        e = np.array(euler, dtype=float)
+        if qp.shape[0] - 7 != qv.shape[0] - 6 or e.shape != (3,):
+            raise ValueError(
+                f"from_arrays: positions {qp.shape}, rates {qv.shape}, euler {e.shape} do not fit"
+            )
+        for a in (qp, qv, e):
+            a.setflags(write=False)
+        s = object.__new__(cls)
+        for name, value in (
+            ("pos", qp[0:3]),
+            ("vel", qv[0:3]),
+            ("euler", e),
+            ("omega", qv[3:6]),
+            ("q", qp[7:]),
+            ("dq", qv[6:]),
+        ):
+            object.__setattr__(s, name, value)
+        return s
+
+    @classmethod
     def hover(cls, n_joints: int, pos: np.ndarray | None = None) -> State:
         """At rest, level, arm hanging (q = 0)."""
         z3 = np.zeros(3)

@@ -113,3 +113,39 @@ def test_kernel_matches_its_definitions(compiled):
         Uf = rng.normal(size=N * m)
         quad = 0.5 * Uf @ d["H"] @ Uf + d["f"] @ Uf + c0
         assert abs(quad - cost(Uf)) <= 1e-9 * max(1.0, abs(cost(Uf)))
+
+
+@pytest.mark.parametrize("N,n,m", SIZES)
+@pytest.mark.parametrize("scale", [0.01, 10.0])  # small W: tightened bounds; large W: clamped
+def test_compiled_bounds_and_plan_equal_numpy_reference(N, n, m, scale):
+    if not native.native_enabled():
+        pytest.skip("no working C compiler (or AEROMANIP_NATIVE=0)")
+    A, B, K, W, Q, P, R, x, xr = _instance(N, n, m, 5)
+    rng = np.random.default_rng(1)
+    x_max, u_lo = rng.uniform(1, 3, n), -rng.uniform(1, 3, m)
+    u_hi, U = -u_lo, rng.normal(size=N * m)
+    results = []
+    for compiled in (False, True):
+        k = TubeKernel(N, n, m, K, Q, P, R, compiled=compiled)
+        H, f = np.zeros((N * m, N * m)), np.zeros(N * m)
+        lb, ub, bl, bu = np.zeros(N * m), np.zeros(N * m), np.zeros((N - 1) * n), np.zeros((N - 1) * n)
+        k.bind_qp(H, f)
+        k.set_disturbance(
+            np.ones((1, n)), np.zeros(1, dtype=int), np.zeros(n + m), np.full(n + m, 5.0), np.zeros(n)
+        )
+        k.bind_bounds(x_max, lb, ub, bl, bu)
+        k.predict(A, B, scale * W)
+        k.qp_data(x, xr)
+        flags = k.bounds(u_lo, u_hi, tube=True)
+        k.xu[:] = 2.0  # the bounds W assumed, for the check of the plan
+        X, exceeded = k.nominal(U, check=True)
+        results.append((flags, exceeded, lb.copy(), ub.copy(), bl.copy(), bu.copy(), X))
+        # The definition of "clamped": a margin beyond 45 % of the input range or 90 % of the state box.
+        wide = (k.u_margin > 0.45 * (u_hi - u_lo)).any() or (k.hull[1:] > 0.9 * x_max).any()
+        assert flags[0] == wide
+    (f0, e0, *a0), (f1, e1, *a1) = results
+    assert f0 == f1 and e0 == e1, (f0, f1, e0, e1)
+    for a, b in zip(a0, a1, strict=True):
+        assert a.shape == b.shape
+        if a.size:  # N = 1 has no state rows
+            assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(a).max())

@@ -390,20 +390,11 @@ class TubeLPVMPC:
         w_gain[np.arange(em.n_params), em.row] = design.rate_bound * np.abs(em.scale)
         ceiling = np.concatenate([design.x_env, design.u_env])
         self.kernel.set_disturbance(w_gain, em.xu_index, 0.05 * ceiling, ceiling, design.w_offset)
-        # Per-step constants and work buffers (the hot path allocates only what it hands out).
-        self._x_lim = 0.9 * self.x_max
-        self._xm_max = np.tile(self.x_max, N - 1)
-        self._xm = np.zeros(self._n_state_rows)
-        self._xm_neg = np.zeros(self._n_state_rows)
+        # The DAQP buffers are written in place: the constraint matrix and the bounds are the QP's own.
+        qp, nsr = self.qp, self._n_state_rows
+        self.kernel.bind_bounds(self.x_max, qp.lb, qp.ub, qp.blower[:nsr], qp.bupper[:nsr])
+        self._A = qp.A
         self._ff_floor = 0.1 * ff
-        self._zero_u_margin = np.zeros((N, m))
-        self._zero_x_margin = np.zeros((N, n))
-        self._absKT = np.abs(self.K).T  # a transposed view, as ``np.abs(K).T`` was in the expressions
-        self._used = np.zeros((N, n + m))
-        self._used_u = np.zeros((N, m))
-        # The DAQP buffers are written in place: the constraint matrix is the QP's own.
-        self._A = self.qp.A
-        self._lb2, self._ub2 = self.qp.lb.reshape(N, m), self.qp.ub.reshape(N, m)
         self.reset()
 
     def reset(self) -> None:
@@ -447,28 +438,20 @@ class TubeLPVMPC:
         kern = self.kernel
         kern.predict(A_seq, B_seq, W)
         Gam, G, hull = kern.Gam, kern.G, kern.hull
-        u_margin, x_margin = kern.u_margin, hull[1:]
-        # A tube wider than the constraints empties the tightened sets: no robust solution exists for the
-        # assumed bounds. The step then solves the nominal problem (no tightening) and says so
-        # (status "tube_clamped"), rather than alternating between fallbacks.
-        clamped = bool((u_margin > 0.45 * (u_hi - u_lo)).any() or (x_margin > self._x_lim).any())
-        if clamped:
-            u_margin, x_margin = self._zero_u_margin, self._zero_x_margin
-        t_tight = time.perf_counter() - t0
-        qp = self.qp
-        n_lb = qp.lb.shape[0]
-        np.add(u_lo, u_margin, out=self._lb2)
-        np.subtract(u_hi, u_margin, out=self._ub2)
         # H = 2 (Γᵀ Q̄ Γ + R̄), f = 2 Γᵀ Q̄ (Φ x − r) into the solver's buffers, and the free response Φ x.
         kern.qp_data(x, x_ref)
         free = kern.free
+        # The tightened bounds (36). A tube wider than the constraints empties the tightened sets: no robust
+        # solution exists for the assumed bounds. The step then solves the nominal problem (no tightening)
+        # and says so (status "tube_clamped"), rather than alternating between fallbacks. ``empty``: the box
+        # itself excludes x's path (a lower bound above its upper bound on an input or a state row).
+        clamped, empty = kern.bounds(u_lo, u_hi, self.tube)
+        t_tight = time.perf_counter() - t0
+        qp = self.qp
         nsr = self._n_state_rows
         A = self._A
         A[:nsr] = Gam[:nsr]
-        xm = np.subtract(self._xm_max, x_margin[:-1].reshape(-1), out=self._xm)
         bu, bl = qp.bupper, qp.blower
-        np.subtract(xm, free[:nsr], out=bu[:nsr])
-        np.subtract(np.negative(xm, out=self._xm_neg), free[:nsr], out=bl[:nsr])
         if self._n_term:
             Fl = self._Ff
             np.matmul(Fl, Gam[-n:], out=A[nsr:])
@@ -478,10 +461,6 @@ class TubeLPVMPC:
             # Tracking: the terminal set is the LQR's invariant set of the error, centred on the reference.
             np.subtract(ft + Fl @ x_ref, Fl @ free[-n:], out=bu[nsr:])
             bl[nsr:] = -1e30
-        # The box itself excludes x's path: lb > ub or blower > bupper on a state row. The solver's bound
-        # vectors hold the simple bounds, then the state rows: one comparison covers both.
-        k = n_lb + nsr
-        empty = bool((qp.lower[:k] > qp.upper[:k]).any())
         self.clamped_steps += clamped
         qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
         res = qp.solve() if not empty else None
@@ -494,12 +473,10 @@ class TubeLPVMPC:
             res = qp.solve()
             status = "no_terminal"
         if res is not None and res.status.ok:
+            # The plan, and whether it and its tube stay within what W(i|k) assumed for them.
+            Xn, exceeded = kern.nominal(res.x, check=xu_bound is not None and status == "ok")
+            self.w_assumption_exceeded += exceeded
             U = res.x.reshape(N, m).copy()
-            Xn = np.empty((N + 1, n))
-            Xn[0] = x
-            Xf = Xn.reshape(-1)[n:]
-            np.matmul(Gam, res.x, out=Xf)
-            Xf += free
             u = U[0].copy()
             self._shifted_in_a_row = 0
             if status != "ok":
@@ -507,15 +484,6 @@ class TubeLPVMPC:
         else:
             U, Xn, u, status = self._fallback(x, x_ref, A_seq, B_seq, u_lo, u_hi)
             self.fallbacks[status] += 1
-        if xu_bound is not None and status == "ok":
-            # x(i|k), u(i|k) with their tubes, i = 0..N-1, against what W(i|k) assumed for them.
-            used = self._used
-            used_x, used_u = used[:, :n], used[:, n:]
-            np.abs(Xn[:N], out=used_x)
-            used_x += hull[:N]
-            np.abs(U, out=used_u)
-            used_u += np.matmul(hull[:N], self._absKT, out=self._used_u)
-            self.w_assumption_exceeded += bool((used > xu_bound + 1e-9).any())
         self._prev_x, self._prev_u, self._prev_hull = Xn, U, hull.copy()  # the kernel reuses hull
         return TubeStep(
             u=u,

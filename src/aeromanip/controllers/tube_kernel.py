@@ -145,6 +145,68 @@ void tube_disturbance(int N, int n, int m, int np_, const double *prev_x, const 
     }
 }
 
+/* Bounds of the tightened QP (36)/(37) after tube_predict and tube_qp: returns bit 0 = clamped (a
+   margin exceeds its limit: u_margin > 0.45 (u_hi - u_lo), or hull(1..N) > x_lim; then no tightening),
+   bit 1 = empty (a lower bound above its upper bound).
+   u_lo, u_hi (m); x_max, x_lim (n); u_margin (N, m); hull (N+1, n); freev (N n)
+   -> lb, ub (N m) input bounds; bl, bu ((N-1) n) bounds of the state rows x~(1..N-1). */
+int tube_bounds(int N, int n, int m, int tube, const double *u_lo, const double *u_hi,
+                const double *x_max, const double *x_lim, const double *u_margin, const double *hull,
+                const double *freev, double *lb, double *ub, double *bl, double *bu)
+{
+    int clamped = 0, empty = 0;
+    if (tube) {
+        for (int i = 0; i < N && !clamped; i++)
+            for (int j = 0; j < m; j++)
+                if (u_margin[i * m + j] > 0.45 * (u_hi[j] - u_lo[j])) { clamped = 1; break; }
+        for (int k = n; k < (N + 1) * n && !clamped; k++)
+            if (hull[k] > x_lim[k % n]) clamped = 1;
+    }
+    const int use = tube && !clamped;
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < m; j++) {
+            const double d = use ? u_margin[i * m + j] : 0.0;
+            lb[i * m + j] = u_lo[j] + d;
+            ub[i * m + j] = u_hi[j] - d;
+            if (lb[i * m + j] > ub[i * m + j]) empty = 1;
+        }
+    for (int k = 0; k < (N - 1) * n; k++) {
+        const double xm = x_max[k % n] - (use ? hull[n + k] : 0.0);
+        bu[k] = xm - freev[k];
+        bl[k] = -xm - freev[k];
+        if (bl[k] > bu[k]) empty = 1;
+    }
+    return clamped | (empty << 1);
+}
+
+/* The nominal plan of the solution U (N m): X (N+1, n) = [x; Phi x + Gam U]. With check: whether the
+   plan and its tube leave the bounds z (N, n+m) that W assumed (|x~(i)| + hull(i), |u~(i)| + |K| hull(i),
+   i = 0..N-1, against z + 1e-9); returns 1 if so. */
+int tube_nominal(int N, int n, int m, int check, const double *x, const double *freev,
+                 const double *Gam, const double *U, const double *hull, const double *absK,
+                 const double *z, double *X)
+{
+    const int Nm = N * m, nm = n + m;
+    for (int r = 0; r < n; r++) X[r] = x[r];
+    for (int k = 0; k < N * n; k++) {
+        double s = freev[k];
+        for (int c = 0; c < Nm; c++) s += Gam[k * Nm + c] * U[c];
+        X[n + k] = s;
+    }
+    if (!check) return 0;
+    for (int i = 0; i < N; i++) {
+        const double *h = hull + i * n, *zi = z + i * nm;
+        for (int r = 0; r < n; r++)
+            if (fabs(X[i * n + r]) + h[r] > zi[r] + 1e-9) return 1;
+        for (int j = 0; j < m; j++) {
+            double s = fabs(U[i * m + j]);
+            for (int r = 0; r < n; r++) s += h[r] * absK[j * n + r];
+            if (s > zi[n + j] + 1e-9) return 1;
+        }
+    }
+    return 0;
+}
+
 /* Phi, Gam as above; Q, P (n,n); R (m,m); x, x_ref (n) -> free = Phi x (N n), H (N m, N m), f (N m).
    QG (N n, N m) is work space. */
 void tube_qp(int N, int n, int m, const double *Phi, const double *Gam, const double *Q,
@@ -199,6 +261,10 @@ def _library() -> ctypes.CDLL:
     lib.tube_qp.restype = None
     lib.tube_disturbance.argtypes = (_I, _I, _I, _I) + (_P,) * 11
     lib.tube_disturbance.restype = None
+    lib.tube_bounds.argtypes = (_I, _I, _I, _I) + (_P,) * 11
+    lib.tube_bounds.restype = _I
+    lib.tube_nominal.argtypes = (_I, _I, _I, _I) + (_P,) * 8
+    lib.tube_nominal.restype = _I
     return lib
 
 
@@ -286,6 +352,7 @@ class TubeKernel:
             arrays = (self.prev_x, self.prev_hull, self.prev_u, self._absK, self._lo, self._hi)
             arrays += (self._xu_index, self._w_gain, self._w_offset, self.xu, self.W)
             self._dist_args = (N, n, m, self._xu_index.shape[0]) + tuple(ptr(a) for a in arrays)
+            self._absK_ptr, self._xu_ptr = ptr(self._absK), ptr(self.xu)
 
     def disturbance(self, prev_x: np.ndarray, prev_hull: np.ndarray, prev_u: np.ndarray) -> None:
         """W (into :attr:`W`) and the |x|, |u| bounds it assumed (into :attr:`xu`) from the previous
@@ -297,6 +364,70 @@ class TubeKernel:
             self._disturbance_c(*self._dist_args)
         else:
             self._disturbance_numpy()
+
+    def bind_bounds(
+        self,
+        x_max: np.ndarray,
+        lb: np.ndarray,
+        ub: np.ndarray,
+        bl: np.ndarray,
+        bu: np.ndarray,
+    ) -> None:
+        """The state box half-widths x_max (n,) and where :meth:`bounds` writes: input bounds lb, ub
+        (N m,) and the bounds bl, bu ((N-1) n,) of the state rows (the solver's own buffers)."""
+        N, n, m = self.N, self.n, self.m
+        for name, a, size in (
+            ("lb", lb, N * m),
+            ("ub", ub, N * m),
+            ("bl", bl, (N - 1) * n),
+            ("bu", bu, (N - 1) * n),
+        ):
+            if (
+                a.shape != (size,)
+                or a.dtype != np.float64
+                or not a.flags.c_contiguous
+                or not a.flags.writeable
+            ):
+                raise ValueError(f"{name}: expected a writable C-contiguous float64 array of shape ({size},)")
+        self._x_max = np.ascontiguousarray(x_max, dtype=float)
+        self._x_lim = 0.9 * self._x_max
+        self._u_lo, self._u_hi = np.zeros(m), np.zeros(m)
+        self._lb, self._ub, self._bl, self._bu = lb, ub, bl, bu
+        self._X, self._U = np.zeros((N + 1, n)), np.zeros(N * m)
+        if self.compiled:
+            ptr = lambda a: a.ctypes.data  # noqa: E731
+            self._bounds_in = tuple(ptr(a) for a in (self._u_lo, self._u_hi, self._x_max, self._x_lim))
+            self._bounds_out = tuple(ptr(a) for a in (self.u_margin, self.hull, self.free, lb, ub, bl, bu))
+            self._nominal_args = tuple(ptr(a) for a in (self._x, self.free, self.Gam, self._U, self.hull))
+            self._bounds_c, self._nominal_c = self._lib.tube_bounds, self._lib.tube_nominal
+            self._X_ptr = ptr(self._X)
+
+    def bounds(self, u_lo: np.ndarray, u_hi: np.ndarray, tube: bool) -> tuple[bool, bool]:
+        """Input and state-row bounds of the tightened QP (after :meth:`predict` and :meth:`qp_data`).
+
+        Returns (clamped, empty): the tube was wider than a limit (|K R(i)| > 45 % of the input range,
+        or the hull of R(i), i >= 1, > 90 % of x_max), so the bounds are the untightened ones; and some
+        lower bound exceeds its upper bound.
+        """
+        self._u_lo[:] = u_lo
+        self._u_hi[:] = u_hi
+        if self.compiled:
+            N, n, m = self.N, self.n, self.m
+            flags = self._bounds_c(N, n, m, int(tube), *self._bounds_in, *self._bounds_out)
+            return bool(flags & 1), bool(flags & 2)
+        return self._bounds_numpy(tube)
+
+    def nominal(self, U: np.ndarray, check: bool) -> tuple[np.ndarray, bool]:
+        """The nominal plan [x; Φ x + Γ U] (N+1, n) (a new array) of the solution U (N m,), and with
+        ``check`` whether it and its tube leave the bounds :attr:`xu` that W assumed."""
+        np.copyto(self._U, U)
+        if self.compiled:
+            N, n, m = self.N, self.n, self.m
+            out = self._nominal_c(
+                N, n, m, int(check), *self._nominal_args, self._absK_ptr, self._xu_ptr, self._X_ptr
+            )
+            return self._X.copy(), bool(out)
+        return self._nominal_numpy(check)
 
     def predict(self, A: np.ndarray, B: np.ndarray, W: np.ndarray) -> None:
         """Φ, Γ, the tube generators G, ``hull`` and ``u_margin`` for the model A, B and the boxes W."""
@@ -387,6 +518,34 @@ class TubeKernel:
         np.minimum(np.maximum(xu, self._lo, out=xu), self._hi, out=xu)  # np.clip's values
         np.multiply(self._steps, xu[:, self._xu_index] @ self._w_gain, out=self.W)
         self.W += self._w_offset
+
+    def _bounds_numpy(self, tube: bool) -> tuple[bool, bool]:
+        N, n = self.N, self.n
+        u_margin, x_margin = self.u_margin, self.hull[1:]
+        u_lo, u_hi = self._u_lo, self._u_hi
+        clamped = tube and bool((u_margin > 0.45 * (u_hi - u_lo)).any() or (x_margin > self._x_lim).any())
+        if not tube or clamped:
+            u_margin, x_margin = np.zeros_like(u_margin), np.zeros_like(x_margin)
+        self._lb.reshape(N, -1)[:] = u_lo + u_margin
+        self._ub.reshape(N, -1)[:] = u_hi - u_margin
+        xm = (self._x_max - x_margin[:-1]).reshape(-1)
+        free = self.free[: (N - 1) * n]
+        np.subtract(xm, free, out=self._bu)
+        np.subtract(-xm, free, out=self._bl)
+        empty = bool((self._lb > self._ub).any() or (self._bl > self._bu).any())
+        return clamped, empty
+
+    def _nominal_numpy(self, check: bool) -> tuple[np.ndarray, bool]:
+        N, n, m = self.N, self.n, self.m
+        X = np.empty((N + 1, n))
+        X[0] = self._x
+        X.reshape(-1)[n:] = self.free + self.Gam @ self._U
+        if not check:
+            return X, False
+        hull = self.hull[:N]
+        used_x = np.abs(X[:N]) + hull
+        used_u = np.abs(self._U.reshape(N, m)) + hull @ self._absKT
+        return X, bool((np.hstack([used_x, used_u]) > self.xu + 1e-9).any())
 
     def _qp_numpy(self, H: np.ndarray, f: np.ndarray) -> None:
         Gam, N, n = self.Gam, self.N, self.n

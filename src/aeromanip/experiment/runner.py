@@ -98,7 +98,8 @@ _STATE_FIELDS = ("pos", "vel", "euler", "omega", "q", "dq")
 
 
 def _finite(*arrays: np.ndarray) -> bool:
-    return bool(np.isfinite(np.concatenate(arrays)).all())
+    # A NaN or an infinity anywhere makes the sum non-finite (inf - inf is NaN): one reduction per array.
+    return math.isfinite(sum(float(a.sum()) for a in arrays))
 
 
 def run(

@@ -35,7 +35,7 @@ def read_state(qpos: np.ndarray, qvel: np.ndarray) -> State:
     quat = qpos[3:7]
     # mj_step keeps the quaternion normalised; renormalise anyway so a hand-written qpos reads right.
     euler = _quat_to_euler((quat / np.sqrt(quat @ quat)).tolist())
-    return State(pos=qpos[0:3], vel=qvel[0:3], euler=euler, omega=qvel[3:6], q=qpos[7:], dq=qvel[6:])
+    return State.from_arrays(qpos, qvel, euler)
 
 
 def _quat_to_euler(quat: list[float]) -> list[float]:

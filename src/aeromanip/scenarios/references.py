@@ -8,6 +8,8 @@ controller must follow).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from aeromanip.controllers.base import Reference
@@ -49,16 +51,22 @@ class ScenarioReference:
         self.n_joints = n_joints
         self._zeros_q = np.zeros(n_joints)
         self._zeros_q.setflags(write=False)
+        # Per axis (A, ω, φ, c, t0, v) as Python floats: the scalar path of uav() (3 values per call, where
+        # a dozen NumPy operations on 3-vectors would cost ~1 µs of dispatch each).
+        self._axes = [
+            tuple(float(a[i]) for a in (self.A, self.w, self.phi, self.c, self.t0, self.v)) for i in range(3)
+        ]
 
     def uav(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position (m), velocity (m/s) and acceleration (m/s²) at t, each (3,)."""
-        arg = self.w * t + self.phi
-        s, c = np.sin(arg), np.cos(arg)
-        on = t >= self.t0
-        pos = self.c + self.A * s + self.v * np.maximum(0.0, t - self.t0)
-        vel = self.A * self.w * c + np.where(on, self.v, 0.0)
-        acc = -self.A * self.w * self.w * s
-        return pos, vel, acc
+        pos, vel, acc = [], [], []
+        for A, w, phi, c, t0, v in self._axes:
+            arg = w * t + phi
+            s = math.sin(arg)
+            pos.append(c + A * s + v * max(0.0, t - t0))
+            vel.append(A * w * math.cos(arg) + (v if t >= t0 else 0.0))
+            acc.append(-A * w * w * s)
+        return np.array(pos), np.array(vel), np.array(acc)
 
     def joints(self, t: float) -> np.ndarray:
         """(n_l,) joint reference at t, rad."""
