@@ -8,15 +8,19 @@ simulated seconds (after a 1 s warm-up run that fills caches and imports) and pr
   <controller>.outer_us      {median, p99, n}: the outer loop (LMPC + attitude reference) when it ran
   <controller>.attitude_us   {median, p99, n}: the attitude loop (model, LPV build, tube, QP)
   <controller>.arm_us        {median, p99, n}: the arm loop
-  <controller>.real_time_factor  simulated / wall time of the run (``record.meta.real_time_factor``:
-                             includes the plant's RK4 physics, ~10 µs per 1 ms step, and the recording)
+  <controller>.real_time_factor  simulated / wall time of a run (``record.meta.real_time_factor``:
+                             includes the plant's physics, 2.9 µs (implicitfast, the paper config) or
+                             10.3 µs (RK4) per 1 ms step, and the recording): the median of ``--repeats``
+                             runs on the same warmed cascade (``real_time_factor_runs``: each run's)
   <controller>.status        how the run ended
   targets                    step median <= 500 µs; real-time factor >= 50 (lpv-mpc and ertf)
   machine                    processor, CPU count, Python and NumPy versions
 
 Timings are wall-clock on whatever machine runs it (CPU only; no accelerator is used).
 
-Usage: ``python benchmarks/bench_cascade.py [--duration 20] [--controllers lpv-mpc ertf geometric]``
+The step statistics pool the steps of every repeat.
+
+Usage: ``python benchmarks/bench_cascade.py [--duration 20] [--repeats 3] [--controllers NAME ...]``
 """
 
 from __future__ import annotations
@@ -49,31 +53,37 @@ def _stats(samples_s: np.ndarray) -> dict[str, float]:
     }
 
 
-def bench(name: str, duration: float) -> dict[str, object]:
+def bench(name: str, duration: float, repeats: int) -> dict[str, object]:
     cfg = load_config("paper")
     cascade = make_controller(name, cfg)
     run("paper-s1", cascade, cfg, duration=1.0)  # warm-up: design caches, generated modules, imports
-    rec = run("paper-s1", cascade, cfg, duration=duration, seed=0)
-    out: dict[str, object] = {
-        "step_us": _stats(rec["time.step"]),
-        "outer_us": _stats(rec["time.outer"]),
-        "attitude_us": _stats(rec["time.attitude"]),
-        "arm_us": _stats(rec["time.arm"]),
-        "real_time_factor": round(float(rec.meta.real_time_factor), 2),
-        "wall_s": round(float(rec.meta.wall_time_s), 3),
-        "status": rec.meta.status,
+    recs = [run("paper-s1", cascade, cfg, duration=duration, seed=0) for _ in range(repeats)]
+
+    def pooled(signal: str) -> dict[str, float]:
+        return _stats(np.concatenate([r[signal] for r in recs]))
+
+    rtfs = [float(r.meta.real_time_factor) for r in recs]
+    return {
+        "step_us": pooled("time.step"),
+        "outer_us": pooled("time.outer"),
+        "attitude_us": pooled("time.attitude"),
+        "arm_us": pooled("time.arm"),
+        "real_time_factor": round(float(np.median(rtfs)), 2),
+        "real_time_factor_runs": [round(x, 2) for x in rtfs],
+        "status": sorted({r.meta.status for r in recs}),
+        "integrator": cfg.sim.integrator,
     }
-    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds of paper-s1 (default 20)")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per controller (default 3)")
     ap.add_argument("--controllers", nargs="+", default=["lpv-mpc", "ertf", "geometric"])
     args = ap.parse_args()
     out: dict[str, object] = {"scenario": "paper-s1", "duration_s": args.duration}
     for name in args.controllers:
-        out[name] = bench(name, args.duration)
+        out[name] = bench(name, args.duration, args.repeats)
     checks = {}
     for name in ("lpv-mpc", "ertf"):
         r = out.get(name)
