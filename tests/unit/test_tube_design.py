@@ -257,24 +257,16 @@ def test_schur_at_fresh_samples(designs, loop):
 @pytest.mark.parametrize(
     "loop",
     [
-        pytest.param(
-            "attitude",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason=(
-                    "(49) is imposed on the 400 design samples only; at 1000 fresh envelope samples (seed 1) "
-                    "it fails at 1.6 % of them, worst λ_max = 1.67 (||P|| = 19.9, P 'lyapunov-scaled'); "
-                    "measured"
-                ),
-            ),
-        ),
+        "attitude",  # P 'lyapunov-scaled' with the margin of LYAPUNOV_SCALE_MARGIN (chosen on seeds 11-13)
         pytest.param(
             "arm",
             marks=pytest.mark.xfail(
                 strict=True,
                 reason=(
                     "(49) is imposed on the 400 design samples only; at 1000 fresh envelope samples (seed 2) "
-                    "it fails at 1.3 % of them, worst λ_max = 2.01e4 (||P|| = 7.25e5, P 'lmi'); measured"
+                    "it fails at 1.3 % of them, worst λ_max = 2.01e4 (||P|| = 7.25e5, P 'lmi'); measured. "
+                    "A_Kᵀ P A_K − P is not negative definite at those samples, so no scaling helps; the LMI "
+                    "over 2000 more samples still fails at 0.2-0.3 % of fresh ones (seeds 11-13)"
                 ),
             ),
         ),

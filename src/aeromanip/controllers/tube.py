@@ -100,6 +100,10 @@ class TubeDesign:
         return self.emap.matrices(theta, self.A0, self.B0)
 
 
+#: Margin on the scale of K's cost-to-go in :func:`_terminal_weight` ("lyapunov-scaled").
+LYAPUNOV_SCALE_MARGIN = 1.5
+
+
 def _lyapunov_margin(P: np.ndarray, AKs: np.ndarray, QK: np.ndarray) -> float:
     lhs = np.einsum("sji,jk,skl->sil", AKs, P, AKs) - P + QK
     return float(np.max(np.linalg.eigvalsh(0.5 * (lhs + lhs.transpose(0, 2, 1)))))
@@ -121,7 +125,13 @@ def _terminal_weight(
     L = np.einsum("sji,jk,skl->sil", AKs, P_dare, AKs) - P_dare
     worst = float(np.max(np.linalg.eigvalsh(0.5 * (L + L.transpose(0, 2, 1)))))
     if worst < 0:
-        c = max(float(np.max(scipy.linalg.eigvalsh(QK, -0.5 * (Li + Li.T)))) for Li in L) * 1.01
+        # The smallest scale that holds at the samples, with a margin for the envelope between them:
+        # measured on the paper's attitude design, 1.01 leaves (49) failing at 0.4-1.2 % of 3 x 1000 fresh
+        # envelope samples (seeds 11-13), 1.5 at none of them.
+        c = (
+            max(float(np.max(scipy.linalg.eigvalsh(QK, -0.5 * (Li + Li.T)))) for Li in L)
+            * LYAPUNOV_SCALE_MARGIN
+        )
         P = max(c, 1.0) * P_dare
         return P, "lyapunov-scaled", _lyapunov_margin(P, AKs, QK)
     return _lmi_terminal_weight(AKs, QK)
