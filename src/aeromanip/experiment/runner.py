@@ -98,8 +98,7 @@ _STATE_FIELDS = ("pos", "vel", "euler", "omega", "q", "dq")
 
 
 def _finite(*arrays: np.ndarray) -> bool:
-    # A NaN or an infinity anywhere makes the sum non-finite (inf - inf is NaN): one reduction per array.
-    return math.isfinite(sum(float(a.sum()) for a in arrays))
+    return bool(np.isfinite(np.concatenate(arrays)).all())
 
 
 def run(
@@ -187,7 +186,7 @@ def run(
             for buf, key in b_ref:
                 buf[k] = getattr(ref, key)
             b_fz[k], b_tau[k], b_tau_arm[k] = applied.f_z, applied.tau, applied.tau_arm
-            if not _finite(s.pos, s.vel, s.euler, s.omega, s.q, s.dq):
+            if not plant.finite():
                 status, message = ExitStatus.NAN, f"non-finite true state at t = {t:.3f} s"
                 break
             d = s.pos - ref.pos

@@ -259,6 +259,11 @@ class Plant:
             self._state = read_state(self.data.qpos, self.data.qvel)
         return self._state
 
+    def finite(self) -> bool:
+        """Whether the physics state (positions and velocities) is finite: the runner's NaN check."""
+        # A NaN or an infinity anywhere makes the sum non-finite (inf - inf is NaN).
+        return math.isfinite(float(self.data.qpos.sum()) + float(self.data.qvel.sum()))
+
     def measure(self) -> State:
         """The measured state now: the true state plus seeded Gaussian noise (``cfg.sim.noise_*``).
 

@@ -80,12 +80,15 @@ class ScenarioReference:
 
     def translational(self, times: np.ndarray) -> np.ndarray:
         """(k, 6) ``[x, ẋ, y, ẏ, z, ż]`` at ``times`` (k,), m and m/s (the LMPC's state order)."""
-        t = np.asarray(times, dtype=float)[:, None]
-        arg = self.w * t + self.phi
-        out = np.empty((t.shape[0], 6))
-        out[:, 0::2] = self.c + self.A * np.sin(arg) + self.v * np.maximum(0.0, t - self.t0)
-        out[:, 1::2] = self.A * self.w * np.cos(arg) + np.where(t >= self.t0, self.v, 0.0)
-        return out
+        rows = []
+        for t in np.asarray(times, dtype=float).tolist():  # a horizon of a few points: scalar math
+            row = []
+            for A, w, phi, c, t0, v in self._axes:
+                arg = w * t + phi
+                row.append(c + A * math.sin(arg) + v * max(0.0, t - t0))
+                row.append(A * w * math.cos(arg) + (v if t >= t0 else 0.0))
+            rows.append(row)
+        return np.array(rows).reshape(-1, 6)
 
     def __repr__(self) -> str:
         return f"ScenarioReference(n_joints={self.n_joints}, yaw={self.yaw}, joint_period={self.q_period})"
