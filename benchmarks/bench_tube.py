@@ -5,9 +5,11 @@ Prints JSON:
                  closed-loop ``lpv-mpc`` run on ``paper-s1`` (MuJoCo plant, ``--duration`` s, 40 Hz loops:
                  1200 steps each at the default 30 s). ``lpv``: evaluating the LPV model at the measured
                  scheduling signals (``LoopInfo.extra['lpv_time_s']``); ``tighten``: prediction matrices, W,
-                 reachable sets and tightening (``TubeStep.tighten_time_s``); ``qp``: DAQP's reported solve
-                 time (``TubeStep.qp_time_s``); ``total``: the whole loop call (``LoopInfo.solve_time_s``:
-                 also the QP assembly, the Hessian update and the bookkeeping). ``steps``: count.
+                 reachable sets, the QP's H and f, and the tightened bounds (``TubeStep.tighten_time_s``;
+                 the compiled kernel of controllers/tube_kernel.py unless ``AEROMANIP_NATIVE=0``);
+                 ``qp``: DAQP's reported solve time (``TubeStep.qp_time_s``); ``total``: the whole loop
+                 call (``LoopInfo.solve_time_s``: also the terminal rows, DAQP's update, the bookkeeping).
+                 ``steps``: count.
   design_s       in a fresh process with an empty temporary ``AEROMANIP_CACHE``: ``model_cold``: building
                  the paper model and touching every generated function (codegen, not part of the design);
                  then ``{attitude, arm}_cold``: the offline design (K, Schur check, P, rate bounds, terminal

@@ -320,7 +320,8 @@ class TubeStep:
         "fallback_shifted" or "fallback_lqr" (the QP failed).
     nominal_x : (N+1, n) x̃(0..N|k).  nominal_u : (N, m) ũ(0..N-1|k).
     tube_lo, tube_hi : (N+1, n) interval hull of x̃(i|k) ⊕ R(i|k).
-    qp_time_s, tighten_time_s : s.  tightened_empty : the (clamped) tightened bounds crossed.
+    qp_time_s : s, DAQP's solve.  tighten_time_s : s, W, prediction, tube, QP data and bounds.
+    tightened_empty : the (clamped) tightened bounds crossed.
     clamped : the tube was wider than 90 % of a constraint box; the step solved the nominal problem.
     """
 
