@@ -110,8 +110,9 @@ def test_closed_loop_tube_mpc_what_holds(closed_loop):
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "issue 5 requires >= 99 % tube containment; measured (paper-s1, 15 s, seed 0): attitude 93.2 % "
-        "(W covers parameter drift and the τ̄ error of a q̈ error up to 10 rad/s²; 2.5 % without the latter), "
+        "issue 5 requires >= 99 % tube containment; measured (paper-s1, 15 s, seed 0): attitude 92.7 % "
+        "(W covers parameter drift and the τ̄ error of a q̈ error up to 10 rad/s²; 2.5 % without the latter; "
+        "the misses follow the joint-reference steps, where q̈ is off by more: docs/controllers.md), "
         "arm 100 % (with a tube wider than its constraints, status tube_clamped)"
     ),
 )
