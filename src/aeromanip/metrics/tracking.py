@@ -160,7 +160,10 @@ class Metrics:
     iae : per state, ∫|e| dt (m·s or rad·s).  rmse, max_error : per state (m or rad).
     control_step : wall time of the whole cascade call.  loops : per loop ("outer", "attitude", "arm").
     real_time_factor : simulated / wall time of the closed loop.
-    fallbacks : loop steps that fell back.  infeasible : loop steps whose status was not "ok".
+    fallbacks : loop steps that fell back.  infeasible : loop steps whose problem could not be solved as
+    posed (status not "ok": the tube MPC's "tube_clamped" (tightened sets empty, nominal problem solved
+    instead) and "no_terminal", the LMPC's softened velocity bounds, and every fallback).
+    statuses : per loop, how many steps ended with each status.
     constraints : violations.  duration_s : simulated time.
     """
 
@@ -177,6 +180,7 @@ class Metrics:
     infeasible: int
     fallbacks_by_loop: Mapping[str, int]
     infeasible_by_loop: Mapping[str, int]
+    statuses: Mapping[str, Mapping[str, int]]
     constraints: ConstraintViolations
     duration_s: float
     tube: Mapping[str, float] | None = None
@@ -202,6 +206,7 @@ class Metrics:
             "infeasible": self.infeasible,
             "fallbacks_by_loop": dict(self.fallbacks_by_loop),
             "infeasible_by_loop": dict(self.infeasible_by_loop),
+            "statuses": {lp: dict(v) for lp, v in self.statuses.items()},
             "constraint_violations": asdict(self.constraints),
             **({"tube": dict(self.tube)} if self.tube else {}),
             **({"rate_bound_exceeded": dict(self.rate_bound_exceeded)} if self.rate_bound_exceeded else {}),
@@ -245,6 +250,10 @@ def compute_metrics(record: Record, cfg: Config) -> Metrics:
     runs = {lp: record[f"status.{lp}"] != "" for lp in LOOPS}
     fb = {lp: int(record[f"fallback.{lp}"].sum()) for lp in LOOPS}
     inf = {lp: int(((record[f"status.{lp}"] != "ok") & runs[lp]).sum()) for lp in LOOPS}
+    statuses = {}
+    for lp in LOOPS:
+        names, counts = np.unique(record[f"status.{lp}"][runs[lp]], return_counts=True)
+        statuses[lp] = {str(k): int(c) for k, c in zip(names, counts, strict=True)}
     return Metrics(
         status=record.meta.status,
         scenario=record.meta.scenario,
@@ -259,6 +268,7 @@ def compute_metrics(record: Record, cfg: Config) -> Metrics:
         infeasible=sum(inf.values()),
         fallbacks_by_loop=fb,
         infeasible_by_loop=inf,
+        statuses=statuses,
         constraints=constraint_violations(record, cfg),
         duration_s=float(t[-1] - t[0]) if t.size else 0.0,
         tube=tube_containment(record),

@@ -430,8 +430,12 @@ def render_report(
     L += [
         "Wall time per step of each loop where it ran (ms), of the whole cascade call, and the real-time "
         "factor (simulated time / wall time of the closed loop, plant included). Fallbacks and infeasible "
-        "solves are counted over all loops; tube containment is the fraction of steps with the actual "
-        "state inside the predicted tube (shown when the controller reports it).",
+        "steps are counted over all loops; a step is infeasible when its problem could not be solved as "
+        "posed: a fallback, the LMPC's softened velocity bounds, or a tube step whose tightened sets were "
+        "empty (`tube_clamped`, the nominal problem solved instead) or whose terminal constraint had to be "
+        "dropped (`no_terminal`); each run's metrics.json counts every status per loop (`statuses`). Tube "
+        "containment is the fraction of steps with the actual state inside the predicted tube (shown when "
+        "the controller reports it).",
         "",
         tables.timing_table(metrics, scenarios, controllers, links),
         "",
