@@ -78,6 +78,7 @@ def _timings(coupling: str, batches: int, calls: int) -> tuple[dict[str, float],
 
     from aeromanip import Inputs, State, load_config
     from aeromanip.modelling import UAMModel
+    from aeromanip.modelling.derivation import ARGUMENTS
 
     cfg = load_config("paper")
     n = cfg.uam.n_joints
@@ -93,17 +94,9 @@ def _timings(coupling: str, batches: int, calls: int) -> tuple[dict[str, float],
     )
     u = Inputs(f_z=55.0, tau=rng.normal(size=3), tau_arm=rng.normal(size=n))
     ddq, domega, f_z = rng.normal(size=n), rng.normal(size=3), 55.0
-    # The argument groups of each generated function (see derivation.py), as model.py passes them.
-    L = dict(q=s.q, dq=s.dq, ddq=ddq, w=s.omega, dw=domega, fz=(f_z,))
-    groups = {
-        "reaction_torque_terms": ("q", "dq", "ddq", "fz"),
-        "reaction_force_terms": ("q", "dq", "ddq", "w", "dw"),
-        "reaction_wrench": ("q", "dq", "ddq", "w", "dw", "fz"),
-        "uav_terms": ("fz",),
-        "arm_terms": ("q", "dq", "w", "dw", "fz"),
-        "arm_mcg": ("q", "dq", "w", "dw", "fz"),
-        "floating_terms": ("q", "dq", "w", "fz"),
-    }
+    # The argument groups of each generated function (derivation.ARGUMENTS), as model.py passes them.
+    L = dict(q=s.q, dq=s.dq, ddq=ddq, w=s.omega, dw=domega, f_z=(f_z,))
+    groups = dict(ARGUMENTS, arm_mcg=ARGUMENTS["arm_terms"])  # arm_mcg: the leading part of arm_terms
     fn_us = {}
     for name in model._fn:
         if name not in groups:

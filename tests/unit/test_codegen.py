@@ -12,17 +12,10 @@ import numpy as np
 import pytest
 
 from aeromanip.modelling import UAMModel, codegen
+from aeromanip.modelling.derivation import ARGUMENTS
 
-# The argument groups of each generated function (see derivation.py): their sizes for n joints.
-GROUPS = {
-    "reaction_torque_terms": ("q", "dq", "ddq", "fz"),
-    "reaction_force_terms": ("q", "dq", "ddq", "w", "dw"),
-    "reaction_wrench": ("q", "dq", "ddq", "w", "dw", "fz"),
-    "uav_terms": ("fz",),
-    "arm_terms": ("q", "dq", "w", "dw", "fz"),
-    "arm_mcg": ("q", "dq", "w", "dw", "fz"),
-    "floating_terms": ("q", "dq", "w", "fz"),
-}
+# The argument groups of each generated function; arm_mcg is the leading part of arm_terms.
+GROUPS = dict(ARGUMENTS, arm_mcg=ARGUMENTS["arm_terms"])
 
 
 def test_c_and_python_backends_agree_to_round_off(paper_cfg, monkeypatch):
@@ -37,7 +30,7 @@ def test_c_and_python_backends_agree_to_round_off(paper_cfg, monkeypatch):
     rng = np.random.default_rng(11)
     for _ in range(50):
         args = {"q": rng.uniform(-2, 2, n), "dq": 3 * rng.normal(size=n), "ddq": 5 * rng.normal(size=n)}
-        args |= {"w": rng.normal(size=3), "dw": 5 * rng.normal(size=3), "fz": (rng.uniform(0, 90),)}
+        args |= {"w": rng.normal(size=3), "dw": 5 * rng.normal(size=3), "f_z": (rng.uniform(0, 90),)}
         for name, groups in GROUPS.items():
             a = np.asarray(compiled._fn[name](*[args[g] for g in groups]))
             b = np.asarray(python._fn[name](*[args[g] for g in groups]))

@@ -30,7 +30,7 @@ from aeromanip.modelling import newton_euler as ne
 from aeromanip.modelling.codegen import FunctionSpec
 from aeromanip.params import UAMParams
 
-__all__ = ["COUPLINGS", "FUNCTIONS", "Derivation"]
+__all__ = ["ARGUMENTS", "COUPLINGS", "FUNCTIONS", "Derivation"]
 
 COUPLINGS = ("paper", "exact")
 
@@ -172,6 +172,10 @@ class Derivation:
             raise KeyError(f"unknown generated function {name!r}; known: {FUNCTIONS}")
         return getattr(self, f"_{name}")()
 
+    def _args(self, name: str) -> list[list[sp.Symbol]]:
+        groups = {"q": self.q, "dq": self.dq, "ddq": self.ddq, "w": self.w, "dw": self.dw, "f_z": [self.fz]}
+        return [groups[g] for g in ARGUMENTS[name]]
+
     def _at_rest(self, e: sp.Expr) -> sp.Expr:
         return e.xreplace(self._zero_wdw)
 
@@ -188,7 +192,7 @@ class Derivation:
         )
         tau_bar = t.map(rest)
         return FunctionSpec(
-            [self.q, self.dq, self.ddq, [self.fz]],
+            self._args("reaction_torque_terms"),
             M_d + M_c + M_s + M_l + tau_bar,
             f"Eq. (10), coupling={self.coupling}. Args: q (n), dq (n), ddq (n), [f_z]; n_l = {self.n}. "
             "Returns 39 floats: M_d (3x3 row-major), M_c (3x3, columns pq, qr, pr), M_s (3x3, columns "
@@ -200,7 +204,7 @@ class Derivation:
         M_f = self.f_rea.map(lambda e: sp.diff(e, self.fz))
         f_bar = self.f_rea.map(lambda e: e.xreplace({self.fz: 0}))
         return FunctionSpec(
-            [self.q, self.dq, self.ddq, self.w, self.dw],
+            self._args("reaction_force_terms"),
             M_f + f_bar,
             f"Eq. (11), coupling={self.coupling}. Args: q, dq, ddq (n each), w (3), dw (3). Returns M_f "
             "(3), f_bar (3); body frame, N.",
@@ -209,7 +213,7 @@ class Derivation:
     def _reaction_wrench(self) -> FunctionSpec:
         same = lambda e: e  # noqa: E731 - the undecomposed wrench with the a0 of the mode
         return FunctionSpec(
-            [self.q, self.dq, self.ddq, self.w, self.dw, [self.fz]],
+            self._args("reaction_wrench"),
             self.f_rea.map(same) + self.t_rea.map(same),
             f"Arm reaction on the UAV, coupling={self.coupling}. Args: q, dq, ddq (n each), w (3), dw (3), "
             "[f_z]. Returns f_rea (3, N), tau_rea (3, N m about the body origin), body frame.",
@@ -220,7 +224,9 @@ class Derivation:
         U_c = _flat(zip(*[[c * sp.diff(e, a, b) for e in self.gyro] for a, b, c in self._pairs_c]))
         U_s = _flat(zip(*[[c * sp.diff(e, a, b) for e in self.gyro] for a, b, c in self._pairs_s]))
         return FunctionSpec(
-            [[self.fz]], U_c + U_s, "Eq. (5b) UAV terms. Args: [f_z] (unused). Returns M_c (3x3), M_s (3x3)."
+            self._args("uav_terms"),
+            U_c + U_s,
+            "Eq. (5b) UAV terms. Args: [f_z] (unused). Returns M_c (3x3), M_s (3x3).",
         )
 
     # --- eq. (8) and (39): the arm ------------------------------------------------------------------
@@ -236,7 +242,7 @@ class Derivation:
         G = tj.map(lambda e: e.xreplace(zero_vel))
         Q_arm, T_arm = _sinc_split(G, self.q)
         return FunctionSpec(
-            [self.q, self.dq, self.w, self.dw, [self.fz]],
+            self._args("arm_terms"),
             M_arm + C + G + Q_arm + T_arm,
             f"Eqs. (8), (39), coupling={self.coupling}. Args: q, dq (n each), w (3), dw (3), [f_z]. Returns "
             "M (n x n), C (n x n), G (n), Q (n x n), T (n), row-major, joint-torque units.",
@@ -255,18 +261,21 @@ class Derivation:
         t_rea_0 = self.t_rea.map(lambda e: e.xreplace(zero_dd))
         bias = [-self.gyro[k] - t_rea_0[k] for k in range(3)] + self.tau_j.map(lambda e: e.xreplace(zero_dd))
         return FunctionSpec(
-            [self.q, self.dq, self.w, [self.fz]],
+            self._args("floating_terms"),
             M_full + bias,
             f"Floating-base dynamics in (dw, ddq), coupling={self.coupling}. Args: q, dq (n each), w (3), "
             "[f_z]. Returns M ((3+n)x(3+n), row-major), bias (3+n): M [dw; ddq] + bias = [tau; tau_arm].",
         )
 
 
-FUNCTIONS = (
-    "reaction_torque_terms",
-    "reaction_force_terms",
-    "reaction_wrench",
-    "uav_terms",
-    "arm_terms",
-    "floating_terms",
-)
+#: The argument groups of each generated function, in order: q, dq, ddq (n_l each), w, dw (3 each),
+#: f_z (1).
+ARGUMENTS = {
+    "reaction_torque_terms": ("q", "dq", "ddq", "f_z"),
+    "reaction_force_terms": ("q", "dq", "ddq", "w", "dw"),
+    "reaction_wrench": ("q", "dq", "ddq", "w", "dw", "f_z"),
+    "uav_terms": ("f_z",),
+    "arm_terms": ("q", "dq", "w", "dw", "f_z"),
+    "floating_terms": ("q", "dq", "w", "f_z"),
+}
+FUNCTIONS = tuple(ARGUMENTS)
