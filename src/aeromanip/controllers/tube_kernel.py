@@ -277,10 +277,17 @@ class TubeKernel:
     K : (m, n) ancillary gain.  Q, P : (n, n) stage and terminal weights.  R : (m, m) input weight.
     compiled : use the C implementation (default: when :func:`aeromanip.native.native_enabled`).
 
-    Attributes (written by :meth:`predict` and :meth:`qp_data`; read them, do not keep them)
+    Attributes (written by the step methods; read them, do not keep them)
     ----------
     A, B, W : (N, n, n), (N, n, m), (N, n) inputs of :meth:`predict` (pass these arrays to skip a copy).
     Phi (N n, n), Gam (N n, N m), G (N+1, n, N n), u_margin (N, m), hull (N+1, n), free (N n,).
+    xu : (N, n+m) the |x|, |u| bounds of the last :meth:`disturbance`.
+
+    Notes
+    -----
+    Set up once with :meth:`bind_qp`, :meth:`set_disturbance` and :meth:`bind_bounds`; then each step
+    calls :meth:`disturbance` (when there is a previous plan), :meth:`predict`, :meth:`qp_data`,
+    :meth:`bounds` and, after the QP, :meth:`nominal`, in this order (each reads what the previous wrote).
     """
 
     def __init__(
