@@ -13,8 +13,8 @@ same :class:`FunctionSpec`:
 
 ``AEROMANIP_CODEGEN`` = ``c`` | ``python`` | ``auto`` (default: ``c`` if a compiler runs, else
 ``python`` with a warning) chooses. Both backends keep the argument and output order of the spec; they
-agree to round-off (tests/unit/test_codegen.py), not bit for bit (C and Python group the same
-arithmetic identically, but libm and Python's float printing may differ in the last bit).
+agree to round-off (tests/unit/test_codegen.py), not bit for bit (each runs its own common-subexpression
+elimination, so sums and products are grouped differently).
 
 Files live in ``$AEROMANIP_CACHE`` (default ``~/.cache/aeromanip``), one per function and backend,
 named by the caller's key (arm structure, coupling mode, sympy version, source of the derivation), so
