@@ -168,9 +168,8 @@ class ArmTubeMPC:
         self.tau_max = model.uam.arm.torque_limits
         self._neg_tau_max = -self.tau_max
         self._params = _ArmParameters(model, self.dt, fixed_base)
-        N, n = c.horizon, self.n
-        self._A = np.zeros((N, 2 * n, 2 * n))
-        self._B = np.zeros((N, 2 * n, n))
+        # The model along the horizon is written straight into the MPC kernel's input buffers.
+        self._A, self._B = self.mpc.kernel.A, self.mpc.kernel.B
         self.monitor = RateMonitor(self.design.rate_bound)
         self.domega_source: Callable[[], np.ndarray] | None = None
         self.reset()

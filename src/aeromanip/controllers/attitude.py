@@ -245,8 +245,8 @@ class AttitudeTubeMPC:
         self.tau_max = torque_limits(uam.uav.rotors, uam.m_total * uam.gravity)
         self._params = _AttitudeParameters(model)
         N = c.horizon
-        self._A = np.zeros((N, 3, 3))
-        self._B = np.zeros((N, 3, 3))
+        # The model along the horizon is written straight into the MPC kernel's input buffers.
+        self._A, self._B = self.mpc.kernel.A, self.mpc.kernel.B
         self.monitor = RateMonitor(self.design.rate_bound)
         # The rigid model's parameters do not depend on the state: P2 and the P1 parts, once.
         self._rigid_parts = self._params.parts(_RIGID) if rigid else None
