@@ -26,6 +26,7 @@ from aeromanip.controllers.base import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
 from aeromanip.modelling import UAMModel, arm_lpv
+from aeromanip.modelling.lpv import arm_base_matrix
 from aeromanip.params import Config
 from aeromanip.sets import EntryMap
 from aeromanip.types import State
@@ -42,11 +43,6 @@ def arm_entry_map(n: int, dt: float) -> EntryMap:
         entries += [("A", row0 + r, n + c, scale) for r in range(n) for c in range(n)]
         entries += [("B", row0 + r, c, scale) for r in range(n) for c in range(n)]
     return EntryMap.from_entries(entries, 2 * n, n)
-
-
-def _A0(n: int, dt: float) -> np.ndarray:
-    I = np.eye(n)
-    return np.block([[I, dt * I], [np.zeros((n, n)), I]])
 
 
 def _phi2(phi: np.ndarray) -> np.ndarray:
@@ -128,7 +124,7 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     x_env = np.minimum(x_env, np.asarray(c.state_max))
     return design_tube(
         arm_entry_map(n, dt),
-        _A0(n, dt),
+        arm_base_matrix(n, dt),
         np.zeros((2 * n, n)),
         thetas,
         nominal,

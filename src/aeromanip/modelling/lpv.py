@@ -13,6 +13,7 @@ in their parameters, each parameter scaling a single matrix entry:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -20,7 +21,16 @@ import numpy as np
 
 from aeromanip.modelling.model import ArmTerms, ReactionTerms
 
-__all__ = ["AttitudeLPV", "AttitudeParts", "ArmLPV", "attitude_lpv", "attitude_parts", "arm_lpv", "inverse"]
+__all__ = [
+    "AttitudeLPV",
+    "AttitudeParts",
+    "ArmLPV",
+    "arm_base_matrix",
+    "arm_lpv",
+    "attitude_lpv",
+    "attitude_parts",
+    "inverse",
+]
 
 
 @dataclass(frozen=True)
@@ -114,6 +124,24 @@ def attitude_lpv(
     )
 
 
+@functools.lru_cache(maxsize=16)
+def _arm_constants(n: int, dt: float, scheme: str) -> tuple[np.ndarray, np.ndarray]:
+    """The parameter-free part A0 = [[I, dt I], [0, I]] of the arm model and the row scales (2, 1, 1) of
+    its parameter blocks (read-only, shared): s_q = dt² (symplectic, q⁺ = q + dt q̇⁺) or 0 (explicit
+    Euler, eq. 41) on the q rows, dt on the q̇ rows."""
+    I = np.eye(n)
+    A0 = np.block([[I, dt * I], [np.zeros((n, n)), I]])
+    scale = np.array([[[dt * dt if scheme == "symplectic" else 0.0]], [[dt]]])
+    for a in (A0, scale):
+        a.setflags(write=False)
+    return A0, scale
+
+
+def arm_base_matrix(n: int, dt: float) -> np.ndarray:
+    """The parameter-free part of the arm model (41), [[I, dt I], [0, I]], (2n, 2n), read-only."""
+    return _arm_constants(n, float(dt), "euler")[0]
+
+
 def arm_lpv(a: ArmTerms, dt: float, scheme: str = "euler") -> ArmLPV:
     """Eqs. (41)-(42) from the arm terms at the scheduling point.
 
@@ -126,26 +154,16 @@ def arm_lpv(a: ArmTerms, dt: float, scheme: str = "euler") -> ArmLPV:
     if scheme not in ("euler", "symplectic"):
         raise ValueError(f"scheme: expected 'euler' or 'symplectic', got {scheme!r}")
     n = a.M.shape[0]
-    Minv = inverse(a.M)
-    P1, P2, P3 = -Minv @ a.C, -Minv @ a.Q, Minv
-    I = np.eye(n)
-    # The blocks written into preallocated arrays (np.block / np.vstack cost ~10 µs of Python per call).
-    A = np.empty((2 * n, 2 * n))
-    B = np.empty((2 * n, n))
-    top, bottom = A[:n], A[n:]
-    if scheme == "euler":
-        top[:, :n] = I
-        top[:, n:] = dt * I
-        B[:n] = 0.0
-    else:
-        top[:, :n] = I + dt * dt * P2
-        top[:, n:] = dt * I + dt * dt * P1
-        B[:n] = dt * dt * P3
-    bottom[:, :n] = dt * P2
-    bottom[:, n:] = I + dt * P1
-    B[n:] = dt * P3
-    phi = np.empty(3 * n * n)
-    phi[: n * n] = P2.reshape(-1)
-    phi[n * n : 2 * n * n] = P1.reshape(-1)
-    phi[2 * n * n :] = P3.reshape(-1)
+    P3 = inverse(a.M)
+    # [P2 | P1] = -M⁻¹ [Q | C]: the q and q̇ columns of the accelerations, in one product.
+    D = np.matmul(P3, np.concatenate([a.Q, a.C], axis=1))
+    np.negative(D, out=D)
+    # x⁺ = A x + B u with A = A0 + s ⊗ [P2 | P1], B = s ⊗ P3 stacked over the q rows and the q̇ rows
+    # (scales s of _arm_constants). Written in whole blocks: np.block / np.vstack of the pieces cost ~10 µs
+    # of Python per call.
+    A0, scale = _arm_constants(n, float(dt), scheme)
+    A = (scale * D).reshape(2 * n, 2 * n)
+    A += A0
+    B = (scale * P3).reshape(2 * n, n)
+    phi = np.concatenate([D[:, :n].ravel(), D[:, n:].ravel(), P3.ravel()])
     return ArmLPV(A=A, B=B, phi=phi, T=a.T)
