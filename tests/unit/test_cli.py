@@ -10,8 +10,8 @@ import sys
 import pytest
 
 
-def _cli(*args, cwd=None):
-    env = dict(os.environ)
+def _cli(*args, cwd=None, **env_vars):
+    env = dict(os.environ, **env_vars)
     return subprocess.run(
         [sys.executable, "-m", "aeromanip.cli", *args],
         capture_output=True,
@@ -86,3 +86,10 @@ def test_bad_input_gives_one_line_and_exit_code_2(tmp_path, args, needle):
     assert len(lines) == 1, r.stderr
     assert lines[0].startswith("aeromanip: error:") and needle in lines[0], lines[0]
     assert "Traceback" not in r.stderr
+
+
+def test_bad_codegen_backend_gives_one_line_and_exit_code_2(tmp_path):
+    r = _cli("run", "hover", "--controller", "geometric", "--out", str(tmp_path), AEROMANIP_CODEGEN="fortran")
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "AEROMANIP_CODEGEN: expected c, python or auto, got 'fortran'" in lines[0]

@@ -13,6 +13,7 @@ import pytest
 
 from aeromanip.modelling import UAMModel, codegen
 from aeromanip.modelling.derivation import ARGUMENTS
+from aeromanip.params import ConfigError
 
 # The argument groups of each generated function; arm_mcg is the leading part of arm_terms.
 GROUPS = dict(ARGUMENTS, arm_mcg=ARGUMENTS["arm_terms"])
@@ -49,7 +50,7 @@ def test_compiled_function_checks_its_argument_count(paper_cfg):
 
 def test_unknown_backend_names_the_variable(monkeypatch):
     monkeypatch.setenv("AEROMANIP_CODEGEN", "fortran")
-    with pytest.raises(ValueError, match="AEROMANIP_CODEGEN: expected one of c, python, auto"):
+    with pytest.raises(ConfigError, match="AEROMANIP_CODEGEN: expected c, python or auto, got 'fortran'"):
         codegen.default_backend()
 
 
@@ -59,5 +60,5 @@ def test_missing_compiler_falls_back_to_python_or_names_the_fix(monkeypatch):
     with pytest.warns(RuntimeWarning, match="fall back to plain Python"):
         assert codegen.default_backend() == "python"
     monkeypatch.setenv("AEROMANIP_CODEGEN", "c")
-    with pytest.raises(ValueError, match="install gcc"):
+    with pytest.raises(ConfigError, match="install gcc"):
         codegen.default_backend()

@@ -45,6 +45,7 @@ import numpy as np
 import sympy as sp
 
 from aeromanip.native import cache_dir, compile_c, compiler_works, write_atomic
+from aeromanip.params import ConfigError
 
 __all__ = [
     "BACKENDS",
@@ -101,19 +102,23 @@ def default_backend() -> str:
 
     Raises
     ------
-    ValueError : an unknown ``AEROMANIP_CODEGEN``, or ``c`` requested and no working compiler.
+    ConfigError : an unknown ``AEROMANIP_CODEGEN``, or ``c`` requested and no working compiler (the CLI
+        prints the message and exits with code 2).
     """
     choice = os.environ.get("AEROMANIP_CODEGEN", "auto").strip().lower()
     if choice not in (*BACKENDS, "auto"):
-        raise ValueError(f"AEROMANIP_CODEGEN: expected one of c, python, auto; got {choice!r}")
+        raise ConfigError("AEROMANIP_CODEGEN", "c, python or auto", choice)
     if choice == "python":
         return choice
     if compiler_works():
         return "c"
     if choice == "c":
-        raise ValueError(
-            f"AEROMANIP_CODEGEN=c: the C compiler {os.environ.get('CC', 'cc')!r} does not work; install "
-            "gcc (apt-get install gcc) or set CC, or use AEROMANIP_CODEGEN=python"
+        cc = os.environ.get("CC", "cc")
+        raise ConfigError(
+            "AEROMANIP_CODEGEN",
+            f"a working C compiler for 'c' ({cc!r} does not compile a probe: install gcc, "
+            "apt-get install gcc, or set CC, or use AEROMANIP_CODEGEN=python)",
+            show_got=False,
         )
     warnings.warn(
         "no working C compiler (CC, default 'cc'): the model's generated functions fall back to "
@@ -298,8 +303,15 @@ class GeneratedFunctions(Mapping[str, Callable]):
         if fn is None:
             if name not in self._names:
                 raise KeyError(name)
-            load = self._load_c if self.backend == "c" else self._load_python_for_arrays
-            fn = self._loaded[name] = load(name)
+            if self.backend == "c":
+                try:
+                    fn = self._load_c(name)
+                except RuntimeError as exc:  # the compiler ran but failed on this file: keep going in Python
+                    warnings.warn(f"{exc}; {name} falls back to plain Python", RuntimeWarning, stacklevel=2)
+                    fn = self._load_python_for_arrays(name)
+            else:
+                fn = self._load_python_for_arrays(name)
+            self._loaded[name] = fn
         return fn
 
     def __iter__(self):
