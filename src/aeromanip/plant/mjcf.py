@@ -31,11 +31,10 @@ from aeromanip.params import UAMParams
 
 __all__ = ["build_mjcf", "rk4_lag_time_constant", "INTEGRATOR", "INTEGRATORS", "WRENCH_ACTUATORS"]
 
-#: Default MuJoCo integrator of the plant. RK4 (4th order, 4 force evaluations per step) rather than
-#: implicitfast (semi-implicit Euler, 1st order): with no damping and no stiff terms there is nothing for
-#: an implicit method to stabilise, and RK4 tracks the continuous rigid-body dynamics (measured: 2e-12 m
-#: after 2 s of manoeuvring at 1 kHz, against 2.4e-3 m for implicitfast). implicitfast stays available
-#: (``PlantOptions.integrator``) for speed (about 2.5x faster per step).
+#: Default of :func:`build_mjcf` when no integrator is named: RK4 (4th order, 4 force evaluations per
+#: step), the accuracy reference (measured: 2e-12 m after 2 s of manoeuvring at 1 kHz, against 2.4e-3 m
+#: for implicitfast). The :class:`~aeromanip.plant.Plant` of a closed-loop run takes ``cfg.sim.integrator``
+#: instead (the paper config: implicitfast, 3.5x cheaper per step; docs/plant.md has what it changes).
 INTEGRATOR = "RK4"
 INTEGRATORS = ("RK4", "implicitfast")
 
@@ -100,7 +99,7 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors", integrat
     physics_dt : MuJoCo time step, s.
     mode : ``"rotors"`` (per-rotor thrust actuators with lag and limits) or ``"wrench"`` (the body
         wrench (f_z, tau) applied exactly at the body origin, unlimited, no lag).
-    integrator : ``"RK4"`` (default) or ``"implicitfast"``. The motor lag is the exact discretisation
+    integrator : ``"RK4"`` (default here) or ``"implicitfast"``. The motor lag is the exact discretisation
         under both: ``filter`` with :func:`rk4_lag_time_constant` under RK4, ``filterexact`` otherwise.
 
     Returns
