@@ -25,8 +25,9 @@ from aeromanip.controllers.attitude import RateMonitor, envelope_state, tube_sam
 from aeromanip.controllers.base import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
-from aeromanip.modelling import UAMModel, arm_lpv
+from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv import arm_base_matrix
+from aeromanip.modelling.lpv_kernel import ArmLPVKernel
 from aeromanip.params import Config
 from aeromanip.sets import EntryMap
 from aeromanip.types import State
@@ -56,12 +57,13 @@ class _ArmParameters:
         uam = model.uam
         self._f_rest = uam.m_total * uam.gravity  # with paper coupling: base proper acceleration g e3
         self._zero3 = np.zeros(3)
+        self._lpv = ArmLPVKernel(model.n, dt, "symplectic")  # arm_lpv(terms, dt, "symplectic"), compiled
 
     def lpv(self, s: State, domega: np.ndarray, f_z: float):
         if self.fixed_base:
             s = s.replace(omega=self._zero3)
             domega, f_z = self._zero3, self._f_rest
-        return arm_lpv(self.model.arm_terms(s, domega, f_z), self.dt, scheme="symplectic")
+        return self._lpv(self.model.arm_terms(s, domega, f_z))
 
 
 def arm_design(cfg: Config, model: UAMModel, *, fixed_base: bool = False) -> TubeDesign:

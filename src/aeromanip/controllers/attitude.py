@@ -21,6 +21,7 @@ from aeromanip.controllers.base import AttitudeTarget, CouplingSignals, LoopInfo
 from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
 from aeromanip.modelling import AttitudeParts, ReactionTerms, UAMModel, attitude_parts
+from aeromanip.modelling.lpv_kernel import AttitudeHorizon
 from aeromanip.params import Config, RotorParams, TubeDesignParams
 from aeromanip.sets import EntryMap
 from aeromanip.types import State
@@ -245,18 +246,13 @@ class AttitudeTubeMPC:
         self.tau_max = torque_limits(uam.uav.rotors, uam.m_total * uam.gravity)
         self._params = _AttitudeParameters(model)
         N = c.horizon
-        # The model along the horizon is written straight into the MPC kernel's input buffers.
+        # The model along the horizon (eqs. 24-25) is written straight into the MPC kernel's input buffers.
         self._A, self._B = self.mpc.kernel.A, self.mpc.kernel.B
+        self._horizon = AttitudeHorizon(
+            uam.uav.inertia, model.uav_M_c, model.uav_M_s, self.dt, self._A, self._B
+        )
         self.monitor = RateMonitor(self.design.rate_bound)
-        # The rigid model's parameters do not depend on the state: P2 and the P1 parts, once.
-        self._rigid_parts = self._params.parts(_RIGID) if rigid else None
-        self._eye = np.eye(3)
-        # Scheduling rates along the horizon, (N, 3): ω̃(i) and its cyclic shift (q, r, p) for eq. (25).
-        self._omegas = np.zeros((N, 3))
-        self._omegas_qrp = np.zeros((N, 3))
-        self._qrp = np.array([1, 2, 0])
-        self._P1 = np.zeros((N, 3, 3))
-        self._P1_tmp = np.zeros((N, 3, 3))
+        self._omegas = np.zeros((N, 3))  # scheduling rates along the horizon, ω̃(i)
         self.ddq_source: Callable[[], np.ndarray] | None = None
         self.reset()
 
@@ -275,32 +271,21 @@ class AttitudeTubeMPC:
     ) -> tuple[np.ndarray, LoopInfo]:
         t0 = time.perf_counter()
         if self.rigid:
-            parts = self._rigid_parts
+            r = _RIGID
             offset = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)[1]
         else:
             ddq = sig.ddq if self.ddq_source is None else self.ddq_source()
             r = self.model.reaction(state, ddq, sig.domega, sig.f_z)
             offset = r.tau_bar
-            parts = self._params.parts(r)
-        dt, N = self.dt, self.mpc.N
+        N = self.mpc.N
         prev = self.mpc.previous_nominal
-        # θ̃(i|k): i = 0 at the measured ω, i >= 1 along the previous nominal, ω̃(i+1|k-1). P1(ω) of every
-        # step at once: the same products and sums, entry by entry, as AttitudeParts.P1 on each ω.
+        # θ̃(i|k): i = 0 at the measured ω, i >= 1 along the previous nominal, ω̃(i+1|k-1).
         omegas = self._omegas
         omegas[0] = state.omega
         omegas[1:] = state.omega if prev is None else prev[2 : N + 1]
-        Pc, Ps, Pl = parts.Pc, parts.Ps, parts.Pl
-        P1, tmp = self._P1, self._P1_tmp
-        qrp = np.take(omegas, self._qrp, axis=1, out=self._omegas_qrp)  # (q, r, p) of each ω
-        np.multiply(Pc, qrp[:, None, :], out=P1)
-        P1 += np.multiply(Ps, omegas[:, None, :], out=tmp)
-        P1 += Pl
-        P1_now = P1[0]
         A, B = self._A, self._B
-        np.multiply(dt, P1, out=A)
-        A += self._eye
-        np.multiply(dt, parts.P2, out=B)
-        rate_exceeded = self.monitor(np.concatenate([P1_now.ravel(), parts.P2.ravel()]))
+        theta = self._horizon(r, omegas)  # writes A, B
+        rate_exceeded = self.monitor(theta)
         t_lpv = time.perf_counter() - t0
         sample = (
             tube_sample(self._prev_step, state.omega) if self.mpc.tube else None

@@ -1,0 +1,247 @@
+"""The per-step LPV model evaluations of the controllers, compiled: eqs. (24)-(25) along the attitude
+horizon and eq. (41) (symplectic or explicit) for the arm.
+
+:mod:`aeromanip.modelling.lpv` is the definition (:func:`~aeromanip.modelling.lpv.attitude_parts`,
+:func:`~aeromanip.modelling.lpv.arm_lpv`); this module does the same arithmetic every control step in one
+C call (a 3 x 3 inverse and a few small products: in NumPy, dozens of ~1 µs dispatches), with the NumPy
+path kept as the reference and as the fallback without a compiler (``AEROMANIP_NATIVE=0``). The two
+agree to round-off (tests/unit/test_lpv_kernel.py).
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from aeromanip import native
+from aeromanip.modelling.lpv import ArmLPV, arm_lpv, attitude_parts
+from aeromanip.modelling.model import ArmTerms, ReactionTerms
+
+__all__ = ["ArmLPVKernel", "AttitudeHorizon"]
+
+#: Largest arm the compiled path takes (its work arrays are on the stack).
+MAX_JOINTS = 16
+
+_C_SOURCE = r"""
+/* LPV model evaluations of aeromanip (aeromanip/modelling/lpv_kernel.py). Row-major doubles. */
+#include <math.h>
+#include <string.h>
+
+#define MAXN 16
+
+/* inv = a^-1 (n x n) by Gauss-Jordan elimination with partial pivoting; -1 if a is singular. */
+static int invert(int n, const double *a, double *inv)
+{
+    double w[MAXN * MAXN];
+    memcpy(w, a, sizeof(double) * n * n);
+    for (int i = 0; i < n * n; i++) inv[i] = 0.0;
+    for (int i = 0; i < n; i++) inv[i * n + i] = 1.0;
+    for (int c = 0; c < n; c++) {
+        int p = c;
+        double best = fabs(w[c * n + c]);
+        for (int r = c + 1; r < n; r++)
+            if (fabs(w[r * n + c]) > best) { best = fabs(w[r * n + c]); p = r; }
+        if (!(best > 0.0) || !isfinite(best)) return -1;
+        if (p != c)
+            for (int k = 0; k < n; k++) {
+                double t = w[c * n + k]; w[c * n + k] = w[p * n + k]; w[p * n + k] = t;
+                t = inv[c * n + k]; inv[c * n + k] = inv[p * n + k]; inv[p * n + k] = t;
+            }
+        const double d = 1.0 / w[c * n + c];
+        for (int k = 0; k < n; k++) { w[c * n + k] *= d; inv[c * n + k] *= d; }
+        for (int r = 0; r < n; r++) {
+            if (r == c) continue;
+            const double f = w[r * n + c];
+            if (f == 0.0) continue;
+            for (int k = 0; k < n; k++) {
+                w[r * n + k] -= f * w[c * n + k];
+                inv[r * n + k] -= f * inv[c * n + k];
+            }
+        }
+    }
+    return 0;
+}
+
+static void matmul3(const double *a, const double *b, double *out)
+{
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++) {
+            double s = 0.0;
+            for (int k = 0; k < 3; k++) s += a[r * 3 + k] * b[k * 3 + c];
+            out[r * 3 + c] = s;
+        }
+}
+
+/* Eqs. (24)-(25) along a horizon. terms: M_d, M_c, M_s, M_l (4 x 9) of the reaction; uav: the UAV's own
+   M_c, M_s (2 x 9); inertia (3); omegas (N, 3) = w~(i) -> A (N,3,3) = I + dt P1(w~(i)), B (N,3,3) =
+   dt P2, theta (18) = [P1(w~(0)), P2]. P1(w) = Pc diag(q, r, p) + Ps diag(p, q, r) + Pl with
+   P2 = (I_t - M_d)^-1, Pc = P2 (uav M_c + M_c), Ps = P2 (uav M_s + M_s), Pl = P2 M_l. */
+int attitude_horizon(int N, double dt, const double *terms, const double *uav, const double *inertia,
+                     const double *omegas, double *A, double *B, double *theta)
+{
+    double m[9], P2[9], Cc[9], Cs[9], Pc[9], Ps[9], Pl[9];
+    for (int i = 0; i < 9; i++) m[i] = -terms[i];
+    for (int i = 0; i < 3; i++) m[i * 3 + i] += inertia[i];
+    if (invert(3, m, P2)) return -1;
+    for (int i = 0; i < 9; i++) { Cc[i] = uav[i] + terms[9 + i]; Cs[i] = uav[9 + i] + terms[18 + i]; }
+    matmul3(P2, Cc, Pc);
+    matmul3(P2, Cs, Ps);
+    matmul3(P2, terms + 27, Pl);
+    for (int i = 0; i < N; i++) {
+        const double *w = omegas + 3 * i;
+        const double qrp[3] = {w[1], w[2], w[0]};
+        double *Ai = A + 9 * i, *Bi = B + 9 * i;
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++) {
+                const int k = r * 3 + c;
+                const double p1 = Pc[k] * qrp[c] + Ps[k] * w[c] + Pl[k];
+                Ai[k] = (r == c ? 1.0 : 0.0) + dt * p1;
+                Bi[k] = dt * P2[k];
+                if (i == 0) theta[k] = p1;
+            }
+    }
+    for (int k = 0; k < 9; k++) theta[9 + k] = P2[k];
+    return 0;
+}
+
+/* Eq. (41) with the row scales s_q (q rows: dt^2 symplectic, 0 explicit Euler) and dt (q-dot rows).
+   M, C, Q (n, n) -> A (2n, 2n) = [[I, dt I], [0, I]] + [s_q; dt] x [P2 | P1], B (2n, n) = [s_q; dt] x P3,
+   phi (3 n^2) = [P2, P1, P3], with P3 = M^-1, P2 = -P3 Q, P1 = -P3 C. */
+int arm_lpv(int n, double dt, double s_q, const double *M, const double *C, const double *Q, double *A,
+            double *B, double *phi)
+{
+    double P3[MAXN * MAXN];
+    if (n > MAXN || invert(n, M, P3)) return -1;
+    const int n2 = 2 * n;
+    for (int r = 0; r < n; r++)
+        for (int c = 0; c < n; c++) {
+            double p2 = 0.0, p1 = 0.0;
+            for (int k = 0; k < n; k++) {
+                p2 -= P3[r * n + k] * Q[k * n + c];
+                p1 -= P3[r * n + k] * C[k * n + c];
+            }
+            const double eye = r == c ? 1.0 : 0.0, p3 = P3[r * n + c];
+            A[r * n2 + c] = eye + s_q * p2;
+            A[r * n2 + n + c] = dt * eye + s_q * p1;
+            A[(n + r) * n2 + c] = dt * p2;
+            A[(n + r) * n2 + n + c] = eye + dt * p1;
+            B[r * n + c] = s_q * p3;
+            B[(n + r) * n + c] = dt * p3;
+            phi[r * n + c] = p2;
+            phi[n * n + r * n + c] = p1;
+            phi[2 * n * n + r * n + c] = p3;
+        }
+    return 0;
+}
+"""
+
+_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+
+
+def _library() -> ctypes.CDLL:
+    lib = native.library_for(_C_SOURCE, "lpv_kernel")
+    lib.attitude_horizon.argtypes = (_I, _D) + (_P,) * 7
+    lib.attitude_horizon.restype = _I
+    lib.arm_lpv.argtypes = (_I, _D, _D) + (_P,) * 6
+    lib.arm_lpv.restype = _I
+    return lib
+
+
+class AttitudeHorizon:
+    """A(i) = I + dt P1(ω̃(i)), B(i) = dt P2 (eqs. 24-25) along a horizon of body rates ω̃(i).
+
+    Parameters
+    ----------
+    inertia : (3,) UAV principal inertia, kg m².  uav_M_c, uav_M_s : (3, 3) the UAV's own terms of (5b).
+    dt : s.  A, B : (N, 3, 3) arrays the results are written into (e.g. the MPC's input buffers).
+    compiled : the C implementation (default: when :func:`aeromanip.native.native_enabled`).
+
+    ``horizon(r, omegas)`` writes A, B for the reaction terms ``r`` and ``omegas`` (N, 3), rad/s, and
+    returns θ = [vec P1(ω̃(0)), vec P2] (18,), a new array.
+    """
+
+    def __init__(
+        self,
+        inertia: np.ndarray,
+        uav_M_c: np.ndarray,
+        uav_M_s: np.ndarray,
+        dt: float,
+        A: np.ndarray,
+        B: np.ndarray,
+        *,
+        compiled: bool | None = None,
+    ):
+        N = A.shape[0]
+        for name, a in (("A", A), ("B", B)):
+            if a.shape != (N, 3, 3) or a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise ValueError(f"{name}: expected a C-contiguous float64 array of shape ({N}, 3, 3)")
+        self.inertia = np.asarray(inertia, dtype=float)
+        self.uav_M_c, self.uav_M_s = np.asarray(uav_M_c, float), np.asarray(uav_M_s, float)
+        self.dt, self.A, self.B, self.N = float(dt), A, B, N
+        self.compiled = native.native_enabled() if compiled is None else compiled
+        self._theta = np.zeros(18)
+        self._omegas = np.zeros((N, 3))
+        self._terms = np.zeros((4, 3, 3))
+        if self.compiled:
+            self._fn = _library().attitude_horizon
+            self._uav = np.ascontiguousarray(np.stack([self.uav_M_c, self.uav_M_s]))
+            arrays = (self._terms, self._uav, self.inertia, self._omegas, A, B, self._theta)
+            self._args = (N, self.dt) + tuple(a.ctypes.data for a in arrays)
+        else:
+            self._qrp = np.array([1, 2, 0])
+            self._qrp_buf, self._P1, self._tmp = np.zeros((N, 3)), np.zeros((N, 3, 3)), np.zeros((N, 3, 3))
+            self._eye = np.eye(3)
+
+    def __call__(self, r: ReactionTerms, omegas: np.ndarray) -> np.ndarray:
+        if self.compiled:
+            t = self._terms
+            t[0], t[1], t[2], t[3] = r.M_d, r.M_c, r.M_s, r.M_l
+            self._omegas[:] = omegas
+            if self._fn(*self._args):
+                raise np.linalg.LinAlgError("attitude LPV: I_t - M_d is singular")
+            return self._theta.copy()
+        return self._numpy(r, np.asarray(omegas, dtype=float))
+
+    def _numpy(self, r: ReactionTerms, omegas: np.ndarray) -> np.ndarray:
+        parts = attitude_parts(r, self.inertia, self.uav_M_c, self.uav_M_s)
+        # P1(ω) of every step at once: the same products and sums, entry by entry, as AttitudeParts.P1.
+        P1 = self._P1
+        qrp = np.take(omegas, self._qrp, axis=1, out=self._qrp_buf)  # (q, r, p) of each ω
+        np.multiply(parts.Pc, qrp[:, None, :], out=P1)
+        P1 += np.multiply(parts.Ps, omegas[:, None, :], out=self._tmp)
+        P1 += parts.Pl
+        np.multiply(self.dt, P1, out=self.A)
+        self.A += self._eye
+        np.multiply(self.dt, parts.P2, out=self.B)
+        return np.concatenate([P1[0].ravel(), parts.P2.ravel()])
+
+
+class ArmLPVKernel:
+    """:func:`~aeromanip.modelling.lpv.arm_lpv` for one arm size and step: ``kernel(a) -> ArmLPV`` (fresh
+    arrays), compiled when :func:`aeromanip.native.native_enabled` (or as ``compiled`` says)."""
+
+    def __init__(self, n: int, dt: float, scheme: str = "euler", *, compiled: bool | None = None):
+        if scheme not in ("euler", "symplectic"):
+            raise ValueError(f"scheme: expected 'euler' or 'symplectic', got {scheme!r}")
+        self.n, self.dt, self.scheme = n, float(dt), scheme
+        want = native.native_enabled() if compiled is None else compiled
+        self.compiled = bool(want) and n <= MAX_JOINTS
+        if self.compiled:
+            self._fn = _library().arm_lpv
+            self._in = np.zeros((3, n, n))
+            self._A, self._B, self._phi = np.zeros((2 * n, 2 * n)), np.zeros((2 * n, n)), np.zeros(3 * n * n)
+            s_q = self.dt * self.dt if scheme == "symplectic" else 0.0
+            m = self._in
+            self._args = (n, self.dt, s_q, m[0].ctypes.data, m[1].ctypes.data, m[2].ctypes.data) + tuple(
+                a.ctypes.data for a in (self._A, self._B, self._phi)
+            )
+
+    def __call__(self, a: ArmTerms) -> ArmLPV:
+        if not self.compiled:
+            return arm_lpv(a, self.dt, self.scheme)
+        m = self._in
+        m[0], m[1], m[2] = a.M, a.C, a.Q
+        if self._fn(*self._args):
+            raise np.linalg.LinAlgError("arm LPV: the arm's mass matrix is singular")
+        return ArmLPV(A=self._A.copy(), B=self._B.copy(), phi=self._phi.copy(), T=a.T)
