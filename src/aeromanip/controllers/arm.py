@@ -24,7 +24,7 @@ import numpy as np
 from aeromanip.controllers.attitude import RateMonitor, envelope_state, tube_sample
 from aeromanip.controllers.base import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.design_cache import cached_design, design_key
-from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
+from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube, rate_bound
 from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv import arm_base_matrix
 from aeromanip.modelling.lpv_kernel import ArmLPVKernel
@@ -88,30 +88,27 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     pts = [sample() for _ in range(env.samples)]
     thetas = np.array([_phi2(params.lpv(*p).phi) for p in pts])
     nominal = _phi2(params.lpv(State.hover(n), np.zeros(3), mg).phi)
-    # Rate bounds through sampled Jacobians (central differences) of φ(ρ), ρ = (q, dq, ω, ω̇, f_z).
-    h = 1e-6
-    rho_rates = [("q", n, env.rate_q), ("dq", n, env.rate_dq), ("omega", 3, env.rate_omega)]
+    # Rate bounds through sampled Jacobians (central differences) of φ(ρ), ρ = (q, q̇, ω, ω̇, f_z).
+    rates = dt * np.concatenate(
+        [
+            np.full(n, env.rate_q),
+            np.full(n, env.rate_dq),
+            np.full(3, env.rate_omega),
+            np.full(3, env.rate_domega),
+            [env.rate_f_z],
+        ]
+    )
+    steps = np.full(rates.shape, 1e-6)
+    steps[-1] = 1e-3  # f_z is tens of newtons
     rate = np.zeros(thetas.shape[1] // 2)
     for s, dw, fz in pts[: max(20, env.samples // 8)]:
-        acc = np.zeros_like(rate)
-        for name, size, r in rho_rates:
-            v = getattr(s, name)
-            for j in range(size):
-                e = np.zeros(size)
-                e[j] = h
-                d = (
-                    params.lpv(s.replace(**{name: v + e}), dw, fz).phi
-                    - params.lpv(s.replace(**{name: v - e}), dw, fz).phi
-                )
-                acc += np.abs(d / (2 * h)) * r * dt
-        for j in range(3):
-            e = np.zeros(3)
-            e[j] = h
-            d = params.lpv(s, dw + e, fz).phi - params.lpv(s, dw - e, fz).phi
-            acc += np.abs(d / (2 * h)) * env.rate_domega * dt
-        d = params.lpv(s, dw, fz + 1e-3).phi - params.lpv(s, dw, fz - 1e-3).phi
-        acc += np.abs(d / 2e-3) * env.rate_f_z * dt
-        rate = np.maximum(rate, acc)
+
+        def phi_at(rho: np.ndarray, s: State = s) -> np.ndarray:
+            at = s.replace(q=rho[:n], dq=rho[n : 2 * n], omega=rho[2 * n : 2 * n + 3])
+            return params.lpv(at, rho[2 * n + 3 : 2 * n + 6], float(rho[-1])).phi
+
+        rho = np.concatenate([s.q, s.dq, s.omega, dw, [fz]])
+        rate = np.maximum(rate, rate_bound(phi_at, rho, steps, rates))
     rate = _phi2(rate) * env.margin
     tau_max = uam.arm.torque_limits
     T_max = np.array([np.abs(params.lpv(*p).T) for p in pts[:50]]).max(axis=0)

@@ -19,7 +19,7 @@ import numpy as np
 
 from aeromanip.controllers.base import AttitudeTarget, CouplingSignals, LoopInfo
 from aeromanip.controllers.design_cache import cached_design, design_key
-from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube
+from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube, rate_bound
 from aeromanip.modelling import AttitudeParts, ReactionTerms, UAMModel, attitude_parts
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
 from aeromanip.params import Config, RotorParams, TubeDesignParams
@@ -112,24 +112,19 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
     states = [envelope_state(rng, n, env) for _ in range(env.samples)]
     thetas = np.array([theta_of(s) for s in states])
     nominal = theta_of(State.hover(n))
-    # Rate bounds: |Δθ| <= Σ_k |∂θ/∂ρ_k| Δρ̄_k over samples (central differences), times the margin.
+    # Rate bounds: |Δθ| <= Σ_k |∂θ/∂ρ_k| Δρ̄_k over samples, ρ = (ω, q, q̇), times the margin.
     rates = (
         np.concatenate([np.full(3, env.rate_omega), np.full(n, env.rate_q), np.full(n, env.rate_dq)]) * c.dt
     )
+    steps = np.full(rates.shape, 1e-6)
     rate = np.zeros(18)
-    h = 1e-6
     for s in states[: max(20, env.samples // 8)]:
-        jac_abs = np.zeros(18)
-        for field_name, size, base in (("omega", 3, 0), ("q", n, 3), ("dq", n, 3 + n)):
-            for j in range(size):
-                e = np.zeros(size)
-                e[j] = h
-                v = getattr(s, field_name)
-                d = (
-                    theta_of(s.replace(**{field_name: v + e})) - theta_of(s.replace(**{field_name: v - e}))
-                ) / (2 * h)
-                jac_abs += np.abs(d) * rates[base + j]
-        rate = np.maximum(rate, jac_abs)
+
+        def theta_at(rho: np.ndarray, s: State = s) -> np.ndarray:
+            return theta_of(s.replace(omega=rho[:3], q=rho[3 : 3 + n], dq=rho[3 + n :]))
+
+        rho = np.concatenate([s.omega, s.q, s.dq])
+        rate = np.maximum(rate, rate_bound(theta_at, rho, steps, rates))
     rate *= env.margin
     tau_max = torque_limits(uam.uav.rotors, f_hover)
     # Inputs in W: u = τ + τ̄; τ̄ over the envelope (arm weight offset and inertial terms at rest).

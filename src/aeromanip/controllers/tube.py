@@ -24,6 +24,7 @@ counted.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,7 +34,15 @@ from aeromanip.controllers.qp import DenseQP
 from aeromanip.controllers.tube_kernel import TubeKernel
 from aeromanip.sets import EntryMap, HPolytope, SetError, disturbance_box, maximal_rpi, tighten_box
 
-__all__ = ["TubeDesign", "TubeStep", "TubeLPVMPC", "design_tube", "lqr_gain", "TubeDesignError"]
+__all__ = [
+    "TubeDesign",
+    "TubeStep",
+    "TubeLPVMPC",
+    "design_tube",
+    "lqr_gain",
+    "rate_bound",
+    "TubeDesignError",
+]
 
 
 class TubeDesignError(ValueError):
@@ -98,6 +107,20 @@ class TubeDesign:
     def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A(θ), B(θ) of the LPV model."""
         return self.emap.matrices(theta, self.A0, self.B0)
+
+
+def rate_bound(
+    theta: Callable[[np.ndarray], np.ndarray], rho: np.ndarray, steps: np.ndarray, rates: np.ndarray
+) -> np.ndarray:
+    """Σ_j |∂θ/∂ρ_j|(ρ) Δρ̄_j: the bound on one period's parameter change |Δθ| at the scheduling point
+    ``rho`` when each signal ρ_j changes by at most ``rates[j]`` per period (central differences with
+    step ``steps[j]``). The offline designs take its maximum over envelope samples, times a margin."""
+    out = np.zeros_like(theta(rho))
+    for j, (h, r) in enumerate(zip(steps, rates, strict=True)):
+        e = np.zeros_like(rho)
+        e[j] = h
+        out += np.abs((theta(rho + e) - theta(rho - e)) / (2 * h)) * r
+    return out
 
 
 #: Margin on the scale of K's cost-to-go in :func:`_terminal_weight` ("lyapunov-scaled").
