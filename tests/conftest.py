@@ -10,7 +10,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent / "conformance"))
 sys.path.insert(0, str(Path(__file__).parent / "regression"))
 
-from aeromanip import load_config  # noqa: E402
+import numpy as np  # noqa: E402
+
+from aeromanip import Inputs, State, load_config  # noqa: E402
 from aeromanip.params import Config  # noqa: E402
 
 # Arms besides the paper's: other joint axes, a mount offset, n_l = 2 and n_l = 4.
@@ -89,6 +91,24 @@ PLANT_OTHER_ARM = {
         }
     },
 }
+
+
+def random_state(rng: np.random.Generator, n: int) -> State:
+    """A state well away from hover (the plant tests' sampler)."""
+    return State(
+        pos=rng.uniform(-2, 2, 3),
+        vel=rng.uniform(-2, 2, 3),
+        euler=np.array([rng.uniform(-1, 1), rng.uniform(-1.2, 1.2), rng.uniform(-np.pi, np.pi)]),
+        omega=rng.uniform(-3, 3, 3),
+        q=rng.uniform(-1.5, 1.5, n),
+        dq=rng.uniform(-4, 4, n),
+    )
+
+
+def random_inputs(rng: np.random.Generator, cfg: Config) -> Inputs:
+    """Thrust, body torque and joint torques within the torque limits (the plant tests' sampler)."""
+    lim = cfg.uam.arm.torque_limits
+    return Inputs(f_z=rng.uniform(0, 120), tau=rng.uniform(-3, 3, 3), tau_arm=rng.uniform(-lim, lim))
 
 
 def config_with_arm(links: list[dict]) -> Config:

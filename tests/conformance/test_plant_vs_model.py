@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aeromanip import Inputs, State, load_config
+from aeromanip import load_config
 from aeromanip.modelling import UAMModel
 from aeromanip.plant import Plant
-from conftest import PLANT_OTHER_ARM
+from conftest import PLANT_OTHER_ARM, random_inputs, random_state
 
 OTHER_ARM = PLANT_OTHER_ARM
 
@@ -24,19 +24,10 @@ def test_mujoco_accelerations_equal_exact_model(overrides):
     n = cfg.uam.n_joints
     plant = Plant(cfg, mode="wrench")
     model = UAMModel(cfg.uam, coupling="exact")
-    lim = cfg.uam.arm.torque_limits
     rng = np.random.default_rng(3)
     worst = 0.0
     for _ in range(250):
-        s = State(
-            pos=rng.uniform(-2, 2, 3),
-            vel=rng.uniform(-2, 2, 3),
-            euler=np.array([rng.uniform(-1, 1), rng.uniform(-1.2, 1.2), rng.uniform(-np.pi, np.pi)]),
-            omega=rng.uniform(-3, 3, 3),
-            q=rng.uniform(-1.5, 1.5, n),
-            dq=rng.uniform(-4, 4, n),
-        )
-        u = Inputs(f_z=rng.uniform(0, 120), tau=rng.uniform(-3, 3, 3), tau_arm=rng.uniform(-lim, lim))
+        s, u = random_state(rng, n), random_inputs(rng, cfg)
         mj = plant.forward_dynamics(s, u)
         ref = model.forward_dynamics(s, u)
         a_mj = np.concatenate([mj.acc, mj.domega, mj.ddq])

@@ -11,29 +11,13 @@ from aeromanip import Inputs, State, load_config
 from aeromanip.plant import Plant, PlantOptions, RotorCommand
 from aeromanip.plant.mjcf import INTEGRATOR, rk4_lag_time_constant
 from aeromanip.rotations import euler_to_matrix
-from conftest import PLANT_OTHER_ARM
+from conftest import PLANT_OTHER_ARM, random_inputs, random_state
 
 pin = pytest.importorskip("pinocchio")  # test-only oracle (package "pin")
 
 # A second, non-planar arm: axes x then y, a mount offset, off-axis CoMs and a non-trivial second joint.
 OTHER_ARM = PLANT_OTHER_ARM
 CONFIGS = {"paper": load_config("paper"), "other": load_config("paper", OTHER_ARM)}
-
-
-def random_state(rng: np.random.Generator, n: int) -> State:
-    return State(
-        pos=rng.uniform(-2, 2, 3),
-        vel=rng.uniform(-2, 2, 3),
-        euler=np.array([rng.uniform(-1, 1), rng.uniform(-1.2, 1.2), rng.uniform(-np.pi, np.pi)]),
-        omega=rng.uniform(-3, 3, 3),
-        q=rng.uniform(-1.5, 1.5, n),
-        dq=rng.uniform(-4, 4, n),
-    )
-
-
-def random_inputs(rng: np.random.Generator, cfg) -> Inputs:
-    lim = cfg.uam.arm.torque_limits
-    return Inputs(f_z=rng.uniform(0, 120), tau=rng.uniform(-3, 3, 3), tau_arm=rng.uniform(-lim, lim))
 
 
 def pinocchio_model(cfg):

@@ -257,16 +257,14 @@ def test_schur_at_fresh_samples(designs, loop):
 @pytest.mark.parametrize(
     "loop",
     [
-        "attitude",  # P 'lyapunov-scaled' with the margin of LYAPUNOV_SCALE_MARGIN (chosen on seeds 11-13)
+        "attitude",  # P 'lyapunov-scaled' with the margin LYAPUNOV_SCALE_MARGIN (1.01 failed here at 1.6 %)
         pytest.param(
             "arm",
             marks=pytest.mark.xfail(
                 strict=True,
                 reason=(
                     "(49) is imposed on the 400 design samples only; at 1000 fresh envelope samples (seed 2) "
-                    "it fails at 1.3 % of them, worst λ_max = 2.01e4 (||P|| = 7.25e5, P 'lmi'); measured. "
-                    "A_Kᵀ P A_K − P is not negative definite at those samples, so no scaling helps; the LMI "
-                    "over 2000 more samples still fails at 0.2-0.3 % of fresh ones (seeds 11-13)"
+                    "it fails at 1.3 % of them, worst λ_max = 2.01e4 (||P|| = 7.25e5, P 'lmi'); measured"
                 ),
             ),
         ),

@@ -101,12 +101,9 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
     zero_n, zero3 = np.zeros(n), np.zeros(3)
 
     def theta_of(s: State) -> np.ndarray:
-        if rigid:
-            s = s.replace(q=zero_n, dq=zero_n)
-            r = _RIGID
-        else:
-            r = model.reaction(s, zero_n, zero3, f_hover)
-        parts = params.parts(r)
+        if not rigid:
+            return params.theta(s, zero_n, zero3, f_hover)
+        parts = params.parts(_RIGID)  # the rigid UAV: θ depends on ω alone
         return np.concatenate([parts.P1(s.omega).ravel(), parts.P2.ravel()])
 
     states = [envelope_state(rng, n, env) for _ in range(env.samples)]

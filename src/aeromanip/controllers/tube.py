@@ -149,8 +149,8 @@ def _terminal_weight(
     worst = float(np.max(np.linalg.eigvalsh(0.5 * (L + L.transpose(0, 2, 1)))))
     if worst < 0:
         # The smallest scale that holds at the samples, with a margin for the envelope between them:
-        # measured on the paper's attitude design, 1.01 leaves (49) failing at 0.4-1.2 % of 3 x 1000 fresh
-        # envelope samples (seeds 11-13), 1.5 at none of them.
+        # with 1.01 the paper's attitude design failed (49) at 1.6 % of the 1000 fresh samples of
+        # tests/unit/test_tube_design.py, with 1.5 at none of them.
         c = (
             max(float(np.max(scipy.linalg.eigvalsh(QK, -0.5 * (Li + Li.T)))) for Li in L)
             * LYAPUNOV_SCALE_MARGIN
