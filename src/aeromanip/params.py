@@ -415,6 +415,8 @@ class TubeMPCParams:
         the design may replace it by the DARE solution and reports which it used).
     state_max : (n_x,) symmetric state box |x_i| <= state_max_i (rad/s for rates; rad for angles).
     input_max : (n_u,) symmetric input box, N·m; ``None`` means: from the actuator limits.
+    ancillary_R_scale : the ancillary gain K of the tube is the LQR gain of (Q, ancillary_R_scale·R);
+        the MPC's cost keeps R (> 0; 1: Table II's weights for K too).
     """
 
     horizon: int = 4
@@ -423,6 +425,7 @@ class TubeMPCParams:
     R: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 0.01)))
     P: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 15.0)))
     state_max: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 3.0)))
+    ancillary_R_scale: float = 1.0
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, n_x: int, n_u: int) -> TubeMPCParams:
@@ -438,6 +441,7 @@ class TubeMPCParams:
                     "R": lambda x, p: _diag(x, p, n_u),
                     "P": lambda x, p: _diag(x, p, n_x),
                     "state_max": lambda x, p: _diag(x, p, n_x),
+                    "ancillary_R_scale": lambda x, p: _number(x, p, positive=True),
                 },
             )
         )
@@ -453,12 +457,16 @@ class GeometricParams:
     k_R : (3,) attitude stiffness per unit inertia, 1/s² (roll, pitch, yaw).
     k_omega : (3,) body-rate damping per unit inertia, 1/s.
     arm_kp : (n_l,) joint stiffness, 1/s².  arm_kd : (n_l,) joint damping, 1/s.
+    attitude_gain : K_η of this cascade's attitude reference, 1/s (the MPC cascades use
+        ``controller.attitude_gain``): k_R and k_ω were chosen with it (attitude poles at 9.6 rad/s,
+        ζ = 0.63), and at 10 1/s this baseline diverges on ``paper-s2`` (docs/controllers.md).
     """
 
     k_R: np.ndarray = field(default_factory=lambda: _ro([20.0, 20.0, 20.0]))
     k_omega: np.ndarray = field(default_factory=lambda: _ro([12.0, 12.0, 12.0]))
     arm_kp: np.ndarray = field(default_factory=lambda: _ro([64.0, 64.0, 64.0]))
     arm_kd: np.ndarray = field(default_factory=lambda: _ro([16.0, 16.0, 16.0]))
+    attitude_gain: float = 6.0
 
     @classmethod
     def default(cls, n_joints: int) -> GeometricParams:
@@ -468,7 +476,7 @@ class GeometricParams:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, n_joints: int) -> GeometricParams:
         d = _table(d, path)
-        _reject_unknown(d, {"k_R", "k_omega", "arm_kp", "arm_kd"}, path)
+        _reject_unknown(d, {"k_R", "k_omega", "arm_kp", "arm_kd", "attitude_gain"}, path)
         dflt = cls()
 
         def read(name: str, n: int, default: Any) -> np.ndarray:
@@ -480,6 +488,9 @@ class GeometricParams:
             k_omega=read("k_omega", 3, list(dflt.k_omega)),
             arm_kp=read("arm_kp", n_joints, float(dflt.arm_kp[0])),
             arm_kd=read("arm_kd", n_joints, float(dflt.arm_kd[0])),
+            attitude_gain=_number(
+                d.get("attitude_gain", dflt.attitude_gain), f"{path}.attitude_gain", positive=True, unit="1/s"
+            ),
         )
 
 
@@ -508,6 +519,9 @@ class TubeDesignParams:
     the maxima are 2-3x higher: the joint square waves are steps).
     samples : number of parameter samples of the design.  input_fraction : share of the actuator box
         the terminal set may use (the rest is left for the per-step offsets τ̄, T).
+    check_samples : further envelope samples (own seed, every other one at a corner of the envelope) at
+        which the ancillary gain must be Schur and the terminal weight satisfy Definition 1 (49) too;
+        they shape nothing else (parameter box, terminal set, rate bounds).
     """
 
     omega: float = 1.5
@@ -525,6 +539,7 @@ class TubeDesignParams:
     margin: float = 1.2
     samples: int = 400
     input_fraction: float = 0.5
+    check_samples: int = 4000
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> TubeDesignParams:
@@ -533,7 +548,7 @@ class TubeDesignParams:
         _reject_unknown(d, names, path)
         dflt = cls()
         kw: dict[str, Any] = {}
-        for name in names - {"f_z", "samples"}:
+        for name in names - {"f_z", "samples", "check_samples"}:
             kw[name] = _number(d.get(name, getattr(dflt, name)), f"{path}.{name}", positive=True)
         if kw["margin"] < 1.0:
             raise ConfigError(f"{path}.margin", "a number >= 1", kw["margin"])
@@ -544,6 +559,9 @@ class TubeDesignParams:
             raise ConfigError(f"{path}.f_z", "[min, max] with max > min (multiples of m_total g)", list(fz))
         kw["f_z"] = (float(fz[0]), float(fz[1]))
         kw["samples"] = _integer(d.get("samples", dflt.samples), f"{path}.samples", minimum=10)
+        kw["check_samples"] = _integer(
+            d.get("check_samples", dflt.check_samples), f"{path}.check_samples", minimum=0
+        )
         return cls(**kw)
 
 
@@ -551,37 +569,61 @@ class TubeDesignParams:
 class ControllerParams:
     """All controllers of the cascade (Algorithm 1).
 
-    attitude_gain : K_η of the attitude-error feedback ω_r = T(η)(η̇_r + K_η (η_r − η)), 1/s
-        (DESIGN.md §4: the printed scheme tracks body rates only and drifts).
+    attitude_gain : K_η of the attitude-error feedback ω_r = T(η)(η̇_r + K_η (η_r − η)) of the MPC
+        cascades, 1/s (DESIGN.md §4: the printed scheme tracks body rates only and drifts; the
+        ``geometric`` baseline has its own, ``controller.geometric.attitude_gain``).
     geometric : gains of the ``geometric`` baseline (``[controller.geometric]``); None: the defaults.
     tube : offline design of the tube LPV-MPCs (``[controller.tube]``).
     rate_feedforward : include η̇_r (backward difference of successive attitude references, eq. 2) in
         ω_r. Off by default: the difference turns the outer loop's 20 Hz steps into rate spikes that a
         Table II attitude MPC follows within one period; measured on ``paper-s1`` (wrench plant), roll
         and pitch then chatter at the torque limits, without it every step solves normally.
+    actuator_lag : the attitude MPCs of ``lpv-mpc`` model the rotors' first-order lag
+        (``uam.uav.rotors.time_constant``) as three more states, the actual torque (not in the paper;
+        with a 0.025 s period and a 0.02 s lag a command has 43 % of its effect on the period's mean
+        torque). Ignored when the time constant is 0. The ERTF baseline keeps the model without it.
+    arm_rate_margin : the arm MPCs' default joint-rate box is dq_max less this, rad/s (>= 0): the arm's
+        one-step q̇ prediction is off by up to 1.3 rad/s (p99) after a joint-reference step on the paper
+        scenarios, and with the full box the actual rate passed dq_max by up to 0.94 rad/s there.
     """
 
     translation: TranslationMPCParams = field(default_factory=TranslationMPCParams)
     attitude: TubeMPCParams = field(default_factory=TubeMPCParams)
     arm: TubeMPCParams | None = None
-    attitude_gain: float = 6.0
+    attitude_gain: float = 10.0
     geometric: GeometricParams | None = None
     tube: TubeDesignParams = field(default_factory=TubeDesignParams)
     rate_feedforward: bool = False
+    actuator_lag: bool = False
+    arm_rate_margin: float = 0.0
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, arm: ArmParams) -> ControllerParams:
         d = _table(d, path)
         _reject_unknown(
             d,
-            {"translation", "attitude", "arm", "attitude_gain", "geometric", "tube", "rate_feedforward"},
+            {
+                "translation",
+                "attitude",
+                "arm",
+                "attitude_gain",
+                "geometric",
+                "tube",
+                "rate_feedforward",
+                "actuator_lag",
+                "arm_rate_margin",
+            },
             path,
         )
-        ff = d.get("rate_feedforward", False)
-        if not isinstance(ff, bool):
-            raise ConfigError(f"{path}.rate_feedforward", "true or false", ff)
+        flags = {k: d.get(k, False) for k in ("rate_feedforward", "actuator_lag")}
+        for k, v in flags.items():
+            if not isinstance(v, bool):
+                raise ConfigError(f"{path}.{k}", "true or false", v)
         n_joints = arm.n
         n_arm = 2 * n_joints
+        margin = _number(d.get("arm_rate_margin", 0.0), f"{path}.arm_rate_margin", nonneg=True, unit="rad/s")
+        if any(margin >= lk.dq_max for lk in arm.links):
+            raise ConfigError(f"{path}.arm_rate_margin", "less than every link's dq_max", margin)
         # The arm's state box defaults to the joint limits of the UAM (one source of truth).
         arm_default = {
             "horizon": 5,
@@ -589,7 +631,8 @@ class ControllerParams:
             "Q": 100.0,
             "R": 0.01,
             "P": 100.0,
-            "state_max": [max(-lk.q_min, lk.q_max) for lk in arm.links] + [lk.dq_max for lk in arm.links],
+            "state_max": [max(-lk.q_min, lk.q_max) for lk in arm.links]
+            + [lk.dq_max - margin for lk in arm.links],
         }
         arm_raw = dict(arm_default) | dict(_table(d.get("arm", {}), f"{path}.arm"))
         return cls(
@@ -597,11 +640,12 @@ class ControllerParams:
             attitude=TubeMPCParams.from_dict(d.get("attitude", {}), f"{path}.attitude", 3, 3),
             arm=TubeMPCParams.from_dict(arm_raw, f"{path}.arm", n_arm, n_joints),
             attitude_gain=_number(
-                d.get("attitude_gain", 6.0), f"{path}.attitude_gain", positive=True, unit="1/s"
+                d.get("attitude_gain", 10.0), f"{path}.attitude_gain", positive=True, unit="1/s"
             ),
             geometric=GeometricParams.from_dict(d.get("geometric", {}), f"{path}.geometric", n_joints),
             tube=TubeDesignParams.from_dict(d.get("tube", {}), f"{path}.tube"),
-            rate_feedforward=ff,
+            arm_rate_margin=margin,
+            **flags,
         )
 
 

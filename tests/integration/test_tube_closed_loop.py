@@ -6,8 +6,9 @@ the QP it was handed (the DenseQP's buffers hold that problem right after the ca
 
 Measured (seed 0): the run completes; no fallback; attitude statuses 597 'ok' and 3 'tube_clamped'; arm
 597 'tube_clamped' and 3 'no_terminal' (its tube is wider than 90 % of the joint boxes at every step, so
-it solves the untightened problem); containment attitude 93.2 % since W carries the error of τ̄ from
-the q̈ estimate (`controller.tube.ddq_error`; 2.5 % without it), arm 100 %.
+it solves the untightened problem); containment attitude 99.67 % (2 misses of 599, both in the 0.2 s
+after a joint-reference step), arm 100 %. Without the rotor-lag model (``lpv-mpc-nolag``) the attitude
+containment is 93.8 %, and without the attitude torque settled on the arm's plan of the period 92.7 %.
 """
 
 from __future__ import annotations
@@ -107,22 +108,22 @@ def test_closed_loop_tube_mpc_what_holds(closed_loop):
         assert reach <= 1.0 + CONSTRAINT_TOL, f"{name}: nominal trajectory at {reach:.3f} of the state box"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "issue 5 requires >= 99 % tube containment; measured (paper-s1, 15 s, seed 0): attitude 92.7 % "
-        "(W covers parameter drift and the τ̄ error of a q̈ error up to 10 rad/s²; 2.5 % without the latter; "
-        "the misses follow the joint-reference steps, where q̈ is off by more: docs/controllers.md), "
-        "arm 100 % (with a tube wider than its constraints, status tube_clamped)"
-    ),
-)
 def test_closed_loop_tube_containment_at_least_99_percent(closed_loop):
-    """The actual p, q, r and q, q̇ lie in the one-step-ahead tube at >= 99 % of the steps (issue 5)."""
+    """The actual p, q, r and q, q̇ lie in the one-step-ahead tube at >= 99 % of the steps (issue 5).
+
+    The attitude rate is recomputed here from the recorded one-step tubes and measurements (the
+    interval hull of x̃(1|k−1) ⊕ R(1|k−1) against ω(k), 1e-9 slack as in the controller) and must equal
+    the metric's to 1e-12.
+    """
     tube = closed_loop["metrics"]["tube"]
     record = closed_loop["record"]
-    err = np.abs(record["tube.attitude.nominal"] - record["state.omega"])
-    half = 0.5 * (record["tube.attitude.hi"] - record["tube.attitude.lo"])
-    ok = np.isfinite(err).all(axis=1)
+    omega, lo, hi = record["meas.omega"], record["tube.attitude.lo"], record["tube.attitude.hi"]
+    ok = np.isfinite(lo).all(axis=1)
+    inside = ((omega >= lo - 1e-9) & (omega <= hi + 1e-9)).all(axis=1)[ok]
+    assert ok.sum() == round(DURATION / closed_loop["cascade"].attitude.dt) - 1
+    assert abs(inside.mean() - tube["attitude_containment"]) <= 1e-12, (inside.mean(), tube)
+    err = np.abs(record["tube.attitude.nominal"] - omega)
+    half = 0.5 * (hi - lo)
     detail = (
         f"{tube}; attitude one-step prediction error median {np.median(err[ok], axis=0)} rad/s, "
         f"tube half-width median {np.median(half[ok], axis=0)} rad/s"

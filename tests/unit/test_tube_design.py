@@ -1,8 +1,9 @@
 """Offline tube designs of the attitude and arm LPV-MPCs (issue 5): terminal set, Definition 1 (49), Schur.
 
 The designs are the ones the controllers use, ``attitude_design`` / ``arm_design`` of the ``paper``
-configuration on the ``paper`` coupling model (cached on disk under ``$AEROMANIP_CACHE``). Every check
-below recomputes its quantity independently of the design code (HiGHS LPs, sampling, eigenvalues) and
+configuration on the ``paper`` coupling model (cached on disk under ``$AEROMANIP_CACHE``), the attitude
+one with the rotor-lag state (``lpv-mpc``, loop ``attitude_lag``) and without (``lpv-mpc-nolag``, loop
+``attitude``). Every check below recomputes its quantity independently of the design code (HiGHS LPs, sampling, eigenvalues) and
 compares with a stated tolerance.
 """
 
@@ -16,7 +17,7 @@ from aeromanip import load_config
 from aeromanip.controllers import arm as arm_module
 from aeromanip.controllers import attitude as attitude_module
 from aeromanip.controllers.arm import arm_design
-from aeromanip.controllers.attitude import attitude_design, torque_limits
+from aeromanip.controllers.attitude import attitude_design, attitude_lag, attitude_weights, torque_limits
 from aeromanip.modelling import UAMModel
 from aeromanip.sets import HPolytope
 from aeromanip.types import State
@@ -49,12 +50,21 @@ def designs(cfg, model):
     att_params = attitude_module._AttitudeParameters(model)
     zero_n, zero3 = np.zeros(n), np.zeros(3)
 
-    def attitude_thetas(seed: int, count: int) -> np.ndarray:
-        """θ of ``_attitude_design``'s theta_of at ``count`` envelope states drawn as it draws them."""
+    def corner(rng: np.random.Generator, bound, size: int) -> np.ndarray:
+        """``size`` values at ± ``bound`` (random signs): a corner of the envelope in those signals."""
+        return np.where(rng.random(size) < 0.5, -1.0, 1.0) * np.asarray(bound, float)
+
+    def attitude_thetas(seed: int, count: int, corners: bool = False) -> np.ndarray:
+        """θ of ``_attitude_design``'s theta_of at ``count`` envelope states drawn as it draws them
+        (``corners``: at random corners of the (ω, q, q̇) envelope instead)."""
         rng = np.random.default_rng(seed)
         out = []
         for _ in range(count):
             s = attitude_module.envelope_state(rng, n, env)
+            if corners:
+                s = s.replace(
+                    omega=corner(rng, env.omega, 3), q=corner(rng, env.q, n), dq=corner(rng, env.dq, n)
+                )
             parts = att_params.parts(model.reaction(s, zero_n, zero3, f_hover))
             out.append(np.concatenate([parts.P1(s.omega).ravel(), parts.P2.ravel()]))
         return np.array(out)
@@ -62,8 +72,9 @@ def designs(cfg, model):
     arm_params = arm_module._ArmParameters(model, float(cfg.controller.arm.dt), False)
     lo_f, hi_f = env.f_z[0] * f_hover, env.f_z[1] * f_hover
 
-    def arm_thetas(seed: int, count: int) -> np.ndarray:
-        """φ of ``_arm_design`` at ``count`` scheduling points (q, q̇, ω, ω̇, f_z) drawn as it draws them."""
+    def arm_thetas(seed: int, count: int, corners: bool = False) -> np.ndarray:
+        """φ of ``_arm_design`` at ``count`` scheduling points (q, q̇, ω, ω̇, f_z) drawn as it draws them
+        (``corners``: (q, q̇, ω, ω̇) at random corners of the envelope, f_z at either end)."""
         rng = np.random.default_rng(seed)
         out = []
         for _ in range(count):
@@ -76,10 +87,18 @@ def designs(cfg, model):
                 dq=rng.uniform(-env.dq, env.dq, n),
             )
             domega, f_z = rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
+            if corners:
+                s = s.replace(
+                    omega=corner(rng, env.omega, 3), q=corner(rng, env.q, n), dq=corner(rng, env.dq, n)
+                )
+                domega, f_z = corner(rng, env.domega, 3), (lo_f, hi_f)[int(rng.random() < 0.5)]
             out.append(arm_module._phi2(arm_params.lpv(s, domega, f_z).phi))
         return np.array(out)
 
     ca, cr = cfg.controller.attitude, cfg.controller.arm
+    lag = attitude_lag(cfg)
+    assert lag is not None, "the paper config models the rotor lag"
+    Q_lag, R_lag, _ = attitude_weights(ca, lag)
     return {
         "attitude": {
             "design": attitude_design(cfg, model),
@@ -87,6 +106,15 @@ def designs(cfg, model):
             "R": np.diag(ca.R),
             "u_max": torque_limits(uam.uav.rotors, f_hover),
             "thetas": attitude_thetas,
+            "seed": ATTITUDE_DESIGN_SEED,
+            "fresh_seed": 1,
+        },
+        "attitude_lag": {
+            "design": attitude_design(cfg, model, lag=lag),
+            "Q": Q_lag,
+            "R": R_lag,
+            "u_max": torque_limits(uam.uav.rotors, f_hover),
+            "thetas": lambda seed, count, corners=False: lag.theta(attitude_thetas(seed, count, corners)),
             "seed": ATTITUDE_DESIGN_SEED,
             "fresh_seed": 1,
         },
@@ -100,11 +128,12 @@ def designs(cfg, model):
             "fresh_seed": 2,
         },
         "samples": env.samples,
+        "check_samples": env.check_samples,
         "input_fraction": env.input_fraction,
     }
 
 
-LOOPS = ["attitude", "arm"]
+LOOPS = ["attitude", "attitude_lag", "arm"]
 
 
 # ----------------------------------------------------------------------------------------------- helpers
@@ -225,7 +254,8 @@ def test_definition1_at_design_samples(designs, loop):
 
     That the regenerated parameters are the design's is checked first: their box equals
     ``design.theta_lo/theta_hi`` (exactly, same arithmetic). (49): λ_max <= 1e-9·||P||₂ at every sample.
-    The recomputed worst eigenvalue must also equal ``design.lyapunov_margin`` to 1e-9·||P||₂.
+    The recomputed worst eigenvalue must not exceed ``design.lyapunov_margin`` (taken over these samples
+    and the design's further (49) samples) by more than 1e-9·||P||₂, and that margin must be <= 0.
     """
     entry = designs[loop]
     d = entry["design"]
@@ -236,10 +266,12 @@ def test_definition1_at_design_samples(designs, loop):
     eigs = _lyapunov_eigs(d, AKs, entry["Q"], entry["R"])
     scale = np.linalg.norm(d.P, 2)
     assert eigs.max() <= LYAP_RTOL * scale, f"{loop}: (49) fails at design samples, worst {eigs.max():.4g}"
-    assert abs(eigs.max() - d.lyapunov_margin) <= LYAP_RTOL * scale, (eigs.max(), d.report)
+    assert eigs.max() <= d.lyapunov_margin + LYAP_RTOL * scale, (eigs.max(), d.report)
+    assert d.lyapunov_margin <= LYAP_RTOL * scale, d.report
+    assert d.report["check_samples"] == designs["samples"] + designs["check_samples"]
     radius = np.abs(np.linalg.eigvals(AKs)).max()
     assert radius < 1.0 and d.schur_radius < 1.0, f"{loop}: A_K not Schur on samples ({radius:.4f})"
-    assert abs(radius - d.schur_radius) <= 1e-12, (radius, d.schur_radius)
+    assert radius <= d.schur_radius + 1e-12, (radius, d.schur_radius)  # the design's covers check samples
 
 
 @pytest.mark.parametrize("loop", LOOPS)
@@ -254,20 +286,29 @@ def test_schur_at_fresh_samples(designs, loop):
     assert radius < 1.0, f"{loop}: spectral radius {radius:.4f} at fresh samples"
 
 
+@pytest.mark.parametrize("loop", LOOPS)
+def test_schur_and_definition1_at_envelope_corners(designs, loop):
+    """A_K(θ) Schur and (49) (λ_max <= 1e-9·||P||₂) at 500 random corners of the envelope (seed 3).
+
+    Uniform samples seldom come near the corners, where the arm's closed loop is least stable: before
+    its design checked corners too, its K reached a spectral radius of 1.03 at q-corners.
+    """
+    entry = designs[loop]
+    d = entry["design"]
+    AKs = _closed_loops(d, entry["thetas"](3, 500, corners=True))
+    radius = float(np.abs(np.linalg.eigvals(AKs)).max())
+    assert radius < 1.0, f"{loop}: spectral radius {radius:.4f} at envelope corners"
+    eigs = _lyapunov_eigs(d, AKs, entry["Q"], entry["R"])
+    bad = eigs > LYAP_RTOL * np.linalg.norm(d.P, 2)
+    assert not bad.any(), f"{loop}: (49) fails at {bad.mean():.1%} of 500 corners, worst {eigs.max():.4g}"
+
+
 @pytest.mark.parametrize(
     "loop",
     [
         "attitude",  # P 'lyapunov-scaled' with the margin LYAPUNOV_SCALE_MARGIN (1.01 failed here at 1.6 %)
-        pytest.param(
-            "arm",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason=(
-                    "(49) is imposed on the 400 design samples only; at 1000 fresh envelope samples (seed 2) "
-                    "it fails at 1.3 % of them, worst λ_max = 2.01e4 (||P|| = 7.25e5, P 'lmi'); measured"
-                ),
-            ),
-        ),
+        "attitude_lag",
+        "arm",  # the LMI's P, scaled; its check samples (corners of the envelope) are what made it hold
     ],
 )
 def test_definition1_at_fresh_samples(designs, loop):

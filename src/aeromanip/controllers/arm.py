@@ -81,12 +81,19 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     mg = uam.m_total * uam.gravity
     lo_f, hi_f = env.f_z[0] * mg, env.f_z[1] * mg
 
-    def sample() -> tuple[State, np.ndarray, float]:
-        s = envelope_state(rng, n, env)
+    def sample(rng: np.random.Generator, corner: bool = False) -> tuple[State, np.ndarray, float]:
+        s = envelope_state(rng, n, env, corner)
+        if corner:
+            return s, env.domega * rng.choice((-1.0, 1.0), 3), float(rng.choice((lo_f, hi_f)))
         return s, rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
 
-    pts = [sample() for _ in range(env.samples)]
+    pts = [sample(rng) for _ in range(env.samples)]
     thetas = np.array([_phi2(params.lpv(*p).phi) for p in pts])
+    # (49) at further samples, every other one at a corner of the envelope (see _attitude_design).
+    rng_check = np.random.default_rng(20240602)
+    thetas_check = np.array(
+        [_phi2(params.lpv(*sample(rng_check, k % 2 == 1)).phi) for k in range(env.check_samples)]
+    )
     nominal = _phi2(params.lpv(State.hover(n), np.zeros(3), mg).phi)
     # Rate bounds through sampled Jacobians (central differences) of φ(ρ), ρ = (q, q̇, ω, ω̇, f_z).
     rates = dt * np.concatenate(
@@ -137,6 +144,8 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
         tau_max + T_max,
         env.input_fraction,
         w_offset=w_offset,
+        R_ancillary=c.ancillary_R_scale * np.diag(c.R),
+        check_samples=thetas_check,
     )
 
 
@@ -180,6 +189,13 @@ class ArmTubeMPC:
         if st is None:
             return np.zeros(n)
         return (st.nominal_x[2, n:] - st.nominal_x[1, n:]) / self.dt
+
+    def current_ddq(self) -> np.ndarray:
+        """q̈ over the current period from the latest nominal plan, (q̃̇(1|k) − q̇(k))/dt, rad/s² (0 before)."""
+        st, n = self._prev_step, self.n
+        if st is None:
+            return np.zeros(n)
+        return (st.nominal_x[1, n:] - st.nominal_x[0, n:]) / self.dt
 
     def __call__(
         self, t: float, state: State, ref: Reference, sig: CouplingSignals

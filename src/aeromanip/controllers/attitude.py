@@ -5,12 +5,23 @@ reaction (10) at the measured scheduling signals. The parameters θ = [vec P1, v
 ρ = (ω, q, q̇) (DESIGN.md §4: M_l depends on q̇ too); τ̄ depends on q̈ and f_z as well and is taken at the
 measured values, held over the horizon, as part of the input coordinates.
 
+Rotor lag (``controller.actuator_lag``, not in the paper): the rotors' first-order lag of time constant
+T_m makes the torque a state. With z = τ_a + τ̄ (the actual torque in the input coordinates) and the
+command held over dt, exactly (:class:`ActuatorLag`)::
+
+    ω⁺ = (I + dt P1) ω + dt P2 (c z + (1 − c) u),    z⁺ = a z + (1 − a) u,
+
+a = exp(−dt/T_m), c = (T_m/dt)(1 − a) (the share of the period's mean torque that the torque already
+acting carries). The state is then x_η = (ω, z) (6) and P2 enters twice (θ = [vec P1, vec P2, vec P2]).
+τ_a is not measured: the loop runs the same lag on the torques it commanded.
+
 Nominal parameters θ̃(i|k): i = 0 at the measurement; i >= 1 along the previous step's nominal ω̃ with the
 arm signals held (only the ω-dependent part of P1 changes, so this costs no model evaluation).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,11 +33,22 @@ from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube, rate_bound
 from aeromanip.modelling import AttitudeParts, ReactionTerms, UAMModel, attitude_parts
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
-from aeromanip.params import Config, RotorParams, TubeDesignParams
+from aeromanip.params import Config, RotorParams, TubeDesignParams, TubeMPCParams
 from aeromanip.sets import EntryMap
 from aeromanip.types import State
 
-__all__ = ["AttitudeTubeMPC", "attitude_design", "torque_limits", "attitude_entry_map", "RateMonitor"]
+__all__ = [
+    "ActuatorLag",
+    "AttitudeTubeMPC",
+    "attitude_design",
+    "attitude_structure",
+    "attitude_weights",
+    "attitude_lag",
+    "attitude_state_box",
+    "torque_limits",
+    "attitude_entry_map",
+    "RateMonitor",
+]
 
 
 def torque_limits(rotors: RotorParams, thrust: float, fraction: float = 0.8) -> np.ndarray:
@@ -46,11 +68,81 @@ def torque_limits(rotors: RotorParams, thrust: float, fraction: float = 0.8) -> 
     )
 
 
-def attitude_entry_map(dt: float) -> EntryMap:
-    """A = I + dt·P1, B = dt·P2: θ_1..9 scale A's entries, θ_10..18 B's, each by dt (eq. 24)."""
+@dataclass(frozen=True)
+class ActuatorLag:
+    """A first-order lag over one period of a held command, exactly.
+
+    With τ_a the actual and τ_c the commanded torque, after dt: τ_a⁺ = a τ_a + (1 − a) τ_c, and the mean
+    over the period is c τ_a + (1 − c) τ_c.
+
+    Attributes
+    ----------
+    a : exp(−dt/T), the share of τ_a left after one period.
+    c : (T/dt)(1 − a), the share of the period's mean carried by τ_a.
+    """
+
+    a: float
+    c: float
+
+    @classmethod
+    def of(cls, time_constant: float, dt: float) -> ActuatorLag | None:
+        """The lag of time constant ``time_constant`` (s) over ``dt`` (s); None for no lag (0)."""
+        if time_constant <= 0.0:
+            return None
+        a = math.exp(-dt / time_constant)
+        return cls(a=a, c=time_constant / dt * (1.0 - a))
+
+    def theta(self, theta: np.ndarray) -> np.ndarray:
+        """[vec P1, vec P2] -> [vec P1, vec P2, vec P2] (the parameters of :func:`attitude_entry_map`)."""
+        return np.concatenate([theta, theta[..., 9:]], axis=-1)
+
+
+def attitude_lag(cfg: Config, enabled: bool | None = None) -> ActuatorLag | None:
+    """The rotor lag an attitude MPC models, None for none; ``enabled`` None: ``controller.actuator_lag``."""
+    if not (cfg.controller.actuator_lag if enabled is None else enabled):
+        return None
+    return ActuatorLag.of(cfg.uam.uav.rotors.time_constant, float(cfg.controller.attitude.dt))
+
+
+def attitude_entry_map(dt: float, lag: ActuatorLag | None = None) -> EntryMap:
+    """A = I + dt·P1, B = dt·P2: θ_1..9 scale A's entries, θ_10..18 B's, each by dt (eq. 24).
+
+    With ``lag``: the model of the module docstring; θ_10..18 scale A's (ω, z) block by dt·c and
+    θ_19..27 B's ω rows by dt·(1 − c).
+    """
     entries = [("A", r, c, dt) for r in range(3) for c in range(3)]
-    entries += [("B", r, c, dt) for r in range(3) for c in range(3)]
-    return EntryMap.from_entries(entries, 3, 3)
+    if lag is None:
+        entries += [("B", r, c, dt) for r in range(3) for c in range(3)]
+        return EntryMap.from_entries(entries, 3, 3)
+    entries += [("A", r, 3 + c, dt * lag.c) for r in range(3) for c in range(3)]
+    entries += [("B", r, c, dt * (1.0 - lag.c)) for r in range(3) for c in range(3)]
+    return EntryMap.from_entries(entries, 6, 3)
+
+
+def attitude_structure(dt: float, lag: ActuatorLag | None) -> tuple[EntryMap, np.ndarray, np.ndarray]:
+    """The entry map and the parameter-free parts A0, B0 of the attitude model (with or without lag)."""
+    emap = attitude_entry_map(dt, lag)
+    if lag is None:
+        return emap, np.eye(3), np.zeros((3, 3))
+    A0 = np.diag(np.r_[np.ones(3), np.full(3, lag.a)])
+    B0 = np.vstack([np.zeros((3, 3)), (1.0 - lag.a) * np.eye(3)])
+    return emap, A0, B0
+
+
+def attitude_state_box(c: TubeMPCParams, u_env: np.ndarray, lag: ActuatorLag | None) -> np.ndarray:
+    """Half-widths of the state box: ``state_max`` on ω, and with the lag the input envelope ``u_env`` on
+    z = τ_a + τ̄ (a mean of held commands, each in the actuator box of its step's input coordinates)."""
+    x_max = np.asarray(c.state_max, float)
+    return x_max if lag is None else np.r_[x_max, u_env]
+
+
+def attitude_weights(c: TubeMPCParams, lag: ActuatorLag | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Q, R, P (Table II) in the model's state: the actual torque z is not weighted (its cost is R's)."""
+    Q, R, P = np.diag(c.Q), np.diag(c.R), np.diag(c.P)
+    if lag is None:
+        return Q, R, P
+    z3 = np.zeros((3, 3))
+    return np.block([[Q, z3], [z3, z3]]), R, np.block([[P, z3], [z3, z3]])
 
 
 class _AttitudeParameters:
@@ -68,30 +160,31 @@ class _AttitudeParameters:
         return np.concatenate([parts.P1(s.omega).ravel(), parts.P2.ravel()])
 
 
-def envelope_state(rng: np.random.Generator, n: int, env: TubeDesignParams) -> State:
-    """A state with ω, q, q̇ drawn uniformly from the design envelope (in that order), the rest zero."""
+def envelope_state(rng: np.random.Generator, n: int, env: TubeDesignParams, corner: bool = False) -> State:
+    """A state with ω, q, q̇ drawn uniformly from the design envelope (in that order), the rest zero;
+    ``corner``: each of them at ± its bound (random signs), a corner of the envelope."""
     z = np.zeros(3)
-    return State(
-        pos=z,
-        vel=z,
-        euler=z,
-        omega=rng.uniform(-env.omega, env.omega, 3),
-        q=rng.uniform(-env.q, env.q, n),
-        dq=rng.uniform(-env.dq, env.dq, n),
-    )
+
+    def draw(bound: float, size: int) -> np.ndarray:
+        return bound * rng.choice((-1.0, 1.0), size) if corner else rng.uniform(-bound, bound, size)
+
+    return State(pos=z, vel=z, euler=z, omega=draw(env.omega, 3), q=draw(env.q, n), dq=draw(env.dq, n))
 
 
-def attitude_design(cfg: Config, model: UAMModel, *, rigid: bool = False) -> TubeDesign:
+def attitude_design(
+    cfg: Config, model: UAMModel, *, rigid: bool = False, lag: ActuatorLag | None = None
+) -> TubeDesign:
     """Offline design of the attitude tube LPV-MPC (cached on disk).
 
     ``rigid=True`` designs for the rigid-UAV model of the ERTF baseline (the arm's reaction terms left
-    out of the model: θ from the UAV inertia and gyroscopic terms only).
+    out of the model: θ from the UAV inertia and gyroscopic terms only). ``lag``: the rotor lag the
+    model carries as a state (:func:`attitude_lag`), None for none.
     """
-    key = design_key("attitude", cfg, model, rigid=rigid)
-    return cached_design(key, lambda: _attitude_design(cfg, model, rigid))
+    key = design_key("attitude", cfg, model, rigid=rigid, lag=None if lag is None else [lag.a, lag.c])
+    return cached_design(key, lambda: _attitude_design(cfg, model, rigid, lag))
 
 
-def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
+def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag | None) -> TubeDesign:
     c, env = cfg.controller.attitude, cfg.controller.tube
     n = model.n
     uam = model.uam
@@ -108,6 +201,12 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
 
     states = [envelope_state(rng, n, env) for _ in range(env.samples)]
     thetas = np.array([theta_of(s) for s in states])
+    # (49) at further samples, every other one at a corner of the envelope (where the least stable
+    # closed loops are, and where uniform samples in this many dimensions seldom go).
+    rng_check = np.random.default_rng(20240532)
+    thetas_check = np.array(
+        [theta_of(envelope_state(rng_check, n, env, corner=k % 2 == 1)) for k in range(env.check_samples)]
+    )
     nominal = theta_of(State.hover(n))
     # Rate bounds: |Δθ| <= Σ_k |∂θ/∂ρ_k| Δρ̄_k over samples, ρ = (ω, q, q̇), times the margin.
     rates = (
@@ -130,7 +229,8 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
     )
     x_env = np.full(3, env.omega)
     u_env = tau_max + (0.0 if rigid else tau_bar)
-    # τ̄ is affine in q̈: its error from the q̈ estimate is |∂τ̄/∂q̈| δq̈, entering like an input error B δτ̄.
+    # τ̄ is affine in q̈: its error from the q̈ estimate is |∂τ̄/∂q̈| δq̈, a torque error acting at once
+    # (not through the rotors' lag), like an input error B δτ̄ in the model without lag.
     w_offset = np.zeros(3)
     if not rigid:
         for s in states[:50]:
@@ -140,22 +240,32 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool) -> TubeDesign:
             )
             B = c.dt * params.parts(base).P2
             w_offset = np.maximum(w_offset, np.abs(B) @ (np.abs(J) @ np.full(n, env.ddq_error)))
+    emap, A0, B0 = attitude_structure(c.dt, lag)
+    Q, R, P = attitude_weights(c, lag)
+    x_max = attitude_state_box(c, u_env, lag)
+    if lag is not None:
+        thetas, nominal, rate = lag.theta(thetas), lag.theta(nominal), lag.theta(rate)
+        thetas_check = lag.theta(thetas_check)
+        x_env = np.r_[x_env, u_env]
+        w_offset = np.r_[w_offset, np.zeros(3)]
     return design_tube(
-        attitude_entry_map(c.dt),
-        np.eye(3),
-        np.zeros((3, 3)),
+        emap,
+        A0,
+        B0,
         thetas,
         nominal,
         rate,
-        np.diag(c.Q),
-        np.diag(c.R),
-        np.diag(c.P),
-        np.asarray(c.state_max),
+        Q,
+        R,
+        P,
+        x_max,
         tau_max,
         x_env,
         u_env,
         env.input_fraction,
         w_offset=w_offset,
+        R_ancillary=c.ancillary_R_scale * R,
+        check_samples=thetas_check,
     )
 
 
@@ -203,11 +313,15 @@ class TubeSample:
 
 
 def tube_sample(prev, x: np.ndarray, tol: float = 1e-9) -> TubeSample | None:
-    """Containment of ``x`` in the previous step's one-step tube (None before the first step)."""
+    """Containment of ``x`` in the previous step's one-step tube (None before the first step).
+
+    ``x`` may be the leading part of the MPC's state (the measured ω of the lag-augmented attitude state).
+    """
     if prev is None:
         return None
-    lo, hi = prev.tube_lo[1], prev.tube_hi[1]
-    return TubeSample(prev.nominal_x[1], lo, hi, bool((x >= lo - tol).all() and (x <= hi + tol).all()))
+    n = x.shape[0]
+    lo, hi = prev.tube_lo[1, :n], prev.tube_hi[1, :n]
+    return TubeSample(prev.nominal_x[1, :n], lo, hi, bool((x >= lo - tol).all() and (x <= hi + tol).all()))
 
 
 class AttitudeTubeMPC:
@@ -215,9 +329,10 @@ class AttitudeTubeMPC:
 
     Parameters
     ----------
-    cfg : configuration (``controller.attitude``, ``controller.tube``).
+    cfg : configuration (``controller.attitude``, ``controller.tube``, ``controller.actuator_lag``).
     model : the UAM model whose reaction decomposition schedules the LPV model.
     tube : False gives the nominal LPV-MPC (ablation ``lpv-mpc-notube``).
+    actuator_lag : model the rotor lag (module docstring); None: ``controller.actuator_lag``.
     ddq_source : (attribute) where q̈ for τ̄ comes from; None: the cascade's backward difference of the
         measured q̇ (see :mod:`aeromanip.controllers.lpv_mpc` for the choice of ``lpv-mpc``).
     rigid : the ERTF baseline's attitude MPC (DESIGN.md §5): the rigid-UAV model, and the arm's reaction
@@ -225,26 +340,44 @@ class AttitudeTubeMPC:
         measured disturbance (u = τ + τ_rea). Use with ``tube=False``.
     """
 
-    def __init__(self, cfg: Config, model: UAMModel, *, tube: bool = True, rigid: bool = False):
+    def __init__(
+        self,
+        cfg: Config,
+        model: UAMModel,
+        *,
+        tube: bool = True,
+        rigid: bool = False,
+        actuator_lag: bool | None = None,
+    ):
         c = cfg.controller.attitude
         self.dt, self.model, self.rigid = float(c.dt), model, rigid
+        self.lag = attitude_lag(cfg, actuator_lag)
         t0 = time.perf_counter()
-        self.design = attitude_design(cfg, model, rigid=rigid)
+        self.design = attitude_design(cfg, model, rigid=rigid, lag=self.lag)
         self.design_time_s = time.perf_counter() - t0
-        self.mpc = TubeLPVMPC(
-            self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), tube=tube
-        )
+        Q, R, _ = attitude_weights(c, self.lag)
+        x_max = attitude_state_box(c, self.design.u_env, self.lag)
+        self.mpc = TubeLPVMPC(self.design, c.horizon, Q, R, x_max, tube=tube)
         uam = model.uam
         self.tau_max = torque_limits(uam.uav.rotors, uam.m_total * uam.gravity)
+        self._neg_tau_max = -self.tau_max
         self._params = _AttitudeParameters(model)
         N = c.horizon
-        # The model along the horizon (eqs. 24-25) is written straight into the MPC kernel's input buffers.
+        # The model along the horizon (eqs. 24-25) is written straight into the MPC kernel's input buffers;
+        # with the lag, into (ω, ω) and (ω, u) blocks of the same numbers (module docstring).
         self._A, self._B = self.mpc.kernel.A, self.mpc.kernel.B
-        self._horizon = AttitudeHorizon(
-            uam.uav.inertia, model.uav_M_c, model.uav_M_s, self.dt, self._A, self._B
-        )
+        if self.lag is None:
+            A3, B3 = self._A, self._B
+        else:
+            A3, B3 = np.zeros((N, 3, 3)), np.zeros((N, 3, 3))
+            self._A[:] = self.design.A0
+            self._B[:] = self.design.B0
+        self._A3, self._B3 = A3, B3
+        self._horizon = AttitudeHorizon(uam.uav.inertia, model.uav_M_c, model.uav_M_s, self.dt, A3, B3)
         self.monitor = RateMonitor(self.design.rate_bound)
         self._omegas = np.zeros((N, 3))  # scheduling rates along the horizon, ω̃(i)
+        n_x = self.design.A0.shape[0]
+        self._x, self._x_ref = np.zeros(n_x), np.zeros(n_x)
         self.ddq_source: Callable[[], np.ndarray] | None = None
         self.reset()
 
@@ -252,11 +385,14 @@ class AttitudeTubeMPC:
         self.mpc.reset()
         self.monitor.reset()
         self._prev_step = None
+        self._tau_act = np.zeros(3)  # the rotors' torque by the lag model of the commands, N·m
+        self._tau = np.zeros(3)  # the torque commanded last, N·m
+        self._offset = np.zeros(3)  # the τ̄ of the last step's input coordinates, N·m
 
     def planned_domega(self) -> np.ndarray:
         """ω̇ over the coming period from the latest nominal plan, (ω̃(1|k) − ω̃(0|k))/dt, rad/s² (0 before)."""
         st = self._prev_step
-        return np.zeros(3) if st is None else (st.nominal_x[1] - st.nominal_x[0]) / self.dt
+        return np.zeros(3) if st is None else (st.nominal_x[1, :3] - st.nominal_x[0, :3]) / self.dt
 
     def __call__(
         self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
@@ -274,17 +410,28 @@ class AttitudeTubeMPC:
         # θ̃(i|k): i = 0 at the measured ω, i >= 1 along the previous nominal, ω̃(i+1|k-1).
         omegas = self._omegas
         omegas[0] = state.omega
-        omegas[1:] = state.omega if prev is None else prev[2 : N + 1]
-        A, B = self._A, self._B
-        theta = self._horizon(r, omegas)  # writes A, B
+        omegas[1:] = state.omega if prev is None else prev[2 : N + 1, :3]
+        theta = self._horizon(r, omegas)  # writes A, B (or their ω blocks)
+        x, x_ref = self._x, self._x_ref
+        x[:3], x_ref[:3] = state.omega, target.omega
+        if self.lag is not None:
+            lag, A, B = self.lag, self._A, self._B
+            np.multiply(lag.c, self._B3, out=A[:, :3, 3:])
+            np.multiply(1.0 - lag.c, self._B3, out=B[:, :3])
+            A[:, :3, :3] = self._A3
+            theta = lag.theta(theta)
+            if self._prev_step is not None:  # the torque commanded last has acted for one period
+                self._tau_act = lag.a * self._tau_act + (1.0 - lag.a) * self._tau
+            x[3:] = self._tau_act + offset
         rate_exceeded = self.monitor(theta)
         t_lpv = time.perf_counter() - t0
         sample = (
             tube_sample(self._prev_step, state.omega) if self.mpc.tube else None
         )  # no tube: nothing to contain
-        step = self.mpc(state.omega, target.omega, A, B, offset - self.tau_max, offset + self.tau_max)
+        step = self.mpc(x, x_ref, self._A, self._B, offset - self.tau_max, offset + self.tau_max)
         self._prev_step = step
-        tau = step.u - offset
+        self._tau = tau = step.u - offset
+        self._offset = offset
         info = LoopInfo(
             solve_time_s=time.perf_counter() - t0,
             status=step.status,
@@ -298,3 +445,19 @@ class AttitudeTubeMPC:
             },
         )
         return tau, info
+
+    def settle(self, state: State, sig: CouplingSignals, ddq: np.ndarray) -> np.ndarray:
+        """This period's torque with τ̄ at the arm's plan for the period, made after this loop ran.
+
+        The QP used the q̈ of :attr:`ddq_source` (the arm's plan of one step earlier); the arm has since
+        planned this period. The torque that gives the planned mean input u(0) under the new τ̄ is
+        τ = u(0) − τ̄_old − (τ̄_new − τ̄_old)/(1 − c): τ̄ acts at once, the command through the lag (c = 0
+        without it). Clipped to the actuator box. Returns the torque to apply, N·m (3,).
+        """
+        if self.rigid or self._prev_step is None:
+            return self._tau
+        new = self.model.reaction(state, ddq, sig.domega, sig.f_z).tau_bar
+        gain = 1.0 if self.lag is None else 1.0 / (1.0 - self.lag.c)
+        tau = self._tau - gain * (new - self._offset)
+        self._tau = tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)
+        return tau

@@ -172,8 +172,8 @@ class AttitudeReference:
 
     Parameters
     ----------
-    gain : K_η of the attitude-error feedback, 1/s (``cfg.controller.attitude_gain``; 6.0 in the paper
-        config). A scalar or (3,) per angle.
+    gain : K_η of the attitude-error feedback, 1/s (``cfg.controller.attitude_gain``, 10 in the paper
+        config; ``controller.geometric.attitude_gain``, 6, for that baseline). A scalar or (3,) per angle.
 
     Call ``ref(t, u_star, psi_r, M_f, f_bar, euler)`` once per control step; it keeps the previous η_r and
     its time for the backward difference η̇_r (zero on the first call after :meth:`reset`).

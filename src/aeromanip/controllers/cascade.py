@@ -8,7 +8,9 @@ Algorithm 1:
    measured ω and q̇ over the last base period;
 2. the outer loop runs when t is on its grid; it fixes f_z and the attitude target;
 3. the attitude loop runs on its grid with the coupling signals (f_z of this step);
-4. the arm loop runs on its grid with the same signals.
+4. the arm loop runs on its grid with the same signals;
+5. when both ran and the cascade has a ``settle`` step, the attitude torque is re-evaluated with what the
+   arm has just planned for this period (``lpv-mpc``: τ̄ at the arm's planned q̈).
 
 A loop that does not run holds its last command (zero-order hold). Grids are counted in base periods from
 t = 0 (the time of the first call after :meth:`Cascade.reset`), so they stay exact for any run length.
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -149,6 +152,8 @@ class Cascade:
     model : the UAM model (``reaction_wrench`` for the recorded reaction estimate).
     cfg : configuration (loop periods and the physics step).
     name : the controller's registered name (for records).
+    settle : step 5 of the module docstring, ``settle(measurement, signals) -> tau`` (N·m, (3,)); None:
+        none.
 
     Raises
     ------
@@ -157,9 +162,17 @@ class Cascade:
     """
 
     def __init__(
-        self, outer: OuterLoop, attitude: AttitudeLoop, arm: ArmLoop, model: Any, cfg: Config, name: str = ""
+        self,
+        outer: OuterLoop,
+        attitude: AttitudeLoop,
+        arm: ArmLoop,
+        model: Any,
+        cfg: Config,
+        name: str = "",
+        settle: Callable[[State, CouplingSignals], np.ndarray] | None = None,
     ):
         self.outer, self.attitude, self.arm = outer, attitude, arm
+        self.settle = settle
         self.model = model
         if hasattr(model, "load"):  # generate and compile now: the first control step must not
             model.load()
@@ -230,6 +243,8 @@ class Cascade:
             self._tau, att_info = self.attitude(t, s, self._target, sig)
         if self._due(k, "arm"):
             self._tau_arm, arm_info = self.arm(t, s, ref, sig)
+            if att_info is not None and self.settle is not None:
+                self._tau = self.settle(s, sig)
         f_rea, tau_rea = self.model.reaction_wrench(s, ddq, domega, self._f_z)
         inputs = Inputs(f_z=self._f_z, tau=self._tau, tau_arm=self._tau_arm)
         info = CascadeInfo(

@@ -43,7 +43,7 @@ def _fingerprint() -> str:
     return cache_key({"src": "".join(parts)})
 
 
-def design_key(kind: str, cfg: Any, model: Any, **flags: bool) -> dict[str, Any]:
+def design_key(kind: str, cfg: Any, model: Any, **flags: Any) -> dict[str, Any]:
     """The cache key of a tube design: what it is, its flags, the controller configuration, the UAM
     structure, the coupling mode and the derivation and code-generation backend of the model it was
     designed on."""

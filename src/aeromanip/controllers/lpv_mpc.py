@@ -32,14 +32,24 @@ __all__ = ["make_lpv_mpc"]
 
 
 def make_lpv_mpc(
-    cfg: Config, *, tube: bool = True, coupling: str = "paper", name: str = "lpv-mpc"
+    cfg: Config,
+    *,
+    tube: bool = True,
+    coupling: str = "paper",
+    actuator_lag: bool | None = None,
+    name: str = "lpv-mpc",
 ) -> Cascade:
-    """Build Algorithm 1 with tube (``tube=True``) or nominal LPV-MPCs on the ``coupling`` model."""
+    """Build Algorithm 1 with tube (``tube=True``) or nominal LPV-MPCs on the ``coupling`` model, the
+    attitude model with the rotor lag or without (``actuator_lag``; None: ``controller.actuator_lag``)."""
     model = ReactionWrenchMemo(UAMModel(cfg.uam, coupling=coupling))
     outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False))
-    attitude = AttitudeTubeMPC(cfg, model, tube=tube)
+    attitude = AttitudeTubeMPC(cfg, model, tube=tube, actuator_lag=actuator_lag)
     arm = ArmTubeMPC(cfg, model, tube=tube)
     # Coupling accelerations from the partner's nominal plan, not from differentiated measurements.
     attitude.ddq_source = arm.planned_ddq
     arm.domega_source = attitude.planned_domega
-    return Cascade(outer, attitude, arm, model, cfg, name=name)
+
+    def settle(s, sig):
+        return attitude.settle(s, sig, arm.current_ddq())
+
+    return Cascade(outer, attitude, arm, model, cfg, name=name, settle=settle)

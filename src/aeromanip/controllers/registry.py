@@ -113,6 +113,12 @@ def _lpv_mpc_exact(cfg: Config) -> Cascade:
     return make_lpv_mpc(cfg, coupling="exact", name="lpv-mpc-exact")
 
 
+def _lpv_mpc_nolag(cfg: Config) -> Cascade:
+    from aeromanip.controllers.lpv_mpc import make_lpv_mpc
+
+    return make_lpv_mpc(cfg, actuator_lag=False, name="lpv-mpc-nolag")
+
+
 def _ertf(cfg: Config) -> Cascade:
     from aeromanip.controllers.baselines.ertf import make_ertf
 
@@ -122,6 +128,7 @@ def _ertf(cfg: Config) -> Cascade:
 register("lpv-mpc", _lpv_mpc, "Algorithm 1: LMPC + tube LPV-MPC attitude and arm, paper coupling (the paper)")
 register("lpv-mpc-notube", _lpv_mpc_notube, "ablation: lpv-mpc with nominal LPV-MPCs (no tubes)")
 register("lpv-mpc-exact", _lpv_mpc_exact, "ablation: lpv-mpc on the exact floating-base coupling")
+register("lpv-mpc-nolag", _lpv_mpc_nolag, "ablation: lpv-mpc whose attitude model has no rotor lag")
 register(
     "ertf", _ertf, "baseline: RNE reaction estimate held as a disturbance, rigid-UAV and fixed-base MPCs"
 )

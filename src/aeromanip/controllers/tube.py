@@ -67,9 +67,10 @@ class TubeDesign:
     rate_bound : (p,) Δθ̄, bound on one step's parameter change.
     K : (m, n) ancillary gain (u = K x).  P : (n, n) terminal weight; ``P_source`` says where it came from
         ("config"; "lyapunov": the nominal cost-to-go of K; "lyapunov-scaled": it scaled to hold at every
-        sample; "lmi": the LMI over the samples) and ``lyapunov_margin`` is the largest eigenvalue of
+        sample; "lmi": the LMI over the samples; "lmi-scaled": it scaled the same way) and
+        ``lyapunov_margin`` is the largest eigenvalue of
         A_Kᵀ P A_K − P + Q + Kᵀ R K over the samples (<= 0: eq. 49 holds).
-    schur_radius : largest spectral radius of A_K(θ) over the samples (< 1 required).
+    schur_radius : largest spectral radius of A_K(θ) over the samples and check samples (< 1 required).
     w1 : (n,) half-widths of one step's W over the whole envelope (online: until a previous plan exists).
     w_offset : (n,) the input-offset error's share of every W(i|k) (see :func:`design_tube`).
     x_env, u_env : (n,), (m,) half-widths of the envelope boxes bounding x and u in W.
@@ -145,31 +146,45 @@ def _terminal_weight(
         margin = _lyapunov_margin(P, AKs, QK)
         if margin <= 1e-9:
             return P, src, margin
-    L = np.einsum("sji,jk,skl->sil", AKs, P_dare, AKs) - P_dare
-    worst = float(np.max(np.linalg.eigvalsh(0.5 * (L + L.transpose(0, 2, 1)))))
-    if worst < 0:
-        # The smallest scale that holds at the samples, with a margin for the envelope between them:
-        # with 1.01 the paper's attitude design failed (49) at 1.6 % of the 1000 fresh samples of
-        # tests/unit/test_tube_design.py, with 1.5 at none of them.
-        c = (
-            max(float(np.max(scipy.linalg.eigvalsh(QK, -0.5 * (Li + Li.T)))) for Li in L)
-            * LYAPUNOV_SCALE_MARGIN
-        )
-        P = max(c, 1.0) * P_dare
-        return P, "lyapunov-scaled", _lyapunov_margin(P, AKs, QK)
-    return _lmi_terminal_weight(AKs, QK)
+    scaled = _scaled_lyapunov(P_dare, AKs, QK)
+    if scaled is not None:
+        return scaled, "lyapunov-scaled", _lyapunov_margin(scaled, AKs, QK)
+    P_lmi = _lmi_terminal_weight(AKs, QK)
+    P = _scaled_lyapunov(P_lmi, AKs, QK)  # None only if the cutting planes ran out of rounds
+    if P is None:
+        return P_lmi, "lmi", _lyapunov_margin(P_lmi, AKs, QK)
+    return P, "lmi-scaled", _lyapunov_margin(P, AKs, QK)
 
 
-def _lmi_terminal_weight(AKs: np.ndarray, QK: np.ndarray, rounds: int = 4) -> tuple[np.ndarray, str, float]:
+def _scaled_lyapunov(P: np.ndarray, AKs: np.ndarray, QK: np.ndarray) -> np.ndarray | None:
+    """c·P with c the smallest scale for which (49) holds at every sample, times LYAPUNOV_SCALE_MARGIN
+    (at least 1); None when P is not a strict Lyapunov matrix (A_Kᵀ P A_K − P ≺ 0) at every sample.
+
+    The margin is for the envelope between the samples: with 1.01 the paper's attitude design failed (49)
+    at 1.6 % of the 1000 fresh samples of tests/unit/test_tube_design.py, with 1.5 at none of them.
+    """
+    L = np.einsum("sji,jk,skl->sil", AKs, P, AKs) - P
+    L = 0.5 * (L + L.transpose(0, 2, 1))
+    if float(np.max(np.linalg.eigvalsh(L))) >= 0:
+        return None
+    c = max(float(np.max(scipy.linalg.eigvalsh(QK, -Li))) for Li in L) * LYAPUNOV_SCALE_MARGIN
+    return max(c, 1.0) * P
+
+
+def _lmi_terminal_weight(
+    AKs: np.ndarray, QK: np.ndarray, rounds: int = 12, per_round: int = 16
+) -> np.ndarray:
     """The LMI of DESIGN.md §4: min trace P s.t. A_Kᵀ P A_K − P + 1.05 (Q + Kᵀ R K) ⪯ 0 on the samples.
 
-    Solved offline with cvxpy/Clarabel on a working set of samples (the worst ones first), adding every
-    sample that still violates (49) and solving again (cutting planes).
+    Solved offline with cvxpy/Clarabel on a working set of samples (cutting planes): the ``per_round``
+    least stable first, then each round the ``per_round`` samples at which the last P violates (49)
+    most, until none does or ``rounds`` run out. Adding every violator at once instead made the arm's
+    design 10x slower (76 s with 4400 samples) for the same result.
     """
     import cvxpy as cp
 
     n = QK.shape[0]
-    active = list(np.argsort([-np.abs(np.linalg.eigvals(a)).max() for a in AKs])[:16])
+    active = list(np.argsort([-np.abs(np.linalg.eigvals(a)).max() for a in AKs])[:per_round])
     P_val = None
     for _ in range(rounds):
         P = cp.Variable((n, n), symmetric=True)
@@ -184,12 +199,13 @@ def _lmi_terminal_weight(AKs: np.ndarray, QK: np.ndarray, rounds: int = 4) -> tu
             )
         P_val = 0.5 * (P.value + P.value.T)
         lhs = np.einsum("sji,jk,skl->sil", AKs, P_val, AKs) - P_val + QK
-        bad = np.flatnonzero(np.linalg.eigvalsh(lhs).max(axis=1) > 1e-9)
-        new = [int(i) for i in bad if i not in active]
-        if not new:
+        worst = np.linalg.eigvalsh(lhs).max(axis=1)
+        worst[active] = -np.inf
+        bad = np.flatnonzero(worst > 1e-9)
+        if not bad.size:
             break
-        active += new
-    return P_val, "lmi", _lyapunov_margin(P_val, AKs, QK)
+        active += [int(i) for i in bad[np.argsort(-worst[bad])][:per_round]]
+    return P_val
 
 
 def design_tube(
@@ -209,6 +225,8 @@ def design_tube(
     input_fraction: float,
     max_vertices: int = 8,
     w_offset: np.ndarray | None = None,
+    R_ancillary: np.ndarray | None = None,
+    check_samples: np.ndarray | None = None,
 ) -> TubeDesign:
     """Offline design of a tube LPV-MPC (see the module docstring).
 
@@ -225,6 +243,9 @@ def design_tube(
     w_offset : (n,) per-step disturbance from the error of the input offset (τ̄ of the attitude, T of the
         arm: u = τ + τ̄ is known only as well as the accelerations it is evaluated at); added to every
         W(i|k). None: zero.
+    R_ancillary : (m, m) input weight of the ancillary LQR gain K (None: R, the MPC's).
+    check_samples : (S', p) further parameters at which K must be Schur and P satisfy (49) as well; they
+        shape nothing else (None: none).
 
     Raises
     ------
@@ -232,13 +253,19 @@ def design_tube(
         terminal set is empty; the message has the numbers.
     """
     t0 = time.perf_counter()
-    mats = [emap.matrices(th, A0, B0) for th in theta_samples]
+    # K must be Schur and P satisfy (49) at the design samples and the further check samples: at the
+    # design samples alone, the arm's K reached a spectral radius of 1.03 at corners of the envelope and
+    # its P failed (49) at 1.3 % of fresh envelope samples (tests/unit/test_tube_design.py).
+    extra = np.empty((0, theta_samples.shape[1])) if check_samples is None else np.asarray(check_samples)
+    mats = [emap.matrices(th, A0, B0) for th in np.concatenate([theta_samples, extra])]
+    S = theta_samples.shape[0]
 
     def closed_loops(K: np.ndarray) -> tuple[np.ndarray, float]:
         AKs = np.array([a + b @ K for a, b in mats])
         return AKs, float(np.max(np.abs(np.linalg.eigvals(AKs))))
 
     A_nom, B_nom = emap.matrices(theta_nominal, A0, B0)
+    R_K = R if R_ancillary is None else R_ancillary
     # The ancillary gain only shapes the tube, the terminal set and the fallback; the MPC's cost keeps
     # Q and R. When the LQR gain at the nominal point does not stabilise every sample, it is designed
     # with a prescribed degree of stability α (LQR of (A/α, B/α): nominal closed-loop poles inside the
@@ -246,8 +273,8 @@ def design_tube(
     # With Table II's arm weights (Q = 100 I on q and q̇ alike) the nominal q-modes sit at 0.975 and the
     # Euler-discretised arm's stiffness variation pushes half the samples past 1.
     for alpha in (1.0, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6, 0.5):
-        K, _ = lqr_gain(A_nom / alpha, B_nom / alpha, Q, R)
-        AKs, radius = closed_loops(K)
+        K, _ = lqr_gain(A_nom / alpha, B_nom / alpha, Q, R_K)
+        AKs_all, radius = closed_loops(K)
         if radius < 1.0:
             break
     gain_point = f"nominal, alpha = {alpha:g}"
@@ -260,7 +287,8 @@ def design_tube(
             f">= 1 down to a prescribed stability degree of {alpha}); shrink the envelope (controller.tube)"
         )
     QK = Q + K.T @ R @ K
-    P, P_source, lyap = _terminal_weight(P_cfg, P_dare, AKs, QK)
+    P, P_source, lyap = _terminal_weight(P_cfg, P_dare, AKs_all, QK)
+    AKs = AKs_all[:S]
 
     # W per prediction step over the whole envelope (used online before there is a previous plan).
     w1 = disturbance_box(emap, rate_bound, x_env, u_env, 1)
@@ -307,6 +335,7 @@ def design_tube(
         "terminal_note": why,
         "terminal_rows": int(X_f.F.shape[0]),
         "samples": int(theta_samples.shape[0]),
+        "check_samples": int(AKs_all.shape[0]),
     }
     return TubeDesign(
         emap=emap,

@@ -70,6 +70,8 @@ def make_ertf(cfg: Config) -> Cascade:
     model = ReactionWrenchMemo(UAMModel(cfg.uam, coupling="exact"))
     force = RNEReactionForce(model, cfg.uam.m_total * cfg.uam.gravity)
     outer = OuterLoop(cfg, force)
-    attitude = _ThrustTap(AttitudeTubeMPC(cfg, model, tube=False, rigid=True), force)
+    # Without the rotor-lag model: with it (controller.actuator_lag) this baseline diverges on both
+    # paper scenarios (docs/controllers.md).
+    attitude = _ThrustTap(AttitudeTubeMPC(cfg, model, tube=False, rigid=True, actuator_lag=False), force)
     arm = ArmTubeMPC(cfg, model, tube=False, fixed_base=True)
     return Cascade(outer, attitude, arm, model, cfg, name="ertf")

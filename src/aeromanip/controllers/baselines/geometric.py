@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from aeromanip.controllers.attitude_reference import AttitudeReference
 from aeromanip.controllers.base import (
     AttitudeTarget,
     CouplingSignals,
@@ -226,7 +227,9 @@ def make_geometric(cfg: Config, model: Any | None = None) -> Cascade:
 
         model = UAMModel(cfg.uam)
     model = ReactionWrenchMemo(model)
-    outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False))
+    geo = cfg.controller.geometric or GeometricParams.default(cfg.uam.n_joints)
+    reference = AttitudeReference(geo.attitude_gain, feedforward=cfg.controller.rate_feedforward)
+    outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False), attitude_reference=reference)
     return Cascade(
         outer, GeometricAttitude(model, cfg), ComputedTorqueArm(model, cfg), model, cfg, name="geometric"
     )
