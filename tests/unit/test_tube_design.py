@@ -3,8 +3,8 @@
 The designs are the ones the controllers use, ``attitude_design`` / ``arm_design`` of the ``paper``
 configuration on the ``paper`` coupling model (cached on disk under ``$AEROMANIP_CACHE``), the attitude
 one with the rotor-lag state (``lpv-mpc``, loop ``attitude_lag``) and without (``lpv-mpc-nolag``, loop
-``attitude``). Every check below recomputes its quantity independently of the design code (HiGHS LPs, sampling, eigenvalues) and
-compares with a stated tolerance.
+``attitude``). Every check below recomputes its quantity independently of the design code (HiGHS LPs,
+sampling, eigenvalues) and compares with a stated tolerance.
 """
 
 from __future__ import annotations
