@@ -92,16 +92,18 @@ def _child_design(mode: str) -> dict[str, float]:
     """Runs in a fresh process (``AEROMANIP_CACHE`` set by the parent): times the designs."""
     from aeromanip import load_config
     from aeromanip.controllers.arm import arm_design
-    from aeromanip.controllers.attitude import attitude_design
+    from aeromanip.controllers.attitude import attitude_design, attitude_lag
     from aeromanip.modelling import UAMModel
 
     cfg = load_config("paper")
+    lag = attitude_lag(cfg)  # the design lpv-mpc's attitude loop uses
     t0 = time.perf_counter()
     model = UAMModel(cfg.uam, "paper")
     for name in model._fn:
         model._fn[name]
     out = {"model_cold" if mode == "cold" else "model_cached": time.perf_counter() - t0}
-    for name, fn in (("attitude", attitude_design), ("arm", arm_design)):
+    designs = (("attitude", lambda c, m: attitude_design(c, m, lag=lag)), ("arm", arm_design))
+    for name, fn in designs:
         t0 = time.perf_counter()
         fn(cfg, model)
         first = time.perf_counter() - t0

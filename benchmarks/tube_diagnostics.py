@@ -1,20 +1,24 @@
-"""Where the attitude tube's containment misses come from, and what the plant integrator changes.
+"""Where the attitude tube's containment misses come from, and the measurements behind the tube's settings.
 
-Produces the figures of docs/controllers.md ("Where the remaining misses are") and docs/plant.md
-(RK4 against implicitfast). Prints JSON:
+Produces the figures of docs/controllers.md and docs/plant.md (RK4 against implicitfast). Prints JSON:
 
   integrator        {controller: {state: [IAE RK4, IAE implicitfast]}}: paper-s1, 40 s, seed 0
   containment       {scenario: ...}: lpv-mpc, 40 s, seed 0: containment, misses, misses within 0.25 s
-                    after a joint-reference step, per-axis outside fractions, median |q̈| (backward
-                    differences of the measured q̇) at misses and hits, the share of misses with a
-                    saturated arm torque or a flagged parameter rate, the arm's one-step q̇1 prediction
-                    error (median, p99)
-  ddq_error         {value: {containment, attitude statuses}}: paper-s1 with controller.tube.ddq_error
-  wrench_mode       {scenario: containment}: the plant without rotors or motor lag
-  zoh_arm           {scenario: {containment, dq1 error}}: the arm model discretised exactly (matrix
-                    exponential of the frozen LPV model) instead of the symplectic step (an experiment:
-                    the arm loop's model is replaced for this run only)
-  terminal_region   {input_fraction: design terminal note}: the attitude terminal-set design
+                    after a joint-reference step, per-axis outside fractions, median |q̈| (differences of
+                    the measured q̇) at misses and hits, the arm's one-step q̇ prediction error per joint
+                    (median, p99)
+  ablation          {variant: {run: containment, θ IAE}}: lpv-mpc with and without the rotor-lag model
+                    and the settle step, on paper-s1 15 s (the issue's check), paper-s1 and paper-s2 40 s
+  attitude_gain     {K_η: {controller: {scenario: ...}}}: lpv-mpc(-nolag), ertf at controller.attitude_gain
+                    6, 8, 10, 12: peak-to-peak pitch error over [2, 5) s of paper-s1 (the arm at rest),
+                    IAE of x, z, θ, q1, containment, over 40 s
+  ancillary         {scale: {scenario: attitude statuses}}: controller.attitude.ancillary_R_scale 1 and 4
+  corners           {check_samples: ...}: the arm design with 0 and the default check samples: the largest
+                    spectral radius of A_K at 500 random q-corners of the envelope, the share of 1000
+                    fresh uniform envelope samples at which (49) fails, the gain's α
+  rate_margin       {margin: {scenario: joint-rate violations}}: controller.arm_rate_margin 0 and 1
+  wrench_mode       {scenario: containment}: lpv-mpc-nolag on the plant without rotors or motor lag
+  terminal_region   {input_fraction: design terminal note}: the attitude (rotor-lag) terminal-set design
 
 Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...]
 """
@@ -25,32 +29,48 @@ import argparse
 import json
 
 import numpy as np
-import scipy.linalg
 
 from aeromanip import load_config
-from aeromanip.controllers.attitude import attitude_design
-from aeromanip.controllers.registry import make_controller
+from aeromanip.controllers import arm as arm_module
+from aeromanip.controllers.arm import arm_design
+from aeromanip.controllers.attitude import attitude_design, attitude_lag, envelope_state
+from aeromanip.controllers.lpv_mpc import make_lpv_mpc
 from aeromanip.experiment import run
 from aeromanip.metrics import compute_metrics
 from aeromanip.modelling import UAMModel
-from aeromanip.modelling.lpv import ArmLPV, inverse
 
-SECTIONS = ("integrator", "containment", "ddq_error", "wrench_mode", "zoh_arm", "terminal_region")
+SECTIONS = (
+    "integrator",
+    "containment",
+    "ablation",
+    "attitude_gain",
+    "ancillary",
+    "corners",
+    "rate_margin",
+    "wrench_mode",
+    "terminal_region",
+)
 STATES = ("x", "y", "z", "phi", "theta", "psi", "q1", "q2", "q3")
+SCENARIOS = ("paper-s1", "paper-s2")
 
 
 def _containment(rec) -> float:
     ins = rec["tube.attitude.inside"]
-    return float(ins[np.isfinite(ins)].mean())
+    return round(float(ins[np.isfinite(ins)].mean()), 4)
 
 
-def _arm_error(rec) -> list[float]:
-    """Median and p99 of |q̇1 − q̇̃1(1|k−1)|, rad/s: the arm's one-step prediction error of joint 1."""
+def _arm_error(rec) -> list[list[float]]:
+    """Median and p99 of |q̇_j − q̇̃_j(1|k−1)| per joint, rad/s: the arm's one-step prediction error."""
     nom = rec["tube.arm.nominal"]
     ok = np.isfinite(nom[:, 0])
     n = rec["meas.q"].shape[1]
-    err = np.abs(rec["meas.dq"][ok, 0] - nom[ok, n])
-    return [round(float(v), 4) for v in np.percentile(err, [50, 99])]
+    err = np.abs(rec["meas.dq"][ok] - nom[ok, n:])
+    return np.round(np.percentile(err, [50, 99], axis=0), 4).tolist()
+
+
+def _joint_steps(rec) -> np.ndarray:
+    """Times of the joint-reference steps, s."""
+    return rec["t"][1:][np.any(np.abs(np.diff(rec["ref.q"], axis=0)) > 1e-9, axis=1)]
 
 
 def integrator(duration: float) -> dict:
@@ -67,92 +87,145 @@ def integrator(duration: float) -> dict:
 def containment(duration: float) -> dict:
     cfg = load_config("paper")
     out = {}
-    for sc in ("paper-s1", "paper-s2"):
+    for sc in SCENARIOS:
         rec = run(sc, "lpv-mpc", cfg, duration=duration, seed=0)
         t, ins = rec["t"], rec["tube.attitude.inside"]
         ok = np.isfinite(ins)
         miss = ok & (ins < 0.5)
-        steps = t[1:][np.any(np.abs(np.diff(rec["ref.q"], axis=0)) > 1e-9, axis=1)]
         near = t < 0.1
-        for ts in steps:
+        for ts in _joint_steps(rec):
             near |= (t >= ts - 1e-9) & (t < ts + 0.25)
         nom, lo, hi = rec["tube.attitude.nominal"], rec["tube.attitude.lo"], rec["tube.attitude.hi"]
         outside = (np.abs(rec["meas.omega"] - nom) > 0.5 * (hi - lo)) & ok[:, None]
         ddq = np.abs(np.gradient(rec["meas.dq"], rec["t"], axis=0)).max(axis=1)
-        sat = (np.abs(rec["cmd.tau_arm"]) >= 0.998 * cfg.uam.arm.torque_limits).any(axis=1)
-        flagged = rec["rate.attitude.exceeded"] > 0.5
         out[sc] = {
-            "containment": round(_containment(rec), 4),
+            "containment": _containment(rec),
             "samples": int(ok.sum()),
             "misses": int(miss.sum()),
-            "joint_steps": int(len(steps)),
+            "joint_steps": int(len(_joint_steps(rec))),
             "misses_within_0.25_s_of_a_step": int((miss & near).sum()),
             "outside_fraction_p_q_r": [round(float(v), 4) for v in outside.sum(axis=0) / ok.sum()],
             "median_abs_ddq_at_miss_hit": [
-                round(float(np.median(ddq[miss])), 2),
+                round(float(np.median(ddq[miss])), 2) if miss.any() else None,
                 round(float(np.median(ddq[ok & ~miss])), 2),
             ],
-            "arm_saturated_share_at_miss_all": [
-                round(float(sat[miss].mean()), 3),
-                round(float(sat[ok].mean()), 3),
-            ],
-            "rate_flag_share_at_miss_all": [
-                round(float(flagged[miss].mean()), 3),
-                round(float(flagged[ok].mean()), 3),
-            ],
-            "arm_dq1_error_median_p99": _arm_error(rec),
+            "arm_dq_error_median_p99": _arm_error(rec),
         }
     return out
 
 
-def ddq_error(duration: float) -> dict:
+def ablation(duration: float) -> dict:
+    cfg = load_config("paper")
+    variants = {
+        "lag+settle (lpv-mpc)": {},
+        "lag only": {"settle": False},
+        "settle only (lpv-mpc-nolag)": {"actuator_lag": False},
+        "neither": {"actuator_lag": False, "settle": False},
+    }
     out = {}
-    for value in (10.0, 30.0, 56.0):
-        cfg = load_config("paper", overrides={"controller": {"tube": {"ddq_error": value}}})
-        rec = run("paper-s1", "lpv-mpc", cfg, duration=duration, seed=0)
-        statuses = compute_metrics(rec, cfg).statuses["attitude"]
-        out[str(value)] = {"containment": round(_containment(rec), 4), "attitude_statuses": statuses}
+    for name, kw in variants.items():
+        out[name] = {}
+        for sc, dur in (("paper-s1", 15.0), ("paper-s1", duration), ("paper-s2", duration)):
+            rec = run(sc, make_lpv_mpc(cfg, **kw), cfg, duration=dur, seed=0, name="lpv-mpc")
+            iae = compute_metrics(rec, cfg).iae
+            out[name][f"{sc} {dur:g} s"] = {
+                "containment": _containment(rec),
+                "iae_theta": round(iae["theta"], 3),
+            }
+    return out
+
+
+def attitude_gain(duration: float) -> dict:
+    out = {}
+    for gain in (6.0, 8.0, 10.0, 12.0):
+        cfg = load_config("paper", overrides={"controller": {"attitude_gain": gain}})
+        out[str(gain)] = {}
+        for ctrl in ("lpv-mpc", "lpv-mpc-nolag", "ertf"):
+            res = {}
+            for sc in SCENARIOS:
+                rec = run(sc, ctrl, cfg, duration=duration, seed=0)
+                m = compute_metrics(rec, cfg).to_json()
+                t = rec["t"]
+                rest = (t >= 2.0) & (t < 5.0)
+                err = rec["state.euler"][rest, 1] - rec["target.euler"][rest, 1]
+                res[sc] = {
+                    "status": rec.meta.status,
+                    "pitch_error_p2p_2_5_s": round(float(np.ptp(err)), 4),
+                    "iae": {k: round(m["iae"][k], 3) for k in ("x", "z", "theta", "q1")},
+                    "containment": m["tube"]["attitude_containment"] if m.get("tube") else None,
+                }
+            out[str(gain)][ctrl] = res
+    return out
+
+
+def ancillary(duration: float) -> dict:
+    out = {}
+    for scale in (1.0, 4.0):
+        cfg = load_config("paper", overrides={"controller": {"attitude": {"ancillary_R_scale": scale}}})
+        out[str(scale)] = {
+            sc: compute_metrics(run(sc, "lpv-mpc", cfg, duration=duration, seed=0), cfg).statuses["attitude"]
+            for sc in SCENARIOS
+        }
+    return out
+
+
+def corners(duration: float) -> dict:
+    out = {}
+    default = load_config("paper").controller.tube.check_samples
+    for count in (0, default):
+        cfg = load_config("paper", overrides={"controller": {"tube": {"check_samples": count}}})
+        model = UAMModel(cfg.uam, "paper")
+        d = arm_design(cfg, model)
+        env, c = cfg.controller.tube, cfg.controller.arm
+        params = arm_module._ArmParameters(model, float(c.dt), False)
+        mg = model.uam.m_total * model.uam.gravity
+        QK = np.diag(c.Q) + d.K.T @ np.diag(c.R) @ d.K
+        rng = np.random.default_rng(7)
+        radius, fails = 0.0, 0
+        for k in range(1500):
+            s = envelope_state(rng, model.n, env)
+            if k < 500:  # q at a corner of the envelope, the rest uniform
+                s = s.replace(q=env.q * rng.choice((-1.0, 1.0), model.n))
+            dw = rng.uniform(-env.domega, env.domega, 3)
+            f_z = float(rng.uniform(env.f_z[0] * mg, env.f_z[1] * mg))
+            A, B = d.matrices(arm_module._phi2(params.lpv(s, dw, f_z).phi))
+            AK = A + B @ d.K
+            if k < 500:
+                radius = max(radius, float(np.abs(np.linalg.eigvals(AK)).max()))
+            else:
+                L = AK.T @ d.P @ AK - d.P + QK
+                fails += bool(np.linalg.eigvalsh(0.5 * (L + L.T)).max() > 1e-9 * np.linalg.norm(d.P, 2))
+        out[str(count)] = {
+            "gain_point": d.report["gain_point"],
+            "P_source": d.P_source,
+            "q_corner_spectral_radius_max": round(radius, 4),
+            "definition1_fail_share_fresh": fails / 1000,
+        }
+    return out
+
+
+def rate_margin(duration: float) -> dict:
+    out = {}
+    for margin in (0.0, 1.0):
+        cfg = load_config("paper", overrides={"controller": {"arm_rate_margin": margin}})
+        res = {}
+        for sc in SCENARIOS:
+            m = compute_metrics(run(sc, "lpv-mpc", cfg, duration=duration, seed=0), cfg).to_json()
+            res[sc] = {k: round(v, 3) for k, v in m["constraint_violations"].items() if v}
+        out[str(margin)] = res
     return out
 
 
 def wrench_mode(duration: float) -> dict:
     cfg = load_config("paper", overrides={"sim": {"mode": "wrench"}})
-    return {
-        sc: round(_containment(run(sc, "lpv-mpc", cfg, duration=duration, seed=0)), 4)
-        for sc in ("paper-s1", "paper-s2")
-    }
-
-
-def zoh_arm(duration: float) -> dict:
-    cfg = load_config("paper")
-    cascade = make_controller("lpv-mpc", cfg)
-    params = cascade.arm._params
-
-    def exact(s, domega, f_z):  # the frozen LPV model of (39), discretised exactly under a held input
-        a = params.model.arm_terms(s, domega, f_z)
-        n = a.M.shape[0]
-        P3 = inverse(a.M)
-        P1, P2 = -P3 @ a.C, -P3 @ a.Q
-        Ac = np.zeros((3 * n, 3 * n))
-        Ac[:n, n : 2 * n] = np.eye(n)
-        Ac[n : 2 * n, :n], Ac[n : 2 * n, n : 2 * n], Ac[n : 2 * n, 2 * n :] = P2, P1, P3
-        E = scipy.linalg.expm(Ac * params.dt)
-        phi = np.concatenate([P2.ravel(), P1.ravel(), P3.ravel()])
-        return ArmLPV(A=E[: 2 * n, : 2 * n], B=E[: 2 * n, 2 * n :], phi=phi, T=a.T)
-
-    params.lpv = exact
-    out = {}
-    for sc in ("paper-s1", "paper-s2"):
-        rec = run(sc, cascade, cfg, duration=duration, seed=0)
-        out[sc] = {"containment": round(_containment(rec), 4), "arm_dq1_error_median_p99": _arm_error(rec)}
-    return out
+    return {sc: _containment(run(sc, "lpv-mpc-nolag", cfg, duration=duration, seed=0)) for sc in SCENARIOS}
 
 
 def terminal_region(duration: float) -> dict:
     out = {}
     for frac in (0.5, 0.8, 1.0):
         cfg = load_config("paper", overrides={"controller": {"tube": {"input_fraction": frac}}})
-        d = attitude_design(cfg, UAMModel(cfg.uam, "paper"))
+        d = attitude_design(cfg, UAMModel(cfg.uam, "paper"), lag=attitude_lag(cfg))
         out[str(frac)] = {"robust": d.terminal_robust, "note": d.report.get("terminal_note", "")}
     return out
 

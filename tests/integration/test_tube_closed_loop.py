@@ -6,9 +6,9 @@ the QP it was handed (the DenseQP's buffers hold that problem right after the ca
 
 Measured (seed 0): the run completes; no fallback; attitude statuses 597 'ok' and 3 'tube_clamped'; arm
 597 'tube_clamped' and 3 'no_terminal' (its tube is wider than 90 % of the joint boxes at every step, so
-it solves the untightened problem); containment attitude 99.67 % (2 misses of 599, both in the 0.2 s
-after a joint-reference step), arm 100 %. Without the rotor-lag model (``lpv-mpc-nolag``) the attitude
-containment is 93.8 %, and without the attitude torque settled on the arm's plan of the period 92.7 %.
+it solves the untightened problem); containment attitude 99.50 % (3 misses of 599), arm 100 %. Without
+the rotor-lag state (``lpv-mpc-nolag``) the attitude containment is 91.7 %, without the torque settled on
+the arm's plan 96.2 %, without both 86.1 % (``benchmarks/tube_diagnostics.py --only ablation``).
 """
 
 from __future__ import annotations

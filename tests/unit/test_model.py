@@ -68,6 +68,8 @@ def test_decomposition_rebuilds_newton_euler(arm, coupling, paper_cfg):
             r.torque(s.omega, domega), tau, rtol=0, atol=1e-12 * (1 + np.abs(tau).max())
         )
         np.testing.assert_allclose(r.force(f_z), f, rtol=0, atol=1e-12 * (1 + np.abs(f).max()))
+        # The τ̄ shortcut the attitude loop's settle step uses: the same generated function, bit for bit.
+        np.testing.assert_array_equal(model.reaction_tau_bar(s, ddq, f_z), r.tau_bar)
 
 
 def test_reaction_force_coefficient_is_constant(paper_cfg):

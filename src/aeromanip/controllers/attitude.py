@@ -456,7 +456,7 @@ class AttitudeTubeMPC:
         """
         if self.rigid or self._prev_step is None:
             return self._tau
-        new = self.model.reaction(state, ddq, sig.domega, sig.f_z).tau_bar
+        new = self.model.reaction_tau_bar(state, ddq, sig.f_z)
         gain = 1.0 if self.lag is None else 1.0 / (1.0 - self.lag.c)
         tau = self._tau - gain * (new - self._offset)
         self._tau = tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)

@@ -5,11 +5,16 @@
 - ``lpv-mpc-notube``: the same with nominal LPV-MPCs (no tightening by reachable sets).
 - ``lpv-mpc-exact`` / the ``coupling`` argument: the model without the paper's base-acceleration
   approximation (``"exact"``) or with it (``"paper"``).
+- ``lpv-mpc-nolag``: the attitude model without the rotor-lag state (``controller.actuator_lag``).
 
 Scheduling signals in the order of Algorithm 1: f_z is the outer loop's output of this step (known before
 the attitude and arm problems). The accelerations come from the partner controller's nominal plan: the
 arm's terms use the ω̇ the attitude MPC just planned for this period (it runs first), and the attitude's
-τ̄ uses the q̈ the arm MPC planned one step earlier for this period. Backward differences of the
+QP takes τ̄ at the q̈ the arm MPC planned one step earlier for this period. Once the arm has planned
+this period, the attitude torque is settled on that plan (:meth:`AttitudeTubeMPC.settle`, step 5 of the
+cascade): the same planned mean input, τ̄ at the arm's new q̈. Measured on ``paper-s1`` (15 s), the
+attitude tube's containment goes from 92.7 % to 93.8 % with that step alone, and to 99.5 % with the
+rotor-lag model as well (``benchmarks/tube_diagnostics.py --only ablation``). Backward differences of the
 measured ω and q̇ (what the ERTF baseline uses, as its definition says) feed a one-period-delayed
 inertial reaction back into each loop: measured on ``paper-s1``, the arm then saturates at ±5 N·m from
 the first second and the run diverges within 4 s (the ``geometric`` baseline meets the same loop and uses
@@ -37,10 +42,12 @@ def make_lpv_mpc(
     tube: bool = True,
     coupling: str = "paper",
     actuator_lag: bool | None = None,
+    settle: bool = True,
     name: str = "lpv-mpc",
 ) -> Cascade:
     """Build Algorithm 1 with tube (``tube=True``) or nominal LPV-MPCs on the ``coupling`` model, the
-    attitude model with the rotor lag or without (``actuator_lag``; None: ``controller.actuator_lag``)."""
+    attitude model with the rotor lag or without (``actuator_lag``; None: ``controller.actuator_lag``),
+    and the attitude torque settled on the arm's plan of the period or not (``settle``)."""
     model = ReactionWrenchMemo(UAMModel(cfg.uam, coupling=coupling))
     outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False))
     attitude = AttitudeTubeMPC(cfg, model, tube=tube, actuator_lag=actuator_lag)
@@ -49,7 +56,7 @@ def make_lpv_mpc(
     attitude.ddq_source = arm.planned_ddq
     arm.domega_source = attitude.planned_domega
 
-    def settle(s, sig):
+    def settled(s, sig):
         return attitude.settle(s, sig, arm.current_ddq())
 
-    return Cascade(outer, attitude, arm, model, cfg, name=name, settle=settle)
+    return Cascade(outer, attitude, arm, model, cfg, name=name, settle=settled if settle else None)

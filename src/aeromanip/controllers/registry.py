@@ -125,7 +125,11 @@ def _ertf(cfg: Config) -> Cascade:
     return make_ertf(cfg)
 
 
-register("lpv-mpc", _lpv_mpc, "Algorithm 1: LMPC + tube LPV-MPC attitude and arm, paper coupling (the paper)")
+register(
+    "lpv-mpc",
+    _lpv_mpc,
+    "Algorithm 1: LMPC + tube LPV-MPC attitude (with the rotor lag) and arm, paper coupling (the paper)",
+)
 register("lpv-mpc-notube", _lpv_mpc_notube, "ablation: lpv-mpc with nominal LPV-MPCs (no tubes)")
 register("lpv-mpc-exact", _lpv_mpc_exact, "ablation: lpv-mpc on the exact floating-base coupling")
 register("lpv-mpc-nolag", _lpv_mpc_nolag, "ablation: lpv-mpc whose attitude model has no rotor lag")

@@ -256,7 +256,8 @@ def design_tube(
     # K must be Schur and P satisfy (49) at the design samples and the further check samples: at the
     # design samples alone, the arm's K reached a spectral radius of 1.03 at corners of the envelope and
     # its P failed (49) at 1.3 % of fresh envelope samples (tests/unit/test_tube_design.py).
-    extra = np.empty((0, theta_samples.shape[1])) if check_samples is None else np.asarray(check_samples)
+    extra = np.empty(0) if check_samples is None else np.asarray(check_samples, float)
+    extra = extra.reshape(-1, theta_samples.shape[1])
     mats = [emap.matrices(th, A0, B0) for th in np.concatenate([theta_samples, extra])]
     S = theta_samples.shape[0]
 

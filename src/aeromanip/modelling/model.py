@@ -155,6 +155,10 @@ class UAMModel:
         Mf, fb = self._unpack(self._fn["reaction_force_terms"](s.q, s.dq, ddq, s.omega, domega), (3,), (3,))
         return ReactionTerms(M_d=Md, M_c=Mc, M_s=Ms, M_l=Ml, tau_bar=tb, M_f=Mf, f_bar=fb)
 
+    def reaction_tau_bar(self, s: State, ddq: np.ndarray, f_z: float) -> np.ndarray:
+        """tau_bar (3,) N·m of eq. (10) alone: ``reaction(...).tau_bar`` without the other terms."""
+        return np.asarray(self._fn["reaction_torque_terms"](s.q, s.dq, ddq, (float(f_z),)), dtype=float)[-3:]
+
     def reaction_force_terms(
         self, s: State, ddq: np.ndarray, domega: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:

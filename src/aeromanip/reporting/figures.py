@@ -46,8 +46,9 @@ _COLORS = {
     "geometric": "tab:green",
     "lpv-mpc-notube": "tab:purple",
     "lpv-mpc-exact": "tab:orange",
+    "lpv-mpc-nolag": "tab:brown",
 }
-_CYCLE = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+_CYCLE = ("tab:pink", "tab:olive", "tab:cyan", "tab:gray")
 _REF = {"color": "k", "linestyle": "--", "linewidth": 1.0}
 
 
