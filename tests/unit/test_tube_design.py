@@ -234,11 +234,12 @@ def test_terminal_set_within_state_envelope_and_input_share(designs, loop):
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "issue 5 asks for robust invariance (w ∈ W); both designs fall back to the nominal positively "
-        "invariant set: attitude 'O_2 is empty (Chebyshev radius -0.468)', max h_W 0.044; arm 'O_1 is empty "
-        "(Chebyshev radius -72.1)', max h_W 133 (design.report['terminal_note']). Measured with w uniform in "
-        "w_terminal on the 10^4 samples of test_terminal_set_invariance_sampled: attitude 6.1 % leave X_f (by"
-        " up to 0.019), arm 100 % (by up to 132)"
+        "issue 5 asks for robust invariance (w ∈ W); every design falls back to the nominal positively "
+        "invariant set (design.report['terminal_note']): attitude 'O_2 is empty (Chebyshev radius -0.182)', "
+        "max h_W 0.047; attitude with the rotor lag 'O_1 is empty (Chebyshev radius -0.301)', max h_W 0.11; "
+        "arm 'O_1 is empty (Chebyshev radius -51.6)', max h_W 169. Measured with w uniform in w_terminal on "
+        "the 10^4 samples of test_terminal_set_invariance_sampled: 4.9 %, 61.4 % and 100 % leave X_f (by up "
+        "to 0.016, 0.092 and 168)"
     ),
 )
 def test_terminal_set_is_robust(designs):
@@ -278,7 +279,8 @@ def test_definition1_at_design_samples(designs, loop):
 def test_schur_at_fresh_samples(designs, loop):
     """A_K(θ) Schur (spectral radius < 1) at 10³ fresh scheduling points of the same envelope.
 
-    Measured: attitude 0.499, arm 0.975 (design samples: 0.394, 0.940).
+    Measured: attitude 0.456, attitude with lag 0.520, arm 0.882 (design and check samples: 0.462, 0.530,
+    0.949).
     """
     entry = designs[loop]
     AKs = _closed_loops(entry["design"], entry["thetas"](entry["fresh_seed"], N_FRESH))
