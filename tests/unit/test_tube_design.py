@@ -235,11 +235,11 @@ def test_terminal_set_within_state_envelope_and_input_share(designs, loop):
     strict=True,
     reason=(
         "issue 5 asks for robust invariance (w ∈ W); every design falls back to the nominal positively "
-        "invariant set (design.report['terminal_note']): attitude 'O_2 is empty (Chebyshev radius -0.182)', "
-        "max h_W 0.047; attitude with the rotor lag 'O_1 is empty (Chebyshev radius -0.301)', max h_W 0.11; "
-        "arm 'O_1 is empty (Chebyshev radius -51.6)', max h_W 169. Measured with w uniform in w_terminal on "
-        "the 10^4 samples of test_terminal_set_invariance_sampled: 4.9 %, 61.4 % and 100 % leave X_f (by up "
-        "to 0.016, 0.092 and 168)"
+        "invariant set (design.report['terminal_note']): attitude 'O_2 is empty (Chebyshev radius -0.187)', "
+        "max h_W 0.208; attitude with the rotor lag 'O_1 is empty (Chebyshev radius -0.301)', max h_W 0.222; "
+        "arm 'O_1 is empty (Chebyshev radius -51.8)', max h_W 170. Measured with w uniform in w_terminal on "
+        "the 10^4 samples of test_terminal_set_invariance_sampled: 4.9 %, 61.3 % and 100 % leave X_f (by up "
+        "to 0.016, 0.092 and 169)"
     ),
 )
 def test_terminal_set_is_robust(designs):

@@ -119,13 +119,14 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     rate = _phi2(rate) * env.margin
     tau_max = uam.arm.torque_limits
     T_max = np.array([np.abs(params.lpv(*p).T) for p in pts[:50]]).max(axis=0)
-    # T is affine in ω̇: its error from the ω̇ estimate is |∂T/∂ω̇| δω̇, entering like an input error B δT.
+    # T is affine in ω̇: its error from the ω̇ estimate enters like an input error B (∂T/∂ω̇) δω̇, bounded by
+    # |B ∂T/∂ω̇| δω̇ (|B| |∂T/∂ω̇| δω̇ overstates it 40-70 times: M⁻¹ and ∂T/∂ω̇ cancel).
     w_offset = np.zeros(2 * n)
     if not fixed_base:
         for s, _dw, fz in pts[:50]:  # T is affine in ω̇: its slope is the same at ω̇ = 0
             base = params.lpv(s, np.zeros(3), fz)
             J = np.column_stack([params.lpv(s, np.eye(3)[j], fz).T - base.T for j in range(3)])
-            w_offset = np.maximum(w_offset, np.abs(base.B) @ (np.abs(J) @ np.full(3, env.domega_error)))
+            w_offset = np.maximum(w_offset, np.abs(base.B @ J) @ np.full(3, env.domega_error))
     x_env = np.concatenate([np.full(n, env.q), np.full(n, env.dq)])
     x_env = np.minimum(x_env, np.asarray(c.state_max))
     return design_tube(

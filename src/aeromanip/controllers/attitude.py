@@ -229,8 +229,8 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag
     )
     x_env = np.full(3, env.omega)
     u_env = tau_max + (0.0 if rigid else tau_bar)
-    # τ̄ is affine in q̈: its error from the q̈ estimate is |∂τ̄/∂q̈| δq̈, a torque error acting at once
-    # (not through the rotors' lag), like an input error B δτ̄ in the model without lag.
+    # τ̄ is affine in q̈: its error from the q̈ estimate is (∂τ̄/∂q̈) δq̈, a torque error acting at once (not
+    # through the rotors' lag), like an input error B δτ̄ in the model without lag: |B ∂τ̄/∂q̈| δq̈.
     w_offset = np.zeros(3)
     if not rigid:
         for s in states[:50]:
@@ -239,7 +239,7 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag
                 [model.reaction(s, np.eye(n)[j], zero3, f_hover).tau_bar - base.tau_bar for j in range(n)]
             )
             B = c.dt * params.parts(base).P2
-            w_offset = np.maximum(w_offset, np.abs(B) @ (np.abs(J) @ np.full(n, env.ddq_error)))
+            w_offset = np.maximum(w_offset, np.abs(B @ J) @ np.full(n, env.ddq_error))
     emap, A0, B0 = attitude_structure(c.dt, lag)
     Q, R, P = attitude_weights(c, lag)
     x_max = attitude_state_box(c, u_env, lag)

@@ -312,6 +312,8 @@ def design_tube(
     O0 = X.intersect(U_K)
     x_f = np.array([O0.support(e) for e in np.eye(n)])
     w_f = disturbance_box(emap, rate_bound, x_f, np.abs(K) @ x_f, 1)
+    if w_offset is not None:  # the input-offset error acts in the terminal region too, as in every W(i|k)
+        w_f = w_f + np.asarray(w_offset, float)
     try:
         X_f, robust = maximal_rpi(list(vertices), w_f, X, U_K), True
         why = ""
