@@ -52,6 +52,22 @@ BAD = {
     "unknown link key": (_arm(1, lenght="0.33"), "uam.arm.links[1].lenght", "known keys"),
     "unknown top-level key": ("[plant]\nx = 1\n", "plant", "known keys"),
     "string for number": ('[uam.uav]\nmass = "5"\n', "uam.uav.mass", "positive number"),
+    "lag flag not a bool": ("[controller]\nactuator_lag = 1\n", "controller.actuator_lag", "true or false"),
+    "rate margin past dq_max": (
+        "[controller]\narm_rate_margin = 6.0\n",
+        "controller.arm_rate_margin",
+        "less than every link's dq_max",
+    ),
+    "zero ancillary scale": (
+        "[controller.attitude]\nancillary_R_scale = 0.0\n",
+        "controller.attitude.ancillary_R_scale",
+        "positive number",
+    ),
+    "negative check samples": (
+        "[controller.tube]\ncheck_samples = -1\n",
+        "controller.tube.check_samples",
+        ">= 0",
+    ),
     "bad base": (None, "base", "config name"),
     "base not a string": (None, "base", "config name"),
 }
