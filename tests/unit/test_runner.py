@@ -105,6 +105,34 @@ def test_cascade_runs_outer_on_its_grid_then_attitude_then_arm(cfg):
     assert list(rec["status.outer"][:4]) == ["ok", "", "ok", ""]
 
 
+def test_cascade_settle_runs_after_the_arm_and_its_torque_is_applied(cfg):
+    """Step 5: with ``settle``, after attitude and arm ran, the attitude torque is what settle returns
+    (it sees the call's measurement and signals); the arm's command is untouched."""
+    log: list = []
+
+    def settle(s, sig):
+        log.append(("settle", sig.f_z))
+        return np.full(3, 7.0)
+
+    casc = Cascade(
+        _Outer(log),
+        _Loop(0.025, np.ones(3), log, "att"),
+        _Loop(0.025, np.full(3, 2.0), log, "arm"),
+        _Model(),
+        cfg,
+        settle=settle,
+    )
+    log.clear()
+    rec = run("hover", casc, cfg, duration=0.05)
+    calls = [e for e in log if e[0] != "reset"]
+    assert calls == [
+        (0.0, "outer", 51.0), (0.0, "att", 51.0), (0.0, "arm", 51.0), ("settle", 51.0),
+        (0.025, "att", 51.0), (0.025, "arm", 51.0), ("settle", 51.0),
+    ]  # fmt: skip
+    np.testing.assert_array_equal(rec["cmd.tau"][:2], np.full((2, 3), 7.0))
+    np.testing.assert_array_equal(rec["cmd.tau_arm"][:2], np.full((2, 3), 2.0))
+
+
 def test_a_diverging_run_stops_and_keeps_its_record(cfg):
     """Zero thrust: the UAM falls; position error passes the 5 m limit when 1/2 g t² ≈ 5 m, t ≈ 1.01 s."""
     log: list = []
