@@ -581,7 +581,8 @@ class ControllerParams:
     actuator_lag : the attitude MPCs of ``lpv-mpc`` model the rotors' first-order lag
         (``uam.uav.rotors.time_constant``) as three more states, the actual torque (not in the paper;
         with a 0.025 s period and a 0.02 s lag a command has 43 % of its effect on the period's mean
-        torque). Ignored when the time constant is 0. The ERTF baseline keeps the model without it.
+        torque). Ignored when the time constant is 0 and in ``sim.mode = "wrench"`` (no rotors). The ERTF
+        baseline keeps the model without it.
     arm_rate_margin : the arm MPCs' default joint-rate box is dq_max less this, rad/s (>= 0): the arm's
         one-step q̇ prediction is off by up to 1.3 rad/s (p99) after a joint-reference step on the paper
         scenarios, and with the full box the actual rate passed dq_max by up to 0.94 rad/s there.

@@ -46,6 +46,17 @@ def test_lag_coefficients_match_the_exact_response():
     assert ActuatorLag.of(0.0, DT) is None
 
 
+def test_no_lag_model_without_rotors():
+    """The lag state is modelled for the rotor plant only: none in wrench mode or for a zero time constant."""
+    assert attitude_lag(load_config("paper")) is not None
+    assert attitude_lag(load_config("paper", overrides={"sim": {"mode": "wrench"}})) is None
+    assert (
+        attitude_lag(load_config("paper", overrides={"uam": {"uav": {"rotors": {"time_constant": 0.0}}}}))
+        is None
+    )
+    assert attitude_lag(load_config("paper"), enabled=False) is None
+
+
 def test_lagged_attitude_model_is_the_exact_one_step_response(cfg, model):
     """x⁺ = A x + B u of the lag design at hover (P1 = 0 there) equals the ODE ω̇ = P2 (τ_a + τ̄),
     τ̇_a = (τ_c − τ_a)/T integrated over dt by scipy (DOP853, rtol 1e-12), to 1e-9.

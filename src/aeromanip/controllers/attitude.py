@@ -98,8 +98,11 @@ class ActuatorLag:
 
 
 def attitude_lag(cfg: Config, enabled: bool | None = None) -> ActuatorLag | None:
-    """The rotor lag an attitude MPC models, None for none; ``enabled`` None: ``controller.actuator_lag``."""
-    if not (cfg.controller.actuator_lag if enabled is None else enabled):
+    """The rotor lag an attitude MPC models, None for none; ``enabled`` None: ``controller.actuator_lag``.
+
+    None as well for a plant without rotors (``sim.mode = "wrench"``: the torque is applied exactly).
+    """
+    if not (cfg.controller.actuator_lag if enabled is None else enabled) or cfg.sim.mode == "wrench":
         return None
     return ActuatorLag.of(cfg.uam.uav.rotors.time_constant, float(cfg.controller.attitude.dt))
 
