@@ -6,7 +6,8 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
   containment       {scenario: ...}: lpv-mpc, 40 s, seed 0: containment, misses, misses within 0.25 s
                     after a joint-reference step, per-axis outside fractions, median |q̈| (differences of
                     the measured q̇) at misses and hits, the arm's one-step q̇ prediction error per joint
-                    (median, p99)
+                    (median, p99), the error of the rotor torque the attitude's lag model assumed against
+                    the plant's (p99, max per axis, N·m)
   ablation          {variant: {run: containment, θ IAE}}: lpv-mpc with and without the rotor-lag model
                     and the settle step, on paper-s1 15 s (the issue's check), paper-s1 and paper-s2 40 s
   attitude_gain     {K_η: {controller: {scenario: ...}}}: lpv-mpc(-nolag), ertf at controller.attitude_gain
@@ -84,11 +85,34 @@ def integrator(duration: float) -> dict:
     return out
 
 
+class _LagEstimates:
+    """The lpv-mpc attitude loop, keeping the rotor torque its lag model assumed at each step."""
+
+    def __init__(self, loop):
+        self._loop, self.values = loop, []
+
+    def __getattr__(self, name):
+        return getattr(self._loop, name)
+
+    def reset(self) -> None:
+        self._loop.reset()
+        self.values.clear()
+
+    def __call__(self, *args):
+        out = self._loop(*args)
+        self.values.append(self._loop._tau_act.copy())
+        return out
+
+
 def containment(duration: float) -> dict:
     cfg = load_config("paper")
     out = {}
     for sc in SCENARIOS:
-        rec = run(sc, "lpv-mpc", cfg, duration=duration, seed=0)
+        cascade = make_lpv_mpc(cfg)
+        cascade.attitude = estimates = _LagEstimates(cascade.attitude)
+        rec = run(sc, cascade, cfg, duration=duration, seed=0, name="lpv-mpc")
+        est = np.array(estimates.values)
+        lag_error = np.abs(est - rec["applied.tau"][: len(est)])
         t, ins = rec["t"], rec["tube.attitude.inside"]
         ok = np.isfinite(ins)
         miss = ok & (ins < 0.5)
@@ -110,6 +134,9 @@ def containment(duration: float) -> dict:
                 round(float(np.median(ddq[ok & ~miss])), 2),
             ],
             "arm_dq_error_median_p99": _arm_error(rec),
+            "lag_model_torque_error_p99_max": np.round(
+                [np.percentile(lag_error, 99, axis=0), lag_error.max(axis=0)], 3
+            ).tolist(),
         }
     return out
 
