@@ -89,7 +89,7 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
 
     pts = [sample(rng) for _ in range(env.samples)]
     thetas = np.array([_phi2(params.lpv(*p).phi) for p in pts])
-    # (49) at further samples, every other one at a corner of the envelope (see _attitude_design).
+    # K Schur and (49) at further samples, every other one at an envelope corner (see _attitude_design).
     rng_check = np.random.default_rng(20240602)
     thetas_check = np.array(
         [_phi2(params.lpv(*sample(rng_check, k % 2 == 1)).phi) for k in range(env.check_samples)]

@@ -204,7 +204,7 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag
 
     states = [envelope_state(rng, n, env) for _ in range(env.samples)]
     thetas = np.array([theta_of(s) for s in states])
-    # (49) at further samples, every other one at a corner of the envelope (where the least stable
+    # K Schur and (49) at further samples, every other one at a corner of the envelope (where the least stable
     # closed loops are, and where uniform samples in this many dimensions seldom go).
     rng_check = np.random.default_rng(20240532)
     thetas_check = np.array(

@@ -13,7 +13,7 @@ arm's terms use the ω̇ the attitude MPC just planned for this period (it runs 
 QP takes τ̄ at the q̈ the arm MPC planned one step earlier for this period. Once the arm has planned
 this period, the attitude torque is settled on that plan (:meth:`AttitudeTubeMPC.settle`, step 5 of the
 cascade): the same planned mean input, τ̄ at the arm's new q̈. Measured on ``paper-s1`` (15 s), the
-attitude tube's containment goes from 92.7 % to 93.8 % with that step alone, and to 99.5 % with the
+attitude tube's containment goes from 86.1 % to 91.7 % with that step alone, and to 99.5 % with the
 rotor-lag model as well (``benchmarks/tube_diagnostics.py --only ablation``). Backward differences of the
 measured ω and q̇ (what the ERTF baseline uses, as its definition says) feed a one-period-delayed
 inertial reaction back into each loop: measured on ``paper-s1``, the arm then saturates at ±5 N·m from
