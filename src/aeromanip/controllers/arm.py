@@ -120,7 +120,7 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     tau_max = uam.arm.torque_limits
     T_max = np.array([np.abs(params.lpv(*p).T) for p in pts[:50]]).max(axis=0)
     # T is affine in ω̇: its error from the ω̇ estimate enters like an input error B (∂T/∂ω̇) δω̇, bounded by
-    # |B ∂T/∂ω̇| δω̇ (|B| |∂T/∂ω̇| δω̇ overstates it 40-70 times: M⁻¹ and ∂T/∂ω̇ cancel).
+    # |B ∂T/∂ω̇| δω̇ (|B| |∂T/∂ω̇| δω̇ overstates it 27-65 times: M⁻¹ and ∂T/∂ω̇ cancel).
     w_offset = np.zeros(2 * n)
     if not fixed_base:
         for s, _dw, fz in pts[:50]:  # T is affine in ω̇: its slope is the same at ω̇ = 0
