@@ -13,13 +13,15 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
   attitude_gain     {K_η: {controller: {scenario: ...}}}: lpv-mpc(-nolag), ertf at controller.attitude_gain
                     6, 8, 10, 12: peak-to-peak pitch error over [2, 5) s of paper-s1 (the arm at rest),
                     IAE of x, z, θ, q1, containment, over 40 s
-  ancillary         {scale: {scenario: attitude statuses}}: controller.attitude.ancillary_R_scale 1 and 4
+  ancillary         {scale: {scenario: attitude statuses, K's ω diagonal with and without the lag state}}:
+                    controller.attitude.ancillary_R_scale 1 and 4
   corners           {check_samples: ...}: the arm design with 0 and the default check samples: the largest
                     spectral radius of A_K at 500 random q-corners of the envelope, the share of 1000
                     fresh uniform envelope samples at which (49) fails, the gain's α
   rate_margin       {margin: {scenario: joint-rate violations}}: controller.arm_rate_margin 0 and 1
   wrench_mode       {scenario: containment}: lpv-mpc-nolag on the plant without rotors or motor lag
-  terminal_region   {input_fraction: design terminal note}: the attitude (rotor-lag) terminal-set design
+  terminal_region   {input_fraction: design terminal note, region box, one step's W}: the attitude
+                    (rotor-lag) terminal-set design
 
 Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...]
 """
@@ -189,10 +191,15 @@ def ancillary(duration: float) -> dict:
     out = {}
     for scale in (1.0, 4.0):
         cfg = load_config("paper", overrides={"controller": {"attitude": {"ancillary_R_scale": scale}}})
-        out[str(scale)] = {
+        model = UAMModel(cfg.uam, "paper")
+        res = {
             sc: compute_metrics(run(sc, "lpv-mpc", cfg, duration=duration, seed=0), cfg).statuses["attitude"]
             for sc in SCENARIOS
         }
+        # The ancillary gain's ω diagonal, with the lag state and without it.
+        for name, lag in (("K_omega_diag_lag", attitude_lag(cfg)), ("K_omega_diag_nolag", None)):
+            res[name] = np.round(np.diag(attitude_design(cfg, model, lag=lag).K[:, :3]), 2).tolist()
+        out[str(scale)] = res
     return out
 
 
@@ -253,7 +260,12 @@ def terminal_region(duration: float) -> dict:
     for frac in (0.5, 0.8, 1.0):
         cfg = load_config("paper", overrides={"controller": {"tube": {"input_fraction": frac}}})
         d = attitude_design(cfg, UAMModel(cfg.uam, "paper"), lag=attitude_lag(cfg))
-        out[str(frac)] = {"robust": d.terminal_robust, "note": d.report.get("terminal_note", "")}
+        out[str(frac)] = {
+            "robust": d.terminal_robust,
+            "note": d.report.get("terminal_note", ""),
+            "region_box": np.round(d.report["terminal_region_box"], 4).tolist(),
+            "w_terminal": np.round(d.w_terminal, 4).tolist(),
+        }
     return out
 
 

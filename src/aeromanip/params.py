@@ -584,8 +584,9 @@ class ControllerParams:
         torque). Ignored when the time constant is 0 and in ``sim.mode = "wrench"`` (no rotors). The ERTF
         baseline keeps the model without it.
     arm_rate_margin : the arm MPCs' default joint-rate box is dq_max less this, rad/s (>= 0): the arm's
-        one-step q̇ prediction is off by up to 1.3 rad/s (p99) after a joint-reference step on the paper
-        scenarios, and with the full box the actual rate passed dq_max by up to 0.94 rad/s there.
+        tube is clamped, so nothing keeps the actual rate inside the box between the nominal's samples;
+        with the full box it passed dq_max by up to 0.89 / 1.06 rad/s after the joint-reference steps of
+        paper-s1 / paper-s2 (``benchmarks/tube_diagnostics.py --only rate_margin``).
     """
 
     translation: TranslationMPCParams = field(default_factory=TranslationMPCParams)

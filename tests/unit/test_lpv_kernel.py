@@ -22,15 +22,19 @@ def _close(a, b):
     return np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
 
 
-def test_attitude_horizon_equals_the_definition():
+@pytest.mark.parametrize("lag_c", [None, 0.571])
+def test_attitude_horizon_equals_the_definition(lag_c):
+    """Without the lag: A = I + dt P1, B = dt P2. With it (6 states): those ω rows become
+    [I + dt P1, c dt P2] and (1 − c) dt P2, and the rows of the lag state are left as they were."""
+    nx = 3 if lag_c is None else 6
     rng = np.random.default_rng(4)
     inertia = np.array([0.18, 0.18, 0.3])
     uMc, uMs = 0.1 * rng.normal(size=(3, 3)), 0.1 * rng.normal(size=(3, 3))
     for N in (1, 4, 7):
         out = {}
         for compiled in (False, True):
-            A, B = np.zeros((N, 3, 3)), np.zeros((N, 3, 3))
-            h = AttitudeHorizon(inertia, uMc, uMs, 0.025, A, B, compiled=compiled)
+            A, B = np.full((N, nx, nx), 7.0), np.full((N, nx, 3), 7.0)
+            h = AttitudeHorizon(inertia, uMc, uMs, 0.025, A, B, lag_c=lag_c, compiled=compiled)
             rr = np.random.default_rng(N)
             thetas = []
             for _ in range(10):
@@ -48,9 +52,13 @@ def test_attitude_horizon_equals_the_definition():
                 thetas.append((h(r, omegas), A.copy(), B.copy()))
                 if not compiled:  # the definition, step by step
                     parts = attitude_parts(r, inertia, uMc, uMs)
+                    c = 0.0 if lag_c is None else lag_c
                     for i in range(N):
-                        assert _close(A[i], np.eye(3) + 0.025 * parts.P1(omegas[i]))
-                        assert _close(B[i], 0.025 * parts.P2)
+                        assert _close(A[i, :3, :3], np.eye(3) + 0.025 * parts.P1(omegas[i]))
+                        assert _close(B[i, :3], (1 - c) * 0.025 * parts.P2)
+                        if lag_c is not None:
+                            assert _close(A[i, :3, 3:], c * 0.025 * parts.P2)
+                            assert np.all(A[i, 3:] == 7.0) and np.all(B[i, 3:] == 7.0)
             out[compiled] = thetas
         for (t0, A0, B0), (t1, A1, B1) in zip(out[False], out[True], strict=True):
             assert _close(t1, t0) and _close(A1, A0) and _close(B1, B0)

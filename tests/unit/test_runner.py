@@ -80,18 +80,25 @@ class _Model:
         return np.zeros(3), np.zeros(3)
 
 
-def test_cascade_runs_outer_on_its_grid_then_attitude_then_arm(cfg):
-    """Algorithm 1: outer at 20 Hz, attitude then arm at 40 Hz, f_z of the current outer step reaching
-    both; commands held (zero-order hold) in between."""
-    log: list = []
+def _recording_cascade(cfg, log: list, **kw) -> Cascade:
+    """Outer (20 Hz), attitude (40 Hz, command 1) and arm (40 Hz, command 2) loops that log their calls."""
     casc = Cascade(
         _Outer(log),
         _Loop(0.025, np.ones(3), log, "att"),
         _Loop(0.025, np.full(3, 2.0), log, "arm"),
         _Model(),
         cfg,
+        **kw,
     )
     log.clear()
+    return casc
+
+
+def test_cascade_runs_outer_on_its_grid_then_attitude_then_arm(cfg):
+    """Algorithm 1: outer at 20 Hz, attitude then arm at 40 Hz, f_z of the current outer step reaching
+    both; commands held (zero-order hold) in between."""
+    log: list = []
+    casc = _recording_cascade(cfg, log)
     rec = run("hover", casc, cfg, duration=0.1)
     calls = [e for e in log if e[0] != "reset"]
     assert calls == [
@@ -114,15 +121,7 @@ def test_cascade_settle_runs_after_the_arm_and_its_torque_is_applied(cfg):
         log.append(("settle", sig.f_z))
         return np.full(3, 7.0)
 
-    casc = Cascade(
-        _Outer(log),
-        _Loop(0.025, np.ones(3), log, "att"),
-        _Loop(0.025, np.full(3, 2.0), log, "arm"),
-        _Model(),
-        cfg,
-        settle=settle,
-    )
-    log.clear()
+    casc = _recording_cascade(cfg, log, settle=settle)
     rec = run("hover", casc, cfg, duration=0.05)
     calls = [e for e in log if e[0] != "reset"]
     assert calls == [

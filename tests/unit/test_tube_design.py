@@ -237,9 +237,7 @@ def test_terminal_set_within_state_envelope_and_input_share(designs, loop):
         "issue 5 asks for robust invariance (w ∈ W); every design falls back to the nominal positively "
         "invariant set (design.report['terminal_note']): attitude 'O_2 is empty (Chebyshev radius -0.187)', "
         "max h_W 0.208; attitude with the rotor lag 'O_1 is empty (Chebyshev radius -0.301)', max h_W 0.222; "
-        "arm 'O_1 is empty (Chebyshev radius -51.8)', max h_W 170. Measured with w uniform in w_terminal on "
-        "the 10^4 samples of test_terminal_set_invariance_sampled: 4.9 %, 61.3 % and 100 % leave X_f (by up "
-        "to 0.016, 0.092 and 169)"
+        "arm 'O_1 is empty (Chebyshev radius -51.8)', max h_W 170"
     ),
 )
 def test_terminal_set_is_robust(designs):
@@ -277,11 +275,7 @@ def test_definition1_at_design_samples(designs, loop):
 
 @pytest.mark.parametrize("loop", LOOPS)
 def test_schur_at_fresh_samples(designs, loop):
-    """A_K(θ) Schur (spectral radius < 1) at 10³ fresh scheduling points of the same envelope.
-
-    Measured: attitude 0.456, attitude with lag 0.520, arm 0.882 (design and check samples: 0.462, 0.530,
-    0.949).
-    """
+    """A_K(θ) Schur (spectral radius < 1) at 10³ fresh scheduling points of the same envelope."""
     entry = designs[loop]
     AKs = _closed_loops(entry["design"], entry["thetas"](entry["fresh_seed"], N_FRESH))
     radius = float(np.abs(np.linalg.eigvals(AKs)).max())

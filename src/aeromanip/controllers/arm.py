@@ -139,7 +139,6 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
         np.diag(c.Q),
         np.diag(c.R),
         np.diag(c.P),
-        np.asarray(c.state_max),
         tau_max,
         x_env,
         tau_max + T_max,
@@ -175,7 +174,10 @@ class ArmTubeMPC:
         self._params = _ArmParameters(model, self.dt, fixed_base)
         # The model along the horizon is written straight into the MPC kernel's input buffers.
         self._A, self._B = self.mpc.kernel.A, self.mpc.kernel.B
-        self.monitor = RateMonitor(self.design.rate_bound)
+        # φ's 3 n² entries are the distinct parameters (the symplectic map repeats them, _phi2).
+        self.monitor = RateMonitor(self.design.rate_bound[: 3 * self.n * self.n])
+        n2 = 2 * self.n
+        self._x, self._x_ref = np.zeros(n2), np.zeros(n2)
         self.domega_source: Callable[[], np.ndarray] | None = None
         self.reset()
 
@@ -206,11 +208,12 @@ class ArmTubeMPC:
         lpv = self._params.lpv(state, domega, sig.f_z)
         self._A[:] = lpv.A
         self._B[:] = lpv.B
-        rate_exceeded = self.monitor(_phi2(lpv.phi))
+        rate_exceeded = self.monitor(lpv.phi)
         t_lpv = time.perf_counter() - t0
-        x = np.concatenate([state.q, state.dq])
+        n, x, x_ref = self.n, self._x, self._x_ref
+        x[:n], x[n:] = state.q, state.dq
+        x_ref[:n], x_ref[n:] = ref.q, ref.dq
         sample = tube_sample(self._prev_step, x) if self.mpc.tube else None  # no tube: nothing to contain
-        x_ref = np.concatenate([ref.q, ref.dq])
         step = self.mpc(x, x_ref, self._A, self._B, self._neg_tau_max - lpv.T, self.tau_max - lpv.T)
         self._prev_step = step
         # np.clip(v, -τ_max, τ_max): its values (max, then min) without its Python dispatch.

@@ -44,7 +44,6 @@ __all__ = [
     "attitude_structure",
     "attitude_weights",
     "attitude_lag",
-    "attitude_state_box",
     "torque_limits",
     "attitude_entry_map",
     "RateMonitor",
@@ -130,13 +129,6 @@ def attitude_structure(dt: float, lag: ActuatorLag | None) -> tuple[EntryMap, np
     A0 = np.diag(np.r_[np.ones(3), np.full(3, lag.a)])
     B0 = np.vstack([np.zeros((3, 3)), (1.0 - lag.a) * np.eye(3)])
     return emap, A0, B0
-
-
-def attitude_state_box(c: TubeMPCParams, u_env: np.ndarray, lag: ActuatorLag | None) -> np.ndarray:
-    """Half-widths of the state box: ``state_max`` on ω, and with the lag the input envelope ``u_env`` on
-    z = τ_a + τ̄ (a mean of held commands, each in the actuator box of its step's input coordinates)."""
-    x_max = np.asarray(c.state_max, float)
-    return x_max if lag is None else np.r_[x_max, u_env]
 
 
 def attitude_weights(c: TubeMPCParams, lag: ActuatorLag | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -227,9 +219,7 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag
     rate *= env.margin
     tau_max = torque_limits(uam.uav.rotors, f_hover)
     # Inputs in W: u = τ + τ̄; τ̄ over the envelope (arm weight offset and inertial terms at rest).
-    tau_bar = np.array([np.abs(model.reaction(s, zero_n, zero3, f_hover).tau_bar) for s in states[:50]]).max(
-        axis=0
-    )
+    tau_bar = np.array([np.abs(model.reaction_tau_bar(s, zero_n, f_hover)) for s in states[:50]]).max(axis=0)
     x_env = np.full(3, env.omega)
     u_env = tau_max + (0.0 if rigid else tau_bar)
     # τ̄ is affine in q̈: its error from the q̈ estimate is (∂τ̄/∂q̈) δq̈, a torque error acting at once (not
@@ -239,13 +229,12 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag
         for s in states[:50]:
             base = model.reaction(s, zero_n, zero3, f_hover)
             J = np.column_stack(
-                [model.reaction(s, np.eye(n)[j], zero3, f_hover).tau_bar - base.tau_bar for j in range(n)]
+                [model.reaction_tau_bar(s, np.eye(n)[j], f_hover) - base.tau_bar for j in range(n)]
             )
             B = c.dt * params.parts(base).P2
             w_offset = np.maximum(w_offset, np.abs(B @ J) @ np.full(n, env.ddq_error))
     emap, A0, B0 = attitude_structure(c.dt, lag)
     Q, R, P = attitude_weights(c, lag)
-    x_max = attitude_state_box(c, u_env, lag)
     if lag is not None:
         thetas, nominal, rate = lag.theta(thetas), lag.theta(nominal), lag.theta(rate)
         thetas_check = lag.theta(thetas_check)
@@ -261,7 +250,6 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag
         Q,
         R,
         P,
-        x_max,
         tau_max,
         x_env,
         u_env,
@@ -359,25 +347,33 @@ class AttitudeTubeMPC:
         self.design = attitude_design(cfg, model, rigid=rigid, lag=self.lag)
         self.design_time_s = time.perf_counter() - t0
         Q, R, _ = attitude_weights(c, self.lag)
-        x_max = attitude_state_box(c, self.design.u_env, self.lag)
+        # State box: state_max on ω; with the lag, the input envelope on z = τ_a + τ̄ (a mean of held
+        # commands, each in the actuator box of its step's input coordinates).
+        x_max = np.asarray(c.state_max, float)
+        if self.lag is not None:
+            x_max = np.r_[x_max, self.design.u_env]
         self.mpc = TubeLPVMPC(self.design, c.horizon, Q, R, x_max, tube=tube)
         uam = model.uam
         self.tau_max = torque_limits(uam.uav.rotors, uam.m_total * uam.gravity)
         self._neg_tau_max = -self.tau_max
-        self._params = _AttitudeParameters(model)
         N = c.horizon
-        # The model along the horizon (eqs. 24-25) is written straight into the MPC kernel's input buffers;
-        # with the lag, into (ω, ω) and (ω, u) blocks of the same numbers (module docstring).
+        # The model along the horizon (eqs. 24-25) is written straight into the MPC kernel's input buffers:
+        # its ω rows every step; with the lag, the rows of the lag state are constant (A0, B0).
         self._A, self._B = self.mpc.kernel.A, self.mpc.kernel.B
-        if self.lag is None:
-            A3, B3 = self._A, self._B
-        else:
-            A3, B3 = np.zeros((N, 3, 3)), np.zeros((N, 3, 3))
-            self._A[:] = self.design.A0
-            self._B[:] = self.design.B0
-        self._A3, self._B3 = A3, B3
-        self._horizon = AttitudeHorizon(uam.uav.inertia, model.uav_M_c, model.uav_M_s, self.dt, A3, B3)
-        self.monitor = RateMonitor(self.design.rate_bound)
+        self._A[:] = self.design.A0
+        self._B[:] = self.design.B0
+        self._horizon = AttitudeHorizon(
+            uam.uav.inertia,
+            model.uav_M_c,
+            model.uav_M_s,
+            self.dt,
+            self._A,
+            self._B,
+            lag_c=None if self.lag is None else self.lag.c,
+        )
+        # θ's first 18 entries are the distinct parameters (the lag model repeats P2's 9).
+        self.monitor = RateMonitor(self.design.rate_bound[:18])
+        self._settle_gain = 1.0 if self.lag is None else 1.0 / (1.0 - self.lag.c)
         self._omegas = np.zeros((N, 3))  # scheduling rates along the horizon, ω̃(i)
         n_x = self.design.A0.shape[0]
         self._x, self._x_ref = np.zeros(n_x), np.zeros(n_x)
@@ -414,17 +410,12 @@ class AttitudeTubeMPC:
         omegas = self._omegas
         omegas[0] = state.omega
         omegas[1:] = state.omega if prev is None else prev[2 : N + 1, :3]
-        theta = self._horizon(r, omegas)  # writes A, B (or their ω blocks)
+        theta = self._horizon(r, omegas)  # writes the ω rows of A, B
         x, x_ref = self._x, self._x_ref
         x[:3], x_ref[:3] = state.omega, target.omega
-        if self.lag is not None:
-            lag, A, B = self.lag, self._A, self._B
-            np.multiply(lag.c, self._B3, out=A[:, :3, 3:])
-            np.multiply(1.0 - lag.c, self._B3, out=B[:, :3])
-            A[:, :3, :3] = self._A3
-            theta = lag.theta(theta)
-            if self._prev_step is not None:  # the torque commanded last has acted for one period
-                self._tau_act = lag.a * self._tau_act + (1.0 - lag.a) * self._tau
+        if self.lag is not None:  # the torque commanded last has acted for one period (0 at the start)
+            a = self.lag.a
+            self._tau_act = a * self._tau_act + (1.0 - a) * self._tau
             x[3:] = self._tau_act + offset
         rate_exceeded = self.monitor(theta)
         t_lpv = time.perf_counter() - t0
@@ -460,7 +451,6 @@ class AttitudeTubeMPC:
         if self.rigid or self._prev_step is None:
             return self._tau
         new = self.model.reaction_tau_bar(state, ddq, sig.f_z)
-        gain = 1.0 if self.lag is None else 1.0 / (1.0 - self.lag.c)
-        tau = self._tau - gain * (new - self._offset)
+        tau = self._tau - self._settle_gain * (new - self._offset)
         self._tau = tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)
         return tau

@@ -180,16 +180,6 @@ class DenseQP:
         return self._f
 
     @property
-    def lower(self) -> np.ndarray:
-        """(n_bounds + m,) :attr:`lb` followed by :attr:`blower`, one array (DAQP's layout)."""
-        return self._bl
-
-    @property
-    def upper(self) -> np.ndarray:
-        """(n_bounds + m,) :attr:`ub` followed by :attr:`bupper`, one array (DAQP's layout)."""
-        return self._bu
-
-    @property
     def H(self) -> np.ndarray:
         """(n, n) Hessian buffer (write, then ``update(H_changed=True)``)."""
         return self._H

@@ -178,8 +178,8 @@ def _lmi_terminal_weight(
 
     Solved offline with cvxpy/Clarabel on a working set of samples (cutting planes): the ``per_round``
     least stable first, then each round the ``per_round`` samples at which the last P violates (49)
-    most, until none does or ``rounds`` run out. Adding every violator at once instead made the arm's
-    design 10x slower (76 s with 4400 samples) for the same result.
+    most, until none does or ``rounds`` run out (adding every violator at once makes the working set, and
+    each solve, grow with the number of samples).
     """
     import cvxpy as cp
 
@@ -218,7 +218,6 @@ def design_tube(
     Q: np.ndarray,
     R: np.ndarray,
     P_cfg: np.ndarray,
-    x_max: np.ndarray,
     u_max: np.ndarray,
     x_env: np.ndarray,
     u_env: np.ndarray,
@@ -236,8 +235,9 @@ def design_tube(
     theta_samples : (S, p) parameters at samples of the operating envelope.
     theta_nominal : (p,) design point of K.  rate_bound : (p,) Δθ̄.
     Q, R, P_cfg : (n, n), (m, m), (n, n) weights (Table II).
-    x_max, u_max : (n,), (m,) half-widths of the state and actuator boxes X, U.
-    x_env, u_env : (n,), (m,) half-widths of the envelope boxes used to bound w (<= x_max, u_max).
+    u_max : (m,) half-widths of the actuator box U.
+    x_env, u_env : (n,), (m,) half-widths of the envelope boxes used to bound w (within the state box and
+        <= u_max + the input offsets); x_env is also the state box of the terminal set.
     input_fraction : share of the actuator box the terminal set may use for u = K x.
     max_vertices : extreme samples (least stable first) besides the nominal in the terminal set's family.
     w_offset : (n,) per-step disturbance from the error of the input offset (τ̄ of the attitude, T of the
@@ -255,7 +255,7 @@ def design_tube(
     t0 = time.perf_counter()
     # K must be Schur and P satisfy (49) at the design samples and the further check samples: at the
     # design samples alone, the arm's K reached a spectral radius of 1.03 at corners of the envelope and
-    # its P failed (49) at 1.3 % of fresh envelope samples (tests/unit/test_tube_design.py).
+    # its P failed (49) at 0.8 % of fresh envelope samples (benchmarks/tube_diagnostics.py --only corners).
     extra = np.empty(0) if check_samples is None else np.asarray(check_samples, float)
     extra = extra.reshape(-1, theta_samples.shape[1])
     mats = [emap.matrices(th, A0, B0) for th in np.concatenate([theta_samples, extra])]

@@ -74,11 +74,13 @@ static void matmul3(const double *a, const double *b, double *out)
 }
 
 /* Eqs. (24)-(25) along a horizon. terms: M_d, M_c, M_s, M_l (4 x 9) of the reaction; uav: the UAV's own
-   M_c, M_s (2 x 9); inertia (3); omegas (N, 3) = w~(i) -> A (N,3,3) = I + dt P1(w~(i)), B (N,3,3) =
-   dt P2, theta (18) = [P1(w~(0)), P2]. P1(w) = Pc diag(q, r, p) + Ps diag(p, q, r) + Pl with
-   P2 = (I_t - M_d)^-1, Pc = P2 (uav M_c + M_c), Ps = P2 (uav M_s + M_s), Pl = P2 M_l. */
-int attitude_horizon(int N, double dt, const double *terms, const double *uav, const double *inertia,
-                     const double *omegas, double *A, double *B, double *theta)
+   M_c, M_s (2 x 9); inertia (3); omegas (N, 3) = w~(i) -> the first 3 rows of A (N, nx, nx) and
+   B (N, nx, 3): A[:3, :3] = I + dt P1(w~(i)), B[:3] = (1 - c) dt P2 and, for nx = 6 (the rotor-lag
+   state), A[:3, 3:] = c dt P2; the other rows are left alone. theta (18) = [P1(w~(0)), P2].
+   P1(w) = Pc diag(q, r, p) + Ps diag(p, q, r) + Pl with P2 = (I_t - M_d)^-1, Pc = P2 (uav M_c + M_c),
+   Ps = P2 (uav M_s + M_s), Pl = P2 M_l. */
+int attitude_horizon(int N, int nx, double dt, double c_lag, const double *terms, const double *uav,
+                     const double *inertia, const double *omegas, double *A, double *B, double *theta)
 {
     double m[9], P2[9], Cc[9], Cs[9], Pc[9], Ps[9], Pl[9];
     for (int i = 0; i < 9; i++) m[i] = -terms[i];
@@ -91,13 +93,18 @@ int attitude_horizon(int N, double dt, const double *terms, const double *uav, c
     for (int i = 0; i < N; i++) {
         const double *w = omegas + 3 * i;
         const double qrp[3] = {w[1], w[2], w[0]};
-        double *Ai = A + 9 * i, *Bi = B + 9 * i;
+        double *Ai = A + nx * nx * i, *Bi = B + nx * 3 * i;
         for (int r = 0; r < 3; r++)
             for (int c = 0; c < 3; c++) {
                 const int k = r * 3 + c;
-                const double p1 = Pc[k] * qrp[c] + Ps[k] * w[c] + Pl[k];
-                Ai[k] = (r == c ? 1.0 : 0.0) + dt * p1;
-                Bi[k] = dt * P2[k];
+                const double p1 = Pc[k] * qrp[c] + Ps[k] * w[c] + Pl[k], b = dt * P2[k];
+                Ai[r * nx + c] = (r == c ? 1.0 : 0.0) + dt * p1;
+                if (nx == 6) {
+                    Ai[r * nx + 3 + c] = c_lag * b;
+                    Bi[k] = (1.0 - c_lag) * b;
+                } else {
+                    Bi[k] = b;
+                }
                 if (i == 0) theta[k] = p1;
             }
     }
@@ -141,7 +148,7 @@ _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
 def _library() -> ctypes.CDLL:
     lib = native.library_for(_C_SOURCE, "lpv_kernel")
-    lib.attitude_horizon.argtypes = (_I, _D) + (_P,) * 7
+    lib.attitude_horizon.argtypes = (_I, _I, _D, _D) + (_P,) * 7
     lib.attitude_horizon.restype = _I
     lib.arm_lpv.argtypes = (_I, _D, _D) + (_P,) * 6
     lib.arm_lpv.restype = _I
@@ -154,7 +161,10 @@ class AttitudeHorizon:
     Parameters
     ----------
     inertia : (3,) UAV principal inertia, kg m².  uav_M_c, uav_M_s : (3, 3) the UAV's own terms of (5b).
-    dt : s.  A, B : (N, 3, 3) arrays the results are written into (e.g. the MPC's input buffers).
+    dt : s.  A, B : (N, n_x, n_x), (N, n_x, 3) arrays the results are written into (e.g. the MPC's input
+        buffers); n_x = 3, or 6 for the rotor-lag state of :mod:`aeromanip.controllers.attitude`.
+    lag_c : with n_x = 6, the share c of the period's mean torque carried by the actual torque: the ω rows
+        get A[:3, 3:] = c dt P2 and B[:3] = (1 − c) dt P2; rows 3..5 are the caller's (constant).
     compiled : the C implementation (default: when :func:`aeromanip.native.native_enabled`).
 
     ``horizon(r, omegas)`` writes A, B for the reaction terms ``r`` and ``omegas`` (N, 3), rad/s, and
@@ -170,15 +180,17 @@ class AttitudeHorizon:
         A: np.ndarray,
         B: np.ndarray,
         *,
+        lag_c: float | None = None,
         compiled: bool | None = None,
     ):
-        N = A.shape[0]
-        for name, a in (("A", A), ("B", B)):
-            if a.shape != (N, 3, 3) or a.dtype != np.float64 or not a.flags.c_contiguous:
-                raise ValueError(f"{name}: expected a C-contiguous float64 array of shape ({N}, 3, 3)")
+        N, nx = A.shape[0], 3 if lag_c is None else 6
+        for name, a, shape in (("A", A, (N, nx, nx)), ("B", B, (N, nx, 3))):
+            if a.shape != shape or a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise ValueError(f"{name}: expected a C-contiguous float64 array of shape {shape}")
         self.inertia = np.asarray(inertia, dtype=float)
         self.uav_M_c, self.uav_M_s = np.asarray(uav_M_c, float), np.asarray(uav_M_s, float)
         self.dt, self.A, self.B, self.N = float(dt), A, B, N
+        self.lag_c = lag_c
         self.compiled = native.native_enabled() if compiled is None else compiled
         self._theta = np.zeros(18)
         self._omegas = np.zeros((N, 3))
@@ -187,7 +199,8 @@ class AttitudeHorizon:
             self._fn = _library().attitude_horizon
             self._uav = np.ascontiguousarray(np.stack([self.uav_M_c, self.uav_M_s]))
             arrays = (self._terms, self._uav, self.inertia, self._omegas, A, B, self._theta)
-            self._args = (N, self.dt) + tuple(a.ctypes.data for a in arrays)
+            self._args = (N, nx, self.dt, 0.0 if lag_c is None else float(lag_c))
+            self._args += tuple(a.ctypes.data for a in arrays)
         else:
             self._qrp = np.array([1, 2, 0])
             self._qrp_buf, self._P1, self._tmp = np.zeros((N, 3)), np.zeros((N, 3, 3)), np.zeros((N, 3, 3))
@@ -211,9 +224,15 @@ class AttitudeHorizon:
         np.multiply(parts.Pc, qrp[:, None, :], out=P1)
         P1 += np.multiply(parts.Ps, omegas[:, None, :], out=self._tmp)
         P1 += parts.Pl
-        np.multiply(self.dt, P1, out=self.A)
-        self.A += self._eye
-        np.multiply(self.dt, parts.P2, out=self.B)
+        A_w = self.A[:, :3, :3]  # the ω rows and columns (all of A without the lag state)
+        np.multiply(self.dt, P1, out=A_w)
+        A_w += self._eye
+        b = self.dt * parts.P2
+        if self.lag_c is None:
+            self.B[:] = b
+        else:
+            np.multiply(self.lag_c, b, out=self.A[:, :3, 3:])
+            np.multiply(1.0 - self.lag_c, b, out=self.B[:, :3])
         return np.concatenate([P1[0].ravel(), parts.P2.ravel()])
 
 
