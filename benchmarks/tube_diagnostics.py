@@ -20,8 +20,9 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
                     fresh uniform envelope samples at which (49) fails, the gain's α
   rate_margin       {margin: {scenario: joint-rate violations}}: controller.arm_rate_margin 0 and 1
   wrench_mode       {scenario: containment}: lpv-mpc-nolag on the plant without rotors or motor lag
-  terminal_region   {input_fraction: design terminal note, region box, one step's W}: the attitude
-                    (rotor-lag) terminal-set design
+  terminal_region   {design: robust, rows, Chebyshev radius of X_f, box of its disturbance (the
+                    input-offset error), design note}: the attitude (with and without the rotor lag)
+                    and arm terminal sets
 
 Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...]
 """
@@ -256,17 +257,23 @@ def wrench_mode(duration: float) -> dict:
 
 
 def terminal_region(duration: float) -> dict:
-    out = {}
-    for frac in (0.5, 0.8, 1.0):
-        cfg = load_config("paper", overrides={"controller": {"tube": {"input_fraction": frac}}})
-        d = attitude_design(cfg, UAMModel(cfg.uam, "paper"), lag=attitude_lag(cfg))
-        out[str(frac)] = {
+    cfg = load_config("paper")
+    model = UAMModel(cfg.uam, "paper")
+    designs = {
+        "attitude": attitude_design(cfg, model),
+        "attitude_lag": attitude_design(cfg, model, lag=attitude_lag(cfg)),
+        "arm": arm_design(cfg, model),
+    }
+    return {
+        name: {
             "robust": d.terminal_robust,
+            "rows": d.X_f.n_rows,
+            "chebyshev_radius": round(float(d.X_f.chebyshev_ball()[1]), 4),
+            "w_terminal_box": np.round(d.W_terminal.interval_hull(), 4).tolist(),
             "note": d.report.get("terminal_note", ""),
-            "region_box": np.round(d.report["terminal_region_box"], 4).tolist(),
-            "w_terminal": np.round(d.w_terminal, 4).tolist(),
         }
-    return out
+        for name, d in designs.items()
+    }
 
 
 def main() -> None:

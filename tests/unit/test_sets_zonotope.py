@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from aeromanip.sets import Zonotope
+from aeromanip.sets import Zonotope, ZonotopeHull
 
 FINITE = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
 
@@ -129,3 +129,23 @@ def test_affine_map_support(Z, A, d):
     assert abs((A @ Z).support(d) - Z.support(A.T @ d)) <= 1e-9 * (
         1 + 100 * np.abs(A).sum() * np.abs(d).sum()
     )
+
+
+def test_zonotope_hull_support_box_and_samples():
+    """ZonotopeHull: its support equals the largest of the zonotopes' supports computed independently by
+    vertex enumeration (``Zonotope.vertices_candidates``), to 1e-12; its box is the union of their interval
+    hulls; its samples lie within the support in every direction (1e-12)."""
+    rng = np.random.default_rng(40)
+    G = rng.standard_normal((5, 3, 2))
+    hull = ZonotopeHull(G)
+    D = rng.standard_normal((50, 3))
+    expected = np.max([(D @ Zonotope(np.zeros(3), g).vertices_candidates().T).max(axis=1) for g in G], axis=0)
+    np.testing.assert_allclose(hull.support(D), expected, rtol=0, atol=1e-12)
+    assert hull.support(D[0]) == pytest.approx(expected[0], abs=1e-12)
+    np.testing.assert_allclose(
+        hull.interval_hull(), np.max([Zonotope(np.zeros(3), g).interval_hull()[1] for g in G], axis=0)
+    )
+    pts = hull.sample(rng, 2000)
+    assert (pts @ D.T - hull.support(D)).max() <= 1e-12
+    with pytest.raises(ValueError, match="generators"):
+        ZonotopeHull(np.zeros((3, 2)))

@@ -12,14 +12,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.optimize import linprog
+from scipy.spatial import HalfspaceIntersection
 
 from aeromanip import load_config
 from aeromanip.controllers import arm as arm_module
 from aeromanip.controllers import attitude as attitude_module
+from aeromanip.controllers import tube as tube_module
 from aeromanip.controllers.arm import arm_design
 from aeromanip.controllers.attitude import attitude_design, attitude_lag, attitude_weights, torque_limits
 from aeromanip.modelling import UAMModel
-from aeromanip.sets import HPolytope
+from aeromanip.sets import HPolytope, ZonotopeHull
 from aeromanip.types import State
 
 #: Absolute tolerance of set membership and LP bounds (the rows of X_f are unit-norm: a distance).
@@ -187,7 +189,8 @@ def _lyapunov_eigs(design, AKs: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.
 def test_terminal_set_invariance_sampled(designs, loop):
     """A_K x + w ∈ X_f for 10⁴ x ∈ X_f and A_K random convex combinations of ``design.vertices``.
 
-    w: uniform in the box ``design.w_terminal`` when the design's terminal set is robust; otherwise
+    w: points of the input-offset error set ``design.W_terminal`` (half of them at a vertex of one of its
+    zonotopes) when the design's terminal set is robust; otherwise
     (``terminal_robust`` False, ``report['terminal_note']`` gives the numbers) X_f is only the maximal
     *positively* invariant set of the vertex family, so w = 0 is what it guarantees and what is checked.
     Tolerance 1e-9 on the unit-norm rows (the iteration's own redundancy tolerance).
@@ -200,7 +203,7 @@ def test_terminal_set_invariance_sampled(designs, loop):
     AK = np.einsum("kv,vij->kij", weights, d.vertices)
     x_next = np.einsum("kij,kj->ki", AK, x)
     if d.terminal_robust:
-        x_next += rng.uniform(-d.w_terminal, d.w_terminal, size=x.shape)
+        x_next += d.W_terminal.sample(rng, x.shape[0])
     excess = float((x_next @ d.X_f.F.T - d.X_f.f).max())
     assert excess <= SET_TOL, (
         f"{loop}: A_K x + w leaves X_f by {excess:.3g} (robust={d.terminal_robust}); report {d.report}"
@@ -213,7 +216,7 @@ def test_terminal_set_invariance_lp(designs, loop):
     row r of X_f and every vertex matrix A_v (invariance under their convex hull follows: X_f is convex)."""
     d = designs[loop]["design"]
     F, f = d.X_f.F, d.X_f.f
-    h_W = np.abs(F) @ d.w_terminal if d.terminal_robust else np.zeros(F.shape[0])
+    h_W = d.W_terminal.support(F) if d.terminal_robust else np.zeros(F.shape[0])
     worst = max(_lp_max(F[r] @ A, d.X_f) + h_W[r] - f[r] for A in d.vertices for r in range(F.shape[0]))
     assert worst <= SET_TOL, f"{loop}: LP invariance margin {worst:.3g} > {SET_TOL}; report {d.report}"
 
@@ -231,19 +234,31 @@ def test_terminal_set_within_state_envelope_and_input_share(designs, loop):
     assert np.all(u_ext <= u_f + SET_TOL), f"{loop}: |K x| on X_f reaches {u_ext}, allowed {u_f}"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "issue 5 asks for robust invariance (w ∈ W); every design falls back to the nominal positively "
-        "invariant set (design.report['terminal_note']): attitude 'O_2 is empty (Chebyshev radius -0.187)', "
-        "max h_W 0.208; attitude with the rotor lag 'O_1 is empty (Chebyshev radius -0.301)', max h_W 0.222; "
-        "arm 'O_1 is empty (Chebyshev radius -51.8)', max h_W 170"
-    ),
+@pytest.mark.parametrize(
+    "loop",
+    [
+        "attitude",
+        "attitude_lag",
+        pytest.param(
+            "arm",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=(
+                    "issue 5 asks for robust invariance; the arm's design falls back to the nominal "
+                    "positively invariant set (report['terminal_note']): 'O_4 is empty (Chebyshev radius "
+                    "-0.0151)'; the minimal RPI set of its nominal closed loop alone takes 101.3 % of the "
+                    "tightest constraint (joint 1's input share)"
+                ),
+            ),
+        ),
+    ],
 )
-def test_terminal_set_is_robust(designs):
-    """The terminal set is robustly invariant under one step's drift W (``design.terminal_robust``)."""
-    notes = {lp: designs[lp]["design"].report["terminal_note"] for lp in LOOPS}
-    assert all(designs[lp]["design"].terminal_robust for lp in LOOPS), notes
+def test_terminal_set_is_robust(designs, loop):
+    """The terminal set is robustly invariant under the input-offset error (``design.terminal_robust``)
+    and has an interior (Chebyshev radius > 1e-3: a set of a single point would be robust for W = {0})."""
+    d = designs[loop]["design"]
+    assert d.terminal_robust, d.report["terminal_note"]
+    assert d.X_f.chebyshev_ball()[1] > 1e-3
 
 
 # ------------------------------------------------------------------------------- 2. Definition 1 and Schur
@@ -318,4 +333,43 @@ def test_definition1_at_fresh_samples(designs, loop):
     assert not bad.any(), (
         f"{loop}: (49) fails at {bad.mean():.1%} of {N_FRESH} fresh samples, worst λ_max {eigs.max():.4g}, "
         f"||P|| {np.linalg.norm(d.P, 2):.4g}"
+    )
+
+
+def test_minimal_rpi_share_closed_form():
+    """The minimal RPI set of x+ = a x + w, |w| <= w̄, is |x| <= w̄ / (1 − a) (geometric series): its share of
+    the box |x| <= 2 is w̄ / (2 (1 − a)), here 0.1 / (2 · 0.2) = 0.25; truncation after 300 terms leaves
+    a^300 < 1e-29 of it (tolerance 1e-12)."""
+    share = tube_module._minimal_rpi_share(
+        np.array([[0.8]]), ZonotopeHull(np.array([[[0.1]]])), HPolytope.box([-2.0], [2.0])
+    )
+    assert share == pytest.approx(0.25, abs=1e-12)
+
+
+def _vertices(P: HPolytope) -> np.ndarray:
+    """Vertices of the bounded polytope P by Qhull's halfspace intersection around its Chebyshev centre."""
+    centre, _ = P.chebyshev_ball()
+    return HalfspaceIntersection(np.hstack([P.F, -P.f[:, None]]), centre).intersections
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "issue 5 asks for invariance for θ in the parameter box; X_f is invariant on the hull of its 9 "
+        "vertex closed loops only, which misses most of the envelope's θ (18 dimensions): not invariant "
+        "at 67 / 993 / 983 of 1000 fresh samples (attitude / attitude_lag / arm), worst 0.0065 / 0.016 / 2.9"
+    ),
+)
+@pytest.mark.parametrize("loop", LOOPS)
+def test_terminal_set_invariance_at_fresh_samples(designs, loop):
+    """A_K(θ) X_f ⊕ W ⊆ X_f at 1000 fresh envelope samples θ, not only on the hull of ``design.vertices``:
+    max over the vertices of X_f (Qhull) of F_r A_K(θ) v + h_W(F_r) − f_r <= 1e-9 for every row r."""
+    d = designs[loop]["design"]
+    AKs = _closed_loops(d, designs[loop]["thetas"](designs[loop]["fresh_seed"], N_FRESH))
+    V = _vertices(d.X_f)
+    slack = d.X_f.f - (d.W_terminal.support(d.X_f.F) if d.terminal_robust else 0.0)
+    margin = np.array([(d.X_f.F @ A @ V.T).max(axis=1) - slack for A in AKs]).max(axis=1)
+    bad = margin > SET_TOL
+    assert not bad.any(), (
+        f"{loop}: X_f not invariant at {bad.sum()} of {N_FRESH} fresh samples, worst {margin.max():.3g}"
     )

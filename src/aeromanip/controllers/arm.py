@@ -29,7 +29,7 @@ from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv import arm_base_matrix
 from aeromanip.modelling.lpv_kernel import ArmLPVKernel
 from aeromanip.params import Config
-from aeromanip.sets import EntryMap
+from aeromanip.sets import EntryMap, ZonotopeHull
 from aeromanip.types import State
 
 __all__ = ["ArmTubeMPC", "arm_design", "arm_entry_map"]
@@ -119,14 +119,17 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     rate = _phi2(rate) * env.margin
     tau_max = uam.arm.torque_limits
     T_max = np.array([np.abs(params.lpv(*p).T) for p in pts[:50]]).max(axis=0)
-    # T is affine in ω̇: its error from the ω̇ estimate enters like an input error B (∂T/∂ω̇) δω̇, bounded by
-    # |B ∂T/∂ω̇| δω̇ (|B| |∂T/∂ω̇| δω̇ overstates it 27-65 times: M⁻¹ and ∂T/∂ω̇ cancel).
-    w_offset = np.zeros(2 * n)
+    # T is affine in ω̇: its error from the ω̇ estimate enters like an input error B (∂T/∂ω̇) δω̇, the
+    # zonotope B (∂T/∂ω̇) [−δω̇, δω̇]³ at each of 50 envelope samples. Its box |B ∂T/∂ω̇| δω̇ enters every
+    # W(i|k) (|B| |∂T/∂ω̇| δω̇ would overstate it 27-65 times: M⁻¹ and ∂T/∂ω̇ cancel).
+    offset = np.zeros((1, 2 * n, 3))
     if not fixed_base:
+        gens = []
         for s, _dw, fz in pts[:50]:  # T is affine in ω̇: its slope is the same at ω̇ = 0
             base = params.lpv(s, np.zeros(3), fz)
             J = np.column_stack([params.lpv(s, np.eye(3)[j], fz).T - base.T for j in range(3)])
-            w_offset = np.maximum(w_offset, np.abs(base.B @ J) @ np.full(3, env.domega_error))
+            gens.append(base.B @ J * env.domega_error)
+        offset = np.array(gens)
     x_env = np.concatenate([np.full(n, env.q), np.full(n, env.dq)])
     x_env = np.minimum(x_env, np.asarray(c.state_max))
     return design_tube(
@@ -143,7 +146,7 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
         x_env,
         tau_max + T_max,
         env.input_fraction,
-        w_offset=w_offset,
+        offset=ZonotopeHull(offset),
         R_ancillary=c.ancillary_R_scale * np.diag(c.R),
         check_samples=thetas_check,
     )

@@ -34,7 +34,7 @@ from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube, rate
 from aeromanip.modelling import AttitudeParts, ReactionTerms, UAMModel, attitude_parts
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
 from aeromanip.params import Config, RotorParams, TubeDesignParams, TubeMPCParams
-from aeromanip.sets import EntryMap
+from aeromanip.sets import EntryMap, ZonotopeHull
 from aeromanip.types import State
 
 __all__ = [
@@ -223,23 +223,25 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag
     x_env = np.full(3, env.omega)
     u_env = tau_max + (0.0 if rigid else tau_bar)
     # τ̄ is affine in q̈: its error from the q̈ estimate is (∂τ̄/∂q̈) δq̈, a torque error acting at once (not
-    # through the rotors' lag), like an input error B δτ̄ in the model without lag: |B ∂τ̄/∂q̈| δq̈.
-    w_offset = np.zeros(3)
+    # through the rotors' lag), like an input error B δτ̄ in the model without lag: the zonotope
+    # B (∂τ̄/∂q̈) [−δq̈, δq̈]^n at each of 50 envelope samples (its box |B ∂τ̄/∂q̈| δq̈ enters every W(i|k)).
+    offset = np.zeros((1, 3, n))
     if not rigid:
+        gens = []
         for s in states[:50]:
             base = model.reaction(s, zero_n, zero3, f_hover)
             J = np.column_stack(
                 [model.reaction_tau_bar(s, np.eye(n)[j], f_hover) - base.tau_bar for j in range(n)]
             )
-            B = c.dt * params.parts(base).P2
-            w_offset = np.maximum(w_offset, np.abs(B @ J) @ np.full(n, env.ddq_error))
+            gens.append(c.dt * params.parts(base).P2 @ J * env.ddq_error)
+        offset = np.array(gens)
     emap, A0, B0 = attitude_structure(c.dt, lag)
     Q, R, P = attitude_weights(c, lag)
     if lag is not None:
         thetas, nominal, rate = lag.theta(thetas), lag.theta(nominal), lag.theta(rate)
         thetas_check = lag.theta(thetas_check)
         x_env = np.r_[x_env, u_env]
-        w_offset = np.r_[w_offset, np.zeros(3)]
+        offset = np.concatenate([offset, np.zeros_like(offset)], axis=1)  # no error on the lag state
     return design_tube(
         emap,
         A0,
@@ -254,7 +256,7 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag
         x_env,
         u_env,
         env.input_fraction,
-        w_offset=w_offset,
+        offset=ZonotopeHull(offset),
         R_ancillary=c.ancillary_R_scale * R,
         check_samples=thetas_check,
     )

@@ -28,6 +28,7 @@ _SOURCES = (
     "aeromanip.controllers.arm",
     "aeromanip.sets.invariant",
     "aeromanip.sets.disturbance",
+    "aeromanip.sets.zonotope",
     "aeromanip.modelling.lpv",
 )
 

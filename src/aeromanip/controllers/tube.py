@@ -32,7 +32,15 @@ import scipy.linalg
 
 from aeromanip.controllers.qp import DenseQP
 from aeromanip.controllers.tube_kernel import TubeKernel
-from aeromanip.sets import EntryMap, HPolytope, SetError, disturbance_box, maximal_rpi, tighten_box
+from aeromanip.sets import (
+    EntryMap,
+    HPolytope,
+    SetError,
+    ZonotopeHull,
+    disturbance_box,
+    maximal_rpi,
+    tighten_box,
+)
 
 __all__ = [
     "TubeDesign",
@@ -75,10 +83,10 @@ class TubeDesign:
     w_offset : (n,) the input-offset error's share of every W(i|k) (see :func:`design_tube`).
     x_env, u_env : (n,), (m,) half-widths of the envelope boxes bounding x and u in W.
     X_f : terminal set: maximal RPI set of the LQR closed loop, for every A_K in the convex hull of
-        ``vertices`` (the nominal and extreme sampled closed loops) and every w in the box
-        ``w_terminal`` (one step's drift on the region itself); ``terminal_robust`` False when that set
-        was empty and the disturbance-free (positively invariant) set was taken instead.
-    vertices : (V, n, n) those closed-loop matrices.
+        ``vertices`` and every w in ``W_terminal`` (the input-offset error); ``terminal_robust`` False
+        when that set was empty and the disturbance-free (positively invariant) set was taken instead.
+    vertices : (V, n, n) those closed-loop matrices (the nominal and the extreme samples).
+    W_terminal : the input-offset error set (hull of zonotopes; its box is ``w_offset``).
     report : human-readable design numbers (one entry per check).
     """
 
@@ -100,7 +108,7 @@ class TubeDesign:
     u_env: np.ndarray
     X_f: HPolytope
     vertices: np.ndarray
-    w_terminal: np.ndarray
+    W_terminal: ZonotopeHull
     terminal_robust: bool
     design_time_s: float
     report: dict = field(default_factory=dict)
@@ -208,6 +216,29 @@ def _lmi_terminal_weight(
     return P_val
 
 
+def _terminal_set(
+    family: list[np.ndarray], W: ZonotopeHull, X: HPolytope, U_K: HPolytope
+) -> tuple[HPolytope, bool, str]:
+    """X_f, whether it is robust, and why not: the maximal RPI set of the closed loops ``family`` under W
+    within X ∩ U_K, else (W too large: said in the note) the maximal positively invariant one."""
+    try:
+        return maximal_rpi(family, W, X, U_K), True, ""
+    except SetError as exc:
+        note = f"robust terminal set empty ({exc}); using the maximal positively invariant set"
+    return maximal_rpi(family, None, X, U_K), False, note
+
+
+def _minimal_rpi_share(AK: np.ndarray, W: ZonotopeHull, O: HPolytope, steps: int = 300) -> float:
+    """max_r h_{F_∞}(F_r) / f_r: how much of the tightest row of O the minimal RPI set F_∞ = ⊕_k A_K^k W of
+    the closed loop ``AK`` takes (truncated after ``steps`` terms: A_K Schur). Above 1 no RPI set of this
+    loop fits in O, as every RPI set contains F_∞."""
+    total, M = np.zeros(O.n_rows), O.F.copy()
+    for _ in range(steps):
+        total += W.support(M)
+        M = M @ AK
+    return float(np.max(total / O.f))
+
+
 def design_tube(
     emap: EntryMap,
     A0: np.ndarray,
@@ -223,7 +254,7 @@ def design_tube(
     u_env: np.ndarray,
     input_fraction: float,
     max_vertices: int = 8,
-    w_offset: np.ndarray | None = None,
+    offset: ZonotopeHull | None = None,
     R_ancillary: np.ndarray | None = None,
     check_samples: np.ndarray | None = None,
 ) -> TubeDesign:
@@ -240,9 +271,10 @@ def design_tube(
         <= u_max + the input offsets); x_env is also the state box of the terminal set.
     input_fraction : share of the actuator box the terminal set may use for u = K x.
     max_vertices : extreme samples (least stable first) besides the nominal in the terminal set's family.
-    w_offset : (n,) per-step disturbance from the error of the input offset (τ̄ of the attitude, T of the
-        arm: u = τ + τ̄ is known only as well as the accelerations it is evaluated at); added to every
-        W(i|k). None: zero.
+    offset : per-step disturbance from the error of the input offset (τ̄ of the attitude, T of the arm:
+        u = τ + τ̄ is known only as well as the accelerations it is evaluated at), as the hull of its
+        zonotopes at samples of the envelope. Its box is added to every W(i|k); the set itself is the
+        terminal set's disturbance. None: zero.
     R_ancillary : (m, m) input weight of the ancillary LQR gain K (None: R, the MPC's).
     check_samples : (S', p) further parameters at which K must be Schur and P satisfy (49) as well; they
         shape nothing else (None: none).
@@ -253,13 +285,16 @@ def design_tube(
         terminal set is empty; the message has the numbers.
     """
     t0 = time.perf_counter()
+    n = B0.shape[0]
+    if offset is None:
+        offset = ZonotopeHull(np.zeros((1, n, 1)))
+    w_offset = offset.interval_hull()
     # K must be Schur and P satisfy (49) at the design samples and the further check samples: at the
     # design samples alone, the arm's K reached a spectral radius of 1.03 at corners of the envelope and
     # its P failed (49) at 0.8 % of fresh envelope samples (benchmarks/tube_diagnostics.py --only corners).
     extra = np.empty(0) if check_samples is None else np.asarray(check_samples, float)
     extra = extra.reshape(-1, theta_samples.shape[1])
     mats = [emap.matrices(th, A0, B0) for th in np.concatenate([theta_samples, extra])]
-    S = theta_samples.shape[0]
 
     def closed_loops(K: np.ndarray) -> tuple[np.ndarray, float]:
         AKs = np.array([a + b @ K for a, b in mats])
@@ -289,53 +324,44 @@ def design_tube(
         )
     QK = Q + K.T @ R @ K
     P, P_source, lyap = _terminal_weight(P_cfg, P_dare, AKs_all, QK)
-    AKs = AKs_all[:S]
 
     # W per prediction step over the whole envelope (used online before there is a previous plan).
     w1 = disturbance_box(emap, rate_bound, x_env, u_env, 1)
-    # Terminal set. A_K(θ) is affine in θ, so invariance under the closed loops at the extreme samples
-    # (min and max of every θ_j) and the nominal gives invariance on their convex hull. (Treating the
-    # parameter offset as a disturbance instead, |ΔB u| over the envelope, empties the set for the
-    # paper's UAM: the arm's inertia about the UAV CoM changes P2 = (I_t − M_d)^-1 by ~2x over the joints.)
+    # Terminal set: X_f must hold the actual state under u = K x, x+ = A_K(θ) x + w, for every θ of the
+    # envelope and w in the input-offset error set. A_K(θ) is affine in θ, so invariance under the closed
+    # loops at the extreme samples (min and max of every θ_j) and the nominal gives invariance on their
+    # convex hull. The parameter drift of (30) is not a further disturbance here: it is the difference
+    # between A_K(θ) and the prediction's A_K(θ̃), and A_K(θ) is already any closed loop of the family.
+    # (Treating the whole parameter offset as a disturbance, |ΔB u| over the envelope, instead empties the
+    # set for the paper's UAM: the arm's inertia about the UAV CoM changes P2 = (I_t − M_d)^-1 by ~2x over
+    # the joints.)
     lo, hi = theta_samples.min(axis=0), theta_samples.max(axis=0)
     # The least stable closed loops matter most; more vertices multiply the LP work of the iteration.
+    AKs = AKs_all[: theta_samples.shape[0]]
     radii = np.abs(np.linalg.eigvals(AKs)).max(axis=1)
     picks = np.unique(np.concatenate([theta_samples.argmin(axis=0), theta_samples.argmax(axis=0)]))
     picks = picks[np.argsort(-radii[picks])][:max_vertices]
-    vertices = np.concatenate([(A_nom + B_nom @ K)[None], AKs[picks]])
-    n = B0.shape[0]
+    family = np.concatenate([AK_nom[None], AKs[picks]])
     u_f = input_fraction * u_max
     X = HPolytope.box(-x_env, x_env)
     U_K = HPolytope(np.vstack([K, -K]), np.concatenate([u_f, u_f]))
-    # Its disturbance: one step's parameter drift acting on the states and inputs (u = K x) of the
-    # region itself — the box hull of X ∩ U_K — not on the whole envelope.
-    O0 = X.intersect(U_K)
-    x_f = np.array([O0.support(e) for e in np.eye(n)])
-    w_f = disturbance_box(emap, rate_bound, x_f, np.abs(K) @ x_f, 1)
-    if w_offset is not None:  # the input-offset error acts in the terminal region too, as in every W(i|k)
-        w_f = w_f + np.asarray(w_offset, float)
-    try:
-        X_f, robust = maximal_rpi(list(vertices), w_f, X, U_K), True
-        why = ""
-    except SetError as exc:
-        # Say so with the numbers, then settle for invariance of the nominal LPV family (W = 0).
-        why = (
-            f"robust terminal set empty ({exc}); "
-            "using the maximal positively invariant set of the nominal family"
+    X_f, robust, note = _terminal_set(list(family), offset, X, U_K)
+    if not robust:
+        share = _minimal_rpi_share(AK_nom, offset, X.intersect(U_K))
+        note += (
+            f"; the minimal RPI set of the nominal closed loop alone reaches {share:.1%} of the tightest "
+            "constraint of X ∩ U_K (above 100 % no RPI set exists inside the constraints for this K)"
         )
-        X_f, robust = maximal_rpi(list(vertices), None, X, U_K), False
     report = {
         "schur_radius_max": radius,
         "gain_point": gain_point,
         "P_source": P_source,
         "lyapunov_margin": lyap,
         "w1": w1.tolist(),
-        "w_offset": [] if w_offset is None else np.asarray(w_offset, float).tolist(),
-        "terminal_vertices": int(vertices.shape[0]),
-        "terminal_region_box": x_f.tolist(),
-        "terminal_w": w_f.tolist(),
+        "w_offset": w_offset.tolist(),
+        "terminal_vertices": int(family.shape[0]),
         "terminal_robust": robust,
-        "terminal_note": why,
+        "terminal_note": note,
         "terminal_rows": int(X_f.F.shape[0]),
         "samples": int(theta_samples.shape[0]),
         "check_samples": int(AKs_all.shape[0]),
@@ -354,12 +380,12 @@ def design_tube(
         lyapunov_margin=lyap,
         schur_radius=radius,
         w1=w1,
-        w_offset=np.zeros(B0.shape[0]) if w_offset is None else np.asarray(w_offset, float),
+        w_offset=w_offset,
         x_env=np.asarray(x_env, float),
         u_env=np.asarray(u_env, float),
         X_f=X_f,
-        vertices=vertices,
-        w_terminal=w_f,
+        vertices=family,
+        W_terminal=offset,
         terminal_robust=robust,
         design_time_s=time.perf_counter() - t0,
         report=report,

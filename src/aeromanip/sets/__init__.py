@@ -8,10 +8,11 @@ from aeromanip.sets.disturbance import EntryMap, abs_bound, disturbance_box, dis
 from aeromanip.sets.invariant import cache_key, cached, maximal_rpi
 from aeromanip.sets.polytope import EmptySetError, HPolytope, NotConvergedError, SetError
 from aeromanip.sets.tightening import reachable_tube, tighten_box, tighten_inputs, tube_size
-from aeromanip.sets.zonotope import Zonotope
+from aeromanip.sets.zonotope import Zonotope, ZonotopeHull
 
 __all__ = [
     "Zonotope",
+    "ZonotopeHull",
     "HPolytope",
     "SetError",
     "EmptySetError",

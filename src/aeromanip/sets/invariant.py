@@ -17,25 +17,26 @@ from pathlib import Path
 import numpy as np
 
 from aeromanip.sets.polytope import EmptySetError, HPolytope, NotConvergedError
-from aeromanip.sets.zonotope import Zonotope
+from aeromanip.sets.zonotope import Zonotope, ZonotopeHull
 
 __all__ = ["maximal_rpi", "cached", "cache_key"]
 
 _CACHE_FORMAT = 1  # bump when the stored layout or the algorithm changes, to invalidate old entries
 
 
-def _support_W(W: Zonotope | np.ndarray | None, F: np.ndarray) -> np.ndarray:
-    """``h_W`` along the rows of ``F`` (r, n); ``W`` a zonotope, box half-widths (n,) or None (= {0})."""
+def _support_W(W: Zonotope | ZonotopeHull | np.ndarray | None, F: np.ndarray) -> np.ndarray:
+    """``h_W`` along the rows of ``F`` (r, n); ``W`` a (hull of) zonotope(s), box half-widths (n,) or
+    None (= {0})."""
     if W is None:
         return np.zeros(F.shape[0])
-    if isinstance(W, Zonotope):
+    if isinstance(W, (Zonotope, ZonotopeHull)):
         return W.support(F)
     return np.abs(F) @ np.asarray(W, dtype=float)
 
 
 def maximal_rpi(
     A_K: np.ndarray | Sequence[np.ndarray],
-    W: Zonotope | np.ndarray | None,
+    W: Zonotope | ZonotopeHull | np.ndarray | None,
     X: HPolytope,
     U_K: HPolytope | None = None,
     max_iter: int = 200,
@@ -52,7 +53,7 @@ def maximal_rpi(
     ----------
     A_K : ndarray, shape (n, n) or (V, n, n), or sequence of V arrays (n, n)
         Closed-loop matrix, or the vertex matrices ``A_K(θ_v)`` of a polytopic family.
-    W : Zonotope, ndarray of shape (n,) (box half-widths), or None
+    W : Zonotope, ZonotopeHull, ndarray of shape (n,) (box half-widths), or None
         Disturbance set containing 0.
     X : HPolytope
         State constraints (bounded), dimension n.

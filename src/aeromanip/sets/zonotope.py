@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 
-__all__ = ["Zonotope"]
+__all__ = ["Zonotope", "ZonotopeHull"]
 
 
 def _as_vector(x: object, name: str) -> np.ndarray:
@@ -197,3 +197,49 @@ class Zonotope:
             raise ValueError(f"vertices_candidates: 2^{m} points is too many")
         signs = 1.0 - 2.0 * ((np.arange(2**m)[:, None] >> np.arange(m)) & 1)
         return self.center + signs @ self.generators.T
+
+
+@dataclass(frozen=True)
+class ZonotopeHull:
+    """Convex hull of the union of zero-centred zonotopes ``{G_s ξ : ||ξ||_inf <= 1}``, s = 1..S.
+
+    The set of a disturbance ``G(ρ) ξ`` whose map depends on the operating point ρ, taken at S samples of
+    it (the input-offset errors of the tube designs: ``B ∂T/∂ω̇`` times the acceleration error box). Its
+    support function is the largest of the zonotopes', which is all the terminal-set iteration needs; its
+    interval hull is the box of every W(i|k).
+
+    Parameters
+    ----------
+    generators : ndarray, shape (S, n, g)
+        The generator matrices ``G_s``.
+    """
+
+    generators: np.ndarray
+
+    def __post_init__(self) -> None:
+        G = np.asarray(self.generators, dtype=float)
+        if G.ndim != 3 or G.shape[0] == 0:
+            raise ValueError(f"generators: expected shape (S, n, g) with S >= 1, got {G.shape}")
+        object.__setattr__(self, "generators", G)
+
+    @property
+    def dim(self) -> int:
+        """State dimension ``n``."""
+        return int(self.generators.shape[1])
+
+    def support(self, d: np.ndarray) -> np.ndarray | float:
+        """``h(d) = max_s ||G_sᵀ d||_1`` for one direction (n,) or k directions as rows (k, n)."""
+        d = np.asarray(d, dtype=float)
+        h = np.abs(np.einsum("...n,sng->s...g", d, self.generators)).sum(axis=-1).max(axis=0)
+        return float(h) if d.ndim == 1 else h
+
+    def interval_hull(self) -> np.ndarray:
+        """Half-widths (n,) of the tightest enclosing box (the set is symmetric about 0)."""
+        return np.abs(self.generators).sum(axis=2).max(axis=0)
+
+    def sample(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        """``count`` points (count, n), each of a random zonotope: ξ uniform, every other one at ±1."""
+        S, _, g = self.generators.shape
+        xi = rng.uniform(-1.0, 1.0, (count, g))
+        xi[1::2] = np.sign(xi[1::2])
+        return np.einsum("kng,kg->kn", self.generators[rng.integers(0, S, count)], xi)
