@@ -23,9 +23,12 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 __all__ = [
     "CFLAGS",
     "cache_dir",
+    "check_buffer",
     "compile_c",
     "compiler_works",
     "library_for",
@@ -74,6 +77,13 @@ def compiler_works() -> bool:
 def native_enabled() -> bool:
     """Compiled kernels are used: ``AEROMANIP_NATIVE`` is not ``0`` and a compiler works."""
     return os.environ.get("AEROMANIP_NATIVE", "1").strip() != "0" and compiler_works()
+
+
+def check_buffer(name: str, a: np.ndarray, shape: tuple[int, ...]) -> None:
+    """Raise ValueError unless ``a`` is a writable C-contiguous float64 array of ``shape``: what a compiled
+    kernel may write into through its raw pointer."""
+    if a.shape != shape or a.dtype != np.float64 or not a.flags.c_contiguous or not a.flags.writeable:
+        raise ValueError(f"{name}: expected a writable C-contiguous float64 array of shape {shape}")
 
 
 def write_atomic(path: Path, data: str) -> None:

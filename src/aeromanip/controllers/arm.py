@@ -191,17 +191,18 @@ class ArmTubeMPC:
 
     def planned_ddq(self) -> np.ndarray:
         """q̈ over the period after this one from the latest nominal plan, (q̃̇(2|k) − q̃̇(1|k))/dt, rad/s²."""
-        st, n = self._prev_step, self.n
-        if st is None:
-            return np.zeros(n)
-        return (st.nominal_x[2, n:] - st.nominal_x[1, n:]) / self.dt
+        return self._plan_ddq(1)
 
     def current_ddq(self) -> np.ndarray:
         """q̈ over the current period from the latest nominal plan, (q̃̇(1|k) − q̇(k))/dt, rad/s² (0 before)."""
+        return self._plan_ddq(0)
+
+    def _plan_ddq(self, i: int) -> np.ndarray:
+        """(q̃̇(i+1|k) − q̃̇(i|k))/dt of the latest nominal plan, rad/s² (0 before the first step)."""
         st, n = self._prev_step, self.n
         if st is None:
             return np.zeros(n)
-        return (st.nominal_x[1, n:] - st.nominal_x[0, n:]) / self.dt
+        return (st.nominal_x[i + 1, n:] - st.nominal_x[i, n:]) / self.dt
 
     def __call__(
         self, t: float, state: State, ref: Reference, sig: CouplingSignals

@@ -217,7 +217,7 @@ def _lmi_terminal_weight(
 
 
 def _terminal_set(
-    family: list[np.ndarray], W: ZonotopeHull, X: HPolytope, U_K: HPolytope
+    family: np.ndarray, W: ZonotopeHull, X: HPolytope, U_K: HPolytope
 ) -> tuple[HPolytope, bool, str]:
     """X_f, whether it is robust, and why not: the maximal RPI set of the closed loops ``family`` under W
     within X ∩ U_K, else (W too large: said in the note) the maximal positively invariant one."""
@@ -345,7 +345,7 @@ def design_tube(
     u_f = input_fraction * u_max
     X = HPolytope.box(-x_env, x_env)
     U_K = HPolytope(np.vstack([K, -K]), np.concatenate([u_f, u_f]))
-    X_f, robust, note = _terminal_set(list(family), offset, X, U_K)
+    X_f, robust, note = _terminal_set(family, offset, X, U_K)
     if not robust:
         share = _minimal_rpi_share(AK_nom, offset, X.intersect(U_K))
         note += (
@@ -576,7 +576,10 @@ class TubeLPVMPC:
         else:
             U, Xn, u, status = self._fallback(x, x_ref, A_seq, B_seq, u_lo, u_hi)
             self.fallbacks[status] += 1
-        self._prev_x, self._prev_u, self._prev_hull = Xn, U, hull.copy()  # the kernel reuses hull
+        # The hull goes straight into the kernel's buffer for the next step's W (its own is rewritten).
+        self._prev_x, self._prev_u = Xn, U
+        self._prev_hull = self.kernel.prev_hull
+        np.copyto(self._prev_hull, hull)
         return TubeStep(
             u=u,
             status=status,

@@ -253,6 +253,11 @@ _P = ctypes.c_void_p
 _I = ctypes.c_int
 
 
+def _ptr(a: np.ndarray) -> int:
+    """The address of ``a``'s data, as the C functions take it."""
+    return a.ctypes.data
+
+
 def _library() -> ctypes.CDLL:
     lib = native.library_for(_C_SOURCE, "tube_kernel")
     lib.tube_predict.argtypes = (_I, _I, _I) + (_P,) * 10
@@ -316,15 +321,13 @@ class TubeKernel:
         if self.compiled:
             lib = _library()
             self._lib = lib  # keeps the library loaded
-            ptr = lambda a: a.ctypes.data  # noqa: E731
-            self._predict_args = (N, n, m, ptr(self.A), ptr(self.B), ptr(self.K), ptr(self.W)) + tuple(
-                ptr(a) for a in (self.Phi, self.Gam, self.AK, self.G, self.u_margin, self.hull)
-            )
+            arrays = (self.A, self.B, self.K, self.W, self.Phi, self.Gam, self.AK, self.G)
+            self._predict_args = (N, n, m) + tuple(map(_ptr, (*arrays, self.u_margin, self.hull)))
             self._predict_c = lib.tube_predict
             self._qp_c = lib.tube_qp
             self._disturbance_c = lib.tube_disturbance
-            self._qp_head = (N, n, m) + tuple(ptr(a) for a in (self.Phi, self.Gam, self.Q, self.P, self.R))
-            self._qp_mid = tuple(ptr(a) for a in (self._x, self._x_ref, self.free, self._QG, self._E))
+            self._qp_head = (N, n, m) + tuple(map(_ptr, (self.Phi, self.Gam, self.Q, self.P, self.R)))
+            self._qp_mid = tuple(map(_ptr, (self._x, self._x_ref, self.free, self._QG, self._E)))
         else:
             self._init_numpy()
 
@@ -355,18 +358,18 @@ class TubeKernel:
         )
         self._hull_u = np.zeros((N, m))
         if self.compiled:
-            ptr = lambda a: a.ctypes.data  # noqa: E731
             arrays = (self.prev_x, self.prev_hull, self.prev_u, self._absK, self._lo, self._hi)
             arrays += (self._xu_index, self._w_gain, self._w_offset, self.xu, self.W)
-            self._dist_args = (N, n, m, self._xu_index.shape[0]) + tuple(ptr(a) for a in arrays)
-            self._absK_ptr, self._xu_ptr = ptr(self._absK), ptr(self.xu)
+            self._dist_args = (N, n, m, self._xu_index.shape[0]) + tuple(map(_ptr, arrays))
+            self._absK_ptr, self._xu_ptr = _ptr(self._absK), _ptr(self.xu)
 
     def disturbance(self, prev_x: np.ndarray, prev_hull: np.ndarray, prev_u: np.ndarray) -> None:
         """W (into :attr:`W`) and the |x|, |u| bounds it assumed (into :attr:`xu`) from the previous
-        plan x̃(0..N|k-1) (N+1, n), its hull (N+1, n) and ũ(0..N-1|k-1) (N, m); see :meth:`set_disturbance`."""
-        np.copyto(self.prev_x, prev_x)
-        np.copyto(self.prev_hull, prev_hull)
-        np.copyto(self.prev_u, prev_u)
+        plan x̃(0..N|k-1) (N+1, n), its hull (N+1, n) and ũ(0..N-1|k-1) (N, m); see :meth:`set_disturbance`.
+        Arrays that are already :attr:`prev_x`, :attr:`prev_hull` or :attr:`prev_u` are not copied."""
+        for buf, a in ((self.prev_x, prev_x), (self.prev_hull, prev_hull), (self.prev_u, prev_u)):
+            if a is not buf:
+                np.copyto(buf, a)
         if self.compiled:
             self._disturbance_c(*self._dist_args)
         else:
@@ -389,25 +392,18 @@ class TubeKernel:
             ("bl", bl, (N - 1) * n),
             ("bu", bu, (N - 1) * n),
         ):
-            if (
-                a.shape != (size,)
-                or a.dtype != np.float64
-                or not a.flags.c_contiguous
-                or not a.flags.writeable
-            ):
-                raise ValueError(f"{name}: expected a writable C-contiguous float64 array of shape ({size},)")
+            native.check_buffer(name, a, (size,))
         self._x_max = np.ascontiguousarray(x_max, dtype=float)
         self._x_lim = 0.9 * self._x_max
         self._u_lo, self._u_hi = np.zeros(m), np.zeros(m)
         self._lb, self._ub, self._bl, self._bu = lb, ub, bl, bu
         self._X, self._U = np.zeros((N + 1, n)), np.zeros(N * m)
         if self.compiled:
-            ptr = lambda a: a.ctypes.data  # noqa: E731
-            self._bounds_in = tuple(ptr(a) for a in (self._u_lo, self._u_hi, self._x_max, self._x_lim))
-            self._bounds_out = tuple(ptr(a) for a in (self.u_margin, self.hull, self.free, lb, ub, bl, bu))
-            self._nominal_args = tuple(ptr(a) for a in (self._x, self.free, self.Gam, self._U, self.hull))
+            self._bounds_in = tuple(map(_ptr, (self._u_lo, self._u_hi, self._x_max, self._x_lim)))
+            self._bounds_out = tuple(map(_ptr, (self.u_margin, self.hull, self.free, lb, ub, bl, bu)))
+            self._nominal_args = tuple(map(_ptr, (self._x, self.free, self.Gam, self._U, self.hull)))
             self._bounds_c, self._nominal_c = self._lib.tube_bounds, self._lib.tube_nominal
-            self._X_ptr = ptr(self._X)
+            self._X_ptr = _ptr(self._X)
 
     def bounds(self, u_lo: np.ndarray, u_hi: np.ndarray, tube: bool) -> tuple[bool, bool]:
         """Input and state-row bounds of the tightened QP (after :meth:`predict` and :meth:`qp_data`).
@@ -452,11 +448,10 @@ class TubeKernel:
     def bind_qp(self, H: np.ndarray, f: np.ndarray) -> None:
         """Where :meth:`qp_data` writes H (N m, N m) and f (N m,): the solver's own buffers, bound once."""
         Nm = self.N * self.m
-        for name, a, shape in (("H", H, (Nm, Nm)), ("f", f, (Nm,))):
-            if a.shape != shape or a.dtype != np.float64 or not a.flags.c_contiguous or not a.flags.writeable:
-                raise ValueError(f"{name}: expected a writable C-contiguous float64 array of shape {shape}")
+        native.check_buffer("H", H, (Nm, Nm))
+        native.check_buffer("f", f, (Nm,))
         self._H, self._f = H, f
-        self._qp_out = (H.ctypes.data, f.ctypes.data)
+        self._qp_out = (_ptr(H), _ptr(f))
 
     def qp_data(self, x: np.ndarray, x_ref: np.ndarray) -> None:
         """``free`` = Φ x, and H, f of the condensed QP written into the arrays of :meth:`bind_qp`."""

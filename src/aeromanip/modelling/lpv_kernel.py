@@ -184,9 +184,8 @@ class AttitudeHorizon:
         compiled: bool | None = None,
     ):
         N, nx = A.shape[0], 3 if lag_c is None else 6
-        for name, a, shape in (("A", A, (N, nx, nx)), ("B", B, (N, nx, 3))):
-            if a.shape != shape or a.dtype != np.float64 or not a.flags.c_contiguous:
-                raise ValueError(f"{name}: expected a C-contiguous float64 array of shape {shape}")
+        native.check_buffer("A", A, (N, nx, nx))
+        native.check_buffer("B", B, (N, nx, 3))
         self.inertia = np.asarray(inertia, dtype=float)
         self.uav_M_c, self.uav_M_s = np.asarray(uav_M_c, float), np.asarray(uav_M_s, float)
         self.dt, self.A, self.B, self.N = float(dt), A, B, N
