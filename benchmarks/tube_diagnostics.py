@@ -21,8 +21,9 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
   rate_margin       {margin: {scenario: joint-rate violations}}: controller.arm_rate_margin 0 and 1
   wrench_mode       {scenario: containment}: lpv-mpc-nolag on the plant without rotors or motor lag
   terminal_region   {design: robust, rows, Chebyshev radius of X_f, box of its disturbance (the
-                    input-offset error), design note}: the attitude (with and without the rotor lag)
-                    and arm terminal sets
+                    input-offset error), design note, whether X_f holds over the envelope samples, box of
+                    the residual disturbance that covers them, its note}: the attitude (with and
+                    without the rotor lag) and arm terminal sets
 
 Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...]
 """
@@ -271,6 +272,9 @@ def terminal_region(duration: float) -> dict:
             "chebyshev_radius": round(float(d.X_f.chebyshev_ball()[1]), 4),
             "w_terminal_box": np.round(d.W_terminal.interval_hull(), 4).tolist(),
             "note": d.report.get("terminal_note", ""),
+            "envelope": d.terminal_envelope,
+            "residual_box": np.round(d.report["terminal_residual_box"], 4).tolist(),
+            "envelope_note": d.report["terminal_envelope_note"],
         }
         for name, d in designs.items()
     }

@@ -520,8 +520,8 @@ class TubeDesignParams:
     samples : number of parameter samples of the design.  input_fraction : share of the actuator box
         the terminal set may use (the rest is left for the per-step offsets τ̄, T).
     check_samples : further envelope samples (own seed, every other one at a corner of the envelope) at
-        which the ancillary gain must be Schur and the terminal weight satisfy Definition 1 (49) too;
-        they shape nothing else (parameter box, terminal set, rate bounds).
+        which the ancillary gain must be Schur, the terminal weight satisfy Definition 1 (49) and the
+        terminal set be invariant too; they shape nothing else (parameter box, rate bounds).
     """
 
     omega: float = 1.5

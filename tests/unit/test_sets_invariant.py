@@ -113,6 +113,16 @@ def test_mrpi_shrinks_with_disturbance():
     assert big.contains(np.zeros(2))
 
 
+def test_mrpi_tuple_is_minkowski_sum():
+    """W as a tuple is the Minkowski sum of its members: the box 0.02 split into a box 0.012 and a
+    zonotope (box) 0.008 gives the same set as the box itself (rows and offsets to 1e-12)."""
+    verts, W, X, U_K = double_integrator()
+    whole = maximal_rpi(verts, W, X, U_K)
+    split = maximal_rpi(verts, (0.6 * W, Zonotope.box(-0.4 * W, 0.4 * W)), X, U_K)
+    assert whole.F.shape == split.F.shape
+    assert np.abs(whole.F - split.F).max() < 1e-12 and np.abs(whole.f - split.f).max() < 1e-12
+
+
 def test_mrpi_errors_carry_numbers():
     verts, W, X, U_K = double_integrator()
     with pytest.raises(NotConvergedError, match="max_iter=1"):

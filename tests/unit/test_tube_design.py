@@ -352,15 +352,69 @@ def _vertices(P: HPolytope) -> np.ndarray:
     return HalfspaceIntersection(np.hstack([P.F, -P.f[:, None]]), centre).intersections
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "issue 5 asks for invariance for θ in the parameter box; X_f is invariant on the hull of its 9 "
-        "vertex closed loops only, which misses most of the envelope's θ (18 dimensions): not invariant "
-        "at 67 / 993 / 983 of 1000 fresh samples (attitude / attitude_lag / arm), worst 0.0065 / 0.016 / 2.9"
-    ),
+def _envelope_only_on_hull(numbers: str) -> pytest.MarkDecorator:
+    return pytest.mark.xfail(
+        strict=True,
+        reason=(
+            "issue 5 asks for invariance over the parameter envelope; this X_f is invariant on the hull of "
+            "its 9 vertex closed loops only: the set that also absorbs every design sample's distance to "
+            f"that hull is empty (report['terminal_envelope_note']); {numbers}"
+        ),
+    )
+
+
+def test_envelope_terminal_set_closed_form():
+    """x+ = a x + w, family a ∈ {0.5, 0.6}, |w| <= 0.2, X_f = [−1, 1]: a sample at a = 0.7 is 0.1 from the
+    family's hull, so the residual disturbance is 1.1 (margin) · 0.1 · 1 (box of X_f) = 0.11 and, as
+    0.6 + 0.2 + 0.11 <= 1, X_f itself is the envelope set; a sample at 0.95 (residual 0.385) leaves
+    0.6·|x| <= 1 − 0.585 and then 0.6·|x| <= 0.6917 − 0.585: O_3 is empty. Tolerance 1e-9."""
+    family = np.array([[[0.5]], [[0.6]]])
+    X_f = HPolytope.box([-1.0], [1.0])
+    W = ZonotopeHull(np.array([[[0.2]]]))
+    U = HPolytope.box([-10.0], [10.0])
+    X_env, box, note = tube_module._envelope_terminal_set(X_f, family, np.array([[[0.7]]]), W, U)
+    assert box == pytest.approx([0.11], abs=1e-9) and note == ""
+    assert X_env.support(np.array([1.0])) == pytest.approx(1.0, abs=1e-9)
+    assert X_env.support(np.array([-1.0])) == pytest.approx(1.0, abs=1e-9)
+    X_env, box, note = tube_module._envelope_terminal_set(X_f, family, np.array([[[0.95]]]), W, U)
+    assert X_env is None and box == pytest.approx([0.385], abs=1e-9)
+    assert "O_3 is empty" in note
+
+
+def test_hull_residuals_exact_split():
+    """A loop inside the family's hull has residual 0 (NNLS finds its weights, to 1e-9); for any other,
+    A_K − R is a convex combination of the family: the split is exact (1e-12)."""
+    rng = np.random.default_rng(0)
+    family = rng.standard_normal((4, 3, 3))
+    inside = np.tensordot([0.1, 0.2, 0.3, 0.4], family, axes=1)
+    outside = rng.standard_normal((3, 3))
+    R = tube_module._hull_residuals(np.array([inside, outside]), family, np.array([1.0, 2.0, 0.5]))
+    assert np.abs(R[0]).max() < 1e-9
+    lam, *_ = np.linalg.lstsq(family.reshape(4, -1).T, (outside - R[1]).ravel(), rcond=None)
+    assert lam.sum() == pytest.approx(1.0, abs=1e-12) and lam.min() >= -1e-12
+    assert np.abs(np.tensordot(lam, family, axes=1) - (outside - R[1])).max() < 1e-12
+
+
+@pytest.mark.parametrize(
+    "loop",
+    [
+        "attitude",  # report['terminal_envelope'] True: invariant at the 4400 design and check samples
+        pytest.param(
+            "attitude_lag",
+            marks=_envelope_only_on_hull(
+                "not invariant at 993 of 1000 fresh samples, worst 0.016; its residual box "
+                "(0.078, 0.076, 0.031) rad/s per step empties O_1 (Chebyshev radius −0.0053)"
+            ),
+        ),
+        pytest.param(
+            "arm",
+            marks=_envelope_only_on_hull(
+                "not invariant at 983 of 1000 fresh samples, worst 2.9; its residual box reaches 18 rad/s "
+                "per step on q̇3 (O_1: Chebyshev radius −3.5)"
+            ),
+        ),
+    ],
 )
-@pytest.mark.parametrize("loop", LOOPS)
 def test_terminal_set_invariance_at_fresh_samples(designs, loop):
     """A_K(θ) X_f ⊕ W ⊆ X_f at 1000 fresh envelope samples θ, not only on the hull of ``design.vertices``:
     max over the vertices of X_f (Qhull) of F_r A_K(θ) v + h_W(F_r) − f_r <= 1e-9 for every row r."""

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
+import scipy.optimize
 
 from aeromanip.controllers.qp import DenseQP
 from aeromanip.controllers.tube_kernel import TubeKernel
@@ -85,6 +86,9 @@ class TubeDesign:
     X_f : terminal set: maximal RPI set of the LQR closed loop, for every A_K in the convex hull of
         ``vertices`` and every w in ``W_terminal`` (the input-offset error); ``terminal_robust`` False
         when that set was empty and the disturbance-free (positively invariant) set was taken instead.
+        ``terminal_envelope`` True when X_f is moreover invariant under the closed loop at every design
+        and check sample (:func:`_envelope_terminal_set`); False: only on the hull of ``vertices``
+        (``report['terminal_envelope_note']`` says why).
     vertices : (V, n, n) those closed-loop matrices (the nominal and the extreme samples).
     W_terminal : the input-offset error set (hull of zonotopes; its box is ``w_offset``).
     report : human-readable design numbers (one entry per check).
@@ -110,6 +114,7 @@ class TubeDesign:
     vertices: np.ndarray
     W_terminal: ZonotopeHull
     terminal_robust: bool
+    terminal_envelope: bool
     design_time_s: float
     report: dict = field(default_factory=dict)
 
@@ -228,6 +233,54 @@ def _terminal_set(
     return maximal_rpi(family, None, X, U_K), False, note
 
 
+#: Factor on the residual zonotopes of :func:`_envelope_terminal_set`, for the envelope between the samples
+#: (the paper's attitude set without the lag: 16 rows with 1.0, 22 with 1.1; at 1000 fresh samples its
+#: worst invariance margin is -0.0078 and -0.0098, tests/unit/test_tube_design.py).
+ENVELOPE_RESIDUAL_MARGIN = 1.1
+
+
+def _hull_residuals(AKs: np.ndarray, family: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """R_s = A_K(θ_s) − Σ_v λ_sv A_v (S, n, n): each closed loop less a convex combination of ``family``.
+
+    λ_s is the non-negative least-squares fit of A_K(θ_s) by the family in the metric of the box
+    ``scale`` (n,) (entry (i, j) weighted by scale_j / scale_i: its effect on the box, relative to it), with
+    Σ λ = 1 as a heavily weighted extra row and then imposed exactly. Whatever λ the fit returns, the
+    split A_K(θ_s) = Σ λ A_v + R_s is exact; a better fit only makes R_s smaller.
+    """
+    weight = scale[None, :] / scale[:, None]
+    fam = (family * weight).reshape(family.shape[0], -1).T
+    row = 1e3
+    lhs = np.vstack([fam, np.full((1, fam.shape[1]), row)])
+    out = np.empty_like(AKs)
+    for s, AK in enumerate(AKs):
+        lam, _ = scipy.optimize.nnls(lhs, np.append((AK * weight).ravel(), row))
+        lam /= lam.sum()
+        out[s] = AK - np.tensordot(lam, family, axes=1)
+    return out
+
+
+def _envelope_terminal_set(
+    X_f: HPolytope, family: np.ndarray, AKs: np.ndarray, W: ZonotopeHull | None, U_K: HPolytope
+) -> tuple[HPolytope | None, np.ndarray, str]:
+    """An RPI set for every closed loop of ``AKs`` (the envelope samples), not only the hull of ``family``.
+
+    Each sample's loop is a point of conv(family) plus a residual R_s (:func:`_hull_residuals`). Inside
+    ``X_f``, whose box is b, R_s x lies in the zonotope R_s diag(b) [−1, 1]ⁿ, so the maximal RPI set of
+    the family within X_f under W ⊕ hull_s(R_s diag(b) [−1, 1]ⁿ) (times ENVELOPE_RESIDUAL_MARGIN) is RPI
+    under every sample's loop and W. Returns that set (None when it is empty), the box of the residual
+    disturbance (n,) and, when empty, why.
+    """
+    n = X_f.dim
+    eye = np.eye(n)
+    b = np.array([max(X_f.support(e), X_f.support(-e)) for e in eye])
+    residual = ZonotopeHull(_hull_residuals(AKs, family, b) * b * ENVELOPE_RESIDUAL_MARGIN)
+    box = residual.interval_hull()
+    try:
+        return maximal_rpi(family, (W, residual), X_f, U_K), box, ""
+    except SetError as exc:
+        return None, box, f"not invariant over the envelope samples ({exc})"
+
+
 def _minimal_rpi_share(AK: np.ndarray, W: ZonotopeHull, O: HPolytope, steps: int = 300) -> float:
     """max_r h_{F_∞}(F_r) / f_r: how much of the tightest row of O the minimal RPI set F_∞ = ⊕_k A_K^k W of
     the closed loop ``AK`` takes (truncated after ``steps`` terms: A_K Schur). Above 1 no RPI set of this
@@ -276,8 +329,9 @@ def design_tube(
         zonotopes at samples of the envelope. Its box is added to every W(i|k); the set itself is the
         terminal set's disturbance. None: zero.
     R_ancillary : (m, m) input weight of the ancillary LQR gain K (None: R, the MPC's).
-    check_samples : (S', p) further parameters at which K must be Schur and P satisfy (49) as well; they
-        shape nothing else (None: none).
+    check_samples : (S', p) further parameters at which K must be Schur and P satisfy (49) as well, and
+        whose closed loops the terminal set must hold under (with the design samples'; see
+        :func:`_envelope_terminal_set`); None: none.
 
     Raises
     ------
@@ -330,8 +384,9 @@ def design_tube(
     # Terminal set: X_f must hold the actual state under u = K x, x+ = A_K(θ) x + w, for every θ of the
     # envelope and w in the input-offset error set. A_K(θ) is affine in θ, so invariance under the closed
     # loops at the extreme samples (min and max of every θ_j) and the nominal gives invariance on their
-    # convex hull. The parameter drift of (30) is not a further disturbance here: it is the difference
-    # between A_K(θ) and the prediction's A_K(θ̃), and A_K(θ) is already any closed loop of the family.
+    # convex hull (the rest of the envelope: _envelope_terminal_set below). The parameter drift of (30)
+    # is not a further disturbance here: it is the difference between A_K(θ) and the prediction's
+    # A_K(θ̃), and A_K(θ) is already any closed loop of the family.
     # (Treating the whole parameter offset as a disturbance, |ΔB u| over the envelope, instead empties the
     # set for the paper's UAM: the arm's inertia about the UAV CoM changes P2 = (I_t − M_d)^-1 by ~2x over
     # the joints.)
@@ -352,6 +407,13 @@ def design_tube(
             f"; the minimal RPI set of the nominal closed loop alone reaches {share:.1%} of the tightest "
             "constraint of X ∩ U_K (above 100 % no RPI set exists inside the constraints for this K)"
         )
+    # Invariance on the hull of the family misses most of the envelope (θ has 18 to 54 dimensions, the
+    # family 9 members): shrink X_f until it absorbs every sample's distance to that hull too.
+    X_env, residual_box, envelope_note = _envelope_terminal_set(
+        X_f, family, AKs_all, offset if robust else None, U_K
+    )
+    if X_env is not None:
+        X_f = X_env
     report = {
         "schur_radius_max": radius,
         "gain_point": gain_point,
@@ -363,6 +425,9 @@ def design_tube(
         "terminal_robust": robust,
         "terminal_note": note,
         "terminal_rows": int(X_f.F.shape[0]),
+        "terminal_envelope": X_env is not None,
+        "terminal_envelope_note": envelope_note,
+        "terminal_residual_box": residual_box.tolist(),
         "samples": int(theta_samples.shape[0]),
         "check_samples": int(AKs_all.shape[0]),
     }
@@ -387,6 +452,7 @@ def design_tube(
         vertices=family,
         W_terminal=offset,
         terminal_robust=robust,
+        terminal_envelope=X_env is not None,
         design_time_s=time.perf_counter() - t0,
         report=report,
     )

@@ -24,11 +24,17 @@ __all__ = ["maximal_rpi", "cached", "cache_key"]
 _CACHE_FORMAT = 1  # bump when the stored layout or the algorithm changes, to invalidate old entries
 
 
-def _support_W(W: Zonotope | ZonotopeHull | np.ndarray | None, F: np.ndarray) -> np.ndarray:
-    """``h_W`` along the rows of ``F`` (r, n); ``W`` a (hull of) zonotope(s), box half-widths (n,) or
-    None (= {0})."""
+#: A disturbance set as ``maximal_rpi`` takes it: a (hull of) zonotope(s), box half-widths (n,), None
+#: (= {0}), or a tuple of these standing for their Minkowski sum.
+Disturbance = Zonotope | ZonotopeHull | np.ndarray | None | tuple
+
+
+def _support_W(W: Disturbance, F: np.ndarray) -> np.ndarray:
+    """``h_W`` along the rows of ``F`` (r, n) (for a tuple, the sum of its members': h_{A⊕B} = h_A + h_B)."""
     if W is None:
         return np.zeros(F.shape[0])
+    if isinstance(W, tuple):
+        return sum((_support_W(part, F) for part in W), np.zeros(F.shape[0]))
     if isinstance(W, (Zonotope, ZonotopeHull)):
         return W.support(F)
     return np.abs(F) @ np.asarray(W, dtype=float)
@@ -36,7 +42,7 @@ def _support_W(W: Zonotope | ZonotopeHull | np.ndarray | None, F: np.ndarray) ->
 
 def maximal_rpi(
     A_K: np.ndarray | Sequence[np.ndarray],
-    W: Zonotope | ZonotopeHull | np.ndarray | None,
+    W: Disturbance,
     X: HPolytope,
     U_K: HPolytope | None = None,
     max_iter: int = 200,
@@ -53,8 +59,8 @@ def maximal_rpi(
     ----------
     A_K : ndarray, shape (n, n) or (V, n, n), or sequence of V arrays (n, n)
         Closed-loop matrix, or the vertex matrices ``A_K(θ_v)`` of a polytopic family.
-    W : Zonotope, ZonotopeHull, ndarray of shape (n,) (box half-widths), or None
-        Disturbance set containing 0.
+    W : Zonotope, ZonotopeHull, ndarray of shape (n,) (box half-widths), None, or a tuple of these
+        Disturbance set containing 0 (a tuple: the Minkowski sum of its members).
     X : HPolytope
         State constraints (bounded), dimension n.
     U_K : HPolytope, optional
