@@ -21,6 +21,8 @@ import shlex
 import shutil
 import subprocess
 import tempfile
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +34,7 @@ __all__ = [
     "compile_c",
     "compiler_works",
     "library_for",
+    "load_or_warn",
     "native_enabled",
     "write_atomic",
 ]
@@ -128,3 +131,16 @@ def library_for(source: str, stem: str) -> ctypes.CDLL:
         write_atomic(c_path, source)
         compile_c(c_path, lib)
     return ctypes.CDLL(str(lib))
+
+
+def load_or_warn(load: Callable[[], ctypes.CDLL], what: str) -> ctypes.CDLL | None:
+    """``load()``, or None with a RuntimeWarning when compiling or loading the library fails.
+
+    A compiler that passes :func:`compiler_works`' probe can still fail on a kernel's source (an old or
+    exotic ``$CC``); the caller then takes its NumPy path, as the model's generated functions do.
+    """
+    try:
+        return load()
+    except (RuntimeError, OSError) as exc:
+        warnings.warn(f"{exc}; {what} falls back to NumPy", RuntimeWarning, stacklevel=3)
+        return None

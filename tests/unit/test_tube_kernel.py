@@ -149,3 +149,36 @@ def test_compiled_bounds_and_plan_equal_numpy_reference(N, n, m, scale):
         assert a.shape == b.shape
         if a.size:  # N = 1 has no state rows
             assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(a).max())
+
+
+def test_kernel_that_does_not_compile_falls_back_to_numpy(tmp_path, monkeypatch):
+    """A compiler that passes the probe but fails on the kernel's source: a RuntimeWarning naming the
+    fallback, ``compiled`` False, and the step's arrays equal to the NumPy reference's (exactly: the
+    same code path)."""
+    from aeromanip.controllers import tube_kernel
+    from aeromanip.modelling import lpv_kernel
+    from aeromanip.modelling.lpv_kernel import ArmLPVKernel, AttitudeHorizon
+
+    def broken(c_path, lib_path):
+        raise RuntimeError(f"compiling {c_path} failed: error: unknown type name 'double'")
+
+    monkeypatch.setenv("AEROMANIP_CACHE", str(tmp_path))  # no library compiled before
+    monkeypatch.setattr(native, "compile_c", broken)
+    for loader in (tube_kernel._library, lpv_kernel._library):
+        loader.cache_clear()
+    try:
+        A, B, K, W, Q, P, R, x, xr = _instance(4, 3, 3, 7)
+        with pytest.warns(RuntimeWarning, match="step kernel falls back to NumPy"):
+            k = TubeKernel(4, 3, 3, K, Q, P, R, compiled=True)
+        assert not k.compiled
+        ref = _run(TubeKernel(4, 3, 3, K, Q, P, R, compiled=False), A, B, W, x, xr)
+        out = _run(k, A, B, W, x, xr)
+        assert all(np.array_equal(ref[key], out[key]) for key in ref)
+        with pytest.warns(RuntimeWarning, match="LPV evaluations falls back to NumPy"):
+            arm = ArmLPVKernel(3, 0.025, compiled=True)
+        assert not arm.compiled
+        horizon = AttitudeHorizon(np.ones(3), np.zeros((3, 3)), np.zeros((3, 3)), 0.025, A.copy(), B.copy())
+        assert not horizon.compiled  # the failed load is remembered: no second compile, no second warning
+    finally:
+        tube_kernel._library.cache_clear()
+        lpv_kernel._library.cache_clear()

@@ -22,6 +22,7 @@ The quantities, for x̃(i+1) = A(i) x̃(i) + B(i) ũ(i), i = 0..N-1, and the anc
 from __future__ import annotations
 
 import ctypes
+import functools
 
 import numpy as np
 
@@ -258,7 +259,13 @@ def _ptr(a: np.ndarray) -> int:
     return a.ctypes.data
 
 
-def _library() -> ctypes.CDLL:
+@functools.cache
+def _library() -> ctypes.CDLL | None:
+    """The compiled kernel, once per process; None (and a warning) when it does not compile."""
+    return native.load_or_warn(_load, "the tube MPC's step kernel")
+
+
+def _load() -> ctypes.CDLL:
     lib = native.library_for(_C_SOURCE, "tube_kernel")
     lib.tube_predict.argtypes = (_I, _I, _I) + (_P,) * 10
     lib.tube_predict.restype = None
@@ -280,7 +287,8 @@ class TubeKernel:
     ----------
     N, n, m : horizon, states, inputs.
     K : (m, n) ancillary gain.  Q, P : (n, n) stage and terminal weights.  R : (m, m) input weight.
-    compiled : use the C implementation (default: when :func:`aeromanip.native.native_enabled`).
+    compiled : use the C implementation (default: when :func:`aeromanip.native.native_enabled`); the
+        NumPy one (and a warning) when it does not compile.
 
     Attributes (written by the step methods; read them, do not keep them)
     ----------
@@ -317,9 +325,9 @@ class TubeKernel:
         self.free = np.zeros(N * n)
         self._x, self._x_ref = np.zeros(n), np.zeros(n)
         self._QG, self._E = np.zeros((N * n, N * m)), np.zeros(N * n)
-        self.compiled = native.native_enabled() if compiled is None else compiled
+        lib = _library() if (native.native_enabled() if compiled is None else compiled) else None
+        self.compiled = lib is not None
         if self.compiled:
-            lib = _library()
             self._lib = lib  # keeps the library loaded
             arrays = (self.A, self.B, self.K, self.W, self.Phi, self.Gam, self.AK, self.G)
             self._predict_args = (N, n, m) + tuple(map(_ptr, (*arrays, self.u_margin, self.hull)))

@@ -11,6 +11,7 @@ agree to round-off (tests/unit/test_lpv_kernel.py).
 from __future__ import annotations
 
 import ctypes
+import functools
 
 import numpy as np
 
@@ -146,7 +147,13 @@ int arm_lpv(int n, double dt, double s_q, const double *M, const double *C, cons
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
 
-def _library() -> ctypes.CDLL:
+@functools.cache
+def _library() -> ctypes.CDLL | None:
+    """The compiled kernels, once per process; None (and a warning) when they do not compile."""
+    return native.load_or_warn(_load, "the controllers' LPV evaluations")
+
+
+def _load() -> ctypes.CDLL:
     lib = native.library_for(_C_SOURCE, "lpv_kernel")
     lib.attitude_horizon.argtypes = (_I, _I, _D, _D) + (_P,) * 7
     lib.attitude_horizon.restype = _I
@@ -165,7 +172,8 @@ class AttitudeHorizon:
         buffers); n_x = 3, or 6 for the rotor-lag state of :mod:`aeromanip.controllers.attitude`.
     lag_c : with n_x = 6, the share c of the period's mean torque carried by the actual torque: the ω rows
         get A[:3, 3:] = c dt P2 and B[:3] = (1 − c) dt P2; rows 3..5 are the caller's (constant).
-    compiled : the C implementation (default: when :func:`aeromanip.native.native_enabled`).
+    compiled : the C implementation (default: when :func:`aeromanip.native.native_enabled`); NumPy (and a
+        warning) when it does not compile.
 
     ``horizon(r, omegas)`` writes A, B for the reaction terms ``r`` and ``omegas`` (N, 3), rad/s, and
     returns θ = [vec P1(ω̃(0)), vec P2] (18,), a new array.
@@ -190,12 +198,13 @@ class AttitudeHorizon:
         self.uav_M_c, self.uav_M_s = np.asarray(uav_M_c, float), np.asarray(uav_M_s, float)
         self.dt, self.A, self.B, self.N = float(dt), A, B, N
         self.lag_c = lag_c
-        self.compiled = native.native_enabled() if compiled is None else compiled
+        lib = _library() if (native.native_enabled() if compiled is None else compiled) else None
+        self.compiled = lib is not None
         self._theta = np.zeros(18)
         self._omegas = np.zeros((N, 3))
         self._terms = np.zeros((4, 3, 3))
         if self.compiled:
-            self._fn = _library().attitude_horizon
+            self._fn = lib.attitude_horizon
             self._uav = np.ascontiguousarray(np.stack([self.uav_M_c, self.uav_M_s]))
             arrays = (self._terms, self._uav, self.inertia, self._omegas, A, B, self._theta)
             self._args = (N, nx, self.dt, 0.0 if lag_c is None else float(lag_c))
@@ -243,10 +252,11 @@ class ArmLPVKernel:
         if scheme not in ("euler", "symplectic"):
             raise ValueError(f"scheme: expected 'euler' or 'symplectic', got {scheme!r}")
         self.n, self.dt, self.scheme = n, float(dt), scheme
-        want = native.native_enabled() if compiled is None else compiled
-        self.compiled = bool(want) and n <= MAX_JOINTS
+        want = (native.native_enabled() if compiled is None else compiled) and n <= MAX_JOINTS
+        lib = _library() if want else None
+        self.compiled = lib is not None
         if self.compiled:
-            self._fn = _library().arm_lpv
+            self._fn = lib.arm_lpv
             self._in = np.zeros((3, n, n))
             self._A, self._B, self._phi = np.zeros((2 * n, 2 * n)), np.zeros((2 * n, n)), np.zeros(3 * n * n)
             s_q = self.dt * self.dt if scheme == "symplectic" else 0.0
