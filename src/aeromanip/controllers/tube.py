@@ -270,9 +270,7 @@ def _envelope_terminal_set(
     under every sample's loop and W. Returns that set (None when it is empty), the box of the residual
     disturbance (n,) and, when empty, why.
     """
-    n = X_f.dim
-    eye = np.eye(n)
-    b = np.array([max(X_f.support(e), X_f.support(-e)) for e in eye])
+    b = np.array([max(X_f.support(e), X_f.support(-e)) for e in np.eye(X_f.dim)])
     residual = ZonotopeHull(_hull_residuals(AKs, family, b) * b * ENVELOPE_RESIDUAL_MARGIN)
     box = residual.interval_hull()
     try:
