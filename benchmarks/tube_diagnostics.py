@@ -24,6 +24,15 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
                     input-offset error), design note, whether X_f holds over the envelope samples, box of
                     the residual disturbance that covers them, its note}: the attitude (with and
                     without the rotor lag) and arm terminal sets
+  envelope          {design: {set: [violations, worst margin]}}: X_f, and the set invariant on the hull of
+                    its 9 vertex loops alone, at 1000 fresh uniform envelope samples (seed 1): samples at
+                    which A_K(θ) X_f ⊕ W leaves X_f, and the largest max_r (F_r A_K(θ) v + h_W(F_r) − f_r)
+                    over the vertices v of X_f
+  envelope_growth   {loops: ...}: the lag attitude design's family grown by the sample farthest from its
+                    hull, one at a time (4400 envelope samples of their own seed, every other one of the
+                    last 4000 at a corner), to 12, 16 and 24 loops: rows of the hull set and of the
+                    envelope set (None: empty), seconds for the fits, the hull set and the envelope set,
+                    and the envelope set at the fresh samples of ``envelope``
 
 Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...]
 """
@@ -32,17 +41,28 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 
 import numpy as np
+from scipy.spatial import HalfspaceIntersection
 
 from aeromanip import load_config
 from aeromanip.controllers import arm as arm_module
+from aeromanip.controllers import tube as tube_module
 from aeromanip.controllers.arm import arm_design
-from aeromanip.controllers.attitude import attitude_design, attitude_lag, envelope_state
+from aeromanip.controllers.attitude import (
+    _AttitudeParameters,
+    attitude_design,
+    attitude_lag,
+    envelope_state,
+    torque_limits,
+)
 from aeromanip.controllers.lpv_mpc import make_lpv_mpc
 from aeromanip.experiment import run
 from aeromanip.metrics import compute_metrics
+from aeromanip.metrics.tracking import tube_containment
 from aeromanip.modelling import UAMModel
+from aeromanip.sets import HPolytope, SetError, maximal_rpi
 
 SECTIONS = (
     "integrator",
@@ -54,14 +74,15 @@ SECTIONS = (
     "rate_margin",
     "wrench_mode",
     "terminal_region",
+    "envelope",
+    "envelope_growth",
 )
 STATES = ("x", "y", "z", "phi", "theta", "psi", "q1", "q2", "q3")
 SCENARIOS = ("paper-s1", "paper-s2")
 
 
 def _containment(rec) -> float:
-    ins = rec["tube.attitude.inside"]
-    return round(float(ins[np.isfinite(ins)].mean()), 4)
+    return round(tube_containment(rec)["attitude_containment"], 4)
 
 
 def _arm_error(rec) -> list[list[float]]:
@@ -278,6 +299,110 @@ def terminal_region(duration: float) -> dict:
         }
         for name, d in designs.items()
     }
+
+
+def _terminal_designs(cfg, model) -> dict:
+    """The three designs of ``terminal_region`` with what the checks below need: a θ sampler
+    ``thetas(rng, corner)`` of the design's envelope and the actuator box."""
+    n, env = model.n, cfg.controller.tube
+    f_hover = model.uam.m_total * model.uam.gravity
+    att, lag = _AttitudeParameters(model), attitude_lag(cfg)
+    arm_params = arm_module._ArmParameters(model, float(cfg.controller.arm.dt), False)
+    zero_n, zero3 = np.zeros(n), np.zeros(3)
+
+    def attitude_theta(rng, corner=False):
+        return att.theta(envelope_state(rng, n, env, corner), zero_n, zero3, f_hover)
+
+    def arm_theta(rng, corner=False):
+        s = envelope_state(rng, n, env, corner)
+        if corner:
+            dw, f_z = env.domega * rng.choice((-1.0, 1.0), 3), f_hover * rng.choice(env.f_z)
+        else:
+            dw, f_z = rng.uniform(-env.domega, env.domega, 3), f_hover * rng.uniform(*env.f_z)
+        return arm_module._phi2(arm_params.lpv(s, dw, float(f_z)).phi)
+
+    tau_max = torque_limits(model.uam.uav.rotors, f_hover)
+    return {
+        "attitude": (attitude_design(cfg, model), attitude_theta, tau_max),
+        "attitude_lag": (
+            attitude_design(cfg, model, lag=lag),
+            lambda rng, corner=False: lag.theta(attitude_theta(rng, corner)),
+            tau_max,
+        ),
+        "arm": (arm_design(cfg, model), arm_theta, np.asarray(model.uam.arm.torque_limits, float)),
+    }
+
+
+def _closed_loops(d, thetas) -> np.ndarray:
+    return np.array([a + b @ d.K for a, b in (d.matrices(th) for th in thetas)])
+
+
+def _invariance(X_f: HPolytope, W, AKs: np.ndarray) -> list:
+    """[samples at which A_K X_f ⊕ W leaves X_f (1e-9), worst margin] over the vertices of X_f (Qhull)."""
+    V = HalfspaceIntersection(np.hstack([X_f.F, -X_f.f[:, None]]), X_f.chebyshev_ball()[0]).intersections
+    slack = X_f.f - (0.0 if W is None else W.support(X_f.F))
+    margin = np.array([(X_f.F @ A @ V.T).max(axis=1) - slack for A in AKs]).max(axis=1)
+    return [int((margin > 1e-9).sum()), round(float(margin.max()), 4)]
+
+
+def _constraints(d, u_max: np.ndarray, input_fraction: float) -> tuple[HPolytope, HPolytope]:
+    """X and U_K of :func:`~aeromanip.controllers.tube.design_tube`'s terminal set."""
+    u_f = input_fraction * u_max
+    return HPolytope.box(-d.x_env, d.x_env), HPolytope(np.vstack([d.K, -d.K]), np.r_[u_f, u_f])
+
+
+def envelope(duration: float) -> dict:
+    cfg = load_config("paper")
+    out = {}
+    for name, (d, theta, u_max) in _terminal_designs(cfg, UAMModel(cfg.uam, "paper")).items():
+        rng = np.random.default_rng(1)
+        AKs = _closed_loops(d, [theta(rng) for _ in range(1000)])
+        W = d.W_terminal if d.terminal_robust else None
+        res = {"X_f": _invariance(d.X_f, W, AKs)}
+        if d.terminal_envelope:  # X_f shrank: the set of the 9 loops alone, for comparison
+            X, U_K = _constraints(d, u_max, cfg.controller.tube.input_fraction)
+            hull_set, _, _ = tube_module._terminal_set(d.vertices, d.W_terminal, X, U_K)
+            res["hull of the 9 loops"] = _invariance(hull_set, W, AKs)
+        out[name] = res
+    return out
+
+
+def envelope_growth(duration: float) -> dict:
+    cfg = load_config("paper")
+    d, theta, u_max = _terminal_designs(cfg, UAMModel(cfg.uam, "paper"))["attitude_lag"]
+    rng = np.random.default_rng(20241215)
+    AKs = _closed_loops(d, [theta(rng, k >= 400 and k % 2 == 1) for k in range(4400)])
+    rng = np.random.default_rng(1)
+    fresh = _closed_loops(d, [theta(rng) for _ in range(1000)])
+    X, U_K = _constraints(d, u_max, cfg.controller.tube.input_fraction)
+    b = np.array([max(d.X_f.support(e), d.X_f.support(-e)) for e in np.eye(d.X_f.dim)])
+    family, out, t_fit = d.vertices, {}, 0.0
+    for loops in (12, 16, 24):
+        t0 = time.perf_counter()
+        while family.shape[0] < loops:  # the sample whose residual moves the box of X_f most
+            R = tube_module._hull_residuals(AKs, family, b)
+            family = np.concatenate([family, AKs[np.argmax((np.abs(R) @ b / b).max(axis=1))][None]])
+        t_fit += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        try:
+            hull_set = maximal_rpi(family, d.W_terminal, X, U_K)
+        except SetError:
+            out[str(loops)] = {"hull_rows": None}
+            continue
+        t_hull, t0 = time.perf_counter() - t0, time.perf_counter()
+        env_set, box, _ = tube_module._envelope_terminal_set(hull_set, family, AKs, d.W_terminal, U_K)
+        out[str(loops)] = {
+            "hull_rows": hull_set.n_rows,
+            "envelope_rows": None if env_set is None else env_set.n_rows,
+            "seconds_fits_hull_envelope": [
+                round(t_fit, 1),
+                round(t_hull, 1),
+                round(time.perf_counter() - t0, 1),
+            ],
+            "residual_box": np.round(box[:3], 4).tolist(),
+            "fresh": None if env_set is None else _invariance(env_set, d.W_terminal, fresh),
+        }
+    return out
 
 
 def main() -> None:

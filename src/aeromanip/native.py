@@ -36,6 +36,7 @@ __all__ = [
     "library_for",
     "load_or_warn",
     "native_enabled",
+    "wanted",
     "write_atomic",
 ]
 
@@ -80,6 +81,11 @@ def compiler_works() -> bool:
 def native_enabled() -> bool:
     """Compiled kernels are used: ``AEROMANIP_NATIVE`` is not ``0`` and a compiler works."""
     return os.environ.get("AEROMANIP_NATIVE", "1").strip() != "0" and compiler_works()
+
+
+def wanted(compiled: bool | None) -> bool:
+    """Whether a kernel should try its compiled path: ``compiled``, or :func:`native_enabled` for None."""
+    return native_enabled() if compiled is None else bool(compiled)
 
 
 def check_buffer(name: str, a: np.ndarray, shape: tuple[int, ...]) -> None:

@@ -234,8 +234,8 @@ def _terminal_set(
 
 
 #: Factor on the residual zonotopes of :func:`_envelope_terminal_set`, for the envelope between the samples
-#: (the paper's attitude set without the lag: 16 rows with 1.0, 22 with 1.1; at 1000 fresh samples its
-#: worst invariance margin is -0.0078 and -0.0098, tests/unit/test_tube_design.py).
+#: (a margin, not a bound: with it the paper's attitude set without the lag keeps -0.0098 of invariance
+#: margin at 1000 fresh samples, benchmarks/tube_diagnostics.py --only envelope).
 ENVELOPE_RESIDUAL_MARGIN = 1.1
 
 
@@ -558,7 +558,6 @@ class TubeLPVMPC:
         self._prev_x: np.ndarray | None = None
         self._prev_u: np.ndarray | None = None
         self._shifted_in_a_row = 0
-        self._prev_hull: np.ndarray | None = None
         self.w_assumption_exceeded = 0
         self.clamped_steps = 0
         self.fallbacks = {"tube_clamped": 0, "no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
@@ -642,8 +641,7 @@ class TubeLPVMPC:
             self.fallbacks[status] += 1
         # The hull goes straight into the kernel's buffer for the next step's W (its own is rewritten).
         self._prev_x, self._prev_u = Xn, U
-        self._prev_hull = self.kernel.prev_hull
-        np.copyto(self._prev_hull, hull)
+        np.copyto(self.kernel.prev_hull, hull)
         return TubeStep(
             u=u,
             status=status,
@@ -668,15 +666,14 @@ class TubeLPVMPC:
         """
         if not self.tube:
             return self._w_zero, None
-        if self._prev_x is None or self._prev_hull is None:
+        if self._prev_x is None:
             return self._W_env, None
-        # The previous plan shifted by one step: x̃(1..N|k-1) and its tube; ũ(1..N-1|k-1), the last repeated,
-        # capped by the envelope: the tube feeds the next step's bound, which without a cap grows
-        # geometrically (measured: 1e125 after 6 s on the arm).
+        # The previous plan shifted by one step: x̃(1..N|k-1) and its tube (already in the kernel's
+        # prev_hull); ũ(1..N-1|k-1), the last repeated, capped by the envelope: the tube feeds the next
+        # step's bound, which without a cap grows geometrically (measured: 1e125 after 6 s on the arm).
         kern = self.kernel
-        kern.disturbance(self._prev_x, self._prev_hull, self._prev_u)
-        W, xu = kern.W, kern.xu
-        return W, xu
+        kern.disturbance(self._prev_x, kern.prev_hull, self._prev_u)
+        return kern.W, kern.xu
 
     def _fallback(self, x, x_ref, A_seq, B_seq, u_lo, u_hi):
         """Shifted previous nominal input + ancillary feedback, else LQR around the reference."""

@@ -325,7 +325,7 @@ class TubeKernel:
         self.free = np.zeros(N * n)
         self._x, self._x_ref = np.zeros(n), np.zeros(n)
         self._QG, self._E = np.zeros((N * n, N * m)), np.zeros(N * n)
-        lib = _library() if (native.native_enabled() if compiled is None else compiled) else None
+        lib = _library() if native.wanted(compiled) else None
         self.compiled = lib is not None
         if self.compiled:
             self._lib = lib  # keeps the library loaded

@@ -198,7 +198,7 @@ class AttitudeHorizon:
         self.uav_M_c, self.uav_M_s = np.asarray(uav_M_c, float), np.asarray(uav_M_s, float)
         self.dt, self.A, self.B, self.N = float(dt), A, B, N
         self.lag_c = lag_c
-        lib = _library() if (native.native_enabled() if compiled is None else compiled) else None
+        lib = _library() if native.wanted(compiled) else None
         self.compiled = lib is not None
         self._theta = np.zeros(18)
         self._omegas = np.zeros((N, 3))
@@ -252,8 +252,7 @@ class ArmLPVKernel:
         if scheme not in ("euler", "symplectic"):
             raise ValueError(f"scheme: expected 'euler' or 'symplectic', got {scheme!r}")
         self.n, self.dt, self.scheme = n, float(dt), scheme
-        want = (native.native_enabled() if compiled is None else compiled) and n <= MAX_JOINTS
-        lib = _library() if want else None
+        lib = _library() if native.wanted(compiled) and n <= MAX_JOINTS else None
         self.compiled = lib is not None
         if self.compiled:
             self._fn = lib.arm_lpv
