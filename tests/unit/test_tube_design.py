@@ -28,8 +28,9 @@ from aeromanip.types import State
 SET_TOL = 1e-9
 #: Relative tolerance of the largest eigenvalue of (49), relative to ||P||_2.
 LYAP_RTOL = 1e-9
-#: Seeds of the design's own samples (copied from ``_attitude_design`` / ``_arm_design``).
+#: Seeds of the design's own samples and check samples (copied from ``_attitude_design`` / ``_arm_design``).
 ATTITUDE_DESIGN_SEED, ARM_DESIGN_SEED = 20240531, 20240601
+ATTITUDE_CHECK_SEED, ARM_CHECK_SEED = 20240532, 20240602
 N_FRESH = 1000
 
 
@@ -97,6 +98,25 @@ def designs(cfg, model):
             out.append(arm_module._phi2(arm_params.lpv(s, domega, f_z).phi))
         return np.array(out)
 
+    def attitude_check_thetas() -> np.ndarray:
+        """θ at ``_attitude_design``'s check samples, drawn as it draws them (every other one at a corner)."""
+        rng = np.random.default_rng(ATTITUDE_CHECK_SEED)
+        states = [attitude_module.envelope_state(rng, n, env, k % 2 == 1) for k in range(env.check_samples)]
+        return np.array([att_params.theta(s, zero_n, zero3, f_hover) for s in states])
+
+    def arm_check_thetas() -> np.ndarray:
+        """φ at ``_arm_design``'s check samples, drawn as its ``sample`` draws them."""
+        rng = np.random.default_rng(ARM_CHECK_SEED)
+        out = []
+        for k in range(env.check_samples):
+            s = attitude_module.envelope_state(rng, n, env, k % 2 == 1)
+            if k % 2 == 1:
+                domega, f_z = env.domega * rng.choice((-1.0, 1.0), 3), float(rng.choice((lo_f, hi_f)))
+            else:
+                domega, f_z = rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
+            out.append(arm_module._phi2(arm_params.lpv(s, domega, f_z).phi))
+        return np.array(out)
+
     ca, cr = cfg.controller.attitude, cfg.controller.arm
     lag = attitude_lag(cfg)
     assert lag is not None, "the paper config models the rotor lag"
@@ -108,6 +128,7 @@ def designs(cfg, model):
             "R": np.diag(ca.R),
             "u_max": torque_limits(uam.uav.rotors, f_hover),
             "thetas": attitude_thetas,
+            "check_thetas": attitude_check_thetas,
             "seed": ATTITUDE_DESIGN_SEED,
             "fresh_seed": 1,
         },
@@ -117,6 +138,7 @@ def designs(cfg, model):
             "R": R_lag,
             "u_max": torque_limits(uam.uav.rotors, f_hover),
             "thetas": lambda seed, count, corners=False: lag.theta(attitude_thetas(seed, count, corners)),
+            "check_thetas": lambda: lag.theta(attitude_check_thetas()),
             "seed": ATTITUDE_DESIGN_SEED,
             "fresh_seed": 1,
         },
@@ -126,6 +148,7 @@ def designs(cfg, model):
             "R": np.diag(cr.R),
             "u_max": np.asarray(uam.arm.torque_limits, float),
             "thetas": arm_thetas,
+            "check_thetas": arm_check_thetas,
             "seed": ARM_DESIGN_SEED,
             "fresh_seed": 2,
         },
@@ -264,28 +287,27 @@ def test_terminal_set_is_robust(designs, loop):
 # ------------------------------------------------------------------------------- 2. Definition 1 and Schur
 @pytest.mark.parametrize("loop", LOOPS)
 def test_definition1_at_design_samples(designs, loop):
-    """(49) at the design's own samples, regenerated with its seed and sampler.
+    """(49) at the design's own samples and check samples, regenerated with its seeds and samplers.
 
-    That the regenerated parameters are the design's is checked first: their box equals
-    ``design.theta_lo/theta_hi`` (exactly, same arithmetic). (49): λ_max <= 1e-9·||P||₂ at every sample.
-    The recomputed worst eigenvalue must not exceed ``design.lyapunov_margin`` (taken over these samples
-    and the design's further (49) samples) by more than 1e-9·||P||₂, and that margin must be <= 0.
+    That the regenerated parameters are the design's is checked first: the box of the samples equals
+    ``design.theta_lo/theta_hi`` (exactly, same arithmetic). (49): λ_max <= 1e-9·||P||₂ at every sample
+    and check sample, and the recomputed worst eigenvalue over both equals ``design.lyapunov_margin`` to
+    1e-9·||P||₂; the largest spectral radius over both equals ``design.schur_radius`` to 1e-12.
     """
     entry = designs[loop]
     d = entry["design"]
     thetas = entry["thetas"](entry["seed"], designs["samples"])
     np.testing.assert_array_equal(thetas.min(axis=0), d.theta_lo)
     np.testing.assert_array_equal(thetas.max(axis=0), d.theta_hi)
-    AKs = _closed_loops(d, thetas)
+    assert d.report["check_samples"] == designs["samples"] + designs["check_samples"]
+    AKs = _closed_loops(d, np.concatenate([thetas, entry["check_thetas"]()]))
     eigs = _lyapunov_eigs(d, AKs, entry["Q"], entry["R"])
     scale = np.linalg.norm(d.P, 2)
     assert eigs.max() <= LYAP_RTOL * scale, f"{loop}: (49) fails at design samples, worst {eigs.max():.4g}"
-    assert eigs.max() <= d.lyapunov_margin + LYAP_RTOL * scale, (eigs.max(), d.report)
-    assert d.lyapunov_margin <= LYAP_RTOL * scale, d.report
-    assert d.report["check_samples"] == designs["samples"] + designs["check_samples"]
+    assert abs(eigs.max() - d.lyapunov_margin) <= LYAP_RTOL * scale, (eigs.max(), d.report)
     radius = np.abs(np.linalg.eigvals(AKs)).max()
-    assert radius < 1.0 and d.schur_radius < 1.0, f"{loop}: A_K not Schur on samples ({radius:.4f})"
-    assert radius <= d.schur_radius + 1e-12, (radius, d.schur_radius)  # the design's covers check samples
+    assert radius < 1.0, f"{loop}: A_K not Schur on samples ({radius:.4f})"
+    assert abs(radius - d.schur_radius) <= 1e-12, (radius, d.schur_radius)
 
 
 @pytest.mark.parametrize("loop", LOOPS)
