@@ -18,6 +18,12 @@ from aeromanip.sets.zonotope import Zonotope
 __all__ = ["HPolytope", "SetError", "EmptySetError", "NotConvergedError"]
 
 
+#: How far (a distance: rows are unit-norm) a point that an LP found in P must violate a row to prove,
+#: without an LP of its own, that the row cuts P: 1e3 x the redundancy tolerance, 10 x HiGHS's primal
+#: feasibility tolerance (1e-7), so the verdict is the row's own LP's.
+WITNESS_MARGIN = 1e-6
+
+
 class SetError(RuntimeError):
     """A set computation failed (empty result, LP failure, no convergence)."""
 
@@ -188,7 +194,7 @@ class HPolytope:
         return bool(radius < -tol)
 
     def redundant_mask(self, F_new: np.ndarray, f_new: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-        """Which rows ``F_new x <= f_new`` are implied by ``P`` (one LP per row); ``P`` must be nonempty.
+        """Which rows ``F_new x <= f_new`` are implied by ``P`` (at most one LP each); ``P`` must be nonempty.
 
         Parameters
         ----------
@@ -205,18 +211,23 @@ class HPolytope:
         F_new = np.atleast_2d(np.asarray(F_new, dtype=float))
         f_new = np.asarray(f_new, dtype=float).reshape(-1)
         out = np.zeros(F_new.shape[0], dtype=bool)
+        undecided = np.ones(F_new.shape[0], dtype=bool)
         for k in range(F_new.shape[0]):
+            if not undecided[k]:
+                continue
             # The extra row F_new_k x <= f_new_k + 1 keeps the LP bounded without changing the verdict.
             F = np.vstack([self.F, F_new[k]])
             f = np.append(self.f, f_new[k] + 1.0)
-            status, val, _ = _lp_max(F_new[k], F, f)
+            status, val, x = _lp_max(F_new[k], F, f)
             if status == 2:
                 # P is nonempty, so the row cuts all of P away by more than 1: certainly not redundant.
-                out[k] = False
                 continue
             if status != 0:
                 raise SetError(f"redundancy LP failed with status {status}")
             out[k] = val <= f_new[k] + tol
+            # x is a point of P: a row it violates by more than WITNESS_MARGIN cuts P, and its own LP
+            # would say so; such rows need none.
+            undecided &= F_new @ x <= f_new + WITNESS_MARGIN
         return out
 
     def remove_redundant(self, tol: float = 1e-9) -> HPolytope:
