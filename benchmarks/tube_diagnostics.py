@@ -7,7 +7,8 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
                     after a joint-reference step, per-axis outside fractions, median |q̈| (differences of
                     the measured q̇) at misses and hits, the arm's one-step q̇ prediction error per joint
                     (median, p99), the error of the rotor torque the attitude's lag model assumed against
-                    the plant's (p99, max per axis, N·m)
+                    the plant's (p99, max per axis, N·m), the misses per axis that follow a period whose
+                    commanded torque the allocation cut by > 1e-3 N·m, and the count of such periods
   ablation          {variant: {run: containment, θ IAE}}: lpv-mpc with and without the rotor-lag model
                     and the settle step, on paper-s1 15 s (the issue's check), paper-s1 and paper-s2 40 s
   attitude_gain     {K_η: {controller: {scenario: ...}}}: lpv-mpc(-nolag), ertf at controller.attitude_gain
@@ -62,6 +63,7 @@ from aeromanip.experiment import run
 from aeromanip.metrics import compute_metrics
 from aeromanip.metrics.tracking import tube_containment
 from aeromanip.modelling import UAMModel
+from aeromanip.plant.allocation import Allocator
 from aeromanip.sets import HPolytope, SetError, maximal_rpi
 
 SECTIONS = (
@@ -131,6 +133,7 @@ class _LagEstimates:
 
 def containment(duration: float) -> dict:
     cfg = load_config("paper")
+    allocator = Allocator(cfg.uam.uav.rotors)
     out = {}
     for sc in SCENARIOS:
         cascade = make_lpv_mpc(cfg)
@@ -147,6 +150,11 @@ def containment(duration: float) -> dict:
         nom, lo, hi = rec["tube.attitude.nominal"], rec["tube.attitude.lo"], rec["tube.attitude.hi"]
         outside = (np.abs(rec["meas.omega"] - nom) > 0.5 * (hi - lo)) & ok[:, None]
         ddq = np.abs(np.gradient(rec["meas.dq"], rec["t"], axis=0)).max(axis=1)
+        # Periods whose commanded torque the allocation cut (rotors saturated), per axis, by > 1e-3 N·m.
+        cut = np.array(
+            [allocator.allocate(f, tau)[1].wrench_error[1:] for f, tau in zip(rec["cmd.f_z"], rec["cmd.tau"])]
+        )
+        after_cut = np.vstack([np.zeros((1, 3), bool), np.abs(cut[:-1]) > 1e-3])
         out[sc] = {
             "containment": _containment(rec),
             "samples": int(ok.sum()),
@@ -158,6 +166,8 @@ def containment(duration: float) -> dict:
                 round(float(np.median(ddq[miss])), 2) if miss.any() else None,
                 round(float(np.median(ddq[ok & ~miss])), 2),
             ],
+            "misses_after_an_allocation_cut_p_q_r": (outside & after_cut).sum(axis=0).tolist(),
+            "allocation_cut_periods_p_q_r": (after_cut & ok[:, None]).sum(axis=0).tolist(),
             "arm_dq_error_median_p99": _arm_error(rec),
             "lag_model_torque_error_p99_max": np.round(
                 [np.percentile(lag_error, 99, axis=0), lag_error.max(axis=0)], 3

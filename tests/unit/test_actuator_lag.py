@@ -109,3 +109,30 @@ def test_settled_torque_keeps_the_planned_mean_input(cfg, model):
     np.testing.assert_allclose(
         c * tau_a + (1 - c) * tau + new, c * (tau_a + old) + (1 - c) * step.u, rtol=0, atol=1e-12
     )
+
+
+def test_lag_runs_on_the_torque_the_allocation_gave_the_rotors(cfg, model):
+    """The lag state integrates the allocated torque, not the commanded one, 1e-12.
+
+    The allocated torque is recomputed independently as the allocation matrix times the thrusts the
+    plant's allocator returns (its wrench, not its error report). A command of full roll and pitch with
+    yaw saturates the rotors and the allocation gives up most of the yaw (the check asserts > 0.1 N·m).
+    """
+    from aeromanip.plant.allocation import Allocator, allocation_matrix
+
+    att = AttitudeTubeMPC(cfg, model)
+    n, f_hover = model.n, model.uam.m_total * model.uam.gravity
+    s = State.hover(n)
+    sig = CouplingSignals(f_z=1.2 * f_hover, domega=np.zeros(3), ddq=np.zeros(n), ddq_ref=np.zeros(n))
+    target = AttitudeTarget(euler=np.zeros(3), omega=np.zeros(3), domega=np.zeros(3))
+    att(0.0, s, target, sig)  # the lag state holds the first command's torque afterwards
+    tau_a = att._tau_act.copy()
+    command = np.array(att.tau_max)  # what the rotors are asked for over the next period
+    att._tau = command
+    att(DT, s, target, sig)
+    rotors = model.uam.uav.rotors
+    thrusts, _ = Allocator(rotors).allocate(sig.f_z, command)
+    given = (allocation_matrix(rotors) @ thrusts)[1:]
+    assert abs(given[2] - command[2]) > 0.1, (given, command)
+    a = att.lag.a
+    np.testing.assert_allclose(att._tau_act, a * tau_a + (1 - a) * given, rtol=0, atol=1e-12)

@@ -13,7 +13,10 @@ command held over dt, exactly (:class:`ActuatorLag`)::
 
 a = exp(−dt/T_m), c = (T_m/dt)(1 − a) (the share of the period's mean torque that the torque already
 acting carries). The state is then x_η = (ω, z) (6) and P2 enters twice (θ = [vec P1, vec P2, vec P2]).
-τ_a is not measured: the loop runs the same lag on the torques it commanded.
+τ_a is not measured: the loop runs the same lag on the torques the rotors were given, its commands
+through the plant's allocation (:class:`~aeromanip.plant.allocation.Allocator`, deterministic in the
+command): when roll, pitch and yaw are demanded together the rotors saturate and the allocation gives
+up yaw torque, by up to 0.68 N·m on ``paper-s2`` against 0.69 N·m of authority.
 
 Nominal parameters θ̃(i|k): i = 0 at the measurement; i >= 1 along the previous step's nominal ω̃ with the
 arm signals held (only the ω-dependent part of P1 changes, so this costs no model evaluation).
@@ -34,6 +37,7 @@ from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube, rate
 from aeromanip.modelling import AttitudeParts, ReactionTerms, UAMModel, attitude_parts
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
 from aeromanip.params import Config, RotorParams, TubeDesignParams, TubeMPCParams
+from aeromanip.plant.allocation import Allocator
 from aeromanip.sets import EntryMap, ZonotopeHull
 from aeromanip.types import State
 
@@ -376,6 +380,8 @@ class AttitudeTubeMPC:
         # θ's first 18 entries are the distinct parameters (the lag model repeats P2's 9).
         self.monitor = RateMonitor(self.design.rate_bound[:18])
         self._settle_gain = 1.0 if self.lag is None else 1.0 / (1.0 - self.lag.c)
+        self._allocator = None if self.lag is None else Allocator(uam.uav.rotors)
+        self._f_z_hover = uam.m_total * uam.gravity
         self._omegas = np.zeros((N, 3))  # scheduling rates along the horizon, ω̃(i)
         n_x = self.design.A0.shape[0]
         self._x, self._x_ref = np.zeros(n_x), np.zeros(n_x)
@@ -386,8 +392,9 @@ class AttitudeTubeMPC:
         self.mpc.reset()
         self.monitor.reset()
         self._prev_step = None
-        self._tau_act = np.zeros(3)  # the rotors' torque by the lag model of the commands, N·m
+        self._tau_act = np.zeros(3)  # the rotors' torque by the lag model of the allocated commands, N·m
         self._tau = np.zeros(3)  # the torque commanded last, N·m
+        self._f_z = self._f_z_hover  # the thrust commanded with it, N
         self._offset = np.zeros(3)  # the τ̄ of the last step's input coordinates, N·m
 
     def planned_domega(self) -> np.ndarray:
@@ -417,8 +424,10 @@ class AttitudeTubeMPC:
         x[:3], x_ref[:3] = state.omega, target.omega
         if self.lag is not None:  # the torque commanded last has acted for one period (0 at the start)
             a = self.lag.a
-            self._tau_act = a * self._tau_act + (1.0 - a) * self._tau
+            given = self._tau - self._allocator.allocate(self._f_z, self._tau)[1].wrench_error[1:]
+            self._tau_act = a * self._tau_act + (1.0 - a) * given
             x[3:] = self._tau_act + offset
+            self._f_z = sig.f_z
         rate_exceeded = self.monitor(theta)
         t_lpv = time.perf_counter() - t0
         sample = (
