@@ -21,6 +21,8 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
                     fresh uniform envelope samples at which (49) fails, the gain's α
   rate_margin       {margin: {scenario: joint-rate violations}}: controller.arm_rate_margin 0 and 1
   wrench_mode       {scenario: containment}: lpv-mpc-nolag on the plant without rotors or motor lag
+  exact_allocation  {controller.exact_allocation: {scenario: containment, IAE of φ, θ, ψ, periods whose
+                    commanded yaw torque the allocation cut by > 1e-3 N·m}}: lpv-mpc, 40 s, seed 0
   terminal_region   {design: robust, rows, Chebyshev radius of X_f, box of its disturbance (the
                     input-offset error), design note, whether X_f holds over the envelope samples, box of
                     the residual disturbance that covers them, its note}: the attitude (with and
@@ -75,6 +77,7 @@ SECTIONS = (
     "corners",
     "rate_margin",
     "wrench_mode",
+    "exact_allocation",
     "terminal_region",
     "envelope",
     "envelope_growth",
@@ -286,6 +289,28 @@ def rate_margin(duration: float) -> dict:
 def wrench_mode(duration: float) -> dict:
     cfg = load_config("paper", overrides={"sim": {"mode": "wrench"}})
     return {sc: _containment(run(sc, "lpv-mpc-nolag", cfg, duration=duration, seed=0)) for sc in SCENARIOS}
+
+
+def exact_allocation(duration: float) -> dict:
+    out = {}
+    for flag in (False, True):
+        cfg = load_config("paper", overrides={"controller": {"exact_allocation": flag}})
+        allocator = Allocator(cfg.uam.uav.rotors)
+        runs = {}
+        for sc in SCENARIOS:
+            rec = run(sc, "lpv-mpc", cfg, duration=duration, seed=0)
+            iae = compute_metrics(rec, cfg).iae
+            cut = [
+                allocator.allocate(f, tau)[1].wrench_error[3]
+                for f, tau in zip(rec["cmd.f_z"], rec["cmd.tau"])
+            ]
+            runs[sc] = {
+                "containment": _containment(rec),
+                "iae_phi_theta_psi": [round(iae[k], 4) for k in ("phi", "theta", "psi")],
+                "yaw_cut_periods": int(np.sum(np.abs(cut) > 1e-3)),
+            }
+        out[f"exact_allocation={str(flag).lower()}"] = runs
+    return out
 
 
 def terminal_region(duration: float) -> dict:

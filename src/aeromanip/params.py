@@ -583,6 +583,14 @@ class ControllerParams:
         with a 0.025 s period and a 0.02 s lag a command has 43 % of its effect on the period's mean
         torque). Ignored when the time constant is 0 and in ``sim.mode = "wrench"`` (no rotors). The ERTF
         baseline keeps the model without it.
+    exact_allocation : the attitude MPCs constrain their first torque to the set the allocation gives
+        exactly at the commanded thrust (the rotors' thrust limits through the allocation's
+        pseudo-inverse, 6 rows); off: the per-axis torque box alone, and the allocator gives up yaw when
+        the rotors saturate. Ignored in ``sim.mode = "wrench"``. Measured with ``lpv-mpc`` (40 s): the
+        attitude tube's containment goes from 99.1 / 94.1 % to 100 / 98.2 % on ``paper-s1`` /
+        ``paper-s2``, but the IAE of φ and ψ on ``paper-s2`` rise by 13 % and 18 % and that of θ on
+        ``paper-s1`` by 7 % (``benchmarks/tube_diagnostics.py --only exact_allocation``), so it is off by
+        default.
     arm_rate_margin : the arm MPCs' default joint-rate box is dq_max less this, rad/s (>= 0): the arm's
         tube is clamped, so nothing keeps the actual rate inside the box between the nominal's samples;
         with the full box it passed dq_max by up to 0.89 / 1.06 rad/s after the joint-reference steps of
@@ -597,6 +605,7 @@ class ControllerParams:
     tube: TubeDesignParams = field(default_factory=TubeDesignParams)
     rate_feedforward: bool = False
     actuator_lag: bool = False
+    exact_allocation: bool = False
     arm_rate_margin: float = 0.0
 
     @classmethod
@@ -613,11 +622,12 @@ class ControllerParams:
                 "tube",
                 "rate_feedforward",
                 "actuator_lag",
+                "exact_allocation",
                 "arm_rate_margin",
             },
             path,
         )
-        flags = {k: d.get(k, False) for k in ("rate_feedforward", "actuator_lag")}
+        flags = {k: d.get(k, False) for k in ("rate_feedforward", "actuator_lag", "exact_allocation")}
         for k, v in flags.items():
             if not isinstance(v, bool):
                 raise ConfigError(f"{path}.{k}", "true or false", v)

@@ -294,3 +294,56 @@ def test_rate_monitor_counts_exactly():
     assert mon.exceeded == 3 and mon.steps == len(seq) - 1
     mon.reset()
     assert mon.exceeded == 0 and mon.steps == 0 and mon(seq[3]) is False
+
+
+# ------------------------------------------------------------------------- 5. rows on the first input
+def test_input_rows_bind_and_match_quadprog(cfg, model):
+    """``input_rows`` (the allocation's rotor-thrust rows) on ũ(0): DAQP equals quadprog (1e-6) and the
+    rows hold (1e-9), with at least one of them active; from STATE_FAR at 1.5 x the hover thrust, where
+    the rotors' headroom, not the torque box, limits the first torque."""
+    from aeromanip.plant.allocation import Allocator
+
+    system = _System("attitude", cfg, model)
+    al = Allocator(model.uam.uav.rotors)
+    E = al.P[:, 1:]
+    c = cfg.controller.attitude
+    mpc = TubeLPVMPC(
+        system.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), input_rows=E
+    )
+    A, B, u_lo, u_hi = system.model_at(STATE_FAR)
+    offset = 0.5 * (u_lo + u_hi)  # u = τ + τ̄: the box is centred on τ̄
+    share = 1.5 * system.f_z * al.P[:, 0]
+    lo, hi = al.t_min - share + E @ offset, al.t_max - share + E @ offset
+    N = system.N
+    st = mpc(
+        system.x_of(STATE_FAR), system.x_ref, np.tile(A, (N, 1, 1)), np.tile(B, (N, 1, 1)), u_lo, u_hi, lo, hi
+    )
+    assert st.status in ("ok", "tube_clamped", "no_terminal"), st.status
+    U_ref, _ = solve_with_quadprog(mpc.qp)
+    np.testing.assert_allclose(st.nominal_u.ravel(), U_ref, rtol=0, atol=QP_TOL)
+    rows = E @ st.u
+    assert np.all(rows >= lo - CONSTRAINT_TOL) and np.all(rows <= hi + CONSTRAINT_TOL)
+    assert np.min(np.minimum(rows - lo, hi - rows)) <= 1e-9, "no allocation row is active"
+    # Without the rows the same step leaves the set the allocation gives exactly.
+    free = system.step(system.x_of(STATE_FAR), A, B, u_lo, u_hi)
+    assert np.any(E @ free.u > hi + 1e-3) or np.any(E @ free.u < lo - 1e-3)
+
+
+def test_exact_allocation_keeps_the_applied_torque_allocatable(model):
+    """``controller.exact_allocation``: the torque the attitude loop applies after the settle step is one
+    the allocator reproduces exactly (wrench error <= 1e-9 N·m), from a state that saturates the rotors
+    without it (yaw error > 0.01 N·m)."""
+    from aeromanip.plant.allocation import Allocator
+
+    n, f_z = model.n, 1.5 * model.uam.m_total * model.uam.gravity
+    sig = CouplingSignals(f_z=f_z, domega=np.zeros(3), ddq=np.zeros(n), ddq_ref=np.zeros(n))
+    target = AttitudeTarget(euler=np.zeros(3), omega=np.zeros(3), domega=np.zeros(3))
+    al = Allocator(model.uam.uav.rotors)
+    errors = {}
+    for flag in (False, True):
+        cfg = load_config("paper", overrides={"controller": {"exact_allocation": flag}})
+        att = AttitudeTubeMPC(cfg, model)
+        att(0.0, STATE_FAR, target, sig)
+        tau = att.settle(STATE_FAR, sig, np.array([5.0, -5.0, 5.0]))
+        errors[flag] = np.abs(al.allocate(f_z, tau)[1].wrench_error[1:]).max()
+    assert errors[False] > 0.01 and errors[True] <= 1e-9, errors

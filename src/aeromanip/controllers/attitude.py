@@ -358,8 +358,14 @@ class AttitudeTubeMPC:
         x_max = np.asarray(c.state_max, float)
         if self.lag is not None:
             x_max = np.r_[x_max, self.design.u_env]
-        self.mpc = TubeLPVMPC(self.design, c.horizon, Q, R, x_max, tube=tube)
         uam = model.uam
+        # The allocation of the rotor plant: the lag state runs on the torque it gives the rotors, and with
+        # controller.exact_allocation the first torque must be one it gives exactly: with P the
+        # pseudo-inverse of the allocation matrix, t_min <= f_z P[:, 0] + P[:, 1:] τ <= t_max per rotor.
+        self._allocator = Allocator(uam.uav.rotors) if cfg.sim.mode == "rotors" else None
+        self._exact = cfg.controller.exact_allocation and self._allocator is not None
+        rows = self._allocator.P[:, 1:] if self._exact else None
+        self.mpc = TubeLPVMPC(self.design, c.horizon, Q, R, x_max, tube=tube, input_rows=rows)
         self.tau_max = torque_limits(uam.uav.rotors, uam.m_total * uam.gravity)
         self._neg_tau_max = -self.tau_max
         N = c.horizon
@@ -380,7 +386,6 @@ class AttitudeTubeMPC:
         # θ's first 18 entries are the distinct parameters (the lag model repeats P2's 9).
         self.monitor = RateMonitor(self.design.rate_bound[:18])
         self._settle_gain = 1.0 if self.lag is None else 1.0 / (1.0 - self.lag.c)
-        self._allocator = None if self.lag is None else Allocator(uam.uav.rotors)
         self._f_z_hover = uam.m_total * uam.gravity
         self._omegas = np.zeros((N, 3))  # scheduling rates along the horizon, ω̃(i)
         n_x = self.design.A0.shape[0]
@@ -433,7 +438,17 @@ class AttitudeTubeMPC:
         sample = (
             tube_sample(self._prev_step, state.omega) if self.mpc.tube else None
         )  # no tube: nothing to contain
-        step = self.mpc(x, x_ref, self._A, self._B, offset - self.tau_max, offset + self.tau_max)
+        row_lo = row_hi = None
+        if self._exact:
+            al = self._allocator
+            # E τ = E u − E τ̄ in the input coordinates u = τ + τ̄; τ = 0 always stays allowed.
+            at_zero = al.P[:, 1:] @ offset
+            share = sig.f_z * al.P[:, 0]
+            row_lo = np.minimum(al.t_min - share + at_zero, at_zero)
+            row_hi = np.maximum(al.t_max - share + at_zero, at_zero)
+        step = self.mpc(
+            x, x_ref, self._A, self._B, offset - self.tau_max, offset + self.tau_max, row_lo, row_hi
+        )
         self._prev_step = step
         self._tau = tau = step.u - offset
         self._offset = offset
@@ -462,6 +477,14 @@ class AttitudeTubeMPC:
         if self.rigid or self._prev_step is None:
             return self._tau
         new = self.model.reaction_tau_bar(state, ddq, sig.f_z)
-        tau = self._tau - self._settle_gain * (new - self._offset)
+        shift = -self._settle_gain * (new - self._offset)
+        if self._exact:  # stay within the exact allocation: the longest part of the shift that does
+            al = self._allocator
+            slope = al.P[:, 1:] @ shift
+            room = np.where(slope > 0, al.t_max, al.t_min) - sig.f_z * al.P[:, 0] - al.P[:, 1:] @ self._tau
+            with np.errstate(divide="ignore", invalid="ignore"):
+                reach = np.where(np.abs(slope) > 1e-12, room / slope, np.inf)
+            shift = shift * float(np.clip(reach.min(), 0.0, 1.0))
+        tau = self._tau + shift
         self._tau = tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)
         return tau

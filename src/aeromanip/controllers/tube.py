@@ -491,6 +491,9 @@ class TubeLPVMPC:
     x_max : (n,) state box half-widths.  tube : False gives the nominal LPV-MPC (no tightening, no
         terminal set shrinkage by R(N): the ``lpv-mpc-notube`` ablation and the ERTF baseline).
     terminal : impose x̃(N) ∈ X_f ⊖ R(N).
+    input_rows : (r, m) rows E of further constraints ``lo <= E ũ(0|k) <= hi`` on the first input, with
+        ``lo``, ``hi`` given each step (the attitude's: the allocation's rotor thrust limits). ũ(0|k) is
+        the applied input (x̃(0|k) = x(k), e = 0), so these rows need no tightening.
 
     Notes
     -----
@@ -510,6 +513,7 @@ class TubeLPVMPC:
         *,
         tube: bool = True,
         terminal: bool = True,
+        input_rows: np.ndarray | None = None,
     ):
         self.design, self.N, self.tube, self.terminal = design, int(N), tube, terminal
         n, m = design.B0.shape
@@ -519,12 +523,15 @@ class TubeLPVMPC:
         Ff, ff = design.X_f.F, design.X_f.f
         self._Ff, self._ff = Ff, ff
         N = self.N
-        # State rows x̃(1..N-1) (box) and terminal rows; inputs are DAQP simple bounds.
+        # State rows x̃(1..N-1) (box), terminal rows and the rows on ũ(0); inputs are DAQP simple bounds.
         self._n_state_rows = (N - 1) * n
         self._n_term = Ff.shape[0] if terminal else 0
-        mrows = self._n_state_rows + self._n_term
+        E = np.zeros((0, m)) if input_rows is None else np.atleast_2d(np.asarray(input_rows, float))
+        self._n_input_rows = E.shape[0]
+        mrows = self._n_state_rows + self._n_term + self._n_input_rows
         self.kernel = TubeKernel(N, n, m, self.K, Q, design.P, R)
         self._A = np.zeros((mrows, N * m))
+        self._A[mrows - E.shape[0] :, :m] = E  # constant: the rows rewritten each step are above them
         self.qp = DenseQP(
             2 * np.kron(np.eye(N), R),  # H at Γ = 0; every step writes its own
             np.zeros(N * m),
@@ -575,6 +582,8 @@ class TubeLPVMPC:
         B_seq: np.ndarray,
         u_lo: np.ndarray,
         u_hi: np.ndarray,
+        row_lo: np.ndarray | None = None,
+        row_hi: np.ndarray | None = None,
     ) -> TubeStep:
         """One step.
 
@@ -583,6 +592,7 @@ class TubeLPVMPC:
         x : (n,) measured state.  x_ref : (n,) reference (held over the horizon, eq. 38).
         A_seq, B_seq : (N, n, n), (N, n, m) nominal model along θ̃(i|k), i = 0..N-1.
         u_lo, u_hi : (m,) actuator box of the input u in this step's coordinates.
+        row_lo, row_hi : (r,) bounds of the ``input_rows`` on ũ(0|k) (required when there are such rows).
         """
         N, n, m = self.N, self.n, self.m
         t0 = time.perf_counter()
@@ -607,15 +617,18 @@ class TubeLPVMPC:
         A = self._A
         A[:nsr] = Gam[:nsr]
         bu, bl = qp.bupper, qp.blower
+        term = slice(nsr, nsr + self._n_term)
         if self._n_term:
             Fl = self._Ff
-            np.matmul(Fl, Gam[-n:], out=A[nsr:])
+            np.matmul(Fl, Gam[-n:], out=A[term])
             ft = self._ff
             if self.tube and not clamped:  # keep 10 % of X_f: the tightened X_f may be empty
                 ft = np.maximum(tighten_box(Fl, self._ff, G[N]), self._ff_floor)
             # Tracking: the terminal set is the LQR's invariant set of the error, centred on the reference.
-            np.subtract(ft + Fl @ x_ref, Fl @ free[-n:], out=bu[nsr:])
-            bl[nsr:] = -1e30
+            np.subtract(ft + Fl @ x_ref, Fl @ free[-n:], out=bu[term])
+            bl[term] = -1e30
+        if self._n_input_rows:
+            bl[term.stop :], bu[term.stop :] = row_lo, row_hi
         self.clamped_steps += clamped
         qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
         res = qp.solve() if not empty else None
@@ -623,7 +636,7 @@ class TubeLPVMPC:
         if res is not None and not res.status.ok and self._n_term:
             # Second try without the terminal constraint (the state may start too far from the
             # reference to reach X_f in N steps): a degraded but still optimised step.
-            bu[nsr:] = 1e30
+            bu[term] = 1e30
             qp.update(bounds_changed=True)
             res = qp.solve()
             status = "no_terminal"
