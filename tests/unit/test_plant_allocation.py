@@ -111,3 +111,24 @@ def test_rotor_command_is_clipped_to_limits():
     np.testing.assert_array_equal(plant.rotor_thrusts(), HI)
     plant.step(RotorCommand(np.full(6, -5.0), np.zeros(3)), 1.0)
     assert np.all(plant.rotor_thrusts() >= LO) and np.all(plant.rotor_thrusts() < 1e-9)
+
+
+def test_exact_torques_are_the_ones_reproduced():
+    """``exact_torques(f_z)``: a torque inside its rows is allocated exactly (wrench error <= 1e-9), one
+    outside by more than 1e-6 is not (the allocator has to scale it). 2000 random torques at 0.8, 1 and
+    1.3 x the mid-range collective, with both outcomes present."""
+    rng = np.random.default_rng(5)
+    mid = ROT.count * 0.5 * (ROT.thrust_min + ROT.thrust_max)
+    inside = outside = 0
+    for f_z in (0.8 * mid, mid, 1.3 * mid):
+        E, lo, hi = ALLOC.exact_torques(f_z)
+        for tau in rng.uniform(-1.0, 1.0, (2000, 3)) * np.array([4.0, 4.0, 1.0]):
+            excess = max(np.max(E @ tau - hi), np.max(lo - E @ tau))
+            error = np.abs(ALLOC.allocate(f_z, tau)[1].wrench_error).max()
+            if excess <= 0.0:
+                inside += 1
+                assert error <= 1e-9, (f_z, tau, error)
+            elif excess > 1e-6:
+                outside += 1
+                assert error > 1e-9, (f_z, tau, excess)
+    assert inside > 100 and outside > 100, (inside, outside)

@@ -360,11 +360,10 @@ class AttitudeTubeMPC:
             x_max = np.r_[x_max, self.design.u_env]
         uam = model.uam
         # The allocation of the rotor plant: the lag state runs on the torque it gives the rotors, and with
-        # controller.exact_allocation the first torque must be one it gives exactly: with P the
-        # pseudo-inverse of the allocation matrix, t_min <= f_z P[:, 0] + P[:, 1:] τ <= t_max per rotor.
+        # controller.exact_allocation the first torque must be one it gives exactly (Allocator.exact_torques).
         self._allocator = Allocator(uam.uav.rotors) if cfg.sim.mode == "rotors" else None
         self._exact = cfg.controller.exact_allocation and self._allocator is not None
-        rows = self._allocator.P[:, 1:] if self._exact else None
+        rows = self._allocator.exact_torques(0.0)[0] if self._exact else None
         self.mpc = TubeLPVMPC(self.design, c.horizon, Q, R, x_max, tube=tube, input_rows=rows)
         self.tau_max = torque_limits(uam.uav.rotors, uam.m_total * uam.gravity)
         self._neg_tau_max = -self.tau_max
@@ -440,12 +439,11 @@ class AttitudeTubeMPC:
         )  # no tube: nothing to contain
         row_lo = row_hi = None
         if self._exact:
-            al = self._allocator
+            E, lo, hi = self._allocator.exact_torques(sig.f_z)
             # E τ = E u − E τ̄ in the input coordinates u = τ + τ̄; τ = 0 always stays allowed.
-            at_zero = al.P[:, 1:] @ offset
-            share = sig.f_z * al.P[:, 0]
-            row_lo = np.minimum(al.t_min - share + at_zero, at_zero)
-            row_hi = np.maximum(al.t_max - share + at_zero, at_zero)
+            at_zero = E @ offset
+            row_lo = np.minimum(lo, 0.0) + at_zero
+            row_hi = np.maximum(hi, 0.0) + at_zero
         step = self.mpc(
             x, x_ref, self._A, self._B, offset - self.tau_max, offset + self.tau_max, row_lo, row_hi
         )
@@ -478,10 +476,10 @@ class AttitudeTubeMPC:
             return self._tau
         new = self.model.reaction_tau_bar(state, ddq, sig.f_z)
         shift = -self._settle_gain * (new - self._offset)
-        if self._exact:  # stay within the exact allocation: the longest part of the shift that does
-            al = self._allocator
-            slope = al.P[:, 1:] @ shift
-            room = np.where(slope > 0, al.t_max, al.t_min) - sig.f_z * al.P[:, 0] - al.P[:, 1:] @ self._tau
+        if self._exact:  # the longest part of the shift that keeps the torque exactly allocatable
+            E, lo, hi = self._allocator.exact_torques(sig.f_z)
+            slope = E @ shift
+            room = np.where(slope > 0, hi, lo) - E @ self._tau
             with np.errstate(divide="ignore", invalid="ignore"):
                 reach = np.where(np.abs(slope) > 1e-12, room / slope, np.inf)
             shift = shift * float(np.clip(reach.min(), 0.0, 1.0))

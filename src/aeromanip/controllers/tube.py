@@ -628,6 +628,8 @@ class TubeLPVMPC:
             np.subtract(ft + Fl @ x_ref, Fl @ free[-n:], out=bu[term])
             bl[term] = -1e30
         if self._n_input_rows:
+            if row_lo is None or row_hi is None:
+                raise ValueError("row_lo, row_hi: this MPC has input_rows; pass their bounds every step")
             bl[term.stop :], bu[term.stop :] = row_lo, row_hi
         self.clamped_steps += clamped
         qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)

@@ -85,6 +85,19 @@ class Allocator:
             raise ValueError("allocation: every rotor must contribute positive thrust to f_z")
         self._w = np.empty(4)
 
+    def exact_torques(self, f_z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The torques this allocation reproduces exactly at collective ``f_z`` (N): ``lo <= E tau <= hi``.
+
+        The pseudo-inverse solution ``f_z P[:, 0] + P[:, 1:] tau`` is what :meth:`allocate` returns
+        whenever it fits the thrust limits, so the set is one pair of rows per rotor.
+
+        Returns
+        -------
+        E : (N, 3) rows, ``P[:, 1:]`` (read-only).  lo, hi : (N,) their bounds, N (new arrays).
+        """
+        share = f_z * self._u
+        return self.P[:, 1:], self.t_min - share, self.t_max - share
+
     def allocate(self, f_z: float, tau: np.ndarray) -> tuple[np.ndarray, AllocationReport]:
         """Rotor thrusts for a commanded wrench.
 
