@@ -23,6 +23,10 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
   wrench_mode       {scenario: containment}: lpv-mpc-nolag on the plant without rotors or motor lag
   exact_allocation  {controller.exact_allocation: {scenario: containment, IAE of φ, θ, ψ, periods whose
                     commanded yaw torque the allocation cut by > 1e-3 N·m}}: lpv-mpc, 40 s, seed 0
+  offset_errors     {scenario: {domega | ddq_qp | ddq_settled: per axis/joint p50, p99, max of the error,
+                    share of steps above the assumed bound, the bound}}: lpv-mpc, seed 0: the ω̇ the arm's T
+                    is evaluated at (controller.tube.domega_error), the q̈ of the attitude QP's τ̄ and of
+                    the settle step (ddq_error), against the period's mean from the measured ω and q̇
   terminal_region   {design: robust, rows, Chebyshev radius of X_f, box of its disturbance (the
                     input-offset error), design note, whether X_f holds over the envelope samples, box of
                     the residual disturbance that covers them, its note}: the attitude (with and
@@ -78,6 +82,7 @@ SECTIONS = (
     "rate_margin",
     "wrench_mode",
     "exact_allocation",
+    "offset_errors",
     "terminal_region",
     "envelope",
     "envelope_growth",
@@ -289,6 +294,48 @@ def rate_margin(duration: float) -> dict:
 def wrench_mode(duration: float) -> dict:
     cfg = load_config("paper", overrides={"sim": {"mode": "wrench"}})
     return {sc: _containment(run(sc, "lpv-mpc-nolag", cfg, duration=duration, seed=0)) for sc in SCENARIOS}
+
+
+def offset_errors(duration: float) -> dict:
+    """Errors of the accelerations the input offsets are evaluated at, against the period's actual mean."""
+    cfg = load_config("paper")
+    env = cfg.controller.tube
+    out = {}
+    for sc in SCENARIOS:
+        cascade = make_lpv_mpc(cfg)
+        arm, att = cascade.arm, cascade.attitude
+        logs: dict[str, list] = {"domega": [], "ddq_qp": [], "ddq_settled": []}
+
+        def logged(source, log):
+            def wrapped():
+                value = source()
+                log.append(value.copy())
+                return value
+
+            return wrapped
+
+        arm.domega_source = logged(arm.domega_source, logs["domega"])
+        att.ddq_source = logged(att.ddq_source, logs["ddq_qp"])
+        arm.current_ddq = logged(arm.current_ddq, logs["ddq_settled"])
+        rec = run(sc, cascade, cfg, duration=duration, seed=0, name="lpv-mpc")
+        dt = float(rec["t"][1] - rec["t"][0])
+        actual = {
+            "domega": np.diff(rec["meas.omega"], axis=0) / dt,
+            "ddq_qp": np.diff(rec["meas.dq"], axis=0) / dt,
+            "ddq_settled": np.diff(rec["meas.dq"], axis=0) / dt,
+        }
+        bound = {"domega": env.domega_error, "ddq_qp": env.ddq_error, "ddq_settled": env.ddq_error}
+        res = {}
+        for key, values in logs.items():
+            k = min(len(values), len(actual[key]))
+            err = np.abs(np.array(values[:k]) - actual[key][:k])
+            res[key] = {
+                "p50_p99_max": np.round(np.percentile(err, [50, 99, 100], axis=0), 2).tolist(),
+                "share_above_bound": np.round((err > bound[key]).mean(axis=0), 4).tolist(),
+                "bound": bound[key],
+            }
+        out[sc] = res
+    return out
 
 
 def exact_allocation(duration: float) -> dict:
