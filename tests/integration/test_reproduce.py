@@ -191,9 +191,10 @@ def test_tables_rank_and_show_tube_columns_only_when_present():
     m["paper-s1"]["lpv-mpc"] |= {
         "tube": {"attitude_containment": 0.995, "arm_containment": 1.0},
         "rate_bound_exceeded": 3,
+        "offset_bound_exceeded": {"attitude": 2, "arm": 1},
     }
     tt = tables.timing_table(m, ["paper-s1"], ["lpv-mpc", "ertf"])
-    assert "attitude tube containment" in tt and "| 0.995 | 1 | 3 |" in tt
+    assert "attitude tube containment" in tt and "| 0.995 | 1 | 3 | attitude 2, arm 1 |" in tt
     assert "| 0.4 / 0.9 / 2 |" in tt and "| 55 |" in tt
 
 

@@ -129,3 +129,18 @@ def test_closed_loop_tube_containment_at_least_99_percent(closed_loop):
         f"tube half-width median {np.median(half[ok], axis=0)} rad/s"
     )
     assert tube["attitude_containment"] >= 0.99 and tube["arm_containment"] >= 0.99, detail
+
+
+def test_offset_monitors_count_what_the_record_shows(closed_loop):
+    """The input-offset monitors in closed loop: the metric equals the record's count per loop, and the
+    attitude's fires (the settled q̈ misses the period's mean by more than ddq_error = 10 rad/s² after
+    joint-reference steps: 1.6-4.9 % of the steps per joint over 40 s, benchmarks/tube_diagnostics.py
+    --only offset_errors), while most periods stay within the bounds."""
+    record, metrics = closed_loop["record"], closed_loop["metrics"]
+    counts = metrics["offset_bound_exceeded"]
+    for lp in ("attitude", "arm"):
+        flags = record[f"offset.{lp}.exceeded"]
+        assert counts.get(lp, 0) == int(np.nansum(flags)), (lp, counts)
+    steps = round(DURATION / closed_loop["cascade"].attitude.dt)
+    assert 0 < counts["attitude"] < 0.2 * steps, counts
+    assert counts.get("arm", 0) < 0.05 * steps, counts

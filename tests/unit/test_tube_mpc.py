@@ -16,6 +16,7 @@ from aeromanip.controllers import arm as arm_module
 from aeromanip.controllers.arm import ArmTubeMPC, arm_design
 from aeromanip.controllers.attitude import (
     AttitudeTubeMPC,
+    OffsetMonitor,
     RateMonitor,
     _AttitudeParameters,
     attitude_design,
@@ -347,3 +348,19 @@ def test_exact_allocation_keeps_the_applied_torque_allocatable(model):
         tau = att.settle(STATE_FAR, sig, np.array([5.0, -5.0, 5.0]))
         errors[flag] = np.abs(al.allocate(f_z, tau)[1].wrench_error[1:]).max()
     assert errors[False] > 0.01 and errors[True] <= 1e-9, errors
+
+
+def test_offset_monitor_counts_exactly():
+    """Closed form: velocities 0, 1, 3, 3.5 rad/s at dt = 0.5 s give mean accelerations 2, 4, 1 rad/s²;
+    against assumed 2.5, 2.0 (re-assumed after 3.0), 0.0 with bound 1.5: errors 0.5, 2.0, 1.0, so only the
+    second period counts. A period with nothing assumed is not checked."""
+    mon = OffsetMonitor(1.5, 0.5)
+    flags = []
+    for velocity, assumed in ((0.0, [2.5]), (1.0, [3.0, 2.0]), (3.0, [0.0]), (3.5, []), (4.0, [9.0])):
+        flags.append(mon(np.array([velocity])))
+        for a in assumed:
+            mon.assume(np.array([a]))
+    assert flags == [False, False, True, False, False]
+    assert mon.exceeded == 1 and mon.steps == 3
+    mon.reset()
+    assert mon.exceeded == 0 and mon(np.array([1.0])) is False

@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from aeromanip.controllers.attitude import RateMonitor, envelope_state, tube_sample
+from aeromanip.controllers.attitude import OffsetMonitor, RateMonitor, envelope_state, tube_sample
 from aeromanip.controllers.base import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube, rate_bound
@@ -179,6 +179,8 @@ class ArmTubeMPC:
         self._A, self._B = self.mpc.kernel.A, self.mpc.kernel.B
         # φ's 3 n² entries are the distinct parameters (the symplectic map repeats them, _phi2).
         self.monitor = RateMonitor(self.design.rate_bound[: 3 * self.n * self.n])
+        # T at the assumed ω̇ (the attitude's plan); the fixed-base model assumes none.
+        self.offsets = None if fixed_base else OffsetMonitor(cfg.controller.tube.domega_error, self.dt)
         n2 = 2 * self.n
         self._x, self._x_ref = np.zeros(n2), np.zeros(n2)
         self.domega_source: Callable[[], np.ndarray] | None = None
@@ -187,6 +189,8 @@ class ArmTubeMPC:
     def reset(self) -> None:
         self.mpc.reset()
         self.monitor.reset()
+        if self.offsets is not None:
+            self.offsets.reset()
         self._prev_step = None
 
     def planned_ddq(self) -> np.ndarray:
@@ -209,6 +213,10 @@ class ArmTubeMPC:
     ) -> tuple[np.ndarray, LoopInfo]:
         t0 = time.perf_counter()
         domega = sig.domega if self.domega_source is None else self.domega_source()
+        extra = {}
+        if self.offsets is not None:
+            extra["offset_exceeded"] = self.offsets(state.omega)
+            self.offsets.assume(domega)
         lpv = self._params.lpv(state, domega, sig.f_z)
         self._A[:] = lpv.A
         self._B[:] = lpv.B
@@ -226,6 +234,12 @@ class ArmTubeMPC:
             solve_time_s=time.perf_counter() - t0,
             status=step.status,
             fallback=step.status.startswith("fallback"),
-            extra={"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": t_lpv},
+            extra={
+                "tube": step,
+                "tube_now": sample,
+                "rate_exceeded": rate_exceeded,
+                "lpv_time_s": t_lpv,
+                **extra,
+            },
         )
         return tau, info

@@ -51,6 +51,7 @@ __all__ = [
     "torque_limits",
     "attitude_entry_map",
     "RateMonitor",
+    "OffsetMonitor",
 ]
 
 
@@ -295,6 +296,40 @@ class RateMonitor:
         return out
 
 
+class OffsetMonitor:
+    """Counts periods whose actual mean acceleration was off the one the input offset assumed by more than
+    ``bound``: the error bound of W's offset term (``ddq_error``, ``domega_error``), rad/s².
+
+    :meth:`assume` records the acceleration this period's offset is evaluated at (again if it is
+    re-evaluated, as the settle step does); calling the monitor with the next period's measured velocity
+    checks the period that just ended against the velocities' difference over ``dt``.
+    """
+
+    def __init__(self, bound: float, dt: float):
+        self.bound, self.dt = bound, dt
+        self.reset()
+
+    def reset(self) -> None:
+        self._assumed: np.ndarray | None = None
+        self._velocity: np.ndarray | None = None
+        self.exceeded = 0
+        self.steps = 0
+
+    def assume(self, acceleration: np.ndarray) -> None:
+        self._assumed = np.array(acceleration, dtype=float)
+
+    def __call__(self, velocity: np.ndarray) -> bool:
+        out = False
+        if self._assumed is not None and self._velocity is not None:
+            self.steps += 1
+            actual = (velocity - self._velocity) / self.dt
+            out = bool((np.abs(actual - self._assumed) > self.bound).any())
+            self.exceeded += out
+        self._velocity = np.array(velocity, dtype=float)
+        self._assumed = None
+        return out
+
+
 @dataclass(frozen=True)
 class TubeSample:
     """The tube's cross-section for the current sample, predicted one step earlier.
@@ -384,6 +419,8 @@ class AttitudeTubeMPC:
         )
         # θ's first 18 entries are the distinct parameters (the lag model repeats P2's 9).
         self.monitor = RateMonitor(self.design.rate_bound[:18])
+        # The ERTF baseline evaluates its offset at measured accelerations and has no tube: nothing assumed.
+        self.offsets = None if rigid else OffsetMonitor(cfg.controller.tube.ddq_error, self.dt)
         self._settle_gain = 1.0 if self.lag is None else 1.0 / (1.0 - self.lag.c)
         self._f_z_hover = uam.m_total * uam.gravity
         self._omegas = np.zeros((N, 3))  # scheduling rates along the horizon, ω̃(i)
@@ -395,6 +432,8 @@ class AttitudeTubeMPC:
     def reset(self) -> None:
         self.mpc.reset()
         self.monitor.reset()
+        if self.offsets is not None:
+            self.offsets.reset()
         self._prev_step = None
         self._tau_act = np.zeros(3)  # the rotors' torque by the lag model of the allocated commands, N·m
         self._tau = np.zeros(3)  # the torque commanded last, N·m
@@ -414,7 +453,9 @@ class AttitudeTubeMPC:
             r = _RIGID
             offset = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)[1]
         else:
+            offset_exceeded = self.offsets(state.dq)
             ddq = sig.ddq if self.ddq_source is None else self.ddq_source()
+            self.offsets.assume(ddq)
             r = self.model.reaction(state, ddq, sig.domega, sig.f_z)
             offset = r.tau_bar
         N = self.mpc.N
@@ -460,6 +501,7 @@ class AttitudeTubeMPC:
                 "rate_exceeded": rate_exceeded,
                 "lpv_time_s": t_lpv,
                 "input_offset": offset,
+                **({} if self.rigid else {"offset_exceeded": offset_exceeded}),
             },
         )
         return tau, info
@@ -475,6 +517,7 @@ class AttitudeTubeMPC:
         if self.rigid or self._prev_step is None:
             return self._tau
         new = self.model.reaction_tau_bar(state, ddq, sig.f_z)
+        self.offsets.assume(ddq)
         shift = -self._settle_gain * (new - self._offset)
         if self._exact:  # the longest part of the shift that keeps the torque exactly allocatable
             E, lo, hi = self._allocator.exact_torques(sig.f_z)

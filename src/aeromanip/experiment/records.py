@@ -100,6 +100,15 @@ SIGNALS: dict[str, tuple[tuple[str, ...], str, str]] = {
         )
         for lp in ("attitude", "arm")
     },
+    **{
+        f"offset.{lp}.exceeded": (
+            (),
+            "",
+            f"1 when the acceleration the {lp} input offset assumed for the period that just ended was off "
+            "the measured mean by more than its bound (ddq_error, domega_error)",
+        )
+        for lp in ("attitude", "arm")
+    },
 }
 
 

@@ -275,6 +275,7 @@ class _CommandRows:
                 b[f"tube.{lp}.hi"],
                 b[f"tube.{lp}.inside"],
                 b[f"rate.{lp}.exceeded"],
+                b[f"offset.{lp}.exceeded"],
             )
             for lp in ("attitude", "arm")
         ]
@@ -292,7 +293,7 @@ class _CommandRows:
                 b_time[k] = li.solve_time_s
                 b_status[k] = li.status
                 b_fallback[k] = li.fallback
-        for lp, nominal, lo, hi, inside, exceeded in self.tubes:
+        for lp, nominal, lo, hi, inside, exceeded, offset_exceeded in self.tubes:
             li = getattr(info, lp)
             if li is None or not li.extra:
                 continue
@@ -301,3 +302,5 @@ class _CommandRows:
                 nominal[k], lo[k], hi[k], inside[k] = sample.nominal, sample.lo, sample.hi, sample.inside
             if "rate_exceeded" in li.extra:
                 exceeded[k] = li.extra["rate_exceeded"]
+            if "offset_exceeded" in li.extra:
+                offset_exceeded[k] = li.extra["offset_exceeded"]

@@ -185,6 +185,7 @@ class Metrics:
     duration_s: float
     tube: Mapping[str, float] | None = None
     rate_bound_exceeded: Mapping[str, int] | None = None
+    offset_bound_exceeded: Mapping[str, int] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The ``metrics.json`` document."""
@@ -210,6 +211,11 @@ class Metrics:
             "constraint_violations": asdict(self.constraints),
             **({"tube": dict(self.tube)} if self.tube else {}),
             **({"rate_bound_exceeded": dict(self.rate_bound_exceeded)} if self.rate_bound_exceeded else {}),
+            **(
+                {"offset_bound_exceeded": dict(self.offset_bound_exceeded)}
+                if self.offset_bound_exceeded
+                else {}
+            ),
         }
 
 
@@ -230,11 +236,12 @@ def tube_containment(record: Record) -> dict[str, float] | None:
     return out or None
 
 
-def rate_bound_exceedances(record: Record) -> dict[str, int] | None:
-    """Steps whose measured parameter change left the assumed rate bound, per loop (None: no data)."""
+def rate_bound_exceedances(record: Record, signal: str = "rate") -> dict[str, int] | None:
+    """Steps whose measured parameter change left the assumed rate bound, per loop (None: no data);
+    ``signal="offset"``: periods whose acceleration left the input offset's error bound."""
     out = {}
     for lp in ("attitude", "arm"):
-        name = f"rate.{lp}.exceeded"
+        name = f"{signal}.{lp}.exceeded"
         if name in record.signals:
             v = record[name]
             v = v[np.isfinite(v)]
@@ -273,4 +280,5 @@ def compute_metrics(record: Record, cfg: Config) -> Metrics:
         duration_s=float(t[-1] - t[0]) if t.size else 0.0,
         tube=tube_containment(record),
         rate_bound_exceeded=rate_bound_exceedances(record),
+        offset_bound_exceeded=rate_bound_exceedances(record, "offset"),
     )

@@ -262,8 +262,8 @@ def timing_table(
 ) -> str:
     """Solver timing (ms per loop step: median / p99 / max), real-time factor, fallbacks, infeasible solves.
 
-    Tube columns (containment rates from ``metrics["tube"]``, ``metrics["rate_bound_exceeded"]``) appear
-    only when some run reports them.
+    Tube columns (containment rates from ``metrics["tube"]``, ``metrics["rate_bound_exceeded"]``,
+    ``metrics["offset_bound_exceeded"]``) appear only when some run reports them.
     """
     links = links or {}
     runs = [(s, c, metrics[s][c]) for s in scenarios for c in controllers if c in metrics.get(s, {})]
@@ -280,7 +280,12 @@ def timing_table(
         "infeasible",
     ]
     if has_tube:
-        heads += ["attitude tube containment", "arm tube containment", "rate bound exceeded"]
+        heads += [
+            "attitude tube containment",
+            "arm tube containment",
+            "rate bound exceeded",
+            "offset bound exceeded",
+        ]
     heads.append("metrics")
     lines = _header(heads, ["---", "---"] + ["---:"] * (len(heads) - 3) + ["---"])
     for s, c, m in runs:
@@ -299,6 +304,7 @@ def timing_table(
                 _fmt_tube_value(_get(m, "tube", "attitude_containment")),
                 _fmt_tube_value(_get(m, "tube", "arm_containment")),
                 _fmt_tube_value(m.get("rate_bound_exceeded")),
+                _fmt_tube_value(m.get("offset_bound_exceeded")),
             ]
         link = links.get((s, c))
         cells.append(f"[metrics.json]({link})" if link else "–")
