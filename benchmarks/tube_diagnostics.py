@@ -104,6 +104,13 @@ def _arm_error(rec) -> list[list[float]]:
     return np.round(np.percentile(err, [50, 99], axis=0), 4).tolist()
 
 
+def _allocation_cuts(rec, allocator: Allocator) -> np.ndarray:
+    """(K, 3) how much of each period's commanded torque the allocation gave up (rotors saturated), N·m."""
+    return np.array(
+        [allocator.allocate(f, tau)[1].wrench_error[1:] for f, tau in zip(rec["cmd.f_z"], rec["cmd.tau"])]
+    )
+
+
 def _joint_steps(rec) -> np.ndarray:
     """Times of the joint-reference steps, s."""
     return rec["t"][1:][np.any(np.abs(np.diff(rec["ref.q"], axis=0)) > 1e-9, axis=1)]
@@ -158,10 +165,8 @@ def containment(duration: float) -> dict:
         nom, lo, hi = rec["tube.attitude.nominal"], rec["tube.attitude.lo"], rec["tube.attitude.hi"]
         outside = (np.abs(rec["meas.omega"] - nom) > 0.5 * (hi - lo)) & ok[:, None]
         ddq = np.abs(np.gradient(rec["meas.dq"], rec["t"], axis=0)).max(axis=1)
-        # Periods whose commanded torque the allocation cut (rotors saturated), per axis, by > 1e-3 N·m.
-        cut = np.array(
-            [allocator.allocate(f, tau)[1].wrench_error[1:] for f, tau in zip(rec["cmd.f_z"], rec["cmd.tau"])]
-        )
+        # Periods whose commanded torque the allocation cut, per axis, by > 1e-3 N·m.
+        cut = _allocation_cuts(rec, allocator)
         after_cut = np.vstack([np.zeros((1, 3), bool), np.abs(cut[:-1]) > 1e-3])
         out[sc] = {
             "containment": _containment(rec),
@@ -319,11 +324,8 @@ def offset_errors(duration: float) -> dict:
         arm.current_ddq = logged(arm.current_ddq, logs["ddq_settled"])
         rec = run(sc, cascade, cfg, duration=duration, seed=0, name="lpv-mpc")
         dt = float(rec["t"][1] - rec["t"][0])
-        actual = {
-            "domega": np.diff(rec["meas.omega"], axis=0) / dt,
-            "ddq_qp": np.diff(rec["meas.dq"], axis=0) / dt,
-            "ddq_settled": np.diff(rec["meas.dq"], axis=0) / dt,
-        }
+        ddq = np.diff(rec["meas.dq"], axis=0) / dt
+        actual = {"domega": np.diff(rec["meas.omega"], axis=0) / dt, "ddq_qp": ddq, "ddq_settled": ddq}
         bound = {"domega": env.domega_error, "ddq_qp": env.ddq_error, "ddq_settled": env.ddq_error}
         res = {}
         for key, values in logs.items():
@@ -347,10 +349,7 @@ def exact_allocation(duration: float) -> dict:
         for sc in SCENARIOS:
             rec = run(sc, "lpv-mpc", cfg, duration=duration, seed=0)
             iae = compute_metrics(rec, cfg).iae
-            cut = [
-                allocator.allocate(f, tau)[1].wrench_error[3]
-                for f, tau in zip(rec["cmd.f_z"], rec["cmd.tau"])
-            ]
+            cut = _allocation_cuts(rec, allocator)[:, 2]
             runs[sc] = {
                 "containment": _containment(rec),
                 "iae_phi_theta_psi": [round(iae[k], 4) for k in ("phi", "theta", "psi")],
@@ -396,12 +395,9 @@ def _terminal_designs(cfg, model) -> dict:
         return att.theta(envelope_state(rng, n, env, corner), zero_n, zero3, f_hover)
 
     def arm_theta(rng, corner=False):
-        s = envelope_state(rng, n, env, corner)
-        if corner:
-            dw, f_z = env.domega * rng.choice((-1.0, 1.0), 3), f_hover * rng.choice(env.f_z)
-        else:
-            dw, f_z = rng.uniform(-env.domega, env.domega, 3), f_hover * rng.uniform(*env.f_z)
-        return arm_module._phi2(arm_params.lpv(s, dw, float(f_z)).phi)
+        return arm_module._phi2(
+            arm_params.lpv(*arm_module.envelope_signals(rng, n, env, f_hover, corner)).phi
+        )
 
     tau_max = torque_limits(model.uam.uav.rotors, f_hover)
     return {
@@ -427,12 +423,6 @@ def _invariance(X_f: HPolytope, W, AKs: np.ndarray) -> list:
     return [int((margin > 1e-9).sum()), round(float(margin.max()), 4)]
 
 
-def _constraints(d, u_max: np.ndarray, input_fraction: float) -> tuple[HPolytope, HPolytope]:
-    """X and U_K of :func:`~aeromanip.controllers.tube.design_tube`'s terminal set."""
-    u_f = input_fraction * u_max
-    return HPolytope.box(-d.x_env, d.x_env), HPolytope(np.vstack([d.K, -d.K]), np.r_[u_f, u_f])
-
-
 def envelope(duration: float) -> dict:
     cfg = load_config("paper")
     out = {}
@@ -442,7 +432,7 @@ def envelope(duration: float) -> dict:
         W = d.W_terminal if d.terminal_robust else None
         res = {"X_f": _invariance(d.X_f, W, AKs)}
         if d.terminal_envelope:  # X_f shrank: the set of the 9 loops alone, for comparison
-            X, U_K = _constraints(d, u_max, cfg.controller.tube.input_fraction)
+            X, U_K = tube_module.terminal_constraints(d.x_env, d.K, u_max, cfg.controller.tube.input_fraction)
             hull_set, _, _ = tube_module._terminal_set(d.vertices, d.W_terminal, X, U_K)
             res["hull of the 9 loops"] = _invariance(hull_set, W, AKs)
         out[name] = res
@@ -456,7 +446,7 @@ def envelope_growth(duration: float) -> dict:
     AKs = _closed_loops(d, [theta(rng, k >= 400 and k % 2 == 1) for k in range(4400)])
     rng = np.random.default_rng(1)
     fresh = _closed_loops(d, [theta(rng) for _ in range(1000)])
-    X, U_K = _constraints(d, u_max, cfg.controller.tube.input_fraction)
+    X, U_K = tube_module.terminal_constraints(d.x_env, d.K, u_max, cfg.controller.tube.input_fraction)
     b = np.array([max(d.X_f.support(e), d.X_f.support(-e)) for e in np.eye(d.X_f.dim)])
     family, out, t_fit = d.vertices, {}, 0.0
     for loops in (12, 16, 24):

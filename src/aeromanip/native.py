@@ -24,6 +24,7 @@ import tempfile
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -139,14 +140,18 @@ def library_for(source: str, stem: str) -> ctypes.CDLL:
     return ctypes.CDLL(str(lib))
 
 
-def load_or_warn(load: Callable[[], ctypes.CDLL], what: str) -> ctypes.CDLL | None:
-    """``load()``, or None with a RuntimeWarning when compiling or loading the library fails.
+_T = TypeVar("_T")
+
+
+def load_or_warn(load: Callable[[], _T], what: str, fallback: str = "NumPy") -> _T | None:
+    """``load()``, or None with a RuntimeWarning (``"...; {what} falls back to {fallback}"``) when
+    compiling or loading the library fails.
 
     A compiler that passes :func:`compiler_works`' probe can still fail on a kernel's source (an old or
-    exotic ``$CC``); the caller then takes its NumPy path, as the model's generated functions do.
+    exotic ``$CC``); the caller then takes its NumPy (or plain Python) path.
     """
     try:
         return load()
     except (RuntimeError, OSError) as exc:
-        warnings.warn(f"{exc}; {what} falls back to NumPy", RuntimeWarning, stacklevel=3)
+        warnings.warn(f"{exc}; {what} falls back to {fallback}", RuntimeWarning, stacklevel=3)
         return None

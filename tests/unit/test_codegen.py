@@ -62,3 +62,27 @@ def test_missing_compiler_falls_back_to_python_or_names_the_fix(monkeypatch):
     monkeypatch.setenv("AEROMANIP_CODEGEN", "c")
     with pytest.raises(ConfigError, match="install gcc"):
         codegen.default_backend()
+
+
+def test_function_that_does_not_compile_falls_back_to_python(tmp_path, monkeypatch):
+    """A compiler that passes the probe but fails on one generated file: a RuntimeWarning naming the
+    function, and the plain-Python function in its place, equal to the closed form x·y + sin(x) (1e-15)."""
+    import sympy as sp
+
+    from aeromanip import native
+
+    if not native.compiler_works():
+        pytest.skip("no working C compiler: the C backend is never tried")
+
+    def broken(c_path, lib_path):
+        raise RuntimeError(f"compiling {c_path} failed")
+
+    monkeypatch.setenv("AEROMANIP_CACHE", str(tmp_path))
+    monkeypatch.setattr(codegen, "compile_c", broken)
+    x, y = sp.symbols("x y")
+    spec = codegen.FunctionSpec(args=[[x, y]], outputs=[x * y + sp.sin(x)], doc="f(x, y)")
+    fns = codegen.GeneratedFunctions("broken_cc_test", ["f"], lambda name: spec, backend="c")
+    with pytest.warns(RuntimeWarning, match="f falls back to plain Python"):
+        f = fns["f"]
+    value = f(np.array([0.7, 2.0]))
+    assert abs(float(np.asarray(value).ravel()[0]) - (0.7 * 2.0 + np.sin(0.7))) <= 1e-15

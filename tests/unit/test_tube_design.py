@@ -105,17 +105,12 @@ def designs(cfg, model):
         return np.array([att_params.theta(s, zero_n, zero3, f_hover) for s in states])
 
     def arm_check_thetas() -> np.ndarray:
-        """φ at ``_arm_design``'s check samples, drawn as its ``sample`` draws them."""
+        """φ at ``_arm_design``'s check samples, drawn as it draws them (``envelope_signals``)."""
         rng = np.random.default_rng(ARM_CHECK_SEED)
-        out = []
-        for k in range(env.check_samples):
-            s = attitude_module.envelope_state(rng, n, env, k % 2 == 1)
-            if k % 2 == 1:
-                domega, f_z = env.domega * rng.choice((-1.0, 1.0), 3), float(rng.choice((lo_f, hi_f)))
-            else:
-                domega, f_z = rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
-            out.append(arm_module._phi2(arm_params.lpv(s, domega, f_z).phi))
-        return np.array(out)
+        signals = [
+            arm_module.envelope_signals(rng, n, env, f_hover, k % 2 == 1) for k in range(env.check_samples)
+        ]
+        return np.array([arm_module._phi2(arm_params.lpv(*sig).phi) for sig in signals])
 
     ca, cr = cfg.controller.attitude, cfg.controller.arm
     lag = attitude_lag(cfg)

@@ -28,11 +28,11 @@ from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube, rate
 from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv import arm_base_matrix
 from aeromanip.modelling.lpv_kernel import ArmLPVKernel
-from aeromanip.params import Config
+from aeromanip.params import Config, TubeDesignParams
 from aeromanip.sets import EntryMap, ZonotopeHull
 from aeromanip.types import State
 
-__all__ = ["ArmTubeMPC", "arm_design", "arm_entry_map"]
+__all__ = ["ArmTubeMPC", "arm_design", "arm_entry_map", "envelope_signals"]
 
 
 def arm_entry_map(n: int, dt: float) -> EntryMap:
@@ -66,6 +66,19 @@ class _ArmParameters:
         return self._lpv(self.model.arm_terms(s, domega, f_z))
 
 
+def envelope_signals(
+    rng: np.random.Generator, n: int, env: TubeDesignParams, f_total: float, corner: bool = False
+) -> tuple[State, np.ndarray, float]:
+    """The arm's scheduling signals drawn from the design envelope: a state (:func:`envelope_state`), ω̇
+    (rad/s², (3,)) and f_z (N, ``env.f_z`` times ``f_total`` = m_total g), uniformly; ``corner``: each at
+    ± its bound (f_z at either end)."""
+    s = envelope_state(rng, n, env, corner)
+    lo_f, hi_f = env.f_z[0] * f_total, env.f_z[1] * f_total
+    if corner:
+        return s, env.domega * rng.choice((-1.0, 1.0), 3), float(rng.choice((lo_f, hi_f)))
+    return s, rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
+
+
 def arm_design(cfg: Config, model: UAMModel, *, fixed_base: bool = False) -> TubeDesign:
     """Offline design of the arm tube LPV-MPC (cached on disk)."""
     key = design_key("arm", cfg, model, fixed_base=fixed_base)
@@ -79,20 +92,15 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
     params = _ArmParameters(model, dt, fixed_base)
     rng = np.random.default_rng(20240601)
     mg = uam.m_total * uam.gravity
-    lo_f, hi_f = env.f_z[0] * mg, env.f_z[1] * mg
-
-    def sample(rng: np.random.Generator, corner: bool = False) -> tuple[State, np.ndarray, float]:
-        s = envelope_state(rng, n, env, corner)
-        if corner:
-            return s, env.domega * rng.choice((-1.0, 1.0), 3), float(rng.choice((lo_f, hi_f)))
-        return s, rng.uniform(-env.domega, env.domega, 3), float(rng.uniform(lo_f, hi_f))
-
-    pts = [sample(rng) for _ in range(env.samples)]
+    pts = [envelope_signals(rng, n, env, mg) for _ in range(env.samples)]
     thetas = np.array([_phi2(params.lpv(*p).phi) for p in pts])
     # K Schur and (49) at further samples, every other one at an envelope corner (see _attitude_design).
     rng_check = np.random.default_rng(20240602)
     thetas_check = np.array(
-        [_phi2(params.lpv(*sample(rng_check, k % 2 == 1)).phi) for k in range(env.check_samples)]
+        [
+            _phi2(params.lpv(*envelope_signals(rng_check, n, env, mg, k % 2 == 1)).phi)
+            for k in range(env.check_samples)
+        ]
     )
     nominal = _phi2(params.lpv(State.hover(n), np.zeros(3), mg).phi)
     # Rate bounds through sampled Jacobians (central differences) of φ(ρ), ρ = (q, q̇, ω, ω̇, f_z).

@@ -45,6 +45,7 @@ from aeromanip.sets import (
 
 __all__ = [
     "TubeDesign",
+    "terminal_constraints",
     "TubeStep",
     "TubeLPVMPC",
     "design_tube",
@@ -290,6 +291,15 @@ def _minimal_rpi_share(AK: np.ndarray, W: ZonotopeHull, O: HPolytope, steps: int
     return float(np.max(total / O.f))
 
 
+def terminal_constraints(
+    x_env: np.ndarray, K: np.ndarray, u_max: np.ndarray, input_fraction: float
+) -> tuple[HPolytope, HPolytope]:
+    """X and U_K of the terminal set: the state envelope box |x| <= x_env, and |K x| <= input_fraction ·
+    u_max (the rest of the actuator box is left for the per-step input offsets)."""
+    u_f = input_fraction * np.asarray(u_max, float)
+    return HPolytope.box(-x_env, x_env), HPolytope(np.vstack([K, -K]), np.concatenate([u_f, u_f]))
+
+
 def design_tube(
     emap: EntryMap,
     A0: np.ndarray,
@@ -395,9 +405,7 @@ def design_tube(
     picks = np.unique(np.concatenate([theta_samples.argmin(axis=0), theta_samples.argmax(axis=0)]))
     picks = picks[np.argsort(-radii[picks])][:max_vertices]
     family = np.concatenate([AK_nom[None], AKs[picks]])
-    u_f = input_fraction * u_max
-    X = HPolytope.box(-x_env, x_env)
-    U_K = HPolytope(np.vstack([K, -K]), np.concatenate([u_f, u_f]))
+    X, U_K = terminal_constraints(x_env, K, u_max, input_fraction)
     X_f, robust, note = _terminal_set(family, offset, X, U_K)
     if not robust:
         share = _minimal_rpi_share(AK_nom, offset, X.intersect(U_K))

@@ -236,9 +236,10 @@ def tube_containment(record: Record) -> dict[str, float] | None:
     return out or None
 
 
-def rate_bound_exceedances(record: Record, signal: str = "rate") -> dict[str, int] | None:
-    """Steps whose measured parameter change left the assumed rate bound, per loop (None: no data);
-    ``signal="offset"``: periods whose acceleration left the input offset's error bound."""
+def bound_exceedances(record: Record, signal: str) -> dict[str, int] | None:
+    """Steps at which a loop's assumed bound was exceeded, per loop, from ``{signal}.{loop}.exceeded``
+    (None: no data). ``"rate"``: the measured parameter change left Δθ̄; ``"offset"``: the period's
+    acceleration left the input offset's error bound."""
     out = {}
     for lp in ("attitude", "arm"):
         name = f"{signal}.{lp}.exceeded"
@@ -279,6 +280,6 @@ def compute_metrics(record: Record, cfg: Config) -> Metrics:
         constraints=constraint_violations(record, cfg),
         duration_s=float(t[-1] - t[0]) if t.size else 0.0,
         tube=tube_containment(record),
-        rate_bound_exceeded=rate_bound_exceedances(record),
-        offset_bound_exceeded=rate_bound_exceedances(record, "offset"),
+        rate_bound_exceeded=bound_exceedances(record, "rate"),
+        offset_bound_exceeded=bound_exceedances(record, "offset"),
     )

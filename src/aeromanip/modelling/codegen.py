@@ -44,7 +44,7 @@ from types import ModuleType
 import numpy as np
 import sympy as sp
 
-from aeromanip.native import cache_dir, compile_c, compiler_works, write_atomic
+from aeromanip.native import cache_dir, compile_c, compiler_works, load_or_warn, write_atomic
 from aeromanip.params import ConfigError
 
 __all__ = [
@@ -303,13 +303,9 @@ class GeneratedFunctions(Mapping[str, Callable]):
         if fn is None:
             if name not in self._names:
                 raise KeyError(name)
-            if self.backend == "c":
-                try:
-                    fn = self._load_c(name)
-                except RuntimeError as exc:  # the compiler ran but failed on this file: keep going in Python
-                    warnings.warn(f"{exc}; {name} falls back to plain Python", RuntimeWarning, stacklevel=2)
-                    fn = self._load_python_for_arrays(name)
-            else:
+            if self.backend == "c":  # a compiler that fails on this file: keep going in Python
+                fn = load_or_warn(lambda: self._load_c(name), name, "plain Python")
+            if fn is None:
                 fn = self._load_python_for_arrays(name)
             self._loaded[name] = fn
         return fn
