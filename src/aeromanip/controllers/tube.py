@@ -537,6 +537,7 @@ class TubeLPVMPC:
         E = np.zeros((0, m)) if input_rows is None else np.atleast_2d(np.asarray(input_rows, float))
         self._n_input_rows = E.shape[0]
         mrows = self._n_state_rows + self._n_term + self._n_input_rows
+        self._term = slice(self._n_state_rows, self._n_state_rows + self._n_term)  # the terminal rows
         self.kernel = TubeKernel(N, n, m, self.K, Q, design.P, R)
         self._A = np.zeros((mrows, N * m))
         self._A[mrows - E.shape[0] :, :m] = E  # constant: the rows rewritten each step are above them
@@ -625,7 +626,7 @@ class TubeLPVMPC:
         A = self._A
         A[:nsr] = Gam[:nsr]
         bu, bl = qp.bupper, qp.blower
-        term = slice(nsr, nsr + self._n_term)
+        term = self._term
         if self._n_term:
             Fl = self._Ff
             np.matmul(Fl, Gam[-n:], out=A[term])
