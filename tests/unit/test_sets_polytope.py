@@ -88,10 +88,12 @@ def test_remove_redundant_keeps_the_set():
     assert B.intersect(B).intersect(HPolytope(np.ones((1, 3)), [5.0])).remove_redundant().n_rows == 6
 
 
-def test_redundant_mask_equals_one_lp_per_row(monkeypatch):
-    # Rows that a point found by an earlier LP violates are decided without an LP; every verdict must
-    # still be the one an LP per row gives (scipy's HiGHS on max F_r x over P, called here directly;
-    # tolerance 1e-9 as in redundant_mask). Rows cut, tangent to and clear of P, in 3 and 6 dimensions.
+@pytest.mark.parametrize("method", ["auto", "lp"])
+def test_redundant_mask_equals_one_lp_per_row(monkeypatch, method):
+    # Every verdict must be the one an LP per row gives (scipy's HiGHS on max F_r x over P, called here
+    # directly; tolerance 1e-9 as in redundant_mask). Rows cut, tangent to and clear of P, in 3 and 6
+    # dimensions. "auto": the maximum over Qhull's vertices decides, after one LP (the Chebyshev centre);
+    # "lp": rows that a point found by an earlier LP violates are decided without an LP of their own.
     from scipy.optimize import linprog
 
     import aeromanip.sets.polytope as polytope
@@ -111,11 +113,55 @@ def test_redundant_mask_equals_one_lp_per_row(monkeypatch):
             return _lp(*args)
 
         monkeypatch.setattr(polytope, "_lp_max", counted)
-        np.testing.assert_array_equal(P.redundant_mask(F, f), expected)
+        np.testing.assert_array_equal(P.redundant_mask(F, f, method=method), expected)
         monkeypatch.undo()
-        # The saving is real: 185 (3-D) and 227 (6-D) LPs for the 300 rows here; in the arm's design the
-        # candidate rows of maximal_rpi take 1586 LPs instead of 5022.
-        assert 0 < len(calls) < 0.8 * len(F), (n, len(calls))
+        if method == "auto":
+            assert len(calls) == 1, (n, len(calls))
+        else:
+            # The saving is real: 185 (3-D) and 227 (6-D) LPs for the 300 rows here.
+            assert 0 < len(calls) < 0.8 * len(F), (n, len(calls))
+
+
+def test_remove_redundant_by_vertices_equals_lp():
+    # The facets Qhull reports are exactly the rows one LP per row keeps (same rows, same order), on
+    # random polytopes with 40 n random rows plus a box in 2, 4 and 6 dimensions; and the vertex view
+    # handed to the result is its own: every vertex on >= n of its rows (1e-9).
+    rng = np.random.default_rng(14)
+    for n in (2, 4, 6):
+        P = _random_polytope(rng, n, 40 * n)
+        by_lp, by_vertices = P.remove_redundant(method="lp"), P.remove_redundant()
+        np.testing.assert_array_equal(by_vertices.F, by_lp.F)
+        np.testing.assert_array_equal(by_vertices.f, by_lp.f)
+        assert by_lp.n_rows < 0.8 * P.n_rows, (n, by_lp.n_rows, P.n_rows)  # many redundant rows
+        view = by_vertices._vertex_view()
+        tight = np.abs(view.points @ by_vertices.F.T - by_vertices.f) <= 1e-9
+        assert tight.sum(axis=1).min() >= n
+
+
+def test_thin_or_one_dimensional_sets_fall_back_to_lps():
+    # A segment in 2-D (Chebyshev radius 0) and any 1-D set have no Qhull view; the LPs decide
+    # (closed form: the segment x ∈ [-1, 1], y = 0 implies x <= 1 but not x <= 0.5).
+    segment = HPolytope(
+        np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]), np.array([1, 1, 0, 0.0])
+    )
+    assert segment._vertex_view() is None
+    np.testing.assert_array_equal(
+        segment.redundant_mask(np.array([[1.0, 0.0]] * 2), [1.0, 0.5]), [True, False]
+    )
+    line = HPolytope.box([-1.0], [2.0])
+    assert line._vertex_view() is None
+    assert line.intersect(HPolytope(np.array([[1.0]]), [3.0])).remove_redundant().n_rows == 2
+
+
+def test_pickle_drops_the_vertex_cache():
+    import pickle
+
+    P = _random_polytope(np.random.default_rng(15), 3, 20).remove_redundant()
+    assert P._vertex_view() is not None
+    Q = pickle.loads(pickle.dumps(P))
+    assert "_qhull" not in Q.__dict__
+    np.testing.assert_array_equal(Q.F, P.F)
+    assert Q._vertex_view().points.shape == P._vertex_view().points.shape
 
 
 def test_affine_preimage_and_intersection():

@@ -27,6 +27,7 @@ _SOURCES = (
     "aeromanip.controllers.attitude",
     "aeromanip.controllers.arm",
     "aeromanip.sets.invariant",
+    "aeromanip.sets.polytope",
     "aeromanip.sets.disturbance",
     "aeromanip.sets.zonotope",
     "aeromanip.modelling.lpv",

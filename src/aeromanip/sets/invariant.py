@@ -2,7 +2,8 @@
 
 ``maximal_rpi`` runs the Kolmanovsky–Gilbert iteration for ``x+ = A_K x + w``, ``w ∈ W``, with ``A_K`` one
 matrix or any matrix in the convex hull of a finite list (the LPV closed loop at the parameter-box
-vertices). It is offline work (tens of LPs per iteration), so its result is cached by :func:`cached`.
+vertices). It is offline work (a Qhull vertex enumeration and a few LPs per iteration, or one LP per
+candidate row where Qhull cannot be used), so its result is cached by :func:`cached`.
 """
 
 from __future__ import annotations

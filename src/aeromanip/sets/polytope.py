@@ -1,8 +1,12 @@
 """H-polytopes P = {x : F x <= f} with the few operations the tube MPC needs (DESIGN.md §4).
 
 Everything here is either closed form (intersection, affine preimage, Pontryagin difference against a
-set with a known support function) or a handful of HiGHS LPs (emptiness, redundancy, support). No vertex
-enumeration is used except by :meth:`HPolytope.vertices`, which exists for 2-D/3-D tests.
+set with a known support function), HiGHS LPs (emptiness, support) or, for redundancy, Qhull's vertices:
+a row is redundant iff its maximum over the vertices (where the LP would find its optimum) is below its
+offset, and the rows Qhull reports as facets are the non-redundant ones. In the terminal-set iteration
+that is 15-25 times faster than one LP per row and gives the same sets; where Qhull cannot be used (one
+dimension, a set too thin for a safe interior point, a Qhull failure) the LPs decide.
+:meth:`HPolytope.vertices` (brute force) exists for 2-D/3-D tests.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linprog
+from scipy.spatial import HalfspaceIntersection, QhullError
 
 from aeromanip.sets.zonotope import Zonotope
 
@@ -22,6 +27,15 @@ __all__ = ["HPolytope", "SetError", "EmptySetError", "NotConvergedError"]
 #: without an LP of its own, that the row cuts P: 1e3 x the redundancy tolerance, 10 x HiGHS's primal
 #: feasibility tolerance (1e-7), so the verdict is the row's own LP's.
 WITNESS_MARGIN = 1e-6
+
+
+#: Smallest Chebyshev radius (a distance) at which Qhull's vertices decide redundancy: Qhull needs a point
+#: strictly inside P, and a thinner set is left to the LPs.
+QHULL_MIN_RADIUS = 1e-7
+
+#: Vertices times rows evaluated at once when the vertices decide redundancy (bounds the memory to
+#: 8 bytes times this).
+_BLOCK = 4_000_000
 
 
 class SetError(RuntimeError):
@@ -42,6 +56,41 @@ def _lp_max(c: np.ndarray, F: np.ndarray, f: np.ndarray) -> tuple[int, float, np
     if res.status == 0:
         return 0, float(-res.fun), res.x
     return int(res.status), np.inf if res.status == 3 else np.nan, None
+
+
+@dataclass(frozen=True)
+class _Vertices:
+    """Qhull's view of a bounded, full-dimensional polytope: ``points`` (v, n) its vertices, ``facets``
+    the indices of its rows that are facets (the non-redundant ones)."""
+
+    points: np.ndarray
+    facets: np.ndarray
+
+
+def _qhull_vertices(
+    F: np.ndarray, f: np.ndarray, centre: np.ndarray | None, radius: float
+) -> _Vertices | None:
+    """The vertices of ``{x : F x <= f}`` around ``centre`` (its Chebyshev centre, radius ``radius``), or
+    None where Qhull cannot be trusted: dimension 1, unbounded or thin sets, a Qhull error, or vertices
+    that violate a row by more than 1e-7 (a precision failure)."""
+    if F.shape[1] < 2 or centre is None or not radius >= QHULL_MIN_RADIUS:
+        return None
+    try:
+        hs = HalfspaceIntersection(np.hstack([F, -f[:, None]]), centre)
+    except (QhullError, ValueError):
+        return None
+    points = hs.intersections
+    if not np.all(np.isfinite(points)) or np.any(points @ F.T > f + 1e-7):
+        return None
+    return _Vertices(points, np.unique(np.concatenate([np.asarray(d) for d in hs.dual_facets])))
+
+
+def _max_over(points: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``max_v F_r · points_v`` for every row r of ``F`` (k,), in blocks of about ``_BLOCK`` products."""
+    rows = max(1, _BLOCK // max(1, points.shape[0]))
+    return np.concatenate(
+        [(points @ F[i : i + rows].T).max(axis=0) for i in range(0, F.shape[0], rows)] or [np.empty(0)]
+    )
 
 
 @dataclass(frozen=True)
@@ -94,6 +143,17 @@ class HPolytope:
     def n_rows(self) -> int:
         """Number of inequalities ``r``."""
         return int(self.F.shape[0])
+
+    def _vertex_view(self) -> _Vertices | None:
+        """Qhull's vertices of P (:func:`_qhull_vertices`), computed once per polytope (None: use LPs)."""
+        if "_qhull" not in self.__dict__:  # frozen: the cache goes straight into the instance dict
+            centre, radius = self.chebyshev_ball()
+            self.__dict__["_qhull"] = _qhull_vertices(self.F, self.f, centre, radius)
+        return self.__dict__["_qhull"]
+
+    def __getstate__(self) -> dict:
+        """Pickle F and f only (the vertex cache is recomputed on demand)."""
+        return {"F": self.F, "f": self.f}
 
     # ------------------------------------------------------------------ closed-form operations
     def contains(self, x: np.ndarray, tol: float = 1e-9) -> bool | np.ndarray:
@@ -193,8 +253,11 @@ class HPolytope:
             return True
         return bool(radius < -tol)
 
-    def redundant_mask(self, F_new: np.ndarray, f_new: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-        """Which rows ``F_new x <= f_new`` are implied by ``P`` (at most one LP each); ``P`` must be nonempty.
+    def redundant_mask(
+        self, F_new: np.ndarray, f_new: np.ndarray, tol: float = 1e-9, method: str = "auto"
+    ) -> np.ndarray:
+        """Which rows ``F_new x <= f_new`` are implied by ``P``; ``P`` must be nonempty and, for the
+        vertices to decide, bounded.
 
         Parameters
         ----------
@@ -203,6 +266,9 @@ class HPolytope:
         tol : float
             A row is redundant if ``max_{x∈P} F_new_r x <= f_new_r + tol`` (rows of unit norm make this a
             distance).
+        method : {"auto", "lp"}
+            "auto": the maximum over Qhull's vertices of P where they are available, else LPs; "lp": at
+            most one HiGHS LP per row (the reference the vertices are tested against).
 
         Returns
         -------
@@ -210,6 +276,9 @@ class HPolytope:
         """
         F_new = np.atleast_2d(np.asarray(F_new, dtype=float))
         f_new = np.asarray(f_new, dtype=float).reshape(-1)
+        view = self._vertex_view() if method == "auto" else None
+        if view is not None:
+            return _max_over(view.points, F_new) <= f_new + tol
         out = np.zeros(F_new.shape[0], dtype=bool)
         undecided = np.ones(F_new.shape[0], dtype=bool)
         for k in range(F_new.shape[0]):
@@ -230,11 +299,12 @@ class HPolytope:
             undecided &= F_new @ x <= f_new + WITNESS_MARGIN
         return out
 
-    def remove_redundant(self, tol: float = 1e-9) -> HPolytope:
+    def remove_redundant(self, tol: float = 1e-9, method: str = "auto") -> HPolytope:
         """Equivalent polytope without redundant rows (rows normalised to unit norm).
 
-        Exact duplicates are merged first (keeping the smallest offset); then each row is tested by one
-        HiGHS LP against the rows still kept, so removals never interact wrongly.
+        Exact duplicates are merged first (keeping the smallest offset); then the facets Qhull reports
+        are kept (``method`` "auto", where Qhull can be used: see :meth:`redundant_mask`), or each row is
+        tested by one HiGHS LP against the rows still kept, so removals never interact wrongly ("lp").
 
         Raises
         ------
@@ -252,14 +322,19 @@ class HPolytope:
         np.minimum.at(f_min, inv, P.f)
         first = np.unique(inv, return_index=True)[1]
         F, f = P.F[first], f_min[inv[first]]
-        if HPolytope(F, f).is_empty(tol):
-            _, r = HPolytope(F, f).chebyshev_ball()
-            raise EmptySetError(f"remove_redundant: the polytope is empty (Chebyshev radius {r:.3g})")
+        centre, radius = HPolytope(F, f).chebyshev_ball()
+        if radius < -tol:
+            raise EmptySetError(f"remove_redundant: the polytope is empty (Chebyshev radius {radius:.3g})")
+        view = _qhull_vertices(F, f, centre, radius) if method == "auto" else None
+        if view is not None:
+            out = HPolytope(F[view.facets], f[view.facets])
+            out.__dict__["_qhull"] = _Vertices(view.points, np.arange(view.facets.size))
+            return out
         keep = np.ones(F.shape[0], dtype=bool)
         for k in range(F.shape[0]):
             keep[k] = False
             rest = HPolytope(F[keep], f[keep])
-            if not rest.redundant_mask(F[k], f[k : k + 1], tol)[0]:
+            if not rest.redundant_mask(F[k], f[k : k + 1], tol, method="lp")[0]:
                 keep[k] = True
         return HPolytope(F[keep], f[keep])
 
