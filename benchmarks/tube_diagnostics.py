@@ -32,14 +32,9 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
                     the residual disturbance that covers them, its note}: the attitude (with and
                     without the rotor lag) and arm terminal sets
   envelope          {design: {set: [violations, worst margin]}}: X_f, and the set invariant on the hull of
-                    its 9 vertex loops alone, at 1000 fresh uniform envelope samples (seed 1): samples at
-                    which A_K(θ) X_f ⊕ W leaves X_f, and the largest max_r (F_r A_K(θ) v + h_W(F_r) − f_r)
-                    over the vertices v of X_f
-  envelope_growth   {loops: ...}: the lag attitude design's family grown by the sample farthest from its
-                    hull, one at a time (4400 envelope samples of their own seed, every other one of the
-                    last 4000 at a corner), to 12, 16 and 24 loops: rows of the hull set and of the
-                    envelope set (None: empty), seconds for the fits, the hull set and the envelope set,
-                    and the envelope set at the fresh samples of ``envelope``
+                    its family's loops alone (9, or as many as the design grew it to), at 1000 fresh
+                    uniform envelope samples (seed 1): samples at which A_K(θ) X_f ⊕ W leaves X_f, and
+                    the largest max_r (F_r A_K(θ) v + h_W(F_r) − f_r) over the vertices v of X_f
 
 Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...]
 """
@@ -48,7 +43,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 from scipy.spatial import HalfspaceIntersection
@@ -70,7 +64,7 @@ from aeromanip.metrics import compute_metrics
 from aeromanip.metrics.tracking import tube_containment
 from aeromanip.modelling import UAMModel
 from aeromanip.plant.allocation import Allocator
-from aeromanip.sets import HPolytope, SetError, maximal_rpi
+from aeromanip.sets import HPolytope
 
 SECTIONS = (
     "integrator",
@@ -85,7 +79,6 @@ SECTIONS = (
     "offset_errors",
     "terminal_region",
     "envelope",
-    "envelope_growth",
 )
 STATES = ("x", "y", "z", "phi", "theta", "psi", "q1", "q2", "q3")
 SCENARIOS = ("paper-s1", "paper-s2")
@@ -431,49 +424,11 @@ def envelope(duration: float) -> dict:
         AKs = _closed_loops(d, [theta(rng) for _ in range(1000)])
         W = d.W_terminal if d.terminal_robust else None
         res = {"X_f": _invariance(d.X_f, W, AKs)}
-        if d.terminal_envelope:  # X_f shrank: the set of the 9 loops alone, for comparison
+        if d.terminal_envelope:  # X_f shrank: the hull set of its family alone, for comparison
             X, U_K = tube_module.terminal_constraints(d.x_env, d.K, u_max, cfg.controller.tube.input_fraction)
             hull_set, _, _ = tube_module._terminal_set(d.vertices, d.W_terminal, X, U_K)
-            res["hull of the 9 loops"] = _invariance(hull_set, W, AKs)
+            res[f"hull of the {d.vertices.shape[0]} loops"] = _invariance(hull_set, W, AKs)
         out[name] = res
-    return out
-
-
-def envelope_growth(duration: float) -> dict:
-    cfg = load_config("paper")
-    d, theta, u_max = _terminal_designs(cfg, UAMModel(cfg.uam, "paper"))["attitude_lag"]
-    rng = np.random.default_rng(20241215)
-    AKs = _closed_loops(d, [theta(rng, k >= 400 and k % 2 == 1) for k in range(4400)])
-    rng = np.random.default_rng(1)
-    fresh = _closed_loops(d, [theta(rng) for _ in range(1000)])
-    X, U_K = tube_module.terminal_constraints(d.x_env, d.K, u_max, cfg.controller.tube.input_fraction)
-    b = np.array([max(d.X_f.support(e), d.X_f.support(-e)) for e in np.eye(d.X_f.dim)])
-    family, out, t_fit = d.vertices, {}, 0.0
-    for loops in (12, 16, 24):
-        t0 = time.perf_counter()
-        while family.shape[0] < loops:  # the sample whose residual moves the box of X_f most
-            R = tube_module._hull_residuals(AKs, family, b)
-            family = np.concatenate([family, AKs[np.argmax((np.abs(R) @ b / b).max(axis=1))][None]])
-        t_fit += time.perf_counter() - t0
-        t0 = time.perf_counter()
-        try:
-            hull_set = maximal_rpi(family, d.W_terminal, X, U_K)
-        except SetError:
-            out[str(loops)] = {"hull_rows": None}
-            continue
-        t_hull, t0 = time.perf_counter() - t0, time.perf_counter()
-        env_set, box, _ = tube_module._envelope_terminal_set(hull_set, family, AKs, d.W_terminal, U_K)
-        out[str(loops)] = {
-            "hull_rows": hull_set.n_rows,
-            "envelope_rows": None if env_set is None else env_set.n_rows,
-            "seconds_fits_hull_envelope": [
-                round(t_fit, 1),
-                round(t_hull, 1),
-                round(time.perf_counter() - t0, 1),
-            ],
-            "residual_box": np.round(box[:3], 4).tolist(),
-            "fresh": None if env_set is None else _invariance(env_set, d.W_terminal, fresh),
-        }
     return out
 
 

@@ -54,7 +54,7 @@ class _Recording:
         step = info.extra["tube"]
         self.steps.append(step)
         if not step.status.startswith("fallback"):
-            self.violations.append(self._loop.mpc.qp.constraint_violation(step.nominal_u.ravel()))
+            self.violations.append(self._loop.mpc.problem().constraint_violation(step.nominal_u.ravel()))
         return command, info
 
 

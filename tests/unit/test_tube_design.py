@@ -398,6 +398,30 @@ def test_envelope_terminal_set_closed_form():
     assert "O_3 is empty" in note
 
 
+def test_grown_envelope_set_closed_form():
+    """x+ = a x + w, |w| <= 0.05, X = [−1, 1], family {0.5}, samples a ∈ {0.5, 0.95}: the residual of 0.95
+    is 1.1 · 0.45 = 0.495, and 0.5 |x| <= 1 − 0.545, then <= 0.91 − 0.545, <= 0.73 − 0.545, <= 0.37 −
+    0.545 < 0 empties O_4; grown to 2 loops (the farthest sample, 0.95, joins) the residuals are 0 and
+    0.95 + 0.05 <= 1 keeps all of X. A sample at −0.9 (residual 1.54 > 1 − 0.05) stops the growth at
+    once: the family and the set come back unchanged. Tolerance 1e-9."""
+    X = HPolytope.box([-1.0], [1.0])
+    W = ZonotopeHull(np.array([[[0.05]]]))
+    U = HPolytope.box([-10.0], [10.0])
+    family = np.array([[[0.5]]])
+    X_f, loops, ok, box, note = tube_module._grown_envelope_set(
+        X, family, np.array([[[0.5]], [[0.95]]]), W, X, U, sizes=(2,)
+    )
+    assert ok and note == "" and loops.shape[0] == 2 and loops[1, 0, 0] == 0.95
+    assert box == pytest.approx([0.0], abs=1e-9)
+    assert X_f.support(np.array([1.0])) == pytest.approx(1.0, abs=1e-9)
+    X_f, loops, ok, box, note = tube_module._grown_envelope_set(
+        X, family, np.array([[[0.5]], [[-0.9]]]), W, X, U, sizes=(2,)
+    )
+    assert not ok and loops.shape[0] == 1 and X_f is X
+    assert box == pytest.approx([1.54], abs=1e-9)
+    assert "1 loops: not invariant" in note and "no larger family is tried" in note
+
+
 def test_hull_residuals_exact_split():
     """A loop inside the family's hull has residual 0 (NNLS finds its weights, to 1e-9); for any other,
     A_K − R is a convex combination of the family: the split is exact (1e-12)."""
@@ -416,13 +440,7 @@ def test_hull_residuals_exact_split():
     "loop",
     [
         "attitude",  # report['terminal_envelope'] True: invariant at the 4400 design and check samples
-        pytest.param(
-            "attitude_lag",
-            marks=_envelope_only_on_hull(
-                "not invariant at 993 of 1000 fresh samples, worst 0.016; its residual box "
-                "(0.078, 0.076, 0.031) rad/s per step empties O_1 (Chebyshev radius −0.0053)"
-            ),
-        ),
+        "attitude_lag",  # its family grown to 24 loops (FAMILY_SIZES): invariant at every sample
         pytest.param(
             "arm",
             marks=_envelope_only_on_hull(

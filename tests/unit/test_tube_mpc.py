@@ -166,33 +166,40 @@ def test_entry_map_reproduces_the_model(system):
 def test_qp_matches_quadprog_and_constraints_hold(system):
     """Along 4 steps on the LPV model: DAQP's plan equals quadprog's (1e-6) and satisfies its constraints.
 
-    Constraints (1e-9): the QP's own rows and bounds (``DenseQP.constraint_violation``, the tightened
-    problem it was handed), and in state space: the returned x̃ follows the model from x with ũ (1e-9
+    Constraints (1e-9): the QP's own rows and bounds (``DenseQP.constraint_violation`` on
+    ``TubeLPVMPC.problem()``, the tightened problem with the terminal rows unless the step dropped them),
+    and in state space: the returned x̃ follows the model from x with ũ (1e-9
     relative), and |x̃(i)| + hull(i) <= x_max for i = 1..N−1 (hull = tube_hi − x̃: the tightening of (36)
     is the support of R(i) along ±e_j, which is this hull), hull dropped on 'tube_clamped' steps.
     From STATE (the issue's ω = (0.2, −0.3, 0.05)) and from STATE_FAR; at least one step must have an
     active constraint, so that the comparison involves the constraints.
     """
-    active_total, statuses = 0, []
+    active_total, statuses, paths = 0, [], []
     for start in (STATE, STATE_FAR):
         system.mpc.reset()
         x = system.x_of(start)
         for _ in range(STEPS):
             A, B, u_lo, u_hi = system.model_at(system.with_x(start, x))
+            imposed = system.mpc.terminal_solves
             st = system.step(x, A, B, u_lo, u_hi)
             statuses.append(st.status)
+            paths.append(system.mpc.terminal_solves - imposed)
             active_total += _check_step(system, st, x, A, B, u_lo, u_hi)
             x = A @ x + B @ st.u
     assert active_total > 0, f"{system.loop}: no constraint active in {len(statuses)} steps ({statuses})"
+    # Both ways of meeting the terminal rows are among these steps: the plan without them already meets
+    # them (0: quadprog solved the problem with them), and they had to be imposed (1; the arm's last
+    # step from STATE_FAR is then solved with them, the others from there are 'no_terminal').
+    assert 0 in paths and 1 in paths, (system.loop, paths, statuses)
 
 
 def _check_step(system: _System, st, x, A, B, u_lo, u_hi) -> int:
     """The checks of one step of test_qp_matches_quadprog_and_constraints_hold; returns the active count."""
     assert st.status in ("ok", "tube_clamped", "no_terminal"), st.status
     U = st.nominal_u.ravel()
-    U_ref, n_active = solve_with_quadprog(system.mpc.qp)
+    U_ref, n_active = solve_with_quadprog(system.mpc.problem())
     np.testing.assert_allclose(U, U_ref, rtol=0, atol=QP_TOL, err_msg=f"{system.loop}: DAQP vs quadprog")
-    assert system.mpc.qp.constraint_violation(U) <= CONSTRAINT_TOL
+    assert system.mpc.problem().constraint_violation(U) <= CONSTRAINT_TOL
     # State-space recomputation of the nominal trajectory and of the tightened state box.
     xs = [x]
     for u in st.nominal_u:
@@ -320,7 +327,7 @@ def test_input_rows_bind_and_match_quadprog(cfg, model):
         system.x_of(STATE_FAR), system.x_ref, np.tile(A, (N, 1, 1)), np.tile(B, (N, 1, 1)), u_lo, u_hi, lo, hi
     )
     assert st.status in ("ok", "tube_clamped", "no_terminal"), st.status
-    U_ref, _ = solve_with_quadprog(mpc.qp)
+    U_ref, _ = solve_with_quadprog(mpc.problem())
     np.testing.assert_allclose(st.nominal_u.ravel(), U_ref, rtol=0, atol=QP_TOL)
     rows = E @ st.u
     assert np.all(rows >= lo - CONSTRAINT_TOL) and np.all(rows <= hi + CONSTRAINT_TOL)

@@ -90,7 +90,8 @@ class TubeDesign:
         ``terminal_envelope`` True when X_f is moreover invariant under the closed loop at every design
         and check sample (:func:`_envelope_terminal_set`); False: only on the hull of ``vertices``
         (``report['terminal_envelope_note']`` says why).
-    vertices : (V, n, n) those closed-loop matrices (the nominal and the extreme samples).
+    vertices : (V, n, n) those closed-loop matrices (the nominal and the extreme samples, and the samples
+        that :func:`_grown_envelope_set` added).
     W_terminal : the input-offset error set (hull of zonotopes; its box is ``w_offset``).
     report : human-readable design numbers (one entry per check).
     """
@@ -234,6 +235,10 @@ def _terminal_set(
     return maximal_rpi(family, None, X, U_K), False, note
 
 
+#: How far (a distance: the rows of X_f are unit-norm) the plan without the terminal rows may end beyond
+#: X_f ⊖ R(N) and still be taken as the solution with them (DAQP's primal tolerance is 1e-10 here).
+TERMINAL_CHECK_TOL = 1e-9
+
 #: Factor on the residual zonotopes of :func:`_envelope_terminal_set`, for the envelope between the samples
 #: (a margin, not a bound: with it the paper's attitude set without the lag keeps -0.0098 of invariance
 #: margin at 1000 fresh samples, benchmarks/tube_diagnostics.py --only envelope).
@@ -260,6 +265,11 @@ def _hull_residuals(AKs: np.ndarray, family: np.ndarray, scale: np.ndarray) -> n
     return out
 
 
+def _box(P: HPolytope) -> np.ndarray:
+    """Half-widths (n,) of the smallest origin-centred box holding P (2n LPs)."""
+    return np.array([max(P.support(e), P.support(-e)) for e in np.eye(P.dim)])
+
+
 def _envelope_terminal_set(
     X_f: HPolytope, family: np.ndarray, AKs: np.ndarray, W: ZonotopeHull | None, U_K: HPolytope
 ) -> tuple[HPolytope | None, np.ndarray, str]:
@@ -271,13 +281,71 @@ def _envelope_terminal_set(
     under every sample's loop and W. Returns that set (None when it is empty), the box of the residual
     disturbance (n,) and, when empty, why.
     """
-    b = np.array([max(X_f.support(e), X_f.support(-e)) for e in np.eye(X_f.dim)])
+    b = _box(X_f)
     residual = ZonotopeHull(_hull_residuals(AKs, family, b) * b * ENVELOPE_RESIDUAL_MARGIN)
     box = residual.interval_hull()
     try:
         return maximal_rpi(family, (W, residual), X_f, U_K), box, ""
     except SetError as exc:
         return None, box, f"not invariant over the envelope samples ({exc})"
+
+
+#: Sizes the terminal set's family is grown to, in turn, while the envelope set is empty
+#: (:func:`_grown_envelope_set`). With the paper's rotor-lag attitude design the set is empty at 12 and
+#: 16 loops and exists at 24 (benchmarks/tube_diagnostics.py --only envelope_growth).
+FAMILY_SIZES = (12, 16, 24)
+
+
+def _grow_family(family: np.ndarray, AKs: np.ndarray, b: np.ndarray, size: int) -> np.ndarray:
+    """``family`` with samples of ``AKs`` appended until it has ``size`` loops: each time the one whose
+    residual to the family's hull (:func:`_hull_residuals`) moves the box ``b`` most, relative to it."""
+    while family.shape[0] < size:
+        R = _hull_residuals(AKs, family, b)
+        family = np.concatenate([family, AKs[np.argmax((np.abs(R) @ b / b).max(axis=1))][None]])
+    return family
+
+
+def _grown_envelope_set(
+    X_f: HPolytope,
+    family: np.ndarray,
+    AKs: np.ndarray,
+    W: ZonotopeHull | None,
+    X: HPolytope,
+    U_K: HPolytope,
+    sizes: tuple[int, ...] = FAMILY_SIZES,
+) -> tuple[HPolytope, np.ndarray, bool, np.ndarray, str]:
+    """The envelope set of :func:`_envelope_terminal_set`, growing the family (:func:`_grow_family`) to
+    each of ``sizes`` in turn while it is empty: a larger family leaves smaller residuals.
+
+    ``X_f`` is the maximal RPI set of ``family`` under W in X ∩ U_K. Returns the terminal set, its family,
+    whether it holds over the envelope samples, the last residual box and, if not, why. When no size
+    gives an envelope set, ``X_f`` and ``family`` are returned unchanged: a larger family's hull set
+    has more rows and is still not invariant over the samples.
+    """
+    hull, loops, notes = X_f, family, []
+    for size in (family.shape[0], *(k for k in sizes if k > family.shape[0])):
+        if size > loops.shape[0]:
+            loops = _grow_family(loops, AKs, _box(hull), size)
+            try:
+                hull = maximal_rpi(loops, W, X, U_K)
+            except SetError as exc:
+                notes.append(f"{size} loops: their hull set is empty ({exc})")
+                break
+        X_env, box, note = _envelope_terminal_set(hull, loops, AKs, W, U_K)
+        if X_env is not None:
+            return X_env, loops, True, box, ""
+        notes.append(f"{size} loops: {note}")
+        # Every RPI set contains its disturbance set (x = 0 is in it): a residual box beyond the set's
+        # own leaves nothing at this size, and the few loops a larger family adds will not close that.
+        reach = _box(hull) - (0.0 if W is None else W.interval_hull())
+        if np.any(box > reach):
+            i = int(np.argmax(box / np.maximum(reach, 1e-12)))
+            notes.append(
+                f"the residual box exceeds what the set leaves (state {i}: {box[i]:.3g} > {reach[i]:.3g}), "
+                "so no larger family is tried"
+            )
+            break
+    return X_f, family, False, box, "; ".join(notes)
 
 
 def _minimal_rpi_share(AK: np.ndarray, W: ZonotopeHull, O: HPolytope, steps: int = 300) -> float:
@@ -414,12 +482,11 @@ def design_tube(
             "constraint of X ∩ U_K (above 100 % no RPI set exists inside the constraints for this K)"
         )
     # Invariance on the hull of the family misses most of the envelope (θ has 18 to 54 dimensions, the
-    # family 9 members): shrink X_f until it absorbs every sample's distance to that hull too.
-    X_env, residual_box, envelope_note = _envelope_terminal_set(
-        X_f, family, AKs_all, offset if robust else None, U_K
+    # family 9 members): shrink X_f until it absorbs every sample's distance to that hull too, with a
+    # larger family where that is empty.
+    X_f, family, on_envelope, residual_box, envelope_note = _grown_envelope_set(
+        X_f, family, AKs_all, offset if robust else None, X, U_K
     )
-    if X_env is not None:
-        X_f = X_env
     report = {
         "schur_radius_max": radius,
         "gain_point": gain_point,
@@ -431,7 +498,7 @@ def design_tube(
         "terminal_robust": robust,
         "terminal_note": note,
         "terminal_rows": int(X_f.F.shape[0]),
-        "terminal_envelope": X_env is not None,
+        "terminal_envelope": on_envelope,
         "terminal_envelope_note": envelope_note,
         "terminal_residual_box": residual_box.tolist(),
         "samples": int(theta_samples.shape[0]),
@@ -458,7 +525,7 @@ def design_tube(
         vertices=family,
         W_terminal=offset,
         terminal_robust=robust,
-        terminal_envelope=X_env is not None,
+        terminal_envelope=on_envelope,
         design_time_s=time.perf_counter() - t0,
         report=report,
     )
@@ -531,26 +598,38 @@ class TubeLPVMPC:
         Ff, ff = design.X_f.F, design.X_f.f
         self._Ff, self._ff = Ff, ff
         N = self.N
-        # State rows x̃(1..N-1) (box), terminal rows and the rows on ũ(0); inputs are DAQP simple bounds.
-        self._n_state_rows = (N - 1) * n
+        # State rows x̃(1..N-1) (box) and the rows on ũ(0); inputs are DAQP simple bounds. The terminal
+        # rows are checked before they are imposed: ``qp`` has none, and only when its plan ends outside
+        # X_f ⊖ R(N) is ``qp_terminal`` (the same rows with the terminal ones between them) solved. The
+        # terminal set is seldom active and has up to a few hundred rows, which DAQP would otherwise
+        # transform every step (the Hessian changes with θ̃).
+        self._n_state_rows = nsr = (N - 1) * n
         self._n_term = Ff.shape[0] if terminal else 0
         E = np.zeros((0, m)) if input_rows is None else np.atleast_2d(np.asarray(input_rows, float))
         self._n_input_rows = E.shape[0]
-        mrows = self._n_state_rows + self._n_term + self._n_input_rows
-        self._term = slice(self._n_state_rows, self._n_state_rows + self._n_term)  # the terminal rows
+        self._term = slice(nsr, nsr + self._n_term)  # the terminal rows of qp_terminal
         self.kernel = TubeKernel(N, n, m, self.K, Q, design.P, R)
-        self._A = np.zeros((mrows, N * m))
-        self._A[mrows - E.shape[0] :, :m] = E  # constant: the rows rewritten each step are above them
-        self.qp = DenseQP(
-            2 * np.kron(np.eye(N), R),  # H at Γ = 0; every step writes its own
-            np.zeros(N * m),
-            self._A,
-            np.zeros(mrows),
-            np.zeros(mrows),
-            lb=np.zeros(N * m),
-            ub=np.zeros(N * m),
-            settings={"primal_tol": 1e-10},
-        )
+
+        def make_qp(rows: int) -> DenseQP:
+            A = np.zeros((nsr + rows + E.shape[0], N * m))
+            A[A.shape[0] - E.shape[0] :, :m] = E  # constant: the rows rewritten each step are above them
+            return DenseQP(
+                2 * np.kron(np.eye(N), R),  # H at Γ = 0; every step writes its own
+                np.zeros(N * m),
+                A,
+                np.zeros(A.shape[0]),
+                np.zeros(A.shape[0]),
+                lb=np.zeros(N * m),
+                ub=np.zeros(N * m),
+                settings={"primal_tol": 1e-10},
+            )
+
+        self.qp = make_qp(0)
+        self.qp_terminal = make_qp(self._n_term) if self._n_term else None
+        self._abs_Ff = np.abs(Ff)
+        self._terminal_ref = np.zeros(n)  # this step's reference, for the terminal rows
+        self._terminal_tight = False
+        self._solved_without_terminal = False
         self.kernel.bind_qp(self.qp.H, self.qp.f)
         steps = np.arange(1, N + 1)[:, None]  # W(i) = (i+1)·w̄(i), i = 0..N-1, affects x̃(i+1)
         self._W_env = steps * design.w1 + design.w_offset
@@ -563,9 +642,8 @@ class TubeLPVMPC:
         ceiling = np.concatenate([design.x_env, design.u_env])
         self.kernel.set_disturbance(w_gain, em.xu_index, 0.05 * ceiling, ceiling, design.w_offset)
         # The DAQP buffers are written in place: the constraint matrix and the bounds are the QP's own.
-        qp, nsr = self.qp, self._n_state_rows
+        qp = self.qp
         self.kernel.bind_bounds(self.x_max, qp.lb, qp.ub, qp.blower[:nsr], qp.bupper[:nsr])
-        self._A = qp.A
         self._ff_floor = 0.1 * ff
         self.reset()
 
@@ -576,6 +654,7 @@ class TubeLPVMPC:
         self._shifted_in_a_row = 0
         self.w_assumption_exceeded = 0
         self.clamped_steps = 0
+        self.terminal_solves = 0  # steps whose plan needed the terminal rows imposed (qp_terminal)
         self.fallbacks = {"tube_clamped": 0, "no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
 
     @property
@@ -603,7 +682,7 @@ class TubeLPVMPC:
         u_lo, u_hi : (m,) actuator box of the input u in this step's coordinates.
         row_lo, row_hi : (r,) bounds of the ``input_rows`` on ũ(0|k) (required when there are such rows).
         """
-        N, n, m = self.N, self.n, self.m
+        N, m = self.N, self.m
         t0 = time.perf_counter()
         # Prediction matrices of x̃(1..N) = Φ x + Γ U (eq. 31 stacked), the tube (35) of A_K(i) = A(i) + B(i) K
         # under the boxes W(i|k), and the margins (36): ũ(i) ∈ U ⊖ K R(i), i = 0..N-1; x̃(i) ∈ X ⊖ R(i),
@@ -611,10 +690,9 @@ class TubeLPVMPC:
         W, xu_bound = self._disturbance_bounds()
         kern = self.kernel
         kern.predict(A_seq, B_seq, W)
-        Gam, G, hull = kern.Gam, kern.G, kern.hull
+        Gam, hull = kern.Gam, kern.hull
         # H = 2 (Γᵀ Q̄ Γ + R̄), f = 2 Γᵀ Q̄ (Φ x − r) into the solver's buffers, and the free response Φ x.
         kern.qp_data(x, x_ref)
-        free = kern.free
         # The tightened bounds (36). A tube wider than the constraints empties the tightened sets: no robust
         # solution exists for the assumed bounds. The step then solves the nominal problem (no tightening)
         # and says so (status "tube_clamped"), rather than alternating between fallbacks. ``empty``: the box
@@ -623,34 +701,32 @@ class TubeLPVMPC:
         t_tight = time.perf_counter() - t0
         qp = self.qp
         nsr = self._n_state_rows
-        A = self._A
-        A[:nsr] = Gam[:nsr]
-        bu, bl = qp.bupper, qp.blower
-        term = self._term
-        if self._n_term:
-            Fl = self._Ff
-            np.matmul(Fl, Gam[-n:], out=A[term])
-            ft = self._ff
-            if self.tube and not clamped:  # keep 10 % of X_f: the tightened X_f may be empty
-                ft = np.maximum(tighten_box(Fl, self._ff, G[N]), self._ff_floor)
-            # Tracking: the terminal set is the LQR's invariant set of the error, centred on the reference.
-            np.subtract(ft + Fl @ x_ref, Fl @ free[-n:], out=bu[term])
-            bl[term] = -1e30
+        qp.A[:nsr] = Gam[:nsr]
         if self._n_input_rows:
             if row_lo is None or row_hi is None:
                 raise ValueError("row_lo, row_hi: this MPC has input_rows; pass their bounds every step")
-            bl[term.stop :], bu[term.stop :] = row_lo, row_hi
+            qp.blower[nsr:], qp.bupper[nsr:] = row_lo, row_hi
         self.clamped_steps += clamped
         qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
         res = qp.solve() if not empty else None
         status = "tube_clamped" if clamped else "ok"
-        if res is not None and not res.status.ok and self._n_term:
-            # Second try without the terminal constraint (the state may start too far from the
-            # reference to reach X_f in N steps): a degraded but still optimised step.
-            bu[term] = 1e30
-            qp.update(bounds_changed=True)
-            res = qp.solve()
-            status = "no_terminal"
+        self._terminal_tight = self.tube and not clamped
+        if res is not None and res.status.ok and self._n_term:
+            # A plan that meets the terminal rows without them solves the problem with them too (whose
+            # feasible set is smaller and contains it); otherwise they are imposed.
+            np.copyto(self._terminal_ref, x_ref)
+            if not self._meets_terminal(res.x):
+                self.terminal_solves += 1
+                full = self._terminal_problem()
+                full.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
+                res_full = full.solve()
+                if res_full.status.ok:
+                    res = res_full
+                else:
+                    # The state may start too far from the reference to reach X_f in N steps: the plan
+                    # without the terminal rows is a degraded but still optimised step.
+                    status = "no_terminal"
+        self._solved_without_terminal = status == "no_terminal"
         if res is not None and res.status.ok:
             # The plan, and whether it and its tube stay within what W(i|k) assumed for them.
             Xn, exceeded = kern.nominal(res.x, check=xu_bound is not None and status == "ok")
@@ -678,6 +754,57 @@ class TubeLPVMPC:
             tightened_empty=empty,
             clamped=clamped,
         )
+
+    def _terminal_offsets(self) -> np.ndarray:
+        """This step's offsets of X_f ⊖ R(N) (at least 10 % of X_f's: the tightened X_f may be empty), or
+        X_f's own on steps without tightening."""
+        if not self._terminal_tight:
+            return self._ff
+        return np.maximum(tighten_box(self._Ff, self._ff, self.kernel.G[self.N]), self._ff_floor)
+
+    def _meets_terminal(self, U: np.ndarray) -> bool:
+        """Whether the plan U (N m,) ends in X_f ⊖ R(N) centred on the reference (tracking: X_f is the LQR's
+        invariant set of the error), F_f (x̃(N) − r) <= offsets + TERMINAL_CHECK_TOL.
+
+        The interval hull of R(N) bounds its support along every row, so max(f_f − |F_f| hull(N), 10 % of
+        f_f) is a lower bound of each offset; only the rows above it get the zonotope's exact support."""
+        kern, n, Ff = self.kernel, self.n, self._Ff
+        lhs = Ff @ (kern.free[-n:] + kern.Gam[-n:] @ U - self._terminal_ref)
+        if not self._terminal_tight:
+            return bool(np.all(lhs <= self._ff + TERMINAL_CHECK_TOL))
+        lower = np.maximum(self._ff - self._abs_Ff @ kern.hull[self.N], self._ff_floor)
+        rows = np.flatnonzero(lhs > lower + TERMINAL_CHECK_TOL)
+        if rows.size == 0:
+            return True
+        exact = np.maximum(tighten_box(Ff[rows], self._ff[rows], kern.G[self.N]), self._ff_floor[rows])
+        return bool(np.all(lhs[rows] <= exact + TERMINAL_CHECK_TOL))
+
+    def _terminal_problem(self) -> DenseQP:
+        """``qp_terminal`` with this step's numbers: ``qp``'s H, f, bounds and rows, and the terminal rows
+        F_f Γ_N U <= offsets + F_f (r − Φ_N x), x̃(N) = Φ_N x + Γ_N U (written into its buffers; DAQP is
+        not updated here)."""
+        qp, full, nsr, term = self.qp, self.qp_terminal, self._n_state_rows, self._term
+        np.copyto(full.H, qp.H)
+        np.copyto(full.f, qp.f)
+        np.copyto(full.lb, qp.lb)
+        np.copyto(full.ub, qp.ub)
+        full.A[:nsr] = qp.A[:nsr]
+        np.matmul(self._Ff, self.kernel.Gam[-self.n :], out=full.A[term])
+        for mine, theirs in ((full.blower, qp.blower), (full.bupper, qp.bupper)):
+            mine[:nsr] = theirs[:nsr]
+            mine[term.stop :] = theirs[nsr:]
+        Ff, ref, free = self._Ff, self._terminal_ref, self.kernel.free[-self.n :]
+        np.subtract(self._terminal_offsets() + Ff @ ref, Ff @ free, out=full.bupper[term])
+        full.blower[term] = -1e30
+        return full
+
+    def problem(self) -> DenseQP:
+        """The QP the last step's plan solves, its numbers up to date until the next step (for checks
+        against a second solver): ``qp_terminal`` where there are terminal rows, also when ``qp``'s plan
+        met them without them; ``qp`` where there are none or the step dropped them ('no_terminal')."""
+        if self.qp_terminal is None or self._solved_without_terminal:
+            return self.qp
+        return self._terminal_problem()
 
     def _disturbance_bounds(self) -> tuple[np.ndarray, np.ndarray | None]:
         """W(i|k), i = 0..N-1, as (N, n) half-widths, and the |x|, |u| bounds it assumed.
