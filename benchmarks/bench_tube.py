@@ -9,7 +9,8 @@ Prints JSON:
                  the compiled kernel of controllers/tube_kernel.py unless ``AEROMANIP_NATIVE=0``);
                  ``qp``: DAQP's reported solve time (``TubeStep.qp_time_s``); ``total``: the whole loop
                  call (``LoopInfo.solve_time_s``: also the terminal rows, DAQP's update, the bookkeeping).
-                 ``steps``: count.
+                 ``steps``: count. ``terminal_solves``: steps whose plan needed the terminal rows imposed
+                 (``TubeLPVMPC.terminal_solves``; the others' plan met them without).
   design_s       in a fresh process with an empty temporary ``AEROMANIP_CACHE``: ``model_cold``: building
                  the paper model and touching every generated function (codegen, not part of the design);
                  then ``{attitude, arm}_cold``: the offline design (K, Schur check, P, rate bounds, terminal
@@ -84,6 +85,7 @@ def step_latency(duration: float) -> tuple[dict, dict, str]:
         rows = np.array(loop.rows)
         out[name] = {part: _stats(rows[:, i]) for i, part in enumerate(("lpv", "tighten", "qp", "total"))}
         out[name]["steps"] = int(rows.shape[0])
+        out[name]["terminal_solves"] = int(loop.mpc.terminal_solves)
         statuses[name] = dict(loop.statuses)
     return out, statuses, record.meta.status
 

@@ -138,6 +138,19 @@ def test_remove_redundant_by_vertices_equals_lp():
         assert tight.sum(axis=1).min() >= n
 
 
+def test_vertex_products_in_blocks(monkeypatch):
+    # The products of vertices and rows are taken a few at a time (memory); the maxima do not depend on
+    # the block size (1e-12: BLAS may round a product of a sub-block differently, by an ulp).
+    import aeromanip.sets.polytope as polytope
+
+    rng = np.random.default_rng(16)
+    points, F = rng.standard_normal((50, 4)), rng.standard_normal((23, 4))
+    expected = (points @ F.T).max(axis=0)
+    monkeypatch.setattr(polytope, "_BLOCK", 120)  # 2 rows per block, the last one short
+    np.testing.assert_allclose(polytope._max_over(points, F), expected, rtol=0, atol=1e-12)
+    assert polytope._max_over(points, F[:0]).shape == (0,)
+
+
 def test_thin_or_one_dimensional_sets_fall_back_to_lps():
     # A segment in 2-D (Chebyshev radius 0) and any 1-D set have no Qhull view; the LPs decide
     # (closed form: the segment x ∈ [-1, 1], y = 0 implies x <= 1 but not x <= 0.5).

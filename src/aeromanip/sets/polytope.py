@@ -67,6 +67,14 @@ class _Vertices:
     facets: np.ndarray
 
 
+def _max_over(points: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``max_v F_r · points_v`` for every row r of ``F`` (k,), in blocks of about ``_BLOCK`` products."""
+    rows = max(1, _BLOCK // max(1, points.shape[0]))
+    return np.concatenate(
+        [(points @ F[i : i + rows].T).max(axis=0) for i in range(0, F.shape[0], rows)] or [np.empty(0)]
+    )
+
+
 def _qhull_vertices(
     F: np.ndarray, f: np.ndarray, centre: np.ndarray | None, radius: float
 ) -> _Vertices | None:
@@ -80,17 +88,9 @@ def _qhull_vertices(
     except (QhullError, ValueError):
         return None
     points = hs.intersections
-    if not np.all(np.isfinite(points)) or np.any(points @ F.T > f + 1e-7):
+    if not np.all(np.isfinite(points)) or np.any(_max_over(points, F) > f + 1e-7):
         return None
     return _Vertices(points, np.unique(np.concatenate([np.asarray(d) for d in hs.dual_facets])))
-
-
-def _max_over(points: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """``max_v F_r · points_v`` for every row r of ``F`` (k,), in blocks of about ``_BLOCK`` products."""
-    rows = max(1, _BLOCK // max(1, points.shape[0]))
-    return np.concatenate(
-        [(points @ F[i : i + rows].T).max(axis=0) for i in range(0, F.shape[0], rows)] or [np.empty(0)]
-    )
 
 
 @dataclass(frozen=True)
