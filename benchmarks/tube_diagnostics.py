@@ -34,7 +34,11 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
   envelope          {design: {set: [violations, worst margin]}}: X_f, and the set invariant on the hull of
                     its family's loops alone (9, or as many as the design grew it to), at 1000 fresh
                     uniform envelope samples (seed 1): samples at which A_K(θ) X_f ⊕ W leaves X_f, and
-                    the largest max_r (F_r A_K(θ) v + h_W(F_r) − f_r) over the vertices v of X_f
+                    the largest max_r (F_r A_K(θ) v + h_W(F_r) − f_r) over the vertices v of X_f; for a
+                    computed-torque terminal law, X_f under A_cl and the samples' largest |A_K(θ) − A_cl|
+  terminal_law      {law: robust, rows, Chebyshev radius, P_source, ||P||, design s, note}: the arm's
+                    terminal set for the ancillary K and for the computed-torque law with joint-rate
+                    weights 100, 10 and 1, each designed afresh
 
 Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...]
 """
@@ -42,7 +46,9 @@ Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import time
 
 import numpy as np
 from scipy.spatial import HalfspaceIntersection
@@ -79,6 +85,7 @@ SECTIONS = (
     "offset_errors",
     "terminal_region",
     "envelope",
+    "terminal_law",
 )
 STATES = ("x", "y", "z", "phi", "theta", "psi", "q1", "q2", "q3")
 SCENARIOS = ("paper-s1", "paper-s2")
@@ -405,14 +412,26 @@ def _terminal_designs(cfg, model) -> dict:
 
 
 def _closed_loops(d, thetas) -> np.ndarray:
-    return np.array([a + b @ d.K for a, b in (d.matrices(th) for th in thetas)])
+    """The terminal law's closed loops A(θ) + B(θ) K_f(θ) (K_f = K unless the design's law is matched)."""
+    return np.array([d.terminal_closed_loop(th) for th in thetas])
 
 
-def _invariance(X_f: HPolytope, W, AKs: np.ndarray) -> list:
-    """[samples at which A_K X_f ⊕ W leaves X_f (1e-9), worst margin] over the vertices of X_f (Qhull)."""
+def _invariance(X_f: HPolytope, W, AKs: np.ndarray, block: int = 2000) -> list:
+    """[samples at which A_K X_f ⊕ W leaves X_f (1e-9), worst margin] over the vertices of X_f (Qhull; a
+    block of vertices at a time)."""
     V = HalfspaceIntersection(np.hstack([X_f.F, -X_f.f[:, None]]), X_f.chebyshev_ball()[0]).intersections
     slack = X_f.f - (0.0 if W is None else W.support(X_f.F))
-    margin = np.array([(X_f.F @ A @ V.T).max(axis=1) - slack for A in AKs]).max(axis=1)
+    margin = np.array(
+        [
+            (
+                np.max(
+                    [(X_f.F @ A @ V[i : i + block].T).max(axis=1) for i in range(0, len(V), block)], axis=0
+                )
+                - slack
+            )
+            for A in AKs
+        ]
+    ).max(axis=1)
     return [int((margin > 1e-9).sum()), round(float(margin.max()), 4)]
 
 
@@ -423,12 +442,41 @@ def envelope(duration: float) -> dict:
         rng = np.random.default_rng(1)
         AKs = _closed_loops(d, [theta(rng) for _ in range(1000)])
         W = d.W_terminal if d.terminal_robust else None
+        if d.terminal_loop is not None:  # matched law: every loop is A_cl up to round-off
+            out[name] = {
+                "X_f under A_cl": _invariance(d.X_f, W, d.terminal_loop[None]),
+                "largest |A_K(θ) - A_cl| at the samples": float(np.abs(AKs - d.terminal_loop).max()),
+            }
+            continue
         res = {"X_f": _invariance(d.X_f, W, AKs)}
         if d.terminal_envelope:  # X_f shrank: the hull set of its family alone, for comparison
             X, U_K = tube_module.terminal_constraints(d.x_env, d.K, u_max, cfg.controller.tube.input_fraction)
             hull_set, _, _ = tube_module._terminal_set(d.vertices, d.W_terminal, X, U_K)
             res[f"hull of the {d.vertices.shape[0]} loops"] = _invariance(hull_set, W, AKs)
         out[name] = res
+    return out
+
+
+def terminal_law(duration: float) -> dict:
+    """The arm's terminal set for the ancillary K (no computed torque) and for the computed-torque law
+    with joint-rate weights 100 (Table II's), 10 and 1 (the default), each designed afresh (uncached)."""
+    cfg = load_config("paper")
+    model = UAMModel(cfg.uam, "paper")
+    out = {}
+    for weight in (None, 100.0, 10.0, 1.0):
+        arm = dataclasses.replace(cfg.controller.arm, terminal_rate_weight=weight)
+        c = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, arm=arm))
+        t0 = time.perf_counter()
+        d = arm_module._arm_design(c, model, False)  # not arm_design: its cache key is the TOML's
+        out["ancillary K" if weight is None else f"computed torque, rate weight {weight:g}"] = {
+            "robust": d.terminal_robust,
+            "rows": d.X_f.n_rows,
+            "chebyshev_radius": round(float(d.X_f.chebyshev_ball()[1]), 4),
+            "P_source": d.P_source,
+            "P_norm": float(f"{np.linalg.norm(d.P, 2):.4g}"),
+            "design_s": round(time.perf_counter() - t0, 1),
+            "note": d.report["terminal_note"],
+        }
     return out
 
 

@@ -417,6 +417,9 @@ class TubeMPCParams:
     input_max : (n_u,) symmetric input box, N·m; ``None`` means: from the actuator limits.
     ancillary_R_scale : the ancillary gain K of the tube is the LQR gain of (Q, ancillary_R_scale·R);
         the MPC's cost keeps R (> 0; 1: Table II's weights for K too).
+    terminal_rate_weight : arm only. None: the terminal set's law is the ancillary K. A number: the
+        computed-torque law K_f(θ) with A(θ) + B(θ) K_f(θ) = A_cl, A_cl the symplectic double integrator
+        under the LQR gain of (diag(Q_q, this weight on the joint rates), R) (> 0; docs/controllers.md).
     """
 
     horizon: int = 4
@@ -426,6 +429,7 @@ class TubeMPCParams:
     P: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 15.0)))
     state_max: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 3.0)))
     ancillary_R_scale: float = 1.0
+    terminal_rate_weight: float | None = None
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, n_x: int, n_u: int) -> TubeMPCParams:
@@ -442,6 +446,7 @@ class TubeMPCParams:
                     "P": lambda x, p: _diag(x, p, n_x),
                     "state_max": lambda x, p: _diag(x, p, n_x),
                     "ancillary_R_scale": lambda x, p: _number(x, p, positive=True),
+                    "terminal_rate_weight": lambda x, p: _number(x, p, positive=True),
                 },
             )
         )
@@ -647,6 +652,12 @@ class ControllerParams:
             + [lk.dq_max - margin for lk in arm.links],
         }
         arm_raw = dict(arm_default) | dict(_table(d.get("arm", {}), f"{path}.arm"))
+        if "terminal_rate_weight" in _table(d.get("attitude", {}), f"{path}.attitude"):
+            raise ConfigError(
+                f"{path}.attitude.terminal_rate_weight",
+                "no such key for the attitude (the computed-torque terminal law is the arm's); remove it",
+                d["attitude"]["terminal_rate_weight"],
+            )
         return cls(
             translation=TranslationMPCParams.from_dict(d.get("translation", {}), f"{path}.translation"),
             attitude=TubeMPCParams.from_dict(d.get("attitude", {}), f"{path}.attitude", 3, 3),

@@ -63,6 +63,16 @@ BAD = {
         "controller.attitude.ancillary_R_scale",
         "positive number",
     ),
+    "zero terminal rate weight": (
+        "[controller.arm]\nterminal_rate_weight = 0.0\n",
+        "controller.arm.terminal_rate_weight",
+        "positive number",
+    ),
+    "terminal rate weight on the attitude": (
+        "[controller.attitude]\nterminal_rate_weight = 1.0\n",
+        "controller.attitude.terminal_rate_weight",
+        "the computed-torque terminal law is the arm's",
+    ),
     "negative check samples": (
         "[controller.tube]\ncheck_samples = -1\n",
         "controller.tube.check_samples",

@@ -192,14 +192,34 @@ def hit_and_run(P: HPolytope, count: int, rng: np.random.Generator, steps: int =
 
 
 def _closed_loops(design, thetas: np.ndarray) -> np.ndarray:
+    """A(θ) + B(θ) K: the ancillary (tube, fallback) closed loops."""
     return np.array([a + b @ design.K for a, b in (design.matrices(th) for th in thetas)])
 
 
-def _lyapunov_eigs(design, AKs: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Largest eigenvalue of A_Kᵀ P A_K − P + Q + Kᵀ R K at each closed loop (eq. 49: all <= 0)."""
-    P, K = design.P, design.K
-    L = np.einsum("sji,jk,skl->sil", AKs, P, AKs) - P + Q + K.T @ R @ K
-    return np.linalg.eigvalsh(0.5 * (L + L.transpose(0, 2, 1))).max(axis=1)
+def _terminal_gains(design, thetas: np.ndarray) -> np.ndarray:
+    """(S, m, n) the terminal law's gains: K, or the computed-torque K_f(θ) solved here from A(θ) + B(θ) K_f
+    = A_cl (numpy least squares; the design's own ``matched_gain`` is not used)."""
+    if design.terminal_loop is None:
+        return np.broadcast_to(design.K, (len(thetas), *design.K.shape))
+    return np.array(
+        [np.linalg.lstsq(b, design.terminal_loop - a, rcond=None)[0] for a, b in map(design.matrices, thetas)]
+    )
+
+
+def _lyapunov_eigs(design, thetas: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Largest eigenvalue of A_Kᵀ P A_K − P + Q + Kᵀ R K at each θ (eq. 49: all <= 0), for the ancillary K
+    and, with a computed-torque terminal law, for K_f(θ) too (the larger of the two per θ)."""
+    P = design.P
+    out = np.full(len(thetas), -np.inf)
+    laws = [np.broadcast_to(design.K, (len(thetas), *design.K.shape))]
+    if design.terminal_loop is not None:
+        laws.append(_terminal_gains(design, thetas))
+    mats = [design.matrices(th) for th in thetas]
+    for gains in laws:
+        AKs = np.array([a + b @ k for (a, b), k in zip(mats, gains, strict=True)])
+        L = np.einsum("sji,jk,skl->sil", AKs, P, AKs) - P + Q + np.einsum("sji,jk,skl->sil", gains, R, gains)
+        out = np.maximum(out, np.linalg.eigvalsh(0.5 * (L + L.transpose(0, 2, 1))).max(axis=1))
+    return out
 
 
 # --------------------------------------------------------------------------------------- 1. terminal set
@@ -241,36 +261,24 @@ def test_terminal_set_invariance_lp(designs, loop):
 
 @pytest.mark.parametrize("loop", LOOPS)
 def test_terminal_set_within_state_envelope_and_input_share(designs, loop):
-    """X_f ⊆ the state envelope box |x| <= x_env and |K x| <= input_fraction·u_max on X_f (LPs, 1e-9)."""
+    """X_f ⊆ the state envelope box |x| <= x_env (LPs) and |K_f x| <= input_fraction·u_max on X_f for the
+    terminal law's gain at every design and check sample (K, or the computed-torque K_f(θ): the maximum
+    over the vertices of X_f, Qhull), tolerance 1e-9."""
     entry = designs[loop]
     d, frac = entry["design"], designs["input_fraction"]
     n = d.A0.shape[0]
     x_ext = np.array([[_lp_max(s * e, d.X_f) for e in np.eye(n)] for s in (1.0, -1.0)]).max(axis=0)
     assert np.all(x_ext <= d.x_env + SET_TOL), f"{loop}: X_f reaches {x_ext}, envelope {d.x_env}"
-    u_ext = np.array([[_lp_max(s * k, d.X_f) for k in d.K] for s in (1.0, -1.0)]).max(axis=0)
+    thetas = np.concatenate([entry["thetas"](entry["seed"], designs["samples"]), entry["check_thetas"]()])
+    gains = _terminal_gains(d, thetas)  # (S, m, n)
+    m = gains.shape[1]
+    rows = np.concatenate([gains, -gains]).reshape(-1, n)  # sample-major, input j at row % m == j
+    u_ext = _max_over_vertices(rows, _vertices(d.X_f)).reshape(-1, m).max(axis=0)
     u_f = frac * entry["u_max"]
-    assert np.all(u_ext <= u_f + SET_TOL), f"{loop}: |K x| on X_f reaches {u_ext}, allowed {u_f}"
+    assert np.all(u_ext <= u_f + SET_TOL), f"{loop}: |K_f x| on X_f reaches {u_ext}, allowed {u_f}"
 
 
-@pytest.mark.parametrize(
-    "loop",
-    [
-        "attitude",
-        "attitude_lag",
-        pytest.param(
-            "arm",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason=(
-                    "issue 5 asks for robust invariance; the arm's design falls back to the nominal "
-                    "positively invariant set (report['terminal_note']): 'O_4 is empty (Chebyshev radius "
-                    "-0.0151)'; the minimal RPI set of its nominal closed loop alone takes 101.3 % of the "
-                    "tightest constraint (joint 1's input share)"
-                ),
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("loop", LOOPS)
 def test_terminal_set_is_robust(designs, loop):
     """The terminal set is robustly invariant under the input-offset error (``design.terminal_robust``)
     and has an interior (Chebyshev radius > 1e-3: a set of a single point would be robust for W = {0})."""
@@ -295,8 +303,9 @@ def test_definition1_at_design_samples(designs, loop):
     np.testing.assert_array_equal(thetas.min(axis=0), d.theta_lo)
     np.testing.assert_array_equal(thetas.max(axis=0), d.theta_hi)
     assert d.report["check_samples"] == designs["samples"] + designs["check_samples"]
-    AKs = _closed_loops(d, np.concatenate([thetas, entry["check_thetas"]()]))
-    eigs = _lyapunov_eigs(d, AKs, entry["Q"], entry["R"])
+    all_thetas = np.concatenate([thetas, entry["check_thetas"]()])
+    AKs = _closed_loops(d, all_thetas)
+    eigs = _lyapunov_eigs(d, all_thetas, entry["Q"], entry["R"])
     scale = np.linalg.norm(d.P, 2)
     assert eigs.max() <= LYAP_RTOL * scale, f"{loop}: (49) fails at design samples, worst {eigs.max():.4g}"
     assert abs(eigs.max() - d.lyapunov_margin) <= LYAP_RTOL * scale, (eigs.max(), d.report)
@@ -323,10 +332,10 @@ def test_schur_and_definition1_at_envelope_corners(designs, loop):
     """
     entry = designs[loop]
     d = entry["design"]
-    AKs = _closed_loops(d, entry["thetas"](3, 500, corners=True))
-    radius = float(np.abs(np.linalg.eigvals(AKs)).max())
+    corners = entry["thetas"](3, 500, corners=True)
+    radius = float(np.abs(np.linalg.eigvals(_closed_loops(d, corners))).max())
     assert radius < 1.0, f"{loop}: spectral radius {radius:.4f} at envelope corners"
-    eigs = _lyapunov_eigs(d, AKs, entry["Q"], entry["R"])
+    eigs = _lyapunov_eigs(d, corners, entry["Q"], entry["R"])
     bad = eigs > LYAP_RTOL * np.linalg.norm(d.P, 2)
     assert not bad.any(), f"{loop}: (49) fails at {bad.mean():.1%} of 500 corners, worst {eigs.max():.4g}"
 
@@ -343,9 +352,7 @@ def test_definition1_at_fresh_samples(designs, loop):
     """(49) at 10³ fresh scheduling points of the design's envelope (issue 5), λ_max <= 1e-9·||P||₂."""
     entry = designs[loop]
     d = entry["design"]
-    eigs = _lyapunov_eigs(
-        d, _closed_loops(d, entry["thetas"](entry["fresh_seed"], N_FRESH)), entry["Q"], entry["R"]
-    )
+    eigs = _lyapunov_eigs(d, entry["thetas"](entry["fresh_seed"], N_FRESH), entry["Q"], entry["R"])
     bad = eigs > LYAP_RTOL * np.linalg.norm(d.P, 2)
     assert not bad.any(), (
         f"{loop}: (49) fails at {bad.mean():.1%} of {N_FRESH} fresh samples, worst λ_max {eigs.max():.4g}, "
@@ -363,21 +370,15 @@ def test_minimal_rpi_share_closed_form():
     assert share == pytest.approx(0.25, abs=1e-12)
 
 
+def _max_over_vertices(M: np.ndarray, V: np.ndarray, block: int = 2000) -> np.ndarray:
+    """max_v M v (rows of M, (k,)) over the vertices V (v, n), a block of vertices at a time (memory)."""
+    return np.max([(M @ V[i : i + block].T).max(axis=1) for i in range(0, V.shape[0], block)], axis=0)
+
+
 def _vertices(P: HPolytope) -> np.ndarray:
     """Vertices of the bounded polytope P by Qhull's halfspace intersection around its Chebyshev centre."""
     centre, _ = P.chebyshev_ball()
     return HalfspaceIntersection(np.hstack([P.F, -P.f[:, None]]), centre).intersections
-
-
-def _envelope_only_on_hull(numbers: str) -> pytest.MarkDecorator:
-    return pytest.mark.xfail(
-        strict=True,
-        reason=(
-            "issue 5 asks for invariance over the parameter envelope; this X_f is invariant on the hull of "
-            "its 9 vertex closed loops only: the set that also absorbs every design sample's distance to "
-            f"that hull is empty (report['terminal_envelope_note']); {numbers}"
-        ),
-    )
 
 
 def test_envelope_terminal_set_closed_form():
@@ -422,6 +423,17 @@ def test_grown_envelope_set_closed_form():
     assert "1 loops: not invariant" in note and "no larger family is tried" in note
 
 
+def test_matched_gain_closed_form_and_unreachable_loop():
+    """x+ = A x + B u with A = [[1, 0.1], [0, 1]], B = [0, 0.1]ᵀ: A_cl = [[1, 0.1], [−0.5, 0.8]] is reached
+    by K_f = [−5, −2] (closed form, 1e-12); A_cl with a changed first row is not (B has no first-row
+    entry): TubeDesignError naming the residual."""
+    A, B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.0], [0.1]])
+    K_f = tube_module.matched_gain(A, B, np.array([[1.0, 0.1], [-0.5, 0.8]]))
+    np.testing.assert_allclose(K_f, [[-5.0, -2.0]], rtol=0, atol=1e-12)
+    with pytest.raises(tube_module.TubeDesignError, match="residual"):
+        tube_module.matched_gain(A, B, np.array([[0.9, 0.1], [-0.5, 0.8]]))
+
+
 def test_hull_residuals_exact_split():
     """A loop inside the family's hull has residual 0 (NNLS finds its weights, to 1e-9); for any other,
     A_K − R is a convex combination of the family: the split is exact (1e-12)."""
@@ -441,23 +453,28 @@ def test_hull_residuals_exact_split():
     [
         "attitude",  # report['terminal_envelope'] True: invariant at the 4400 design and check samples
         "attitude_lag",  # its family grown to 24 loops (FAMILY_SIZES): invariant at every sample
-        pytest.param(
-            "arm",
-            marks=_envelope_only_on_hull(
-                "not invariant at 983 of 1000 fresh samples, worst 2.9; its residual box reaches 18 rad/s "
-                "per step on q̇3 (O_1: Chebyshev radius −3.5)"
-            ),
-        ),
+        "arm",  # computed-torque terminal law: its closed loop is A_cl at every θ
     ],
 )
 def test_terminal_set_invariance_at_fresh_samples(designs, loop):
     """A_K(θ) X_f ⊕ W ⊆ X_f at 1000 fresh envelope samples θ, not only on the hull of ``design.vertices``:
     max over the vertices of X_f (Qhull) of F_r A_K(θ) v + h_W(F_r) − f_r <= 1e-9 for every row r."""
     d = designs[loop]["design"]
-    AKs = _closed_loops(d, designs[loop]["thetas"](designs[loop]["fresh_seed"], N_FRESH))
+    thetas = designs[loop]["thetas"](designs[loop]["fresh_seed"], N_FRESH)
+    gains = _terminal_gains(d, thetas)
+    AKs = np.array([a + b @ k for (a, b), k in zip(map(d.matrices, thetas), gains, strict=True)])
     V = _vertices(d.X_f)
-    slack = d.X_f.f - (d.W_terminal.support(d.X_f.F) if d.terminal_robust else 0.0)
-    margin = np.array([(d.X_f.F @ A @ V.T).max(axis=1) - slack for A in AKs]).max(axis=1)
+    F = d.X_f.F
+    slack = d.X_f.f - (d.W_terminal.support(F) if d.terminal_robust else 0.0)
+    if d.terminal_loop is None:
+        margin = np.array([(F @ A @ V.T).max(axis=1) - slack for A in AKs]).max(axis=1)
+    else:
+        # Computed torque: every fresh loop is A_cl up to round-off E, and F_r (A_cl + E) v <= F_r A_cl v
+        # + ||F_r||_1 max|E| ||v||_1 (the vertices of this X_f are too many for 1000 full products).
+        E = float(np.abs(AKs - d.terminal_loop).max())
+        assert E <= 1e-12, f"{loop}: a fresh closed loop is {E:.3g} from A_cl"
+        reach = E * np.abs(F).sum(axis=1) * np.abs(V).sum(axis=1).max()
+        margin = np.array([(_max_over_vertices(F @ d.terminal_loop, V) - slack + reach).max()])
     bad = margin > SET_TOL
     assert not bad.any(), (
         f"{loop}: X_f not invariant at {bad.sum()} of {N_FRESH} fresh samples, worst {margin.max():.3g}"

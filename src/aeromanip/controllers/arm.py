@@ -24,7 +24,7 @@ import numpy as np
 from aeromanip.controllers.attitude import OffsetMonitor, RateMonitor, envelope_state, tube_sample
 from aeromanip.controllers.base import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.design_cache import cached_design, design_key
-from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube, rate_bound
+from aeromanip.controllers.tube import TubeDesign, TubeLPVMPC, design_tube, lqr_gain, rate_bound
 from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv import arm_base_matrix
 from aeromanip.modelling.lpv_kernel import ArmLPVKernel
@@ -140,9 +140,10 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
         offset = np.array(gens)
     x_env = np.concatenate([np.full(n, env.q), np.full(n, env.dq)])
     x_env = np.minimum(x_env, np.asarray(c.state_max))
+    A0 = arm_base_matrix(n, dt)
     return design_tube(
         arm_entry_map(n, dt),
-        arm_base_matrix(n, dt),
+        A0,
         np.zeros((2 * n, n)),
         thetas,
         nominal,
@@ -157,7 +158,20 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
         offset=ZonotopeHull(offset),
         R_ancillary=c.ancillary_R_scale * np.diag(c.R),
         check_samples=thetas_check,
+        terminal_loop=None if c.terminal_rate_weight is None else _computed_torque_loop(c, A0, n, dt),
     )
+
+
+def _computed_torque_loop(c, A0: np.ndarray, n: int, dt: float) -> np.ndarray:
+    """A_cl of the arm's computed-torque terminal law: the symplectic double integrator q̈ = a
+    (q⁺ = q + dt q̇⁺, q̇⁺ = q̇ + dt a) under the LQR gain of (diag(Q_q, terminal_rate_weight), R).
+
+    Every sample's model reaches it by state feedback (:func:`~aeromanip.controllers.tube.matched_gain`):
+    the input enters the q̇ rows through dt P3 and the q rows through dt² P3, P3 invertible."""
+    B_di = np.vstack([dt * dt * np.eye(n), dt * np.eye(n)])
+    Q_f = np.diag(np.concatenate([np.asarray(c.Q)[:n], np.full(n, c.terminal_rate_weight)]))
+    K_bar, _ = lqr_gain(A0, B_di, Q_f, np.diag(c.R))
+    return A0 + B_di @ K_bar
 
 
 class ArmTubeMPC:

@@ -50,6 +50,7 @@ __all__ = [
     "TubeLPVMPC",
     "design_tube",
     "lqr_gain",
+    "matched_gain",
     "rate_bound",
     "TubeDesignError",
 ]
@@ -79,7 +80,8 @@ class TubeDesign:
         ("config"; "lyapunov": the nominal cost-to-go of K; "lyapunov-scaled": it scaled to hold at every
         sample; "lmi": the LMI over the samples; "lmi-scaled": it scaled the same way) and
         ``lyapunov_margin`` is the largest eigenvalue of
-        A_Kᵀ P A_K − P + Q + Kᵀ R K over the samples (<= 0: eq. 49 holds).
+        A_Kᵀ P A_K − P + Q + Kᵀ R K over the samples (<= 0: eq. 49 holds), for K and, with a matched
+        terminal law, for K_f(θ) too.
     schur_radius : largest spectral radius of A_K(θ) over the samples and check samples (< 1 required).
     w1 : (n,) half-widths of one step's W over the whole envelope (online: until a previous plan exists).
     w_offset : (n,) the input-offset error's share of every W(i|k) (see :func:`design_tube`).
@@ -91,7 +93,10 @@ class TubeDesign:
         and check sample (:func:`_envelope_terminal_set`); False: only on the hull of ``vertices``
         (``report['terminal_envelope_note']`` says why).
     vertices : (V, n, n) those closed-loop matrices (the nominal and the extreme samples, and the samples
-        that :func:`_grown_envelope_set` added).
+        that :func:`_grown_envelope_set` added); with a matched terminal law, A_cl alone.
+    terminal_loop : (n, n) A_cl of the matched terminal law (:func:`matched_gain`), or None: the terminal
+        law is K. X_f, P and (49) are for this law (:meth:`terminal_gain`, :meth:`terminal_closed_loop`);
+        the tube and the fallback use K.
     W_terminal : the input-offset error set (hull of zonotopes; its box is ``w_offset``).
     report : human-readable design numbers (one entry per check).
     """
@@ -117,12 +122,24 @@ class TubeDesign:
     W_terminal: ZonotopeHull
     terminal_robust: bool
     terminal_envelope: bool
+    terminal_loop: np.ndarray | None
     design_time_s: float
     report: dict = field(default_factory=dict)
 
     def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A(θ), B(θ) of the LPV model."""
         return self.emap.matrices(theta, self.A0, self.B0)
+
+    def terminal_gain(self, theta: np.ndarray) -> np.ndarray:
+        """(m, n) the terminal law's gain at θ: K, or the matched K_f(θ) of ``terminal_loop``."""
+        if self.terminal_loop is None:
+            return self.K
+        return matched_gain(*self.matrices(theta), self.terminal_loop)
+
+    def terminal_closed_loop(self, theta: np.ndarray) -> np.ndarray:
+        """(n, n) A(θ) + B(θ) K_f(θ): the closed loop the terminal set and (49) are designed for."""
+        A, B = self.matrices(theta)
+        return A + B @ self.terminal_gain(theta)
 
 
 def rate_bound(
@@ -144,6 +161,7 @@ LYAPUNOV_SCALE_MARGIN = 1.5
 
 
 def _lyapunov_margin(P: np.ndarray, AKs: np.ndarray, QK: np.ndarray) -> float:
+    """Largest eigenvalue of A_Kᵀ P A_K − P + QK over the samples; QK (n, n) or one per sample (S, n, n)."""
     lhs = np.einsum("sji,jk,skl->sil", AKs, P, AKs) - P + QK
     return float(np.max(np.linalg.eigvalsh(0.5 * (lhs + lhs.transpose(0, 2, 1)))))
 
@@ -182,7 +200,9 @@ def _scaled_lyapunov(P: np.ndarray, AKs: np.ndarray, QK: np.ndarray) -> np.ndarr
     L = 0.5 * (L + L.transpose(0, 2, 1))
     if float(np.max(np.linalg.eigvalsh(L))) >= 0:
         return None
-    c = max(float(np.max(scipy.linalg.eigvalsh(QK, -Li))) for Li in L) * LYAPUNOV_SCALE_MARGIN
+    QKs = np.broadcast_to(QK, L.shape)
+    c = max(float(np.max(scipy.linalg.eigvalsh(q, -Li))) for q, Li in zip(QKs, L, strict=True))
+    c *= LYAPUNOV_SCALE_MARGIN
     return max(c, 1.0) * P
 
 
@@ -198,13 +218,14 @@ def _lmi_terminal_weight(
     """
     import cvxpy as cp
 
-    n = QK.shape[0]
+    n = QK.shape[-1]
+    QKs = np.broadcast_to(QK, AKs.shape)
     active = list(np.argsort([-np.abs(np.linalg.eigvals(a)).max() for a in AKs])[:per_round])
     P_val = None
     for _ in range(rounds):
         P = cp.Variable((n, n), symmetric=True)
-        cons = [P >> QK]
-        cons += [AKs[i].T @ P @ AKs[i] - P + 1.05 * QK << 0 for i in active]
+        cons = [P >> QKs[0]]  # implied by (49) below (P ⪰ 1.05 QK_s); keeps the solver's P away from 0
+        cons += [AKs[i].T @ P @ AKs[i] - P + 1.05 * QKs[i] << 0 for i in active]
         prob = cp.Problem(cp.Minimize(cp.trace(P)), cons)
         prob.solve(solver=cp.CLARABEL)
         if P.value is None:
@@ -213,7 +234,7 @@ def _lmi_terminal_weight(
                 f"({prob.status}); shrink the envelope (controller.tube)"
             )
         P_val = 0.5 * (P.value + P.value.T)
-        lhs = np.einsum("sji,jk,skl->sil", AKs, P_val, AKs) - P_val + QK
+        lhs = np.einsum("sji,jk,skl->sil", AKs, P_val, AKs) - P_val + QKs
         worst = np.linalg.eigvalsh(lhs).max(axis=1)
         worst[active] = -np.inf
         bad = np.flatnonzero(worst > 1e-9)
@@ -363,9 +384,35 @@ def terminal_constraints(
     x_env: np.ndarray, K: np.ndarray, u_max: np.ndarray, input_fraction: float
 ) -> tuple[HPolytope, HPolytope]:
     """X and U_K of the terminal set: the state envelope box |x| <= x_env, and |K x| <= input_fraction ·
-    u_max (the rest of the actuator box is left for the per-step input offsets)."""
+    u_max (the rest of the actuator box is left for the per-step input offsets) for the gain K (m, n), or
+    for each of the gains K (S, m, n) of a scheduled terminal law."""
     u_f = input_fraction * np.asarray(u_max, float)
-    return HPolytope.box(-x_env, x_env), HPolytope(np.vstack([K, -K]), np.concatenate([u_f, u_f]))
+    gains = np.asarray(K, float).reshape(-1, *np.shape(K)[-2:])
+    rows = np.concatenate([np.vstack([k, -k]) for k in gains])
+    return HPolytope.box(-x_env, x_env), HPolytope(rows, np.tile(np.concatenate([u_f, u_f]), len(gains)))
+
+
+#: Largest entry of |A + B K_f − A_cl| (relative to max(1, max |A_cl|)) at which a sample's computed-torque
+#: gain counts as matching the terminal loop exactly (:func:`matched_gain`).
+MATCH_TOL = 1e-9
+
+
+def matched_gain(A: np.ndarray, B: np.ndarray, A_cl: np.ndarray) -> np.ndarray:
+    """K_f with A + B K_f = A_cl (least squares), the terminal law that makes the closed loop ``A_cl`` at
+    this parameter (computed torque for the arm: the columns of A_cl − A lie in the range of B).
+
+    Raises
+    ------
+    TubeDesignError : A_cl − A is not in the range of B (residual above MATCH_TOL).
+    """
+    K_f = np.linalg.lstsq(B, A_cl - A, rcond=None)[0]
+    residual = float(np.abs(A + B @ K_f - A_cl).max())
+    if residual > MATCH_TOL * max(1.0, float(np.abs(A_cl).max())):
+        raise TubeDesignError(
+            f"terminal_loop: A(θ) + B(θ) K_f = A_cl has no solution at a sample (residual {residual:.3g}); "
+            "the matched terminal law needs A_cl − A(θ) in the range of B(θ)"
+        )
+    return K_f
 
 
 def design_tube(
@@ -386,6 +433,7 @@ def design_tube(
     offset: ZonotopeHull | None = None,
     R_ancillary: np.ndarray | None = None,
     check_samples: np.ndarray | None = None,
+    terminal_loop: np.ndarray | None = None,
 ) -> TubeDesign:
     """Offline design of a tube LPV-MPC (see the module docstring).
 
@@ -408,6 +456,10 @@ def design_tube(
     check_samples : (S', p) further parameters at which K must be Schur and P satisfy (49) as well, and
         whose closed loops the terminal set must hold under (with the design samples'; see
         :func:`_envelope_terminal_set`); None: none.
+    terminal_loop : (n, n) A_cl of a matched terminal law (:func:`matched_gain`): X_f and P are designed
+        for u = K_f(θ) x with A(θ) + B(θ) K_f(θ) = A_cl at every θ, so the terminal closed loop is A_cl
+        over the whole parameter box and only the input constraint |K_f(θ) x| <= the input share depends
+        on θ (imposed at every design and check sample). None: the terminal law is the ancillary K.
 
     Raises
     ------
@@ -452,8 +504,20 @@ def design_tube(
             f"no LQR gain stabilises every parameter sample (max spectral radius of A_K = {radius:.4f} "
             f">= 1 down to a prescribed stability degree of {alpha}); shrink the envelope (controller.tube)"
         )
-    QK = Q + K.T @ R @ K
-    P, P_source, lyap = _terminal_weight(P_cfg, P_dare, AKs_all, QK)
+    # The terminal law: K itself, or the matched K_f(θ) of terminal_loop at every sample. With a matched
+    # law P satisfies (49) for it and, as without one, for K (the MPC's terminal cost bounds the cost-to-go
+    # of either law; for the paper's arm it is K's alone, benchmarks/tube_diagnostics.py --only
+    # terminal_law).
+    AK_f, QK = AKs_all, Q + K.T @ R @ K
+    gains = K
+    if terminal_loop is not None:
+        A_cl = np.asarray(terminal_loop, float)
+        gains = np.array([matched_gain(a, b, A_cl) for a, b in mats])
+        AK_f = np.concatenate([AKs_all, np.broadcast_to(A_cl, AKs_all.shape)])
+        QK = np.concatenate(
+            [np.broadcast_to(QK, AKs_all.shape), Q + np.einsum("sji,jk,skl->sil", gains, R, gains)]
+        )
+    P, P_source, lyap = _terminal_weight(P_cfg, P_dare, AK_f, QK)
 
     # W per prediction step over the whole envelope (used online before there is a previous plan).
     w1 = disturbance_box(emap, rate_bound, x_env, u_env, 1)
@@ -472,24 +536,31 @@ def design_tube(
     radii = np.abs(np.linalg.eigvals(AKs)).max(axis=1)
     picks = np.unique(np.concatenate([theta_samples.argmin(axis=0), theta_samples.argmax(axis=0)]))
     picks = picks[np.argsort(-radii[picks])][:max_vertices]
-    family = np.concatenate([AK_nom[None], AKs[picks]])
-    X, U_K = terminal_constraints(x_env, K, u_max, input_fraction)
+    if terminal_loop is None:
+        family = np.concatenate([AK_nom[None], AKs[picks]])
+    else:
+        family = A_cl[None]
+    X, U_K = terminal_constraints(x_env, gains, u_max, input_fraction)
     X_f, robust, note = _terminal_set(family, offset, X, U_K)
     if not robust:
-        share = _minimal_rpi_share(AK_nom, offset, X.intersect(U_K))
+        share = _minimal_rpi_share(family[0], offset, X.intersect(U_K))
         note += (
             f"; the minimal RPI set of the nominal closed loop alone reaches {share:.1%} of the tightest "
-            "constraint of X ∩ U_K (above 100 % no RPI set exists inside the constraints for this K)"
+            "constraint of X ∩ U_K (above 100 % no RPI set exists inside the constraints for this law)"
         )
-    # Invariance on the hull of the family misses most of the envelope (θ has 18 to 54 dimensions, the
-    # family 9 members): shrink X_f until it absorbs every sample's distance to that hull too, with a
-    # larger family where that is empty.
-    X_f, family, on_envelope, residual_box, envelope_note = _grown_envelope_set(
-        X_f, family, AKs_all, offset if robust else None, X, U_K
-    )
+    if terminal_loop is None:
+        # Invariance on the hull of the family misses most of the envelope (θ has 18 to 54 dimensions,
+        # the family 9 members): shrink X_f until it absorbs every sample's distance to that hull too,
+        # with a larger family where that is empty.
+        X_f, family, on_envelope, residual_box, envelope_note = _grown_envelope_set(
+            X_f, family, AKs_all, offset if robust else None, X, U_K
+        )
+    else:  # the terminal closed loop is A_cl at every θ: nothing is left over
+        on_envelope, residual_box, envelope_note = True, np.zeros(n), ""
     report = {
         "schur_radius_max": radius,
         "gain_point": gain_point,
+        "terminal_law": "ancillary K" if terminal_loop is None else "matched: A(θ) + B(θ) K_f(θ) = A_cl",
         "P_source": P_source,
         "lyapunov_margin": lyap,
         "w1": w1.tolist(),
@@ -526,6 +597,7 @@ def design_tube(
         W_terminal=offset,
         terminal_robust=robust,
         terminal_envelope=on_envelope,
+        terminal_loop=None if terminal_loop is None else A_cl,
         design_time_s=time.perf_counter() - t0,
         report=report,
     )
