@@ -312,8 +312,8 @@ def _envelope_terminal_set(
 
 
 #: Sizes the terminal set's family is grown to, in turn, while the envelope set is empty
-#: (:func:`_grown_envelope_set`). With the paper's rotor-lag attitude design the set is empty at 12 and
-#: 16 loops and exists at 24 (benchmarks/tube_diagnostics.py --only envelope_growth).
+#: (:func:`_grown_envelope_set`). The paper's rotor-lag attitude design finds it at 24 loops (its report's
+#: ``terminal_vertices``; 364 rows, benchmarks/tube_diagnostics.py --only terminal_region).
 FAMILY_SIZES = (12, 16, 24)
 
 
@@ -673,8 +673,8 @@ class TubeLPVMPC:
         # State rows x̃(1..N-1) (box) and the rows on ũ(0); inputs are DAQP simple bounds. The terminal
         # rows are checked before they are imposed: ``qp`` has none, and only when its plan ends outside
         # X_f ⊖ R(N) is ``qp_terminal`` (the same rows with the terminal ones between them) solved. The
-        # terminal set is seldom active and has up to a few hundred rows, which DAQP would otherwise
-        # transform every step (the Hessian changes with θ̃).
+        # terminal set is seldom active and has hundreds of rows (364 and 1174 in the paper's designs),
+        # which DAQP would otherwise transform every step (the Hessian changes with θ̃).
         self._n_state_rows = nsr = (N - 1) * n
         self._n_term = Ff.shape[0] if terminal else 0
         E = np.zeros((0, m)) if input_rows is None else np.atleast_2d(np.asarray(input_rows, float))
