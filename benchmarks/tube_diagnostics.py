@@ -459,7 +459,7 @@ def envelope(duration: float) -> dict:
 
 def terminal_law(duration: float) -> dict:
     """The arm's terminal set for the ancillary K (no computed torque) and for the computed-torque law
-    with joint-rate weights 100 (Table II's), 10 and 1 (the default), each designed afresh (uncached)."""
+    with joint-rate weights 100 (Table II's), 10 (`paper`'s) and 1, each designed afresh (uncached)."""
     cfg = load_config("paper")
     model = UAMModel(cfg.uam, "paper")
     out = {}
@@ -467,7 +467,7 @@ def terminal_law(duration: float) -> dict:
         arm = dataclasses.replace(cfg.controller.arm, terminal_rate_weight=weight)
         c = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, arm=arm))
         t0 = time.perf_counter()
-        d = arm_module._arm_design(c, model, False)  # not arm_design: its cache key is the TOML's
+        d = arm_module._arm_design(c, model, False)  # afresh: design_s is the cold design time
         out["ancillary K" if weight is None else f"computed torque, rate weight {weight:g}"] = {
             "robust": d.terminal_robust,
             "rows": d.X_f.n_rows,

@@ -479,3 +479,21 @@ def test_terminal_set_invariance_at_fresh_samples(designs, loop):
     assert not bad.any(), (
         f"{loop}: X_f not invariant at {bad.sum()} of {N_FRESH} fresh samples, worst {margin.max():.3g}"
     )
+
+
+def test_design_key_follows_the_parsed_configuration(cfg, model, tmp_path):
+    """The design cache is keyed by the parsed controller parameters: a configuration changed in code gets
+    its own key (before, the key was the TOML text, and such a configuration loaded the file's design),
+    and a TOML that writes a default out shares the key of the one that leaves it out."""
+    import dataclasses
+
+    from aeromanip.controllers.design_cache import design_key
+    from aeromanip.sets import cache_key
+
+    base = cache_key(design_key("arm", cfg, model))
+    arm = dataclasses.replace(cfg.controller.arm, terminal_rate_weight=1.0)
+    changed = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, arm=arm))
+    assert cache_key(design_key("arm", changed, model)) != base
+    path = tmp_path / "explicit.toml"
+    path.write_text('base = "paper"\n[controller.tube]\ninput_fraction = 0.5\n')  # the default, written out
+    assert cache_key(design_key("arm", load_config(str(path)), model)) == base

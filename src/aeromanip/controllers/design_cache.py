@@ -7,6 +7,7 @@ source of the design code, so a change to any of them recomputes.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import os
 import pickle
@@ -48,11 +49,15 @@ def _fingerprint() -> str:
 def design_key(kind: str, cfg: Any, model: Any, **flags: Any) -> dict[str, Any]:
     """The cache key of a tube design: what it is, its flags, the controller configuration, the UAM
     structure, the coupling mode and the derivation and code-generation backend of the model it was
-    designed on."""
+    designed on.
+
+    The controller configuration is the parsed one (``cfg.controller``), not the TOML text: a
+    configuration changed in code (``dataclasses.replace``) gets its own entry, and a value written out
+    equal to its default shares the entry of the file that leaves it out."""
     return {
         "kind": kind,
         **flags,
-        "cfg": cfg.raw.get("controller", {}),
+        "cfg": dataclasses.asdict(cfg.controller),
         "uam": model.uam.structure_hash(),
         "coupling": model.coupling,
         "model": getattr(model, "cache_key", None),
