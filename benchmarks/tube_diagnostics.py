@@ -35,7 +35,8 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
                     its family's loops alone (9, or as many as the design grew it to), at 1000 fresh
                     uniform envelope samples (seed 1): samples at which A_K(θ) X_f ⊕ W leaves X_f, and
                     the largest max_r (F_r A_K(θ) v + h_W(F_r) − f_r) over the vertices v of X_f; for a
-                    computed-torque terminal law, X_f under A_cl and the samples' largest |A_K(θ) − A_cl|
+                    computed-torque terminal law, X_f under A_cl, the samples' largest |A_K(θ) − A_cl|
+                    and the largest |K_f(θ) x| on X_f over the samples, per input, relative to its share
   terminal_law      {law: robust, rows, Chebyshev radius, P_source, ||P||, design s, note}: the arm's
                     terminal set for the ancillary K and for the computed-torque law with joint-rate
                     weights 100, 10 and 1, each designed afresh
@@ -440,12 +441,18 @@ def envelope(duration: float) -> dict:
     out = {}
     for name, (d, theta, u_max) in _terminal_designs(cfg, UAMModel(cfg.uam, "paper")).items():
         rng = np.random.default_rng(1)
-        AKs = _closed_loops(d, [theta(rng) for _ in range(1000)])
+        thetas = [theta(rng) for _ in range(1000)]
+        AKs = _closed_loops(d, thetas)
         W = d.W_terminal if d.terminal_robust else None
         if d.terminal_loop is not None:  # matched law: every loop is A_cl up to round-off
+            # The input share is imposed at the design's samples only: its largest use on X_f here.
+            V = d.X_f._vertex_view().points
+            u_f = cfg.controller.tube.input_fraction * u_max
+            use = np.max([np.abs(d.terminal_gain(th) @ V.T).max(axis=1) for th in thetas], axis=0)
             out[name] = {
                 "X_f under A_cl": _invariance(d.X_f, W, d.terminal_loop[None]),
                 "largest |A_K(θ) - A_cl| at the samples": float(np.abs(AKs - d.terminal_loop).max()),
+                "largest |K_f(θ) x| on X_f / input share, per input": np.round(use / u_f, 4).tolist(),
             }
             continue
         res = {"X_f": _invariance(d.X_f, W, AKs)}
