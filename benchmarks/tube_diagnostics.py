@@ -39,7 +39,7 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
                     and the largest |K_f(θ) x| on X_f over the samples, per input, relative to its share
   terminal_law      {law: robust, rows, Chebyshev radius, P_source, ||P||, design s, note}: the arm's
                     terminal set for the ancillary K and for the computed-torque law with joint-rate
-                    weights 100, 10 and 1, each designed afresh
+                    weights 100, 10 and 1, and with 10 at 95 % of the input share, each designed afresh
 
 Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...]
 """
@@ -466,16 +466,26 @@ def envelope(duration: float) -> dict:
 
 def terminal_law(duration: float) -> dict:
     """The arm's terminal set for the ancillary K (no computed torque) and for the computed-torque law
-    with joint-rate weights 100 (Table II's), 10 (`paper`'s) and 1, each designed afresh (uncached)."""
+    with joint-rate weights 100 (Table II's), 10 (`paper`'s) and 1, and with 10 at 95 % of the input share
+    (``controller.tube.input_fraction``), each designed afresh (uncached)."""
     cfg = load_config("paper")
     model = UAMModel(cfg.uam, "paper")
     out = {}
-    for weight in (None, 100.0, 10.0, 1.0):
+    share = cfg.controller.tube.input_fraction
+    for weight, fraction in (
+        (None, share),
+        (100.0, share),
+        (10.0, share),
+        (1.0, share),
+        (10.0, 0.95 * share),
+    ):
         arm = dataclasses.replace(cfg.controller.arm, terminal_rate_weight=weight)
-        c = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, arm=arm))
+        tube = dataclasses.replace(cfg.controller.tube, input_fraction=fraction)
+        c = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, arm=arm, tube=tube))
         t0 = time.perf_counter()
         d = arm_module._arm_design(c, model, False)  # afresh: design_s is the cold design time
-        out["ancillary K" if weight is None else f"computed torque, rate weight {weight:g}"] = {
+        name = "ancillary K" if weight is None else f"computed torque, rate weight {weight:g}"
+        out[name + ("" if fraction == share else f", {fraction / share:.0%} of the input share")] = {
             "robust": d.terminal_robust,
             "rows": d.X_f.n_rows,
             "chebyshev_radius": round(float(d.X_f.chebyshev_ball()[1]), 4),
