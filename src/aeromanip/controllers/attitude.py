@@ -307,26 +307,42 @@ class OffsetMonitor:
 
     def __init__(self, bound: float, dt: float):
         self.bound, self.dt = bound, dt
+        # Buffers of the assumed acceleration, the last velocity and their check, made at the first use
+        # (their size is the caller's) and reused after.
+        self._assumed: np.ndarray | None = None
+        self._velocity: np.ndarray | None = None
+        self._work: np.ndarray | None = None
         self.reset()
 
     def reset(self) -> None:
-        self._assumed: np.ndarray | None = None
-        self._velocity: np.ndarray | None = None
+        self._has_assumed = self._has_velocity = False
         self.exceeded = 0
         self.steps = 0
 
     def assume(self, acceleration: np.ndarray) -> None:
-        self._assumed = np.array(acceleration, dtype=float)
+        if self._assumed is None:
+            self._assumed = np.array(acceleration, dtype=float)
+        else:
+            np.copyto(self._assumed, acceleration)
+        self._has_assumed = True
 
     def __call__(self, velocity: np.ndarray) -> bool:
         out = False
-        if self._assumed is not None and self._velocity is not None:
+        if self._has_assumed and self._has_velocity:
             self.steps += 1
-            actual = (velocity - self._velocity) / self.dt
-            out = bool((np.abs(actual - self._assumed) > self.bound).any())
+            d = self._work  # |(v − v_prev)/dt − assumed|
+            np.subtract(velocity, self._velocity, out=d)
+            d /= self.dt
+            d -= self._assumed
+            np.abs(d, out=d)
+            out = bool(d.max() > self.bound)
             self.exceeded += out
-        self._velocity = np.array(velocity, dtype=float)
-        self._assumed = None
+        if self._velocity is None:
+            self._velocity = np.array(velocity, dtype=float)
+            self._work = np.empty_like(self._velocity)
+        else:
+            np.copyto(self._velocity, velocity)
+        self._has_velocity, self._has_assumed = True, False
         return out
 
 

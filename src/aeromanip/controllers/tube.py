@@ -256,10 +256,6 @@ def _terminal_set(
     return maximal_rpi(family, None, X, U_K), False, note
 
 
-#: How far (a distance: the rows of X_f are unit-norm) the plan without the terminal rows may end beyond
-#: X_f ⊖ R(N) and still be taken as the solution with them (DAQP's primal tolerance is 1e-10 here).
-TERMINAL_CHECK_TOL = 1e-9
-
 #: Factor on the residual zonotopes of :func:`_envelope_terminal_set`, for the envelope between the samples
 #: (a margin, not a bound: with it the paper's attitude set without the lag keeps -0.0098 of invariance
 #: margin at 1000 fresh samples, benchmarks/tube_diagnostics.py --only envelope).
@@ -531,12 +527,12 @@ def design_tube(
     # set for the paper's UAM: the arm's inertia about the UAV CoM changes P2 = (I_t − M_d)^-1 by ~2x over
     # the joints.)
     lo, hi = theta_samples.min(axis=0), theta_samples.max(axis=0)
-    # The least stable closed loops matter most; more vertices multiply the LP work of the iteration.
-    AKs = AKs_all[: theta_samples.shape[0]]
-    radii = np.abs(np.linalg.eigvals(AKs)).max(axis=1)
-    picks = np.unique(np.concatenate([theta_samples.argmin(axis=0), theta_samples.argmax(axis=0)]))
-    picks = picks[np.argsort(-radii[picks])][:max_vertices]
     if terminal_loop is None:
+        # The least stable closed loops matter most; more vertices multiply the work of the iteration.
+        AKs = AKs_all[: theta_samples.shape[0]]
+        radii = np.abs(np.linalg.eigvals(AKs)).max(axis=1)
+        picks = np.unique(np.concatenate([theta_samples.argmin(axis=0), theta_samples.argmax(axis=0)]))
+        picks = picks[np.argsort(-radii[picks])][:max_vertices]
         family = np.concatenate([AK_nom[None], AKs[picks]])
     else:
         family = A_cl[None]
@@ -601,6 +597,11 @@ def design_tube(
         design_time_s=time.perf_counter() - t0,
         report=report,
     )
+
+
+#: How far (a distance: the rows of X_f are unit-norm) the plan without the terminal rows may end beyond
+#: X_f ⊖ R(N) and still be taken as the solution with them (DAQP's primal tolerance is 1e-10 here).
+TERMINAL_CHECK_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -700,6 +701,12 @@ class TubeLPVMPC:
         self.qp_terminal = make_qp(self._n_term) if self._n_term else None
         self._abs_Ff = np.abs(Ff)
         self._terminal_ref = np.zeros(n)  # this step's reference, for the terminal rows
+        # Work buffers of the terminal check (no allocation per step): F_f (x̃(N) − r), the offsets' lower
+        # bound, and whether a row is within it.
+        self._terminal_e = np.zeros(n)
+        self._terminal_lhs = np.zeros(self._n_term)
+        self._terminal_lower = np.zeros(self._n_term)
+        self._terminal_ok = np.zeros(self._n_term, dtype=bool)
         self._terminal_tight = False
         self._solved_without_terminal = False
         self.kernel.bind_qp(self.qp.H, self.qp.f)
@@ -717,6 +724,7 @@ class TubeLPVMPC:
         qp = self.qp
         self.kernel.bind_bounds(self.x_max, qp.lb, qp.ub, qp.blower[:nsr], qp.bupper[:nsr])
         self._ff_floor = 0.1 * ff
+        self._ff_tol, self._ff_floor_tol = ff + TERMINAL_CHECK_TOL, self._ff_floor + TERMINAL_CHECK_TOL
         self.reset()
 
     def reset(self) -> None:
@@ -840,15 +848,21 @@ class TubeLPVMPC:
 
         The interval hull of R(N) bounds its support along every row, so max(f_f − |F_f| hull(N), 10 % of
         f_f) is a lower bound of each offset; only the rows above it get the zonotope's exact support."""
-        kern, n, Ff = self.kernel, self.n, self._Ff
-        lhs = Ff @ (kern.free[-n:] + kern.Gam[-n:] @ U - self._terminal_ref)
+        kern, n = self.kernel, self.n
+        e, lhs, lower, ok = self._terminal_e, self._terminal_lhs, self._terminal_lower, self._terminal_ok
+        np.matmul(kern.Gam[-n:], U, out=e)
+        e += kern.free[-n:]
+        e -= self._terminal_ref
+        np.matmul(self._Ff, e, out=lhs)
         if not self._terminal_tight:
-            return bool(np.all(lhs <= self._ff + TERMINAL_CHECK_TOL))
-        lower = np.maximum(self._ff - self._abs_Ff @ kern.hull[self.N], self._ff_floor)
-        rows = np.flatnonzero(lhs > lower + TERMINAL_CHECK_TOL)
-        if rows.size == 0:
+            return bool(np.less_equal(lhs, self._ff_tol, out=ok).all())
+        np.matmul(self._abs_Ff, kern.hull[self.N], out=lower)
+        np.subtract(self._ff_tol, lower, out=lower)
+        np.maximum(lower, self._ff_floor_tol, out=lower)
+        if np.less_equal(lhs, lower, out=ok).all():
             return True
-        exact = np.maximum(tighten_box(Ff[rows], self._ff[rows], kern.G[self.N]), self._ff_floor[rows])
+        rows = np.flatnonzero(~ok)
+        exact = np.maximum(tighten_box(self._Ff[rows], self._ff[rows], kern.G[self.N]), self._ff_floor[rows])
         return bool(np.all(lhs[rows] <= exact + TERMINAL_CHECK_TOL))
 
     def _terminal_problem(self) -> DenseQP:
