@@ -1,4 +1,4 @@
-"""Benchmark of the full cascade: control-step latency and real-time factor on ``paper-s1`` (issue 6).
+"""Benchmark of the full cascade: control-step latency and real-time factor on ``paper-s1``.
 
 For each of ``lpv-mpc``, ``ertf`` and ``geometric`` (reference) it runs ``paper-s1`` for ``--duration``
 simulated seconds (after a 1 s warm-up run that fills caches and imports) and prints JSON:

@@ -2,7 +2,7 @@
 
 Prints JSON. The LMPC runs in closed loop on its own discrete model (13) tracking the paper-s1 circle
 (N = 8, dt = 0.05, Table II weights), so the QP sees realistic warm data; the attitude reference is fed
-the LMPC forces with constant reaction terms of arm size. Target (issue 4): LMPC median <= 100 µs.
+the LMPC forces with constant reaction terms of arm size. Target: LMPC median <= 100 µs.
 
 Usage: ``python benchmarks/bench_lmpc.py [--steps 4000]``
 """

@@ -1,4 +1,4 @@
-"""Benchmark of the symbolic model (issue 2): cold derivation, cached load, µs per call.
+"""Benchmark of the symbolic model: cold derivation, cached load, µs per call.
 
 Prints JSON, for the paper arm (``configs/paper.toml``) and both couplings:
   cold_s                 {paper, exact}: in a fresh process with an empty temporary ``AEROMANIP_CACHE``,

@@ -1,10 +1,10 @@
-"""Benchmark of the tube LPV-MPCs (issue 5): per-step latency of the attitude and arm loops, design time.
+"""Benchmark of the tube LPV-MPCs: per-step latency of the attitude and arm loops, design time.
 
 Prints JSON:
   step_us        {attitude, arm}: {lpv, tighten, qp, total}: {median, p99, max} µs over every step of a
                  closed-loop ``lpv-mpc`` run on ``paper-s1`` (MuJoCo plant, ``--duration`` s, 40 Hz loops:
                  1200 steps each at the default 30 s). ``lpv``: evaluating the LPV model at the measured
-                 scheduling signals (``LoopInfo.extra['lpv_time_s']``); ``tighten``: prediction matrices, W,
+                 scheduling signals (``LoopInfo.details['lpv_time_s']``); ``tighten``: prediction matrices, W,
                  reachable sets, the QP's H and f, and the tightened bounds (``TubeStep.tighten_time_s``;
                  the compiled kernel of controllers/tube_kernel.py unless ``AEROMANIP_NATIVE=0``);
                  ``qp``: DAQP's reported solve time (``TubeStep.qp_time_s``); ``total``: the whole loop
@@ -18,7 +18,7 @@ Prints JSON:
                  ``{attitude, arm}_cached_fresh_process``: the first call in a second fresh process on that
                  cache (the model's codegen cache warm too).
   statuses       {attitude, arm}: the status counts of the run.
-  targets, misses  issue 5: step median <= 150 µs, p99 <= 1000 µs; design <= 60 s cold, <= 1 s cached.
+  targets, misses  step median <= 150 µs, p99 <= 1000 µs; design <= 60 s cold, <= 1 s cached.
 Usage: python benchmarks/bench_tube.py [--duration 30] [--skip-design]
 """
 
@@ -58,8 +58,8 @@ class _Timed:
 
     def __call__(self, *args):
         command, info = self._loop(*args)
-        step = info.extra["tube"]
-        self.rows.append((info.extra["lpv_time_s"], step.tighten_time_s, step.qp_time_s, info.solve_time_s))
+        step = info.details["tube"]
+        self.rows.append((info.details["lpv_time_s"], step.tighten_time_s, step.qp_time_s, info.solve_time_s))
         self.statuses[info.status] += 1
         return command, info
 

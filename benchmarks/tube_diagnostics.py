@@ -10,7 +10,7 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
                     the plant's (p99, max per axis, N·m), the misses per axis that follow a period whose
                     commanded torque the allocation cut by > 1e-3 N·m, and the count of such periods
   ablation          {variant: {run: containment, θ IAE}}: lpv-mpc with and without the rotor-lag model
-                    and the settle step, on paper-s1 15 s (the issue's check), paper-s1 and paper-s2 40 s
+                    and the settle step, on paper-s1 15 s, paper-s1 and paper-s2 40 s
   attitude_gain     {K_η: {controller: {scenario: ...}}}: lpv-mpc(-nolag), ertf at controller.attitude_gain
                     6, 8, 10, 12: peak-to-peak pitch error over [2, 5) s of paper-s1 (the arm at rest),
                     IAE of x, z, θ, q1, containment, over 40 s
@@ -55,17 +55,13 @@ import numpy as np
 from scipy.spatial import HalfspaceIntersection
 
 from aeromanip import load_config
-from aeromanip.controllers import arm as arm_module
-from aeromanip.controllers import tube as tube_module
-from aeromanip.controllers.arm import arm_design
-from aeromanip.controllers.attitude import (
-    _AttitudeParameters,
-    attitude_design,
-    attitude_lag,
-    envelope_state,
-    torque_limits,
-)
+from aeromanip.controllers.actuators import hover_torque_box
+from aeromanip.controllers.arm import ArmParameters, arm_design, symplectic_parameters
+from aeromanip.controllers.arm import design as arm_design_module
+from aeromanip.controllers.attitude import AttitudeParameters, attitude_design, attitude_lag
+from aeromanip.controllers.envelope import envelope_signals, envelope_state
 from aeromanip.controllers.lpv_mpc import make_lpv_mpc
+from aeromanip.controllers.tube import design as tube_module
 from aeromanip.experiment import run
 from aeromanip.metrics import compute_metrics
 from aeromanip.metrics.tracking import tube_containment
@@ -245,7 +241,7 @@ def ancillary(duration: float) -> dict:
         }
         # The ancillary gain's ω diagonal, with the lag state and without it.
         for name, lag in (("K_omega_diag_lag", attitude_lag(cfg)), ("K_omega_diag_nolag", None)):
-            res[name] = np.round(np.diag(attitude_design(cfg, model, lag=lag).K[:, :3]), 2).tolist()
+            res[name] = np.round(np.diag(attitude_design(cfg, model, lag=lag).tube.K[:, :3]), 2).tolist()
         out[str(scale)] = res
     return out
 
@@ -256,9 +252,9 @@ def corners(duration: float) -> dict:
     for count in (0, default):
         cfg = load_config("paper", overrides={"controller": {"tube": {"check_samples": count}}})
         model = UAMModel(cfg.uam, "paper")
-        d = arm_design(cfg, model)
+        d = arm_design(cfg, model).tube
         env, c = cfg.controller.tube, cfg.controller.arm
-        params = arm_module._ArmParameters(model, float(c.dt), False)
+        params = ArmParameters(model, float(c.dt), False)
         mg = model.uam.m_total * model.uam.gravity
         QK = np.diag(c.Q) + d.K.T @ np.diag(c.R) @ d.K
         rng = np.random.default_rng(7)
@@ -269,7 +265,7 @@ def corners(duration: float) -> dict:
                 s = s.replace(q=env.q * rng.choice((-1.0, 1.0), model.n))
             dw = rng.uniform(-env.domega, env.domega, 3)
             f_z = float(rng.uniform(env.f_z[0] * mg, env.f_z[1] * mg))
-            A, B = d.matrices(arm_module._phi2(params.lpv(s, dw, f_z).phi))
+            A, B = d.matrices(symplectic_parameters(params.lpv(s, dw, f_z).phi))
             AK = A + B @ d.K
             if k < 500:
                 radius = max(radius, float(np.abs(np.linalg.eigvals(AK)).max()))
@@ -277,7 +273,7 @@ def corners(duration: float) -> dict:
                 L = AK.T @ d.P @ AK - d.P + QK
                 fails += bool(np.linalg.eigvalsh(0.5 * (L + L.T)).max() > 1e-9 * np.linalg.norm(d.P, 2))
         out[str(count)] = {
-            "gain_point": d.report["gain_point"],
+            "stability_degree": d.report["stability_degree"],
             "P_source": d.P_source,
             "q_corner_spectral_radius_max": round(radius, 4),
             "definition1_fail_share_fresh": fails / 1000,
@@ -364,9 +360,9 @@ def terminal_region(duration: float) -> dict:
     cfg = load_config("paper")
     model = UAMModel(cfg.uam, "paper")
     designs = {
-        "attitude": attitude_design(cfg, model),
-        "attitude_lag": attitude_design(cfg, model, lag=attitude_lag(cfg)),
-        "arm": arm_design(cfg, model),
+        "attitude": attitude_design(cfg, model).tube,
+        "attitude_lag": attitude_design(cfg, model, lag=attitude_lag(cfg)).tube,
+        "arm": arm_design(cfg, model).tube,
     }
     return {
         name: {
@@ -388,27 +384,25 @@ def _terminal_designs(cfg, model) -> dict:
     ``thetas(rng, corner)`` of the design's envelope and the actuator box."""
     n, env = model.n, cfg.controller.tube
     f_hover = model.uam.m_total * model.uam.gravity
-    att, lag = _AttitudeParameters(model), attitude_lag(cfg)
-    arm_params = arm_module._ArmParameters(model, float(cfg.controller.arm.dt), False)
+    att, lag = AttitudeParameters(model), attitude_lag(cfg)
+    arm_params = ArmParameters(model, float(cfg.controller.arm.dt), False)
     zero_n, zero3 = np.zeros(n), np.zeros(3)
 
     def attitude_theta(rng, corner=False):
         return att.theta(envelope_state(rng, n, env, corner), zero_n, zero3, f_hover)
 
     def arm_theta(rng, corner=False):
-        return arm_module._phi2(
-            arm_params.lpv(*arm_module.envelope_signals(rng, n, env, f_hover, corner)).phi
-        )
+        return symplectic_parameters(arm_params.lpv(*envelope_signals(rng, n, env, f_hover, corner)).phi)
 
-    tau_max = torque_limits(model.uam.uav.rotors, f_hover)
+    tau_max = hover_torque_box(model.uam.uav.rotors, f_hover)
     return {
-        "attitude": (attitude_design(cfg, model), attitude_theta, tau_max),
+        "attitude": (attitude_design(cfg, model).tube, attitude_theta, tau_max),
         "attitude_lag": (
-            attitude_design(cfg, model, lag=lag),
+            attitude_design(cfg, model, lag=lag).tube,
             lambda rng, corner=False: lag.theta(attitude_theta(rng, corner)),
             tau_max,
         ),
-        "arm": (arm_design(cfg, model), arm_theta, np.asarray(model.uam.arm.torque_limits, float)),
+        "arm": (arm_design(cfg, model).tube, arm_theta, np.asarray(model.uam.arm.torque_limits, float)),
     }
 
 
@@ -483,7 +477,7 @@ def terminal_law(duration: float) -> dict:
         tube = dataclasses.replace(cfg.controller.tube, input_fraction=fraction)
         c = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, arm=arm, tube=tube))
         t0 = time.perf_counter()
-        d = arm_module._arm_design(c, model, False)  # afresh: design_s is the cold design time
+        d = arm_design_module._arm_design(c, model, False)  # afresh: design_s is the cold design time
         name = "ancillary K" if weight is None else f"computed torque, rate weight {weight:g}"
         out[name + ("" if fraction == share else f", {fraction / share:.0%} of the input share")] = {
             "robust": d.terminal_robust,

@@ -1,7 +1,7 @@
 """Compiled C for the hot paths: finding a working compiler, compiling into the cache, loading.
 
 Two users: the model's generated functions (:mod:`aeromanip.modelling.codegen`) and the tube MPC's
-per-step kernel (:mod:`aeromanip.controllers.tube_kernel`). Both keep a NumPy/Python implementation that
+per-step kernel (:mod:`aeromanip.controllers.tube.kernel`). Both keep a NumPy/Python implementation that
 runs without a compiler; ``AEROMANIP_NATIVE=0`` forces it (``AEROMANIP_CODEGEN`` chooses the model's
 backend on its own).
 

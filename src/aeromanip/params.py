@@ -1,12 +1,14 @@
 """Validated parameter models of the UAM, its plant, its controllers and the simulation.
 
-Every model is a frozen dataclass whose vectors are read-only ``numpy`` arrays. Models are built
-from plain dictionaries (parsed TOML) by :func:`aeromanip.config.load_config`; any wrong field raises
-:class:`ConfigError`, whose message names the field and what is expected, e.g.::
+Every section of a configuration is a frozen dataclass whose fields are declared with :func:`setting`: its
+default (stated there and nowhere else), how the TOML value is read and checked, its unit and one line of
+documentation. :func:`parse` reads any section the same way, and each class's docstring lists its
+settings, generated from those declarations. Vectors are read-only ``numpy`` arrays. A wrong field
+raises :class:`ConfigError`, whose message names the field and what is expected, e.g.::
 
     uam.arm.links[1].mass: expected a positive number (kg), got -1.0
 
-Units are SI throughout (kg, m, s, N, N·m, rad).
+Units are SI throughout (kg, m, s, N, N·m, rad). ``docs/configuration.md`` shows every setting.
 """
 
 from __future__ import annotations
@@ -14,21 +16,24 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any, TypeVar
 
 import numpy as np
 
 __all__ = [
     "ConfigError",
+    "setting",
+    "parse",
     "LinkParams",
     "ArmParams",
     "RotorParams",
     "UAVParams",
     "UAMParams",
     "TranslationMPCParams",
-    "TubeMPCParams",
+    "AttitudeMPCParams",
+    "ArmMPCParams",
     "ControllerParams",
     "TubeDesignParams",
     "GeometricParams",
@@ -38,7 +43,15 @@ __all__ = [
 
 
 class ConfigError(ValueError):
-    """A configuration field is wrong; the message names the field and what is expected."""
+    """A configuration field is wrong; the message names the field and what is expected.
+
+    Parameters
+    ----------
+    field_path : dotted path of the field, e.g. ``uam.arm.links[1].mass``.
+    expected : what the field must be (and, where it helps, how to fix it).
+    got : the value found.
+    show_got : append ``got`` to the message.
+    """
 
     def __init__(self, field_path: str, expected: str, got: Any = None, *, show_got: bool = True):
         self.field = field_path
@@ -50,20 +63,24 @@ class ConfigError(ValueError):
 
 
 # ----------------------------------------------------------------------------------------------
-# Field readers: each takes the raw mapping, the key, and the dotted path used in error messages.
+# Readers: ``read(value, path, ctx) -> parsed``; ``ctx`` carries what a section's sizes depend on.
 # ----------------------------------------------------------------------------------------------
-_MISSING = object()
+Reader = Callable[[Any, str, "Context"], Any]
 
 
-def _get(d: Mapping[str, Any], key: str, path: str, default: Any = _MISSING) -> Any:
-    if key in d:
-        return d[key]
-    if default is _MISSING:
-        raise ConfigError(f"{path}.{key}" if path else key, "this field (it is required)", show_got=False)
-    return default
+@dataclass(frozen=True)
+class Context:
+    """What the size of a section's vectors depends on.
+
+    Parameters
+    ----------
+    n_joints : number of arm joints (0 where no arm is known yet).
+    """
+
+    n_joints: int = 0
 
 
-def _number(x: Any, path: str, *, positive: bool = False, nonneg: bool = False, unit: str = "") -> float:
+def _number_of(x: Any, path: str, *, positive: bool = False, nonneg: bool = False, unit: str = "") -> float:
     what = "a positive number" if positive else "a non-negative number" if nonneg else "a finite number"
     what += f" ({unit})" if unit else ""
     if isinstance(x, bool) or not isinstance(x, (int, float)):
@@ -74,39 +91,138 @@ def _number(x: Any, path: str, *, positive: bool = False, nonneg: bool = False, 
     return v
 
 
-def _integer(x: Any, path: str, *, minimum: int = 1) -> int:
-    if isinstance(x, bool) or not isinstance(x, int) or x < minimum:
-        raise ConfigError(path, f"an integer >= {minimum}", x)
-    return int(x)
-
-
-def _vector(
+def _vector_of(
     x: Any, path: str, n: int, *, positive: bool = False, nonneg: bool = False, unit: str = ""
 ) -> np.ndarray:
     what = f"a list of {n} {'positive ' if positive else 'non-negative ' if nonneg else ''}numbers"
     what += f" ({unit})" if unit else ""
     if not isinstance(x, Sequence) or isinstance(x, str) or len(x) != n:
         raise ConfigError(path, what, x)
-    out = np.array([_number(v, f"{path}[{i}]", positive=positive, nonneg=nonneg) for i, v in enumerate(x)])
+    out = np.array([_number_of(v, f"{path}[{i}]", positive=positive, nonneg=nonneg) for i, v in enumerate(x)])
     out.setflags(write=False)
     return out
 
 
-def _unit_vector(x: Any, path: str) -> np.ndarray:
-    v = _vector(x, path, 3)
-    norm = float(np.linalg.norm(v))
-    if abs(norm - 1.0) > 1e-9:
+def number(
+    *, positive: bool = False, nonneg: bool = False, unit: str = "", maximum: float | None = None
+) -> Reader:
+    """A finite number (positive or non-negative where asked, at most ``maximum``)."""
+
+    def read(x: Any, path: str, ctx: Context) -> float:
+        v = _number_of(x, path, positive=positive, nonneg=nonneg, unit=unit)
+        if maximum is not None and v > maximum:
+            raise ConfigError(path, f"a number <= {maximum}" + (f" ({unit})" if unit else ""), x)
+        return v
+
+    return read
+
+
+def integer(minimum: int = 1) -> Reader:
+    """An integer >= ``minimum``."""
+
+    def read(x: Any, path: str, ctx: Context) -> int:
+        if isinstance(x, bool) or not isinstance(x, int) or x < minimum:
+            raise ConfigError(path, f"an integer >= {minimum}", x)
+        return int(x)
+
+    return read
+
+
+def flag(x: Any, path: str, ctx: Context) -> bool:
+    """true or false."""
+    if not isinstance(x, bool):
+        raise ConfigError(path, "true or false", x)
+    return x
+
+
+def choice(*options: str) -> Reader:
+    """One of ``options``."""
+
+    def read(x: Any, path: str, ctx: Context) -> str:
+        if x not in options:
+            raise ConfigError(path, " or ".join(repr(o) for o in options), x)
+        return str(x)
+
+    return read
+
+
+def vector(size: int | Callable[[Context], int], *, positive: bool = False, unit: str = "") -> Reader:
+    """A list of ``size`` numbers (``size`` may depend on the context)."""
+
+    def read(x: Any, path: str, ctx: Context) -> np.ndarray:
+        n = size(ctx) if callable(size) else size
+        return _vector_of(x, path, n, positive=positive, unit=unit)
+
+    return read
+
+
+def unit_vector(x: Any, path: str, ctx: Context) -> np.ndarray:
+    """A unit vector of 3 numbers."""
+    v = _vector_of(x, path, 3)
+    if abs(float(np.linalg.norm(v)) - 1.0) > 1e-9:
         raise ConfigError(path, "a unit vector of 3 numbers (norm 1)", list(x))
     return v
 
 
-def _diag(x: Any, path: str, n: int, *, positive: bool = True) -> np.ndarray:
-    """A diagonal weight: a scalar (times identity) or a list of ``n`` entries."""
-    if isinstance(x, (int, float)) and not isinstance(x, bool):
-        v = np.full(n, _number(x, path, positive=positive, nonneg=not positive))
-        v.setflags(write=False)
-        return v
-    return _vector(x, path, n, positive=positive, nonneg=not positive)
+def diagonal(size: int | Callable[[Context], int], *, positive: bool = True, unit: str = "") -> Reader:
+    """A diagonal weight or box: a scalar (the same on every entry) or a list of ``size`` entries."""
+
+    def read(x: Any, path: str, ctx: Context) -> np.ndarray:
+        n = size(ctx) if callable(size) else size
+        if isinstance(x, (int, float)) and not isinstance(x, bool):
+            v = np.full(n, _number_of(x, path, positive=positive, nonneg=not positive, unit=unit))
+            v.setflags(write=False)
+            return v
+        return _vector_of(x, path, n, positive=positive, nonneg=not positive, unit=unit)
+
+    return read
+
+
+def _joints(ctx: Context) -> int:
+    return ctx.n_joints
+
+
+def _arm_states(ctx: Context) -> int:
+    return 2 * ctx.n_joints
+
+
+# ----------------------------------------------------------------------------------------------
+# Declaring and parsing sections
+# ----------------------------------------------------------------------------------------------
+#: Marks a setting without a default (the file must state it).
+REQUIRED: Any = object()
+
+
+def setting(default: Any, read: Reader, doc: str, *, unit: str = "") -> Any:
+    """Declare one setting of a section (a dataclass field).
+
+    Parameters
+    ----------
+    default : the value when the file leaves it out, as it would be written in the file (parsed by
+        ``read`` like a stated value); :data:`REQUIRED` for none; None for an optional setting.
+    read : the reader that checks and converts the value.
+    doc : one line saying what it is.
+    unit : its unit (for the documentation).
+
+    Returns
+    -------
+    dataclasses.Field : the field (its dataclass default is ``default`` as written).
+    """
+    meta = {"read": read, "doc": doc, "unit": unit, "default": default}
+    if default is REQUIRED:
+        return field(metadata=meta)
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+T = TypeVar("T")
+
+
+def _table(x: Any, path: str) -> Mapping[str, Any]:
+    if not isinstance(x, Mapping):
+        raise ConfigError(path, "a table", x)
+    return x
 
 
 def _reject_unknown(d: Mapping[str, Any], allowed: set[str], path: str) -> None:
@@ -116,10 +232,71 @@ def _reject_unknown(d: Mapping[str, Any], allowed: set[str], path: str) -> None:
         raise ConfigError(where, f"one of the known keys {sorted(allowed)}", unknown[0])
 
 
-def _table(x: Any, path: str) -> Mapping[str, Any]:
-    if not isinstance(x, Mapping):
-        raise ConfigError(path, "a table", x)
-    return x
+def _join(path: str, name: str) -> str:
+    return f"{path}.{name}" if path else name
+
+
+def parse(cls: type[T], d: Any, path: str, ctx: Context | None = None) -> T:
+    """Read the section ``cls`` from the table ``d``.
+
+    Every field declared with :func:`setting` is read from ``d`` or, when absent, from its default;
+    unknown keys are rejected; then the class's ``_check(values, path)`` (if any) checks relations between
+    fields and fills derived ones.
+
+    Parameters
+    ----------
+    cls : the section's dataclass.
+    d : the parsed TOML table.
+    path : its dotted path, for error messages.
+    ctx : what vector sizes depend on.
+
+    Returns
+    -------
+    The section.
+
+    Raises
+    ------
+    ConfigError : a field is missing, unknown or wrong; the message names it.
+    """
+    ctx = Context() if ctx is None else ctx
+    d = _table(d, path)
+    declared = [f for f in fields(cls) if "read" in f.metadata]
+    _reject_unknown(d, {f.name for f in declared}, path)
+    values: dict[str, Any] = {}
+    for f in declared:
+        raw = d[f.name] if f.name in d else f.metadata["default"]
+        if raw is REQUIRED:
+            raise ConfigError(_join(path, f.name), "this field (it is required)", show_got=False)
+        values[f.name] = None if raw is None else f.metadata["read"](raw, _join(path, f.name), ctx)
+    check = getattr(cls, "_check", None)
+    if check is not None:
+        values = check(values, path, ctx)
+    return cls(**values)
+
+
+def settings_doc(cls: type) -> str:
+    """The "Parameters" section of a section's docstring, from its :func:`setting` declarations."""
+    lines = ["Parameters", "----------"]
+    for f in fields(cls):
+        if "doc" not in f.metadata:
+            continue
+        meta = f.metadata
+        unit = f" ({meta['unit']})" if meta["unit"] else ""
+        default = meta["default"]
+        if default is REQUIRED:
+            dflt = " Required."
+        elif isinstance(default, dict):
+            dflt = " Default: its section's defaults."
+        else:
+            dflt = f" Default: {default!r}."
+        lines.append(f"{f.name} : {meta['doc']}{unit}.{dflt}".replace("..", "."))
+    return "\n".join(lines)
+
+
+def section(cls: type[T]) -> type[T]:
+    """Class decorator: append the generated settings documentation to the class docstring."""
+    cls.__doc__ = (cls.__doc__ or "").rstrip() + "\n\n" + settings_doc(cls) + "\n"
+    return cls
 
 
 def _ro(a: Any) -> np.ndarray:
@@ -131,77 +308,62 @@ def _ro(a: Any) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------
 # UAM
 # ----------------------------------------------------------------------------------------------
+@section
 @dataclass(frozen=True)
 class LinkParams:
     """One arm link and the joint that moves it.
 
-    Attributes
-    ----------
-    joint_axis : (3,) unit vector of the revolute joint in the parent frame (parent of link 1 = UAV body).
-    joint_pos : (3,) joint origin in the parent frame, m (link 1: the mount point on the UAV).
-    mass : kg.
-    com : (3,) link CoM in the link frame, m. The link frame is the parent frame translated to
-        ``joint_pos`` and rotated by q about ``joint_axis``.
-    inertia : (3,) principal moments about the CoM along the link-frame axes, kg·m².
-    tip : (3,) far end of the link in the link frame, m (next joint / end effector; visuals).
-    torque_limit : joint motor limit, N·m.
-    q_min, q_max : joint angle bounds, rad.  dq_max : joint rate bound, rad/s.
+    The link frame is the parent frame (link 1's parent: the UAV body) translated to ``joint_pos`` and
+    rotated by q about ``joint_axis``.
     """
 
-    joint_axis: np.ndarray
-    joint_pos: np.ndarray
-    mass: float
-    com: np.ndarray
-    inertia: np.ndarray
-    tip: np.ndarray
-    torque_limit: float = 5.0
-    q_min: float = -2.0
-    q_max: float = 2.0
-    dq_max: float = 6.0
-
-    KEYS = frozenset(
-        {
-            "joint_axis",
-            "joint_pos",
-            "mass",
-            "com",
-            "inertia",
-            "tip",
-            "torque_limit",
-            "q_min",
-            "q_max",
-            "dq_max",
-        }
+    joint_axis: np.ndarray = setting(REQUIRED, unit_vector, "unit vector of the revolute joint, parent frame")
+    joint_pos: np.ndarray = setting(
+        REQUIRED, vector(3, unit="m"), "joint origin in the parent frame (link 1: the mount point)", unit="m"
     )
+    mass: float = setting(REQUIRED, number(positive=True, unit="kg"), "link mass", unit="kg")
+    com: np.ndarray = setting(REQUIRED, vector(3, unit="m"), "link CoM in the link frame", unit="m")
+    inertia: np.ndarray = setting(
+        REQUIRED,
+        vector(3, positive=True, unit="kg m^2"),
+        "principal moments about the CoM along the link-frame axes",
+        unit="kg m^2",
+    )
+    tip: np.ndarray | None = setting(
+        None,
+        vector(3, unit="m"),
+        "far end of the link in the link frame (next joint, end effector); None: twice the CoM",
+        unit="m",
+    )
+    torque_limit: float = setting(5.0, number(positive=True, unit="N m"), "joint motor limit", unit="N m")
+    q_min: float = setting(-2.0, number(unit="rad"), "lower joint angle bound", unit="rad")
+    q_max: float = setting(2.0, number(unit="rad"), "upper joint angle bound", unit="rad")
+    dq_max: float = setting(6.0, number(positive=True, unit="rad/s"), "joint rate bound", unit="rad/s")
+
+    @staticmethod
+    def _check(v: dict[str, Any], path: str, ctx: Context) -> dict[str, Any]:
+        if v["q_max"] <= v["q_min"]:
+            raise ConfigError(
+                f"{path}.q_max", f"a number greater than q_min = {v['q_min']} (rad)", v["q_max"]
+            )
+        if v["tip"] is None:
+            v["tip"] = _ro(2.0 * v["com"])
+        return v
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> LinkParams:
-        d = _table(d, path)
-        _reject_unknown(d, set(cls.KEYS), path)
-        com = _vector(_get(d, "com", path), f"{path}.com", 3, unit="m")
-        q_min = _number(d.get("q_min", -2.0), f"{path}.q_min", unit="rad")
-        q_max = _number(d.get("q_max", 2.0), f"{path}.q_max", unit="rad")
-        if q_max <= q_min:
-            raise ConfigError(f"{path}.q_max", f"a number greater than q_min = {q_min} (rad)", q_max)
-        return cls(
-            joint_axis=_unit_vector(_get(d, "joint_axis", path), f"{path}.joint_axis"),
-            joint_pos=_vector(_get(d, "joint_pos", path), f"{path}.joint_pos", 3, unit="m"),
-            mass=_number(_get(d, "mass", path), f"{path}.mass", positive=True, unit="kg"),
-            com=com,
-            inertia=_vector(_get(d, "inertia", path), f"{path}.inertia", 3, positive=True, unit="kg m^2"),
-            tip=_vector(d["tip"], f"{path}.tip", 3, unit="m") if "tip" in d else _ro(2.0 * com),
-            torque_limit=_number(
-                d.get("torque_limit", 5.0), f"{path}.torque_limit", positive=True, unit="N m"
-            ),
-            q_min=q_min,
-            q_max=q_max,
-            dq_max=_number(d.get("dq_max", 6.0), f"{path}.dq_max", positive=True, unit="rad/s"),
-        )
+        """Read a link table (see :func:`parse`)."""
+        return parse(cls, d, path)
 
 
 @dataclass(frozen=True)
 class ArmParams:
-    """The serial arm, links ordered from base to tip."""
+    """The serial arm, links ordered from base to tip.
+
+    Parameters
+    ----------
+    links : the links (``[[uam.arm.links]]``), at least one.
+    """
 
     links: tuple[LinkParams, ...]
 
@@ -222,37 +384,52 @@ class ArmParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> ArmParams:
+        """Read the ``[uam.arm]`` table."""
         d = _table(d, path)
         _reject_unknown(d, {"links"}, path)
-        links = _get(d, "links", path)
+        links = d.get("links")
+        if links is None:
+            raise ConfigError(f"{path}.links", "this field (it is required)", show_got=False)
         if not isinstance(links, Sequence) or isinstance(links, str) or len(links) == 0:
             raise ConfigError(f"{path}.links", "a non-empty array of link tables ([[uam.arm.links]])", links)
         return cls(tuple(LinkParams.from_dict(lk, f"{path}.links[{i}]") for i, lk in enumerate(links)))
 
 
+@section
 @dataclass(frozen=True)
 class RotorParams:
-    """Rotor layout and actuator model of the multirotor (assumed values, the paper gives none).
+    """Rotor layout and actuator model of the multirotor (assumed values: the paper gives none).
 
-    Attributes
-    ----------
-    count : number of rotors, evenly spaced on a circle in the body x-y plane.
-    arm_length : distance of each rotor from the body z axis, m.
-    first_angle : azimuth of rotor 0 from body x, rad (0.0: rotor 0 on the x axis).
-    height : rotor plane height above the body origin, m.
-    yaw_coefficient : k_m, yaw drag torque per unit thrust, N·m/N; rotor i adds s_i·k_m·T_i about body z.
-    thrust_min, thrust_max : per-rotor thrust limits, N.
-    time_constant : first-order motor lag from commanded to actual thrust, s.
+    Rotors are evenly spaced on a circle in the body x-y plane; spins alternate, rotor 0 counter-clockwise
+    seen from above. Rotor i adds s_i·k_m·T_i of yaw torque about body z.
     """
 
-    count: int = 6
-    arm_length: float = 0.4
-    first_angle: float = 0.0
-    height: float = 0.05
-    yaw_coefficient: float = 0.016
-    thrust_min: float = 0.0
-    thrust_max: float = 25.0
-    time_constant: float = 0.02
+    count: int = setting(6, integer(minimum=4), "number of rotors (even)")
+    arm_length: float = setting(
+        0.4, number(positive=True, unit="m"), "distance of each rotor from the body z axis", unit="m"
+    )
+    first_angle: float = setting(0.0, number(unit="rad"), "azimuth of rotor 0 from body x", unit="rad")
+    height: float = setting(0.05, number(unit="m"), "rotor plane height above the body origin", unit="m")
+    yaw_coefficient: float = setting(
+        0.016, number(positive=True, unit="N m per N"), "k_m, yaw drag torque per unit thrust", unit="N m/N"
+    )
+    thrust_min: float = setting(0.0, number(nonneg=True, unit="N"), "per-rotor minimum thrust", unit="N")
+    thrust_max: float = setting(25.0, number(positive=True, unit="N"), "per-rotor maximum thrust", unit="N")
+    time_constant: float = setting(
+        0.02, number(nonneg=True, unit="s"), "first-order motor lag from commanded to actual thrust", unit="s"
+    )
+
+    @staticmethod
+    def _check(v: dict[str, Any], path: str, ctx: Context) -> dict[str, Any]:
+        if v["count"] % 2:
+            raise ConfigError(f"{path}.count", "an even number of rotors (spins alternate)", v["count"])
+        if v["thrust_max"] <= v["thrust_min"]:
+            raise ConfigError(
+                f"{path}.thrust_max",
+                f"a number greater than thrust_min = {v['thrust_min']} (N)",
+                v["thrust_max"],
+            )
+        return v
 
     @property
     def spins(self) -> np.ndarray:
@@ -269,59 +446,50 @@ class RotorParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> RotorParams:
-        d = _table(d, path)
-        _reject_unknown(d, {f.name for f in fields(cls)}, path)
-        dflt = cls()
-        count = _integer(d.get("count", dflt.count), f"{path}.count", minimum=4)
-        if count % 2:
-            raise ConfigError(f"{path}.count", "an even number of rotors (spins alternate)", count)
-        tmin = _number(d.get("thrust_min", dflt.thrust_min), f"{path}.thrust_min", nonneg=True, unit="N")
-        tmax = _number(d.get("thrust_max", dflt.thrust_max), f"{path}.thrust_max", positive=True, unit="N")
-        if tmax <= tmin:
-            raise ConfigError(f"{path}.thrust_max", f"a number greater than thrust_min = {tmin} (N)", tmax)
-        return cls(
-            count=count,
-            arm_length=_number(
-                d.get("arm_length", dflt.arm_length), f"{path}.arm_length", positive=True, unit="m"
-            ),
-            first_angle=_number(d.get("first_angle", dflt.first_angle), f"{path}.first_angle", unit="rad"),
-            height=_number(d.get("height", dflt.height), f"{path}.height", unit="m"),
-            yaw_coefficient=_number(
-                d.get("yaw_coefficient", dflt.yaw_coefficient),
-                f"{path}.yaw_coefficient",
-                positive=True,
-                unit="N m per N",
-            ),
-            thrust_min=tmin,
-            thrust_max=tmax,
-            time_constant=_number(
-                d.get("time_constant", dflt.time_constant), f"{path}.time_constant", nonneg=True, unit="s"
-            ),
-        )
+        """Read the ``[uam.uav.rotors]`` table."""
+        return parse(cls, d, path)
 
 
 @dataclass(frozen=True)
 class UAVParams:
-    """The multirotor body: mass, kg; principal inertia about its CoM (= body origin), kg·m²; rotors."""
+    """The multirotor body.
+
+    Parameters
+    ----------
+    mass : kg.
+    inertia : (3,) principal inertia about its CoM (the body origin), kg·m².
+    rotors : the rotors (``[uam.uav.rotors]``).
+    """
 
     mass: float
     inertia: np.ndarray
-    rotors: RotorParams = field(default_factory=RotorParams)
+    rotors: RotorParams
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> UAVParams:
+        """Read the ``[uam.uav]`` table."""
         d = _table(d, path)
         _reject_unknown(d, {"mass", "inertia", "rotors"}, path)
+        for key in ("mass", "inertia"):
+            if key not in d:
+                raise ConfigError(f"{path}.{key}", "this field (it is required)", show_got=False)
         return cls(
-            mass=_number(_get(d, "mass", path), f"{path}.mass", positive=True, unit="kg"),
-            inertia=_vector(_get(d, "inertia", path), f"{path}.inertia", 3, positive=True, unit="kg m^2"),
+            mass=_number_of(d["mass"], f"{path}.mass", positive=True, unit="kg"),
+            inertia=_vector_of(d["inertia"], f"{path}.inertia", 3, positive=True, unit="kg m^2"),
             rotors=RotorParams.from_dict(d.get("rotors", {}), f"{path}.rotors"),
         )
 
 
 @dataclass(frozen=True)
 class UAMParams:
-    """The whole aerial manipulator: gravity (m/s², acts along -z of the inertial frame), UAV, arm."""
+    """The whole aerial manipulator.
+
+    Parameters
+    ----------
+    gravity : m/s², acting along −z of the inertial frame (default 9.81).
+    uav : the multirotor body.
+    arm : the arm.
+    """
 
     gravity: float
     uav: UAVParams
@@ -339,6 +507,7 @@ class UAMParams:
 
     @property
     def n_joints(self) -> int:
+        """Number of arm joints."""
         return self.arm.n
 
     def structure_hash(self) -> str:
@@ -348,372 +517,278 @@ class UAMParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str = "uam") -> UAMParams:
+        """Read the ``[uam]`` table."""
         d = _table(d, path)
         _reject_unknown(d, {"gravity", "uav", "arm"}, path)
+        for key in ("uav", "arm"):
+            if key not in d:
+                raise ConfigError(f"{path}.{key}", "this field (it is required)", show_got=False)
         return cls(
-            gravity=_number(d.get("gravity", 9.81), f"{path}.gravity", positive=True, unit="m/s^2"),
-            uav=UAVParams.from_dict(_get(d, "uav", path), f"{path}.uav"),
-            arm=ArmParams.from_dict(_get(d, "arm", path), f"{path}.arm"),
+            gravity=_number_of(d.get("gravity", 9.81), f"{path}.gravity", positive=True, unit="m/s^2"),
+            uav=UAVParams.from_dict(d["uav"], f"{path}.uav"),
+            arm=ArmParams.from_dict(d["arm"], f"{path}.arm"),
         )
 
 
 # ----------------------------------------------------------------------------------------------
-# Controllers and simulation
+# Controllers
 # ----------------------------------------------------------------------------------------------
-def _simple_fields(cls: type, d: Mapping[str, Any], path: str, spec: dict[str, Any]) -> dict[str, Any]:
-    """Read the scalar/diagonal fields of a flat controller table. ``spec`` maps name -> reader."""
-    d = _table(d, path)
-    _reject_unknown(d, set(spec), path)
-    dflt = cls()
-    return {
-        name: (reader(d[name], f"{path}.{name}") if name in d else getattr(dflt, name))
-        for name, reader in spec.items()
-    }
-
-
+@section
 @dataclass(frozen=True)
 class TranslationMPCParams:
-    """Translational LMPC, eqs. (13)-(18) and Table II.
+    """Translational LMPC, eqs. (13)-(18) and Table II (``[controller.translation]``)."""
 
-    Q : (12,) diagonal state weight of the Δ-augmented state (paper: 10·I_12).
-    R : (3,) diagonal weight of Δu (paper: 0.1·I_3).
-    vel_max : |ẋ|,|ẏ|,|ż| bound, m/s.  tilt_max : bound on the tilt of the commanded force, rad.
-    accel_max : bound on the horizontal commanded specific force |u_x|,|u_y|/m, m/s².
-    """
-
-    horizon: int = 8
-    dt: float = 0.05
-    Q: np.ndarray = field(default_factory=lambda: _ro(np.full(12, 10.0)))
-    R: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 0.1)))
-    vel_max: float = 4.0
-    tilt_max: float = 0.6
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], path: str) -> TranslationMPCParams:
-        return cls(
-            **_simple_fields(
-                cls,
-                d,
-                path,
-                {
-                    "horizon": lambda x, p: _integer(x, p),
-                    "dt": lambda x, p: _number(x, p, positive=True, unit="s"),
-                    "Q": lambda x, p: _diag(x, p, 12, positive=False),
-                    "R": lambda x, p: _diag(x, p, 3),
-                    "vel_max": lambda x, p: _number(x, p, positive=True, unit="m/s"),
-                    "tilt_max": lambda x, p: _number(x, p, positive=True, unit="rad"),
-                },
-            )
-        )
+    horizon: int = setting(8, integer(), "prediction horizon N (paper: 8)")
+    dt: float = setting(0.05, number(positive=True, unit="s"), "period (paper: 0.05)", unit="s")
+    Q: np.ndarray = setting(
+        10.0, diagonal(12, positive=False), "diagonal weight of the Δ-augmented state (paper: 10 I_12)"
+    )
+    R: np.ndarray = setting(0.1, diagonal(3), "diagonal weight of Δu (paper: 0.1 I_3)")
+    vel_max: float = setting(4.0, number(positive=True, unit="m/s"), "bound on |ẋ|, |ẏ|, |ż|", unit="m/s")
+    tilt_max: float = setting(
+        0.6, number(positive=True, unit="rad"), "bound on the tilt of the commanded force", unit="rad"
+    )
 
 
+@section
 @dataclass(frozen=True)
-class TubeMPCParams:
-    """A tube-based LPV-MPC (attitude: eqs. 22-38; arm: eqs. 39-48).
+class AttitudeMPCParams:
+    """The attitude tube LPV-MPC, eqs. (22)-(38) and Table II (``[controller.attitude]``)."""
 
-    Q, R, P : diagonal weights of the state, input and terminal state (P: see DESIGN.md §4,
-        the design may replace it by the DARE solution and reports which it used).
-    state_max : (n_x,) symmetric state box |x_i| <= state_max_i (rad/s for rates; rad for angles).
-    input_max : (n_u,) symmetric input box, N·m; ``None`` means: from the actuator limits.
-    ancillary_R_scale : the ancillary gain K of the tube is the LQR gain of (Q, ancillary_R_scale·R);
-        the MPC's cost keeps R (> 0; 1: Table II's weights for K too).
-    terminal_rate_weight : arm only. None: the terminal set's law is the ancillary K. A number: the
-        computed-torque law K_f(θ) with A(θ) + B(θ) K_f(θ) = A_cl, A_cl the symplectic double integrator
-        under the LQR gain of (diag(Q_q, this weight on the joint rates), R) (> 0; docs/controllers.md).
-    """
-
-    horizon: int = 4
-    dt: float = 0.025
-    Q: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 15.0)))
-    R: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 0.01)))
-    P: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 15.0)))
-    state_max: np.ndarray = field(default_factory=lambda: _ro(np.full(3, 3.0)))
-    ancillary_R_scale: float = 1.0
-    terminal_rate_weight: float | None = None
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], path: str, n_x: int, n_u: int) -> TubeMPCParams:
-        return cls(
-            **_simple_fields(
-                cls,
-                d,
-                path,
-                {
-                    "horizon": lambda x, p: _integer(x, p),
-                    "dt": lambda x, p: _number(x, p, positive=True, unit="s"),
-                    "Q": lambda x, p: _diag(x, p, n_x, positive=False),
-                    "R": lambda x, p: _diag(x, p, n_u),
-                    "P": lambda x, p: _diag(x, p, n_x),
-                    "state_max": lambda x, p: _diag(x, p, n_x),
-                    "ancillary_R_scale": lambda x, p: _number(x, p, positive=True),
-                    "terminal_rate_weight": lambda x, p: _number(x, p, positive=True),
-                },
-            )
-        )
+    horizon: int = setting(4, integer(), "prediction horizon N (paper: 4)")
+    dt: float = setting(0.025, number(positive=True, unit="s"), "period (paper: 0.025)", unit="s")
+    Q: np.ndarray = setting(15.0, diagonal(3, positive=False), "diagonal weight of ω (paper: 15 I_3)")
+    R: np.ndarray = setting(0.01, diagonal(3), "diagonal weight of the input (paper: 0.01 I_3)")
+    P: np.ndarray = setting(
+        15.0,
+        diagonal(3),
+        "terminal weight (paper: 15 I_3; replaced by a weight satisfying (49) where it fails)",
+    )
+    state_max: np.ndarray = setting(3.0, diagonal(3, unit="rad/s"), "box |ω_i| <= state_max_i", unit="rad/s")
+    ancillary_R_scale: float = setting(
+        1.0, number(positive=True), "the tube's gain K is the LQR gain of (Q, ancillary_R_scale R)"
+    )
+    design_seed: int = setting(
+        20240531, integer(minimum=0), "seed of the design's envelope samples (check samples: seed + 1)"
+    )
 
 
+@section
+@dataclass(frozen=True)
+class ArmMPCParams:
+    """The arm tube LPV-MPC, eqs. (39)-(48) and Table II (``[controller.arm]``)."""
+
+    horizon: int = setting(5, integer(), "prediction horizon N (paper: 5)")
+    dt: float = setting(0.025, number(positive=True, unit="s"), "period (paper: 0.025)", unit="s")
+    Q: np.ndarray = setting(
+        100.0, diagonal(_arm_states, positive=False), "diagonal weight of (q, q̇) (paper: 100 I_6)"
+    )
+    R: np.ndarray = setting(0.01, diagonal(_joints), "diagonal weight of the input (paper: 0.01 I_3)")
+    P: np.ndarray = setting(
+        100.0, diagonal(_arm_states), "terminal weight, 2n x 2n (the paper prints 100 I_3)"
+    )
+    state_max: np.ndarray | None = setting(
+        None,
+        diagonal(_arm_states),
+        "box on (q, q̇) (rad, rad/s); None: the joint limits, with dq_max less controller.arm_rate_margin",
+    )
+    ancillary_R_scale: float = setting(
+        1.0, number(positive=True), "the tube's gain K is the LQR gain of (Q, ancillary_R_scale R)"
+    )
+    terminal_rate_weight: float | None = setting(
+        None,
+        number(positive=True),
+        "None: the terminal set's law is K; a number: the computed-torque law K_f(θ) with A(θ) + B(θ) K_f(θ) "
+        "= A_cl, A_cl the double integrator under the LQR of (diag(Q_q, this weight), R)",
+    )
+    design_seed: int = setting(
+        20240601, integer(minimum=0), "seed of the design's envelope samples (check samples: seed + 1)"
+    )
+
+
+@section
 @dataclass(frozen=True)
 class GeometricParams:
-    """Gains of the ``geometric`` baseline (SE(3) attitude controller, computed-torque PD arm).
+    """Gains of the ``geometric`` baseline (``[controller.geometric]``).
 
-    All gains are normalised by the inertia they act on, so they read as closed-loop poles:
-    attitude ``τ = J(-k_R e_R - k_ω e_ω) + ...`` and arm ``τ_arm = M(q̈_r + K_d ė + K_p e) + C q̇ + G``.
-
-    k_R : (3,) attitude stiffness per unit inertia, 1/s² (roll, pitch, yaw).
-    k_omega : (3,) body-rate damping per unit inertia, 1/s.
-    arm_kp : (n_l,) joint stiffness, 1/s².  arm_kd : (n_l,) joint damping, 1/s.
-    attitude_gain : K_η of this cascade's attitude reference, 1/s (the MPC cascades use
-        ``controller.attitude_gain``): k_R and k_ω were chosen with it (attitude poles at 9.6 rad/s,
-        ζ = 0.63), and at 10 1/s this baseline diverges on ``paper-s2`` (docs/controllers.md).
+    Gains are normalised by the inertia they act on, so they read as closed-loop poles: attitude
+    ``τ = J(−k_R e_R − k_ω e_ω) + ...`` and arm ``τ_arm = M(q̈_r + K_d ė + K_p e) + C q̇ + G``.
     """
 
-    k_R: np.ndarray = field(default_factory=lambda: _ro([20.0, 20.0, 20.0]))
-    k_omega: np.ndarray = field(default_factory=lambda: _ro([12.0, 12.0, 12.0]))
-    arm_kp: np.ndarray = field(default_factory=lambda: _ro([64.0, 64.0, 64.0]))
-    arm_kd: np.ndarray = field(default_factory=lambda: _ro([16.0, 16.0, 16.0]))
-    attitude_gain: float = 6.0
+    k_R: np.ndarray = setting(
+        20.0, diagonal(3), "attitude stiffness per unit inertia (roll, pitch, yaw)", unit="1/s^2"
+    )
+    k_omega: np.ndarray = setting(12.0, diagonal(3), "body-rate damping per unit inertia", unit="1/s")
+    arm_kp: np.ndarray = setting(64.0, diagonal(_joints), "joint stiffness", unit="1/s^2")
+    arm_kd: np.ndarray = setting(16.0, diagonal(_joints), "joint damping", unit="1/s")
+    attitude_gain: float = setting(
+        6.0, number(positive=True, unit="1/s"), "K_η of this cascade's attitude reference", unit="1/s"
+    )
 
     @classmethod
     def default(cls, n_joints: int) -> GeometricParams:
         """The default gains for an arm of ``n_joints`` joints."""
-        return cls.from_dict({}, "controller.geometric", n_joints)
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], path: str, n_joints: int) -> GeometricParams:
-        d = _table(d, path)
-        _reject_unknown(d, {"k_R", "k_omega", "arm_kp", "arm_kd", "attitude_gain"}, path)
-        dflt = cls()
-
-        def read(name: str, n: int, default: Any) -> np.ndarray:
-            # A scalar (same gain on every axis/joint) or one positive gain per axis/joint.
-            return _diag(d.get(name, default), f"{path}.{name}", n)
-
-        return cls(
-            k_R=read("k_R", 3, list(dflt.k_R)),
-            k_omega=read("k_omega", 3, list(dflt.k_omega)),
-            arm_kp=read("arm_kp", n_joints, float(dflt.arm_kp[0])),
-            arm_kd=read("arm_kd", n_joints, float(dflt.arm_kd[0])),
-            attitude_gain=_number(
-                d.get("attitude_gain", dflt.attitude_gain), f"{path}.attitude_gain", positive=True, unit="1/s"
-            ),
-        )
+        return parse(cls, {}, "controller.geometric", Context(n_joints))
 
 
+@section
 @dataclass(frozen=True)
 class TubeDesignParams:
-    """Offline design of the tube LPV-MPCs (DESIGN.md §4): the operating envelope and rate bounds.
+    """The operating envelope and rate bounds of the tube designs (``[controller.tube]``).
 
-    The envelope is the box of scheduling signals the design samples (parameter box, Schur check,
-    terminal weight, rate bounds) and over which the disturbance sets W(i|k) bound the states and
-    inputs. The rates bound how fast each scheduling signal may change; through sampled Jacobians
-    they give the parameter-rate bounds Δθ̄ (times ``margin``).
-
-    omega : |p|, |q|, |r| envelope, rad/s.  q : |q_i| envelope, rad (0.6 covers paper-s2's 0.55 rad
-        steps; at 1.0 the arm's input gain M⁻¹ varies 4x and no single ancillary gain is Schur on all
-        samples).  dq : |q̇_i| envelope, rad/s.
-    domega : |ω̇| envelope, rad/s².  f_z : (min, max) thrust envelope as multiples of m_total·g.
-    rate_omega : |ω̇| bound for Δω, rad/s².  rate_q : |q̇| bound for Δq, rad/s.
-    rate_dq : |q̈| bound for Δq̇, rad/s².  rate_domega : |ω̈| bound for Δω̇, rad/s³.
-    rate_f_z : |ḟ_z| bound, N/s.  margin : factor on the sampled rate bounds (>= 1).
-    ddq_error : bound on the error of the q̈ at which the attitude's τ̄ is evaluated (the arm's plan),
-        rad/s² (assumed).
-    domega_error : bound on the error of the ω̇ at which the arm's T is evaluated (the attitude's plan),
-        rad/s² (assumed).
-    The default rates are the 99th percentiles of the measured signals of the ``geometric`` cascade on
-    ``paper-s1`` (|ω̇| 16.7 rad/s², |q̇| 1.85 rad/s, |q̈| 22.7 rad/s², |ω̈| 564 rad/s³, |ḟ_z| 17.8 N/s;
-    the maxima are 2-3x higher: the joint square waves are steps).
-    samples : number of parameter samples of the design.  input_fraction : share of the actuator box
-        the terminal set may use (the rest is left for the per-step offsets τ̄, T).
-    check_samples : further envelope samples (own seed, every other one at a corner of the envelope) at
-        which the ancillary gain must be Schur, the terminal weight satisfy Definition 1 (49) and the
-        terminal set be invariant too; they shape nothing else (parameter box, rate bounds).
+    The envelope is the box of scheduling signals the designs sample (parameter box, Schur check, terminal
+    weight, rate bounds) and over which the disturbance sets W(i|k) bound the states and inputs. The rates
+    bound how fast each scheduling signal may change; through sampled Jacobians they give the
+    parameter-rate bounds Δθ̄ (times ``margin``).
     """
 
-    omega: float = 1.5
-    q: float = 0.6
-    dq: float = 3.0
-    domega: float = 20.0
-    f_z: tuple[float, float] = (0.6, 1.6)
-    rate_omega: float = 20.0
-    rate_q: float = 2.0
-    rate_dq: float = 25.0
-    rate_domega: float = 600.0
-    rate_f_z: float = 20.0
-    ddq_error: float = 10.0
-    domega_error: float = 10.0
-    margin: float = 1.2
-    samples: int = 400
-    input_fraction: float = 0.5
-    check_samples: int = 4000
+    omega: float = setting(1.5, number(positive=True), "|p|, |q|, |r| envelope", unit="rad/s")
+    q: float = setting(0.6, number(positive=True), "|q_i| envelope", unit="rad")
+    dq: float = setting(3.0, number(positive=True), "|q̇_i| envelope", unit="rad/s")
+    domega: float = setting(20.0, number(positive=True), "|ω̇| envelope", unit="rad/s^2")
+    f_z: tuple[float, float] = setting(
+        [0.6, 1.6],
+        lambda x, p, c: _thrust_envelope(x, p),
+        "(min, max) thrust envelope, multiples of m_total g",
+    )
+    rate_omega: float = setting(20.0, number(positive=True), "bound on |ω̇| for Δω", unit="rad/s^2")
+    rate_q: float = setting(2.0, number(positive=True), "bound on |q̇| for Δq", unit="rad/s")
+    rate_dq: float = setting(25.0, number(positive=True), "bound on |q̈| for Δq̇", unit="rad/s^2")
+    rate_domega: float = setting(600.0, number(positive=True), "bound on |ω̈| for Δω̇", unit="rad/s^3")
+    rate_f_z: float = setting(20.0, number(positive=True), "bound on |ḟ_z|", unit="N/s")
+    ddq_error: float = setting(
+        10.0, number(positive=True), "assumed error of the q̈ the attitude's τ̄ is evaluated at", unit="rad/s^2"
+    )
+    domega_error: float = setting(
+        10.0, number(positive=True), "assumed error of the ω̇ the arm's T is evaluated at", unit="rad/s^2"
+    )
+    margin: float = setting(1.2, number(positive=True), "factor on the sampled rate bounds (>= 1)")
+    samples: int = setting(400, integer(minimum=10), "parameter samples of each design")
+    input_fraction: float = setting(
+        0.5, number(positive=True, maximum=1.0), "share of the actuator box the terminal law may use, (0, 1]"
+    )
+    check_samples: int = setting(
+        4000,
+        integer(minimum=0),
+        "further samples (half at envelope corners) at which K must be Schur, (49) hold and X_f be invariant",
+    )
 
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], path: str) -> TubeDesignParams:
-        d = _table(d, path)
-        names = {f.name for f in fields(cls)}
-        _reject_unknown(d, names, path)
-        dflt = cls()
-        kw: dict[str, Any] = {}
-        for name in names - {"f_z", "samples", "check_samples"}:
-            kw[name] = _number(d.get(name, getattr(dflt, name)), f"{path}.{name}", positive=True)
-        if kw["margin"] < 1.0:
-            raise ConfigError(f"{path}.margin", "a number >= 1", kw["margin"])
-        if kw["input_fraction"] > 1.0:
-            raise ConfigError(f"{path}.input_fraction", "a number in (0, 1]", kw["input_fraction"])
-        fz = _vector(d.get("f_z", list(dflt.f_z)), f"{path}.f_z", 2, positive=True)
-        if fz[1] <= fz[0]:
-            raise ConfigError(f"{path}.f_z", "[min, max] with max > min (multiples of m_total g)", list(fz))
-        kw["f_z"] = (float(fz[0]), float(fz[1]))
-        kw["samples"] = _integer(d.get("samples", dflt.samples), f"{path}.samples", minimum=10)
-        kw["check_samples"] = _integer(
-            d.get("check_samples", dflt.check_samples), f"{path}.check_samples", minimum=0
-        )
-        return cls(**kw)
+    @staticmethod
+    def _check(v: dict[str, Any], path: str, ctx: Context) -> dict[str, Any]:
+        if v["margin"] < 1.0:
+            raise ConfigError(f"{path}.margin", "a number >= 1", v["margin"])
+        return v
 
 
+def _thrust_envelope(x: Any, path: str) -> tuple[float, float]:
+    fz = _vector_of(x, path, 2, positive=True)
+    if fz[1] <= fz[0]:
+        raise ConfigError(path, "[min, max] with max > min (multiples of m_total g)", list(fz))
+    return (float(fz[0]), float(fz[1]))
+
+
+def _subsection(cls: type) -> Reader:
+    def read(x: Any, path: str, ctx: Context) -> Any:
+        return parse(cls, x, path, ctx)
+
+    return read
+
+
+@section
 @dataclass(frozen=True)
 class ControllerParams:
-    """All controllers of the cascade (Algorithm 1).
+    """All controllers (``[controller]``): the cascade of Algorithm 1, its options, the baselines' gains."""
 
-    attitude_gain : K_η of the attitude-error feedback ω_r = T(η)(η̇_r + K_η (η_r − η)) of the MPC
-        cascades, 1/s (DESIGN.md §4: the printed scheme tracks body rates only and drifts; the
-        ``geometric`` baseline has its own, ``controller.geometric.attitude_gain``).
-    geometric : gains of the ``geometric`` baseline (``[controller.geometric]``); None: the defaults.
-    tube : offline design of the tube LPV-MPCs (``[controller.tube]``).
-    rate_feedforward : include η̇_r (backward difference of successive attitude references, eq. 2) in
-        ω_r. Off by default: the difference turns the outer loop's 20 Hz steps into rate spikes that a
-        Table II attitude MPC follows within one period; measured on ``paper-s1`` (wrench plant), roll
-        and pitch then chatter at the torque limits, without it every step solves normally.
-    actuator_lag : the attitude MPCs of ``lpv-mpc`` model the rotors' first-order lag
-        (``uam.uav.rotors.time_constant``) as three more states, the actual torque (not in the paper;
-        with a 0.025 s period and a 0.02 s lag a command has 43 % of its effect on the period's mean
-        torque). Ignored when the time constant is 0 and in ``sim.mode = "wrench"`` (no rotors). The ERTF
-        baseline keeps the model without it.
-    exact_allocation : the attitude MPCs constrain their first torque to the set the allocation gives
-        exactly at the commanded thrust (the rotors' thrust limits through the allocation's
-        pseudo-inverse, 6 rows); off: the per-axis torque box alone, and the allocator gives up yaw when
-        the rotors saturate. Ignored in ``sim.mode = "wrench"``. Measured with ``lpv-mpc`` (40 s): the
-        attitude tube's containment goes from 99.1 / 94.1 % to 100 / 98.2 % on ``paper-s1`` /
-        ``paper-s2``, but the IAE of φ and ψ on ``paper-s2`` rise by 13 % and 18 % and that of θ on
-        ``paper-s1`` by 7 % (``benchmarks/tube_diagnostics.py --only exact_allocation``), so it is off by
-        default.
-    arm_rate_margin : the arm MPCs' default joint-rate box is dq_max less this, rad/s (>= 0): the arm's
-        tube is clamped, so nothing keeps the actual rate inside the box between the nominal's samples;
-        with the full box it passed dq_max by up to 0.89 / 1.06 rad/s after the joint-reference steps of
-        paper-s1 / paper-s2 (``benchmarks/tube_diagnostics.py --only rate_margin``).
-    """
-
-    translation: TranslationMPCParams = field(default_factory=TranslationMPCParams)
-    attitude: TubeMPCParams = field(default_factory=TubeMPCParams)
-    arm: TubeMPCParams | None = None
-    attitude_gain: float = 10.0
-    geometric: GeometricParams | None = None
-    tube: TubeDesignParams = field(default_factory=TubeDesignParams)
-    rate_feedforward: bool = False
-    actuator_lag: bool = False
-    exact_allocation: bool = False
-    arm_rate_margin: float = 0.0
+    translation: TranslationMPCParams = setting(
+        {}, _subsection(TranslationMPCParams), "the translational LMPC"
+    )
+    attitude: AttitudeMPCParams = setting({}, _subsection(AttitudeMPCParams), "the attitude tube LPV-MPC")
+    arm: ArmMPCParams = setting({}, _subsection(ArmMPCParams), "the arm tube LPV-MPC")
+    attitude_gain: float = setting(
+        10.0,
+        number(positive=True, unit="1/s"),
+        "K_η of the MPC cascades' attitude-error feedback ω_r = T(η)(η̇_r + K_η (η_r − η))",
+        unit="1/s",
+    )
+    geometric: GeometricParams = setting({}, _subsection(GeometricParams), "gains of the geometric baseline")
+    tube: TubeDesignParams = setting({}, _subsection(TubeDesignParams), "the envelope of the tube designs")
+    rate_feedforward: bool = setting(
+        False, flag, "include η̇_r (backward difference of successive attitude references) in ω_r"
+    )
+    actuator_lag: bool = setting(
+        False, flag, "the attitude MPCs of lpv-mpc model the rotors' first-order lag as a state"
+    )
+    exact_allocation: bool = setting(
+        False, flag, "the attitude MPCs constrain their first torque to what the allocation gives exactly"
+    )
+    arm_rate_margin: float = setting(
+        0.0,
+        number(nonneg=True, unit="rad/s"),
+        "the arm MPCs' default joint-rate box is dq_max less this",
+        unit="rad/s",
+    )
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, arm: ArmParams) -> ControllerParams:
+        """Read the ``[controller]`` table for an arm ``arm`` (vector sizes and the arm's state box)."""
         d = _table(d, path)
-        _reject_unknown(
-            d,
-            {
-                "translation",
-                "attitude",
-                "arm",
-                "attitude_gain",
-                "geometric",
-                "tube",
-                "rate_feedforward",
-                "actuator_lag",
-                "exact_allocation",
-                "arm_rate_margin",
-            },
-            path,
-        )
-        flags = {k: d.get(k, False) for k in ("rate_feedforward", "actuator_lag", "exact_allocation")}
-        for k, v in flags.items():
-            if not isinstance(v, bool):
-                raise ConfigError(f"{path}.{k}", "true or false", v)
-        n_joints = arm.n
-        n_arm = 2 * n_joints
-        margin = _number(d.get("arm_rate_margin", 0.0), f"{path}.arm_rate_margin", nonneg=True, unit="rad/s")
-        if any(margin >= lk.dq_max for lk in arm.links):
-            raise ConfigError(f"{path}.arm_rate_margin", "less than every link's dq_max", margin)
-        # The arm's state box defaults to the joint limits of the UAM (one source of truth).
-        arm_default = {
-            "horizon": 5,
-            "dt": 0.025,
-            "Q": 100.0,
-            "R": 0.01,
-            "P": 100.0,
-            "state_max": [max(-lk.q_min, lk.q_max) for lk in arm.links]
-            + [lk.dq_max - margin for lk in arm.links],
-        }
-        arm_raw = dict(arm_default) | dict(_table(d.get("arm", {}), f"{path}.arm"))
         if "terminal_rate_weight" in _table(d.get("attitude", {}), f"{path}.attitude"):
             raise ConfigError(
                 f"{path}.attitude.terminal_rate_weight",
                 "no such key for the attitude (the computed-torque terminal law is the arm's); remove it",
                 d["attitude"]["terminal_rate_weight"],
             )
-        return cls(
-            translation=TranslationMPCParams.from_dict(d.get("translation", {}), f"{path}.translation"),
-            attitude=TubeMPCParams.from_dict(d.get("attitude", {}), f"{path}.attitude", 3, 3),
-            arm=TubeMPCParams.from_dict(arm_raw, f"{path}.arm", n_arm, n_joints),
-            attitude_gain=_number(
-                d.get("attitude_gain", 10.0), f"{path}.attitude_gain", positive=True, unit="1/s"
-            ),
-            geometric=GeometricParams.from_dict(d.get("geometric", {}), f"{path}.geometric", n_joints),
-            tube=TubeDesignParams.from_dict(d.get("tube", {}), f"{path}.tube"),
-            arm_rate_margin=margin,
-            **flags,
-        )
+        out = parse(cls, d, path, Context(arm.n))
+        margin = out.arm_rate_margin
+        if any(margin >= lk.dq_max for lk in arm.links):
+            raise ConfigError(f"{path}.arm_rate_margin", "less than every link's dq_max", margin)
+        if out.arm.state_max is None:  # the joint limits of the UAM: one source of truth
+            box = _ro(
+                [max(-lk.q_min, lk.q_max) for lk in arm.links] + [lk.dq_max - margin for lk in arm.links]
+            )
+            out = replace(out, arm=replace(out.arm, state_max=box))
+        return out
 
 
+# ----------------------------------------------------------------------------------------------
+# Simulation
+# ----------------------------------------------------------------------------------------------
+@section
 @dataclass(frozen=True)
 class SimParams:
-    """Simulation settings: physics step, s; plant mode ("rotors" or "wrench"); sensor noise std devs;
-    ``integrator``: the plant's MuJoCo integrator of closed-loop runs, "implicitfast" (default; semi-implicit
-    Euler, ~3.5x faster per step) or "RK4" (4th order; the plant's accuracy reference). See docs/plant.md
-    for what the choice changes in closed loop."""
+    """Simulation settings (``[sim]``).
 
-    physics_dt: float = 0.001
-    mode: str = "rotors"
-    noise_pos: float = 0.0
-    noise_vel: float = 0.0
-    noise_euler: float = 0.0
-    noise_omega: float = 0.0
-    noise_q: float = 0.0
-    noise_dq: float = 0.0
-    integrator: str = "implicitfast"
+    ``integrator``: "implicitfast" (semi-implicit Euler, the faster) or "RK4" (4th order, the plant's
+    accuracy reference); docs/plant.md says what the choice changes in closed loop.
+    """
 
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], path: str) -> SimParams:
-        spec: dict[str, Any] = {"physics_dt": lambda x, p: _number(x, p, positive=True, unit="s")}
-        for name in ("noise_pos", "noise_vel", "noise_euler", "noise_omega", "noise_q", "noise_dq"):
-            spec[name] = lambda x, p: _number(x, p, nonneg=True)
-
-        def mode(x: Any, p: str) -> str:
-            if x not in ("rotors", "wrench"):
-                raise ConfigError(p, "'rotors' or 'wrench'", x)
-            return str(x)
-
-        spec["mode"] = mode
-
-        def integrator(x: Any, p: str) -> str:
-            if x not in ("RK4", "implicitfast"):
-                raise ConfigError(p, "'RK4' or 'implicitfast'", x)
-            return str(x)
-
-        spec["integrator"] = integrator
-        return cls(**_simple_fields(cls, d, path, spec))
+    physics_dt: float = setting(0.001, number(positive=True, unit="s"), "physics step", unit="s")
+    mode: str = setting(
+        "rotors",
+        choice("rotors", "wrench"),
+        "plant input: rotor thrusts (allocation, lag, limits) or the exact wrench",
+    )
+    noise_pos: float = setting(0.0, number(nonneg=True), "position noise std dev", unit="m")
+    noise_vel: float = setting(0.0, number(nonneg=True), "velocity noise std dev", unit="m/s")
+    noise_euler: float = setting(0.0, number(nonneg=True), "Euler angle noise std dev", unit="rad")
+    noise_omega: float = setting(0.0, number(nonneg=True), "body rate noise std dev", unit="rad/s")
+    noise_q: float = setting(0.0, number(nonneg=True), "joint angle noise std dev", unit="rad")
+    noise_dq: float = setting(0.0, number(nonneg=True), "joint rate noise std dev", unit="rad/s")
+    integrator: str = setting("implicitfast", choice("RK4", "implicitfast"), "the plant's MuJoCo integrator")
 
 
 @dataclass(frozen=True)
 class Config:
-    """A complete configuration: the UAM, its controllers and the simulation. ``source`` names its origin."""
+    """A complete configuration: the UAM, its controllers and the simulation.
+
+    Parameters
+    ----------
+    uam : the aerial manipulator.
+    controller : the controllers.
+    sim : the simulation.
+    source : where it came from (a registered name or a path).
+    raw : the parsed TOML it was read from.
+    """
 
     uam: UAMParams
     controller: ControllerParams
@@ -723,12 +798,15 @@ class Config:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str = "<dict>") -> Config:
+        """Read and validate a whole configuration document."""
         _reject_unknown(d, {"uam", "controller", "sim"}, "")
-        uam = UAMParams.from_dict(_get(d, "uam", ""), "uam")
+        if "uam" not in d:
+            raise ConfigError("uam", "this field (it is required)", show_got=False)
+        uam = UAMParams.from_dict(d["uam"], "uam")
         return cls(
             uam=uam,
             controller=ControllerParams.from_dict(d.get("controller", {}), "controller", uam.arm),
-            sim=SimParams.from_dict(d.get("sim", {}), "sim"),
+            sim=parse(SimParams, d.get("sim", {}), "sim"),
             source=source,
             raw=d,
         )

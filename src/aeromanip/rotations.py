@@ -1,4 +1,4 @@
-"""Attitude conventions of DESIGN.md §1: ZYX Euler angles, eqs. (1) and (2) of the paper.
+"""Attitude conventions (docs/conventions.md): ZYX Euler angles, eqs. (1) and (2) of the paper.
 
 ``R = Rz(psi) Ry(theta) Rx(phi)`` maps body coordinates to inertial ones; body rates
 ``omega = T(eta) eta_dot``.

@@ -1,7 +1,7 @@
 """Named, typed state and input of a UAM, and the one object that owns the flat-vector order.
 
-Conventions (DESIGN.md §1): ``pos``, ``vel`` inertial (m, m/s); ``euler`` ZYX (phi, theta, psi), rad;
-``omega`` body rates (p, q, r), rad/s; ``q``, ``dq`` joint angles (rad) and rates (rad/s).
+Conventions (docs/conventions.md): ``pos``, ``vel`` inertial (m, m/s); ``euler`` ZYX (phi, theta, psi),
+rad; ``omega`` body rates (p, q, r), rad/s; ``q``, ``dq`` joint angles (rad) and rates (rad/s).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["State", "Inputs", "Accelerations", "StateLayout"]
+__all__ = ["State", "Inputs", "Accelerations", "Reference", "StateLayout"]
 
 
 def _arr(x: object, n: int | None, name: str) -> np.ndarray:
@@ -111,6 +111,26 @@ class Accelerations:
 
     acc: np.ndarray
     domega: np.ndarray
+    ddq: np.ndarray
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The scenario's reference at one time (a pure function of t).
+
+    Attributes
+    ----------
+    pos, vel, acc : (3,) inertial position (m), velocity (m/s), acceleration (m/s²) of the UAV.
+    yaw : ψ_r, rad.
+    q, dq, ddq : (n_l,) joint angles (rad), rates (rad/s), accelerations (rad/s²).
+    """
+
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+    yaw: float
+    q: np.ndarray
+    dq: np.ndarray
     ddq: np.ndarray
 
 

@@ -2,7 +2,7 @@
 
 Expected values come from ``UAMModel(cfg.uam, coupling="exact").forward_dynamics`` (the Newton-Euler
 derivation of src/aeromanip/modelling); MuJoCo's come from mj_forward -> qacc, converted by the plant
-(free joint: ζ̈ inertial, ω̇ body). Tolerance: max abs error <= 1e-8 * |acceleration| (issue 3).
+(free joint: ζ̈ inertial, ω̇ body). Tolerance: max abs error <= 1e-8 * |acceleration|.
 """
 
 from __future__ import annotations

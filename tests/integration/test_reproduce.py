@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from aeromanip.controllers.registry import controller_names
+from aeromanip.controllers.registry import UnknownController, controller_names
 from aeromanip.experiment import Record, RecordBuilder
 from aeromanip.reporting import figures, readme, report, tables
 
@@ -143,20 +143,19 @@ def test_bad_input_gives_one_line_and_exit_code_2(tmp_path, extra, needle):
     assert len(lines) == 1 and needle in lines[0], r.stderr
 
 
-def test_not_registered_controller_is_skipped(tmp_path, monkeypatch):
-    # A name the project expects but has not registered (as lpv-mpc was before the lead registered it).
-    monkeypatch.setattr(report, "KNOWN_CONTROLLERS", (*report.KNOWN_CONTROLLERS, "future-mpc"))
-    log: list[str] = []
-    res = report.reproduce(
-        report.ReproduceOptions(
-            out=tmp_path, controllers=("future-mpc", "geometric"), scenarios=("paper-s1",), duration=0.3
-        ),
-        log=log.append,
-    )
-    assert res.ok and res.unavailable == {"future-mpc": "not available (not registered yet)"}
-    assert [o.controller for o in res.outcomes] == ["geometric"]
-    assert any("'future-mpc' is not available" in ln for ln in log)
-    assert "`future-mpc`: not available" in res.report.read_text()
+def test_unknown_controller_is_an_error(tmp_path):
+    """A typo in a controller name stops the study before anything runs (no output folder is written)."""
+    with pytest.raises(UnknownController, match="unknown controller 'geometrc'"):
+        report.reproduce(
+            report.ReproduceOptions(
+                out=tmp_path / "o",
+                controllers=("geometrc", "geometric"),
+                scenarios=("paper-s1",),
+                duration=0.3,
+            ),
+            log=lambda _: None,
+        )
+    assert not (tmp_path / "o").exists()
 
 
 # ------------------------------------------------------------------------------------------------

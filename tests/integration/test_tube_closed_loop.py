@@ -1,4 +1,4 @@
-"""The tube LPV-MPC (``lpv-mpc``) in closed loop on the MuJoCo plant, ``paper-s1``, 15 s (issue 5).
+"""The tube LPV-MPC (``lpv-mpc``) in closed loop on the MuJoCo plant, ``paper-s1``, 15 s.
 
 One run (about 2 s here) is shared by the tests. The attitude and arm loops are wrapped so that every
 :class:`~aeromanip.controllers.tube.TubeStep` is kept, with the constraint violation of its nominal plan in
@@ -51,7 +51,7 @@ class _Recording:
 
     def __call__(self, *args):
         command, info = self._loop(*args)
-        step = info.extra["tube"]
+        step = info.details["tube"]
         self.steps.append(step)
         if not step.status.startswith("fallback"):
             self.violations.append(self._loop.mpc.problem().constraint_violation(step.nominal_u.ravel()))
@@ -109,7 +109,7 @@ def test_closed_loop_tube_mpc_what_holds(closed_loop):
 
 
 def test_closed_loop_tube_containment_at_least_99_percent(closed_loop):
-    """The actual p, q, r and q, q̇ lie in the one-step-ahead tube at >= 99 % of the steps (issue 5).
+    """The actual p, q, r and q, q̇ lie in the one-step-ahead tube at >= 99 % of the steps.
 
     The attitude rate is recomputed here from the recorded one-step tubes and measurements (the
     interval hull of x̃(1|k−1) ⊕ R(1|k−1) against ω(k), 1e-9 slack as in the controller) and must equal

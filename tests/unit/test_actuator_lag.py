@@ -13,12 +13,12 @@ from scipy.integrate import quad, solve_ivp
 from aeromanip import load_config
 from aeromanip.controllers.attitude import (
     ActuatorLag,
+    AttitudeParameters,
     AttitudeTubeMPC,
-    _AttitudeParameters,
     attitude_design,
     attitude_lag,
 )
-from aeromanip.controllers.base import AttitudeTarget, CouplingSignals
+from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals
 from aeromanip.modelling import UAMModel
 from aeromanip.types import State
 
@@ -65,10 +65,10 @@ def test_lagged_attitude_model_is_the_exact_one_step_response(cfg, model):
     """
     lag = attitude_lag(cfg)
     assert lag is not None and abs(lag.c - ActuatorLag.of(T_M, DT).c) <= 1e-15
-    design = attitude_design(cfg, model, lag=lag)
+    design = attitude_design(cfg, model, lag=lag).tube
     n, f_hover = model.n, model.uam.m_total * model.uam.gravity
     s = State.hover(n)
-    theta = _AttitudeParameters(model).theta(s, np.zeros(n), np.zeros(3), f_hover)
+    theta = AttitudeParameters(model).theta(s, np.zeros(n), np.zeros(3), f_hover)
     np.testing.assert_allclose(theta[:9], 0.0, atol=1e-12)  # P1 = 0 at rest: the ODE is exact
     A, B = design.matrices(lag.theta(theta))
     P2 = theta[9:].reshape(3, 3)
@@ -93,7 +93,7 @@ def test_settled_torque_keeps_the_planned_mean_input(cfg, model):
     That is: the period's mean torque plus the (instantaneous) new τ̄ is what the QP planned with the old
     τ̄. Checked at the second step (τ_a ≠ 0), with a q̈ change small enough that nothing clips.
     """
-    att = AttitudeTubeMPC(cfg, model)
+    att = AttitudeTubeMPC(cfg, model, attitude_design(cfg, model, lag=attitude_lag(cfg)))
     n, f_hover = model.n, model.uam.m_total * model.uam.gravity
     s = State.hover(n).replace(q=np.array([0.3, -0.2, 0.1]), omega=np.array([0.05, -0.1, 0.02]))
     sig = CouplingSignals(f_z=f_hover, domega=np.zeros(3), ddq=np.zeros(n), ddq_ref=np.zeros(n))
@@ -120,7 +120,7 @@ def test_lag_runs_on_the_torque_the_allocation_gave_the_rotors(cfg, model):
     """
     from aeromanip.plant.allocation import Allocator, allocation_matrix
 
-    att = AttitudeTubeMPC(cfg, model)
+    att = AttitudeTubeMPC(cfg, model, attitude_design(cfg, model, lag=attitude_lag(cfg)))
     n, f_hover = model.n, model.uam.m_total * model.uam.gravity
     s = State.hover(n)
     sig = CouplingSignals(f_z=1.2 * f_hover, domega=np.zeros(3), ddq=np.zeros(n), ddq_ref=np.zeros(n))

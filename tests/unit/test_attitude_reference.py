@@ -1,4 +1,4 @@
-"""Attitude reference (19)-(21) with DESIGN.md's corrections, and the body-rate reference (2)."""
+"""Attitude reference (19)-(21) with the printed formulas corrected, and the body-rate reference (2)."""
 
 from __future__ import annotations
 

@@ -1,8 +1,9 @@
-"""Configuration errors (issue 2, "Checks"): each bad field raises one ConfigError naming the field
+"""Configuration errors: each bad field raises one ConfigError naming the field
 and what is expected; ``base = "paper"`` inherits; the CLI turns a bad config into one stderr line, exit 2."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import subprocess
@@ -147,7 +148,7 @@ def test_base_paper_inherits_everything_not_stated(tmp_path):
     assert all(
         np.array_equal(getattr(a, f), getattr(b, f))
         for a, b in zip(cfg.uam.arm.links, paper.uam.arm.links, strict=True)
-        for f in a.KEYS
+        for f in (fl.name for fl in dataclasses.fields(a))
     )
     assert cfg.uam.arm.n == 3 and math.isclose(cfg.uam.m_total, 6.5 + 3 * 0.166)
     assert cfg.uam.gravity == paper.uam.gravity and cfg.sim == paper.sim

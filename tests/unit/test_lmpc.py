@@ -37,7 +37,7 @@ def test_model_matrices(cfg):
     np.testing.assert_array_equal(Aa[6:, :6], A)  # C_m A_m
     np.testing.assert_array_equal(Aa[6:, 6:], np.eye(6))
     np.testing.assert_array_equal(Ba[6:], B)  # C_m B_m
-    # The model mass is the UAV body mass (DESIGN.md §3), not the total UAM mass.
+    # The model mass is the UAV body mass, not the total UAM mass.
     assert TranslationalLMPC(cfg).mass == cfg.uam.m_uav
 
 

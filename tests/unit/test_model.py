@@ -1,6 +1,6 @@
 """The decoupled model of sec. II against closed forms, itself, and an independent engine (Pinocchio).
 
-Tolerances: 1e-8 relative for the independent comparison (issue 2); 1e-12 where two evaluations of
+Tolerances: 1e-8 relative for the independent comparison; 1e-12 where two evaluations of
 the same mathematics are compared (round-off of ~1e3 floating-point operations on O(1..100) numbers).
 """
 

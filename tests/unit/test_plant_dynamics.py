@@ -62,7 +62,7 @@ def pinocchio_accelerations(model, data, s: State, u: Inputs) -> np.ndarray:
 def test_wrench_mode_matches_pinocchio_aba(name):
     """MuJoCo qacc (mj_forward) vs Pinocchio ABA on 250 random states/inputs.
 
-    Tolerance: max abs error <= 1e-8 * |acceleration| (the issue's bound; both are O(1e-14) exact
+    Tolerance: max abs error <= 1e-8 * |acceleration| (both are O(1e-14) exact
     rigid-body algorithms, so only round-off separates them)."""
     cfg = CONFIGS[name]
     plant = Plant(cfg, mode="wrench")
@@ -81,7 +81,7 @@ def test_wrench_mode_matches_pinocchio_aba(name):
 
 
 def test_model_options_leave_only_rigid_body_physics():
-    """Structure of the generated model (expected values: the parameters and DESIGN.md §6)."""
+    """Structure of the generated model (expected values: the parameters and the documented plant)."""
     cfg = CONFIGS["other"]
     plant = Plant(cfg)
     m = plant.model

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from aeromanip import load_config
-from aeromanip.controllers.base import AttitudeTarget, LoopInfo, OuterCommand
 from aeromanip.controllers.cascade import Cascade, loop_rates
+from aeromanip.controllers.contracts import AttitudeTarget, LoopInfo, OuterCommand
 from aeromanip.experiment import ExitStatus, run
 from aeromanip.params import ConfigError
 

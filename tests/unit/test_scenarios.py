@@ -1,4 +1,4 @@
-"""Scenario registry, TOML loading and references (DESIGN.md §7)."""
+"""Scenario registry, TOML loading and references."""
 
 from __future__ import annotations
 
@@ -17,11 +17,11 @@ from aeromanip.scenarios import (
     scenario_names,
 )
 
-W = 2.0 * math.pi / 20.0  # DESIGN.md §7
+W = 2.0 * math.pi / 20.0  # the scenario's ω
 
 
 def _design_s1(t: float) -> tuple[np.ndarray, np.ndarray]:
-    """paper-s1 exactly as printed in DESIGN.md §7 (the independent expected value)."""
+    """paper-s1 exactly as its documented formulas (docs/running.md; the independent expected value)."""
     pos = np.array([1.5 * math.sin(W * t), 1.5 * math.cos(W * t) - 1.5, 1.0 + 0.1 * t])
     if t < 5.0:
         q = np.zeros(3)
@@ -54,7 +54,7 @@ def test_registry_lists_the_three_versioned_scenarios():
 
 @pytest.mark.parametrize(("name", "design"), [("paper-s1", _design_s1), ("paper-s2", _design_s2)])
 def test_paper_references_match_design_md(name, design):
-    """Position and joint references equal DESIGN.md §7's formulas to 1e-12 (expected: the closed forms
+    """Position and joint references equal the documented formulas to 1e-12 (expected: the closed forms
     above). Sample times avoid the joint switching instants by 1e-6 s (there the two sides may round
     differently)."""
     ref = ScenarioReference(get_scenario(name), 3)

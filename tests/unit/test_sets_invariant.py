@@ -37,16 +37,16 @@ def double_integrator():
 def lpv_triple():
     """3 states, 2 inputs, two scheduling parameters (one in A, one in B): 4 vertex matrices.
 
-    K is the LQR gain at the nominal parameter θ = 0 (the DESIGN.md §4 recipe).
+    K is the LQR gain at the nominal parameter θ = 0 (the design recipe of the tube).
     """
     dt = 0.1
     A0 = np.array([[1.0, dt, 0.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
     B0 = np.array([[0.0, 0.0], [dt, 0.0], [0.0, dt]])
-    emap = EntryMap.from_entries([("A", 1, 2, dt), ("B", 2, 1, dt)], n_x=3, n_u=2)
+    entry_map = EntryMap.from_entries([("A", 1, 2, dt), ("B", 2, 1, dt)], n_x=3, n_u=2)
     K = _lqr(A0, B0, np.eye(3), np.eye(2))
     verts = []
     for theta in itertools.product((-0.3, 0.3), repeat=2):
-        A, B = emap.matrices(np.array(theta), A0, B0)
+        A, B = entry_map.matrices(np.array(theta), A0, B0)
         verts.append(A + B @ K)
     X = HPolytope.box(-2.0 * np.ones(3), 2.0 * np.ones(3))
     U_K = HPolytope.box(-np.ones(2), np.ones(2)).affine_preimage(K)

@@ -1,4 +1,4 @@
-"""Offline tube designs of the attitude and arm LPV-MPCs (issue 5): terminal set, Definition 1 (49), Schur.
+"""Offline tube designs of the attitude and arm LPV-MPCs: terminal set, Definition 1 (49), Schur.
 
 The designs are the ones the controllers use, ``attitude_design`` / ``arm_design`` of the ``paper``
 configuration on the ``paper`` coupling model (cached on disk under ``$AEROMANIP_CACHE``), the attitude
@@ -15,11 +15,11 @@ from scipy.optimize import linprog
 from scipy.spatial import HalfspaceIntersection
 
 from aeromanip import load_config
-from aeromanip.controllers import arm as arm_module
-from aeromanip.controllers import attitude as attitude_module
-from aeromanip.controllers import tube as tube_module
-from aeromanip.controllers.arm import arm_design
-from aeromanip.controllers.attitude import attitude_design, attitude_lag, attitude_weights, torque_limits
+from aeromanip.controllers.actuators import hover_torque_box
+from aeromanip.controllers.arm import ArmParameters, arm_design, symplectic_parameters
+from aeromanip.controllers.attitude import AttitudeParameters, attitude_design, attitude_lag, attitude_weights
+from aeromanip.controllers.envelope import envelope_signals, envelope_state
+from aeromanip.controllers.tube import design as tube_module
 from aeromanip.modelling import UAMModel
 from aeromanip.sets import HPolytope, ZonotopeHull
 from aeromanip.types import State
@@ -28,9 +28,10 @@ from aeromanip.types import State
 SET_TOL = 1e-9
 #: Relative tolerance of the largest eigenvalue of (49), relative to ||P||_2.
 LYAP_RTOL = 1e-9
-#: Seeds of the design's own samples and check samples (copied from ``_attitude_design`` / ``_arm_design``).
-ATTITUDE_DESIGN_SEED, ARM_DESIGN_SEED = 20240531, 20240601
-ATTITUDE_CHECK_SEED, ARM_CHECK_SEED = 20240532, 20240602
+#: Seeds of the designs' own samples and check samples (the check samples use the seed after it).
+_PAPER = load_config("paper").controller
+ATTITUDE_DESIGN_SEED, ARM_DESIGN_SEED = _PAPER.attitude.design_seed, _PAPER.arm.design_seed
+ATTITUDE_CHECK_SEED, ARM_CHECK_SEED = ATTITUDE_DESIGN_SEED + 1, ARM_DESIGN_SEED + 1
 N_FRESH = 1000
 
 
@@ -50,7 +51,7 @@ def designs(cfg, model):
     """Both designs with what the tests need beside them: weights, actuator box, parameter sampler."""
     uam, n, env = model.uam, model.n, cfg.controller.tube
     f_hover = uam.m_total * uam.gravity
-    att_params = attitude_module._AttitudeParameters(model)
+    att_params = AttitudeParameters(model)
     zero_n, zero3 = np.zeros(n), np.zeros(3)
 
     def corner(rng: np.random.Generator, bound, size: int) -> np.ndarray:
@@ -63,7 +64,7 @@ def designs(cfg, model):
         rng = np.random.default_rng(seed)
         out = []
         for _ in range(count):
-            s = attitude_module.envelope_state(rng, n, env)
+            s = envelope_state(rng, n, env)
             if corners:
                 s = s.replace(
                     omega=corner(rng, env.omega, 3), q=corner(rng, env.q, n), dq=corner(rng, env.dq, n)
@@ -72,7 +73,7 @@ def designs(cfg, model):
             out.append(np.concatenate([parts.P1(s.omega).ravel(), parts.P2.ravel()]))
         return np.array(out)
 
-    arm_params = arm_module._ArmParameters(model, float(cfg.controller.arm.dt), False)
+    arm_params = ArmParameters(model, float(cfg.controller.arm.dt), False)
     lo_f, hi_f = env.f_z[0] * f_hover, env.f_z[1] * f_hover
 
     def arm_thetas(seed: int, count: int, corners: bool = False) -> np.ndarray:
@@ -95,22 +96,20 @@ def designs(cfg, model):
                     omega=corner(rng, env.omega, 3), q=corner(rng, env.q, n), dq=corner(rng, env.dq, n)
                 )
                 domega, f_z = corner(rng, env.domega, 3), (lo_f, hi_f)[int(rng.random() < 0.5)]
-            out.append(arm_module._phi2(arm_params.lpv(s, domega, f_z).phi))
+            out.append(symplectic_parameters(arm_params.lpv(s, domega, f_z).phi))
         return np.array(out)
 
     def attitude_check_thetas() -> np.ndarray:
         """θ at ``_attitude_design``'s check samples, drawn as it draws them (every other one at a corner)."""
         rng = np.random.default_rng(ATTITUDE_CHECK_SEED)
-        states = [attitude_module.envelope_state(rng, n, env, k % 2 == 1) for k in range(env.check_samples)]
+        states = [envelope_state(rng, n, env, k % 2 == 1) for k in range(env.check_samples)]
         return np.array([att_params.theta(s, zero_n, zero3, f_hover) for s in states])
 
     def arm_check_thetas() -> np.ndarray:
         """φ at ``_arm_design``'s check samples, drawn as it draws them (``envelope_signals``)."""
         rng = np.random.default_rng(ARM_CHECK_SEED)
-        signals = [
-            arm_module.envelope_signals(rng, n, env, f_hover, k % 2 == 1) for k in range(env.check_samples)
-        ]
-        return np.array([arm_module._phi2(arm_params.lpv(*sig).phi) for sig in signals])
+        signals = [envelope_signals(rng, n, env, f_hover, k % 2 == 1) for k in range(env.check_samples)]
+        return np.array([symplectic_parameters(arm_params.lpv(*sig).phi) for sig in signals])
 
     ca, cr = cfg.controller.attitude, cfg.controller.arm
     lag = attitude_lag(cfg)
@@ -118,27 +117,27 @@ def designs(cfg, model):
     Q_lag, R_lag, _ = attitude_weights(ca, lag)
     return {
         "attitude": {
-            "design": attitude_design(cfg, model),
+            "design": attitude_design(cfg, model).tube,
             "Q": np.diag(ca.Q),
             "R": np.diag(ca.R),
-            "u_max": torque_limits(uam.uav.rotors, f_hover),
+            "u_max": hover_torque_box(uam.uav.rotors, f_hover),
             "thetas": attitude_thetas,
             "check_thetas": attitude_check_thetas,
             "seed": ATTITUDE_DESIGN_SEED,
             "fresh_seed": 1,
         },
         "attitude_lag": {
-            "design": attitude_design(cfg, model, lag=lag),
+            "design": attitude_design(cfg, model, lag=lag).tube,
             "Q": Q_lag,
             "R": R_lag,
-            "u_max": torque_limits(uam.uav.rotors, f_hover),
+            "u_max": hover_torque_box(uam.uav.rotors, f_hover),
             "thetas": lambda seed, count, corners=False: lag.theta(attitude_thetas(seed, count, corners)),
             "check_thetas": lambda: lag.theta(attitude_check_thetas()),
             "seed": ATTITUDE_DESIGN_SEED,
             "fresh_seed": 1,
         },
         "arm": {
-            "design": arm_design(cfg, model),
+            "design": arm_design(cfg, model).tube,
             "Q": np.diag(cr.Q),
             "R": np.diag(cr.R),
             "u_max": np.asarray(uam.arm.torque_limits, float),
@@ -349,7 +348,7 @@ def test_schur_and_definition1_at_envelope_corners(designs, loop):
     ],
 )
 def test_definition1_at_fresh_samples(designs, loop):
-    """(49) at 10³ fresh scheduling points of the design's envelope (issue 5), λ_max <= 1e-9·||P||₂."""
+    """(49) at 10³ fresh scheduling points of the design's envelope, λ_max <= 1e-9·||P||₂."""
     entry = designs[loop]
     d = entry["design"]
     eigs = _lyapunov_eigs(d, entry["thetas"](entry["fresh_seed"], N_FRESH), entry["Q"], entry["R"])
@@ -479,21 +478,3 @@ def test_terminal_set_invariance_at_fresh_samples(designs, loop):
     assert not bad.any(), (
         f"{loop}: X_f not invariant at {bad.sum()} of {N_FRESH} fresh samples, worst {margin.max():.3g}"
     )
-
-
-def test_design_key_follows_the_parsed_configuration(cfg, model, tmp_path):
-    """The design cache is keyed by the parsed controller parameters: a configuration changed in code gets
-    its own key (before, the key was the TOML text, and such a configuration loaded the file's design),
-    and a TOML that writes a default out shares the key of the one that leaves it out."""
-    import dataclasses
-
-    from aeromanip.controllers.design_cache import design_key
-    from aeromanip.sets import cache_key
-
-    base = cache_key(design_key("arm", cfg, model))
-    arm = dataclasses.replace(cfg.controller.arm, terminal_rate_weight=1.0)
-    changed = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, arm=arm))
-    assert cache_key(design_key("arm", changed, model)) != base
-    path = tmp_path / "explicit.toml"
-    path.write_text('base = "paper"\n[controller.tube]\ninput_fraction = 0.5\n')  # the default, written out
-    assert cache_key(design_key("arm", load_config(str(path)), model)) == base

@@ -1,6 +1,6 @@
 """The compiled tube kernel against its NumPy reference, and the reference against first principles.
 
-The C and NumPy implementations of :class:`~aeromanip.controllers.tube_kernel.TubeKernel` sum in
+The C and NumPy implementations of :class:`~aeromanip.controllers.tube.kernel.TubeKernel` sum in
 different orders; on random instances of both controllers' sizes they agree to 1e-12 relative to each
 array's largest entry. The NumPy reference itself is checked against the definitions: stepping the model
 with U reproduces Φ x + Γ U (1e-12), the tube's generators are the propagated boxes, and H, f give the
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from aeromanip import native
-from aeromanip.controllers.tube_kernel import TubeKernel
+from aeromanip.controllers.tube.kernel import TubeKernel
 
 SIZES = [(4, 3, 3), (5, 6, 3), (1, 2, 1), (7, 4, 2)]  # attitude, arm, and two odd shapes
 
@@ -155,7 +155,7 @@ def test_kernel_that_does_not_compile_falls_back_to_numpy(tmp_path, monkeypatch)
     """A compiler that passes the probe but fails on the kernel's source: a RuntimeWarning naming the
     fallback, ``compiled`` False, and the step's arrays equal to the NumPy reference's (exactly: the
     same code path)."""
-    from aeromanip.controllers import tube_kernel
+    from aeromanip.controllers.tube import kernel as tube_kernel
     from aeromanip.modelling import lpv_kernel
     from aeromanip.modelling.lpv_kernel import ArmLPVKernel, AttitudeHorizon
 

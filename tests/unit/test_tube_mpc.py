@@ -1,4 +1,4 @@
-"""Online tube LPV-MPC (issue 5): QP cross-check (quadprog), tightened constraints, fallbacks, rate monitor.
+"""Online tube LPV-MPC: QP cross-check (quadprog), tightened constraints, fallbacks, rate monitor.
 
 The QPs are the ones :class:`~aeromanip.controllers.tube.TubeLPVMPC` builds for the ``paper`` attitude and
 arm designs, at realistic non-hover states, along a few steps of the nominal LPV model (the first step
@@ -12,24 +12,18 @@ import numpy as np
 import pytest
 
 from aeromanip import load_config
-from aeromanip.controllers import arm as arm_module
-from aeromanip.controllers.arm import ArmTubeMPC, arm_design
-from aeromanip.controllers.attitude import (
-    AttitudeTubeMPC,
-    OffsetMonitor,
-    RateMonitor,
-    _AttitudeParameters,
-    attitude_design,
-    torque_limits,
-)
-from aeromanip.controllers.base import AttitudeTarget, CouplingSignals, Reference
+from aeromanip.controllers.actuators import hover_torque_box
+from aeromanip.controllers.arm import ArmParameters, ArmTubeMPC, arm_design, symplectic_parameters
+from aeromanip.controllers.attitude import AttitudeParameters, AttitudeTubeMPC, attitude_design, attitude_lag
+from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, Reference
+from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor
 from aeromanip.controllers.tube import TubeLPVMPC
 from aeromanip.modelling import UAMModel
 from aeromanip.types import State
 
 quadprog = pytest.importorskip("quadprog")
 
-#: Agreement of two QP solvers on the same problem (issue 5).
+#: Agreement of two QP solvers on the same problem.
 QP_TOL = 1e-6
 #: Constraint satisfaction of the returned nominal trajectory (DAQP runs with primal_tol 1e-10).
 CONSTRAINT_TOL = 1e-9
@@ -75,15 +69,15 @@ class _System:
         self.loop, self.model = loop, model
         if loop == "attitude":
             c = cfg.controller.attitude
-            self.design = attitude_design(cfg, model)
-            self.u_max = torque_limits(uam.uav.rotors, self.f_z)
-            self._params = _AttitudeParameters(model)
+            self.design = attitude_design(cfg, model).tube
+            self.u_max = hover_torque_box(uam.uav.rotors, self.f_z)
+            self._params = AttitudeParameters(model)
             self.x_ref = np.zeros(3)
         else:
             c = cfg.controller.arm
-            self.design = arm_design(cfg, model)
+            self.design = arm_design(cfg, model).tube
             self.u_max = np.asarray(uam.arm.torque_limits, float)
-            self._params = arm_module._ArmParameters(model, float(c.dt), False)
+            self._params = ArmParameters(model, float(c.dt), False)
             self.x_ref = np.concatenate([[0.6, -0.4, 0.2], np.zeros(n)])
         self.N, self.n = c.horizon, model.n
         self.mpc = TubeLPVMPC(self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max))
@@ -103,7 +97,7 @@ class _System:
             offset = self.model.reaction(s, zn, z3, self.f_z).tau_bar  # u = τ + τ̄
         else:
             lpv = self._params.lpv(s, np.array([1.0, -2.0, 0.5]), 1.1 * self.f_z)
-            theta, offset = arm_module._phi2(lpv.phi), -lpv.T  # u = τ − T
+            theta, offset = symplectic_parameters(lpv.phi), -lpv.T  # u = τ − T
         A, B = self.design.matrices(theta)
         return A, B, offset - self.u_max, offset + self.u_max
 
@@ -152,12 +146,12 @@ def test_entry_map_reproduces_the_model(system):
             system.model.uam.uav.inertia,
             system.model.uav_M_c,
             system.model.uav_M_s,
-            system.design.emap.scale[0],
+            system.design.entry_map.scale[0],
         )
         theta = system._params.theta(s, zn, z3, system.f_z)
     else:
         ref = system._params.lpv(s, z3, system.f_z)
-        theta = arm_module._phi2(ref.phi)
+        theta = symplectic_parameters(ref.phi)
     A, B = system.design.matrices(theta)
     np.testing.assert_allclose(A, ref.A, rtol=0, atol=1e-12)
     np.testing.assert_allclose(B, ref.B, rtol=0, atol=1e-12)
@@ -171,7 +165,7 @@ def test_qp_matches_quadprog_and_constraints_hold(system):
     and in state space: the returned x̃ follows the model from x with ũ (1e-9
     relative), and |x̃(i)| + hull(i) <= x_max for i = 1..N−1 (hull = tube_hi − x̃: the tightening of (36)
     is the support of R(i) along ±e_j, which is this hull), hull dropped on 'tube_clamped' steps.
-    From STATE (the issue's ω = (0.2, −0.3, 0.05)) and from STATE_FAR; at least one step must have an
+    From STATE (ω = (0.2, −0.3, 0.05)) and from STATE_FAR; at least one step must have an
     active constraint, so that the comparison involves the constraints.
     """
     active_total, statuses, paths = 0, [], []
@@ -265,11 +259,11 @@ def test_loops_report_fallback_in_loop_info(cfg, model):
     f_z = uam.m_total * uam.gravity
     z3, zn = np.zeros(3), np.zeros(n)
     sig = CouplingSignals(f_z=f_z, domega=z3, ddq=zn, ddq_ref=zn)
-    att = AttitudeTubeMPC(cfg, model)
+    att = AttitudeTubeMPC(cfg, model, attitude_design(cfg, model, lag=attitude_lag(cfg)))
     far_att = STATE.replace(omega=np.array([12.0, -12.0, 12.0]))
     tau, info = att(0.0, far_att, AttitudeTarget(euler=z3, omega=z3, domega=z3), sig)
     assert info.fallback and info.status == "fallback_lqr" and np.all(np.isfinite(tau))
-    arm = ArmTubeMPC(cfg, model)
+    arm = ArmTubeMPC(cfg, model, arm_design(cfg, model))
     x_max = arm.mpc.x_max
     far_arm = STATE.replace(q=4.0 * x_max[:n], dq=-4.0 * x_max[n:])
     ref = Reference(pos=z3, vel=z3, acc=z3, yaw=0.0, q=zn, dq=zn, ddq=zn)
@@ -350,7 +344,7 @@ def test_exact_allocation_keeps_the_applied_torque_allocatable(model):
     errors = {}
     for flag in (False, True):
         cfg = load_config("paper", overrides={"controller": {"exact_allocation": flag}})
-        att = AttitudeTubeMPC(cfg, model)
+        att = AttitudeTubeMPC(cfg, model, attitude_design(cfg, model, lag=attitude_lag(cfg)))
         att(0.0, STATE_FAR, target, sig)
         tau = att.settle(STATE_FAR, sig, np.array([5.0, -5.0, 5.0]))
         errors[flag] = np.abs(al.allocate(f_z, tau)[1].wrench_error[1:]).max()

@@ -1,4 +1,4 @@
-"""Attitude and body-rate references from the LMPC force, eqs. (19)-(21) and (2) (DESIGN.md §4).
+"""Attitude and body-rate references from the LMPC force, eqs. (19)-(21) and (2).
 
 The LMPC plans the inertial force ``u* = [u_x, u_y, u_z + m g]`` (N) that thrust and arm reaction must
 produce together, eq. (14)::
@@ -12,7 +12,7 @@ Given ψ_r, three unknowns (f_z, φ_r, θ_r) follow in closed form:
   (the positive one when |f̄| < |u*|, which is the physical case).
 * (20) ``v = Rz(ψ)ᵀ u* = Ry(θ) Rx(φ) F``. Ry leaves the y component alone, so
   ``(Rx(φ) F)_y = c_φ F_y - s_φ F_z = v_y = -c`` with ``c = s_ψ u_x - c_ψ u_y``. With a = F_z, b = F_y,
-  r = sqrt(a² + b² - c²): ``s_φ = (a c + b r)/(a² + b²)``, ``c_φ = (-b c + a r)/(a² + b²)`` (DESIGN.md
+  r = sqrt(a² + b² - c²): ``s_φ = (a c + b r)/(a² + b²)``, ``c_φ = (-b c + a r)/(a² + b²)`` (a
   correction: the paper prints +b c; then a s_φ - b c_φ ≠ c). The + branch of r gives φ → 0 as
   (b, c) → 0 with a > 0 (upright flight); the other root is the flipped attitude.
 * (21) the x-z components: ``[[d, -h], [h, d]] [c_θ, s_θ]ᵀ = [e, i]ᵀ`` with d = c_ψ u_x + s_ψ u_y,

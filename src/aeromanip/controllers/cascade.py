@@ -26,16 +26,16 @@ from typing import Any
 
 import numpy as np
 
-from aeromanip.controllers.base import (
+from aeromanip.controllers.contracts import (
     ArmLoop,
     AttitudeLoop,
     AttitudeTarget,
     CouplingSignals,
     LoopInfo,
-    OuterLoop,
     Reference,
     ReferencePreview,
 )
+from aeromanip.controllers.outer import OuterLoop
 from aeromanip.params import Config, ConfigError
 from aeromanip.types import Inputs, State
 
@@ -147,8 +147,8 @@ class Cascade:
     Parameters
     ----------
     outer : the outer loop (LMPC + attitude reference).
-    attitude : an :class:`~aeromanip.controllers.base.AttitudeLoop`.
-    arm : an :class:`~aeromanip.controllers.base.ArmLoop`.
+    attitude : an :class:`~aeromanip.controllers.contracts.AttitudeLoop`.
+    arm : an :class:`~aeromanip.controllers.contracts.ArmLoop`.
     model : the UAM model (``reaction_wrench`` for the recorded reaction estimate).
     cfg : configuration (loop periods and the physics step).
     name : the controller's registered name (for records).

@@ -1,4 +1,4 @@
-"""Translational LMPC of the UAV, eqs. (13)-(18) of the paper (DESIGN.md §4).
+"""Translational LMPC of the UAV, eqs. (13)-(18) of the paper.
 
 Model (13), (15). Per axis the translational dynamics (5a) are a double integrator driven by the
 inertial force ``u`` that thrust and arm reaction produce together (``u = R F``, eq. 14)::
@@ -9,7 +9,7 @@ with ``w`` (m/s², inertial) the specific-force disturbance of (13), measured or
 ``x_m = [x, ẋ, y, ẏ, z, ż]`` and the input ``u = [u_x, u_y, u_z + m g]`` (N) — the whole force, not its
 deviation from hover.
 
-Which mass. ``m`` is the UAV body mass ``m_uav`` (DESIGN.md §3): the arm acts on the UAV only through the
+Which mass. ``m`` is the UAV body mass ``m_uav``: the arm acts on the UAV only through the
 reaction force inside ``F`` (eq. 11), so the force the LMPC plans, ``u = R F``, is what accelerates the UAV
 body alone; using the total mass would count the arm's weight twice (once in ``m g``, once in ``F``).
 The attitude reference (19)-(21) then picks ``f_z`` so that thrust plus reaction produce ``u``.

@@ -12,24 +12,20 @@ the attitude and arm problems). The accelerations come from the partner controll
 arm's terms use the ω̇ the attitude MPC just planned for this period (it runs first), and the attitude's
 QP takes τ̄ at the q̈ the arm MPC planned one step earlier for this period. Once the arm has planned
 this period, the attitude torque is settled on that plan (:meth:`AttitudeTubeMPC.settle`, step 5 of the
-cascade): the same planned mean input, τ̄ at the arm's new q̈. Measured on ``paper-s1`` (15 s), the
-attitude tube's containment goes from 86.1 % to 91.7 % with that step alone, and to 99.5 % with the
-rotor-lag model as well (``benchmarks/tube_diagnostics.py --only ablation``). Backward differences of the
-measured ω and q̇ (what the ERTF baseline uses, as its definition says) feed a one-period-delayed
-inertial reaction back into each loop: measured on ``paper-s1``, the arm then saturates at ±5 N·m from
-the first second and the run diverges within 4 s (the ``geometric`` baseline meets the same loop and uses
-ω̇ = 0 in its computed torque). The reaction-force terms of the attitude reference are the quasi-static ones
+cascade): the same planned mean input, τ̄ at the arm's new q̈. Backward differences of the measured ω and
+q̇ would feed a one-period-delayed inertial reaction back into each loop, which destabilises the arm
+(docs/controllers.md). The reaction-force terms of the attitude reference are the quasi-static ones
 (ω̇ = q̈ = 0), as for the ``geometric`` baseline: with the measured accelerations the reference closes a
 loop through the arm's inertial reaction that oscillates (see ``ModelReactionForce``).
 """
 
 from __future__ import annotations
 
-from aeromanip.controllers.arm import ArmTubeMPC
-from aeromanip.controllers.attitude import AttitudeTubeMPC
-from aeromanip.controllers.base import ModelReactionForce, OuterLoop
-from aeromanip.controllers.baselines.geometric import ReactionWrenchMemo
+from aeromanip.controllers.arm import ArmTubeMPC, arm_design
+from aeromanip.controllers.attitude import AttitudeTubeMPC, attitude_design, attitude_lag
 from aeromanip.controllers.cascade import Cascade
+from aeromanip.controllers.outer import ModelReactionForce, OuterLoop
+from aeromanip.controllers.reaction import ReactionWrenchMemo
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
 
@@ -45,13 +41,27 @@ def make_lpv_mpc(
     settle: bool = True,
     name: str = "lpv-mpc",
 ) -> Cascade:
-    """Build Algorithm 1 with tube (``tube=True``) or nominal LPV-MPCs on the ``coupling`` model, the
-    attitude model with the rotor lag or without (``actuator_lag``; None: ``controller.actuator_lag``),
-    and the attitude torque settled on the arm's plan of the period or not (``settle``)."""
+    """Build Algorithm 1: design both tube loops, then assemble the cascade from the designs.
+
+    Parameters
+    ----------
+    cfg : configuration.
+    tube : tube LPV-MPCs (True) or nominal LPV-MPCs.
+    coupling : the model's base acceleration, "paper" or "exact".
+    actuator_lag : the attitude model with the rotor-lag state; None: ``controller.actuator_lag``.
+    settle : settle the attitude torque on the arm's plan of the period (step 5 of the cascade).
+    name : the controller's name in records.
+
+    Returns
+    -------
+    Cascade : the controller.
+    """
     model = ReactionWrenchMemo(UAMModel(cfg.uam, coupling=coupling))
     outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False))
-    attitude = AttitudeTubeMPC(cfg, model, tube=tube, actuator_lag=actuator_lag)
-    arm = ArmTubeMPC(cfg, model, tube=tube)
+    attitude = AttitudeTubeMPC(
+        cfg, model, attitude_design(cfg, model, lag=attitude_lag(cfg, actuator_lag)), tube=tube
+    )
+    arm = ArmTubeMPC(cfg, model, arm_design(cfg, model), tube=tube)
     # Coupling accelerations from the partner's nominal plan, not from differentiated measurements.
     attitude.ddq_source = arm.planned_ddq
     arm.domega_source = attitude.planned_domega

@@ -295,12 +295,12 @@ class _CommandRows:
                 b_fallback[k] = li.fallback
         for lp, nominal, lo, hi, inside, exceeded, offset_exceeded in self.tubes:
             li = getattr(info, lp)
-            if li is None or not li.extra:
+            if li is None or not li.details:
                 continue
-            sample = li.extra.get("tube_now")
+            sample = li.details.get("tube_now")
             if sample is not None:
                 nominal[k], lo[k], hi[k], inside[k] = sample.nominal, sample.lo, sample.hi, sample.inside
-            if "rate_exceeded" in li.extra:
-                exceeded[k] = li.extra["rate_exceeded"]
-            if "offset_exceeded" in li.extra:
-                offset_exceeded[k] = li.extra["offset_exceeded"]
+            if "rate_exceeded" in li.details:
+                exceeded[k] = li.details["rate_exceeded"]
+            if "offset_exceeded" in li.details:
+                offset_exceeded[k] = li.details["offset_exceeded"]

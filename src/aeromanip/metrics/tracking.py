@@ -1,4 +1,4 @@
-"""Tracking, constraint and timing metrics of a record (DESIGN.md §7, Table III).
+"""Tracking, constraint and timing metrics of a record (Table III and beyond).
 
 Errors are of the true state against the reference: position against the scenario's ζ_r, attitude against
 the outer loop's attitude target η_r (the reference the attitude loop is asked to track; yaw wrapped to

@@ -8,7 +8,7 @@ same :class:`FunctionSpec`:
   1-5 µs for the paper arm, most of it the ctypes boundary; the generated arithmetic itself is well
   under a microsecond for the small functions.
 - ``"python"``: ``lambdify(..., modules="math", cse=True)`` of the unexpanded expressions into a plain
-  Python module (DESIGN.md §3); no compiler needed, but every temporary is a Python float operation
+  Python module; no compiler needed, but every temporary is a Python float operation
   (``arm_terms`` of the paper arm: ~1800 of them, ~50 µs).
 
 ``AEROMANIP_CODEGEN`` = ``c`` | ``python`` | ``auto`` (default: ``c`` if a compiler runs, else

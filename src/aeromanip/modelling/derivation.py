@@ -1,6 +1,6 @@
 """From the Newton-Euler expressions to every term the controllers and the model need.
 
-Coupling modes (DESIGN.md §3). The base proper acceleration ``a0`` of the recursion is
+Coupling modes. The base proper acceleration ``a0`` of the recursion is
 
 - ``paper``: ``a0 = [0, 0, f_z / m_total]`` (the paper's v_dot_0; exact in hover);
 - ``exact``: the algebraic loop solved in closed form. The arm's force on the body is

@@ -7,7 +7,7 @@ in their parameters, each parameter scaling a single matrix entry:
   gyroscopic/reaction coefficients and P2 = (I_t - M_d)^-1; ϑ = [vec(P1), vec(P2)] (18 entries).
 - arm: x = [q, dq], u = τ_arm - T, A = [[I, dt I], [dt P2, I + dt P1]], B = [[0], [dt P3]] with
   P1 = -M⁻¹C (multiplies dq), P2 = -M⁻¹Q (multiplies q), P3 = M⁻¹; φ = [vec(P2), vec(P1), vec(P3)].
-  DESIGN.md §4: the printed text assigns -M⁻¹C and -M⁻¹Q the other way round; the block that
+  The printed text assigns -M⁻¹C and -M⁻¹Q the other way round; the block that
   multiplies q must be -M⁻¹Q. The input is τ - T since G = Q q + T sits on the left of eq. (8).
 """
 

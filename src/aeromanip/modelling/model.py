@@ -75,7 +75,7 @@ class UAMModel:
     ----------
     uam : the UAM parameters.
     coupling : ``"exact"`` (floating-base dynamics, algebraic loop solved) or ``"paper"`` (base
-        acceleration [0, 0, f_z / m_total] in the recursion, as printed). See DESIGN.md §3.
+        acceleration [0, 0, f_z / m_total] in the recursion, as printed). See docs/model.md.
     """
 
     def __init__(self, uam: UAMParams, coupling: str = "exact"):

@@ -6,7 +6,7 @@ coordinates) and the *proper* acceleration ``a0`` of its origin (body coordinate
 Gravity then needs no separate term: it enters through ``a0``, as in eq. (6c) with
 ``v_dot_0 = [0, 0, f_z/m]``.
 
-Expressions are kept unexpanded (DESIGN.md §3): no ``expand``/``trigsimp``; parameters become exact
+Expressions are kept unexpanded: no ``expand``/``trigsimp``; parameters become exact
 rationals so that structural zeros vanish.
 """
 

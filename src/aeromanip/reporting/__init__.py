@@ -2,7 +2,6 @@
 
 from aeromanip.reporting.figures import FIGURES, save_png
 from aeromanip.reporting.report import (
-    KNOWN_CONTROLLERS,
     PAPER_CONTROLLERS,
     PAPER_SCENARIOS,
     QUICK_DURATION_S,
@@ -22,7 +21,6 @@ __all__ = [
     "render_report",
     "PAPER_SCENARIOS",
     "PAPER_CONTROLLERS",
-    "KNOWN_CONTROLLERS",
     "QUICK_DURATION_S",
     "FIGURES",
     "save_png",

@@ -16,8 +16,7 @@ Every file is written atomically. With ``resume=True`` a run whose ``metrics.jso
 rerun, so an interrupted study picks up where it stopped. The key does not include the source code: after
 changing a controller, rerun without ``--resume``.
 
-A controller the project expects (:data:`KNOWN_CONTROLLERS`) but that is not registered yet is reported as
-"not available" and skipped: the study runs with whatever exists.
+An unknown controller name is an error (a typo must not shrink a study silently).
 """
 
 from __future__ import annotations
@@ -42,7 +41,6 @@ from aeromanip.scenarios import ScenarioSpec
 __all__ = [
     "PAPER_SCENARIOS",
     "PAPER_CONTROLLERS",
-    "KNOWN_CONTROLLERS",
     "QUICK_DURATION_S",
     "ReproduceOptions",
     "RunOutcome",
@@ -59,9 +57,6 @@ __all__ = [
 PAPER_SCENARIOS = ("paper-s1", "paper-s2")
 #: The controllers of the study: ours, the paper's baseline, and our extra geometric baseline.
 PAPER_CONTROLLERS = ("lpv-mpc", "ertf", "geometric")
-#: Names the project registers (some possibly later): asking for one that is not registered yet is
-#: "not available", any other unregistered name is an error.
-KNOWN_CONTROLLERS = ("lpv-mpc", "lpv-mpc-notube", "ertf", "geometric")
 #: Simulated time per run with ``quick`` (tests): it covers the start-up transient and gives every loop and
 #: figure data, and the first joint step at t = 5 s (the arm's reaction is what the study is about).
 QUICK_DURATION_S = 6.0
@@ -158,18 +153,20 @@ def is_current(run_dir: Path, key: Mapping[str, Any]) -> bool:
     return files and finished and m.get("run_key") == dict(key)
 
 
-def split_controllers(
-    names: Sequence[str], registered: Sequence[str]
-) -> tuple[list[str], list[str], list[str]]:
-    """(registered, known but not registered yet, unknown) — each in the order given, without repeats."""
-    seen: list[str] = []
-    for n in names:
-        if n not in seen:
-            seen.append(n)
-    avail = [n for n in seen if n in registered]
-    later = [n for n in seen if n not in registered and n in KNOWN_CONTROLLERS]
-    unknown = [n for n in seen if n not in registered and n not in KNOWN_CONTROLLERS]
-    return avail, later, unknown
+def split_controllers(names: Sequence[str], registered: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Split ``names`` into (registered, unknown), each in the order given, without repeats.
+
+    Parameters
+    ----------
+    names : the controllers asked for.
+    registered : the registered names.
+
+    Returns
+    -------
+    tuple of list of str : the registered ones and the unknown ones.
+    """
+    seen = list(dict.fromkeys(names))
+    return [n for n in seen if n in registered], [n for n in seen if n not in registered]
 
 
 def figure_files(scenarios: Sequence[str]) -> list[str]:
@@ -240,15 +237,12 @@ def reproduce(
     specs = [get_scenario(s) for s in opts.scenarios]
     for spec in specs:
         spec.check_arm(cfg.uam.n_joints)
-    avail, later, unknown = split_controllers(opts.controllers, controller_names())
+    avail, unknown = split_controllers(opts.controllers, controller_names())
     if unknown:
         raise UnknownController(
             f"unknown controller {unknown[0]!r}; registered: {', '.join(controller_names())}"
-            f" (expected later: {', '.join(n for n in KNOWN_CONTROLLERS if n not in controller_names())})"
         )
-    unavailable = {n: "not available (not registered yet)" for n in later}
-    for n in later:
-        log(f"aeromanip reproduce: controller {n!r} is not available (not registered yet); skipped")
+    unavailable: dict[str, str] = {}
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
 

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from aeromanip.controllers.base import Reference
 from aeromanip.scenarios.spec import ScenarioSpec
+from aeromanip.types import Reference
 
 __all__ = ["ScenarioReference", "square_wave"]
 

@@ -1,4 +1,4 @@
-"""Set computations for the tube LPV-MPC (DESIGN.md §4): zonotopes, H-polytopes, the disturbance box
+"""Set computations for the tube LPV-MPC: zonotopes, H-polytopes, the disturbance box
 W(i|k) of eq. (34), reachable tubes (35), constraint tightening (36) and the terminal set.
 
 Pure numpy/scipy; the only LPs are HiGHS calls made offline (terminal set, redundancy) or in tests.

@@ -1,4 +1,4 @@
-"""Closed-form disturbance box W(i|k) of eq. (34) for entry-wise LPV models (DESIGN.md §4).
+"""Closed-form disturbance box W(i|k) of eq. (34) for entry-wise LPV models.
 
 The LPV models have ``A(θ) = A0 + Σ_j θ_j A_j`` and ``B(θ) = B0 + Σ_j θ_j B_j`` where every ``A_j`` (or
 ``B_j``) has a single nonzero entry ``s_j`` at ``(r_j, c_j)``. The model mismatch caused by a parameter
@@ -150,12 +150,14 @@ def abs_bound(box: Box) -> np.ndarray:
     return b
 
 
-def disturbance_box(emap: EntryMap, rate_bound: np.ndarray, x_box: Box, u_box: Box, i: int) -> np.ndarray:
+def disturbance_box(
+    entry_map: EntryMap, rate_bound: np.ndarray, x_box: Box, u_box: Box, i: int
+) -> np.ndarray:
     """Half-widths of the box W(i|k) of eq. (34).
 
     Parameters
     ----------
-    emap : EntryMap
+    entry_map : EntryMap
         Parameter structure, ``p`` parameters.
     rate_bound : ndarray, shape (p,)
         Per-step rate bounds ``|θ_j(t+1) - θ_j(t)| <= Δθ̄_j``.
@@ -172,20 +174,22 @@ def disturbance_box(emap: EntryMap, rate_bound: np.ndarray, x_box: Box, u_box: B
         ``w̄`` with ``W(i|k) = {w : |w| <= w̄}``, and every corner attained.
     """
     rate = np.asarray(rate_bound, dtype=float).reshape(-1)
-    if rate.shape != (emap.n_params,) or np.any(rate < 0):
-        raise ValueError(f"disturbance_box: rate_bound must be {emap.n_params} non-negative values")
+    if rate.shape != (entry_map.n_params,) or np.any(rate < 0):
+        raise ValueError(f"disturbance_box: rate_bound must be {entry_map.n_params} non-negative values")
     if i < 0:
         raise ValueError("disturbance_box: i must be >= 0")
     xb, ub = abs_bound(x_box), abs_bound(u_box)
-    if xb.shape != (emap.n_x,) or ub.shape != (emap.n_u,):
-        raise ValueError(f"disturbance_box: boxes must have {emap.n_x} and {emap.n_u} entries")
-    z = np.concatenate([xb, ub])[emap.xu_index]
-    w = np.zeros(emap.n_x)
-    np.add.at(w, emap.row, rate * np.abs(emap.scale) * z)
+    if xb.shape != (entry_map.n_x,) or ub.shape != (entry_map.n_u,):
+        raise ValueError(f"disturbance_box: boxes must have {entry_map.n_x} and {entry_map.n_u} entries")
+    z = np.concatenate([xb, ub])[entry_map.xu_index]
+    w = np.zeros(entry_map.n_x)
+    np.add.at(w, entry_map.row, rate * np.abs(entry_map.scale) * z)
     return float(i) * w
 
 
-def disturbance_zonotope(emap: EntryMap, rate_bound: np.ndarray, x_box: Box, u_box: Box, i: int) -> Zonotope:
+def disturbance_zonotope(
+    entry_map: EntryMap, rate_bound: np.ndarray, x_box: Box, u_box: Box, i: int
+) -> Zonotope:
     """W(i|k) as a zonotope centered at 0 with diagonal generators; see :func:`disturbance_box`."""
-    w = disturbance_box(emap, rate_bound, x_box, u_box, i)
+    w = disturbance_box(entry_map, rate_bound, x_box, u_box, i)
     return Zonotope(np.zeros_like(w), np.diag(w))

@@ -1,4 +1,4 @@
-"""Terminal set: maximal robust positively invariant set, and an on-disk cache (DESIGN.md §4).
+"""Terminal set: maximal robust positively invariant set, and an on-disk cache.
 
 ``maximal_rpi`` runs the Kolmanovsky–Gilbert iteration for ``x+ = A_K x + w``, ``w ∈ W``, with ``A_K`` one
 matrix or any matrix in the convex hull of a finite list (the LPV closed loop at the parameter-box

@@ -1,4 +1,4 @@
-"""H-polytopes P = {x : F x <= f} with the few operations the tube MPC needs (DESIGN.md §4).
+"""H-polytopes P = {x : F x <= f} with the few operations the tube MPC needs.
 
 Everything here is either closed form (intersection, affine preimage, Pontryagin difference against a
 set with a known support function), HiGHS LPs (emptiness, support) or, for redundancy, Qhull's vertices:

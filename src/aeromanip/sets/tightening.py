@@ -1,4 +1,4 @@
-"""Reachable error tubes (35) and support-function constraint tightening (36) (DESIGN.md §4).
+"""Reachable error tubes (35) and support-function constraint tightening (36).
 
 The error ``e = x - x̃`` obeys ``e(i+1) = A_K(i) e(i) + w(i)`` with ``e(0) = 0``, so its reachable sets are
 the zonotopes ``R(0) = {0}``, ``R(i+1) = A_K(i) R(i) ⊕ W(i)``. All ``R(i)`` are stored in one zero-padded

@@ -1,4 +1,4 @@
-"""Zonotopes Z = {c + G xi : ||xi||_inf <= 1} (DESIGN.md §4).
+"""Zonotopes Z = {c + G xi : ||xi||_inf <= 1}.
 
 Zonotopes are closed under the two operations the tube needs (linear maps and Minkowski sums), and
 both are exact and cheap in generator form: a map multiplies the generators, a sum concatenates them.

@@ -1,10 +1,5 @@
-"""Baseline controllers for the cascade: ``geometric`` (here); the ERTF baseline joins them (DESIGN.md §5)."""
+"""Baselines the paper's controller is compared against: the paper's ERTF and a geometric controller."""
 
-from aeromanip.controllers.baselines.geometric import (
-    ComputedTorqueArm,
-    GeometricAttitude,
-    make_geometric,
-    torque_limits,
-)
+from aeromanip.controllers.baselines.geometric import ComputedTorqueArm, GeometricAttitude, make_geometric
 
-__all__ = ["GeometricAttitude", "ComputedTorqueArm", "make_geometric", "torque_limits"]
+__all__ = ["GeometricAttitude", "ComputedTorqueArm", "make_geometric"]

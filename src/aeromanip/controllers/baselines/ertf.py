@@ -1,4 +1,4 @@
-"""The ERTF baseline (DESIGN.md §5): estimate the reaction, treat it as a measured disturbance.
+"""The ERTF baseline: estimate the reaction, treat it as a measured disturbance.
 
 Same cascade, rates, horizons, weights and constraints as ``lpv-mpc``; only the model differs:
 
@@ -15,17 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from aeromanip.controllers.arm import ArmTubeMPC
-from aeromanip.controllers.attitude import AttitudeTubeMPC
-from aeromanip.controllers.base import (
-    AttitudeTarget,
-    CouplingSignals,
-    LoopInfo,
-    OuterLoop,
-    ReactionForceTerms,
-)
-from aeromanip.controllers.baselines.geometric import ReactionWrenchMemo
+from aeromanip.controllers.arm import ArmTubeMPC, arm_design
+from aeromanip.controllers.attitude import AttitudeTubeMPC, attitude_design
 from aeromanip.controllers.cascade import Cascade
+from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo, ReactionForceTerms
+from aeromanip.controllers.outer import OuterLoop
+from aeromanip.controllers.reaction import ReactionWrenchMemo
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
 from aeromanip.types import State
@@ -72,6 +67,8 @@ def make_ertf(cfg: Config) -> Cascade:
     outer = OuterLoop(cfg, force)
     # Without the rotor-lag model: with it (controller.actuator_lag) this baseline diverges on both
     # paper scenarios (docs/controllers.md).
-    attitude = _ThrustTap(AttitudeTubeMPC(cfg, model, tube=False, rigid=True, actuator_lag=False), force)
-    arm = ArmTubeMPC(cfg, model, tube=False, fixed_base=True)
+    attitude = _ThrustTap(
+        AttitudeTubeMPC(cfg, model, attitude_design(cfg, model, rigid=True, lag=None), tube=False), force
+    )
+    arm = ArmTubeMPC(cfg, model, arm_design(cfg, model, fixed_base=True), tube=False)
     return Cascade(outer, attitude, arm, model, cfg, name="ertf")

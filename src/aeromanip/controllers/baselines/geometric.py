@@ -21,7 +21,7 @@
   with M, C, G of eq. (8) from ``model.arm_terms`` at the measured ω and the current f_z, with ω̇ = 0
   (see :class:`ComputedTorqueArm`), clipped to each joint's torque limit.
 * The attitude reference's ``M_f, f̄`` are the quasi-static ones (ω̇ = q̈ = 0 in eq. 11, see
-  :class:`~aeromanip.controllers.base.ModelReactionForce`); the attitude controller's τ_rea uses the
+  :class:`~aeromanip.controllers.outer.ModelReactionForce`); the attitude controller's τ_rea uses the
   measured accelerations, as the practitioner's RNE feedforward does.
 """
 
@@ -32,33 +32,22 @@ from typing import Any
 
 import numpy as np
 
+from aeromanip.controllers.actuators import midrange_torque_box
 from aeromanip.controllers.attitude_reference import AttitudeReference
-from aeromanip.controllers.base import (
+from aeromanip.controllers.cascade import Cascade
+from aeromanip.controllers.contracts import (
     AttitudeTarget,
     CouplingSignals,
     LoopInfo,
-    ModelReactionForce,
-    OuterLoop,
     Reference,
 )
-from aeromanip.controllers.cascade import Cascade
-from aeromanip.params import Config, GeometricParams, RotorParams
+from aeromanip.controllers.outer import ModelReactionForce, OuterLoop
+from aeromanip.controllers.reaction import ReactionWrenchMemo
+from aeromanip.params import Config, GeometricParams
 from aeromanip.rotations import euler_to_matrix
 from aeromanip.types import State
 
-__all__ = ["GeometricAttitude", "ComputedTorqueArm", "ReactionWrenchMemo", "torque_limits", "make_geometric"]
-
-
-def torque_limits(rotors: RotorParams) -> np.ndarray:
-    """(3,) body-torque bounds of a rotor layout, N·m.
-
-    The largest torque about each axis reachable with every rotor centred in its thrust range and moved by
-    at most half of it: ``½ (T_max − T_min) Σ_i |a_i|`` with a_i = (y_i, −x_i, s_i k_m) the rotor's torque per
-    newton. Larger commands are not reachable at a mid-range collective; the allocator saturates what remains.
-    """
-    P = rotors.positions
-    per_newton = np.abs(np.column_stack([P[:, 1], -P[:, 0], rotors.spins * rotors.yaw_coefficient]))
-    return 0.5 * (rotors.thrust_max - rotors.thrust_min) * per_newton.sum(axis=0)
+__all__ = ["GeometricAttitude", "ComputedTorqueArm", "make_geometric"]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -83,34 +72,6 @@ def _vee_antisym(M: np.ndarray) -> np.ndarray:
     return 0.5 * np.array([m21 - m12, m02 - m20, m10 - m01])
 
 
-class ReactionWrenchMemo:
-    """``model.reaction_wrench`` remembering its last call.
-
-    The attitude loop and the cascade's recorded estimate evaluate the same RNE with the very same
-    arguments each step (the cascade's state, estimator arrays and thrust); identity of the arguments
-    (the memo holds them, so their ids cannot be reused) returns the last result instead of a second
-    evaluation. Everything else is forwarded to the model.
-    """
-
-    def __init__(self, model: Any):
-        self._model = model
-        self._args: tuple = ()
-        self._out: tuple[np.ndarray, np.ndarray] | None = None
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._model, name)
-
-    def reaction_wrench(
-        self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        a = self._args
-        if a and a[0] is s and a[1] is ddq and a[2] is domega and a[3] == f_z and self._out is not None:
-            return self._out
-        self._out = self._model.reaction_wrench(s, ddq, domega, f_z)
-        self._args = (s, ddq, domega, f_z)
-        return self._out
-
-
 class GeometricAttitude:
     """Lee-style SO(3) attitude controller with RNE reaction-torque compensation (module docstring).
 
@@ -128,7 +89,7 @@ class GeometricAttitude:
         self.J = np.asarray(cfg.uam.uav.inertia, dtype=float)
         self.kR = self.J * np.asarray(g.k_R)  # N·m/rad
         self.kw = self.J * np.asarray(g.k_omega)  # N·m·s/rad
-        self.tau_max = torque_limits(cfg.uam.uav.rotors)
+        self.tau_max = midrange_torque_box(cfg.uam.uav.rotors)
         self._neg_tau_max = -self.tau_max
 
     def reset(self) -> None:
@@ -152,7 +113,7 @@ class GeometricAttitude:
             solve_time_s=time.perf_counter() - t0,
             status="ok",
             fallback=False,
-            extra={"e_R": e_R, "tau_rea": tau_rea, "saturated": clipped},
+            details={"e_R": e_R, "tau_rea": tau_rea, "saturated": clipped},
         )
         return tau, info
 
@@ -209,7 +170,7 @@ class ComputedTorqueArm:
         tau = M @ acc + C @ state.dq + G
         clipped = _clip_into(tau, self._neg_tau_max, self.tau_max)
         info = LoopInfo(
-            solve_time_s=time.perf_counter() - t0, status="ok", fallback=False, extra={"saturated": clipped}
+            solve_time_s=time.perf_counter() - t0, status="ok", fallback=False, details={"saturated": clipped}
         )
         return tau, info
 

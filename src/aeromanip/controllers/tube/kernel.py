@@ -31,7 +31,7 @@ from aeromanip import native
 __all__ = ["TubeKernel"]
 
 _C_SOURCE = r"""
-/* The per-step arithmetic of aeromanip's tube LPV-MPC (aeromanip/controllers/tube_kernel.py).
+/* The per-step arithmetic of aeromanip's tube LPV-MPC (aeromanip/controllers/tube/kernel.py).
    Every array is row-major double. N: horizon, n: states, m: inputs. */
 #include <math.h>
 #include <stdint.h>

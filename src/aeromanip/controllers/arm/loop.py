@@ -1,0 +1,121 @@
+"""The online arm loop: tube LPV-MPC of eqs. (39)-(48) on a finished :class:`ArmDesign`.
+
+Nominal parameters θ̃(i|k): frozen at the measurement over the horizon. Evaluating the arm terms along the
+previous prediction costs one model evaluation per horizon step; the tube covers the drift through i·Δφ̄
+instead.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from aeromanip.controllers.arm.design import ArmDesign, ArmParameters
+from aeromanip.controllers.contracts import CouplingSignals, LoopInfo, Reference
+from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, tube_sample
+from aeromanip.controllers.tube.mpc import TubeLPVMPC
+from aeromanip.modelling import UAMModel
+from aeromanip.params import Config
+from aeromanip.types import State
+
+__all__ = ["ArmTubeMPC"]
+
+
+class ArmTubeMPC:
+    """Arm loop of the cascade (``ArmLoop``): tube LPV-MPC of eqs. (39)-(48).
+
+    Parameters
+    ----------
+    cfg : configuration (``controller.arm``, ``controller.tube``).
+    model : the UAM model.
+    design : the finished design (:func:`~aeromanip.controllers.arm.design.arm_design`); a fixed-base
+        design gives the ERTF baseline's arm MPC.
+    tube : False gives the nominal LPV-MPC.
+
+    Attributes
+    ----------
+    domega_source : where ω̇ for the arm terms comes from, a callable returning (3,) rad/s²; None: the
+        cascade's backward difference of the measured ω.
+    """
+
+    def __init__(self, cfg: Config, model: UAMModel, design: ArmDesign, *, tube: bool = True):
+        c = cfg.controller.arm
+        self.dt, self.model, self.n = float(c.dt), model, model.n
+        fixed_base = design.fixed_base
+        self.design = design.tube
+        self.mpc = TubeLPVMPC(
+            self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), tube=tube
+        )
+        self.tau_max = model.uam.arm.torque_limits
+        self._neg_tau_max = -self.tau_max
+        self._params = ArmParameters(model, self.dt, fixed_base)
+        # The model along the horizon is written straight into the MPC kernel's input buffers.
+        self._A, self._B = self.mpc.kernel.A, self.mpc.kernel.B
+        # φ's 3 n² entries are the distinct parameters (symplectic_parameters repeats them).
+        self.monitor = RateMonitor(self.design.rate_bound[: 3 * self.n * self.n])
+        # T at the assumed ω̇ (the attitude's plan); the fixed-base model assumes none.
+        self.offsets = None if fixed_base else OffsetMonitor(cfg.controller.tube.domega_error, self.dt)
+        n2 = 2 * self.n
+        self._x, self._x_ref = np.zeros(n2), np.zeros(n2)
+        self.domega_source: Callable[[], np.ndarray] | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        self.mpc.reset()
+        self.monitor.reset()
+        if self.offsets is not None:
+            self.offsets.reset()
+        self._prev_step = None
+
+    def planned_ddq(self) -> np.ndarray:
+        """q̈ over the period after this one from the latest nominal plan, (q̃̇(2|k) − q̃̇(1|k))/dt, rad/s²."""
+        return self._plan_ddq(1)
+
+    def current_ddq(self) -> np.ndarray:
+        """q̈ over the current period from the latest nominal plan, (q̃̇(1|k) − q̇(k))/dt, rad/s² (0 before)."""
+        return self._plan_ddq(0)
+
+    def _plan_ddq(self, i: int) -> np.ndarray:
+        """(q̃̇(i+1|k) − q̃̇(i|k))/dt of the latest nominal plan, rad/s² (0 before the first step)."""
+        st, n = self._prev_step, self.n
+        if st is None:
+            return np.zeros(n)
+        return (st.nominal_x[i + 1, n:] - st.nominal_x[i, n:]) / self.dt
+
+    def __call__(
+        self, t: float, state: State, ref: Reference, sig: CouplingSignals
+    ) -> tuple[np.ndarray, LoopInfo]:
+        t0 = time.perf_counter()
+        domega = sig.domega if self.domega_source is None else self.domega_source()
+        details = {}
+        if self.offsets is not None:
+            details["offset_exceeded"] = self.offsets(state.omega)
+            self.offsets.assume(domega)
+        lpv = self._params.lpv(state, domega, sig.f_z)
+        self._A[:] = lpv.A
+        self._B[:] = lpv.B
+        rate_exceeded = self.monitor(lpv.phi)
+        t_lpv = time.perf_counter() - t0
+        n, x, x_ref = self.n, self._x, self._x_ref
+        x[:n], x[n:] = state.q, state.dq
+        x_ref[:n], x_ref[n:] = ref.q, ref.dq
+        sample = tube_sample(self._prev_step, x) if self.mpc.tube else None  # no tube: nothing to contain
+        step = self.mpc(x, x_ref, self._A, self._B, self._neg_tau_max - lpv.T, self.tau_max - lpv.T)
+        self._prev_step = step
+        # np.clip(v, -τ_max, τ_max): its values (max, then min) without its Python dispatch.
+        tau = np.minimum(np.maximum(step.u + lpv.T, self._neg_tau_max), self.tau_max)
+        info = LoopInfo(
+            solve_time_s=time.perf_counter() - t0,
+            status=step.status,
+            fallback=step.status.startswith("fallback"),
+            details={
+                "tube": step,
+                "tube_now": sample,
+                "rate_exceeded": rate_exceeded,
+                "lpv_time_s": t_lpv,
+                **details,
+            },
+        )
+        return tau, info

@@ -1,0 +1,204 @@
+"""The online attitude loop: tube LPV-MPC of eqs. (22)-(38) on a finished :class:`AttitudeDesign`.
+
+Nominal parameters θ̃(i|k): i = 0 at the measurement; i >= 1 along the previous step's nominal ω̃ with the
+arm signals held (only the ω-dependent part of P1 changes, so this costs no model evaluation).
+
+With the rotor-lag state the actual torque τ_a is not measured: the loop runs the lag of the design on
+the torques the rotors were given, its commands through the plant's allocation
+(:class:`~aeromanip.plant.allocation.Allocator`, deterministic in the command): when roll, pitch and yaw
+are demanded together the rotors saturate and the allocation gives up yaw torque.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from aeromanip.controllers.actuators import hover_torque_box
+from aeromanip.controllers.attitude.design import (
+    RIGID_UAV,
+    AttitudeDesign,
+    attitude_weights,
+)
+from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo
+from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, tube_sample
+from aeromanip.controllers.tube.mpc import TubeLPVMPC
+from aeromanip.modelling import UAMModel
+from aeromanip.modelling.lpv_kernel import AttitudeHorizon
+from aeromanip.params import Config
+from aeromanip.plant.allocation import Allocator
+from aeromanip.types import State
+
+__all__ = ["AttitudeTubeMPC"]
+
+
+class AttitudeTubeMPC:
+    """Attitude loop of the cascade (``AttitudeLoop``): tube LPV-MPC of eqs. (22)-(38).
+
+    Parameters
+    ----------
+    cfg : configuration (``controller.attitude``, ``controller.tube``, ``controller.exact_allocation``,
+        ``sim.mode``).
+    model : the UAM model whose reaction decomposition schedules the LPV model.
+    design : the finished design (:func:`~aeromanip.controllers.attitude.design.attitude_design`). A
+        rigid design gives the ERTF baseline's attitude MPC: the rigid-UAV model, and the arm's reaction
+        torque estimated by recursive Newton-Euler from the measured signals, held over the horizon as a
+        measured disturbance (u = τ + τ_rea); use it with ``tube=False``.
+    tube : False gives the nominal LPV-MPC (no tightening by reachable sets).
+
+    Attributes
+    ----------
+    ddq_source : where q̈ for τ̄ comes from, a callable returning (n_l,) rad/s²; None: the cascade's
+        backward difference of the measured q̇ (see :mod:`aeromanip.controllers.lpv_mpc` for the choice
+        of ``lpv-mpc``).
+    """
+
+    def __init__(self, cfg: Config, model: UAMModel, design: AttitudeDesign, *, tube: bool = True):
+        c = cfg.controller.attitude
+        self.dt, self.model, self.rigid = float(c.dt), model, design.rigid
+        self.lag = design.lag
+        self.design = design.tube
+        Q, R, _ = attitude_weights(c, self.lag)
+        # State box: state_max on ω; with the lag, the input envelope on z = τ_a + τ̄ (a mean of held
+        # commands, each in the actuator box of its step's input coordinates).
+        x_max = np.asarray(c.state_max, float)
+        if self.lag is not None:
+            x_max = np.r_[x_max, self.design.u_env]
+        uam = model.uam
+        # The allocation of the rotor plant: the lag state runs on the torque it gives the rotors, and with
+        # controller.exact_allocation the first torque must be one it gives exactly (Allocator.exact_torques).
+        self._allocator = Allocator(uam.uav.rotors) if cfg.sim.mode == "rotors" else None
+        self._exact = cfg.controller.exact_allocation and self._allocator is not None
+        rows = self._allocator.exact_torques(0.0)[0] if self._exact else None
+        self.mpc = TubeLPVMPC(self.design, c.horizon, Q, R, x_max, tube=tube, input_rows=rows)
+        self.tau_max = hover_torque_box(uam.uav.rotors, uam.m_total * uam.gravity)
+        self._neg_tau_max = -self.tau_max
+        N = c.horizon
+        # The model along the horizon (eqs. 24-25) is written straight into the MPC kernel's input buffers:
+        # its ω rows every step; with the lag, the rows of the lag state are constant (A0, B0).
+        self._A, self._B = self.mpc.kernel.A, self.mpc.kernel.B
+        self._A[:] = self.design.A0
+        self._B[:] = self.design.B0
+        self._horizon = AttitudeHorizon(
+            uam.uav.inertia,
+            model.uav_M_c,
+            model.uav_M_s,
+            self.dt,
+            self._A,
+            self._B,
+            lag_c=None if self.lag is None else self.lag.c,
+        )
+        # θ's first 18 entries are the distinct parameters (the lag model repeats P2's 9).
+        self.monitor = RateMonitor(self.design.rate_bound[:18])
+        # The ERTF baseline evaluates its offset at measured accelerations and has no tube: nothing assumed.
+        self.offsets = None if self.rigid else OffsetMonitor(cfg.controller.tube.ddq_error, self.dt)
+        self._settle_gain = 1.0 if self.lag is None else 1.0 / (1.0 - self.lag.c)
+        self._f_z_hover = uam.m_total * uam.gravity
+        self._omegas = np.zeros((N, 3))  # scheduling rates along the horizon, ω̃(i)
+        n_x = self.design.A0.shape[0]
+        self._x, self._x_ref = np.zeros(n_x), np.zeros(n_x)
+        self.ddq_source: Callable[[], np.ndarray] | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        self.mpc.reset()
+        self.monitor.reset()
+        if self.offsets is not None:
+            self.offsets.reset()
+        self._prev_step = None
+        self._tau_act = np.zeros(3)  # the rotors' torque by the lag model of the allocated commands, N·m
+        self._tau = np.zeros(3)  # the torque commanded last, N·m
+        self._f_z = self._f_z_hover  # the thrust commanded with it, N
+        self._offset = np.zeros(3)  # the τ̄ of the last step's input coordinates, N·m
+
+    def planned_domega(self) -> np.ndarray:
+        """ω̇ over the coming period from the latest nominal plan, (ω̃(1|k) − ω̃(0|k))/dt, rad/s² (0 before)."""
+        st = self._prev_step
+        return np.zeros(3) if st is None else (st.nominal_x[1, :3] - st.nominal_x[0, :3]) / self.dt
+
+    def __call__(
+        self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
+    ) -> tuple[np.ndarray, LoopInfo]:
+        t0 = time.perf_counter()
+        if self.rigid:
+            r = RIGID_UAV
+            offset = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)[1]
+        else:
+            offset_exceeded = self.offsets(state.dq)
+            ddq = sig.ddq if self.ddq_source is None else self.ddq_source()
+            self.offsets.assume(ddq)
+            r = self.model.reaction(state, ddq, sig.domega, sig.f_z)
+            offset = r.tau_bar
+        N = self.mpc.N
+        prev = self.mpc.previous_nominal
+        # θ̃(i|k): i = 0 at the measured ω, i >= 1 along the previous nominal, ω̃(i+1|k-1).
+        omegas = self._omegas
+        omegas[0] = state.omega
+        omegas[1:] = state.omega if prev is None else prev[2 : N + 1, :3]
+        theta = self._horizon(r, omegas)  # writes the ω rows of A, B
+        x, x_ref = self._x, self._x_ref
+        x[:3], x_ref[:3] = state.omega, target.omega
+        if self.lag is not None:  # the torque commanded last has acted for one period (0 at the start)
+            a = self.lag.a
+            given = self._tau - self._allocator.allocate(self._f_z, self._tau)[1].wrench_error[1:]
+            self._tau_act = a * self._tau_act + (1.0 - a) * given
+            x[3:] = self._tau_act + offset
+            self._f_z = sig.f_z
+        rate_exceeded = self.monitor(theta)
+        t_lpv = time.perf_counter() - t0
+        sample = (
+            tube_sample(self._prev_step, state.omega) if self.mpc.tube else None
+        )  # no tube: nothing to contain
+        row_lo = row_hi = None
+        if self._exact:
+            E, lo, hi = self._allocator.exact_torques(sig.f_z)
+            # E τ = E u − E τ̄ in the input coordinates u = τ + τ̄; τ = 0 always stays allowed.
+            at_zero = E @ offset
+            row_lo = np.minimum(lo, 0.0) + at_zero
+            row_hi = np.maximum(hi, 0.0) + at_zero
+        step = self.mpc(
+            x, x_ref, self._A, self._B, offset - self.tau_max, offset + self.tau_max, row_lo, row_hi
+        )
+        self._prev_step = step
+        self._tau = tau = step.u - offset
+        self._offset = offset
+        info = LoopInfo(
+            solve_time_s=time.perf_counter() - t0,
+            status=step.status,
+            fallback=step.status.startswith("fallback"),
+            details={
+                "tube": step,
+                "tube_now": sample,
+                "rate_exceeded": rate_exceeded,
+                "lpv_time_s": t_lpv,
+                "input_offset": offset,
+                **({} if self.rigid else {"offset_exceeded": offset_exceeded}),
+            },
+        )
+        return tau, info
+
+    def settle(self, state: State, sig: CouplingSignals, ddq: np.ndarray) -> np.ndarray:
+        """This period's torque with τ̄ at the arm's plan for the period, made after this loop ran.
+
+        The QP used the q̈ of :attr:`ddq_source` (the arm's plan of one step earlier); the arm has since
+        planned this period. The torque that gives the planned mean input u(0) under the new τ̄ is
+        τ = u(0) − τ̄_old − (τ̄_new − τ̄_old)/(1 − c): τ̄ acts at once, the command through the lag (c = 0
+        without it). Clipped to the actuator box. Returns the torque to apply, N·m (3,).
+        """
+        if self.rigid or self._prev_step is None:
+            return self._tau
+        new = self.model.reaction_tau_bar(state, ddq, sig.f_z)
+        self.offsets.assume(ddq)
+        shift = -self._settle_gain * (new - self._offset)
+        if self._exact:  # the longest part of the shift that keeps the torque exactly allocatable
+            E, lo, hi = self._allocator.exact_torques(sig.f_z)
+            slope = E @ shift
+            room = np.where(slope > 0, hi, lo) - E @ self._tau
+            with np.errstate(divide="ignore", invalid="ignore"):
+                reach = np.where(np.abs(slope) > 1e-12, room / slope, np.inf)
+            shift = shift * float(np.clip(reach.min(), 0.0, 1.0))
+        tau = self._tau + shift
+        self._tau = tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)
+        return tau

@@ -1,0 +1,179 @@
+"""The outer loop of Algorithm 1: translational LMPC (13)-(18) at 20 Hz, then the attitude reference
+(19)-(21).
+
+Every cascade of the project shares this loop; it is parameterised by where its reaction-force terms
+``M_f, f̄`` of eq. (11) come from (:class:`ModelReactionForce` for the LPV-MPC and the geometric baseline;
+the ERTF baseline supplies its own).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from aeromanip.controllers.attitude_reference import AttitudeReference
+from aeromanip.controllers.contracts import (
+    AttitudeTarget,
+    LoopInfo,
+    OuterCommand,
+    ReactionForceFn,
+    ReactionForceTerms,
+    Reference,
+    ReferencePreview,
+)
+from aeromanip.controllers.lmpc import LMPCInfo, TranslationalLMPC
+from aeromanip.controllers.qp import QPStatus
+from aeromanip.params import Config
+from aeromanip.types import State
+
+__all__ = ["ModelReactionForce", "OuterLoop"]
+
+
+class ModelReactionForce:
+    """Reaction-force terms M_f, f̄ of eq. (11) from the model at the measured state.
+
+    Parameters
+    ----------
+    model : a :class:`~aeromanip.modelling.UAMModel` (anything with ``reaction(s, ddq, domega, f_z)``).
+    use_accelerations : evaluate f̄ with the estimated ω̇ and q̈ (True) or with ω̇ = q̈ = 0 (False: the
+        quasi-static reaction — arm weight, centripetal and Coriolis terms at the measured ω, q, q̇).
+
+    Notes
+    -----
+    With ``use_accelerations=True`` the attitude reference closes a loop through the arm's inertial
+    reaction: the attitude target sets ω̇ (and, through the base motion, q̈), whose backward difference
+    moves f̄ and hence the next target. With the paper's numbers (arm inertia about the UAV CoM comparable to
+    the UAV's) that loop has a gain above one at the outer rate: measured, the ``geometric`` cascade on
+    ``hover`` grows a 20 Hz oscillation by ~4x per outer step. The quasi-static terms avoid it.
+    """
+
+    def __init__(self, model: Any, *, use_accelerations: bool = True):
+        self.model = model
+        self.use_accelerations = use_accelerations
+
+    def __call__(self, state: State, ddq: np.ndarray, domega: np.ndarray) -> ReactionForceTerms:
+        if not self.use_accelerations:
+            ddq, domega = np.zeros(state.n_joints), np.zeros(3)
+        # f_z enters only the torque terms of the decomposition; the force terms do not depend on it.
+        force_terms = getattr(self.model, "reaction_force_terms", None)
+        if force_terms is not None:  # the same M_f, f_bar without evaluating the torque terms
+            M_f, f_bar = force_terms(state, ddq, domega)
+            return ReactionForceTerms(M_f=M_f, f_bar=f_bar)
+        r = self.model.reaction(state, ddq, domega, 0.0)
+        return ReactionForceTerms(M_f=r.M_f, f_bar=r.f_bar)
+
+
+def _lmpc_status(info: LMPCInfo) -> str:
+    if info.fallback:
+        return f"fallback_{info.fallback_kind}"
+    return "soft" if info.status == QPStatus.SOFT_OPTIMAL else "ok"
+
+
+class OuterLoop:
+    """Translational LMPC (13)-(18) and attitude reference (19)-(21), the outer loop of Algorithm 1.
+
+    Parameters
+    ----------
+    cfg : configuration (``cfg.controller.translation`` for the LMPC, ``cfg.controller.attitude_gain``).
+    reaction_force : source of the reaction-force terms ``M_f, f̄`` of eq. (11), see :data:`ReactionForceFn`.
+    lmpc, attitude_reference : override the default :class:`TranslationalLMPC` / :class:`AttitudeReference`.
+
+    Notes
+    -----
+    The LMPC is given the reference over its horizon: x_m^r(i|k) at t + i·dt, i = 1..N, from a
+    :class:`ReferencePreview` when one is passed, otherwise from the second-order Taylor expansion of
+    ``ref`` (its analytic velocity and acceleration), which is exact for references of constant
+    acceleration. The attitude target's ``domega`` is the backward difference of ω_r over outer steps.
+    """
+
+    def __init__(
+        self,
+        cfg: Config,
+        reaction_force: ReactionForceFn,
+        *,
+        lmpc: TranslationalLMPC | None = None,
+        attitude_reference: AttitudeReference | None = None,
+    ):
+        self.lmpc = TranslationalLMPC(cfg) if lmpc is None else lmpc
+        self.attitude_reference = (
+            AttitudeReference(cfg.controller.attitude_gain, feedforward=cfg.controller.rate_feedforward)
+            if attitude_reference is None
+            else attitude_reference
+        )
+        self.reaction_force = reaction_force
+        self.dt = float(self.lmpc.dt)
+        self.N = int(self.lmpc.N)
+        self._offsets = self.dt * np.arange(1, self.N + 1)  # horizon times relative to t, s
+        self._x = np.zeros(6)
+        self._traj = np.zeros((self.N, 6))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the past (LMPC, attitude reference, the previous ω_r)."""
+        self.lmpc.reset()
+        self.attitude_reference.reset()
+        self._omega_prev: np.ndarray | None = None
+        self._t_prev = 0.0
+
+    def horizon_reference(self, t: float, ref: Reference, preview: ReferencePreview | None) -> np.ndarray:
+        """(N, 6) reference ``[x, ẋ, y, ẏ, z, ż]`` at t + i·dt, i = 1..N (m, m/s)."""
+        times = t + self._offsets
+        if preview is not None:
+            return preview.translational(times)
+        tau = self._offsets[:, None]
+        traj = self._traj
+        traj[:, 0::2] = ref.pos + ref.vel * tau + 0.5 * ref.acc * tau * tau
+        traj[:, 1::2] = ref.vel + ref.acc * tau
+        return traj
+
+    def __call__(
+        self,
+        t: float,
+        state: State,
+        ref: Reference,
+        *,
+        domega: np.ndarray | None = None,
+        ddq: np.ndarray | None = None,
+        preview: ReferencePreview | None = None,
+    ) -> tuple[OuterCommand, LoopInfo]:
+        """One outer-loop step.
+
+        Parameters
+        ----------
+        t : s.  state : measured state.  ref : reference at t.
+        domega : (3,) body angular acceleration estimate, rad/s² (default 0), for the reaction terms.
+        ddq : (n_l,) joint acceleration estimate, rad/s² (default 0), for the reaction terms.
+        preview : the reference over the horizon (see the class notes).
+        """
+        t0 = time.perf_counter()
+        x = self._x
+        x[0::2] = state.pos
+        x[1::2] = state.vel
+        u_star, lmpc_info = self.lmpc(t, x, self.horizon_reference(t, ref, preview))
+        if domega is None:
+            domega = np.zeros(3)
+        if ddq is None:
+            ddq = np.zeros(state.n_joints)
+        M_f, f_bar = self.reaction_force(state, ddq, domega)
+        ar = self.attitude_reference(t, u_star, ref.yaw, M_f, f_bar, state.euler)
+        if self._omega_prev is None or t <= self._t_prev:
+            domega_r = np.zeros(3)
+        else:
+            domega_r = (ar.omega - self._omega_prev) / (t - self._t_prev)
+        self._omega_prev = ar.omega
+        self._t_prev = float(t)
+        status = _lmpc_status(lmpc_info)
+        if not ar.ok:
+            status = "no_thrust_solution" if status == "ok" else status
+        cmd = OuterCommand(
+            f_z=ar.f_z, u_star=u_star, target=AttitudeTarget(euler=ar.euler, omega=ar.omega, domega=domega_r)
+        )
+        info = LoopInfo(
+            solve_time_s=time.perf_counter() - t0,
+            status=status,
+            fallback=lmpc_info.fallback or not ar.ok,
+            details={"lmpc": lmpc_info, "attitude_reference": ar, "M_f": M_f, "f_bar": f_bar},
+        )
+        return cmd, info

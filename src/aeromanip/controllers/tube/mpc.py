@@ -1,0 +1,366 @@
+"""The online tube-based LPV-MPC (paper eqs. (31)-(38) / (43)-(48)), one implementation for the attitude and
+the arm. It takes a finished :class:`~aeromanip.controllers.tube.design.TubeDesign`; every step:
+
+1. the nominal model along θ̃(i|k) (supplied by the caller, eqs. 26-31);
+2. W(i|k) in closed form (eq. 34): ``|w| <= (i+1)·w̄₁`` componentwise, w̄₁ the box of one step's
+   parameter drift over the operating envelope — the parameter measured at the start of a step drifts
+   during it, so the first predicted state is already uncertain (the paper's Σ_{p=1}^{i} would make
+   R(1) = {0});
+3. reachable sets (35) as zonotopes, tightening (36) by support functions;
+4. the condensed QP (37)/(47) with ũ(0|k) constrained too and x̃(N) ∈ X_f ⊖ R(N), solved by DAQP;
+5. u = K e + ũ (eq. 32). As in the paper the nominal starts at the measurement (R(0) = {0}), so e(0) = 0
+   and the applied input is ũ(0|k); K shapes the tube and acts in the fallback.
+
+A failed QP never stops the loop: the shifted previous nominal input plus ancillary feedback on the
+error to the previous prediction is used, then the LQR law; both are clipped to the input box and
+counted.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from aeromanip.controllers.qp import DenseQP
+from aeromanip.controllers.tube.design import TubeDesign
+from aeromanip.controllers.tube.kernel import TubeKernel
+from aeromanip.sets import tighten_box
+
+__all__ = ["TubeStep", "TubeLPVMPC", "TERMINAL_CHECK_TOL"]
+
+
+#: How far (a distance: the rows of X_f are unit-norm) the plan without the terminal rows may end beyond
+#: X_f ⊖ R(N) and still be taken as the solution with them (DAQP's primal tolerance is 1e-10 here).
+TERMINAL_CHECK_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class TubeStep:
+    """What one tube LPV-MPC step produced.
+
+    u : (m,) input to apply.  status : "ok"; "tube_clamped" (tube wider than the constraints: solved
+        without tightening); "no_terminal" (solved without the terminal constraint);
+        "fallback_shifted" or "fallback_lqr" (the QP failed).
+    nominal_x : (N+1, n) x̃(0..N|k).  nominal_u : (N, m) ũ(0..N-1|k).
+    tube_lo, tube_hi : (N+1, n) interval hull of x̃(i|k) ⊕ R(i|k).
+    qp_time_s : s, DAQP's solve.  tighten_time_s : s, W, prediction, tube, QP data and bounds.
+    tightened_empty : the (clamped) tightened bounds crossed.
+    clamped : the tube was wider than 90 % of a constraint box; the step solved the nominal problem.
+    """
+
+    u: np.ndarray
+    status: str
+    nominal_x: np.ndarray
+    nominal_u: np.ndarray
+    tube_lo: np.ndarray
+    tube_hi: np.ndarray
+    qp_time_s: float
+    tighten_time_s: float
+    tightened_empty: bool
+    clamped: bool
+
+
+class TubeLPVMPC:
+    """The online tube LPV-MPC of eqs. (31)-(38) / (43)-(48) for one system.
+
+    Parameters
+    ----------
+    design : the offline design.  N : horizon.  Q, R : stage weights (n, n), (m, m).
+    x_max : (n,) state box half-widths.  tube : False gives the nominal LPV-MPC (no tightening, no
+        terminal set shrinkage by R(N): the ``lpv-mpc-notube`` ablation and the ERTF baseline).
+    terminal : impose x̃(N) ∈ X_f ⊖ R(N).
+    input_rows : (r, m) rows E of further constraints ``lo <= E ũ(0|k) <= hi`` on the first input, with
+        ``lo``, ``hi`` given each step (the attitude's: the allocation's rotor thrust limits). ũ(0|k) is
+        the applied input (x̃(0|k) = x(k), e = 0), so these rows need no tightening.
+
+    Notes
+    -----
+    Cost (38) with the tracking error at the terminal state too: Σ_{i<N} ||x̃(i) − r||²_Q + ||ũ(i)||²_R
+    + ||x̃(N) − r||²_P (the printed terminal cost x̃(N)ᵀ P x̃(N) would pull every reference to zero).
+    The QP is condensed (decision variables ũ(0..N-1)); its Hessian and constraint matrix change with
+    θ̃(i|k) every step and are written into preallocated arrays and handed to DAQP's update.
+    """
+
+    def __init__(
+        self,
+        design: TubeDesign,
+        N: int,
+        Q: np.ndarray,
+        R: np.ndarray,
+        x_max: np.ndarray,
+        *,
+        tube: bool = True,
+        terminal: bool = True,
+        input_rows: np.ndarray | None = None,
+    ):
+        self.design, self.N, self.tube, self.terminal = design, int(N), tube, terminal
+        n, m = design.B0.shape
+        self.n, self.m = n, m
+        self.x_max = np.asarray(x_max, float)
+        self.K = design.K
+        Ff, ff = design.X_f.F, design.X_f.f
+        self._Ff, self._ff = Ff, ff
+        N = self.N
+        # State rows x̃(1..N-1) (box) and the rows on ũ(0); inputs are DAQP simple bounds. The terminal
+        # rows are checked before they are imposed: ``qp`` has none, and only when its plan ends outside
+        # X_f ⊖ R(N) is ``qp_terminal`` (the same rows with the terminal ones between them) solved. The
+        # terminal set is seldom active and has hundreds of rows (364 and 1174 in the paper's designs),
+        # which DAQP would otherwise transform every step (the Hessian changes with θ̃).
+        self._n_state_rows = nsr = (N - 1) * n
+        self._n_term = Ff.shape[0] if terminal else 0
+        E = np.zeros((0, m)) if input_rows is None else np.atleast_2d(np.asarray(input_rows, float))
+        self._n_input_rows = E.shape[0]
+        self._term = slice(nsr, nsr + self._n_term)  # the terminal rows of qp_terminal
+        self.kernel = TubeKernel(N, n, m, self.K, Q, design.P, R)
+
+        def make_qp(rows: int) -> DenseQP:
+            A = np.zeros((nsr + rows + E.shape[0], N * m))
+            A[A.shape[0] - E.shape[0] :, :m] = E  # constant: the rows rewritten each step are above them
+            return DenseQP(
+                2 * np.kron(np.eye(N), R),  # H at Γ = 0; every step writes its own
+                np.zeros(N * m),
+                A,
+                np.zeros(A.shape[0]),
+                np.zeros(A.shape[0]),
+                lb=np.zeros(N * m),
+                ub=np.zeros(N * m),
+                settings={"primal_tol": 1e-10},
+            )
+
+        self.qp = make_qp(0)
+        self.qp_terminal = make_qp(self._n_term) if self._n_term else None
+        self._abs_Ff = np.abs(Ff)
+        self._terminal_ref = np.zeros(n)  # this step's reference, for the terminal rows
+        # Work buffers of the terminal check (no allocation per step): F_f (x̃(N) − r), the offsets' lower
+        # bound, and whether a row is within it.
+        self._terminal_e = np.zeros(n)
+        self._terminal_lhs = np.zeros(self._n_term)
+        self._terminal_lower = np.zeros(self._n_term)
+        self._terminal_ok = np.zeros(self._n_term, dtype=bool)
+        self._terminal_tight = False
+        self._solved_without_terminal = False
+        self.kernel.bind_qp(self.qp.H, self.qp.f)
+        steps = np.arange(1, N + 1)[:, None]  # W(i) = (i+1)·w̄(i), i = 0..N-1, affects x̃(i+1)
+        self._W_env = steps * design.w1 + design.w_offset
+        self._w_zero = np.zeros_like(self._W_env)
+        em = design.entry_map
+        # w̄ = Σ_j Δθ̄_j |s_j| |z_j| scattered to row r_j, z = (x, u)[xu_index]: one matmul per step,
+        # z within [5 %, 100 %] of the envelope.
+        w_gain = np.zeros((em.n_params, n))
+        w_gain[np.arange(em.n_params), em.row] = design.rate_bound * np.abs(em.scale)
+        ceiling = np.concatenate([design.x_env, design.u_env])
+        self.kernel.set_disturbance(w_gain, em.xu_index, 0.05 * ceiling, ceiling, design.w_offset)
+        # The DAQP buffers are written in place: the constraint matrix and the bounds are the QP's own.
+        qp = self.qp
+        self.kernel.bind_bounds(self.x_max, qp.lb, qp.ub, qp.blower[:nsr], qp.bupper[:nsr])
+        self._ff_floor = 0.1 * ff
+        self._ff_tol, self._ff_floor_tol = ff + TERMINAL_CHECK_TOL, self._ff_floor + TERMINAL_CHECK_TOL
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous solution and the counters."""
+        self._prev_x: np.ndarray | None = None
+        self._prev_u: np.ndarray | None = None
+        self._shifted_in_a_row = 0
+        self.w_assumption_exceeded = 0
+        self.clamped_steps = 0
+        self.terminal_solves = 0  # steps whose plan needed the terminal rows imposed (qp_terminal)
+        self.fallbacks = {"tube_clamped": 0, "no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
+
+    @property
+    def previous_nominal(self) -> np.ndarray | None:
+        """(N+1, n) the nominal state trajectory of the previous step (None before the first)."""
+        return self._prev_x
+
+    def __call__(
+        self,
+        x: np.ndarray,
+        x_ref: np.ndarray,
+        A_seq: np.ndarray,
+        B_seq: np.ndarray,
+        u_lo: np.ndarray,
+        u_hi: np.ndarray,
+        row_lo: np.ndarray | None = None,
+        row_hi: np.ndarray | None = None,
+    ) -> TubeStep:
+        """One step.
+
+        Parameters
+        ----------
+        x : (n,) measured state.  x_ref : (n,) reference (held over the horizon, eq. 38).
+        A_seq, B_seq : (N, n, n), (N, n, m) nominal model along θ̃(i|k), i = 0..N-1.
+        u_lo, u_hi : (m,) actuator box of the input u in this step's coordinates.
+        row_lo, row_hi : (r,) bounds of the ``input_rows`` on ũ(0|k) (required when there are such rows).
+        """
+        N, m = self.N, self.m
+        t0 = time.perf_counter()
+        # Prediction matrices of x̃(1..N) = Φ x + Γ U (eq. 31 stacked), the tube (35) of A_K(i) = A(i) + B(i) K
+        # under the boxes W(i|k), and the margins (36): ũ(i) ∈ U ⊖ K R(i), i = 0..N-1; x̃(i) ∈ X ⊖ R(i),
+        # i = 1..N (the kernel's hull rows 1..N).
+        W, xu_bound = self._disturbance_bounds()
+        kern = self.kernel
+        kern.predict(A_seq, B_seq, W)
+        Gam, hull = kern.Gam, kern.hull
+        # H = 2 (Γᵀ Q̄ Γ + R̄), f = 2 Γᵀ Q̄ (Φ x − r) into the solver's buffers, and the free response Φ x.
+        kern.qp_data(x, x_ref)
+        # The tightened bounds (36). A tube wider than the constraints empties the tightened sets: no robust
+        # solution exists for the assumed bounds. The step then solves the nominal problem (no tightening)
+        # and says so (status "tube_clamped"), rather than alternating between fallbacks. ``empty``: the box
+        # itself excludes x's path (a lower bound above its upper bound on an input or a state row).
+        clamped, empty = kern.bounds(u_lo, u_hi, self.tube)
+        t_tight = time.perf_counter() - t0
+        qp = self.qp
+        nsr = self._n_state_rows
+        qp.A[:nsr] = Gam[:nsr]
+        if self._n_input_rows:
+            if row_lo is None or row_hi is None:
+                raise ValueError("row_lo, row_hi: this MPC has input_rows; pass their bounds every step")
+            qp.blower[nsr:], qp.bupper[nsr:] = row_lo, row_hi
+        self.clamped_steps += clamped
+        qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
+        res = qp.solve() if not empty else None
+        status = "tube_clamped" if clamped else "ok"
+        self._terminal_tight = self.tube and not clamped
+        if res is not None and res.status.ok and self._n_term:
+            # A plan that meets the terminal rows without them solves the problem with them too (whose
+            # feasible set is smaller and contains it); otherwise they are imposed.
+            np.copyto(self._terminal_ref, x_ref)
+            if not self._meets_terminal(res.x):
+                self.terminal_solves += 1
+                full = self._terminal_problem()
+                full.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
+                res_full = full.solve()
+                if res_full.status.ok:
+                    res = res_full
+                else:
+                    # The state may start too far from the reference to reach X_f in N steps: the plan
+                    # without the terminal rows is a degraded but still optimised step.
+                    status = "no_terminal"
+        self._solved_without_terminal = status == "no_terminal"
+        if res is not None and res.status.ok:
+            # The plan, and whether it and its tube stay within what W(i|k) assumed for them.
+            Xn, exceeded = kern.nominal(res.x, check=xu_bound is not None and status == "ok")
+            self.w_assumption_exceeded += exceeded
+            U = res.x.reshape(N, m).copy()
+            u = U[0].copy()
+            self._shifted_in_a_row = 0
+            if status != "ok":
+                self.fallbacks[status] += 1
+        else:
+            U, Xn, u, status = self._fallback(x, x_ref, A_seq, B_seq, u_lo, u_hi)
+            self.fallbacks[status] += 1
+        # The hull goes straight into the kernel's buffer for the next step's W (its own is rewritten).
+        self._prev_x, self._prev_u = Xn, U
+        np.copyto(self.kernel.prev_hull, hull)
+        return TubeStep(
+            u=u,
+            status=status,
+            nominal_x=Xn,
+            nominal_u=U,
+            tube_lo=Xn - hull,
+            tube_hi=Xn + hull,
+            qp_time_s=res.solve_time if res is not None else 0.0,
+            tighten_time_s=t_tight,
+            tightened_empty=empty,
+            clamped=clamped,
+        )
+
+    def _terminal_offsets(self) -> np.ndarray:
+        """This step's offsets of X_f ⊖ R(N) (at least 10 % of X_f's: the tightened X_f may be empty), or
+        X_f's own on steps without tightening."""
+        if not self._terminal_tight:
+            return self._ff
+        return np.maximum(tighten_box(self._Ff, self._ff, self.kernel.G[self.N]), self._ff_floor)
+
+    def _meets_terminal(self, U: np.ndarray) -> bool:
+        """Whether the plan U (N m,) ends in X_f ⊖ R(N) centred on the reference (tracking: X_f is the LQR's
+        invariant set of the error), F_f (x̃(N) − r) <= offsets + TERMINAL_CHECK_TOL.
+
+        The interval hull of R(N) bounds its support along every row, so max(f_f − |F_f| hull(N), 10 % of
+        f_f) is a lower bound of each offset; only the rows above it get the zonotope's exact support."""
+        kern, n = self.kernel, self.n
+        e, lhs, lower, ok = self._terminal_e, self._terminal_lhs, self._terminal_lower, self._terminal_ok
+        np.matmul(kern.Gam[-n:], U, out=e)
+        e += kern.free[-n:]
+        e -= self._terminal_ref
+        np.matmul(self._Ff, e, out=lhs)
+        if not self._terminal_tight:
+            return bool(np.less_equal(lhs, self._ff_tol, out=ok).all())
+        np.matmul(self._abs_Ff, kern.hull[self.N], out=lower)
+        np.subtract(self._ff_tol, lower, out=lower)
+        np.maximum(lower, self._ff_floor_tol, out=lower)
+        if np.less_equal(lhs, lower, out=ok).all():
+            return True
+        rows = np.flatnonzero(~ok)
+        exact = np.maximum(tighten_box(self._Ff[rows], self._ff[rows], kern.G[self.N]), self._ff_floor[rows])
+        return bool(np.all(lhs[rows] <= exact + TERMINAL_CHECK_TOL))
+
+    def _terminal_problem(self) -> DenseQP:
+        """``qp_terminal`` with this step's numbers: ``qp``'s H, f, bounds and rows, and the terminal rows
+        F_f Γ_N U <= offsets + F_f (r − Φ_N x), x̃(N) = Φ_N x + Γ_N U (written into its buffers; DAQP is
+        not updated here)."""
+        qp, full, nsr, term = self.qp, self.qp_terminal, self._n_state_rows, self._term
+        np.copyto(full.H, qp.H)
+        np.copyto(full.f, qp.f)
+        np.copyto(full.lb, qp.lb)
+        np.copyto(full.ub, qp.ub)
+        full.A[:nsr] = qp.A[:nsr]
+        np.matmul(self._Ff, self.kernel.Gam[-self.n :], out=full.A[term])
+        for mine, theirs in ((full.blower, qp.blower), (full.bupper, qp.bupper)):
+            mine[:nsr] = theirs[:nsr]
+            mine[term.stop :] = theirs[nsr:]
+        Ff, ref, free = self._Ff, self._terminal_ref, self.kernel.free[-self.n :]
+        np.subtract(self._terminal_offsets() + Ff @ ref, Ff @ free, out=full.bupper[term])
+        full.blower[term] = -1e30
+        return full
+
+    def problem(self) -> DenseQP:
+        """The QP the last step's plan solves, its numbers up to date until the next step (for checks
+        against a second solver): ``qp_terminal`` where there are terminal rows, also when ``qp``'s plan
+        met them without them; ``qp`` where there are none or the step dropped them ('no_terminal')."""
+        if self.qp_terminal is None or self._solved_without_terminal:
+            return self.qp
+        return self._terminal_problem()
+
+    def _disturbance_bounds(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """W(i|k), i = 0..N-1, as (N, n) half-widths, and the |x|, |u| bounds it assumed.
+
+        Over the whole envelope the tube empties the tightened input sets for the paper's
+        UAM (see :func:`design_tube`'s report), so w is bounded over the operating region actually used:
+        the previous step's nominal trajectory plus its tube, shifted by one step, within [5 %, 100 %] of
+        the envelope. Whether the new plan stays within what was assumed is counted in
+        ``w_assumption_exceeded``. Both arrays are work buffers, overwritten by the next step.
+        """
+        if not self.tube:
+            return self._w_zero, None
+        if self._prev_x is None:
+            return self._W_env, None
+        # The previous plan shifted by one step: x̃(1..N|k-1) and its tube (already in the kernel's
+        # prev_hull); ũ(1..N-1|k-1), the last repeated, capped by the envelope: the tube feeds the next
+        # step's bound, which without a cap grows geometrically (measured: 1e125 after 6 s on the arm).
+        kern = self.kernel
+        kern.disturbance(self._prev_x, kern.prev_hull, self._prev_u)
+        return kern.W, kern.xu
+
+    def _fallback(self, x, x_ref, A_seq, B_seq, u_lo, u_hi):
+        """Shifted previous nominal input + ancillary feedback, else LQR around the reference."""
+        N, n = self.N, self.n
+        # The shifted plan is a plan for at most N steps; after that only feedback is left.
+        if self._prev_u is not None and self._shifted_in_a_row < N:
+            self._shifted_in_a_row += 1
+            U = np.vstack([self._prev_u[1:], self._prev_u[-1:]])
+            u = np.clip(U[0] + self.K @ (x - self._prev_x[1]), u_lo, u_hi)
+            status = "fallback_shifted"
+        else:
+            # Input that holds x_ref under the current model, plus LQR feedback.
+            u_ss = np.linalg.lstsq(B_seq[0], x_ref - A_seq[0] @ x_ref, rcond=None)[0]
+            u = np.clip(u_ss + self.K @ (x - x_ref), u_lo, u_hi)
+            U = np.tile(u, (N, 1))
+            status = "fallback_lqr"
+        Xn = np.zeros((N + 1, n))
+        Xn[0] = x
+        for i in range(N):
+            Xn[i + 1] = A_seq[i] @ Xn[i] + B_seq[i] @ U[i]
+        return U, Xn, u, status
