@@ -205,6 +205,52 @@ def cmd_controllers(args: argparse.Namespace) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------------------------------
+# tune
+# ------------------------------------------------------------------------------------------------
+def _add_tune(p: argparse.ArgumentParser) -> None:
+    p.add_argument("controller", help="the controller to tune (one with a tuning grid)")
+    p.add_argument("--config", default="paper", help="config name or TOML path (default: paper)")
+    p.add_argument("--scenario", default="tune", help="the tuning scenario (default: tune)")
+    p.add_argument("--duration", type=float, default=None, help="simulated time per run, s")
+    p.add_argument("--json", action="store_true", help="print every trial as JSON instead of a table")
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from aeromanip.tuning import tunable, tune
+
+    if args.controller not in tunable():
+        raise UsageError(
+            f"controller {args.controller!r} has no tuning grid; tunable: {', '.join(tunable())}"
+        )
+    quiet = args.json or not sys.stderr.isatty()
+    result = tune(
+        args.controller,
+        args.config,
+        args.scenario,
+        duration=args.duration,
+        log=None if quiet else lambda line: print(line, file=sys.stderr),
+    )
+    if args.json:
+        trials = [
+            {"stage": t.stage, "settings": dict(t.settings), "status": t.status, "cost": t.cost, "iae": t.iae}
+            for t in result.trials
+        ]
+        print(json.dumps({"controller": result.controller, "best": dict(result.best), "trials": trials}))
+        return 0
+    stages = sorted({t.stage for t in result.trials})
+    best = [
+        t
+        for s in stages
+        for t in sorted((t for t in result.trials if t.stage == s), key=lambda t: t.cost)[:5]
+    ]
+    for t in best:
+        shown = ", ".join(f"{k.rsplit('.', 1)[1]}={v}" for k, v in t.settings.items())
+        print(f"stage {t.stage + 1}  J = {t.cost:9.4f}  {t.status:<10} {shown}")
+    print(result.toml())
+    return 0
+
+
 #: name -> (help, add-arguments function, command function).
 COMMANDS: dict[
     str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
@@ -213,6 +259,11 @@ COMMANDS: dict[
     "scenarios": ("list the registered scenarios", lambda p: None, cmd_scenarios),
     "controllers": ("list the registered controllers", lambda p: None, cmd_controllers),
     "reproduce": ("run the paper's simulation study and write its report", _add_reproduce, cmd_reproduce),
+    "tune": (
+        "choose a controller's free gains on the tuning scenario (the tuning rule)",
+        _add_tune,
+        cmd_tune,
+    ),
 }
 
 

@@ -37,6 +37,7 @@ __all__ = [
     "ControllerParams",
     "TubeDesignParams",
     "GeometricParams",
+    "ERTFParams",
     "SimParams",
     "Config",
 ]
@@ -624,11 +625,36 @@ class GeometricParams:
     attitude_gain: float = setting(
         6.0, number(positive=True, unit="1/s"), "K_η of this cascade's attitude reference", unit="1/s"
     )
+    accelerations: str = setting(
+        "measured",
+        choice("measured", "quasi-static"),
+        "ω̇, q̈ of the RNE reaction feedforward: backward differences of the measurement, or zero",
+    )
 
     @classmethod
     def default(cls, n_joints: int) -> GeometricParams:
         """The default gains for an arm of ``n_joints`` joints."""
         return parse(cls, {}, "controller.geometric", Context(n_joints))
+
+
+@section
+@dataclass(frozen=True)
+class ERTFParams:
+    """The ERTF baseline's free choices (``[controller.ertf]``); its MPCs share the lpv-mpc settings.
+
+    The paper does not say where the reaction estimate's accelerations come from nor whether the nominal
+    MPCs keep a terminal constraint; both are chosen by the tuning rule (``aeromanip tune ertf``).
+    """
+
+    attitude_gain: float = setting(
+        10.0, number(positive=True, unit="1/s"), "K_η of this cascade's attitude reference", unit="1/s"
+    )
+    accelerations: str = setting(
+        "measured",
+        choice("measured", "quasi-static"),
+        "ω̇, q̈ of the RNE reaction estimate: backward differences of the measurement, or zero",
+    )
+    terminal: bool = setting(True, flag, "the nominal MPCs keep the terminal constraint x̃(N) ∈ X_f")
 
 
 @section
@@ -711,6 +737,7 @@ class ControllerParams:
         unit="1/s",
     )
     geometric: GeometricParams = setting({}, _subsection(GeometricParams), "gains of the geometric baseline")
+    ertf: ERTFParams = setting({}, _subsection(ERTFParams), "choices of the ERTF baseline")
     tube: TubeDesignParams = setting({}, _subsection(TubeDesignParams), "the envelope of the tube designs")
     rate_feedforward: bool = setting(
         False, flag, "include η̇_r (backward difference of successive attitude references) in ω_r"

@@ -6,9 +6,10 @@ the QP it was handed (the DenseQP's buffers hold that problem right after the ca
 
 Measured (seed 0): the run completes; no fallback; attitude statuses 597 'ok' and 3 'tube_clamped'; arm
 597 'tube_clamped' and 3 'no_terminal' (its tube is wider than 90 % of the joint boxes at every step, so
-it solves the untightened problem); containment attitude 99.50 % (3 misses of 599), arm 100 %. Without
-the rotor-lag state (``lpv-mpc-nolag``) the attitude containment is 91.7 %, without the torque settled on
-the arm's plan 96.2 %, without both 86.1 % (``benchmarks/tube_diagnostics.py --only ablation``).
+it solves the untightened problem, and its tube is not imposed: no containment is reported for it);
+attitude containment 99.50 % of the samples whose tube was imposed. Without the rotor-lag state
+(``lpv-mpc-nolag``) the attitude containment is 91.7 %, without the torque settled on the arm's plan
+96.2 %, without both 86.1 % (``benchmarks/tube_diagnostics.py --only ablation``).
 """
 
 from __future__ import annotations
@@ -80,7 +81,8 @@ def test_closed_loop_tube_mpc_what_holds(closed_loop):
       the actual trajectory (metrics' constraint_violations all zero);
     - attitude: at most MAX_ATTITUDE_CLAMPED 'tube_clamped' steps, all others 'ok';
     - arm: every step solves without tightening ('tube_clamped', or 'no_terminal' at most
-      MAX_ARM_NO_TERMINAL times) — the tube is wider than the joint boxes — and its containment is >= 99 %;
+      MAX_ARM_NO_TERMINAL times) — the tube is wider than the joint boxes — so its containment is not
+      reported (null), with its clamped steps counted;
     - every nominal plan satisfies the QP it was handed to 1e-9, and every nominal trajectory lies in the
       state box |x| <= state_max at every predicted step.
     """
@@ -97,7 +99,7 @@ def test_closed_loop_tube_mpc_what_holds(closed_loop):
     assert set(arm) <= {"tube_clamped", "no_terminal"} and arm["no_terminal"] <= MAX_ARM_NO_TERMINAL, info
     violations = {k: v for k, v in metrics["constraint_violations"].items() if v}
     assert not violations, violations
-    assert tube["arm_containment"] >= 0.99, info
+    assert tube["arm_containment"] is None and tube["arm_clamped"] == arm["tube_clamped"], info
     for name in ("attitude", "arm"):
         loop = getattr(cascade, name)
         assert len(loop.steps) == steps
@@ -109,26 +111,28 @@ def test_closed_loop_tube_mpc_what_holds(closed_loop):
 
 
 def test_closed_loop_tube_containment_at_least_99_percent(closed_loop):
-    """The actual p, q, r and q, q̇ lie in the one-step-ahead tube at >= 99 % of the steps.
+    """The actual p, q, r lie in the one-step-ahead tube at >= 99 % of the samples whose tube was imposed.
 
-    The attitude rate is recomputed here from the recorded one-step tubes and measurements (the
-    interval hull of x̃(1|k−1) ⊕ R(1|k−1) against ω(k), 1e-9 slack as in the controller) and must equal
-    the metric's to 1e-12.
+    Recomputed here from the recorded one-step tubes and measurements (the interval hull of
+    x̃(1|k−1) ⊕ R(1|k−1) against ω(k), 1e-9 slack as in the controller), counting a sample only when the
+    step k−1 that predicted it had status 'ok' or 'no_terminal'; it must equal the metric to 1e-12.
     """
     tube = closed_loop["metrics"]["tube"]
     record = closed_loop["record"]
     omega, lo, hi = record["meas.omega"], record["tube.attitude.lo"], record["tube.attitude.hi"]
-    ok = np.isfinite(lo).all(axis=1)
-    inside = ((omega >= lo - 1e-9) & (omega <= hi + 1e-9)).all(axis=1)[ok]
-    assert ok.sum() == round(DURATION / closed_loop["cascade"].attitude.dt) - 1
+    status = record["status.attitude"]
+    imposed = np.isin(status[:-2], ("ok", "no_terminal"))  # the steps that predicted samples 1..K-2
+    ok = np.isfinite(lo).all(axis=1)[1:-1] & imposed
+    inside = ((omega >= lo - 1e-9) & (omega <= hi + 1e-9)).all(axis=1)[1:-1][ok]
+    assert ok.sum() == tube["attitude_imposed"]
     assert abs(inside.mean() - tube["attitude_containment"]) <= 1e-12, (inside.mean(), tube)
-    err = np.abs(record["tube.attitude.nominal"] - omega)
-    half = 0.5 * (hi - lo)
+    err = np.abs(record["tube.attitude.nominal"] - omega)[1:-1][ok]
+    half = 0.5 * (hi - lo)[1:-1][ok]
     detail = (
-        f"{tube}; attitude one-step prediction error median {np.median(err[ok], axis=0)} rad/s, "
-        f"tube half-width median {np.median(half[ok], axis=0)} rad/s"
+        f"{tube}; attitude one-step prediction error median {np.median(err, axis=0)} rad/s, "
+        f"tube half-width median {np.median(half, axis=0)} rad/s"
     )
-    assert tube["attitude_containment"] >= 0.99 and tube["arm_containment"] >= 0.99, detail
+    assert tube["attitude_containment"] >= 0.99, detail
 
 
 def test_offset_monitors_count_what_the_record_shows(closed_loop):

@@ -23,7 +23,7 @@ LAYERS = (
     {"controllers"},
     {"experiment", "validation"},
     {"metrics"},
-    {"reporting"},
+    {"reporting", "tuning"},
     {"campaigns"},
     {"cli", "__main__", "__init__"},
 )

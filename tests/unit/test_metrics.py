@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from aeromanip import load_config
-from aeromanip.experiment.records import RecordBuilder, RunMeta
+from aeromanip.experiment.records import Record, RecordBuilder, RunMeta
 from aeromanip.metrics import TimingStats, compute_metrics, iae, max_abs, rmse
 
 
@@ -40,7 +40,7 @@ def test_timing_stats_ignore_not_run_steps():
 
 def _synthetic_record(cfg):
     """A 2 s record at 0.025 s with known errors: x error 0.1 m, q2 error 0.2 rad, theta error 0.05 rad,
-    yaw error across the ±π wrap (true 3.1, target -3.1: error 2π - 6.2 = 0.0832 rad), one LMPC step
+    yaw error across the ±π wrap (true 3.1, reference -3.1: error 2π - 6.2 = 0.0832 rad), one LMPC step
     softened and one fallback, one joint-torque command above its limit, no other violations."""
     n = 3
     K = 81
@@ -58,6 +58,7 @@ def _synthetic_record(cfg):
     buf["state.euler"][:, 1] = 0.05
     buf["state.euler"][:, 2] = 3.1
     buf["target.euler"][:, 2] = -3.1
+    buf["ref.yaw"][:] = -3.1
     buf["cmd.u_star"][:] = [0.0, 0.0, 49.0]
     buf["cmd.tau_arm"][:] = 0.0
     buf["cmd.tau_arm"][10, 0] = 6.0  # limit 5 N m
@@ -102,7 +103,8 @@ def test_compute_metrics_on_a_synthetic_record():
     assert j["iae"]["y"] == 0.0 and j["iae"]["q1"] == 0.0
     assert j["rmse"]["x"] == pytest.approx(0.1, abs=1e-12)
     assert j["max_error"]["q2"] == pytest.approx(0.2, abs=1e-15)
-    assert j["fallbacks"] == 1 and j["infeasible"] == 2
+    # One QP failed (the fallback); the softened LMPC step is counted by status, not as infeasible.
+    assert j["fallbacks"] == 1 and j["infeasible"] == 1
     # 41 outer steps (every other sample of 81): 39 ok, one softened, one fallback; the others never ran.
     assert j["statuses"] == {"outer": {"ok": 39, "soft": 1, "fallback_shifted": 1}, "attitude": {}, "arm": {}}
     assert j["timing"]["control_step_ms"]["median"] == pytest.approx(0.1)
@@ -112,3 +114,58 @@ def test_compute_metrics_on_a_synthetic_record():
     assert cv["joint_torque"] == 1 and cv["joint_torque_max_excess"] == pytest.approx(1.0)
     assert cv["velocity"] == cv["tilt"] == cv["joint_angle"] == cv["joint_rate"] == 0
     assert set(j) >= {"status", "scenario", "controller", "iae", "rmse", "timing", "fallbacks", "infeasible"}
+
+
+def test_end_effector_error_is_the_distance_of_the_two_tips():
+    """Constant poses: the EE error is |FK(actual) − FK(reference)| at every sample (FK is checked against
+    MuJoCo in test_kinematics.py), so its IAE is 2 s times it (1e-12) and its RMSE and max equal it."""
+    from aeromanip.modelling.kinematics import end_effector_position
+
+    cfg = load_config("paper")
+    rec = _synthetic_record(cfg)
+    j = compute_metrics(rec, cfg).to_json()
+    actual = end_effector_position(cfg.uam, [0.1, 0.0, 0.0], [0.0, 0.05, 3.1], [0.0, -0.2, 0.0])
+    wanted = end_effector_position(cfg.uam, [0.0, 0.0, 0.0], [0.0, 0.0, -3.1], [0.0, 0.0, 0.0])
+    d = float(np.linalg.norm(actual - wanted))
+    assert j["end_effector"]["iae"] == pytest.approx(2.0 * d, abs=1e-12)
+    assert j["end_effector"]["max"] == pytest.approx(d, abs=1e-12)
+    assert j["end_effector"]["rmse"] == pytest.approx(d, abs=1e-12)
+
+
+def test_containment_counts_only_imposed_tubes_and_is_null_when_mostly_clamped():
+    """Hand-made statuses: a sample counts when the step before it imposed its tube ('ok'/'no_terminal').
+
+    Attitude: statuses ok, ok, tube_clamped, ok, ok at samples 0..4 with inside 1, 0, 1, 0: the samples 1,
+    2 (after ok) and 4 (after ok) count, 3 (after tube_clamped) does not: 1 inside of 3. Arm: clamped at 3
+    of 5 steps (> half): null, clamped 3. Closed form."""
+    from aeromanip.metrics.tracking import tube_containment
+
+    cfg = load_config("paper")
+    rec = _synthetic_record(cfg)
+    s = {k: rec.signals[k].copy() for k in rec.signals}
+    s["status.attitude"][:5] = ["ok", "ok", "tube_clamped", "ok", "ok"]
+    s["tube.attitude.inside"][1:5] = [1.0, 0.0, 1.0, 0.0]
+    s["status.attitude"][5:] = ""
+    s["status.arm"][:5] = ["tube_clamped", "ok", "tube_clamped", "ok", "tube_clamped"]
+    s["tube.arm.inside"][1:5] = 1.0
+    out = tube_containment(Record(signals=s, meta=rec.meta))
+    assert out["attitude_containment"] == pytest.approx(1.0 / 3.0, abs=1e-15)
+    assert out["attitude_imposed"] == 3 and out["attitude_clamped"] == 1
+    assert out["arm_containment"] is None and out["arm_clamped"] == 3
+
+
+def test_envelope_exceedances_count_loop_steps_outside_the_envelope():
+    """Closed form: the envelope of the paper config has |ω| <= 1.5 rad/s; two attitude loop steps with
+    |p| = 2 rad/s and one step outside but with the loop not run give 2."""
+    from aeromanip.metrics.tracking import envelope_exceedances
+
+    cfg = load_config("paper")
+    rec = _synthetic_record(cfg)
+    s = {k: rec.signals[k].copy() for k in rec.signals}
+    s["status.attitude"][:] = "ok"
+    s["status.attitude"][30] = ""
+    s["rate.attitude.exceeded"][:] = 0.0
+    s["meas.omega"][[10, 20, 30], 0] = 2.0
+    s["cmd.f_z"][:] = cfg.uam.m_total * cfg.uam.gravity
+    s["signals.domega"][:] = 0.0
+    assert envelope_exceedances(Record(signals=s, meta=rec.meta), cfg) == {"attitude": 2}

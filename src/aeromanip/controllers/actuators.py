@@ -1,24 +1,35 @@
-"""Actuator authority of a rotor layout: the body-torque boxes the controllers impose.
+"""The actuator model every controller imposes: thrust range, body-torque box, joint-torque box.
 
 A multirotor's body torque and collective thrust come from the same rotors, so how much torque a
-controller may ask for depends on the thrust it leaves the rotors. Two boxes are in use:
+controller may ask for depends on the thrust it leaves the rotors. :func:`actuator_limits` derives, from
+the rotors and the arm of a configuration, the one set of limits every registered controller imposes:
 
-* :func:`hover_torque_box` — what every rotor can add or remove around an even share of a given
-  collective thrust without leaving its thrust range (the tube LPV-MPCs and the ERTF baseline);
-* :func:`midrange_torque_box` — what the rotors reach from the middle of their thrust range (the
-  ``geometric`` baseline).
+* the collective thrust range ``[count T_min, count T_max]``;
+* the body-torque box :func:`hover_torque_box` at the hover thrust m_total g: what every rotor can add or
+  remove around an even share of that thrust without leaving its thrust range, less 20 % headroom for the
+  thrust changes within a control period. It is a box the allocation reproduces exactly about hover (so a
+  command inside it is the torque the rotors give), and the tube designs certify their loops over it;
+* the joint-torque box of the joint motors.
+
+:func:`midrange_torque_box` — what the rotors reach from the middle of their thrust range, with no thrust
+left for anything else — is the rotors' full authority; the report states each box against it.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from aeromanip.params import RotorParams
+from aeromanip.params import Config, RotorParams
 
-__all__ = ["hover_torque_box", "midrange_torque_box"]
+__all__ = ["ActuatorLimits", "actuator_limits", "hover_torque_box", "midrange_torque_box"]
+
+#: Share of the hover torque box kept (the rest is headroom for thrust changes within a period).
+TORQUE_FRACTION = 0.8
 
 
-def hover_torque_box(rotors: RotorParams, thrust: float, fraction: float = 0.8) -> np.ndarray:
+def hover_torque_box(rotors: RotorParams, thrust: float, fraction: float = TORQUE_FRACTION) -> np.ndarray:
     """Body torque the rotor layout can add at collective ``thrust``, per axis.
 
     Each rotor may move by δ = min(T_share − T_min, T_max − T_share) around the even share T_share =
@@ -62,3 +73,56 @@ def midrange_torque_box(rotors: RotorParams) -> np.ndarray:
     P = rotors.positions
     per_newton = np.abs(np.column_stack([P[:, 1], -P[:, 0], rotors.spins * rotors.yaw_coefficient]))
     return 0.5 * (rotors.thrust_max - rotors.thrust_min) * per_newton.sum(axis=0)
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """The limits every controller imposes, and what the rotors could produce.
+
+    Parameters
+    ----------
+    f_z : (min, max) collective thrust, N.
+    tau : (3,) half-widths of the symmetric body-torque box (roll, pitch, yaw), N·m.
+    tau_arm : (n,) half-widths of the symmetric joint-torque box, N·m.
+    rotor_thrust : (min, max) thrust of one rotor, N (for controllers that command rotor thrusts).
+    tau_authority : (3,) the rotors' full torque authority about mid-range thrust, N·m
+        (:func:`midrange_torque_box`).
+    """
+
+    f_z: tuple[float, float]
+    tau: np.ndarray
+    tau_arm: np.ndarray
+    rotor_thrust: tuple[float, float]
+    tau_authority: np.ndarray
+
+    def to_json(self) -> dict[str, list[list[float]]]:
+        """The ``actuator_limits`` entry of a record's metadata: ``[min..], [max..]`` per input."""
+        return {
+            "f_z": [[self.f_z[0]], [self.f_z[1]]],
+            "tau": [(-self.tau).tolist(), self.tau.tolist()],
+            "tau_arm": [(-self.tau_arm).tolist(), self.tau_arm.tolist()],
+            "rotor_thrust": [[self.rotor_thrust[0]], [self.rotor_thrust[1]]],
+            "tau_authority": [(-self.tau_authority).tolist(), self.tau_authority.tolist()],
+        }
+
+
+def actuator_limits(cfg: Config) -> ActuatorLimits:
+    """The actuator limits of ``cfg``'s UAM (see the module docstring for the choice of box).
+
+    Parameters
+    ----------
+    cfg : configuration (rotors, arm, masses, gravity).
+
+    Returns
+    -------
+    ActuatorLimits : the limits.
+    """
+    uam = cfg.uam
+    rotors = uam.uav.rotors
+    return ActuatorLimits(
+        f_z=(rotors.count * rotors.thrust_min, rotors.count * rotors.thrust_max),
+        tau=hover_torque_box(rotors, uam.m_total * uam.gravity, TORQUE_FRACTION),
+        tau_arm=np.asarray(uam.arm.torque_limits, float),
+        rotor_thrust=(rotors.thrust_min, rotors.thrust_max),
+        tau_authority=midrange_torque_box(rotors),
+    )

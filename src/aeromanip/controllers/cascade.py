@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from aeromanip.controllers.actuators import actuator_limits
 from aeromanip.controllers.contracts import (
     ArmLoop,
     AttitudeLoop,
@@ -178,6 +179,7 @@ class Cascade:
             model.load()
         self.cfg = cfg
         self.name = name
+        self.limits = actuator_limits(cfg)
         self.rates = rates = loop_rates(cfg)
         for loop, path, period in (
             (outer, "controller.translation.dt", rates.outer),

@@ -2,7 +2,8 @@
 
 - ``lpv-mpc``: LMPC (20 Hz) → f_z and attitude references (19)-(21) with the model's reaction-force terms
   M_f, f̄ → tube LPV-MPC attitude (40 Hz) and tube LPV-MPC arm (40 Hz), scheduled on the measured signals.
-- ``lpv-mpc-notube``: the same with nominal LPV-MPCs (no tightening by reachable sets).
+- ``lpv-mpc-notube``: no tightening by reachable sets (the terminal constraint x̃(N) ∈ X_f kept).
+- ``lpv-mpc-noterminal``: the tubes without the terminal constraint.
 - ``lpv-mpc-exact`` / the ``coupling`` argument: the model without the paper's base-acceleration
   approximation (``"exact"``) or with it (``"paper"``).
 - ``lpv-mpc-nolag``: the attitude model without the rotor-lag state (``controller.actuator_lag``).
@@ -36,6 +37,7 @@ def make_lpv_mpc(
     cfg: Config,
     *,
     tube: bool = True,
+    terminal: bool = True,
     coupling: str = "paper",
     actuator_lag: bool | None = None,
     settle: bool = True,
@@ -47,6 +49,7 @@ def make_lpv_mpc(
     ----------
     cfg : configuration.
     tube : tube LPV-MPCs (True) or nominal LPV-MPCs.
+    terminal : impose the terminal constraint x̃(N) ∈ X_f (⊖ R(N) with the tube).
     coupling : the model's base acceleration, "paper" or "exact".
     actuator_lag : the attitude model with the rotor-lag state; None: ``controller.actuator_lag``.
     settle : settle the attitude torque on the arm's plan of the period (step 5 of the cascade).
@@ -59,9 +62,13 @@ def make_lpv_mpc(
     model = ReactionWrenchMemo(UAMModel(cfg.uam, coupling=coupling))
     outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False))
     attitude = AttitudeTubeMPC(
-        cfg, model, attitude_design(cfg, model, lag=attitude_lag(cfg, actuator_lag)), tube=tube
+        cfg,
+        model,
+        attitude_design(cfg, model, lag=attitude_lag(cfg, actuator_lag)),
+        tube=tube,
+        terminal=terminal,
     )
-    arm = ArmTubeMPC(cfg, model, arm_design(cfg, model), tube=tube)
+    arm = ArmTubeMPC(cfg, model, arm_design(cfg, model), tube=tube, terminal=terminal)
     # Coupling accelerations from the partner's nominal plan, not from differentiated measurements.
     attitude.ddq_source = arm.planned_ddq
     arm.domega_source = attitude.planned_domega

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from aeromanip.controllers.actuators import actuator_limits
 from aeromanip.controllers.attitude_reference import AttitudeReference
 from aeromanip.controllers.contracts import (
     AttitudeTarget,
@@ -103,6 +104,7 @@ class OuterLoop:
             else attitude_reference
         )
         self.reaction_force = reaction_force
+        self._f_min, self._f_max = actuator_limits(cfg).f_z
         self.dt = float(self.lmpc.dt)
         self.N = int(self.lmpc.N)
         self._offsets = self.dt * np.arange(1, self.N + 1)  # horizon times relative to t, s
@@ -167,8 +169,11 @@ class OuterLoop:
         status = _lmpc_status(lmpc_info)
         if not ar.ok:
             status = "no_thrust_solution" if status == "ok" else status
+        # The thrust range every controller imposes (actuator_limits); the attitude target stays the one
+        # that points this thrust along the planned force.
+        f_z = min(max(ar.f_z, self._f_min), self._f_max)
         cmd = OuterCommand(
-            f_z=ar.f_z, u_star=u_star, target=AttitudeTarget(euler=ar.euler, omega=ar.omega, domega=domega_r)
+            f_z=f_z, u_star=u_star, target=AttitudeTarget(euler=ar.euler, omega=ar.omega, domega=domega_r)
         )
         info = LoopInfo(
             solve_time_s=time.perf_counter() - t0,

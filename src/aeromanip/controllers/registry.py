@@ -119,10 +119,19 @@ def _lpv_mpc_nolag(cfg: Config) -> Cascade:
     return make_lpv_mpc(cfg, actuator_lag=False, name="lpv-mpc-nolag")
 
 
-def _ertf(cfg: Config) -> Cascade:
-    from aeromanip.controllers.baselines.ertf import make_ertf
+def _lpv_mpc_noterminal(cfg: Config) -> Cascade:
+    from aeromanip.controllers.lpv_mpc import make_lpv_mpc
 
-    return make_ertf(cfg)
+    return make_lpv_mpc(cfg, terminal=False, name="lpv-mpc-noterminal")
+
+
+def _ertf_variant(name: str, **choices: object) -> ControllerFactory:
+    def factory(cfg: Config) -> Cascade:
+        from aeromanip.controllers.baselines.ertf import make_ertf
+
+        return make_ertf(cfg, name=name, **choices)
+
+    return factory
 
 
 register(
@@ -130,9 +139,28 @@ register(
     _lpv_mpc,
     "Algorithm 1: LMPC + tube LPV-MPC attitude (with the rotor lag) and arm, paper coupling (the paper)",
 )
-register("lpv-mpc-notube", _lpv_mpc_notube, "ablation: lpv-mpc with nominal LPV-MPCs (no tubes)")
+register(
+    "lpv-mpc-notube", _lpv_mpc_notube, "ablation: lpv-mpc without tightening by the tubes (terminal set kept)"
+)
+register("lpv-mpc-noterminal", _lpv_mpc_noterminal, "ablation: lpv-mpc without the terminal constraint")
 register("lpv-mpc-exact", _lpv_mpc_exact, "ablation: lpv-mpc on the exact floating-base coupling")
 register("lpv-mpc-nolag", _lpv_mpc_nolag, "ablation: lpv-mpc whose attitude model has no rotor lag")
 register(
-    "ertf", _ertf, "baseline: RNE reaction estimate held as a disturbance, rigid-UAV and fixed-base MPCs"
+    "ertf",
+    _ertf_variant("ertf"),
+    "baseline: the RNE reaction estimate held as a disturbance, rigid-UAV and fixed-base MPCs",
+)
+register(
+    "ertf-fd", _ertf_variant("ertf-fd", accelerations="measured"), "ablation: ertf, backward-difference ω̇, q̈"
+)
+register("ertf-qs", _ertf_variant("ertf-qs", accelerations="quasi-static"), "ablation: ertf, ω̇ = q̈ = 0")
+register(
+    "ertf-terminal",
+    _ertf_variant("ertf-terminal", terminal=True),
+    "ablation: ertf with the terminal constraint",
+)
+register(
+    "ertf-noterminal",
+    _ertf_variant("ertf-noterminal", terminal=False),
+    "ablation: ertf without the terminal constraint",
 )

@@ -131,6 +131,8 @@ class RunMeta:
     commit : git commit of the source tree (``+dirty`` when it had local changes; "unknown" outside git).
     packages : versions of the packages that shape the numbers (and Python).
     created : ISO 8601 time of the run.
+    actuator_limits : the limits the controller imposed (``f_z``, ``tau``, ``tau_arm``, ``rotor_thrust``,
+        each ``[[min..], [max..]]``; and ``tau_authority``, what the rotors could produce), None when unknown.
     """
 
     scenario: str
@@ -152,13 +154,15 @@ class RunMeta:
     commit: str
     packages: Mapping[str, str]
     created: str
+    actuator_limits: Mapping[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return _jsonable(asdict(self))
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any]) -> RunMeta:
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+        optional = {"actuator_limits"}
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d or k not in optional})
 
 
 @dataclass(frozen=True)

@@ -249,8 +249,14 @@ def run(
         commit=git_commit(),
         packages=package_versions(),
         created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        actuator_limits=_limits_of(cascade),
     )
     return rec.finish(k + 1, meta)
+
+
+def _limits_of(cascade: Cascade) -> dict | None:
+    limits = getattr(cascade, "limits", None)
+    return None if limits is None else limits.to_json()
 
 
 class _CommandRows:

@@ -1,8 +1,16 @@
-"""Tracking, constraint and timing metrics of a record (Table III and beyond).
+"""Tracking, constraint, certificate and timing metrics of a record (Table III and beyond).
 
-Errors are of the true state against the reference: position against the scenario's ζ_r, attitude against
-the outer loop's attitude target η_r (the reference the attitude loop is asked to track; yaw wrapped to
-(−π, π]), joints against q_r. Integrals use the trapezoidal rule on the record's sample times.
+Errors are of the true state against the reference. The *task* metrics are the ones every controller
+shares: position against the scenario's ζ_r, yaw against ψ_r (wrapped to (−π, π]), joints against q_r,
+and the end effector against the position that the reference pose (ζ_r, level, ψ_r) and the reference
+joint angles put it at. Roll and pitch are measured against the cascade's own outer-loop target η_r, a
+*diagnostic* of its inner loop (a controller without such a target has none: NaN in the record, null in
+``metrics.json``). Integrals use the trapezoidal rule on the record's sample times.
+
+Certificates: a tube loop's containment counts only the samples whose tube was imposed at the step that
+predicted it (status ``ok`` or ``no_terminal``: the tightened sets were in the problem); a loop clamped at
+more than half of its steps reports no containment. ``envelope_exceeded`` counts the loop steps whose
+scheduling signals left the envelope the designs are certified over (``[controller.tube]``).
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from aeromanip.experiment.records import LOOPS, Record
+from aeromanip.modelling.kinematics import end_effector_position
 from aeromanip.params import Config
 
 __all__ = [
@@ -22,6 +31,12 @@ __all__ = [
     "rmse",
     "max_abs",
     "tracking_errors",
+    "TASK_STATES",
+    "DIAGNOSTIC_STATES",
+    "end_effector_error",
+    "tube_containment",
+    "envelope_exceedances",
+    "TUBE_IMPOSED",
     "TimingStats",
     "ConstraintViolations",
     "Metrics",
@@ -53,27 +68,65 @@ def max_abs(e: np.ndarray) -> np.ndarray:
     return e.max(axis=0) if e.shape[0] else np.zeros(e.shape[1:])
 
 
-def tracking_errors(record: Record) -> dict[str, np.ndarray]:
-    """Error signals (K,) per state: x, y, z (m), phi, theta, psi (rad), q1..qn (rad).
+#: Task metrics every controller shares (the headline ranking), besides the end effector's.
+TASK_STATES = ("x", "y", "z", "psi")
+#: Errors against a cascade's own outer-loop target: diagnostics of its inner loop.
+DIAGNOSTIC_STATES = ("phi", "theta")
 
-    Samples where the attitude target is undefined (the sample that ended a run) are dropped from the
-    attitude errors by setting them to 0.
+
+def tracking_errors(record: Record) -> dict[str, np.ndarray]:
+    """Error signals per state.
+
+    Parameters
+    ----------
+    record : a run's record.
+
+    Returns
+    -------
+    dict : (K,) errors x, y, z (m), phi, theta (rad, against the outer-loop target; NaN where there is
+        none, e.g. the sample that ended a run), psi (rad, against ψ_r), q1..qn (rad).
     """
     pos = record["state.pos"] - record["ref.pos"]
-    eta = record["state.euler"] - record["target.euler"]
-    eta[:, 2] = np.remainder(eta[:, 2] + math.pi, 2.0 * math.pi) - math.pi
-    eta = np.nan_to_num(eta, nan=0.0)
+    eta = record["state.euler"][:, :2] - record["target.euler"][:, :2]
+    psi = record["state.euler"][:, 2] - record["ref.yaw"]
+    psi = np.remainder(psi + math.pi, 2.0 * math.pi) - math.pi
     q = record["state.q"] - record["ref.q"]
-    out = {
-        "x": pos[:, 0],
-        "y": pos[:, 1],
-        "z": pos[:, 2],
-        "phi": eta[:, 0],
-        "theta": eta[:, 1],
-        "psi": eta[:, 2],
-    }
+    out = {"x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2], "phi": eta[:, 0], "theta": eta[:, 1], "psi": psi}
     out |= {f"q{i + 1}": q[:, i] for i in range(q.shape[1])}
     return out
+
+
+def end_effector_error(record: Record, cfg: Config) -> np.ndarray:
+    """Distance of the end effector from where the reference puts it, per sample.
+
+    The reference position is the forward kinematics of the reference pose (ζ_r, level, ψ_r) and the
+    reference joint angles q_r.
+
+    Parameters
+    ----------
+    record : a run's record.
+    cfg : the configuration it ran with (arm geometry).
+
+    Returns
+    -------
+    numpy.ndarray : (K,) |p_ee − p_ee,r|, m.
+    """
+    uam = cfg.uam
+    actual = end_effector_position(uam, record["state.pos"], record["state.euler"], record["state.q"])
+    yaw = record["ref.yaw"]
+    level = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw])
+    wanted = end_effector_position(uam, record["ref.pos"], level, record["ref.q"])
+    return np.linalg.norm(actual - wanted, axis=1)
+
+
+def _integrals(t: np.ndarray, e: np.ndarray) -> tuple[float, float, float]:
+    """IAE, RMSE and max |e| over the finite samples of ``e`` (NaN for none)."""
+    ok = np.isfinite(e)
+    if not ok.any():
+        return math.nan, math.nan, math.nan
+    if not ok.all():  # a diagnostic undefined at some samples (the one that ended a run)
+        t, e = t[ok], e[ok]
+    return float(iae(t, e)), float(rmse(t, e)), float(max_abs(e))
 
 
 @dataclass(frozen=True)
@@ -157,14 +210,27 @@ def constraint_violations(record: Record, cfg: Config) -> ConstraintViolations:
 class Metrics:
     """Metrics of one run (``to_json`` gives the ``metrics.json`` shape).
 
-    iae : per state, ∫|e| dt (m·s or rad·s).  rmse, max_error : per state (m or rad).
-    control_step : wall time of the whole cascade call.  loops : per loop ("outer", "attitude", "arm").
+    Parameters
+    ----------
+    status : the run's exit status.
+    scenario, controller : names.
+    iae : per state, ∫|e| dt (m·s or rad·s; NaN where a diagnostic does not exist).
+    rmse, max_error : per state (m or rad).
+    end_effector : ``iae`` (m·s), ``rmse`` (m), ``max`` (m) of the end effector's distance from its
+        reference position.
+    control_step : wall time of the whole controller call.
+    loops : per loop ("outer", "attitude", "arm").
     real_time_factor : simulated / wall time of the closed loop.
-    fallbacks : loop steps that fell back.  infeasible : loop steps whose problem could not be solved as
-    posed (status not "ok": the tube MPC's "tube_clamped" (tightened sets empty, nominal problem solved
-    instead) and "no_terminal", the LMPC's softened velocity bounds, and every fallback).
+    fallbacks : loop steps that fell back (their QP failed: infeasible or not solved).
+    infeasible : loop steps whose QP failed (the fallbacks; other outcomes are counted by status).
+    fallbacks_by_loop, infeasible_by_loop : the same per loop.
     statuses : per loop, how many steps ended with each status.
-    constraints : violations.  duration_s : simulated time.
+    constraints : violations.
+    duration_s : simulated time, s.
+    tube : containment per tube loop (:func:`tube_containment`), None without tubes.
+    rate_bound_exceeded : steps whose measured parameter change left the assumed bound, per loop.
+    offset_bound_exceeded : periods whose acceleration left the input offset's error bound, per loop.
+    envelope_exceeded : steps whose scheduling signals left the certified envelope, per loop.
     """
 
     status: str
@@ -183,14 +249,16 @@ class Metrics:
     statuses: Mapping[str, Mapping[str, int]]
     constraints: ConstraintViolations
     duration_s: float
-    tube: Mapping[str, float] | None = None
+    end_effector: Mapping[str, float] | None = None
+    tube: Mapping[str, Any] | None = None
     rate_bound_exceeded: Mapping[str, int] | None = None
     offset_bound_exceeded: Mapping[str, int] | None = None
+    envelope_exceeded: Mapping[str, int] | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """The ``metrics.json`` document."""
+        """The ``metrics.json`` document (NaN as null)."""
         step = asdict(self.control_step)
-        return {
+        doc = {
             "status": self.status,
             "scenario": self.scenario,
             "controller": self.controller,
@@ -198,6 +266,7 @@ class Metrics:
             "iae": dict(self.iae),
             "rmse": dict(self.rmse),
             "max_error": dict(self.max_error),
+            "end_effector": dict(self.end_effector) if self.end_effector else None,
             "timing": {
                 "control_step_ms": {k: step[k] for k in ("median", "p99", "max")},
                 "loops_ms": {k: asdict(v) for k, v in self.loops.items()},
@@ -209,30 +278,91 @@ class Metrics:
             "infeasible_by_loop": dict(self.infeasible_by_loop),
             "statuses": {lp: dict(v) for lp, v in self.statuses.items()},
             "constraint_violations": asdict(self.constraints),
-            **({"tube": dict(self.tube)} if self.tube else {}),
-            **({"rate_bound_exceeded": dict(self.rate_bound_exceeded)} if self.rate_bound_exceeded else {}),
-            **(
-                {"offset_bound_exceeded": dict(self.offset_bound_exceeded)}
-                if self.offset_bound_exceeded
-                else {}
-            ),
+            "tube": dict(self.tube) if self.tube else None,
+            "rate_bound_exceeded": dict(self.rate_bound_exceeded) if self.rate_bound_exceeded else None,
+            "offset_bound_exceeded": dict(self.offset_bound_exceeded) if self.offset_bound_exceeded else None,
+            "envelope_exceeded": dict(self.envelope_exceeded) if self.envelope_exceeded else None,
         }
+        return _nan_to_none(doc)
 
 
-def tube_containment(record: Record) -> dict[str, float] | None:
-    """Fraction of the samples with a tube prediction where the actual state lay inside it, per loop.
+def _nan_to_none(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _nan_to_none(v) for k, v in x.items()}
+    return x
 
-    Keys ``attitude_containment`` and ``arm_containment``; None for a record without tube data.
+
+#: Loop statuses at which the tightened sets were in the problem: the tube was imposed.
+TUBE_IMPOSED = ("ok", "no_terminal")
+
+
+def tube_containment(record: Record) -> dict[str, Any] | None:
+    """How often the measured state lay in the tube predicted for it, per tube loop.
+
+    A sample counts only when the step that predicted it imposed the tube (its status is in
+    :data:`TUBE_IMPOSED`); a loop whose tube was clamped at more than half of its steps has no containment.
+
+    Parameters
+    ----------
+    record : a run's record.
+
+    Returns
+    -------
+    dict or None : per loop with tube data, ``{loop}_containment`` (fraction, or None when clamped at
+        more than half of its steps), ``{loop}_imposed`` (samples counted) and ``{loop}_clamped`` (steps
+        with status ``tube_clamped``); None for a record without tube data.
     """
-    out = {}
+    out: dict[str, Any] = {}
     for lp in ("attitude", "arm"):
         name = f"tube.{lp}.inside"
-        if name not in record.signals:
+        if name not in record.signals or not np.isfinite(record[name]).any():
             continue
-        v = record[name]
-        v = v[np.isfinite(v)]
-        if v.size:
-            out[f"{lp}_containment"] = float(v.mean())
+        status = record[f"status.{lp}"]
+        steps = np.flatnonzero(status != "")
+        inside = record[name][steps[1:]]  # each predicted at the loop step before it
+        imposed = np.isin(status[steps[:-1]], TUBE_IMPOSED) & np.isfinite(inside)
+        clamped = int((status[steps] == "tube_clamped").sum())
+        counted = int(imposed.sum())
+        share = float(inside[imposed].mean()) if counted else None
+        out[f"{lp}_containment"] = None if clamped > 0.5 * steps.size else share
+        out[f"{lp}_imposed"] = counted
+        out[f"{lp}_clamped"] = clamped
+    return out or None
+
+
+def envelope_exceedances(record: Record, cfg: Config) -> dict[str, int] | None:
+    """Loop steps whose scheduling signals left the certified envelope, per tube loop.
+
+    Attitude: |ω_i| > ``omega``, |q_i| > ``q``, |q̇_i| > ``dq``; arm: those and |ω̇_i| > ``domega`` (the
+    backward-difference estimate) or f_z outside ``f_z`` · m_total g (``[controller.tube]``). The
+    measured signals are used: they are what the loops schedule on.
+
+    Parameters
+    ----------
+    record : a run's record.
+    cfg : the configuration it ran with (the envelope).
+
+    Returns
+    -------
+    dict or None : steps per loop with a tube design (a rate monitor in the record); None if none.
+    """
+    env = cfg.controller.tube
+    w, q, dq = record["meas.omega"], record["meas.q"], record["meas.dq"]
+    outside = (np.abs(w) > env.omega).any(axis=1) | (np.abs(q) > env.q).any(axis=1)
+    outside |= (np.abs(dq) > env.dq).any(axis=1)
+    f_total = cfg.uam.m_total * cfg.uam.gravity
+    f_z = record["cmd.f_z"]
+    arm = outside | (np.abs(record["signals.domega"]) > env.domega).any(axis=1)
+    arm |= (f_z < env.f_z[0] * f_total) | (f_z > env.f_z[1] * f_total)
+    out = {}
+    for lp, bad in (("attitude", outside), ("arm", arm)):
+        name = f"rate.{lp}.exceeded"
+        if name not in record.signals or not np.isfinite(record[name]).any():
+            continue
+        runs = record[f"status.{lp}"] != ""
+        out[lp] = int((bad & runs).sum())
     return out or None
 
 
@@ -252,34 +382,47 @@ def bound_exceedances(record: Record, signal: str) -> dict[str, int] | None:
 
 
 def compute_metrics(record: Record, cfg: Config) -> Metrics:
-    """All metrics of ``record``; ``cfg`` is the configuration it ran with (constraint limits)."""
+    """All metrics of ``record``.
+
+    Parameters
+    ----------
+    record : a run's record.
+    cfg : the configuration it ran with (constraint limits, envelope, arm geometry).
+
+    Returns
+    -------
+    Metrics : the metrics.
+    """
     t = record.t
     errs = tracking_errors(record)
     runs = {lp: record[f"status.{lp}"] != "" for lp in LOOPS}
     fb = {lp: int(record[f"fallback.{lp}"].sum()) for lp in LOOPS}
-    inf = {lp: int(((record[f"status.{lp}"] != "ok") & runs[lp]).sum()) for lp in LOOPS}
     statuses = {}
     for lp in LOOPS:
         names, counts = np.unique(record[f"status.{lp}"][runs[lp]], return_counts=True)
         statuses[lp] = {str(k): int(c) for k, c in zip(names, counts, strict=True)}
+    stats = {k: _integrals(t, e) for k, e in errs.items()}
+    ee = _integrals(t, end_effector_error(record, cfg))
     return Metrics(
         status=record.meta.status,
         scenario=record.meta.scenario,
         controller=record.meta.controller,
-        iae={k: float(iae(t, e)) for k, e in errs.items()},
-        rmse={k: float(rmse(t, e)) for k, e in errs.items()},
-        max_error={k: float(max_abs(e)) for k, e in errs.items()},
+        iae={k: v[0] for k, v in stats.items()},
+        rmse={k: v[1] for k, v in stats.items()},
+        max_error={k: v[2] for k, v in stats.items()},
+        end_effector={"iae": ee[0], "rmse": ee[1], "max": ee[2]},
         control_step=TimingStats.of(record["time.step"]),
         loops={lp: TimingStats.of(record[f"time.{lp}"]) for lp in LOOPS},
         real_time_factor=float(record.meta.real_time_factor),
         fallbacks=sum(fb.values()),
-        infeasible=sum(inf.values()),
+        infeasible=sum(fb.values()),
         fallbacks_by_loop=fb,
-        infeasible_by_loop=inf,
+        infeasible_by_loop=dict(fb),
         statuses=statuses,
         constraints=constraint_violations(record, cfg),
         duration_s=float(t[-1] - t[0]) if t.size else 0.0,
         tube=tube_containment(record),
         rate_bound_exceeded=bound_exceedances(record, "rate"),
         offset_bound_exceeded=bound_exceedances(record, "offset"),
+        envelope_exceeded=envelope_exceedances(record, cfg),
     )

@@ -34,8 +34,9 @@ from typing import Any
 from aeromanip.experiment.records import Record, load_record, save_record, write_atomic
 from aeromanip.experiment.status import ExitStatus
 from aeromanip.params import Config
-from aeromanip.reporting import tables
+from aeromanip.reporting import comparison, tables
 from aeromanip.reporting.figures import FIGURES, save_png
+from aeromanip.reporting.provenance import tree_hashes
 from aeromanip.scenarios import ScenarioSpec
 
 __all__ = [
@@ -298,6 +299,7 @@ def reproduce(
             figures.append(save_png(fig, out / "figures" / f"{spec.name}-{stem}.png"))
     ran = [c for c in avail if c not in failed]
     durations = {s.name: _run_duration(opts, s) for s in specs}
+    limits = {c: next((r[c].meta.actuator_limits for r in records.values() if c in r), None) for c in ran}
     report = render_report(
         metrics={s.name: {o.controller: o.metrics for o in outcomes if o.scenario == s.name} for s in specs},
         messages={(o.scenario, o.controller): o.message for o in outcomes},
@@ -306,6 +308,7 @@ def reproduce(
         unavailable=unavailable,
         failed=failed,
         header=_header(opts, cfg, durations) | {"interrupted": "yes" if interrupted else "no"},
+        limits=limits,
     )
     report_path = out / "report.md"
     write_atomic(report_path, report.encode())
@@ -320,6 +323,8 @@ def reproduce(
         "config": opts.config,
         "config_digest": config_digest(cfg),
         "commit": _commit(),
+        "source_trees": tree_hashes(),
+        "actuator_limits": limits,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "runs": {
             s.name: {o.controller: f"{s.name}/{o.controller}" for o in outcomes if o.scenario == s.name}
@@ -365,6 +370,78 @@ IAE_NOTE = (
 )
 
 
+def comparison_sections(
+    metrics: Mapping[str, Mapping[str, Mapping[str, Any]]],
+    scenarios: Sequence[str],
+    controllers: Sequence[str],
+    limits: Mapping[str, Mapping[str, Any] | None],
+    level: str = "##",
+) -> list[str]:
+    """The comparison part of the report and the README (markdown lines): the task-metric table of the main
+    controllers with its generated sentences, the ablations, the inner-loop diagnostics, the certificates
+    and the actuator authority.
+
+    Parameters
+    ----------
+    metrics : ``metrics[scenario][controller]``.
+    scenarios, controllers : what ran, in order.
+    limits : each controller's ``actuator_limits`` (``meta.json``).
+    level : markdown heading prefix of the sections.
+
+    Returns
+    -------
+    list of str : markdown lines.
+    """
+    main = [c for c in comparison.MAIN_CONTROLLERS if c in controllers]
+    others = [c for c in controllers if c not in main]
+    ablations = [c for c in others if c in comparison.ABLATIONS]
+    L = [f"{level} Task metrics (the headline comparison)", ""]
+    L += [
+        "IAE of the metrics every controller shares: position, yaw, joint angles and the end effector's "
+        "distance from where the reference pose (ζ_r, level, ψ_r) and the reference joint angles put it. "
+        "The task cost is the sum of the state IAE (m·s and rad·s).",
+        "",
+        comparison.task_table(metrics, scenarios, main + others),
+        "",
+    ]
+    L += [f"- {s}" for s in comparison.comparison_sentences(metrics, scenarios, main)]
+    L += [""]
+    if ablations:
+        L += [f"{level} What the tube, the terminal set and the other choices change", ""]
+        L += [comparison.ablation_table(metrics, scenarios, ablations), ""]
+        L += [f"- {s}" for s in comparison.ablation_sentences(metrics, scenarios, ablations)]
+        L += [""]
+    L += [f"{level} Inner-loop diagnostics", ""]
+    L += [
+        "Roll and pitch against each cascade's own outer-loop attitude target: how well the inner loop "
+        "follows what its outer loop asks, not a task metric (the targets differ between cascades).",
+        "",
+        comparison.diagnostic_table(metrics, scenarios, main + others),
+        "",
+    ]
+    L += [f"{level} Certificates", ""]
+    L += [
+        "A tube's containment counts the samples whose tube was imposed when it was predicted (status "
+        "`ok` or `no_terminal`); a loop clamped at more than half of its steps (`tube_clamped`: the "
+        "tightened sets were empty and the nominal problem was solved) reports none. *Envelope exceeded*: "
+        "loop steps whose scheduling signals left the envelope the designs are certified over. *Infeasible "
+        "QPs*: steps whose QP failed and fell back. See docs/glossary.md.",
+        "",
+        comparison.certificate_table(metrics, scenarios, controllers),
+        "",
+    ]
+    if any(limits.values()):
+        L += [f"{level} Actuator authority", ""]
+        L += [
+            "The limits every controller imposes (one actuator model), against the rotors' full torque "
+            "authority about mid-range thrust.",
+            "",
+            comparison.authority_table(limits),
+            "",
+        ]
+    return L
+
+
 def render_report(
     metrics: Mapping[str, Mapping[str, Mapping[str, Any]]],
     messages: Mapping[tuple[str, str], str],
@@ -373,6 +450,7 @@ def render_report(
     unavailable: Mapping[str, str],
     failed: Mapping[str, str],
     header: Mapping[str, str],
+    limits: Mapping[str, Mapping[str, Any] | None] | None = None,
 ) -> str:
     """The markdown of ``report.md`` from the runs' metrics documents (pure: no files are read).
 
@@ -404,6 +482,7 @@ def render_report(
     for c, why in failed.items():
         L += [f"- `{c}`: {why}"]
     L += ["", "## Runs", "", tables.runs_table(metrics, scenarios, controllers, links, messages), ""]
+    L += comparison_sections(metrics, scenarios, controllers, limits or {})
     L += ["## IAE (Table III)", "", IAE_NOTE, ""]
     L += [tables.iae_table(metrics, scenarios, controllers), ""]
     if any(m.get("status") != "COMPLETE" for by_c in metrics.values() for m in by_c.values()):
@@ -424,12 +503,9 @@ def render_report(
     L += [
         "Wall time per step of each loop where it ran (ms), of the whole cascade call, and the real-time "
         "factor (simulated time / wall time of the closed loop, plant included). Fallbacks and infeasible "
-        "steps are counted over all loops; a step is infeasible when its problem could not be solved as "
-        "posed: a fallback, the LMPC's softened velocity bounds, or a tube step whose tightened sets were "
-        "empty (`tube_clamped`, the nominal problem solved instead) or whose terminal constraint had to be "
-        "dropped (`no_terminal`); each run's metrics.json counts every status per loop (`statuses`). Tube "
-        "containment is the fraction of steps with the actual state inside the predicted tube (shown when "
-        "the controller reports it).",
+        "QPs are counted over all loops: a step is infeasible when its QP failed and the loop fell back; "
+        "every other outcome is counted by status in each run's metrics.json (`statuses`). Containment as "
+        "in the Certificates section.",
         "",
         tables.timing_table(metrics, scenarios, controllers, links),
         "",

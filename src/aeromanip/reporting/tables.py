@@ -254,6 +254,14 @@ def _fmt_tube_value(v: Any) -> str:
     return fmt_number(v)
 
 
+def _containment(m: Mapping[str, Any], loop: str) -> Any:
+    """The loop's containment, or "null (clamped N)" when it was clamped at more than half its steps."""
+    tube = m.get("tube") or {}
+    if f"{loop}_imposed" in tube and tube.get(f"{loop}_containment") is None:
+        return f"null (clamped {tube.get(f'{loop}_clamped')})"
+    return tube.get(f"{loop}_containment")
+
+
 def timing_table(
     metrics: Metrics,
     scenarios: Sequence[str],
@@ -267,7 +275,7 @@ def timing_table(
     """
     links = links or {}
     runs = [(s, c, metrics[s][c]) for s in scenarios for c in controllers if c in metrics.get(s, {})]
-    has_tube = any("tube" in m or "rate_bound_exceeded" in m for _, _, m in runs)
+    has_tube = any(m.get("tube") or m.get("rate_bound_exceeded") for _, _, m in runs)
     heads = [
         "scenario",
         "controller",
@@ -301,8 +309,8 @@ def timing_table(
         ]
         if has_tube:
             cells += [
-                _fmt_tube_value(_get(m, "tube", "attitude_containment")),
-                _fmt_tube_value(_get(m, "tube", "arm_containment")),
+                _fmt_tube_value(_containment(m, "attitude")),
+                _fmt_tube_value(_containment(m, "arm")),
                 _fmt_tube_value(m.get("rate_bound_exceeded")),
                 _fmt_tube_value(m.get("offset_bound_exceeded")),
             ]

@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from aeromanip.controllers.actuators import actuator_limits
 from aeromanip.controllers.arm.design import ArmDesign, ArmParameters
 from aeromanip.controllers.contracts import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, tube_sample
@@ -33,6 +34,7 @@ class ArmTubeMPC:
     design : the finished design (:func:`~aeromanip.controllers.arm.design.arm_design`); a fixed-base
         design gives the ERTF baseline's arm MPC.
     tube : False gives the nominal LPV-MPC.
+    terminal : impose the terminal constraint x̃(N) ∈ X_f (⊖ R(N) with the tube).
 
     Attributes
     ----------
@@ -40,15 +42,23 @@ class ArmTubeMPC:
         cascade's backward difference of the measured ω.
     """
 
-    def __init__(self, cfg: Config, model: UAMModel, design: ArmDesign, *, tube: bool = True):
+    def __init__(
+        self, cfg: Config, model: UAMModel, design: ArmDesign, *, tube: bool = True, terminal: bool = True
+    ):
         c = cfg.controller.arm
         self.dt, self.model, self.n = float(c.dt), model, model.n
         fixed_base = design.fixed_base
         self.design = design.tube
         self.mpc = TubeLPVMPC(
-            self.design, c.horizon, np.diag(c.Q), np.diag(c.R), np.asarray(c.state_max), tube=tube
+            self.design,
+            c.horizon,
+            np.diag(c.Q),
+            np.diag(c.R),
+            np.asarray(c.state_max),
+            tube=tube,
+            terminal=terminal,
         )
-        self.tau_max = model.uam.arm.torque_limits
+        self.tau_max = actuator_limits(cfg).tau_arm
         self._neg_tau_max = -self.tau_max
         self._params = ArmParameters(model, self.dt, fixed_base)
         # The model along the horizon is written straight into the MPC kernel's input buffers.

@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from aeromanip.controllers.actuators import hover_torque_box
+from aeromanip.controllers.actuators import actuator_limits
 from aeromanip.controllers.attitude.design import (
     RIGID_UAV,
     AttitudeDesign,
@@ -47,6 +47,7 @@ class AttitudeTubeMPC:
         torque estimated by recursive Newton-Euler from the measured signals, held over the horizon as a
         measured disturbance (u = τ + τ_rea); use it with ``tube=False``.
     tube : False gives the nominal LPV-MPC (no tightening by reachable sets).
+    terminal : impose the terminal constraint x̃(N) ∈ X_f (⊖ R(N) with the tube).
 
     Attributes
     ----------
@@ -55,7 +56,15 @@ class AttitudeTubeMPC:
         of ``lpv-mpc``).
     """
 
-    def __init__(self, cfg: Config, model: UAMModel, design: AttitudeDesign, *, tube: bool = True):
+    def __init__(
+        self,
+        cfg: Config,
+        model: UAMModel,
+        design: AttitudeDesign,
+        *,
+        tube: bool = True,
+        terminal: bool = True,
+    ):
         c = cfg.controller.attitude
         self.dt, self.model, self.rigid = float(c.dt), model, design.rigid
         self.lag = design.lag
@@ -72,8 +81,10 @@ class AttitudeTubeMPC:
         self._allocator = Allocator(uam.uav.rotors) if cfg.sim.mode == "rotors" else None
         self._exact = cfg.controller.exact_allocation and self._allocator is not None
         rows = self._allocator.exact_torques(0.0)[0] if self._exact else None
-        self.mpc = TubeLPVMPC(self.design, c.horizon, Q, R, x_max, tube=tube, input_rows=rows)
-        self.tau_max = hover_torque_box(uam.uav.rotors, uam.m_total * uam.gravity)
+        self.mpc = TubeLPVMPC(
+            self.design, c.horizon, Q, R, x_max, tube=tube, terminal=terminal, input_rows=rows
+        )
+        self.tau_max = actuator_limits(cfg).tau
         self._neg_tau_max = -self.tau_max
         N = c.horizon
         # The model along the horizon (eqs. 24-25) is written straight into the MPC kernel's input buffers:

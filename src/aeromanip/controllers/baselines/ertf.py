@@ -1,22 +1,31 @@
 """The ERTF baseline: estimate the reaction, treat it as a measured disturbance.
 
-Same cascade, rates, horizons, weights and constraints as ``lpv-mpc``; only the model differs:
+Same cascade, rates, horizons, weights, constraints and actuator limits as ``lpv-mpc``; only the model
+differs, as the paper describes it:
 
 - the reaction force and torque are estimated each step by recursive Newton-Euler from the measured
-  q, q̇, ω, the backward-difference q̈ and ω̇, and the thrust f_z, and held constant over the horizon;
+  q, q̇, ω, the accelerations ω̇, q̈ and the thrust f_z, and held constant over the horizon;
 - the attitude MPC uses the rigid UAV model alone (u = τ + τ_rea with τ_rea the held estimate), nominal
-  (no tube);
+  (no tube), without the rotor-lag state;
 - the arm MPC uses the fixed-base arm model (base at rest under gravity), nominal;
 - the attitude reference uses the estimated reaction force as f̄ with M_f = 0 (no dependence on f_z is
   modelled; the estimate is evaluated at the last applied thrust).
+
+Where the paper is silent the choice is a setting (``[controller.ertf]``) fixed by the tuning rule
+(:mod:`aeromanip.tuning`): the accelerations of the estimate (``"measured"``: backward
+differences of the measured ω and q̇; ``"quasi-static"``: ω̇ = q̈ = 0) and whether the nominal MPCs keep
+the terminal constraint. The variants not chosen are registered as ablations.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
 from aeromanip.controllers.arm import ArmTubeMPC, arm_design
 from aeromanip.controllers.attitude import AttitudeTubeMPC, attitude_design
+from aeromanip.controllers.attitude_reference import AttitudeReference
 from aeromanip.controllers.cascade import Cascade
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo, ReactionForceTerms
 from aeromanip.controllers.outer import OuterLoop
@@ -29,22 +38,34 @@ __all__ = ["make_ertf", "RNEReactionForce"]
 
 
 class RNEReactionForce:
-    """Reaction-force terms for the attitude reference: M_f = 0, f̄ = RNE estimate at the last thrust."""
+    """Reaction-force terms for the attitude reference: M_f = 0, f̄ = RNE estimate at the last thrust.
 
-    def __init__(self, model, f_hover: float):
-        self.model, self.f_hover = model, f_hover
+    Parameters
+    ----------
+    model : the UAM model (``reaction_wrench``).
+    f_hover : the thrust assumed before the first attitude step, N.
+    quasi_static : evaluate the estimate at ω̇ = q̈ = 0 instead of the accelerations passed in.
+    """
+
+    def __init__(self, model, f_hover: float, *, quasi_static: bool = False):
+        self.model, self.f_hover, self.quasi_static = model, f_hover, quasi_static
         self.f_z = f_hover
 
     def reset(self) -> None:
+        """Forget the last thrust."""
         self.f_z = self.f_hover
 
     def __call__(self, state: State, ddq: np.ndarray, domega: np.ndarray) -> ReactionForceTerms:
+        """M_f = 0 and f̄ = the RNE reaction force at ``state``, ``ddq`` (n,) and ``domega`` (3,), N."""
+        if self.quasi_static:
+            ddq, domega = np.zeros_like(ddq), np.zeros_like(domega)
         f_rea, _ = self.model.reaction_wrench(state, ddq, domega, self.f_z)
         return ReactionForceTerms(M_f=np.zeros(3), f_bar=f_rea)
 
 
 class _ThrustTap:
-    """The attitude loop, telling the reaction-force estimate which thrust was applied."""
+    """The attitude loop, telling the reaction-force estimate which thrust was applied, and giving the
+    loop the estimate's accelerations (zero when quasi-static)."""
 
     def __init__(self, loop: AttitudeTubeMPC, force: RNEReactionForce):
         self.loop, self.force, self.dt = loop, force, loop.dt
@@ -57,18 +78,41 @@ class _ThrustTap:
         self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
         self.force.f_z = sig.f_z
+        if self.force.quasi_static:
+            sig = replace(sig, domega=np.zeros_like(sig.domega), ddq=np.zeros_like(sig.ddq))
         return self.loop(t, state, target, sig)
 
 
-def make_ertf(cfg: Config) -> Cascade:
-    """Build the ERTF baseline cascade."""
+def make_ertf(
+    cfg: Config, *, accelerations: str | None = None, terminal: bool | None = None, name: str = "ertf"
+) -> Cascade:
+    """Build the ERTF baseline cascade.
+
+    Parameters
+    ----------
+    cfg : configuration (``[controller.ertf]`` and the lpv-mpc settings its MPCs share).
+    accelerations : "measured" or "quasi-static" (module docstring); None: ``controller.ertf.accelerations``.
+    terminal : the nominal MPCs keep the terminal constraint; None: ``controller.ertf.terminal``.
+    name : the controller's name in records.
+
+    Returns
+    -------
+    Cascade : the controller.
+    """
+    e = cfg.controller.ertf
+    accelerations = e.accelerations if accelerations is None else accelerations
+    terminal = e.terminal if terminal is None else terminal
     model = ReactionWrenchMemo(UAMModel(cfg.uam, coupling="exact"))
-    force = RNEReactionForce(model, cfg.uam.m_total * cfg.uam.gravity)
-    outer = OuterLoop(cfg, force)
-    # Without the rotor-lag model: with it (controller.actuator_lag) this baseline diverges on both
-    # paper scenarios (docs/controllers.md).
-    attitude = _ThrustTap(
-        AttitudeTubeMPC(cfg, model, attitude_design(cfg, model, rigid=True, lag=None), tube=False), force
+    force = RNEReactionForce(
+        model, cfg.uam.m_total * cfg.uam.gravity, quasi_static=accelerations == "quasi-static"
     )
-    arm = ArmTubeMPC(cfg, model, arm_design(cfg, model, fixed_base=True), tube=False)
-    return Cascade(outer, attitude, arm, model, cfg, name="ertf")
+    reference = AttitudeReference(e.attitude_gain, feedforward=cfg.controller.rate_feedforward)
+    outer = OuterLoop(cfg, force, attitude_reference=reference)
+    attitude = _ThrustTap(
+        AttitudeTubeMPC(
+            cfg, model, attitude_design(cfg, model, rigid=True, lag=None), tube=False, terminal=terminal
+        ),
+        force,
+    )
+    arm = ArmTubeMPC(cfg, model, arm_design(cfg, model, fixed_base=True), tube=False, terminal=terminal)
+    return Cascade(outer, attitude, arm, model, cfg, name=name)

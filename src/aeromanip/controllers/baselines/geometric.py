@@ -10,13 +10,12 @@
   ``ω_r`` is the body-rate target of the attitude reference, already expressed in the current body frame
   (it is T(η) at the measured attitude times the Euler-rate target), so Lee's ``Rᵀ R_d ω_d`` is ``ω_r``
   itself. ω_r carries the attitude reference's own feedback K_η(η_r − η); the roll/pitch closed loop is
-  then ``s² + k_ω s + (k_R + k_ω K_η)`` per unit inertia (92 rad²/s², i.e. 9.6 rad/s and ζ = 0.63 with
-  the paper config), several times the outer loop's bandwidth and well below the 40 Hz loop's Nyquist
-  rate. Higher gains (k_R = 60, k_ω = 16: 12.5 rad/s) diverge on ``paper-s1``: pitch accelerations the
-  arm's 5 N·m joints cannot follow swing the arm, whose reaction the 40 Hz loop then fights.
+  then ``s² + k_ω s + (k_R + k_ω K_η)`` per unit inertia. The gains are chosen by the tuning rule
+  (:mod:`aeromanip.tuning`).
   ``τ_rea`` is the arm's reaction torque on the UAV from recursive Newton-Euler at the measured state
-  with the backward-difference accelerations and the current thrust (``model.reaction_wrench``).
-  τ is clipped per axis to what the rotor layout can produce about the mid-range thrust.
+  and the current thrust (``model.reaction_wrench``), with the backward-difference accelerations or,
+  with ``controller.geometric.accelerations = "quasi-static"``, ω̇ = q̈ = 0. τ is clipped per axis to
+  the body-torque box every controller imposes (:func:`~aeromanip.controllers.actuators.actuator_limits`).
 * Arm: computed-torque PD on the moving base, ``τ_arm = M(q̈_r + K_d ė + K_p e) + C q̇ + G``, e = q_r − q,
   with M, C, G of eq. (8) from ``model.arm_terms`` at the measured ω and the current f_z, with ω̇ = 0
   (see :class:`ComputedTorqueArm`), clipped to each joint's torque limit.
@@ -32,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from aeromanip.controllers.actuators import midrange_torque_box
+from aeromanip.controllers.actuators import actuator_limits
 from aeromanip.controllers.attitude_reference import AttitudeReference
 from aeromanip.controllers.cascade import Cascade
 from aeromanip.controllers.contracts import (
@@ -89,8 +88,10 @@ class GeometricAttitude:
         self.J = np.asarray(cfg.uam.uav.inertia, dtype=float)
         self.kR = self.J * np.asarray(g.k_R)  # N·m/rad
         self.kw = self.J * np.asarray(g.k_omega)  # N·m·s/rad
-        self.tau_max = midrange_torque_box(cfg.uam.uav.rotors)
+        self.tau_max = actuator_limits(cfg).tau
         self._neg_tau_max = -self.tau_max
+        self._quasi_static = g.accelerations == "quasi-static"
+        self._zero_ddq, self._zero3 = np.zeros(cfg.uam.n_joints), np.zeros(3)
 
     def reset(self) -> None:
         """Stateless: nothing to forget."""
@@ -104,7 +105,10 @@ class GeometricAttitude:
         e_R = _vee_antisym(Rd.T @ R)
         w, wr, J = state.omega, target.omega, self.J
         e_w = w - wr
-        _, tau_rea = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)
+        if self._quasi_static:
+            _, tau_rea = self.model.reaction_wrench(state, self._zero_ddq, self._zero3, sig.f_z)
+        else:
+            _, tau_rea = self.model.reaction_wrench(state, sig.ddq, sig.domega, sig.f_z)
         tau = (
             -self.kR * e_R - self.kw * e_w + _cross(w, J * w) - J * (_cross(w, wr) - target.domega) - tau_rea
         )
@@ -150,7 +154,7 @@ class ComputedTorqueArm:
         self.dt = float(arm.dt if arm is not None else cfg.controller.attitude.dt)
         self.kp = np.asarray(g.arm_kp, dtype=float)
         self.kd = np.asarray(g.arm_kd, dtype=float)
-        self.tau_max = cfg.uam.arm.torque_limits
+        self.tau_max = actuator_limits(cfg).tau_arm
         self._neg_tau_max = -self.tau_max
 
     def reset(self) -> None:

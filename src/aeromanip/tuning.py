@@ -1,0 +1,205 @@
+"""The tuning rule: how every cascade's free feedback gains are chosen, on a scenario that is not evaluated.
+
+The rule, the same for every controller:
+
+1. Run the controller on the tuning scenario (``tune``: hover with a position and yaw step at t = 0 and
+   joint steps of another amplitude and period than any evaluation scenario) for each candidate of its
+   grid (:data:`GRIDS`), with the configuration's other settings unchanged, seed 0.
+2. Score each run by its task cost J: the sum of the task IAE, x, y, z (m·s), ψ (rad·s) and every joint
+   (rad·s), in SI units as they are. Roll and pitch, which are errors against each cascade's own target,
+   are not part of it. A run that does not complete scores +∞.
+3. Take the candidate of least J. A grid with several stages tunes stage by stage: each stage's grid is
+   run with the best values of the stages before it.
+
+Design settings (Table II weights, the tube designs' envelope, the ancillary weights) are documented
+design choices, not tuned here. The chosen values go into ``configs/paper.toml`` with a comment naming
+the command that chose them (``aeromanip tune NAME``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from aeromanip.config import load_config
+from aeromanip.experiment import run
+from aeromanip.metrics import compute_metrics
+from aeromanip.metrics.tracking import TASK_STATES
+
+__all__ = ["GRIDS", "TUNING_SCENARIO", "Trial", "TuningResult", "task_cost", "tune", "tunable"]
+
+#: The scenario every cascade is tuned on.
+TUNING_SCENARIO = "tune"
+
+Stage = Sequence[Mapping[str, Any]]
+
+
+def _grid(**axes: Sequence[Any]) -> list[dict[str, Any]]:
+    """Every combination of the axes' values, as {dotted setting: value}."""
+    names = list(axes)
+    return [dict(zip(names, values, strict=True)) for values in itertools.product(*axes.values())]
+
+
+def _critically_damped(path: str, poles: Sequence[float]) -> list[dict[str, Any]]:
+    """PD gains (kp = ω², kd = 2ω) for each pole ω (1/s) of a critically damped joint."""
+    return [{f"{path}.arm_kp": w * w, f"{path}.arm_kd": 2.0 * w} for w in poles]
+
+
+_GAINS = (4.0, 6.0, 8.0, 10.0, 12.0, 15.0)
+
+#: Each controller's free gains: stages of candidates (dotted paths of ``[controller]`` settings).
+GRIDS: dict[str, tuple[Stage, ...]] = {
+    "lpv-mpc": (_grid(**{"controller.attitude_gain": _GAINS}),),
+    "ertf": (
+        _grid(
+            **{
+                "controller.ertf.attitude_gain": _GAINS,
+                "controller.ertf.accelerations": ("measured", "quasi-static"),
+                "controller.ertf.terminal": (True, False),
+            }
+        ),
+    ),
+    "geometric": (
+        _grid(
+            **{
+                "controller.geometric.attitude_gain": (4.0, 6.0, 8.0, 10.0),
+                "controller.geometric.k_R": (10.0, 20.0, 40.0),
+                "controller.geometric.k_omega": (8.0, 12.0, 16.0),
+                "controller.geometric.accelerations": ("measured", "quasi-static"),
+            }
+        ),
+        _critically_damped("controller.geometric", (5.0, 8.0, 10.0, 12.0)),
+    ),
+}
+
+
+def tunable() -> list[str]:
+    """The controllers with a tuning grid."""
+    return sorted(GRIDS)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One candidate's run on the tuning scenario.
+
+    Parameters
+    ----------
+    settings : the candidate, {dotted setting: value}, with the best values of the earlier stages.
+    stage : index of the grid stage it belongs to.
+    status : the run's exit status.
+    cost : the task cost J (+∞ for a run that did not complete).
+    iae : the task IAE it is the sum of, per state.
+    """
+
+    settings: Mapping[str, Any]
+    stage: int
+    status: str
+    cost: float
+    iae: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """The outcome of :func:`tune`.
+
+    Parameters
+    ----------
+    controller : the tuned controller.
+    scenario : the tuning scenario.
+    best : the chosen settings, {dotted setting: value}.
+    trials : every run, in the order run.
+    """
+
+    controller: str
+    scenario: str
+    best: Mapping[str, Any]
+    trials: tuple[Trial, ...]
+
+    def toml(self) -> str:
+        """The chosen values as TOML tables, to paste into a configuration."""
+        tables: dict[str, list[str]] = {}
+        for path, value in self.best.items():
+            table, key = path.rsplit(".", 1)
+            text = str(value).lower() if isinstance(value, bool) else repr(value)
+            text = f'"{value}"' if isinstance(value, str) else text
+            tables.setdefault(table, []).append(f"{key} = {text}")
+        rule = f"# chosen by `aeromanip tune {self.controller}` on the scenario {self.scenario!r}"
+        return "\n".join(f"[{t}]  {rule}\n" + "\n".join(lines) for t, lines in tables.items())
+
+
+def task_cost(iae: Mapping[str, float]) -> tuple[float, dict[str, float]]:
+    """The task cost J of the tuning rule: the sum of the task IAE (x, y, z, ψ, every joint).
+
+    Parameters
+    ----------
+    iae : IAE per state (``metrics.json``'s ``iae``).
+
+    Returns
+    -------
+    tuple : J (m·s and rad·s summed), and the terms it sums.
+    """
+    terms = {k: float(v) for k, v in iae.items() if k in TASK_STATES or k.startswith("q")}
+    return math.fsum(terms.values()), terms
+
+
+def _nested(settings: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for path, value in settings.items():
+        node = out
+        *tables, key = path.split(".")
+        for t in tables:
+            node = node.setdefault(t, {})
+        node[key] = value
+    return out
+
+
+def tune(
+    controller: str,
+    config: str = "paper",
+    scenario: str = TUNING_SCENARIO,
+    *,
+    duration: float | None = None,
+    log: Callable[[str], None] | None = None,
+) -> TuningResult:
+    """Apply the tuning rule (module docstring) to ``controller``.
+
+    Parameters
+    ----------
+    controller : a controller of :data:`GRIDS`.
+    config : the configuration name or path the candidates modify.
+    scenario : the tuning scenario (name or path).
+    duration : simulated time per run, s (None: the scenario's).
+    log : called with one line per run.
+
+    Returns
+    -------
+    TuningResult : the chosen settings and every trial.
+
+    Raises
+    ------
+    KeyError : ``controller`` has no tuning grid.
+    """
+    if controller not in GRIDS:
+        raise KeyError(f"no tuning grid for {controller!r}; tunable: {', '.join(tunable())}")
+    best: dict[str, Any] = {}
+    trials: list[Trial] = []
+    for stage, candidates in enumerate(GRIDS[controller]):
+        scored = []
+        for candidate in candidates:
+            settings = best | dict(candidate)
+            cfg = load_config(config, overrides=_nested(settings))
+            record = run(scenario, controller, cfg, duration=duration, seed=0)
+            metrics = compute_metrics(record, cfg)
+            cost, terms = task_cost(metrics.iae)
+            if not record.status.ok or not math.isfinite(cost):
+                cost = math.inf
+            trials.append(Trial(settings, stage, record.status.value, cost, terms))
+            scored.append((cost, len(scored), settings))
+            if log is not None:
+                shown = ", ".join(f"{k.rsplit('.', 1)[1]}={v}" for k, v in candidate.items())
+                log(f"{controller} stage {stage + 1}: {shown}: {record.status.value}, J = {cost:.4g}")
+        best = min(scored)[2]
+    return TuningResult(controller, str(scenario), best, tuple(trials))
