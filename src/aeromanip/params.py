@@ -294,6 +294,59 @@ def settings_doc(cls: type) -> str:
     return "\n".join(lines)
 
 
+#: The sections of a configuration file, in the order ``docs/configuration.md`` lists them.
+def _sections() -> list[tuple[str, type]]:
+    return [
+        ("[[uam.arm.links]]", LinkParams),
+        ("[uam.uav.rotors]", RotorParams),
+        ("[controller]", ControllerParams),
+        ("[controller.translation]", TranslationMPCParams),
+        ("[controller.attitude]", AttitudeMPCParams),
+        ("[controller.arm]", ArmMPCParams),
+        ("[controller.tube]", TubeDesignParams),
+        ("[controller.geometric]", GeometricParams),
+        ("[controller.ertf]", ERTFParams),
+        ("[sim]", SimParams),
+    ]
+
+
+def settings_markdown() -> str:
+    """Every setting of every section as markdown tables (the text of ``docs/configuration.md``).
+
+    Returns
+    -------
+    str : markdown.
+    """
+    lines = [
+        "# Configuration settings",
+        "",
+        "Generated from the declarations in `src/aeromanip/params.py` "
+        "(`python -m aeromanip.params > docs/configuration.md`); a test keeps the two equal. "
+        "`[uam]` takes `gravity` (m/s², default 9.81) and the tables `[uam.uav]` (`mass`, kg; `inertia`, "
+        "the three principal moments, kg m²; both required) and `[uam.arm]` (`links`, required).",
+        "",
+    ]
+    for title, cls in _sections():
+        doc = (cls.__doc__ or "").split("\n\nParameters\n")[0].strip().splitlines()[0]
+        lines += [
+            f"## `{title}`",
+            "",
+            doc,
+            "",
+            "| setting | default | unit | meaning |",
+            "| --- | --- | --- | --- |",
+        ]
+        for f in fields(cls):
+            meta = f.metadata
+            if "doc" not in meta:
+                continue
+            d = meta["default"]
+            shown = "required" if d is REQUIRED else "its section" if isinstance(d, dict) else f"`{d!r}`"
+            lines.append(f"| `{f.name}` | {shown} | {meta['unit'] or ''} | {meta['doc']} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def section(cls: type[T]) -> type[T]:
     """Class decorator: append the generated settings documentation to the class docstring."""
     cls.__doc__ = (cls.__doc__ or "").rstrip() + "\n\n" + settings_doc(cls) + "\n"
@@ -847,3 +900,7 @@ def _jsonable(x: Any) -> Any:
     if isinstance(x, (list, tuple)):
         return [_jsonable(v) for v in x]
     return x
+
+
+if __name__ == "__main__":
+    print(settings_markdown(), end="")

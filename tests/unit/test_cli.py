@@ -25,7 +25,7 @@ def _cli(*args, cwd=None, **env_vars):
 def test_listings():
     r = _cli("scenarios")
     assert r.returncode == 0
-    assert [ln.split()[0] for ln in r.stdout.splitlines()] == ["hover", "paper-s1", "paper-s2"]
+    assert [ln.split()[0] for ln in r.stdout.splitlines()] == ["hover", "paper-s1", "paper-s2", "tune"]
     r = _cli("controllers")
     assert r.returncode == 0 and "geometric" in r.stdout.split()
 

@@ -43,8 +43,8 @@ def _design_s2(t: float) -> tuple[np.ndarray, np.ndarray]:
     return pos, q
 
 
-def test_registry_lists_the_three_versioned_scenarios():
-    assert scenario_names() == ["hover", "paper-s1", "paper-s2"]
+def test_registry_lists_the_versioned_scenarios():
+    assert scenario_names() == ["hover", "paper-s1", "paper-s2", "tune"]
     for name in scenario_names():
         s = get_scenario(name)
         assert s.version >= 1 and s.key == f"{name}@{s.version}"
