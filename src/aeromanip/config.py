@@ -35,18 +35,29 @@ def registered_configs() -> list[str]:
 def read_toml(path: Path, what: str = "config") -> dict[str, Any]:
     """Parse one TOML file; a missing or malformed file raises :class:`ConfigError`."""
     if not path.is_file():
-        raise ConfigError(what, f"an existing TOML file or one of {registered_configs()}", str(path))
+        names = f" or one of {', '.join(registered_configs())}" if what == "config" else ""
+        raise ConfigError(what, f"an existing TOML file{names}", str(path))
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(what, f"valid TOML in {path} ({exc})", show_got=False) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(what, f"a UTF-8 text file, {path} is not ({exc.reason})", show_got=False) from None
+    except OSError as exc:
+        raise ConfigError(
+            what, f"a readable file, {path} is not ({exc.strerror or exc})", show_got=False
+        ) from None
 
 
 def _resolve(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists() or "/" in str(name_or_path):
         return p
+    if str(name_or_path) not in registered_configs():
+        raise ConfigError(
+            "config", f"a registered config name ({', '.join(registered_configs())}) or a TOML path", str(p)
+        )
     return config_dir() / f"{name_or_path}.toml"
 
 
@@ -71,6 +82,8 @@ def load_raw(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str
         raise ConfigError("base", expected, base)
     # A registered name, or a path relative to the folder of the file that names it (not the CWD).
     named = "/" not in base and Path(base).suffix != ".toml"
+    if named and base not in registered_configs():
+        raise ConfigError("base", expected, base)
     base_path = _resolve(base) if named else Path(base) if Path(base).is_absolute() else path.parent / base
     if not base_path.is_file():
         raise ConfigError("base", expected, base)
@@ -87,9 +100,14 @@ def load_config(name_or_path: str | Path = "paper", overrides: Mapping[str, Any]
 
     Raises
     ------
-    ConfigError : a field is wrong or missing; the message names it and what is expected.
+    ConfigError : a field is wrong or missing, or the configuration describes no physical UAM (see
+        :func:`aeromanip.validation.check_config`); the message names the field and what is expected.
     """
+    from aeromanip.validation import check_config
+
     raw = load_raw(name_or_path)
     if overrides:
         raw = _merge(raw, overrides)
-    return Config.from_dict(raw, source=str(name_or_path))
+    cfg = Config.from_dict(raw, source=str(name_or_path))
+    check_config(cfg)
+    return cfg

@@ -46,10 +46,50 @@ CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 _compiler_ok: dict[str, bool] = {}
 
 
+_usable_cache: dict[str, Path] = {}
+
+
+def _writable_dir(path: Path) -> str | None:
+    """None when ``path`` can be created and written, else why not."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".probe-"):
+            pass
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
 def cache_dir() -> Path:
-    """Where generated and compiled files live; ``AEROMANIP_CACHE`` overrides the default."""
+    """Where generated and compiled files live; ``AEROMANIP_CACHE`` overrides the default
+    (``~/.cache/aeromanip``).
+
+    The folder is created on first use. When it cannot be written (a read-only file system, no home
+    folder) a temporary cache under the system's temporary folder is used instead, with one
+    RuntimeWarning per process; everything cached is then rebuilt on the next first use.
+    """
     root = os.environ.get("AEROMANIP_CACHE")
-    return Path(root) if root else Path.home() / ".cache" / "aeromanip"
+    wanted_dir = Path(root) if root else Path.home() / ".cache" / "aeromanip"
+    key = str(wanted_dir)
+    found = _usable_cache.get(key)
+    if found is not None:
+        return found
+    why = _writable_dir(wanted_dir)
+    found = wanted_dir
+    if why is not None:
+        found = Path(tempfile.gettempdir()) / f"aeromanip-cache-{os.getuid() if hasattr(os, 'getuid') else 0}"
+        why_tmp = _writable_dir(found)
+        if why_tmp is not None:  # a shared temporary folder taken by someone else: a private one
+            found = Path(tempfile.mkdtemp(prefix="aeromanip-cache-"))
+        source = "AEROMANIP_CACHE" if root else "the default cache"
+        warnings.warn(
+            f"{source} {wanted_dir} is not writable ({why}); using the temporary cache {found} "
+            "(set AEROMANIP_CACHE to a writable folder to keep generated code and designs)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    _usable_cache[key] = found
+    return found
 
 
 def _compiler() -> list[str]:
@@ -129,14 +169,19 @@ def compile_c(c_path: Path, lib_path: Path) -> None:
 def library_for(source: str, stem: str) -> ctypes.CDLL:
     """Load the library compiled from C ``source``, compiling it into the cache on first use.
 
-    The file name carries a hash of the source and the flags, so an edited kernel gets a new library.
+    The file name carries a hash of the source and the flags, so an edited kernel gets a new library; a
+    cached library that does not load is compiled again.
     """
     digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:16]
     lib = cache_dir() / f"{stem}_{digest}_{platform.machine()}.so"
-    if not lib.is_file():
-        c_path = lib.with_suffix(".c")
-        write_atomic(c_path, source)
-        compile_c(c_path, lib)
+    if lib.is_file():
+        try:
+            return ctypes.CDLL(str(lib))
+        except OSError:  # a corrupt cache entry (truncated, another platform's): rebuilt below
+            lib.unlink(missing_ok=True)
+    c_path = lib.with_suffix(".c")
+    write_atomic(c_path, source)
+    compile_c(c_path, lib)
     return ctypes.CDLL(str(lib))
 
 

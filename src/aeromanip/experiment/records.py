@@ -131,6 +131,7 @@ class RunMeta:
     commit : git commit of the source tree (``+dirty`` when it had local changes; "unknown" outside git).
     packages : versions of the packages that shape the numbers (and Python).
     created : ISO 8601 time of the run.
+    scenario_source : where the scenario came from: ``registry:NAME`` or the absolute path of its file.
     """
 
     scenario: str
@@ -152,13 +153,14 @@ class RunMeta:
     commit: str
     packages: Mapping[str, str]
     created: str
+    scenario_source: str = ""
 
     def to_json(self) -> dict[str, Any]:
         return _jsonable(asdict(self))
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any]) -> RunMeta:
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,10 @@ from __future__ import annotations
 import datetime as _dt
 import functools
 import math
+import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,7 +34,7 @@ from aeromanip.experiment.status import ExitStatus
 from aeromanip.params import Config, ConfigError
 from aeromanip.scenarios import ScenarioReference, ScenarioSpec, get_scenario
 
-__all__ = ["DivergenceLimits", "run", "git_commit", "package_versions"]
+__all__ = ["DivergenceLimits", "run", "git_commit", "package_versions", "catch_stop_signals", "STOP_SIGNALS"]
 
 _PACKAGES = ("aeromanip", "numpy", "scipy", "sympy", "mujoco", "daqp")
 
@@ -131,8 +133,9 @@ def run(
 
     Raises
     ------
-    ConfigError : a loop period is not a whole multiple of ``sim.physics_dt``, or the scenario does not fit
-        the arm (the message names the field).
+    ConfigError : a loop period is not a whole multiple of ``sim.physics_dt``, or an up-front check of
+        :func:`aeromanip.validation.validate_run` fails (the scenario does not fit the arm or the rotors,
+        the duration is not a whole number of control periods, a bad seed, ...; the message names the field).
     UnknownScenario, UnknownController : unknown names.
     """
     from aeromanip.controllers.registry import make_controller
@@ -143,9 +146,10 @@ def run(
     limits = DivergenceLimits() if limits is None else limits
     rates = loop_rates(cfg)  # rejects periods that are not whole multiples of the physics step
     dt = rates.control_dt
+    from aeromanip.validation import validate_run
+
+    plan = validate_run(cfg, spec, duration=duration, seed=seed, limits=limits)
     T = float(spec.duration if duration is None else duration)
-    if not T > 0.0 or not math.isfinite(T):
-        raise ConfigError("duration", "a positive number (s)", T)
     n = cfg.uam.n_joints
     reference = ScenarioReference(spec, n)
     x0 = spec.initial.state(n)
@@ -158,7 +162,7 @@ def run(
         seed = int(np.random.SeedSequence().entropy % (2**63))
     plant = Plant(cfg, spec.disturbances.plant_options(cfg.sim.integrator))
 
-    steps = int(math.floor(T / dt + 1e-9))
+    steps = plan.steps
     rec = RecordBuilder(steps + 1, n)
     b = rec.buf
     cascade.reset()
@@ -173,6 +177,7 @@ def run(
     pos_limit, tilt_limit, rate_limit = limits.position_error, limits.tilt, limits.body_rate
     k = 0
     wall0 = time.perf_counter()
+    restore_signals = catch_stop_signals()
     try:
         while True:
             t = k * dt
@@ -219,8 +224,11 @@ def run(
             k += 1
             if progress is not None and k % report_every == 0:
                 progress(k * dt, T)
-    except KeyboardInterrupt:
-        status, message = ExitStatus.INTERRUPTED, f"interrupted at t = {k * dt:.3f} s"
+    except KeyboardInterrupt as exc:
+        how = f" by {exc.args[0]}" if exc.args else ""
+        status, message = ExitStatus.INTERRUPTED, f"interrupted{how} at t = {k * dt:.3f} s"
+    finally:
+        restore_signals()
     wall = time.perf_counter() - wall0
     plant.close()
     sim_time = k * dt
@@ -229,6 +237,7 @@ def run(
         scenario_version=spec.version,
         scenario_digest=spec.digest(),
         scenario_params=dict(spec.raw),
+        scenario_source=spec.source,
         controller=name,
         seed=int(seed),
         duration_s=T,
@@ -251,6 +260,31 @@ def run(
         created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
     )
     return rec.finish(k + 1, meta)
+
+
+#: Signals that end a run as Ctrl-C does (partial record, INTERRUPTED): ``timeout``, a closed terminal.
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def catch_stop_signals() -> Callable[[], None]:
+    """Make SIGTERM and SIGHUP raise ``KeyboardInterrupt(signal name)`` as SIGINT does; returns the
+    function that restores the previous handlers.
+
+    Only in the main thread (Python delivers signals there); elsewhere nothing changes.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    previous = {s: signal.signal(s, _raise_interrupt) for s in STOP_SIGNALS}
+
+    def restore() -> None:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+    return restore
 
 
 class _CommandRows:

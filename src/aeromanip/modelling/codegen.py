@@ -321,7 +321,8 @@ class GeneratedFunctions(Mapping[str, Callable]):
         directory.mkdir(parents=True, exist_ok=True)
         return directory / f"uam_{self._key}_{name}{suffix}"
 
-    def _load_python(self, name: str) -> Callable:  # the generated function itself (lists in)
+    def _python_file(self, name: str) -> Path:
+        """The cached module of ``name``, generated first when absent."""
         if name in self._leading:
             source, keep = self._leading[name]
             path = self._path(name, f"_of_{source}_{keep}.py")
@@ -334,7 +335,16 @@ class GeneratedFunctions(Mapping[str, Callable]):
             path = self._path(name, ".py")
             if not path.is_file():
                 write_atomic(path, _PY_HEADER + _python_source(name, self._build(name)))
-        return getattr(_import(path, f"aeromanip_generated_{self._key}_{name}"), name)
+        return path
+
+    def _load_python(self, name: str) -> Callable:  # the generated function itself (lists in)
+        path = self._python_file(name)
+        module = f"aeromanip_generated_{self._key}_{name}"
+        try:
+            return getattr(_import(path, module), name)
+        except Exception:  # a corrupt cache entry (truncated, edited by hand): never trusted, rebuilt
+            path.unlink(missing_ok=True)
+            return getattr(_import(self._python_file(name), module), name)
 
     def _load_python_for_arrays(self, name: str) -> Callable:
         fn = self._load_python(name)
@@ -347,16 +357,26 @@ class GeneratedFunctions(Mapping[str, Callable]):
         call.__name__, call.__doc__, call.generated = name, fn.__doc__, fn
         return call
 
-    def _load_c(self, name: str) -> Callable:
-        # One library per function, holding the function and every leading part of it.
-        source = self._leading[name][0] if name in self._leading else name
+    def _c_library(self, source: str) -> Path:
+        """The cached library holding ``source`` and its leading parts, compiled first when absent."""
         lib = self._path(source, f"_{platform.machine()}.so")
         meta_path = lib.with_suffix(".json")
-        if not lib.is_file():
+        if not lib.is_file() or not meta_path.is_file():
             entries = {source: None} | {k: keep for k, (src, keep) in self._leading.items() if src == source}
             text, meta = _c_source(self._build(source), entries)
             c_path = lib.with_suffix(".c")
             write_atomic(c_path, text)
             write_atomic(meta_path, json.dumps(meta))
             compile_c(c_path, lib)  # last: the library's presence means the rest is there
-        return CompiledFunction(lib, name, json.loads(meta_path.read_text())[name])
+        return lib
+
+    def _load_c(self, name: str) -> Callable:
+        # One library per function, holding the function and every leading part of it.
+        source = self._leading[name][0] if name in self._leading else name
+        lib = self._c_library(source)
+        try:
+            return CompiledFunction(lib, name, json.loads(lib.with_suffix(".json").read_text())[name])
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):  # a corrupt entry: rebuilt
+            lib.unlink(missing_ok=True)
+            lib = self._c_library(source)
+            return CompiledFunction(lib, name, json.loads(lib.with_suffix(".json").read_text())[name])

@@ -2,11 +2,15 @@
 
 Each registered scenario is one TOML file whose ``name`` is its key and whose ``version`` is bumped when a
 number changes; records store ``name@version`` and a digest of the parameters. A path to any other TOML
-file in the same format (see :mod:`aeromanip.scenarios.spec`) is accepted wherever a name is.
+file in the same format (see :mod:`aeromanip.scenarios.spec`) is accepted wherever a name is; records
+store its ``name``, its absolute path (``scenario_source``) and its digest. A file whose ``name`` is a
+registered one is accepted with a :class:`ShadowedScenarioWarning`: its record is not the registered
+scenario's, whatever its name says.
 """
 
 from __future__ import annotations
 
+import warnings
 from functools import lru_cache
 from pathlib import Path
 
@@ -14,7 +18,14 @@ from aeromanip.config import config_dir, read_toml
 from aeromanip.params import ConfigError
 from aeromanip.scenarios.spec import ScenarioSpec, scenario_from_dict
 
-__all__ = ["UnknownScenario", "scenario_dir", "scenario_names", "get_scenario", "load_scenario_file"]
+__all__ = [
+    "UnknownScenario",
+    "ShadowedScenarioWarning",
+    "scenario_dir",
+    "scenario_names",
+    "get_scenario",
+    "load_scenario_file",
+]
 
 
 class UnknownScenario(KeyError):
@@ -22,6 +33,10 @@ class UnknownScenario(KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0])
+
+
+class ShadowedScenarioWarning(UserWarning):
+    """A scenario file uses the name of a registered scenario (its numbers may differ)."""
 
 
 def scenario_dir() -> Path:
@@ -34,7 +49,7 @@ def load_scenario_file(path: str | Path) -> ScenarioSpec:
     p = Path(path)
     if not p.is_file():
         raise ConfigError("scenario", "an existing scenario TOML file", str(p))
-    return scenario_from_dict(read_toml(p, what="scenario"), source=str(p))
+    return scenario_from_dict(read_toml(p, what="scenario"), source=str(p.resolve()))
 
 
 @lru_cache(maxsize=1)
@@ -66,7 +81,19 @@ def get_scenario(name_or_path: str | Path) -> ScenarioSpec:
     if s in _registered():
         return _registered()[s]
     if s.endswith(".toml") or Path(s).is_file():
-        return load_scenario_file(s)
+        spec = load_scenario_file(s)
+        registered = _registered().get(spec.name)
+        if registered is not None:
+            same = (
+                "the same numbers as" if registered.digest() == spec.digest() else "numbers that differ from"
+            )
+            warnings.warn(
+                f"scenario file {spec.source} uses the registered name {spec.name!r} with {same} the "
+                f"registered one; it is recorded with its path and digest {spec.digest()}",
+                ShadowedScenarioWarning,
+                stacklevel=2,
+            )
+        return spec
     raise UnknownScenario(
         f"unknown scenario {s!r}; registered: {', '.join(scenario_names())} (or a .toml path)"
     )

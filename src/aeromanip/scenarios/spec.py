@@ -258,10 +258,11 @@ class Disturbances:
                 rotor = f.get("rotor")
                 if isinstance(rotor, bool) or not isinstance(rotor, int) or rotor < 0:
                     raise ConfigError(f"{p}.rotor", "a rotor index (integer >= 0)", rotor)
+                fraction = _num(f, "fraction", p, 1.0, nonneg=True)
+                if fraction > 1.0:
+                    raise ConfigError(f"{p}.fraction", "the lost fraction of thrust, in [0, 1]", fraction)
                 failures.append(
-                    RotorFailure(
-                        rotor=rotor, fraction=_num(f, "fraction", p, 1.0), time=_num(f, "time", p, 0.0)
-                    )
+                    RotorFailure(rotor=rotor, fraction=fraction, time=_num(f, "time", p, 0.0, nonneg=True))
                 )
         except ValueError as exc:
             if isinstance(exc, ConfigError):
