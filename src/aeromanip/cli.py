@@ -1,24 +1,34 @@
-"""Command line: ``aeromanip run | scenarios | controllers | reproduce``.
+"""Command line: ``aeromanip run | check | scenarios | controllers | reproduce``; ``aeromanip --version``.
 
 Exit codes: 0 success; 1 a run that did not complete (DIVERGED, NAN, ...; its record is still written);
-2 bad input (unknown scenario or controller, bad configuration, unwritable output folder), reported as one
-line on stderr. Each subcommand is a function ``cmd_<name>(args) -> int`` registered in :data:`COMMANDS`
-with a function that adds its arguments; adding a subcommand means adding both.
+2 bad input (unknown scenario or controller, bad configuration, a check of :mod:`aeromanip.validation`,
+unwritable output folder), reported as one line on stderr, before anything runs; 130 interrupted
+(Ctrl-C, SIGTERM or SIGHUP: a run in progress still writes its partial record, status INTERRUPTED).
+Warnings are one line on stderr too (``aeromanip: warning: ...``).
+
+Every command that writes a result folder writes it through :func:`aeromanip.experiment.output.atomic_dir`:
+the folder named by ``--out`` holds one complete result or the previous one. ``run --check`` and
+``reproduce --check`` validate their arguments and stop before building any controller. Each subcommand is
+a function ``cmd_<name>(args) -> int`` registered in :data:`COMMANDS` with a function that adds its
+arguments; adding a subcommand means adding both.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
-import tempfile
-from collections.abc import Callable, Sequence
+import time
+import warnings
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from aeromanip.params import ConfigError
 
-__all__ = ["main", "UsageError", "COMMANDS"]
+__all__ = ["main", "UsageError", "COMMANDS", "summary_table"]
 
 
 class UsageError(Exception):
@@ -31,32 +41,38 @@ class _Parser(argparse.ArgumentParser):
 
 
 # ------------------------------------------------------------------------------------------------
-# run
+# shared
 # ------------------------------------------------------------------------------------------------
-def _add_run(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="registered scenario name or path to a scenario TOML file")
-    p.add_argument(
-        "--controller", required=True, help="registered controller name (see `aeromanip controllers`)"
-    )
-    p.add_argument("--config", default="paper", help="config name or TOML path (default: paper)")
-    p.add_argument("--duration", type=float, default=None, help="simulated time, s (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and gusts (default: 0)")
-    p.add_argument(
-        "--out", default=None, help="output folder (default: results/<scenario>-<controller>-s<seed>)"
-    )
+def _writable_parent(out: Path) -> None:
+    """Raise :class:`UsageError` unless a result folder ``out`` can be created (nothing is created)."""
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {str(out)!r} exists and is not a folder; choose another --out")
+    probe = out.parent.resolve() if str(out.parent) else Path.cwd()
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise UsageError(
+            f"--out: output folder {str(out)!r} is not writable ({probe} is not a writable folder)"
+        )
 
 
-def _check_writable(out: Path) -> None:
+def _open_out(out: Path, *, keep: bool = False):
+    """:func:`atomic_dir` of ``out``, its set-up errors as :class:`UsageError`."""
+    from aeromanip.experiment.output import prepare_parent
+
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-"):
-            pass
+        prepare_parent(out)
     except OSError as exc:
-        raise UsageError(f"output folder {str(out)!r} is not writable ({exc.strerror or exc})") from None
+        raise UsageError(
+            f"--out: output folder {str(out)!r} is not writable ({exc.strerror or exc})"
+        ) from None
+    from aeromanip.experiment.output import atomic_dir
+
+    return atomic_dir(out, keep=keep)
 
 
-def _progress_printer() -> Callable[[float, float], None] | None:
-    if not sys.stderr.isatty():
+def _progress_printer(quiet: bool = False) -> Callable[[float, float], None] | None:
+    if quiet or not sys.stderr.isatty():
         return None
 
     def show(t: float, duration: float) -> None:
@@ -68,43 +84,217 @@ def _progress_printer() -> Callable[[float, float], None] | None:
     return show
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def _progress_listener(quiet: bool):
+    """The listener of :mod:`aeromanip.progress`: one line on stderr per message (none with --quiet)."""
+    if quiet:
+        return None
+
+    def show(event) -> None:
+        print(f"aeromanip: {event}", file=sys.stderr, flush=True)
+
+    return show
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="validate the arguments, files and output folder, then stop (nothing is built or run)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress and no table: one summary line")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON document on stdout")
+
+
+def _emit_json(doc: Mapping[str, Any]) -> None:
+    print(json.dumps(doc, indent=2, allow_nan=True))
+
+
+# ------------------------------------------------------------------------------------------------
+# run
+# ------------------------------------------------------------------------------------------------
+def _add_run(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="registered scenario name or path to a scenario TOML file")
+    p.add_argument(
+        "--controller", required=True, help="registered controller name (see `aeromanip controllers`)"
+    )
+    p.add_argument("--config", default="paper", help="config name or TOML path (default: paper)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time, s, a whole number of control periods (default: the scenario's)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of sensor noise and gusts, >= 0 (default: 0)")
+    p.add_argument(
+        "--out", default=None, help="output folder (default: results/<scenario>-<controller>-s<seed>)"
+    )
+    _add_common(p)
+
+
+_UNITS = {"x": "m·s", "y": "m·s", "z": "m·s"}
+
+
+def summary_table(metrics: Mapping[str, Any], setup_s: float | None = None) -> str:
+    """The short table ``run`` ends with: status, IAE per state, end-effector error where the metrics have
+    it, control-step time, setup and simulation time.
+
+    Parameters
+    ----------
+    metrics : a ``metrics.json`` document.  setup_s : wall time before the closed loop started, s.
+    """
+    lines = []
+    iae = metrics.get("iae", {})
+    if iae:
+        lines.append(f"  {'state':<8} {'IAE':>10}  unit")
+        for k, v in iae.items():
+            lines.append(f"  {k:<8} {v:>10.4g}  {_UNITS.get(k, 'rad·s')}")
+    ee = metrics.get("end_effector")
+    if isinstance(ee, Mapping):
+        for k, v in ee.items():
+            if isinstance(v, (int, float)):
+                lines.append(f"  {'ee ' + k:<8} {v:>10.4g}")
+    timing = metrics.get("timing", {})
+    step = timing.get("control_step_ms", {})
+    if step:
+        lines.append(
+            f"  control step: median {step.get('median', float('nan')):.3g} ms, "
+            f"p99 {step.get('p99', float('nan')):.3g} ms, max {step.get('max', float('nan')):.3g} ms"
+        )
+    rtf = timing.get("real_time_factor")
+    sim = metrics.get("duration_s", 0.0)
+    wall = sim / rtf if rtf else float("nan")
+    times = f"  simulation {wall:.2f} s for {sim:.2f} s simulated (real-time factor {rtf:.1f})"
+    if setup_s is not None:
+        times = f"  setup {setup_s:.1f} s (model and designs, cached after first use);" + times[1:]
+    lines.append(times)
+    return "\n".join(lines)
+
+
+def _run_inputs(args: argparse.Namespace):
     from aeromanip.config import load_config
-    from aeromanip.controllers.registry import controller_names, make_controller
-    from aeromanip.experiment import run, save_record
-    from aeromanip.experiment.records import write_atomic
-    from aeromanip.metrics import compute_metrics
     from aeromanip.scenarios import get_scenario
+    from aeromanip.validation import check_controllers, validate_run
 
     cfg = load_config(args.config)
     spec = get_scenario(args.scenario)
-    spec.check_arm(cfg.uam.n_joints)
-    if args.controller not in controller_names():
-        raise UsageError(
-            f"unknown controller {args.controller!r}; registered: {', '.join(controller_names())}"
-        )
-    if args.duration is not None and not args.duration > 0.0:
-        raise UsageError(f"--duration: expected a positive number of seconds, got {args.duration}")
+    sel = check_controllers([args.controller], "--controller")
+    if not sel.run:
+        raise UsageError(f"--controller: {args.controller!r} is {sel.skipped[args.controller]}")
     out = Path(args.out or f"results/{spec.name}-{args.controller}-s{args.seed}")
-    _check_writable(out)
-    cascade = make_controller(args.controller, cfg)
-    progress = _progress_printer()
+    _writable_parent(out)
+    plan = validate_run(
+        cfg,
+        spec,
+        duration=args.duration,
+        seed=args.seed,
+        out=out,
+        duration_field="scenario.duration" if args.duration is None else "--duration",
+        seed_field="--seed",
+    )
+    return cfg, spec, out, plan
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    cfg, spec, out, plan = _run_inputs(args)
+    if args.check:
+        doc = {
+            "check": "ok",
+            "scenario": spec.name,
+            "controller": args.controller,
+            "duration_s": plan.duration_s,
+            "steps": plan.steps,
+            "record_bytes": plan.record.disk_bytes,
+            "out": str(out),
+        }
+        if args.json:
+            _emit_json(doc)
+        elif not args.quiet:
+            print(
+                f"ok: {spec.name} with {args.controller}, {plan.duration_s:g} s ({plan.steps} control "
+                f"periods), record up to {plan.record.disk_bytes / 1e6:.3g} MB in {out}; "
+                "nothing was run (--check)"
+            )
+        return 0
+
+    from aeromanip import progress as progress_hook
+    from aeromanip.controllers.registry import make_controller
+    from aeromanip.experiment import run, save_record
+    from aeromanip.experiment.records import write_atomic
+    from aeromanip.metrics import compute_metrics
+
+    t0 = time.perf_counter()
+    with progress_hook.listen(_progress_listener(args.quiet or args.json)):
+        with progress_hook.step(
+            f"setting up {args.controller} (first use derives the model and designs, cached)"
+        ):
+            cascade = make_controller(args.controller, cfg)
+    setup_s = time.perf_counter() - t0
+    progress = _progress_printer(args.quiet or args.json)
     record = run(
         spec, cascade, cfg, duration=args.duration, seed=args.seed, progress=progress, name=args.controller
     )
     if progress is not None:
         sys.stderr.write("\n")
-    save_record(record, out)
     metrics = compute_metrics(record, cfg).to_json()
-    write_atomic(out / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode())
+    with _open_out(out) as tmp:
+        save_record(record, tmp)
+        write_atomic(tmp / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode())
     m = record.meta
-    print(
-        f"{m.status}: {spec.name} with {args.controller}, {record.t[-1]:.2f} s simulated, "
-        f"real-time factor {m.real_time_factor:.1f}; wrote {out}/record.npz, meta.json, metrics.json"
-    )
+    if args.json:
+        _emit_json(
+            {
+                "status": m.status,
+                "message": m.message,
+                "scenario": spec.name,
+                "scenario_source": m.scenario_source,
+                "controller": args.controller,
+                "simulated_s": float(record.t[-1]),
+                "setup_s": setup_s,
+                "simulation_wall_s": m.wall_time_s,
+                "real_time_factor": m.real_time_factor,
+                "iae": metrics["iae"],
+                "control_step_ms": metrics["timing"]["control_step_ms"],
+                "out": str(out),
+            }
+        )
+    else:
+        print(
+            f"{m.status}: {spec.name} with {args.controller}, {record.t[-1]:.2f} s simulated; "
+            f"wrote {out}/record.npz, meta.json, metrics.json"
+        )
+        if not args.quiet:
+            print(summary_table(metrics, setup_s))
     if m.message:
-        print(m.message, file=sys.stderr)
+        print(f"aeromanip: {m.message}", file=sys.stderr)
+    if record.status.value == "INTERRUPTED":
+        return 130
     return 0 if record.status.ok else 1
+
+
+# ------------------------------------------------------------------------------------------------
+# check
+# ------------------------------------------------------------------------------------------------
+def _add_check(p: argparse.ArgumentParser) -> None:
+    p.add_argument("files", nargs="+", metavar="CONFIG|SCENARIO", help="TOML files or registered names")
+    p.add_argument(
+        "--config", default="paper", help="config the scenarios are checked against (default: paper)"
+    )
+    p.add_argument("--json", action="store_true", help="print the results as one JSON document")
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from aeromanip.config import load_config
+    from aeromanip.validation import check_files
+
+    results = check_files(args.files, load_config(args.config))
+    if args.json:
+        _emit_json({"results": [dataclasses.asdict(r) for r in results]})
+    for r in results:
+        if r.ok and not args.json:
+            print(f"ok: {r.target} ({r.kind} {r.name})")
+        elif not r.ok:
+            print(f"aeromanip: error: {r.target}: {r.error}", file=sys.stderr)
+    return 0 if all(r.ok for r in results) else 2
 
 
 # ------------------------------------------------------------------------------------------------
@@ -131,11 +321,11 @@ def _add_reproduce(p: argparse.ArgumentParser) -> None:
         type=_controller_list,
         action="extend",
         default=None,
-        help=f"comma-separated controllers (default: {','.join(PAPER_CONTROLLERS)}); "
-        "one the project has not registered yet is reported as not available and skipped",
+        help=f"comma-separated controllers (default: {','.join(PAPER_CONTROLLERS)}); an unknown name is an "
+        "error; a known one not available in this installation is reported and skipped",
     )
     p.add_argument("--config", default="paper", help="config name or TOML path (default: paper)")
-    p.add_argument("--seed", type=int, default=0, help="seed of every run (default: 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every run, >= 0 (default: 0)")
     p.add_argument(
         "--duration", type=float, default=None, help="simulated time per run, s (overrides --quick)"
     )
@@ -150,39 +340,111 @@ def _add_reproduce(p: argparse.ArgumentParser) -> None:
         metavar="README",
         help="also rewrite the results block of this README (figures go to docs/figures/ beside it)",
     )
+    _add_common(p)
+
+
+def _reproduce_inputs(args: argparse.Namespace):
+    from aeromanip.config import load_config
+    from aeromanip.reporting.report import PAPER_CONTROLLERS, PAPER_SCENARIOS, QUICK_DURATION_S
+    from aeromanip.scenarios import get_scenario
+    from aeromanip.validation import check_controllers, validate_run
+
+    cfg = load_config(args.config)
+    sel = check_controllers(args.controllers or PAPER_CONTROLLERS, "--controllers")
+    out = Path(args.out)
+    _writable_parent(out)
+    for name in PAPER_SCENARIOS:
+        spec = get_scenario(name)
+        duration = args.duration
+        if duration is None and args.quick:
+            duration = min(QUICK_DURATION_S, spec.duration)
+        validate_run(
+            cfg,
+            spec,
+            duration=duration,
+            seed=args.seed,
+            out=out,
+            duration_field="scenario.duration" if args.duration is None else "--duration",
+            seed_field="--seed",
+        )
+    return sel, out
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from aeromanip.reporting.report import PAPER_CONTROLLERS, ReproduceOptions, reproduce
+    from aeromanip import progress as progress_hook
+    from aeromanip.reporting.report import ReproduceOptions, reproduce
 
-    if args.duration is not None and not args.duration > 0.0:
-        raise UsageError(f"--duration: expected a positive number of seconds, got {args.duration}")
-    out = Path(args.out)
-    _check_writable(out)
+    sel, out = _reproduce_inputs(args)
+    if args.check:
+        if args.json:
+            _emit_json({"check": "ok", "controllers": list(sel.run), "skipped": sel.skipped, "out": str(out)})
+        elif not args.quiet:
+            skipped = f"; skipped: {', '.join(sel.skipped)}" if sel.skipped else ""
+            print(f"ok: would run {', '.join(sel.run)}{skipped} into {out}; nothing was run (--check)")
+        return 0
     opts = ReproduceOptions(
         out=out,
-        controllers=tuple(args.controllers or PAPER_CONTROLLERS),
+        controllers=tuple(sel.run) + tuple(sel.skipped),
         config=args.config,
         seed=args.seed,
         quick=args.quick,
         duration=args.duration,
         resume=args.resume,
     )
-    result = reproduce(opts, progress=_progress_printer())
+    quiet = args.quiet or args.json
+    kwargs: dict[str, Any] = {"log": lambda msg: None} if quiet else {}
+    t0 = time.perf_counter()
+    with progress_hook.listen(_progress_listener(quiet)), _open_out(out, keep=args.resume) as tmp:
+        result = reproduce(dataclasses.replace(opts, out=tmp), progress=_progress_printer(quiet), **kwargs)
+    total_s = time.perf_counter() - t0
+    report = out / result.report.relative_to(tmp)
     if args.readme:
         from aeromanip.reporting.readme import update_readme
 
         update_readme(out, Path(args.readme))
-    print(
-        f"{'COMPLETE' if result.ok else 'INCOMPLETE'}: {len(result.outcomes)} runs"
-        + (f", not available: {', '.join(result.unavailable)}" if result.unavailable else "")
-        + (f", failed: {', '.join(result.failed)}" if result.failed else "")
-        + f"; wrote {result.report}"
-    )
+    ran = [o for o in result.outcomes if not o.resumed]
+    sim_s = sum(_simulation_wall(o.metrics) for o in ran)
+    simulated = sum(float(o.metrics.get("duration_s", 0.0)) for o in ran)
+    status = "COMPLETE" if result.ok else "INTERRUPTED" if result.interrupted else "INCOMPLETE"
+    if args.json:
+        _emit_json(
+            {
+                "status": status,
+                "runs": len(result.outcomes),
+                "reused": len(result.outcomes) - len(ran),
+                "not_available": dict(result.unavailable),
+                "failed": dict(result.failed),
+                "total_s": total_s,
+                "simulation_wall_s": sim_s,
+                "setup_and_reporting_s": total_s - sim_s,
+                "simulated_s": simulated,
+                "report": str(report),
+            }
+        )
+    else:
+        print(
+            f"{status}: {len(result.outcomes)} runs"
+            + (f", not available: {', '.join(result.unavailable)}" if result.unavailable else "")
+            + (f", failed: {', '.join(result.failed)}" if result.failed else "")
+            + f"; wrote {report}"
+        )
+        if not args.quiet:
+            rtf = simulated / sim_s if sim_s > 0 else float("nan")
+            print(
+                f"  {total_s:.1f} s in all: setup and reporting {total_s - sim_s:.1f} s (model, designs: "
+                f"cached after first use; figures), simulation {sim_s:.1f} s for {simulated:.1f} s "
+                f"simulated (real-time factor {rtf:.1f})"
+            )
     if result.interrupted:
         print("aeromanip: interrupted (rerun with --resume to continue)", file=sys.stderr)
         return 130
     return 0 if result.ok else 1
+
+
+def _simulation_wall(metrics: Mapping[str, Any]) -> float:
+    """Wall time of a run's closed loop, s, from its metrics (simulated time / real-time factor)."""
+    rtf = metrics.get("timing", {}).get("real_time_factor") or 0.0
+    return float(metrics.get("duration_s", 0.0)) / rtf if rtf > 0 else 0.0
 
 
 # ------------------------------------------------------------------------------------------------
@@ -210,6 +472,7 @@ COMMANDS: dict[
     str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]
 ] = {
     "run": ("run one scenario with one controller", _add_run, cmd_run),
+    "check": ("validate config and scenario files without running anything", _add_check, cmd_check),
     "scenarios": ("list the registered scenarios", lambda p: None, cmd_scenarios),
     "controllers": ("list the registered controllers", lambda p: None, cmd_controllers),
     "reproduce": ("run the paper's simulation study and write its report", _add_reproduce, cmd_reproduce),
@@ -217,7 +480,10 @@ COMMANDS: dict[
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from aeromanip import __version__
+
     parser = _Parser(prog="aeromanip", description="Aerial manipulator simulation and control.")
+    parser.add_argument("--version", action="version", version=f"aeromanip {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, (help_, add, fn) in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
@@ -226,14 +492,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    text = " ".join(str(message).split())
+    print(f"aeromanip: warning: {text}", file=sys.stderr if file is None else file, flush=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code (see the module docstring)."""
     from aeromanip.controllers.registry import UnknownController
+    from aeromanip.experiment.runner import catch_stop_signals
     from aeromanip.scenarios import UnknownScenario
 
+    restore_signals = catch_stop_signals()  # SIGTERM, SIGHUP: as Ctrl-C, whatever the command is doing
     try:
-        args = build_parser().parse_args(argv)
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warning
+            args = build_parser().parse_args(argv)
+            return int(args.func(args))
     except (UsageError, ConfigError, UnknownScenario, UnknownController) as exc:
         print(f"aeromanip: error: {exc}", file=sys.stderr)
         return 2
@@ -243,6 +518,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `aeromanip scenarios | head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    finally:
+        restore_signals()
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ Checks
 ------
 - :func:`check_config`: physically realisable inertias of the UAV and of every link (principal moments
   positive and satisfying the triangle inequality ``I_a <= I_b + I_c``).
+- :func:`check_hover`: the rotors' total thrust holds the UAM (and a payload) at the translational
+  controller's largest tilt, and their minimum thrust lets it descend.
 - :func:`check_scenario`: the scenario against a configuration: rotor indices of rotor failures; hover
   thrust margin with the scenario's payload; joint references and the initial joint state within the joint
   limits; the initial state within the divergence limits.
@@ -50,6 +52,7 @@ __all__ = [
     "check_inertia",
     "check_config",
     "hover_margin",
+    "check_hover",
     "check_scenario",
     "nearest_durations",
     "check_duration",
@@ -168,10 +171,10 @@ def _check_rotor_failures(spec: ScenarioSpec, cfg: Config) -> None:
             )
 
 
-def _check_hover(spec: ScenarioSpec, cfg: Config) -> None:
-    payload = spec.disturbances.payload
-    h = hover_margin(cfg, payload.mass if payload is not None else 0.0)
-    with_payload = f" with the scenario's {payload.mass:g} kg payload" if payload is not None else ""
+def check_hover(cfg: Config, payload_mass: float = 0.0) -> None:
+    """Raise :class:`ConfigError` unless :func:`hover_margin` of ``cfg`` with ``payload_mass`` (kg) is ok."""
+    h = hover_margin(cfg, payload_mass)
+    with_payload = f" with the scenario's {payload_mass:g} kg payload" if payload_mass > 0.0 else ""
     if h.thrust_max_n < h.needed_n:
         count = cfg.uam.uav.rotors.count
         raise ConfigError(
@@ -264,7 +267,8 @@ def check_scenario(spec: ScenarioSpec, cfg: Config, limits: DivergenceLimits | N
 
     spec.check_arm(cfg.uam.n_joints)
     _check_rotor_failures(spec, cfg)
-    _check_hover(spec, cfg)
+    payload = spec.disturbances.payload
+    check_hover(cfg, payload.mass if payload is not None else 0.0)
     _check_joints(spec, cfg)
     _check_initial(spec, cfg, DivergenceLimits() if limits is None else limits)
 
@@ -577,6 +581,7 @@ def check_file(target: str | Path, cfg: Config | None = None) -> FileCheck:
             from aeromanip.controllers.cascade import loop_rates
 
             loop_rates(c)
+            check_hover(c)
             return FileCheck(target, kind, None, c.source)
         spec = get_scenario(target)
         c = load_config("paper") if cfg is None else cfg
