@@ -100,14 +100,12 @@ def load_config(name_or_path: str | Path = "paper", overrides: Mapping[str, Any]
 
     Raises
     ------
-    ConfigError : a field is wrong or missing, or the configuration describes no physical UAM (see
-        :func:`aeromanip.validation.check_config`); the message names the field and what is expected.
-    """
-    from aeromanip.validation import check_config
+    ConfigError : a field is wrong or missing; the message names the field and what is expected.
 
+    Physical plausibility (rigid-body inertias, thrust margin) is checked where a configuration is used
+    for a run: :func:`aeromanip.validation.check_config` and :func:`aeromanip.validation.validate_run`.
+    """
     raw = load_raw(name_or_path)
     if overrides:
         raw = _merge(raw, overrides)
-    cfg = Config.from_dict(raw, source=str(name_or_path))
-    check_config(cfg)
-    return cfg
+    return Config.from_dict(raw, source=str(name_or_path))

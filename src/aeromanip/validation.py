@@ -581,6 +581,7 @@ def check_file(target: str | Path, cfg: Config | None = None) -> FileCheck:
             from aeromanip.controllers.cascade import loop_rates
 
             loop_rates(c)
+            check_config(c)
             check_hover(c)
             return FileCheck(target, kind, None, c.source)
         spec = get_scenario(target)
