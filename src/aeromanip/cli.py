@@ -173,8 +173,9 @@ def summary_table(metrics: Mapping[str, Any], setup_s: float | None = None) -> s
 def _run_inputs(args: argparse.Namespace):
     from aeromanip.config import load_config
     from aeromanip.scenarios import get_scenario
-    from aeromanip.validation import check_controllers, validate_run
+    from aeromanip.validation import check_controllers, check_environment, validate_run
 
+    check_environment()
     cfg = load_config(args.config)
     spec = get_scenario(args.scenario)
     sel = check_controllers([args.controller], "--controller")
@@ -347,8 +348,9 @@ def _reproduce_inputs(args: argparse.Namespace):
     from aeromanip.config import load_config
     from aeromanip.reporting.report import PAPER_CONTROLLERS, PAPER_SCENARIOS, QUICK_DURATION_S
     from aeromanip.scenarios import get_scenario
-    from aeromanip.validation import check_controllers, validate_run
+    from aeromanip.validation import check_controllers, check_environment, validate_run
 
+    check_environment()
     cfg = load_config(args.config)
     sel = check_controllers(args.controllers or PAPER_CONTROLLERS, "--controllers")
     out = Path(args.out)

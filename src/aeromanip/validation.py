@@ -18,8 +18,10 @@ Checks
 - :func:`check_seed`: an integer in ``[0, 2**63)``.
 - :func:`estimate_record` and :func:`check_record_fits`: the record's size against free memory (the
   record is built in memory) and free disk space at the output folder.
-- :func:`validate_run`: all of the above for one run; :func:`check_controllers`: controller names;
-  :func:`check_files`: configuration and scenario files (``aeromanip check``).
+- :func:`check_environment`: ``AEROMANIP_CODEGEN`` and the compiler it asks for.
+- :func:`validate_run`: all of the above but the environment, for one run;
+  :func:`check_controllers`: controller names; :func:`check_files`: configuration and scenario files
+  (``aeromanip check``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,6 +63,7 @@ __all__ = [
     "estimate_record",
     "check_record_fits",
     "validate_run",
+    "check_environment",
     "check_controllers",
     "check_file",
     "check_files",
@@ -465,6 +469,20 @@ def validate_run(
     est = estimate_record(steps, cfg.uam.n_joints)
     check_record_fits(est, out, field_path=duration_field)
     return RunPlan(duration_s=steps * dt, steps=steps, control_dt_s=dt, seed=seed, record=est)
+
+
+def check_environment() -> None:
+    """The environment variables that choose how code is generated (``AEROMANIP_CODEGEN``, ``CC``).
+
+    Raises
+    ------
+    ConfigError : an unknown ``AEROMANIP_CODEGEN``, or ``c`` with no working compiler.
+    """
+    from aeromanip.modelling.codegen import default_backend
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the fallback warning comes again, once, where the code is built
+        default_backend()
 
 
 # ------------------------------------------------------------------------------------------------
