@@ -46,7 +46,9 @@ class _Parser(argparse.ArgumentParser):
 def _writable_parent(out: Path) -> None:
     """Raise :class:`UsageError` unless a result folder ``out`` can be created (nothing is created)."""
     if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {str(out)!r} exists and is not a folder; choose another --out")
+        raise UsageError(
+            f"--out: output folder {str(out)!r} is not writable (it is a file); choose another --out"
+        )
     probe = out.parent.resolve() if str(out.parent) else Path.cwd()
     while not probe.exists():
         probe = probe.parent

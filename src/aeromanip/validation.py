@@ -504,9 +504,9 @@ def check_controllers(names: Sequence[str], field_path: str = "controller") -> C
 
     Raises
     ------
-    ConfigError : an unknown name (the message lists the registered ones).
+    UnknownController : an unknown name (the message names the field and lists the registered ones).
     """
-    from aeromanip.controllers.registry import controller_names
+    from aeromanip.controllers.registry import UnknownController, controller_names
     from aeromanip.reporting.report import KNOWN_CONTROLLERS
 
     registered = controller_names()
@@ -520,7 +520,9 @@ def check_controllers(names: Sequence[str], field_path: str = "controller") -> C
         elif n in KNOWN_CONTROLLERS:
             skipped[n] = "not available (not registered in this installation)"
         else:
-            raise ConfigError(field_path, f"a registered controller: {', '.join(registered)}", n)
+            raise UnknownController(
+                f"{field_path}: unknown controller {n!r}; registered: {', '.join(registered)}"
+            )
     return ControllerSelection(tuple(run), skipped)
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from aeromanip import load_config
+from aeromanip.controllers.registry import UnknownController
 from aeromanip.experiment import run
 from aeromanip.experiment.records import SIGNALS
 from aeromanip.experiment.runner import DivergenceLimits
@@ -270,7 +271,9 @@ def test_run_refuses_what_validation_refuses(cfg):
 def test_controller_names(monkeypatch):
     sel = check_controllers(["lpv-mpc", "geometric", "lpv-mpc"], "--controllers")
     assert sel.run == ("lpv-mpc", "geometric") and sel.skipped == {}
-    with pytest.raises(ConfigError, match="--controllers: expected a registered controller: .*got 'foo'"):
+    with pytest.raises(
+        UnknownController, match="--controllers: unknown controller 'foo'; registered: ertf, geo"
+    ):
         check_controllers(["lpv-mpc", "foo"], "--controllers")
     import aeromanip.reporting.report as report
 
