@@ -15,7 +15,7 @@ class ExitStatus(str, enum.Enum):
     NAN : the true state became non-finite.
     CONTROLLER_ERROR : the controller raised an exception or returned a non-finite command.
     PLANT_ERROR : the plant raised an exception.
-    INTERRUPTED : stopped by the user (Ctrl-C); the record up to that point is kept.
+    INTERRUPTED : stopped by Ctrl-C, SIGTERM or SIGHUP; the record up to that point is kept.
     """
 
     COMPLETE = "COMPLETE"
