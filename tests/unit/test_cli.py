@@ -280,3 +280,19 @@ def test_two_runs_into_one_folder_leave_one_complete_result(tmp_path):
     assert meta["duration_s"] in (0.5, 1.0)
     assert t_end == pytest.approx(meta["duration_s"]) and metrics["duration_s"] == pytest.approx(t_end)
     assert sorted(q.name for q in tmp_path.iterdir()) == ["same"]
+
+
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGHUP"])
+def test_stop_signals_raise_keyboard_interrupt_with_their_name(name):
+    from aeromanip.experiment.runner import catch_stop_signals
+
+    sig = getattr(signal, name)
+    before = signal.getsignal(sig)
+    restore = catch_stop_signals()
+    try:
+        with pytest.raises(KeyboardInterrupt, match=name):
+            os.kill(os.getpid(), sig)
+            time.sleep(1.0)  # the handler runs at the next bytecode; never reached
+    finally:
+        restore()
+    assert signal.getsignal(sig) is before
