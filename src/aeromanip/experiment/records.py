@@ -133,6 +133,7 @@ class RunMeta:
     created : ISO 8601 time of the run.
     actuator_limits : the limits the controller imposed (``f_z``, ``tau``, ``tau_arm``, ``rotor_thrust``,
         each ``[[min..], [max..]]``; and ``tau_authority``, what the rotors could produce), None when unknown.
+    scenario_source : where the scenario came from: ``registry:NAME`` or the absolute path of its file.
     """
 
     scenario: str
@@ -155,14 +156,14 @@ class RunMeta:
     packages: Mapping[str, str]
     created: str
     actuator_limits: Mapping[str, Any] | None = None
+    scenario_source: str = ""
 
     def to_json(self) -> dict[str, Any]:
         return _jsonable(asdict(self))
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any]) -> RunMeta:
-        optional = {"actuator_limits"}
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d or k not in optional})
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
 @dataclass(frozen=True)
