@@ -17,11 +17,11 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 $(STAMP_RUN): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e .
+	$(BIN)/pip install -q -e ".[nmpc]"
 	touch $@
 
 $(STAMP_DEV): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e ".[dev,sweep]"
+	$(BIN)/pip install -q -e ".[dev,sweep,nmpc]"
 	touch $@ $(STAMP_RUN)
 
 run: $(STAMP_RUN)
