@@ -596,6 +596,8 @@ class ControllerParams:
         ``paper-s2``, but the IAE of φ and ψ on ``paper-s2`` rise by 13 % and 18 % and that of θ on
         ``paper-s1`` by 7 % (``benchmarks/tube_diagnostics.py --only exact_allocation``), so it is off by
         default.
+    nmpc : the ``[controller.nmpc]`` table as written, parsed and validated by
+        :class:`aeromanip.controllers.nmpc.NMPCParams` when an NMPC is built.
     arm_rate_margin : the arm MPCs' default joint-rate box is dq_max less this, rad/s (>= 0): the arm's
         tube is clamped, so nothing keeps the actual rate inside the box between the nominal's samples;
         with the full box it passed dq_max by up to 0.89 / 1.06 rad/s after the joint-reference steps of
@@ -612,6 +614,7 @@ class ControllerParams:
     actuator_lag: bool = False
     exact_allocation: bool = False
     arm_rate_margin: float = 0.0
+    nmpc: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, arm: ArmParams) -> ControllerParams:
@@ -629,6 +632,7 @@ class ControllerParams:
                 "actuator_lag",
                 "exact_allocation",
                 "arm_rate_margin",
+                "nmpc",
             },
             path,
         )
@@ -668,6 +672,7 @@ class ControllerParams:
             geometric=GeometricParams.from_dict(d.get("geometric", {}), f"{path}.geometric", n_joints),
             tube=TubeDesignParams.from_dict(d.get("tube", {}), f"{path}.tube"),
             arm_rate_margin=margin,
+            nmpc=dict(_table(d.get("nmpc", {}), f"{path}.nmpc")),
             **flags,
         )
 
@@ -677,7 +682,9 @@ class SimParams:
     """Simulation settings: physics step, s; plant mode ("rotors" or "wrench"); sensor noise std devs;
     ``integrator``: the plant's MuJoCo integrator of closed-loop runs, "implicitfast" (default; semi-implicit
     Euler, ~3.5x faster per step) or "RK4" (4th order; the plant's accuracy reference). See docs/plant.md
-    for what the choice changes in closed loop."""
+    for what the choice changes in closed loop. ``compute_delay``: each command takes effect this long after
+its measurement, for every controller: "none" (0, default), "measured" (the controller call's wall time)
+or a number of seconds (>= 0); rounded up to whole physics steps and at most one control period."""
 
     physics_dt: float = 0.001
     mode: str = "rotors"
@@ -688,6 +695,7 @@ class SimParams:
     noise_q: float = 0.0
     noise_dq: float = 0.0
     integrator: str = "implicitfast"
+    compute_delay: str | float = "none"
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> SimParams:
@@ -708,6 +716,13 @@ class SimParams:
             return str(x)
 
         spec["integrator"] = integrator
+
+        def compute_delay(x: Any, p: str) -> str | float:
+            if x in ("none", "measured"):
+                return str(x)
+            return _number(x, p, nonneg=True, unit="s; or 'none' or 'measured'")
+
+        spec["compute_delay"] = compute_delay
         return cls(**_simple_fields(cls, d, path, spec))
 
 

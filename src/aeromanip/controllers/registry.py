@@ -2,10 +2,15 @@
 
 Factories import their modules lazily, so listing names costs nothing and a controller's heavy set-up
 (models, invariant sets) happens only when it is built.
+
+A controller may need optional packages (``requires``): where one is not installed it stays registered but
+*unavailable*, with the reason and a one-line install hint (:func:`unavailable_reason`); building it raises
+:class:`ControllerUnavailable`, and the study skips it with a note.
 """
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -18,7 +23,9 @@ if TYPE_CHECKING:
 __all__ = [
     "ControllerEntry",
     "UnknownController",
+    "ControllerUnavailable",
     "register",
+    "unavailable_reason",
     "make_controller",
     "controller_names",
     "entries",
@@ -34,23 +41,64 @@ class UnknownController(KeyError):
         return str(self.args[0])
 
 
+class ControllerUnavailable(UnknownController):
+    """The controller is registered but an optional package it needs is not installed."""
+
+
 @dataclass(frozen=True)
 class ControllerEntry:
-    """One registered controller: its name, factory and a one-line description."""
+    """One registered controller: its name, factory and a one-line description.
+
+    requires : importable module names it needs beyond the core dependencies.
+    install : the one-line command that installs them.
+    """
 
     name: str
     factory: ControllerFactory
     description: str
+    requires: tuple[str, ...] = ()
+    install: str = ""
+
+    def unavailable(self) -> str | None:
+        """Why the controller cannot be built here (missing modules and the install hint), or None."""
+        missing = [m for m in self.requires if importlib.util.find_spec(m) is None]
+        if not missing:
+            return None
+        hint = f"; install with: {self.install}" if self.install else ""
+        return f"needs {', '.join(missing)} (not installed){hint}"
 
 
 _REGISTRY: dict[str, ControllerEntry] = {}
 
 
-def register(name: str, factory: ControllerFactory, description: str, *, replace: bool = False) -> None:
-    """Register ``factory`` under ``name`` (``replace=True`` to overwrite an existing entry)."""
+def register(
+    name: str,
+    factory: ControllerFactory,
+    description: str,
+    *,
+    replace: bool = False,
+    requires: tuple[str, ...] = (),
+    install: str = "",
+) -> None:
+    """Register ``factory`` under ``name`` (``replace=True`` to overwrite an existing entry); ``requires``:
+    optional modules it needs, ``install``: the command that installs them."""
     if name in _REGISTRY and not replace:
         raise ValueError(f"controller {name!r} is already registered")
-    _REGISTRY[name] = ControllerEntry(name=name, factory=factory, description=description)
+    _REGISTRY[name] = ControllerEntry(
+        name=name, factory=factory, description=description, requires=tuple(requires), install=install
+    )
+
+
+def unavailable_reason(name: str) -> str | None:
+    """Why the registered controller ``name`` cannot be built here, or None when it can.
+
+    Raises
+    ------
+    UnknownController : ``name`` is not registered.
+    """
+    if name not in _REGISTRY:
+        raise UnknownController(f"unknown controller {name!r}; registered: {', '.join(controller_names())}")
+    return _REGISTRY[name].unavailable()
 
 
 def controller_names() -> list[str]:
@@ -69,10 +117,12 @@ def make_controller(name: str, cfg: Config) -> Cascade:
     Raises
     ------
     UnknownController : ``name`` is not registered (the message lists the registered names).
+    ControllerUnavailable : an optional package it needs is missing (the message says how to install it).
     ConfigError : the configuration does not suit the controller.
     """
-    if name not in _REGISTRY:
-        raise UnknownController(f"unknown controller {name!r}; registered: {', '.join(controller_names())}")
+    reason = unavailable_reason(name)
+    if reason is not None:
+        raise ControllerUnavailable(f"controller {name!r} is unavailable: {reason}")
     return _REGISTRY[name].factory(cfg)
 
 
@@ -135,4 +185,39 @@ register("lpv-mpc-exact", _lpv_mpc_exact, "ablation: lpv-mpc on the exact floati
 register("lpv-mpc-nolag", _lpv_mpc_nolag, "ablation: lpv-mpc whose attitude model has no rotor lag")
 register(
     "ertf", _ertf, "baseline: RNE reaction estimate held as a disturbance, rigid-UAV and fixed-base MPCs"
+)
+
+
+# ------------------------------------------------------------------------------------------------
+# The whole-body NMPC peer (optional: the nmpc extra)
+# ------------------------------------------------------------------------------------------------
+_NMPC_REQUIRES = ("crocoddyl", "pinocchio")
+_NMPC_INSTALL = "pip install -e '.[nmpc]'"
+
+
+def _nmpc(cfg: Config) -> Cascade:
+    from aeromanip.controllers.nmpc import make_nmpc
+
+    return make_nmpc(cfg, name="nmpc")
+
+
+def _nmpc_converged(cfg: Config) -> Cascade:
+    from aeromanip.controllers.nmpc import make_nmpc
+
+    return make_nmpc(cfg, converged=True, name="nmpc-converged")
+
+
+register(
+    "nmpc",
+    _nmpc,
+    "peer: whole-body NMPC on the full coupled model (Crocoddyl Box-FDDP, rotor thrusts, fixed iterations)",
+    requires=_NMPC_REQUIRES,
+    install=_NMPC_INSTALL,
+)
+register(
+    "nmpc-converged",
+    _nmpc_converged,
+    "peer: nmpc iterated to tolerance at every step (its accuracy ceiling)",
+    requires=_NMPC_REQUIRES,
+    install=_NMPC_INSTALL,
 )

@@ -2,7 +2,14 @@
 
 Signals are sampled once per base control period at ``t_k = k·dt`` (before the command computed at t_k
 is applied). Every signal is an array whose first axis is time; the catalogue is :data:`SIGNALS`.
-A loop that did not run at a sample has NaN time, empty status and ``False`` fallback there.
+A loop that did not run at a sample has NaN time, empty status and ``False`` fallback there; a signal a
+controller does not have (an attitude target, an LMPC force, a tube, commanded rotor thrusts of a wrench
+command) is NaN throughout, and metrics built on it are null.
+
+Commands come in two kinds: a body wrench ``(f_z, tau)`` that the plant allocates to the rotors (the
+cascades), or rotor thrusts directly (``cmd.thrusts``; the whole-body NMPC). ``cmd.f_z`` and ``cmd.tau``
+are the wrench commanded either way: for a thrust command, the wrench its thrusts (clipped to their limits)
+produce.
 
 Files are written atomically (a temporary file in the same folder, then ``os.replace``): a reader never
 sees half a record, and an interrupted write leaves the previous file intact.
@@ -34,9 +41,10 @@ __all__ = [
     "write_atomic",
 ]
 
-LOOPS = ("outer", "attitude", "arm")
+#: The loops whose time, status and fallback are recorded: the cascades' three loops and the whole-body NMPC.
+LOOPS = ("outer", "attitude", "arm", "whole_body")
 
-#: name -> (shape after the time axis; "n" = number of joints), unit, description.
+#: name -> (shape after the time axis; "n" = number of joints, "r" = number of rotors), unit, description.
 SIGNALS: dict[str, tuple[tuple[str, ...], str, str]] = {
     "t": ((), "s", "sample time"),
     **{
@@ -63,6 +71,8 @@ SIGNALS: dict[str, tuple[tuple[str, ...], str, str]] = {
     "cmd.tau": (("3",), "N m", "commanded body torque"),
     "cmd.tau_arm": (("n",), "N m", "commanded joint torques"),
     "cmd.u_star": (("3",), "N", "LMPC force u* (inertial)"),
+    "cmd.thrusts": (("r",), "N", "commanded rotor thrusts of a thrust-commanding controller (NaN otherwise)"),
+    "applied.thrusts": (("r",), "N", "rotor thrusts acting (after allocation, motor lag, limits)"),
     "applied.f_z": ((), "N", "thrust acting (after allocation, motor lag, limits)"),
     "applied.tau": (("3",), "N m", "body torque acting"),
     "applied.tau_arm": (("n",), "N m", "joint torques acting (clipped)"),
@@ -213,8 +223,11 @@ def _numeric(a: np.ndarray) -> bool:
     return a.dtype.kind in "fc"
 
 
-def _dim(token: str, n_joints: int) -> int:
-    """A shape token of :data:`SIGNALS`: an integer, ``n`` (joints) or ``kn`` (k times the joints)."""
+def _dim(token: str, n_joints: int, n_rotors: int) -> int:
+    """A shape token of :data:`SIGNALS`: an integer, ``n`` (joints), ``kn`` (k times the joints) or ``r``
+    (rotors)."""
+    if token == "r":
+        return n_rotors
     if token.endswith("n"):
         return n_joints * int(token[:-1] or 1)
     return int(token)
@@ -226,13 +239,14 @@ class RecordBuilder:
     Parameters
     ----------
     capacity : the most samples the run can produce.  n_joints : number of joints.
+    n_rotors : number of rotors.
     """
 
-    def __init__(self, capacity: int, n_joints: int):
+    def __init__(self, capacity: int, n_joints: int, n_rotors: int = 6):
         self.capacity = capacity
         self.buf: dict[str, np.ndarray] = {}
         for name, (shape, _, _) in SIGNALS.items():
-            dims = tuple(_dim(s, n_joints) for s in shape)
+            dims = tuple(_dim(s, n_joints, n_rotors) for s in shape)
             if name.startswith("status."):
                 self.buf[name] = np.full((capacity, *dims), "", dtype="<U32")
             elif name.startswith("fallback."):

@@ -4,8 +4,16 @@ Every base control period ``dt`` (the GCD of the loop periods; 0.025 s with the 
 
 1. read the measurement, the reference at t and the acting wrench; record them;
 2. check the true state: non-finite -> ``NAN``; outside :class:`DivergenceLimits` -> ``DIVERGED``;
-3. call the cascade (its loops run on their own grids, holding their commands in between);
-4. hold the command on the plant for ``dt`` (``dt / physics_dt`` physics steps).
+3. call the controller (a cascade's loops run on their own grids, holding their commands in between);
+4. hold the command on the plant for ``dt`` (``dt / physics_dt`` physics steps). With ``sim.compute_delay``
+   the previous command stays on the plant for that long first (rounded up to whole physics steps, at most
+   ``dt``; "measured": the wall time of this step's controller call), for every controller alike; the first
+   command of a run acts at once.
+
+A controller's command is a body wrench (:class:`~aeromanip.types.Inputs`, allocated to the rotors by the
+plant) or rotor thrusts (:class:`~aeromanip.plant.RotorCommand`, clipped to the thrust limits; on a
+wrench-mode plant the wrench they produce is applied). Its info may lack an attitude target, an LMPC force,
+coupling signals or a reaction estimate (``None``): those signals stay NaN in the record.
 
 A run that stops early keeps its record up to and including the sample that stopped it.
 """
@@ -30,6 +38,8 @@ from aeromanip.controllers.cascade import Cascade, loop_rates
 from aeromanip.experiment.records import LOOPS, Record, RecordBuilder, RunMeta
 from aeromanip.experiment.status import ExitStatus
 from aeromanip.params import Config, ConfigError
+from aeromanip.plant.allocation import allocation_matrix
+from aeromanip.plant.plant import RotorCommand
 from aeromanip.scenarios import ScenarioReference, ScenarioSpec, get_scenario
 
 __all__ = ["DivergenceLimits", "run", "git_commit", "package_versions"]
@@ -159,7 +169,7 @@ def run(
     plant = Plant(cfg, spec.disturbances.plant_options(cfg.sim.integrator))
 
     steps = int(math.floor(T / dt + 1e-9))
-    rec = RecordBuilder(steps + 1, n)
+    rec = RecordBuilder(steps + 1, n, cfg.uam.uav.rotors.count)
     b = rec.buf
     cascade.reset()
     meas = plant.reset(x0, seed=int(seed))
@@ -169,7 +179,13 @@ def run(
     state_rows = [(b[f"state.{key}"], b[f"meas.{key}"], key) for key in _STATE_FIELDS]
     b_t, b_ref = b["t"], [(b[f"ref.{key}"], key) for key in ("pos", "vel", "acc", "yaw", "q", "dq")]
     b_fz, b_tau, b_tau_arm = b["applied.f_z"], b["applied.tau"], b["applied.tau_arm"]
-    cmd_rows = _CommandRows(b)
+    b_thrusts = b["applied.thrusts"]
+    cmd_rows = _CommandRows(b, cfg)
+    h = rates.physics_dt
+    delay_setting = cfg.sim.compute_delay
+    period_steps = rates.base
+    wrench_plant = plant.mode == "wrench"
+    held = None  # the command on the plant (None before the first)
     pos_limit, tilt_limit, rate_limit = limits.position_error, limits.tilt, limits.body_rate
     k = 0
     wall0 = time.perf_counter()
@@ -186,6 +202,7 @@ def run(
             for buf, key in b_ref:
                 buf[k] = getattr(ref, key)
             b_fz[k], b_tau[k], b_tau_arm[k] = applied.f_z, applied.tau, applied.tau_arm
+            b_thrusts[k] = plant.rotor_thrusts()
             if not plant.finite():
                 status, message = ExitStatus.NAN, f"non-finite true state at t = {t:.3f} s"
                 break
@@ -203,16 +220,24 @@ def run(
             if k >= steps:
                 break
             try:
+                call0 = time.perf_counter()
                 u, info = cascade(t, meas, ref, preview=reference)
+                call_s = time.perf_counter() - call0
             except Exception as exc:  # the record up to here is the useful output of a failing controller
                 status, message = ExitStatus.CONTROLLER_ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
                 break
             cmd_rows.record(k, u, info)
-            if not (math.isfinite(u.f_z) and _finite(u.tau, u.tau_arm)):
+            if not cmd_rows.finite(u):
                 status, message = ExitStatus.CONTROLLER_ERROR, f"non-finite command at t = {t:.3f} s"
                 break
+            if wrench_plant and isinstance(u, RotorCommand):
+                u = cmd_rows.wrench_of(k, u)
             try:
-                meas = plant.step(u, dt)
+                delay = 0 if held is None else _delay_steps(delay_setting, call_s, h, period_steps)
+                if delay:
+                    plant.step(held, delay * h)
+                meas = plant.step(u, (period_steps - delay) * h)
+                held = u
             except Exception as exc:
                 status, message = ExitStatus.PLANT_ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
                 break
@@ -253,16 +278,28 @@ def run(
     return rec.finish(k + 1, meta)
 
 
+def _delay_steps(setting: str | float, call_s: float, h: float, period_steps: int) -> int:
+    """Physics steps the previous command stays on: ``sim.compute_delay`` rounded up, at most a period."""
+    if setting == "none":
+        return 0
+    seconds = call_s if setting == "measured" else float(setting)
+    return min(period_steps, max(0, math.ceil(seconds / h - 1e-9)))
+
+
 class _CommandRows:
     """The command, target, reaction and loop signals of one sample, written into the record buffers."""
 
-    def __init__(self, b: dict[str, np.ndarray]):
+    def __init__(self, b: dict[str, np.ndarray], cfg: Config):
         self.fz, self.tau, self.tau_arm, self.u_star = (
             b["cmd.f_z"],
             b["cmd.tau"],
             b["cmd.tau_arm"],
             b["cmd.u_star"],
         )
+        self.thrusts = b["cmd.thrusts"]
+        rot = cfg.uam.uav.rotors
+        self._A = allocation_matrix(rot)
+        self._t_min, self._t_max = rot.thrust_min, rot.thrust_max
         self.euler, self.omega = b["target.euler"], b["target.omega"]
         self.force, self.torque = b["reaction.force"], b["reaction.torque"]
         self.domega, self.ddq, self.step = b["signals.domega"], b["signals.ddq"], b["time.step"]
@@ -281,20 +318,31 @@ class _CommandRows:
         ]
 
     def record(self, k: int, u, info) -> None:
-        self.fz[k], self.tau[k], self.tau_arm[k] = u.f_z, u.tau, u.tau_arm
-        self.u_star[k] = info.u_star
-        self.euler[k], self.omega[k] = info.target.euler, info.target.omega
-        self.force[k], self.torque[k] = info.reaction_force, info.reaction_torque
-        self.domega[k], self.ddq[k] = info.signals.domega, info.signals.ddq
+        if isinstance(u, RotorCommand):
+            thrusts = np.clip(u.thrusts, self._t_min, self._t_max)
+            w = self._A @ thrusts  # the wrench the (clipped) thrusts produce
+            self.thrusts[k] = thrusts
+            self.fz[k], self.tau[k] = w[0], w[1:]
+        else:
+            self.fz[k], self.tau[k] = u.f_z, u.tau
+        self.tau_arm[k] = u.tau_arm
+        if (u_star := getattr(info, "u_star", None)) is not None:
+            self.u_star[k] = u_star
+        if (target := getattr(info, "target", None)) is not None:
+            self.euler[k], self.omega[k] = target.euler, target.omega
+        if (force := getattr(info, "reaction_force", None)) is not None:
+            self.force[k], self.torque[k] = force, info.reaction_torque
+        if (sig := getattr(info, "signals", None)) is not None:
+            self.domega[k], self.ddq[k] = sig.domega, sig.ddq
         self.step[k] = info.step_time_s
         for lp, b_time, b_status, b_fallback in self.loops:
-            li = getattr(info, lp)
+            li = getattr(info, lp, None)
             if li is not None:
                 b_time[k] = li.solve_time_s
                 b_status[k] = li.status
                 b_fallback[k] = li.fallback
         for lp, nominal, lo, hi, inside, exceeded, offset_exceeded in self.tubes:
-            li = getattr(info, lp)
+            li = getattr(info, lp, None)
             if li is None or not li.extra:
                 continue
             sample = li.extra.get("tube_now")
@@ -304,3 +352,15 @@ class _CommandRows:
                 exceeded[k] = li.extra["rate_exceeded"]
             if "offset_exceeded" in li.extra:
                 offset_exceeded[k] = li.extra["offset_exceeded"]
+
+    def finite(self, u) -> bool:
+        """Whether every entry of the command is finite."""
+        if isinstance(u, RotorCommand):
+            return _finite(u.thrusts, u.tau_arm)
+        return math.isfinite(u.f_z) and _finite(u.tau, u.tau_arm)
+
+    def wrench_of(self, k: int, u: RotorCommand):
+        """The body-wrench command of row ``k`` (the wrench ``u``'s thrusts produce), for a wrench plant."""
+        from aeromanip.types import Inputs
+
+        return Inputs(f_z=self.fz[k], tau=self.tau[k].copy(), tau_arm=u.tau_arm)

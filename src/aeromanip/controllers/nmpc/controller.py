@@ -1,0 +1,303 @@
+"""Receding-horizon whole-body NMPC of the UAM: Box-FDDP on Crocoddyl over the full coupled dynamics.
+
+Each solve (every ``period``):
+
+1. the shooting problem's initial state is the measured state; each node's state reference is the
+   scenario's reference at ``t + k·node_dt`` (position, velocity, level attitude at the reference yaw,
+   zero body rates, joint angles and rates);
+2. the guess is the previous solution shifted by one node (its last node repeated), the first state
+   replaced by the measurement; after :meth:`reset`, hover at the measured state;
+3. Box-FDDP runs ``iterations`` iterations (``nmpc``) or until converged (``nmpc-converged``), the rotor
+   thrusts and joint torques kept inside the actuator box by the solver;
+4. the first control of the plan, ``u = [T_1..T_N, tau_arm]``, is commanded as rotor thrusts and joint
+   torques. A solve that fails (non-finite result, a solver exception, or the regularisation at its
+   maximum) falls back to the previous plan's next control (status ``fallback_shifted``), counted.
+
+Statuses: ``converged`` (stopping criterion below the tolerance), ``budget`` (the iteration budget was
+spent first), ``fallback_shifted``. The rotors' first-order lag is not in the model.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aeromanip.controllers.base import LoopInfo, Reference
+from aeromanip.controllers.cascade import loop_rates
+from aeromanip.controllers.nmpc.model import WholeBodyModel, crocoddyl, hover_controls, state_to_x
+from aeromanip.controllers.nmpc.params import NMPCParams
+from aeromanip.params import Config, ConfigError
+from aeromanip.plant.allocation import allocation_matrix
+from aeromanip.plant.plant import RotorCommand
+from aeromanip.types import State
+
+__all__ = ["WholeBodyNMPC", "WholeBodyInfo", "make_nmpc", "STATUSES"]
+
+#: Every status a step can end with.
+STATUSES = ("converged", "budget", "fallback_shifted")
+
+_BIG = 1e10  # "no bound" in Crocoddyl's activation bounds
+
+
+@dataclass(frozen=True)
+class WholeBodyInfo:
+    """What one NMPC call did (the runner's view of a controller step).
+
+    Attributes
+    ----------
+    whole_body : the solve's :class:`~aeromanip.controllers.base.LoopInfo` when it solved in this call, else
+        None (held); ``extra``: ``iterations``, ``cost``, ``stop`` (Crocoddyl's stopping criterion).
+    thrusts : (N_rotors,) commanded rotor thrusts, N.  tau_arm : (n,) commanded joint torques, N·m.
+    wrench : (4,) the body wrench ``[f_z, tau]`` the thrusts produce, N and N·m.
+    step_time_s : wall time of the whole call, s.
+    outer, attitude, arm, target, u_star, signals, reaction_force, reaction_torque : None; this controller
+        has no cascade loops, attitude target, LMPC force or reaction estimate.
+    """
+
+    whole_body: LoopInfo | None
+    thrusts: np.ndarray
+    tau_arm: np.ndarray
+    wrench: np.ndarray
+    step_time_s: float
+    outer: None = None
+    attitude: None = None
+    arm: None = None
+    target: None = None
+    u_star: None = None
+    signals: None = None
+    reaction_force: None = None
+    reaction_torque: None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class WholeBodyNMPC:
+    """Whole-body NMPC (module docstring) with the runner's controller contract.
+
+    Parameters
+    ----------
+    cfg : configuration (the UAM, ``[controller.nmpc]``, the physics step and the cascades' base period).
+    params : NMPC settings (default: parsed from ``cfg.controller.nmpc``).
+    converged : iterate to tolerance (``max_iterations``) instead of the fixed budget ``iterations``.
+    name : the registered name (for records).
+
+    Raises
+    ------
+    ConfigError : a wrong ``[controller.nmpc]`` field, or a period that is not a whole multiple of the base
+        control period.
+    """
+
+    def __init__(
+        self, cfg: Config, params: NMPCParams | None = None, *, converged: bool = False, name: str = "nmpc"
+    ):
+        n = cfg.uam.n_joints
+        self.params = p = (
+            params if params is not None else NMPCParams.from_dict(cfg.controller.nmpc, "controller.nmpc", n)
+        )
+        self.cfg = cfg
+        self.name = name
+        self.converged_mode = converged
+        self.dt = loop_rates(cfg).control_dt  # the runner's base period
+        every = round(p.period / self.dt)
+        if every < 1 or abs(every * self.dt - p.period) > 1e-9:
+            raise ConfigError(
+                "controller.nmpc.period", f"a whole multiple of the base control period {self.dt} s", p.period
+            )
+        self._every = every
+        self.model = m = WholeBodyModel(cfg.uam)
+        self.n_joints, self.n_rotors, self.nu = n, m.n_rotors, m.nu
+        self._A = allocation_matrix(cfg.uam.uav.rotors)
+        self._u_hover = hover_controls(cfg.uam)
+        self._lo, self._hi = np.array(m.bounds.lower), np.array(m.bounds.upper)
+        self._build_problem()
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------
+    # Problem
+    # ------------------------------------------------------------------------------------------
+    def _state_weights(self, factor: float) -> np.ndarray:
+        p = self.params
+        return factor * np.concatenate([p.w_pos, p.w_rot, p.w_q, p.w_vel, p.w_omega, p.w_dq])
+
+    def _node(self, terminal: bool):
+        """One node: free forward dynamics with thruster actuation, state, control and limit costs."""
+        m, p = self.model, self.params
+        state, nu = m.state, self.nu
+        costs = crocoddyl.CostModelSum(state, nu)
+        x_ref = state.zero()
+        w_state = self._state_weights(p.terminal_weight if terminal else 1.0)
+        track = crocoddyl.ResidualModelState(state, x_ref, nu)
+        costs.addCost(
+            "state",
+            crocoddyl.CostModelResidual(state, crocoddyl.ActivationModelWeightedQuad(w_state), track),
+            1.0,
+        )
+        # Joint angle and rate limits: a quadratic barrier on the state difference to the neutral state.
+        n, nv = self.n_joints, state.nv
+        lb, ub = np.full(state.ndx, -_BIG), np.full(state.ndx, _BIG)
+        links = self.cfg.uam.arm.links
+        lb[6 : 6 + n] = [lk.q_min for lk in links]
+        ub[6 : 6 + n] = [lk.q_max for lk in links]
+        lb[nv + 6 : nv + 6 + n] = [-lk.dq_max for lk in links]
+        ub[nv + 6 : nv + 6 + n] = [lk.dq_max for lk in links]
+        if p.w_limits > 0.0:
+            barrier = crocoddyl.ActivationModelQuadraticBarrier(crocoddyl.ActivationBounds(lb, ub))
+            costs.addCost(
+                "limits",
+                crocoddyl.CostModelResidual(
+                    state, barrier, crocoddyl.ResidualModelState(state, state.zero(), nu)
+                ),
+                p.w_limits,
+            )
+        track_u = None
+        if not terminal:
+            w_u = np.concatenate([np.full(self.n_rotors, p.w_thrust), np.full(n, p.w_tau_arm)])
+            track_u = crocoddyl.ResidualModelControl(state, self._u_hover.copy())
+            costs.addCost(
+                "control",
+                crocoddyl.CostModelResidual(state, crocoddyl.ActivationModelWeightedQuad(w_u), track_u),
+                1.0,
+            )
+        dam = crocoddyl.DifferentialActionModelFreeFwdDynamics(state, m.actuation, costs)
+        dam.u_lb = self._lo.copy()
+        dam.u_ub = self._hi.copy()
+        if p.integrator == "rk4":
+            iam = crocoddyl.IntegratedActionModelRK(
+                dam, crocoddyl.RKType.four, 0.0 if terminal else p.node_dt
+            )
+        else:
+            iam = crocoddyl.IntegratedActionModelEuler(dam, 0.0 if terminal else p.node_dt)
+        return iam, track
+
+    def _build_problem(self) -> None:
+        p = self.params
+        nodes = [self._node(terminal=False) for _ in range(p.horizon)]
+        terminal, terminal_track = self._node(terminal=True)
+        self._tracks = [t for _, t in nodes] + [terminal_track]
+        x0 = self.model.state.zero()
+        self.problem = crocoddyl.ShootingProblem(x0, [iam for iam, _ in nodes], terminal)
+        # One thread: the nodes are small, and OpenMP's threads wait on cores the plant and other runs share
+        # (measured: median solve 0.8 ms with one thread, 1 to 8 ms with two on a loaded 2-core machine).
+        self.problem.nthreads = 1
+        self.solver = crocoddyl.SolverBoxFDDP(self.problem)
+        self.solver.th_stop = p.tolerance
+        self._maxiter = p.max_iterations if self.converged_mode else p.iterations
+        self._node_times = np.arange(p.horizon + 1) * p.node_dt
+        self._X = np.zeros((p.horizon + 1, self.model.state.nx))  # node references, rows of x
+
+    # ------------------------------------------------------------------------------------------
+    # Controller contract
+    # ------------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the previous plan; the next call starts from hover at the measured state."""
+        self._xs: list[np.ndarray] | None = None
+        self._us: list[np.ndarray] | None = None
+        self._k = 0
+        self._u = self._u_hover.copy()
+        self._fallbacks = 0
+
+    def _references(self, t: float, ref: Reference, preview: Any) -> None:
+        """Write each node's state reference (the scenario's reference at t + k·node_dt)."""
+        nq = 7 + self.n_joints
+        times = t + self._node_times
+        X = self._X
+        if preview is not None and hasattr(preview, "translational") and hasattr(preview, "joints"):
+            tr = preview.translational(times)  # [x, ẋ, y, ẏ, z, ż]
+            pos, vel = tr[:, 0::2], tr[:, 1::2]
+            X[:, 7:nq] = [preview.joints(tk) for tk in times.tolist()]
+            X[:, nq + 6 :] = 0.0
+        else:  # no preview: the reference at t held over the horizon
+            pos, vel = ref.pos, np.broadcast_to(ref.vel, (times.size, 3))
+            X[:, 7:nq] = ref.q
+            X[:, nq + 6 :] = ref.dq
+        yaw = float(ref.yaw)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        X[:, 0:3] = pos
+        X[:, 5], X[:, 6] = math.sin(0.5 * yaw), math.cos(0.5 * yaw)  # level at the yaw, quaternion xyzw
+        X[:, nq] = cy * vel[:, 0] + sy * vel[:, 1]  # Rz(ψ)ᵀ ζ̇_r
+        X[:, nq + 1] = -sy * vel[:, 0] + cy * vel[:, 1]
+        X[:, nq + 2] = vel[:, 2]
+        for track, x in zip(self._tracks, X):
+            track.reference = x
+
+    def _solve(self, t: float, s: State, ref: Reference, preview: Any) -> LoopInfo:
+        t0 = time.perf_counter()
+        x0 = state_to_x(s)
+        self._references(t, ref, preview)
+        self.problem.x0 = x0
+        N = self.params.horizon
+        if self._xs is None:
+            xs = [x0] * (N + 1)
+            us = [self._u_hover] * N
+        else:
+            xs = [x0, *self._xs[2:], self._xs[-1]]
+            us = [*self._us[1:], self._us[-1]]
+        status, fallback = "budget", False
+        try:
+            converged = self.solver.solve(xs, us, self._maxiter, False)
+            u0 = np.array(self.solver.us[0])
+            ok = bool(np.isfinite(u0).all()) and math.isfinite(self.solver.cost)
+            ok = ok and self.solver.preg < self.solver.reg_max
+        except Exception:  # noqa: BLE001 - any solver failure falls back to the shifted plan
+            converged, ok = False, False
+        if ok:
+            # One copy each (the solver's arrays alias its own storage, which the next solve overwrites).
+            self._xs, self._us = np.array(self.solver.xs), np.array(self.solver.us)
+            self._u = np.minimum(np.maximum(self._us[0], self._lo), self._hi)
+            status = "converged" if converged else "budget"
+        else:
+            fallback = True
+            self._fallbacks += 1
+            status = "fallback_shifted"
+            if self._us is not None:
+                self._us = np.vstack([self._us[1:], self._us[-1:]])
+                self._xs = np.vstack([self._xs[1:], self._xs[-1:]])
+                self._u = self._us[0].copy()
+            else:
+                self._u = self._u_hover.copy()
+        extra = {
+            "iterations": int(self.solver.iter) if ok else 0,
+            "cost": float(self.solver.cost) if ok else math.nan,
+            "stop": float(self.solver.stop) if ok else math.nan,
+        }
+        return LoopInfo(solve_time_s=time.perf_counter() - t0, status=status, fallback=fallback, extra=extra)
+
+    def __call__(
+        self, t: float, measurement: State, ref: Reference, preview: Any = None
+    ) -> tuple[RotorCommand, WholeBodyInfo]:
+        """One base control period: solve when due, else hold the last command.
+
+        Parameters
+        ----------
+        t : time, s.  measurement : the measured state.  ref : the reference at t.
+        preview : the scenario's reference (``translational(times)`` and ``joints(t)``); None: ``ref`` is held
+            over the horizon.
+
+        Returns
+        -------
+        RotorCommand : rotor thrusts (N_rotors,) N and joint torques (n,) N·m to hold.
+        WholeBodyInfo : what the call did.
+        """
+        t0 = time.perf_counter()
+        info = None
+        if self._k % self._every == 0:
+            info = self._solve(t, measurement, ref, preview)
+        self._k += 1
+        u = self._u
+        thrusts, tau_arm = u[: self.n_rotors], u[self.n_rotors :]
+        cmd = RotorCommand(thrusts=thrusts, tau_arm=tau_arm)
+        return cmd, WholeBodyInfo(
+            whole_body=info,
+            thrusts=cmd.thrusts,
+            tau_arm=cmd.tau_arm,
+            wrench=self._A @ cmd.thrusts,
+            step_time_s=time.perf_counter() - t0,
+        )
+
+
+def make_nmpc(cfg: Config, *, converged: bool = False, name: str = "nmpc") -> WholeBodyNMPC:
+    """The registered ``nmpc`` (fixed iteration budget) or ``nmpc-converged`` (iterate to tolerance)."""
+    return WholeBodyNMPC(cfg, converged=converged, name=name)
