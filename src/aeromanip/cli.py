@@ -201,7 +201,8 @@ def cmd_controllers(args: argparse.Namespace) -> int:
     from aeromanip.controllers.registry import entries
 
     for e in entries():
-        print(f"{e.name:<16} {e.description}")
+        reason = e.unavailable()
+        print(f"{e.name:<16} {e.description}" + (f" [unavailable: {reason}]" if reason else ""))
     return 0
 
 

@@ -104,7 +104,12 @@ def test_compute_metrics_on_a_synthetic_record():
     assert j["max_error"]["q2"] == pytest.approx(0.2, abs=1e-15)
     assert j["fallbacks"] == 1 and j["infeasible"] == 2
     # 41 outer steps (every other sample of 81): 39 ok, one softened, one fallback; the others never ran.
-    assert j["statuses"] == {"outer": {"ok": 39, "soft": 1, "fallback_shifted": 1}, "attitude": {}, "arm": {}}
+    assert j["statuses"] == {
+        "outer": {"ok": 39, "soft": 1, "fallback_shifted": 1},
+        "attitude": {},
+        "arm": {},
+        "whole_body": {},
+    }
     assert j["timing"]["control_step_ms"]["median"] == pytest.approx(0.1)
     assert j["timing"]["loops_ms"]["outer"]["count"] == 41
     assert j["timing"]["real_time_factor"] == 200.0

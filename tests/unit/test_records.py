@@ -19,8 +19,12 @@ def record():
 def test_every_catalogued_signal_is_recorded_with_its_shape(record):
     K = record.t.size
     assert K == 21  # 0.5 s at 0.025 s, both ends
+    n_rotors = 6  # the paper config's hexarotor
     for name, (shape, _, _) in SIGNALS.items():
-        dims = tuple(int(s) if s.isdigit() else record.n_joints * int(s[:-1] or 1) for s in shape)
+        dims = tuple(
+            int(s) if s.isdigit() else n_rotors if s == "r" else record.n_joints * int(s[:-1] or 1)
+            for s in shape
+        )
         assert record[name].shape == (K, *dims), name
     np.testing.assert_allclose(record.t, np.arange(K) * 0.025, atol=1e-12)
     with pytest.raises(KeyError, match="no signal"):

@@ -3,6 +3,10 @@
 Errors are of the true state against the reference: position against the scenario's ζ_r, attitude against
 the outer loop's attitude target η_r (the reference the attitude loop is asked to track; yaw wrapped to
 (−π, π]), joints against q_r. Integrals use the trapezoidal rule on the record's sample times.
+
+A metric a controller has no data for is None (``null`` in ``metrics.json``), never 0: the attitude errors
+of a controller without an attitude target (the whole-body NMPC), the tilt of an LMPC force it does not
+plan, tube containment without a tube.
 """
 
 from __future__ import annotations
@@ -26,7 +30,12 @@ __all__ = [
     "ConstraintViolations",
     "Metrics",
     "compute_metrics",
+    "SOLVED_STATUSES",
 ]
+
+#: Loop statuses of a problem solved as posed: the MPCs' "ok"; the NMPC's "converged" and "budget" (its
+#: fixed iteration budget spent, the plan improved but not to tolerance). Every other status is infeasible.
+SOLVED_STATUSES = ("ok", "converged", "budget")
 
 
 def iae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -53,26 +62,37 @@ def max_abs(e: np.ndarray) -> np.ndarray:
     return e.max(axis=0) if e.shape[0] else np.zeros(e.shape[1:])
 
 
+def has_attitude_target(record: Record) -> bool:
+    """Whether the controller of ``record`` gave an attitude target (at some sample)."""
+    return bool(np.isfinite(record["target.euler"]).any())
+
+
 def tracking_errors(record: Record) -> dict[str, np.ndarray]:
     """Error signals (K,) per state: x, y, z (m), phi, theta, psi (rad), q1..qn (rad).
 
     Samples where the attitude target is undefined (the sample that ended a run) are dropped from the
-    attitude errors by setting them to 0.
+    attitude errors by setting them to 0. A record without any attitude target has no phi, theta, psi.
     """
     pos = record["state.pos"] - record["ref.pos"]
-    eta = record["state.euler"] - record["target.euler"]
-    eta[:, 2] = np.remainder(eta[:, 2] + math.pi, 2.0 * math.pi) - math.pi
-    eta = np.nan_to_num(eta, nan=0.0)
     q = record["state.q"] - record["ref.q"]
-    out = {
-        "x": pos[:, 0],
-        "y": pos[:, 1],
-        "z": pos[:, 2],
-        "phi": eta[:, 0],
-        "theta": eta[:, 1],
-        "psi": eta[:, 2],
-    }
+    out = {"x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2]}
+    if has_attitude_target(record):
+        eta = record["state.euler"] - record["target.euler"]
+        eta[:, 2] = np.remainder(eta[:, 2] + math.pi, 2.0 * math.pi) - math.pi
+        eta = np.nan_to_num(eta, nan=0.0)
+        out |= {"phi": eta[:, 0], "theta": eta[:, 1], "psi": eta[:, 2]}
     out |= {f"q{i + 1}": q[:, i] for i in range(q.shape[1])}
+    return out
+
+
+_ATTITUDE = ("phi", "theta", "psi")
+
+
+def _per_state(errs: Mapping[str, np.ndarray], fn) -> dict[str, float | None]:
+    """``fn`` of each error signal, in Table III's order; None for the attitude a record lacks."""
+    out: dict[str, float | None] = {k: float(fn(errs[k])) for k in ("x", "y", "z")}
+    out |= {k: (float(fn(errs[k])) if k in errs else None) for k in _ATTITUDE}
+    out |= {k: float(fn(e)) for k, e in errs.items() if k not in out}
     return out
 
 
@@ -100,15 +120,16 @@ class TimingStats:
 class ConstraintViolations:
     """Samples (count) where a constraint of the configuration was exceeded, and by how much (max excess).
 
-    velocity : |ζ̇_i| > vel_max (m/s).  tilt : tilt of the LMPC force u* above tilt_max (rad).
+    velocity : |ζ̇_i| > vel_max (m/s).  tilt : tilt of the LMPC force u* above tilt_max (rad); None (and
+    its excess None) for a controller that plans no such force.
     joint_angle : q outside [q_min, q_max] (rad).  joint_rate : |q̇| > dq_max (rad/s).
     joint_torque : commanded |τ_arm| above the torque limit (N·m; the plant clips it).
     """
 
     velocity: int
     velocity_max_excess: float
-    tilt: int
-    tilt_max_excess: float
+    tilt: int | None
+    tilt_max_excess: float | None
     joint_angle: int
     joint_angle_max_excess: float
     joint_rate: int
@@ -130,8 +151,10 @@ def constraint_violations(record: Record, cfg: Config) -> ConstraintViolations:
     tr = cfg.controller.translation
     v_n, v_x = _excess(record["state.vel"], tr.vel_max)
     u = record["cmd.u_star"]
-    tilt = np.arctan2(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
-    t_n, t_x = _excess(tilt, tr.tilt_max)
+    t_n, t_x = None, None
+    if np.isfinite(u).any():
+        tilt = np.arctan2(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
+        t_n, t_x = _excess(tilt, tr.tilt_max)
     q = record["state.q"]
     lo = np.array([lk.q_min for lk in links])
     hi = np.array([lk.q_max for lk in links])
@@ -157,12 +180,13 @@ def constraint_violations(record: Record, cfg: Config) -> ConstraintViolations:
 class Metrics:
     """Metrics of one run (``to_json`` gives the ``metrics.json`` shape).
 
-    iae : per state, ∫|e| dt (m·s or rad·s).  rmse, max_error : per state (m or rad).
+    iae : per state, ∫|e| dt (m·s or rad·s).  rmse, max_error : per state (m or rad). None where the
+    controller has no data for the state's error (phi, theta, psi without an attitude target).
     control_step : wall time of the whole cascade call.  loops : per loop ("outer", "attitude", "arm").
     real_time_factor : simulated / wall time of the closed loop.
     fallbacks : loop steps that fell back.  infeasible : loop steps whose problem could not be solved as
-    posed (status not "ok": the tube MPC's "tube_clamped" (tightened sets empty, nominal problem solved
-    instead) and "no_terminal", the LMPC's softened velocity bounds, and every fallback).
+    posed (status not in :data:`SOLVED_STATUSES`: the tube MPC's "tube_clamped" (tightened sets empty,
+    nominal problem solved instead) and "no_terminal", the LMPC's softened velocity bounds, every fallback).
     statuses : per loop, how many steps ended with each status.
     constraints : violations.  duration_s : simulated time.
     """
@@ -170,9 +194,9 @@ class Metrics:
     status: str
     scenario: str
     controller: str
-    iae: Mapping[str, float]
-    rmse: Mapping[str, float]
-    max_error: Mapping[str, float]
+    iae: Mapping[str, float | None]
+    rmse: Mapping[str, float | None]
+    max_error: Mapping[str, float | None]
     control_step: TimingStats
     loops: Mapping[str, TimingStats]
     real_time_factor: float
@@ -255,22 +279,23 @@ def compute_metrics(record: Record, cfg: Config) -> Metrics:
     """All metrics of ``record``; ``cfg`` is the configuration it ran with (constraint limits)."""
     t = record.t
     errs = tracking_errors(record)
-    runs = {lp: record[f"status.{lp}"] != "" for lp in LOOPS}
-    fb = {lp: int(record[f"fallback.{lp}"].sum()) for lp in LOOPS}
-    inf = {lp: int(((record[f"status.{lp}"] != "ok") & runs[lp]).sum()) for lp in LOOPS}
+    loops = [lp for lp in LOOPS if f"status.{lp}" in record.signals]  # records older than a loop lack it
+    runs = {lp: record[f"status.{lp}"] != "" for lp in loops}
+    fb = {lp: int(record[f"fallback.{lp}"].sum()) for lp in loops}
+    inf = {lp: int((~np.isin(record[f"status.{lp}"], SOLVED_STATUSES) & runs[lp]).sum()) for lp in loops}
     statuses = {}
-    for lp in LOOPS:
+    for lp in loops:
         names, counts = np.unique(record[f"status.{lp}"][runs[lp]], return_counts=True)
         statuses[lp] = {str(k): int(c) for k, c in zip(names, counts, strict=True)}
     return Metrics(
         status=record.meta.status,
         scenario=record.meta.scenario,
         controller=record.meta.controller,
-        iae={k: float(iae(t, e)) for k, e in errs.items()},
-        rmse={k: float(rmse(t, e)) for k, e in errs.items()},
-        max_error={k: float(max_abs(e)) for k, e in errs.items()},
+        iae=_per_state(errs, lambda e: iae(t, e)),
+        rmse=_per_state(errs, lambda e: rmse(t, e)),
+        max_error=_per_state(errs, max_abs),
         control_step=TimingStats.of(record["time.step"]),
-        loops={lp: TimingStats.of(record[f"time.{lp}"]) for lp in LOOPS},
+        loops={lp: TimingStats.of(record[f"time.{lp}"]) for lp in loops},
         real_time_factor=float(record.meta.real_time_factor),
         fallbacks=sum(fb.values()),
         infeasible=sum(inf.values()),

@@ -233,7 +233,7 @@ def reproduce(
     UnknownScenario, ConfigError : bad scenario or configuration.
     """
     from aeromanip.config import load_config
-    from aeromanip.controllers.registry import UnknownController, controller_names
+    from aeromanip.controllers.registry import UnknownController, controller_names, unavailable_reason
     from aeromanip.scenarios import get_scenario
 
     cfg = load_config(opts.config)
@@ -249,6 +249,10 @@ def reproduce(
     unavailable = {n: "not available (not registered yet)" for n in later}
     for n in later:
         log(f"aeromanip reproduce: controller {n!r} is not available (not registered yet); skipped")
+    for n in [n for n in avail if unavailable_reason(n) is not None]:  # an optional package is missing
+        avail.remove(n)
+        unavailable[n] = f"not available: {unavailable_reason(n)}"
+        log(f"aeromanip reproduce: controller {n!r} is {unavailable[n]}; skipped")
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
 

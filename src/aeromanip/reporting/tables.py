@@ -192,7 +192,7 @@ def ranking_table(
         for s in scenarios:
             by_ctrl = metrics.get(s, {})
             vals = {
-                c: float(by_ctrl[c]["iae"].get(k, math.nan))
+                c: by_ctrl[c]["iae"].get(k, math.nan)  # None (a controller without that loop) is left out
                 for c in controllers
                 if c in by_ctrl and by_ctrl[c].get("status") == "COMPLETE"
             }
