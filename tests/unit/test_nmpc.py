@@ -1,0 +1,125 @@
+"""The whole-body NMPC: settings, the hover equilibrium, actuator box, warm start and fallback, records."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("crocoddyl")
+
+from aeromanip import State, load_config  # noqa: E402
+from aeromanip.controllers.base import Reference  # noqa: E402
+from aeromanip.controllers.nmpc import NMPCParams, WholeBodyNMPC  # noqa: E402
+from aeromanip.controllers.nmpc.model import hover_controls  # noqa: E402
+from aeromanip.experiment import run  # noqa: E402
+from aeromanip.metrics import compute_metrics  # noqa: E402
+from aeromanip.params import ConfigError  # noqa: E402
+from aeromanip.plant.allocation import allocation_matrix  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config("paper")
+
+
+def _hover_ref(n: int, pos=(0.0, 0.0, 1.0)) -> Reference:
+    z3, zn = np.zeros(3), np.zeros(n)
+    return Reference(pos=np.array(pos, float), vel=z3, acc=z3, yaw=0.0, q=zn, dq=zn, ddq=zn)
+
+
+def test_params_defaults_scalars_and_errors():
+    p = NMPCParams.from_dict({}, "controller.nmpc", 3)
+    assert p.horizon == 20 and p.node_dt == 0.025 and p.iterations == 1 and p.integrator == "euler"
+    q = NMPCParams.from_dict({"w_q": 7.0, "horizon": 10}, "controller.nmpc", 4)
+    np.testing.assert_array_equal(q.w_q, [7.0] * 4)  # a scalar weight applies to every joint
+    assert q.horizon == 10
+    with pytest.raises(ConfigError, match=r"controller\.nmpc\.horizon: expected an integer >= 1"):
+        NMPCParams.from_dict({"horizon": 0}, "controller.nmpc", 3)
+    with pytest.raises(ConfigError, match=r"controller\.nmpc\.integrator"):
+        NMPCParams.from_dict({"integrator": "rk2"}, "controller.nmpc", 3)
+    with pytest.raises(ConfigError, match=r"controller\.nmpc\.banana"):
+        NMPCParams.from_dict({"banana": 1}, "controller.nmpc", 3)
+
+
+def test_config_carries_the_nmpc_table():
+    cfg = load_config("paper", overrides={"controller": {"nmpc": {"horizon": 12}}})
+    assert WholeBodyNMPC(cfg).params.horizon == 12
+    bad = load_config("paper", overrides={"controller": {"nmpc": {"period": 0.03}}})
+    with pytest.raises(ConfigError, match=r"controller\.nmpc\.period"):
+        WholeBodyNMPC(bad)
+
+
+def test_hover_is_the_fixed_point(cfg):
+    # At rest on the reference, hover (the pseudo-inverse share of m_total g, zero joint torques) is optimal:
+    # every cost term is zero there. Converged NMPC returns it; tolerance 1e-6 N (solver tolerance).
+    n = cfg.uam.n_joints
+    ctrl = WholeBodyNMPC(cfg, converged=True)
+    s = State.hover(n, pos=np.array([0.0, 0.0, 1.0]))
+    cmd, info = ctrl(0.0, s, _hover_ref(n))
+    np.testing.assert_allclose(np.concatenate([cmd.thrusts, cmd.tau_arm]), hover_controls(cfg.uam), atol=1e-6)
+    assert info.whole_body.status == "converged"
+    A = allocation_matrix(cfg.uam.uav.rotors)
+    np.testing.assert_allclose(info.wrench, A @ cmd.thrusts, rtol=0, atol=1e-12)
+    assert info.wrench[0] == pytest.approx(cfg.uam.m_total * cfg.uam.gravity, abs=1e-5)
+
+
+def test_commands_stay_in_the_actuator_box(cfg):
+    # A reference 3 m away and a 1 rad joint step saturate the actuators: every command within the box.
+    n = cfg.uam.n_joints
+    rot, lim = cfg.uam.uav.rotors, cfg.uam.arm.torque_limits
+    ctrl = WholeBodyNMPC(cfg, converged=True)
+    s = State.hover(n, pos=np.array([0.0, 0.0, 1.0]))
+    ref = _hover_ref(n, pos=(3.0, -3.0, 4.0))
+    ref = Reference(**{**ref.__dict__, "q": np.full(n, 1.0)})
+    saturated = False
+    for k in range(5):
+        cmd, _ = ctrl(k * ctrl.dt, s, ref)
+        assert np.all(cmd.thrusts >= rot.thrust_min - 1e-9) and np.all(cmd.thrusts <= rot.thrust_max + 1e-9)
+        assert np.all(np.abs(cmd.tau_arm) <= lim + 1e-9)
+        saturated |= bool(np.isclose(cmd.thrusts, rot.thrust_max).any() or np.isclose(cmd.thrusts, 0).any())
+    assert saturated  # the box was active, so the checks above could fail
+
+
+def test_failure_falls_back_to_the_shifted_plan(cfg):
+    n = cfg.uam.n_joints
+    ctrl = WholeBodyNMPC(cfg)
+    s = State.hover(n, pos=np.array([0.2, 0.0, 1.0]))
+    ctrl(0.0, s, _hover_ref(n))
+    plan = np.array(ctrl.solver.us)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("solver failure")
+
+    ctrl.solver.solve = broken
+    cmd, info = ctrl(ctrl.dt, s, _hover_ref(n))
+    assert info.whole_body.status == "fallback_shifted" and info.whole_body.fallback
+    np.testing.assert_array_equal(np.concatenate([cmd.thrusts, cmd.tau_arm]), plan[1])
+
+
+def test_reset_forgets_the_plan(cfg):
+    # Same inputs after reset give the same command bit for bit (the warm start is the only state).
+    n = cfg.uam.n_joints
+    ctrl = WholeBodyNMPC(cfg)
+    s = State.hover(n, pos=np.array([0.3, -0.1, 0.9]))
+    first = [ctrl(k * ctrl.dt, s, _hover_ref(n))[0].thrusts for k in range(3)]
+    ctrl.reset()
+    again = [ctrl(k * ctrl.dt, s, _hover_ref(n))[0].thrusts for k in range(3)]
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(first[0], first[2])  # the warm start changes the later commands
+
+
+def test_closed_loop_record_of_thrust_commands(cfg):
+    rec = run("hover", "nmpc", cfg, duration=1.0, seed=0)
+    assert rec.status.ok
+    thr = rec["cmd.thrusts"][:-1]
+    A = allocation_matrix(cfg.uam.uav.rotors)
+    # cmd.f_z, cmd.tau: the wrench of the commanded thrusts (closed form A T), to round-off.
+    np.testing.assert_allclose(rec["cmd.f_z"][:-1], thr @ A[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec["cmd.tau"][:-1], thr @ A[1:].T, rtol=0, atol=1e-9)
+    assert np.isnan(rec["target.euler"]).all() and np.isnan(rec["cmd.u_star"]).all()
+    m = compute_metrics(rec, cfg).to_json()
+    assert m["iae"]["phi"] is None and m["iae"]["psi"] is None  # no attitude target: null, not 0
+    assert m["constraint_violations"]["tilt"] is None
+    assert m["statuses"]["whole_body"] == {"budget": 40} and m["infeasible"] == 0
+    assert m["iae"]["q1"] > 0.0
