@@ -1,7 +1,8 @@
 """Choose the NMPC's weights on the tuning scenario (never on the evaluation scenarios) and print JSON.
 
-Rule: over a grid of the joint, joint-rate, position and joint-torque weights (the others at their
-defaults), pick the candidate with the smallest task error, the sum of the IAE of x, y, z (m·s) and of every
+Rule: over a grid of the joint, attitude, body-rate and position weights (the others at their defaults;
+a first grid over the joint-rate and joint-torque weights kept w_dq = 0.5 and w_tau_arm = 0.1: lower torque
+weights tipped the UAV over on both scenarios), pick the candidate with the smallest task error, the sum of the IAE of x, y, z (m·s) and of every
 joint (rad·s), on ``configs/tuning/tune-steps.toml`` (a position step and joint steps) and the ``hover``
 scenario, among the candidates whose runs complete. Run::
 
@@ -24,10 +25,10 @@ from aeromanip.scenarios import get_scenario
 
 TUNING = Path(__file__).resolve().parents[1] / "configs" / "tuning" / "tune-steps.toml"
 GRID = {
-    "w_q": [40.0, 200.0, 1000.0],
-    "w_dq": [0.5, 5.0],
+    "w_q": [200.0, 1000.0, 3000.0],
+    "w_rot": [[1.0, 1.0, 20.0], [10.0, 10.0, 20.0]],
+    "w_omega": [[0.5, 0.5, 1.0], [2.0, 2.0, 2.0]],
     "w_pos": [60.0, 300.0],
-    "w_tau_arm": [0.1, 0.01],
 }
 
 

@@ -96,6 +96,18 @@ def test_failure_falls_back_to_the_shifted_plan(cfg):
     np.testing.assert_array_equal(np.concatenate([cmd.thrusts, cmd.tau_arm]), plan[1])
 
 
+def test_first_solve_after_reset_iterates_to_tolerance(cfg):
+    # The first solve of nmpc (budget 1) starts from hover and iterates up to max_iterations; the next spends
+    # one iteration.
+    n = cfg.uam.n_joints
+    ctrl = WholeBodyNMPC(cfg)
+    s = State.hover(n, pos=np.array([0.3, -0.1, 0.9]))
+    _, info = ctrl(0.0, s, _hover_ref(n))
+    assert info.whole_body.extra["iterations"] > 1
+    _, info = ctrl(ctrl.dt, s, _hover_ref(n))
+    assert info.whole_body.extra["iterations"] == 1 and info.whole_body.status == "budget"
+
+
 def test_reset_forgets_the_plan(cfg):
     # Same inputs after reset give the same command bit for bit (the warm start is the only state).
     n = cfg.uam.n_joints
@@ -121,5 +133,6 @@ def test_closed_loop_record_of_thrust_commands(cfg):
     m = compute_metrics(rec, cfg).to_json()
     assert m["iae"]["phi"] is None and m["iae"]["psi"] is None  # no attitude target: null, not 0
     assert m["constraint_violations"]["tilt"] is None
-    assert m["statuses"]["whole_body"] == {"budget": 40} and m["infeasible"] == 0
+    statuses = m["statuses"]["whole_body"]
+    assert sum(statuses.values()) == 40 and set(statuses) <= {"budget", "converged"} and m["infeasible"] == 0
     assert m["iae"]["q1"] > 0.0

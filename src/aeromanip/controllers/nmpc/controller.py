@@ -6,9 +6,12 @@ Each solve (every ``period``):
    scenario's reference at ``t + k·node_dt`` (position, velocity, level attitude at the reference yaw,
    zero body rates, joint angles and rates);
 2. the guess is the previous solution shifted by one node (its last node repeated), the first state
-   replaced by the measurement; after :meth:`reset`, hover at the measured state;
+   replaced by the measurement; after :meth:`reset`, hover at the measured state, and that first solve
+   iterates to tolerance (a real-time iteration scheme starts from a converged plan);
 3. Box-FDDP runs ``iterations`` iterations (``nmpc``) or until converged (``nmpc-converged``), the rotor
-   thrusts and joint torques kept inside the actuator box by the solver;
+   thrusts and joint torques kept inside the actuator box by the solver; quadratic barriers keep the joint
+   angles and rates inside the UAM's limits and roll and pitch within ``controller.translation.tilt_max``
+   (the bound the cascades' LMPC puts on the tilt of its force), weighted ``w_limits``;
 4. the first control of the plan, ``u = [T_1..T_N, tau_arm]``, is commanded as rotor thrusts and joint
    torques. A solve that fails (non-finite result, a solver exception, or the regularisation at its
    maximum) falls back to the previous plan's next control (status ``fallback_shifted``), counted.
@@ -143,6 +146,7 @@ class WholeBodyNMPC:
         ub[6 : 6 + n] = [lk.q_max for lk in links]
         lb[nv + 6 : nv + 6 + n] = [-lk.dq_max for lk in links]
         ub[nv + 6 : nv + 6 + n] = [lk.dq_max for lk in links]
+        refs = [track]
         if p.w_limits > 0.0:
             barrier = crocoddyl.ActivationModelQuadraticBarrier(crocoddyl.ActivationBounds(lb, ub))
             costs.addCost(
@@ -152,6 +156,22 @@ class WholeBodyNMPC:
                 ),
                 p.w_limits,
             )
+            # Tilt: the same bound the cascades' LMPC puts on its force (controller.translation.tilt_max), on
+            # the roll and pitch of the attitude residual to the node's level reference.
+            tilt = self.cfg.controller.translation.tilt_max
+            lb_t, ub_t = np.full(state.ndx, -_BIG), np.full(state.ndx, _BIG)
+            lb_t[3:5], ub_t[3:5] = -tilt, tilt
+            tilt_res = crocoddyl.ResidualModelState(state, state.zero(), nu)
+            costs.addCost(
+                "tilt",
+                crocoddyl.CostModelResidual(
+                    state,
+                    crocoddyl.ActivationModelQuadraticBarrier(crocoddyl.ActivationBounds(lb_t, ub_t)),
+                    tilt_res,
+                ),
+                p.w_limits,
+            )
+            refs.append(tilt_res)
         track_u = None
         if not terminal:
             w_u = np.concatenate([np.full(self.n_rotors, p.w_thrust), np.full(n, p.w_tau_arm)])
@@ -170,13 +190,13 @@ class WholeBodyNMPC:
             )
         else:
             iam = crocoddyl.IntegratedActionModelEuler(dam, 0.0 if terminal else p.node_dt)
-        return iam, track
+        return iam, refs
 
     def _build_problem(self) -> None:
         p = self.params
         nodes = [self._node(terminal=False) for _ in range(p.horizon)]
         terminal, terminal_track = self._node(terminal=True)
-        self._tracks = [t for _, t in nodes] + [terminal_track]
+        self._tracks = [[*r] for _, r in nodes] + [terminal_track]  # per node, the residuals to the reference
         x0 = self.model.state.zero()
         self.problem = crocoddyl.ShootingProblem(x0, [iam for iam, _ in nodes], terminal)
         # One thread: the nodes are small, and OpenMP's threads wait on cores the plant and other runs share
@@ -220,8 +240,9 @@ class WholeBodyNMPC:
         X[:, nq] = cy * vel[:, 0] + sy * vel[:, 1]  # Rz(ψ)ᵀ ζ̇_r
         X[:, nq + 1] = -sy * vel[:, 0] + cy * vel[:, 1]
         X[:, nq + 2] = vel[:, 2]
-        for track, x in zip(self._tracks, X):
-            track.reference = x
+        for residuals, x in zip(self._tracks, X):
+            for residual in residuals:
+                residual.reference = x
 
     def _solve(self, t: float, s: State, ref: Reference, preview: Any) -> LoopInfo:
         t0 = time.perf_counter()
@@ -236,8 +257,11 @@ class WholeBodyNMPC:
             xs = [x0, *self._xs[2:], self._xs[-1]]
             us = [*self._us[1:], self._us[-1]]
         status, fallback = "budget", False
+        # After a reset the first solve has no previous plan to start from: it iterates to tolerance (as a
+        # real-time iteration scheme is started from a converged solution), later ones spend the budget.
+        maxiter = self.params.max_iterations if self._xs is None else self._maxiter
         try:
-            converged = self.solver.solve(xs, us, self._maxiter, False)
+            converged = self.solver.solve(xs, us, maxiter, False)
             u0 = np.array(self.solver.us[0])
             ok = bool(np.isfinite(u0).all()) and math.isfinite(self.solver.cost)
             ok = ok and self.solver.preg < self.solver.reg_max

@@ -3,7 +3,7 @@
 Weights are diagonal entries of the quadratic costs ``0.5 Σ w_i r_i²`` that Crocoddyl integrates over each
 node (times the node spacing); a scalar weight applies to every entry of its group. The defaults were chosen
 on the tuning scenario ``tune-steps`` (hover with position, yaw and joint steps), never on the evaluation
-scenarios; ``docs/controllers.md`` gives the rule and the numbers.
+scenarios, by ``benchmarks/tune_nmpc.py`` (its docstring states the rule; ``docs/nmpc.md`` has the numbers).
 """
 
 from __future__ import annotations
@@ -54,9 +54,9 @@ class NMPCParams:
     integrator: str = "euler"
     w_pos: np.ndarray = field(default_factory=lambda: _ro([60.0, 60.0, 60.0]))
     w_vel: np.ndarray = field(default_factory=lambda: _ro([6.0, 6.0, 6.0]))
-    w_rot: np.ndarray = field(default_factory=lambda: _ro([1.0, 1.0, 20.0]))
-    w_omega: np.ndarray = field(default_factory=lambda: _ro([0.5, 0.5, 1.0]))
-    w_q: np.ndarray = field(default_factory=lambda: _ro([40.0, 40.0, 40.0]))
+    w_rot: np.ndarray = field(default_factory=lambda: _ro([10.0, 10.0, 20.0]))
+    w_omega: np.ndarray = field(default_factory=lambda: _ro([2.0, 2.0, 2.0]))
+    w_q: np.ndarray = field(default_factory=lambda: _ro([200.0, 200.0, 200.0]))
     w_dq: np.ndarray = field(default_factory=lambda: _ro([0.5, 0.5, 0.5]))
     w_thrust: float = 0.01
     w_tau_arm: float = 0.1
