@@ -136,3 +136,21 @@ def test_closed_loop_record_of_thrust_commands(cfg):
     statuses = m["statuses"]["whole_body"]
     assert sum(statuses.values()) == 40 and set(statuses) <= {"budget", "converged"} and m["infeasible"] == 0
     assert m["iae"]["q1"] > 0.0
+
+
+@pytest.mark.parametrize("scenario", ["paper-s1", "paper-s2", "hover"])
+def test_horizon_reference_equals_the_scenario(scenario):
+    # The vectorised horizon sampler against the scenario's own reference(t), across joint switches and the
+    # start of the z ramp; to 1e-12 (round-off).
+    from aeromanip.controllers.nmpc.controller import _scenario_horizon
+    from aeromanip.scenarios import ScenarioReference, get_scenario
+
+    ref = ScenarioReference(get_scenario(scenario), 3)
+    times = np.arange(0.0, 12.0, 0.0125) + 1e-4  # off the switch instants: a square wave jumps there
+    pos, vel, q = _scenario_horizon(ref, times)
+    for k, tk in enumerate(times):
+        r = ref(float(tk))
+        np.testing.assert_allclose(pos[k], r.pos, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(vel[k], r.vel, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(q[k], r.q, rtol=0, atol=1e-12)
+    assert np.ptp(q[:, 0]) > 0.5  # the joint steps are inside the window

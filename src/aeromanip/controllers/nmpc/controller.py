@@ -36,6 +36,7 @@ from aeromanip.controllers.nmpc.params import NMPCParams
 from aeromanip.params import Config, ConfigError
 from aeromanip.plant.allocation import allocation_matrix
 from aeromanip.plant.plant import RotorCommand
+from aeromanip.scenarios import ScenarioReference
 from aeromanip.types import State
 
 __all__ = ["WholeBodyNMPC", "WholeBodyInfo", "make_nmpc", "STATUSES"]
@@ -44,6 +45,18 @@ __all__ = ["WholeBodyNMPC", "WholeBodyInfo", "make_nmpc", "STATUSES"]
 STATUSES = ("converged", "budget", "fallback_shifted")
 
 _BIG = 1e10  # "no bound" in Crocoddyl's activation bounds
+
+
+def _scenario_horizon(ref: ScenarioReference, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A scenario's position (k, 3) m, velocity (k, 3) m/s and joint angles (k, n) rad at ``times`` (k,),
+    vectorised over the horizon (the formulas of :class:`~aeromanip.scenarios.ScenarioReference`)."""
+    t = times[:, None]
+    arg = ref.w * t + ref.phi
+    pos = ref.c + ref.A * np.sin(arg) + ref.v * np.maximum(0.0, t - ref.t0)
+    vel = ref.A * ref.w * np.cos(arg) + np.where(t >= ref.t0, ref.v, 0.0)
+    phase = np.remainder((times - ref.q_start) / ref.q_period, 1.0)
+    wave = np.where(times < ref.q_start, 0.0, np.where(phase < 0.5, 1.0, -1.0))
+    return pos, vel, wave[:, None] * (ref.q_amp * ref.signs)
 
 
 @dataclass(frozen=True)
@@ -224,7 +237,10 @@ class WholeBodyNMPC:
         nq = 7 + self.n_joints
         times = t + self._node_times
         X = self._X
-        if preview is not None and hasattr(preview, "translational") and hasattr(preview, "joints"):
+        if isinstance(preview, ScenarioReference):
+            pos, vel, X[:, 7:nq] = _scenario_horizon(preview, times)
+            X[:, nq + 6 :] = 0.0
+        elif preview is not None and hasattr(preview, "translational") and hasattr(preview, "joints"):
             tr = preview.translational(times)  # [x, ẋ, y, ẏ, z, ż]
             pos, vel = tr[:, 0::2], tr[:, 1::2]
             X[:, 7:nq] = [preview.joints(tk) for tk in times.tolist()]
