@@ -152,6 +152,8 @@ def _draw(points: list[dict], path: Path, duration: float) -> None:
             label=f"nmpc N = {horizon}",
         )
         for p in pts:
+            if p["status"] != "COMPLETE":  # a run cut short: its integral is not comparable
+                ax.plot([p["step_ms"]], [p["task_error"]], marker="x", color="k", markersize=10, linestyle="")
             ax.annotate(
                 f"{p['iterations']} it",
                 (p["step_ms"], p["task_error"]),
