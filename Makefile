@@ -25,7 +25,7 @@ $(STAMP_DEV): pyproject.toml | $(BIN)/python
 	touch $@ $(STAMP_RUN)
 
 run: $(STAMP_RUN)
-	$(BIN)/aeromanip reproduce --out results/paper --controllers lpv-mpc,ertf,geometric,lpv-mpc-notube,lpv-mpc-exact,lpv-mpc-nolag
+	$(BIN)/aeromanip reproduce --out results/paper --controllers lpv-mpc,ertf,geometric,lpv-mpc-notube,lpv-mpc-exact,lpv-mpc-nolag,nmpc,nmpc-converged
 
 test: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q

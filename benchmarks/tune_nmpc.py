@@ -1,10 +1,11 @@
 """Choose the NMPC's weights on the tuning scenario (never on the evaluation scenarios) and print JSON.
 
 Rule: over a grid of the joint, attitude, body-rate and position weights (the others at their defaults;
-a first grid over the joint-rate and joint-torque weights kept w_dq = 0.5 and w_tau_arm = 0.1: lower torque
-weights tipped the UAV over on both scenarios), pick the candidate with the smallest task error, the sum of the IAE of x, y, z (m·s) and of every
-joint (rad·s), on ``configs/tuning/tune-steps.toml`` (a position step and joint steps) and the ``hover``
-scenario, among the candidates whose runs complete. Run::
+a first grid over the joint-rate and joint-torque weights kept w_dq = 0.5 and w_tau_arm = 0.1: lower
+torque weights tipped the UAV over on both scenarios), pick the candidate with the smallest task error,
+the sum of the IAE of x, y, z (m·s) and of every joint (rad·s), on ``configs/tuning/tune-steps.toml``
+(a position step and joint steps) and the ``hover`` scenario, among the candidates whose runs complete.
+Run::
 
     PYTHONPATH=src python benchmarks/tune_nmpc.py [--quick]
 """

@@ -137,6 +137,16 @@ def missing_dependency():
     del registry._REGISTRY[name]
 
 
+def test_wrong_pinned_version_is_unavailable():
+    name = "needs-other-numpy"
+    registry.register(name, lambda cfg: None, "test entry", requires=("numpy",), pins=(("numpy", "0.0.1"),))
+    try:
+        reason = registry.unavailable_reason(name)
+    finally:
+        del registry._REGISTRY[name]
+    assert reason == f"needs numpy 0.0.1 (installed: {np.__version__})"
+
+
 def test_unavailable_controller(missing_dependency, capsys):
     reason = registry.unavailable_reason(missing_dependency)
     assert reason == (

@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib.util
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import metadata
 from typing import TYPE_CHECKING
 
 from aeromanip.params import Config
@@ -51,6 +52,8 @@ class ControllerEntry:
 
     requires : importable module names it needs beyond the core dependencies.
     install : the one-line command that installs them.
+    pins : (distribution, version) pairs that must be installed at exactly that version (a known-bad
+        combination otherwise computes wrong numbers silently).
     """
 
     name: str
@@ -58,14 +61,26 @@ class ControllerEntry:
     description: str
     requires: tuple[str, ...] = ()
     install: str = ""
+    pins: tuple[tuple[str, str], ...] = ()
 
     def unavailable(self) -> str | None:
-        """Why the controller cannot be built here (missing modules and the install hint), or None."""
-        missing = [m for m in self.requires if importlib.util.find_spec(m) is None]
-        if not missing:
-            return None
+        """Why the controller cannot be built here (missing modules or wrong pinned versions, and the
+        install hint), or None."""
         hint = f"; install with: {self.install}" if self.install else ""
-        return f"needs {', '.join(missing)} (not installed){hint}"
+        missing = [m for m in self.requires if importlib.util.find_spec(m) is None]
+        if missing:
+            return f"needs {', '.join(missing)} (not installed){hint}"
+        wrong = []
+        for dist, version in self.pins:
+            try:
+                have = metadata.version(dist)
+            except metadata.PackageNotFoundError:
+                have = "none"
+            if have != version:
+                wrong.append(f"{dist} {version} (installed: {have})")
+        if wrong:
+            return f"needs {', '.join(wrong)}{hint}"
+        return None
 
 
 _REGISTRY: dict[str, ControllerEntry] = {}
@@ -79,13 +94,19 @@ def register(
     replace: bool = False,
     requires: tuple[str, ...] = (),
     install: str = "",
+    pins: tuple[tuple[str, str], ...] = (),
 ) -> None:
     """Register ``factory`` under ``name`` (``replace=True`` to overwrite an existing entry); ``requires``:
-    optional modules it needs, ``install``: the command that installs them."""
+    optional modules it needs, ``install``: the command that installs them, ``pins``: exact versions."""
     if name in _REGISTRY and not replace:
         raise ValueError(f"controller {name!r} is already registered")
     _REGISTRY[name] = ControllerEntry(
-        name=name, factory=factory, description=description, requires=tuple(requires), install=install
+        name=name,
+        factory=factory,
+        description=description,
+        requires=tuple(requires),
+        install=install,
+        pins=tuple(pins),
     )
 
 
@@ -193,6 +214,8 @@ register(
 # ------------------------------------------------------------------------------------------------
 _NMPC_REQUIRES = ("crocoddyl", "pinocchio")
 _NMPC_INSTALL = "pip install -e '.[nmpc]'"
+# crocoddyl 3.2.1 with pin / libpinocchio 4.1.0 returns uninitialised memory from its dynamics.
+_NMPC_PINS = (("crocoddyl", "3.2.1"), ("pin", "4.0.0"), ("libpinocchio", "4.0.0"))
 
 
 def _nmpc(cfg: Config) -> Cascade:
@@ -213,6 +236,7 @@ register(
     "peer: whole-body NMPC on the full coupled model (Crocoddyl Box-FDDP, rotor thrusts, fixed iterations)",
     requires=_NMPC_REQUIRES,
     install=_NMPC_INSTALL,
+    pins=_NMPC_PINS,
 )
 register(
     "nmpc-converged",
@@ -220,4 +244,5 @@ register(
     "peer: nmpc iterated to tolerance at every step (its accuracy ceiling)",
     requires=_NMPC_REQUIRES,
     install=_NMPC_INSTALL,
+    pins=_NMPC_PINS,
 )

@@ -44,7 +44,7 @@ from aeromanip.scenarios import ScenarioReference, ScenarioSpec, get_scenario
 
 __all__ = ["DivergenceLimits", "run", "git_commit", "package_versions"]
 
-_PACKAGES = ("aeromanip", "numpy", "scipy", "sympy", "mujoco", "daqp")
+_PACKAGES = ("aeromanip", "numpy", "scipy", "sympy", "mujoco", "daqp", "crocoddyl", "pin")
 
 #: ``progress(t, duration)``: called about every simulated half second.
 ProgressFn = Callable[[float, float], None]
