@@ -683,8 +683,8 @@ class SimParams:
     ``integrator``: the plant's MuJoCo integrator of closed-loop runs, "implicitfast" (default; semi-implicit
     Euler, ~3.5x faster per step) or "RK4" (4th order; the plant's accuracy reference). See docs/plant.md
     for what the choice changes in closed loop. ``compute_delay``: each command takes effect this long after
-its measurement, for every controller: "none" (0, default), "measured" (the controller call's wall time)
-or a number of seconds (>= 0); rounded up to whole physics steps and at most one control period."""
+    its measurement, for every controller: "none" (0, default), "measured" (the controller call's wall
+    time) or a number of seconds (>= 0); rounded up to whole physics steps, at most one control period."""
 
     physics_dt: float = 0.001
     mode: str = "rotors"
