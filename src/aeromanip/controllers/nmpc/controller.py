@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -87,7 +87,6 @@ class WholeBodyInfo:
     signals: None = None
     reaction_force: None = None
     reaction_torque: None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 class WholeBodyNMPC:
