@@ -17,15 +17,15 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 $(STAMP_RUN): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e .
+	$(BIN)/pip install -q -e ".[nmpc]"
 	touch $@
 
 $(STAMP_DEV): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e ".[dev,sweep]"
+	$(BIN)/pip install -q -e ".[dev,sweep,nmpc]"
 	touch $@ $(STAMP_RUN)
 
 run: $(STAMP_RUN)
-	$(BIN)/aeromanip reproduce --out results/paper --controllers lpv-mpc,ertf,geometric,lpv-mpc-notube,lpv-mpc-noterminal,lpv-mpc-exact,lpv-mpc-nolag,ertf-fd,ertf-terminal
+	$(BIN)/aeromanip reproduce --out results/paper --controllers lpv-mpc,ertf,geometric,lpv-mpc-notube,lpv-mpc-noterminal,lpv-mpc-exact,lpv-mpc-nolag,ertf-fd,ertf-terminal,nmpc,nmpc-converged
 
 test: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q

@@ -24,8 +24,17 @@ import numpy as np
 
 __all__ = [
     "ConfigError",
+    "Context",
     "setting",
     "parse",
+    "section",
+    "number",
+    "integer",
+    "flag",
+    "choice",
+    "vector",
+    "unit_vector",
+    "diagonal",
     "LinkParams",
     "ArmParams",
     "RotorParams",
@@ -766,6 +775,12 @@ def _thrust_envelope(x: Any, path: str) -> tuple[float, float]:
     return (float(fz[0]), float(fz[1]))
 
 
+def _compute_delay(x: Any, path: str) -> str | float:
+    if x in ("none", "measured"):
+        return str(x)
+    return _number_of(x, path, nonneg=True, unit="s; or 'none' or 'measured'")
+
+
 def _subsection(cls: type) -> Reader:
     def read(x: Any, path: str, ctx: Context) -> Any:
         return parse(cls, x, path, ctx)
@@ -806,6 +821,9 @@ class ControllerParams:
         number(nonneg=True, unit="rad/s"),
         "the arm MPCs' default joint-rate box is dq_max less this",
         unit="rad/s",
+    )
+    nmpc: Mapping[str, Any] = setting(
+        {}, lambda x, p, c: dict(_table(x, p)), "the [controller.nmpc] table, read by the NMPC's NMPCParams"
     )
 
     @classmethod
@@ -855,6 +873,13 @@ class SimParams:
     noise_q: float = setting(0.0, number(nonneg=True), "joint angle noise std dev", unit="rad")
     noise_dq: float = setting(0.0, number(nonneg=True), "joint rate noise std dev", unit="rad/s")
     integrator: str = setting("implicitfast", choice("RK4", "implicitfast"), "the plant's MuJoCo integrator")
+    compute_delay: str | float = setting(
+        "none",
+        lambda x, p, c: _compute_delay(x, p),
+        "each command takes effect this long after its measurement, for every controller: 'none', "
+        "'measured' (the controller call's wall time) or seconds; rounded up to physics steps, at most "
+        "one control period",
+    )
 
 
 @dataclass(frozen=True)

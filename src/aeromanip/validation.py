@@ -499,15 +499,14 @@ class ControllerSelection:
 def check_controllers(names: Sequence[str], field_path: str = "controller") -> ControllerSelection:
     """Split controller names into those to run and those skipped with a note.
 
-    A registered name runs; a name the project expects but has not registered (an optional dependency
+    A registered name runs; a registered controller that is unavailable here (an optional dependency
     missing) is skipped with a note; any other name is an error, so a typo never shrinks a study.
 
     Raises
     ------
     UnknownController : an unknown name (the message names the field and lists the registered ones).
     """
-    from aeromanip.controllers.registry import UnknownController, controller_names
-    from aeromanip.reporting.report import KNOWN_CONTROLLERS
+    from aeromanip.controllers.registry import UnknownController, controller_names, unavailable_reason
 
     registered = controller_names()
     run: list[str] = []
@@ -515,10 +514,10 @@ def check_controllers(names: Sequence[str], field_path: str = "controller") -> C
     for n in names:
         if n in run or n in skipped:
             continue
-        if n in registered:
+        if n in registered and unavailable_reason(n) is None:
             run.append(n)
-        elif n in KNOWN_CONTROLLERS:
-            skipped[n] = "not available (not registered in this installation)"
+        elif n in registered:
+            skipped[n] = f"not available: {unavailable_reason(n)}"
         else:
             raise UnknownController(
                 f"{field_path}: unknown controller {n!r}; registered: {', '.join(registered)}"

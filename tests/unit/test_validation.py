@@ -275,11 +275,11 @@ def test_controller_names(monkeypatch):
         UnknownController, match="--controllers: unknown controller 'foo'; registered: ertf, geo"
     ):
         check_controllers(["lpv-mpc", "foo"], "--controllers")
-    import aeromanip.reporting.report as report
+    import aeromanip.controllers.registry as registry
 
-    monkeypatch.setattr(report, "KNOWN_CONTROLLERS", (*report.KNOWN_CONTROLLERS, "future-mpc"))
-    sel = check_controllers(["future-mpc", "geometric"])
-    assert sel.run == ("geometric",) and list(sel.skipped) == ["future-mpc"]
+    monkeypatch.setattr(registry, "unavailable_reason", lambda n: "pip install x" if n == "lpv-mpc" else None)
+    sel = check_controllers(["lpv-mpc", "geometric"])
+    assert sel.run == ("geometric",) and sel.skipped == {"lpv-mpc": "not available: pip install x"}
 
 
 def test_check_file_kinds(tmp_path):

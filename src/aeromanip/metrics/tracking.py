@@ -153,15 +153,16 @@ class TimingStats:
 class ConstraintViolations:
     """Samples (count) where a constraint of the configuration was exceeded, and by how much (max excess).
 
-    velocity : |ζ̇_i| > vel_max (m/s).  tilt : tilt of the LMPC force u* above tilt_max (rad).
+    velocity : |ζ̇_i| > vel_max (m/s).  tilt : tilt of the LMPC force u* above tilt_max (rad); None (and
+    its excess None) for a controller that plans no such force.
     joint_angle : q outside [q_min, q_max] (rad).  joint_rate : |q̇| > dq_max (rad/s).
     joint_torque : commanded |τ_arm| above the torque limit (N·m; the plant clips it).
     """
 
     velocity: int
     velocity_max_excess: float
-    tilt: int
-    tilt_max_excess: float
+    tilt: int | None
+    tilt_max_excess: float | None
     joint_angle: int
     joint_angle_max_excess: float
     joint_rate: int
@@ -183,8 +184,10 @@ def constraint_violations(record: Record, cfg: Config) -> ConstraintViolations:
     tr = cfg.controller.translation
     v_n, v_x = _excess(record["state.vel"], tr.vel_max)
     u = record["cmd.u_star"]
-    tilt = np.arctan2(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
-    t_n, t_x = _excess(tilt, tr.tilt_max)
+    t_n, t_x = None, None
+    if np.isfinite(u).any():
+        tilt = np.arctan2(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
+        t_n, t_x = _excess(tilt, tr.tilt_max)
     q = record["state.q"]
     lo = np.array([lk.q_min for lk in links])
     hi = np.array([lk.q_max for lk in links])
@@ -214,7 +217,7 @@ class Metrics:
     ----------
     status : the run's exit status.
     scenario, controller : names.
-    iae : per state, ∫|e| dt (m·s or rad·s; NaN where a diagnostic does not exist).
+    iae : per state, ∫|e| dt (m·s or rad·s; None where a diagnostic does not exist).
     rmse, max_error : per state (m or rad).
     end_effector : ``iae`` (m·s), ``rmse`` (m), ``max`` (m) of the end effector's distance from its
         reference position.
@@ -236,9 +239,9 @@ class Metrics:
     status: str
     scenario: str
     controller: str
-    iae: Mapping[str, float]
-    rmse: Mapping[str, float]
-    max_error: Mapping[str, float]
+    iae: Mapping[str, float | None]
+    rmse: Mapping[str, float | None]
+    max_error: Mapping[str, float | None]
     control_step: TimingStats
     loops: Mapping[str, TimingStats]
     real_time_factor: float
@@ -284,6 +287,10 @@ class Metrics:
             "envelope_exceeded": dict(self.envelope_exceeded) if self.envelope_exceeded else None,
         }
         return _nan_to_none(doc)
+
+
+def _finite_or_none(v: float) -> float | None:
+    return v if math.isfinite(v) else None
 
 
 def _nan_to_none(x: Any) -> Any:
@@ -395,10 +402,11 @@ def compute_metrics(record: Record, cfg: Config) -> Metrics:
     """
     t = record.t
     errs = tracking_errors(record)
-    runs = {lp: record[f"status.{lp}"] != "" for lp in LOOPS}
-    fb = {lp: int(record[f"fallback.{lp}"].sum()) for lp in LOOPS}
+    loops = [lp for lp in LOOPS if f"status.{lp}" in record.signals]  # records older than a loop lack it
+    runs = {lp: record[f"status.{lp}"] != "" for lp in loops}
+    fb = {lp: int(record[f"fallback.{lp}"].sum()) for lp in loops}
     statuses = {}
-    for lp in LOOPS:
+    for lp in loops:
         names, counts = np.unique(record[f"status.{lp}"][runs[lp]], return_counts=True)
         statuses[lp] = {str(k): int(c) for k, c in zip(names, counts, strict=True)}
     stats = {k: _integrals(t, e) for k, e in errs.items()}
@@ -407,12 +415,12 @@ def compute_metrics(record: Record, cfg: Config) -> Metrics:
         status=record.meta.status,
         scenario=record.meta.scenario,
         controller=record.meta.controller,
-        iae={k: v[0] for k, v in stats.items()},
-        rmse={k: v[1] for k, v in stats.items()},
-        max_error={k: v[2] for k, v in stats.items()},
+        iae={k: _finite_or_none(v[0]) for k, v in stats.items()},
+        rmse={k: _finite_or_none(v[1]) for k, v in stats.items()},
+        max_error={k: _finite_or_none(v[2]) for k, v in stats.items()},
         end_effector={"iae": ee[0], "rmse": ee[1], "max": ee[2]},
         control_step=TimingStats.of(record["time.step"]),
-        loops={lp: TimingStats.of(record[f"time.{lp}"]) for lp in LOOPS},
+        loops={lp: TimingStats.of(record[f"time.{lp}"]) for lp in loops},
         real_time_factor=float(record.meta.real_time_factor),
         fallbacks=sum(fb.values()),
         infeasible=sum(fb.values()),
