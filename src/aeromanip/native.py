@@ -85,19 +85,52 @@ def native_enabled() -> bool:
 
 
 def wanted(compiled: bool | None) -> bool:
-    """Whether a kernel should try its compiled path: ``compiled``, or :func:`native_enabled` for None."""
+    """Whether a kernel should try its compiled path.
+
+    Parameters
+    ----------
+    compiled : bool or None
+        The caller's choice; None defers to :func:`native_enabled`.
+
+    Returns
+    -------
+    bool
+        ``compiled``, or :func:`native_enabled` for None.
+    """
     return native_enabled() if compiled is None else bool(compiled)
 
 
 def check_buffer(name: str, a: np.ndarray, shape: tuple[int, ...]) -> None:
-    """Raise ValueError unless ``a`` is a writable C-contiguous float64 array of ``shape``: what a compiled
-    kernel may write into through its raw pointer."""
+    """Check that ``a`` is what a compiled kernel may write into through its raw pointer.
+
+    Parameters
+    ----------
+    name : str
+        The buffer's name, for the error message.
+    a : numpy.ndarray
+        The buffer.
+    shape : tuple of int
+        The shape the kernel expects.
+
+    Raises
+    ------
+    ValueError
+        Unless ``a`` is a writable C-contiguous float64 array of ``shape``.
+    """
     if a.shape != shape or a.dtype != np.float64 or not a.flags.c_contiguous or not a.flags.writeable:
         raise ValueError(f"{name}: expected a writable C-contiguous float64 array of shape {shape}")
 
 
 def write_atomic(path: Path, data: str) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory and a rename."""
+    """Write ``data`` to ``path`` through a temporary file in the same directory and a rename.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        Destination; its directory is created if missing.
+    data : str
+        Text to write.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     with os.fdopen(fd, "w") as fh:
@@ -108,9 +141,17 @@ def write_atomic(path: Path, data: str) -> None:
 def compile_c(c_path: Path, lib_path: Path) -> None:
     """Compile ``c_path`` into the shared library ``lib_path`` (atomically: complete or absent).
 
+    Parameters
+    ----------
+    c_path : pathlib.Path
+        C source file.
+    lib_path : pathlib.Path
+        Shared library to write; its directory must exist.
+
     Raises
     ------
-    RuntimeError : the compiler failed; the message carries its diagnostics.
+    RuntimeError
+        The compiler failed; the message carries its diagnostics.
     """
     fd, tmp = tempfile.mkstemp(dir=lib_path.parent, suffix=".so.tmp")
     os.close(fd)
@@ -130,6 +171,23 @@ def library_for(source: str, stem: str) -> ctypes.CDLL:
     """Load the library compiled from C ``source``, compiling it into the cache on first use.
 
     The file name carries a hash of the source and the flags, so an edited kernel gets a new library.
+
+    Parameters
+    ----------
+    source : str
+        C source text.
+    stem : str
+        Prefix of the cached file names.
+
+    Returns
+    -------
+    ctypes.CDLL
+        The loaded library.
+
+    Raises
+    ------
+    RuntimeError
+        The compiler failed (see :func:`compile_c`).
     """
     digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:16]
     lib = cache_dir() / f"{stem}_{digest}_{platform.machine()}.so"
@@ -144,11 +202,24 @@ _T = TypeVar("_T")
 
 
 def load_or_warn(load: Callable[[], _T], what: str, fallback: str = "NumPy") -> _T | None:
-    """``load()``, or None with a RuntimeWarning (``"...; {what} falls back to {fallback}"``) when
-    compiling or loading the library fails.
+    """``load()``, or None with a RuntimeWarning when compiling or loading the library fails.
 
     A compiler that passes :func:`compiler_works`' probe can still fail on a kernel's source (an old or
     exotic ``$CC``); the caller then takes its NumPy (or plain Python) path.
+
+    Parameters
+    ----------
+    load : callable
+        Compiles and loads the library; may raise RuntimeError or OSError.
+    what : str
+        What falls back, for the warning ``"...; {what} falls back to {fallback}"``.
+    fallback : str, default "NumPy"
+        The implementation taken instead, for the warning.
+
+    Returns
+    -------
+    object or None
+        What ``load()`` returns, or None where it raised.
     """
     try:
         return load()

@@ -23,7 +23,18 @@ __all__ = [
 
 
 def euler_to_matrix(euler: np.ndarray) -> np.ndarray:
-    """Rotation body -> inertial of ZYX Euler angles (phi, theta, psi), eq. (1). Returns (3, 3)."""
+    """Rotation body -> inertial of ZYX Euler angles, eq. (1).
+
+    Parameters
+    ----------
+    euler : numpy.ndarray
+        (3,) ZYX Euler angles (phi, theta, psi), rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 3) rotation matrix.
+    """
     phi, th, psi = euler
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(th), math.sin(th)
@@ -38,13 +49,35 @@ def euler_to_matrix(euler: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_euler(R: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`euler_to_matrix` for |theta| < pi/2. Returns (3,) rad."""
+    """Inverse of :func:`euler_to_matrix` for |theta| < pi/2.
+
+    Parameters
+    ----------
+    R : numpy.ndarray
+        (3, 3) rotation matrix, body -> inertial.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) ZYX Euler angles (phi, theta, psi), rad.
+    """
     theta = -math.asin(max(-1.0, min(1.0, R[2, 0])))
     return np.array([math.atan2(R[2, 1], R[2, 2]), theta, math.atan2(R[1, 0], R[0, 0])])
 
 
 def euler_rates_to_body(euler: np.ndarray) -> np.ndarray:
-    """T(eta) of eq. (2): omega = T(eta) @ eta_dot. Returns (3, 3)."""
+    """T(eta) of eq. (2): omega = T(eta) @ eta_dot.
+
+    Parameters
+    ----------
+    euler : numpy.ndarray
+        (3,) ZYX Euler angles eta = (phi, theta, psi), rad; psi is not read.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 3) matrix T(eta).
+    """
     phi, th = euler[0], euler[1]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(th), math.sin(th)
@@ -52,7 +85,18 @@ def euler_rates_to_body(euler: np.ndarray) -> np.ndarray:
 
 
 def body_to_euler_rates(euler: np.ndarray) -> np.ndarray:
-    """T(eta)^-1: eta_dot = T^-1 @ omega (singular at theta = ±pi/2). Returns (3, 3)."""
+    """T(eta)^-1: eta_dot = T^-1 @ omega (singular at theta = ±pi/2).
+
+    Parameters
+    ----------
+    euler : numpy.ndarray
+        (3,) ZYX Euler angles eta = (phi, theta, psi), rad; psi is not read.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 3) matrix T(eta)^-1.
+    """
     phi, th = euler[0], euler[1]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, tt = math.cos(th), math.tan(th)
@@ -60,7 +104,18 @@ def body_to_euler_rates(euler: np.ndarray) -> np.ndarray:
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation of a unit quaternion in MuJoCo's order (w, x, y, z). Returns (3, 3)."""
+    """Rotation of a unit quaternion in MuJoCo's order (w, x, y, z).
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        (4,) unit quaternion (w, x, y, z).
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 3) rotation matrix.
+    """
     w, x, y, z = q
     return np.array(
         [
@@ -72,7 +127,18 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method)."""
+    """Unit quaternion of a rotation matrix (Shepperd's method).
+
+    Parameters
+    ----------
+    R : numpy.ndarray
+        (3, 3) rotation matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        (4,) unit quaternion (w, x, y, z), w >= 0.
+    """
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     if tr > 0:
         s = 2.0 * math.sqrt(tr + 1.0)
@@ -90,11 +156,35 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
 
 
 def axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation by ``angle`` (rad) about the unit ``axis`` (Rodrigues). Returns (3, 3)."""
+    """Rotation by ``angle`` about the unit ``axis`` (Rodrigues).
+
+    Parameters
+    ----------
+    axis : numpy.ndarray
+        (3,) unit axis.
+    angle : float
+        Rotation angle, rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 3) rotation matrix.
+    """
     K = skew(axis)
     return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
 
 
 def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrix: skew(a) @ b = a x b. Returns (3, 3)."""
+    """Cross-product matrix: skew(a) @ b = a x b.
+
+    Parameters
+    ----------
+    v : numpy.ndarray
+        (3,) vector a.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 3) skew-symmetric matrix.
+    """
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -23,7 +23,23 @@ def _arr(x: object, n: int | None, name: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class State:
-    """Full UAM state. Arrays of shape (3,) except ``q``, ``dq`` of shape (n_l,)."""
+    """Full UAM state. Arrays of shape (3,) except ``q``, ``dq`` of shape (n_l,).
+
+    Parameters
+    ----------
+    pos : numpy.ndarray
+        (3,) inertial position, m.
+    vel : numpy.ndarray
+        (3,) inertial velocity, m/s.
+    euler : numpy.ndarray
+        (3,) ZYX Euler angles (phi, theta, psi), rad.
+    omega : numpy.ndarray
+        (3,) body rates (p, q, r), rad/s.
+    q : numpy.ndarray
+        (n_l,) joint angles, rad.
+    dq : numpy.ndarray
+        (n_l,) joint rates, rad/s.
+    """
 
     pos: np.ndarray
     vel: np.ndarray
@@ -40,11 +56,29 @@ class State:
 
     @classmethod
     def from_arrays(cls, qpos_like: np.ndarray, qvel_like: np.ndarray, euler: np.ndarray) -> State:
-        """A State over private read-only copies of ``[pos, ·, ·, ·, ·, q]`` (positions: pos at 0:3, the
-        joint angles from 7 on) and ``[vel, omega, dq]`` (rates), with ``euler`` (3,) given separately.
+        """A State over private read-only copies of the positions, the rates and the Euler angles.
 
         For the plant's read-out (MuJoCo's qpos/qvel layout): two copies instead of six validated
         conversions. The caller guarantees the layout; nothing is checked but the lengths.
+
+        Parameters
+        ----------
+        qpos_like : numpy.ndarray
+            (7 + n_l,) positions ``[pos, ·, ·, ·, ·, q]``: pos at 0:3, the joint angles from 7 on.
+        qvel_like : numpy.ndarray
+            (6 + n_l,) rates ``[vel, omega, dq]``.
+        euler : numpy.ndarray
+            (3,) ZYX Euler angles, given separately, rad.
+
+        Returns
+        -------
+        State
+            The state; its arrays are views of the read-only copies.
+
+        Raises
+        ------
+        ValueError
+            Where the lengths do not fit one another.
         """
         qp = np.array(qpos_like, dtype=float)
         qv = np.array(qvel_like, dtype=float)
@@ -69,7 +103,20 @@ class State:
 
     @classmethod
     def hover(cls, n_joints: int, pos: np.ndarray | None = None) -> State:
-        """At rest, level, arm hanging (q = 0)."""
+        """At rest, level, arm hanging (q = 0).
+
+        Parameters
+        ----------
+        n_joints : int
+            Number of arm joints n_l.
+        pos : numpy.ndarray, optional
+            (3,) inertial position, m; the origin when None.
+
+        Returns
+        -------
+        State
+            The hover state.
+        """
         z3 = np.zeros(3)
         return cls(
             pos=z3 if pos is None else pos,
@@ -91,8 +138,17 @@ class State:
 
 @dataclass(frozen=True)
 class Inputs:
-    """Actuation: ``f_z`` collective thrust along body z, N; ``tau`` body torque (3,), N·m;
-    ``tau_arm`` joint torques (n_l,), N·m."""
+    """Actuation.
+
+    Parameters
+    ----------
+    f_z : float
+        Collective thrust along body z, N.
+    tau : numpy.ndarray
+        (3,) body torque, N·m.
+    tau_arm : numpy.ndarray
+        (n_l,) joint torques, N·m.
+    """
 
     f_z: float
     tau: np.ndarray
@@ -106,8 +162,17 @@ class Inputs:
 
 @dataclass(frozen=True)
 class Accelerations:
-    """Result of forward dynamics: ``acc`` inertial ζ̈ (3,), m/s²; ``domega`` body ω̇ (3,), rad/s²;
-    ``ddq`` (n_l,), rad/s²."""
+    """Result of forward dynamics.
+
+    Parameters
+    ----------
+    acc : numpy.ndarray
+        (3,) inertial acceleration ζ̈, m/s².
+    domega : numpy.ndarray
+        (3,) body angular acceleration ω̇, rad/s².
+    ddq : numpy.ndarray
+        (n_l,) joint accelerations, rad/s².
+    """
 
     acc: np.ndarray
     domega: np.ndarray
@@ -120,9 +185,20 @@ class Reference:
 
     Attributes
     ----------
-    pos, vel, acc : (3,) inertial position (m), velocity (m/s), acceleration (m/s²) of the UAV.
-    yaw : ψ_r, rad.
-    q, dq, ddq : (n_l,) joint angles (rad), rates (rad/s), accelerations (rad/s²).
+    pos : numpy.ndarray
+        (3,) inertial position of the UAV, m.
+    vel : numpy.ndarray
+        (3,) inertial velocity of the UAV, m/s.
+    acc : numpy.ndarray
+        (3,) inertial acceleration of the UAV, m/s².
+    yaw : float
+        ψ_r, rad.
+    q : numpy.ndarray
+        (n_l,) joint angles, rad.
+    dq : numpy.ndarray
+        (n_l,) joint rates, rad/s.
+    ddq : numpy.ndarray
+        (n_l,) joint accelerations, rad/s².
     """
 
     pos: np.ndarray
@@ -136,7 +212,20 @@ class Reference:
 
 @dataclass(frozen=True)
 class StateLayout:
-    """The flat order ``[pos, vel, euler, omega, q, dq]`` used at solver and record boundaries."""
+    """The flat order ``[pos, vel, euler, omega, q, dq]`` used at solver and record boundaries.
+
+    Parameters
+    ----------
+    n_joints : int
+        Number of arm joints n_l.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The block names in order, ``("pos", "vel", "euler", "omega", "q", "dq")``.
+    slices : dict of str to slice
+        Each block's slice of the flat vector.
+    """
 
     n_joints: int
     names: tuple[str, ...] = field(init=False)
@@ -156,11 +245,38 @@ class StateLayout:
         return 12 + 2 * self.n_joints
 
     def flatten(self, s: State) -> np.ndarray:
-        """State -> (size,) vector."""
+        """State -> (size,) vector.
+
+        Parameters
+        ----------
+        s : State
+            State with ``n_joints`` joints.
+
+        Returns
+        -------
+        numpy.ndarray
+            (size,) flat vector.
+        """
         return np.concatenate([s.pos, s.vel, s.euler, s.omega, s.q, s.dq])
 
     def unflatten(self, x: np.ndarray) -> State:
-        """(size,) vector -> State."""
+        """(size,) vector -> State.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            (size,) flat vector.
+
+        Returns
+        -------
+        State
+            The state.
+
+        Raises
+        ------
+        ValueError
+            Where ``x`` is not of shape (size,).
+        """
         if x.shape != (self.size,):
             raise ValueError(f"state vector: expected shape ({self.size},), got {x.shape}")
         return State(**{k: x[s] for k, s in self.slices.items()})

@@ -68,7 +68,28 @@ class EntryMap:
 
     @classmethod
     def from_entries(cls, entries: Sequence[tuple[str, int, int, float]], n_x: int, n_u: int) -> EntryMap:
-        """Build from ``[(matrix, row, col, scale), ...]`` with ``matrix`` in ``{"A", "B"}``."""
+        """Build from a list of entries.
+
+        Parameters
+        ----------
+        entries : sequence of tuple (str, int, int, float)
+            ``[(matrix, row, col, scale), ...]`` with ``matrix`` in ``{"A", "B"}`` (either case), one
+            entry per scheduling parameter.
+        n_x : int
+            State dimension.
+        n_u : int
+            Input dimension.
+
+        Returns
+        -------
+        EntryMap
+            The map.
+
+        Raises
+        ------
+        ValueError
+            Where a matrix name is neither ``"A"`` nor ``"B"``, or an index is out of range.
+        """
         mats = [e[0].upper() for e in entries]
         if any(m not in ("A", "B") for m in mats):
             raise ValueError("EntryMap.from_entries: matrix must be 'A' or 'B'")
@@ -87,7 +108,24 @@ class EntryMap:
         return int(self.in_B.shape[0])
 
     def matrices(self, theta: np.ndarray, A0: np.ndarray, B0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``A(θ), B(θ)`` for ``θ`` shape (p,); ``A0`` (n_x, n_x), ``B0`` (n_x, n_u)."""
+        """``A(θ), B(θ)``: the base matrices with each parameter's term added.
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            (p,) scheduling parameters θ.
+        A0 : numpy.ndarray
+            (n_x, n_x) base state matrix.
+        B0 : numpy.ndarray
+            (n_x, n_u) base input matrix.
+
+        Returns
+        -------
+        A : numpy.ndarray
+            (n_x, n_x) A(θ), a new array.
+        B : numpy.ndarray
+            (n_x, n_u) B(θ), a new array.
+        """
         theta = np.asarray(theta, dtype=float)
         v = theta * self.scale
         A, B = np.array(A0, dtype=float), np.array(B0, dtype=float)
@@ -190,6 +228,25 @@ def disturbance_box(
 def disturbance_zonotope(
     entry_map: EntryMap, rate_bound: np.ndarray, x_box: Box, u_box: Box, i: int
 ) -> Zonotope:
-    """W(i|k) as a zonotope centered at 0 with diagonal generators; see :func:`disturbance_box`."""
+    """W(i|k) as a zonotope centered at 0 with diagonal generators; see :func:`disturbance_box`.
+
+    Parameters
+    ----------
+    entry_map : EntryMap
+        Parameter structure, ``p`` parameters.
+    rate_bound : ndarray, shape (p,)
+        Per-step rate bounds ``|θ_j(t+1) - θ_j(t)| <= Δθ̄_j``.
+    x_box : ndarray, shape (n_x,), or tuple (lo, hi)
+        State box (half-widths if symmetric).
+    u_box : ndarray, shape (n_u,), or tuple (lo, hi)
+        Input box.
+    i : int
+        Prediction step (i = 0 gives {0}).
+
+    Returns
+    -------
+    Zonotope
+        Center 0 (n_x,), generators ``diag(w̄)`` (n_x, n_x) with ``w̄`` from :func:`disturbance_box`.
+    """
     w = disturbance_box(entry_map, rate_bound, x_box, u_box, i)
     return Zonotope(np.zeros_like(w), np.diag(w))

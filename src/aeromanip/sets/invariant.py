@@ -160,7 +160,24 @@ def _is_numeric_seq(seq: Sequence[object]) -> bool:
 
 
 def cache_key(key: Mapping[str, object]) -> str:
-    """SHA-256 hex digest of the canonical JSON of ``key`` (floats to 12 significant digits)."""
+    """SHA-256 hex digest of the canonical JSON of ``key`` (floats to 12 significant digits).
+
+    Parameters
+    ----------
+    key : mapping of str to object
+        What the cached set depends on: numbers, strings, None, arrays and nested sequences or mappings
+        of them.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+
+    Raises
+    ------
+    TypeError
+        Where a value has a type the canonical form does not cover.
+    """
     text = json.dumps(
         {"format": _CACHE_FORMAT, "key": _canonical(key)}, sort_keys=True, separators=(",", ":")
     )

@@ -119,9 +119,21 @@ class HPolytope:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def box(cls, lo: np.ndarray, hi: np.ndarray) -> HPolytope:
-        """``{x : lo <= x <= hi}`` as rows ``[I; -I] x <= [hi; -lo]``; ``lo``, ``hi`` shape (n,).
+        """``{x : lo <= x <= hi}`` as rows ``[I; -I] x <= [hi; -lo]``.
 
         Infinite bounds are dropped (those sides are unconstrained).
+
+        Parameters
+        ----------
+        lo : ndarray, shape (n,)
+            Lower bounds; ``-inf`` leaves a side open.
+        hi : ndarray, shape (n,)
+            Upper bounds; ``inf`` leaves a side open.
+
+        Returns
+        -------
+        HPolytope
+            The box, one row per finite bound.
         """
         lo = np.asarray(lo, dtype=float).reshape(-1)
         hi = np.asarray(hi, dtype=float).reshape(-1)
@@ -157,19 +169,56 @@ class HPolytope:
 
     # ------------------------------------------------------------------ closed-form operations
     def contains(self, x: np.ndarray, tol: float = 1e-9) -> bool | np.ndarray:
-        """Membership ``F x <= f + tol``; ``x`` shape (n,) -> bool, or (k, n) -> bool array (k,)."""
+        """Membership ``F x <= f + tol``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,) or (k, n)
+            One point, or ``k`` points as rows.
+        tol : float, default 1e-9
+            Slack allowed on every row.
+
+        Returns
+        -------
+        bool or ndarray of bool, shape (k,)
+            A bool for one point, an array for ``k`` points.
+        """
         x = np.asarray(x, dtype=float)
         ok = np.all(x @ self.F.T <= self.f + tol, axis=-1)
         return bool(ok) if x.ndim == 1 else ok
 
     def intersect(self, other: HPolytope) -> HPolytope:
-        """``P ∩ other`` by stacking rows (may contain redundant rows)."""
+        """``P ∩ other`` by stacking rows (may contain redundant rows).
+
+        Parameters
+        ----------
+        other : HPolytope
+            Polytope of the same dimension.
+
+        Returns
+        -------
+        HPolytope
+            The intersection.
+        """
         if other.dim != self.dim:
             raise ValueError(f"intersect: dimensions {self.dim} and {other.dim} differ")
         return HPolytope(np.vstack([self.F, other.F]), np.concatenate([self.f, other.f]))
 
     def affine_preimage(self, A: np.ndarray, b: np.ndarray | None = None) -> HPolytope:
-        """``{x : A x + b ∈ P} = {x : F A x <= f - F b}``; ``A`` shape (n, p), ``b`` shape (n,)."""
+        """``{x : A x + b ∈ P} = {x : F A x <= f - F b}``.
+
+        Parameters
+        ----------
+        A : ndarray, shape (n, p)
+            Linear part of the map.
+        b : ndarray, shape (n,), optional
+            Offset of the map; zero when None.
+
+        Returns
+        -------
+        HPolytope
+            The preimage, in dimension ``p``.
+        """
         A = np.asarray(A, dtype=float)
         f = self.f if b is None else self.f - self.F @ np.asarray(b, dtype=float)
         return HPolytope(self.F @ A, f)
@@ -207,7 +256,23 @@ class HPolytope:
 
     # ------------------------------------------------------------------ LP-based operations
     def support(self, d: np.ndarray) -> float:
-        """``h_P(d) = max_{x∈P} d·x`` (one HiGHS LP); ``inf`` if unbounded, ``-inf`` if P is empty."""
+        """``h_P(d) = max_{x∈P} d·x`` (one HiGHS LP).
+
+        Parameters
+        ----------
+        d : ndarray, shape (n,)
+            Direction.
+
+        Returns
+        -------
+        float
+            The support value; ``inf`` if unbounded, ``-inf`` if P is empty.
+
+        Raises
+        ------
+        SetError
+            If the LP fails otherwise.
+        """
         status, val, _ = _lp_max(np.asarray(d, dtype=float), self.F, self.f)
         if status == 2:
             return -np.inf
@@ -246,6 +311,16 @@ class HPolytope:
         """True iff the Chebyshev radius is below ``-tol``: no x has ``F_r x <= f_r + tol`` for all unit rows.
 
         Lower-dimensional but nonempty sets (radius 0) count as nonempty.
+
+        Parameters
+        ----------
+        tol : float, default 1e-9
+            Slack allowed on every unit-norm row.
+
+        Returns
+        -------
+        bool
+            Whether the set is empty.
         """
         try:
             _, radius = self.chebyshev_ball()
@@ -306,6 +381,19 @@ class HPolytope:
         are kept (``method`` "auto", where Qhull can be used: see :meth:`redundant_mask`), or each row is
         tested by one HiGHS LP against the rows still kept, so removals never interact wrongly ("lp").
 
+        Parameters
+        ----------
+        tol : float, default 1e-9
+            A row is redundant if the others keep it within ``tol`` (see :meth:`redundant_mask`); the set
+            counts as empty if its Chebyshev radius is below ``-tol``.
+        method : {"auto", "lp"}
+            "auto": Qhull's facets where Qhull can be used, else LPs; "lp": one HiGHS LP per row.
+
+        Returns
+        -------
+        HPolytope
+            The same set with unit-norm, irredundant rows.
+
         Raises
         ------
         EmptySetError
@@ -339,7 +427,23 @@ class HPolytope:
         return HPolytope(F[keep], f[keep])
 
     def vertices(self, tol: float = 1e-9) -> np.ndarray:
-        """Vertices by brute force over all ``n``-subsets of rows; shape (v, n). Tests only (n <= 3)."""
+        """Vertices by brute force over all ``n``-subsets of rows. Tests only (n <= 3).
+
+        Parameters
+        ----------
+        tol : float, default 1e-9
+            Slack a candidate point may have on every row.
+
+        Returns
+        -------
+        ndarray, shape (v, n)
+            The vertices, duplicates (to 9 decimals) removed; (0, n) for an empty set.
+
+        Raises
+        ------
+        ValueError
+            If ``n > 3`` or the polytope has more than 60 rows.
+        """
         n = self.dim
         if n > 3 or self.n_rows > 60:
             raise ValueError("vertices: only for small 2-D/3-D polytopes")

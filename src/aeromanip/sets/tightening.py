@@ -40,7 +40,25 @@ def _generator_blocks(W: Disturbances, n: int) -> list[np.ndarray]:
 
 
 def tube_size(W: Disturbances, n: int) -> int:
-    """Total generator count ``M = Σ_i m_i``: the last axis of :func:`reachable_tube`'s output."""
+    """Total generator count ``M = Σ_i m_i``: the last axis of :func:`reachable_tube`'s output.
+
+    Parameters
+    ----------
+    W : ndarray, shape (N, n), or sequence of N Zonotope / ndarray
+        Disturbance sets, as :func:`reachable_tube` takes them.
+    n : int
+        State dimension.
+
+    Returns
+    -------
+    int
+        ``M``.
+
+    Raises
+    ------
+    ValueError
+        Where a set does not have ``n`` rows or a zonotope is not centered at 0.
+    """
     return sum(b.shape[1] for b in _generator_blocks(W, n))
 
 

@@ -68,7 +68,18 @@ class Zonotope:
 
     @classmethod
     def point(cls, c: np.ndarray) -> Zonotope:
-        """The singleton ``{c}``, shape (n,) -> zonotope with no generators."""
+        """The singleton ``{c}``.
+
+        Parameters
+        ----------
+        c : ndarray, shape (n,)
+            The point.
+
+        Returns
+        -------
+        Zonotope
+            Center ``c``, no generators.
+        """
         c = _as_vector(c, "c")
         return cls(c, np.zeros((c.shape[0], 0)))
 
@@ -85,7 +96,20 @@ class Zonotope:
 
     # ------------------------------------------------------------------ operations
     def affine_map(self, M: np.ndarray, b: np.ndarray | None = None) -> Zonotope:
-        """Image ``{M x + b : x in Z}``; ``M`` shape (p, n), ``b`` shape (p,)."""
+        """Image ``{M x + b : x in Z}``.
+
+        Parameters
+        ----------
+        M : ndarray, shape (p, n)
+            Linear part of the map.
+        b : ndarray, shape (p,), optional
+            Offset; zero when None.
+
+        Returns
+        -------
+        Zonotope
+            The image, in dimension ``p``, with as many generators as Z.
+        """
         M = np.asarray(M, dtype=float)
         c = M @ self.center
         if b is not None:
@@ -96,13 +120,32 @@ class Zonotope:
         return self.affine_map(M)
 
     def translate(self, b: np.ndarray) -> Zonotope:
-        """``Z + b`` for a vector ``b`` of shape (n,)."""
+        """``Z + b``.
+
+        Parameters
+        ----------
+        b : ndarray, shape (n,)
+            Translation.
+
+        Returns
+        -------
+        Zonotope
+            The translated zonotope, same generators.
+        """
         return Zonotope(self.center + _as_vector(b, "b"), self.generators)
 
     def minkowski_sum(self, other: Zonotope | tuple[np.ndarray, np.ndarray]) -> Zonotope:
         """``Z ⊕ other``: centers add, generators concatenate (exact).
 
-        ``other`` is a zonotope or a box ``(lo, hi)`` (each shape (n,)), which adds ``n`` generators.
+        Parameters
+        ----------
+        other : Zonotope, or tuple (lo, hi) of ndarrays, shape (n,)
+            A zonotope, or a box ``(lo, hi)``, which adds ``n`` generators.
+
+        Returns
+        -------
+        Zonotope
+            The sum.
         """
         if isinstance(other, tuple):
             other = Zonotope.box(*other)
@@ -139,11 +182,23 @@ class Zonotope:
         return self.center - r, self.center + r
 
     def contains(self, x: np.ndarray, tol: float = 1e-9) -> bool:
-        """Whether ``x`` (shape (n,)) lies in Z, up to ``tol`` in the generator coordinates.
+        """Whether ``x`` lies in Z, up to ``tol`` in the generator coordinates.
 
         Solves ``min t  s.t.  G xi = x - c, -t <= xi <= t`` with HiGHS; ``x ∈ Z`` iff ``t <= 1``.
         Minimising the inf-norm (rather than a feasibility LP on ``[-1, 1]^m``) lets the tolerance act
         on a meaningful scale.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            The point.
+        tol : float, default 1e-9
+            Slack on ``t <= 1`` (with no generators: on ``|x - c|``).
+
+        Returns
+        -------
+        bool
+            Whether ``x ∈ Z``.
         """
         x = _as_vector(x, "x")
         m = self.order
@@ -173,6 +228,16 @@ class Zonotope:
         Keeps the ``(order - 1) n`` generators that are least box-like (largest ``||g||_1 - ||g||_inf``)
         and replaces the rest by their interval hull, i.e. ``n`` axis-aligned generators. The result
         contains ``Z``.
+
+        Parameters
+        ----------
+        order : int
+            Largest number of generators per dimension, >= 1.
+
+        Returns
+        -------
+        Zonotope
+            Z itself where it has at most ``order * n`` generators, else the over-approximation.
         """
         if order < 1:
             raise ValueError("reduce_order: order must be >= 1")
@@ -228,7 +293,17 @@ class ZonotopeHull:
         return int(self.generators.shape[1])
 
     def support(self, d: np.ndarray) -> np.ndarray | float:
-        """``h(d) = max_s ||G_sᵀ d||_1`` for one direction (n,) or k directions as rows (k, n)."""
+        """Support function ``h(d) = max_s ||G_sᵀ d||_1``.
+
+        Parameters
+        ----------
+        d : ndarray, shape (n,) or (k, n)
+            One direction, or ``k`` directions as rows.
+
+        Returns
+        -------
+        float or ndarray, shape (k,)
+        """
         d = np.asarray(d, dtype=float)
         h = np.abs(np.einsum("...n,sng->s...g", d, self.generators)).sum(axis=-1).max(axis=0)
         return float(h) if d.ndim == 1 else h
@@ -238,7 +313,19 @@ class ZonotopeHull:
         return np.abs(self.generators).sum(axis=2).max(axis=0)
 
     def sample(self, rng: np.random.Generator, count: int) -> np.ndarray:
-        """``count`` points (count, n), each of a random zonotope: ξ uniform, every other one at ±1."""
+        """Random points of the set, each of a random zonotope: ξ uniform, every other one at ±1.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Source of the zonotope indices and of ξ.
+        count : int
+            Number of points.
+
+        Returns
+        -------
+        ndarray, shape (count, n)
+        """
         S, _, g = self.generators.shape
         xi = rng.uniform(-1.0, 1.0, (count, g))
         xi[1::2] = np.sign(xi[1::2])
