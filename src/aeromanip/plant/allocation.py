@@ -36,7 +36,18 @@ __all__ = ["AllocationReport", "Allocator", "allocation_matrix"]
 
 
 def allocation_matrix(rotors: RotorParams) -> np.ndarray:
-    """The 4 x N matrix mapping rotor thrusts (N) to the body wrench [f_z (N), tau (N·m)]."""
+    """The 4 x N matrix mapping rotor thrusts (N) to the body wrench [f_z (N), tau (N·m)].
+
+    Parameters
+    ----------
+    rotors : RotorParams
+        Rotor positions (m), spin directions and yaw coefficient.
+
+    Returns
+    -------
+    numpy.ndarray
+        (4, N) allocation matrix.
+    """
     p, s = rotors.positions, rotors.spins
     return np.vstack([np.ones(rotors.count), p[:, 1], -p[:, 0], s * rotors.yaw_coefficient])
 
@@ -47,11 +58,16 @@ class AllocationReport:
 
     Attributes
     ----------
-    saturated : True if the pseudo-inverse solution violated a thrust limit.
-    rollpitch_scale : alpha in [0, 1], achieved / commanded roll-pitch torque (same direction).
-    yaw_scale : beta in [0, 1], achieved / commanded yaw torque.
-    thrust_clip : commanded minus achieved f_z, N.
-    wrench_error : (4,) commanded minus achieved [f_z, tau_x, tau_y, tau_z], N and N·m.
+    saturated : bool
+        True if the pseudo-inverse solution violated a thrust limit.
+    rollpitch_scale : float
+        alpha in [0, 1], achieved / commanded roll-pitch torque (same direction).
+    yaw_scale : float
+        beta in [0, 1], achieved / commanded yaw torque.
+    thrust_clip : float
+        Commanded minus achieved f_z, N.
+    wrench_error : numpy.ndarray
+        (4,) commanded minus achieved [f_z, tau_x, tau_y, tau_z], N and N·m.
     """
 
     saturated: bool
@@ -70,7 +86,8 @@ class Allocator:
 
     Parameters
     ----------
-    rotors : rotor layout, yaw coefficient and thrust limits.
+    rotors : RotorParams
+        Rotor layout, yaw coefficient and thrust limits.
     """
 
     def __init__(self, rotors: RotorParams):
@@ -86,14 +103,24 @@ class Allocator:
         self._w = np.empty(4)
 
     def exact_torques(self, f_z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The torques this allocation reproduces exactly at collective ``f_z`` (N): ``lo <= E tau <= hi``.
+        """The torques this allocation reproduces exactly at collective ``f_z``: ``lo <= E tau <= hi``.
 
         The pseudo-inverse solution ``f_z P[:, 0] + P[:, 1:] tau`` is what :meth:`allocate` returns
         whenever it fits the thrust limits, so the set is one pair of rows per rotor.
 
+        Parameters
+        ----------
+        f_z : float
+            Collective thrust, N.
+
         Returns
         -------
-        E : (N, 3) rows, ``P[:, 1:]`` (read-only).  lo, hi : (N,) their bounds, N (new arrays).
+        E : numpy.ndarray
+            (N, 3) rows, ``P[:, 1:]`` (read-only).
+        lo : numpy.ndarray
+            (N,) lower bounds of the rows, N (a new array).
+        hi : numpy.ndarray
+            (N,) upper bounds of the rows, N (a new array).
         """
         share = f_z * self._u
         return self.P[:, 1:], self.t_min - share, self.t_max - share
@@ -103,13 +130,17 @@ class Allocator:
 
         Parameters
         ----------
-        f_z : collective thrust along body z, N.
-        tau : (3,) body torque, N·m.
+        f_z : float
+            Collective thrust along body z, N.
+        tau : numpy.ndarray
+            (3,) body torque, N·m.
 
         Returns
         -------
-        thrusts : (N,) rotor thrusts within the limits, N (a new array).
-        report : what was clipped (:class:`AllocationReport`).
+        thrusts : numpy.ndarray
+            (N,) rotor thrusts within the limits, N (a new array).
+        report : AllocationReport
+            What was clipped.
         """
         w = self._w
         w[0] = f_z

@@ -17,8 +17,10 @@ class GustModel:
 
     Parameters
     ----------
-    wind : the wind options.
-    sample_dt : the actual gust sample period, s (``wind.update_dt`` rounded to physics steps).
+    wind : WindOptions
+        The wind options.
+    sample_dt : float
+        The actual gust sample period, s (``wind.update_dt`` rounded to physics steps).
     """
 
     def __init__(self, wind: WindOptions, sample_dt: float):
@@ -30,7 +32,13 @@ class GustModel:
         self._rng: np.random.Generator | None = None
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Start the gusts in their stationary distribution (no start-up transient)."""
+        """Start the gusts in their stationary distribution (no start-up transient).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Source of the gust samples, kept for :meth:`advance`.
+        """
         self._rng = rng
         self.gust[:] = self.wind.gust_std * rng.standard_normal(3) if self.gusty else 0.0
 
@@ -40,7 +48,13 @@ class GustModel:
         self.gust += self.b * self.wind.gust_std * self._rng.standard_normal(3)
 
     def force(self, out: np.ndarray) -> None:
-        """Write the current wind force (3,), N, inertial frame, into ``out``."""
+        """Write the current wind force into ``out``.
+
+        Parameters
+        ----------
+        out : numpy.ndarray
+            (3,) receives the wind force, N, inertial frame.
+        """
         np.add(self.wind.mean, self.gust, out=out)
 
 
@@ -54,17 +68,34 @@ def combine_payload(
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """Mass properties of a link with a payload rigidly attached.
 
+    The link's MuJoCo inertial is given in the link frame.
+
     Parameters
     ----------
-    mass, com, iquat, inertia : the link's MuJoCo inertial (kg; (3,) m; (4,) principal-axes quaternion
-        w, x, y, z; (3,) principal moments, kg·m²), all in the link frame.
-    tip : (3,) end-effector point in the link frame, m.
-    payload : the payload (a solid sphere of ``payload.radius`` at ``tip + payload.offset``).
+    mass : float
+        The link's mass, kg.
+    com : numpy.ndarray
+        (3,) the link's centre of mass, m.
+    iquat : numpy.ndarray
+        (4,) quaternion (w, x, y, z) of the link's principal axes.
+    inertia : numpy.ndarray
+        (3,) the link's principal moments, kg·m².
+    tip : numpy.ndarray
+        (3,) end-effector point in the link frame, m.
+    payload : PayloadOptions
+        The payload (a solid sphere of ``payload.radius`` at ``tip + payload.offset``).
 
     Returns
     -------
-    mass, com, iquat, inertia : the combined inertial in the same form (the combined inertia tensor is
-        diagonalised: MuJoCo stores principal moments and the rotation to the principal axes).
+    mass : float
+        Combined mass, kg.
+    com : numpy.ndarray
+        (3,) combined centre of mass, m.
+    iquat : numpy.ndarray
+        (4,) quaternion of the combined principal axes (the combined inertia tensor is diagonalised:
+        MuJoCo stores principal moments and the rotation to the principal axes).
+    inertia : numpy.ndarray
+        (3,) combined principal moments, kg·m².
     """
     p = np.asarray(tip, float) + payload.offset
     m_tot = mass + payload.mass

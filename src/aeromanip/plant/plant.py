@@ -27,7 +27,15 @@ __all__ = ["Plant", "RotorCommand"]
 
 @dataclass(frozen=True)
 class RotorCommand:
-    """Per-rotor thrust command, N (N_rotors,), clipped to the thrust limits; joint torques, N·m (n_l,)."""
+    """Per-rotor thrust command and joint torques.
+
+    Parameters
+    ----------
+    thrusts : numpy.ndarray
+        (N_rotors,) rotor thrusts, N, clipped to the thrust limits.
+    tau_arm : numpy.ndarray
+        (n_l,) joint torques, N·m.
+    """
 
     thrusts: np.ndarray
     tau_arm: np.ndarray
@@ -290,9 +298,23 @@ class Plant:
         return Inputs(f_z=w[0], tau=w[1:4], tau_arm=self._ctrl_arm)
 
     def forward_dynamics(self, state: State, command: Inputs | RotorCommand) -> Accelerations:
-        """MuJoCo's accelerations (mj_forward, qacc) at ``state`` under ``command``, without disturbing the
-        simulation. Rotor mode: the rotors are taken at their steady state (actual = commanded thrust);
-        wind is not applied; a grasped payload or a rotor failure already in effect is."""
+        """MuJoCo's accelerations (mj_forward, qacc) at ``state`` under ``command``.
+
+        The simulation is not disturbed. Rotor mode: the rotors are taken at their steady state (actual =
+        commanded thrust); wind is not applied; a grasped payload or a rotor failure already in effect is.
+
+        Parameters
+        ----------
+        state : State
+            The state to evaluate at.
+        command : Inputs or RotorCommand
+            The command, as :meth:`step` takes it.
+
+        Returns
+        -------
+        Accelerations
+            Inertial ζ̈ (m/s²), body ω̇ (rad/s²) and q̈ (rad/s²).
+        """
         s = self._scratch
         write_state(s.qpos, s.qvel, state)
         n = self.n_joints

@@ -15,7 +15,8 @@ class SensorNoise:
 
     Parameters
     ----------
-    sim : standard deviations ``noise_pos`` (m), ``noise_vel`` (m/s), ``noise_euler`` (rad),
+    sim : SimParams
+        Standard deviations ``noise_pos`` (m), ``noise_vel`` (m/s), ``noise_euler`` (rad),
         ``noise_omega`` (rad/s), ``noise_q`` (rad), ``noise_dq`` (rad/s).
     """
 
@@ -26,7 +27,20 @@ class SensorNoise:
         self.active = any(s > 0.0 for s in self.std.values())
 
     def apply(self, state: State, rng: np.random.Generator) -> State:
-        """A noisy copy of ``state``; without noise, ``state`` itself (and no draw from ``rng``)."""
+        """A noisy copy of ``state``; without noise, ``state`` itself (and no draw from ``rng``).
+
+        Parameters
+        ----------
+        state : State
+            The true state.
+        rng : numpy.random.Generator
+            Source of the noise; one draw per entry of every field, zero-std fields included.
+
+        Returns
+        -------
+        State
+            The measured state.
+        """
         if not self.active:
             return state
         # Draw every field (even zero-std ones) so the stream does not depend on which stds are zero.

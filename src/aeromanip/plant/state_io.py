@@ -18,7 +18,22 @@ __all__ = ["write_state", "read_state", "read_accelerations"]
 
 
 def write_state(qpos: np.ndarray, qvel: np.ndarray, state: State) -> None:
-    """Write ``state`` into MuJoCo's ``qpos`` (7 + n,) and ``qvel`` (6 + n,) in place."""
+    """Write ``state`` into MuJoCo's ``qpos`` and ``qvel`` in place.
+
+    Parameters
+    ----------
+    qpos : numpy.ndarray
+        (7 + n,) generalized positions, overwritten.
+    qvel : numpy.ndarray
+        (6 + n,) generalized velocities, overwritten.
+    state : State
+        State with n joints.
+
+    Raises
+    ------
+    ValueError
+        Where ``qpos`` does not fit the state's number of joints.
+    """
     n = state.n_joints
     if qpos.shape[0] != 7 + n:
         raise ValueError(f"state: expected {qpos.shape[0] - 7} joints, got {n}")
@@ -31,7 +46,20 @@ def write_state(qpos: np.ndarray, qvel: np.ndarray, state: State) -> None:
 
 
 def read_state(qpos: np.ndarray, qvel: np.ndarray) -> State:
-    """The :class:`State` of MuJoCo's ``qpos``, ``qvel`` (ZYX Euler angles from the quaternion)."""
+    """The :class:`State` of MuJoCo's ``qpos``, ``qvel`` (ZYX Euler angles from the quaternion).
+
+    Parameters
+    ----------
+    qpos : numpy.ndarray
+        (7 + n,) generalized positions.
+    qvel : numpy.ndarray
+        (6 + n,) generalized velocities.
+
+    Returns
+    -------
+    State
+        The state, over private copies.
+    """
     quat = qpos[3:7]
     # mj_step keeps the quaternion normalised; renormalise anyway so a hand-written qpos reads right.
     euler = _quat_to_euler((quat / np.sqrt(quat @ quat)).tolist())
@@ -53,5 +81,16 @@ def _quat_to_euler(quat: list[float]) -> list[float]:
 
 
 def read_accelerations(qacc: np.ndarray) -> Accelerations:
-    """Split MuJoCo's ``qacc`` (6 + n,) into inertial ζ̈ (m/s²), body ω̇ (rad/s²) and q̈ (rad/s²)."""
+    """Split MuJoCo's ``qacc`` into inertial ζ̈ (m/s²), body ω̇ (rad/s²) and q̈ (rad/s²).
+
+    Parameters
+    ----------
+    qacc : numpy.ndarray
+        (6 + n,) generalized accelerations.
+
+    Returns
+    -------
+    Accelerations
+        Copies of the three parts.
+    """
     return Accelerations(acc=qacc[0:3].copy(), domega=qacc[3:6].copy(), ddq=qacc[6:].copy())
