@@ -79,9 +79,14 @@ static double sincq(double x) { return fabs(x) > 1e-6 ? sin(x) / x : 1.0 - x * x
 class FunctionSpec:
     """One function to generate.
 
-    args : groups of symbols; the generated function takes one sequence per group, in this order.
-    outputs : scalar expressions; the function returns them as a flat sequence in this order.
-    doc : argument and output order, copied into the generated docstring.
+    Parameters
+    ----------
+    args : sequence of sequence of sympy.Symbol
+        Groups of symbols; the generated function takes one sequence per group, in this order.
+    outputs : sequence of sympy.Expr
+        Scalar expressions; the function returns them as a flat sequence in this order.
+    doc : str
+        Argument and output order, copied into the generated docstring.
     """
 
     args: Sequence[Sequence[sp.Symbol]]
@@ -100,10 +105,16 @@ def source_fingerprint(*modules: ModuleType) -> str:
 def default_backend() -> str:
     """The backend of ``AEROMANIP_CODEGEN`` (``c``, ``python``, or ``auto``: ``c`` if a compiler works).
 
+    Returns
+    -------
+    str
+        ``"c"`` or ``"python"``.
+
     Raises
     ------
-    ConfigError : an unknown ``AEROMANIP_CODEGEN``, or ``c`` requested and no working compiler (the CLI
-        prints the message and exits with code 2).
+    ConfigError
+        An unknown ``AEROMANIP_CODEGEN``, or ``c`` requested and no working compiler (the CLI prints the
+        message and exits with code 2).
     """
     choice = os.environ.get("AEROMANIP_CODEGEN", "auto").strip().lower()
     if choice not in (*BACKENDS, "auto"):
@@ -148,6 +159,26 @@ def leading_source(fn: Callable, keep: int, name: str) -> str:
     for statement as generated, so its outputs equal ``fn(...)[:keep]`` bit for bit. (Generating the
     subset afresh would not: a different set of outputs gives a different CSE, whose groupings of sums
     and products round differently.)
+
+    Parameters
+    ----------
+    fn : callable
+        A generated Python function, its source readable by :func:`inspect.getsource`.
+    keep : int
+        Number of leading outputs to keep.
+    name : str
+        Name of the reduced function.
+
+    Returns
+    -------
+    str
+        Source of the reduced function ``def {name}(...)``.
+
+    Raises
+    ------
+    ValueError
+        Where ``fn`` is not a generated function (``def ... return [...]`` in ASCII) or returns fewer
+        than ``keep`` outputs.
     """
     src = textwrap.dedent(inspect.getsource(fn))
     fdef = ast.parse(src).body[0]

@@ -129,6 +129,19 @@ class Derivation:
     ``spec(name)`` returns the :class:`FunctionSpec` of one function of :data:`FUNCTIONS`. Only the
     Newton-Euler recursion is shared; a model that needs only its forward dynamics never pays for the
     sinc split of the arm terms.
+
+    Parameters
+    ----------
+    uam : UAMParams
+        The UAM parameters.
+    coupling : {"exact", "paper"}
+        One of :data:`COUPLINGS`: ``"exact"`` (floating-base dynamics) or ``"paper"`` (base acceleration
+        [0, 0, f_z / m_total] in the recursion, as printed).
+
+    Raises
+    ------
+    ValueError
+        Where ``coupling`` is not one of :data:`COUPLINGS`.
     """
 
     def __init__(self, uam: UAMParams, coupling: str):
@@ -168,6 +181,23 @@ class Derivation:
         self._pairs_s = [(x, x, sp.Rational(1, 2)) for x in w]  # columns p^2, q^2, r^2
 
     def spec(self, name: str) -> FunctionSpec:
+        """The :class:`FunctionSpec` of the generated function ``name``, derived on this call.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`FUNCTIONS`.
+
+        Returns
+        -------
+        FunctionSpec
+            Its argument groups, outputs and docstring.
+
+        Raises
+        ------
+        KeyError
+            Where ``name`` is not one of :data:`FUNCTIONS`.
+        """
         if name not in FUNCTIONS:
             raise KeyError(f"unknown generated function {name!r}; known: {FUNCTIONS}")
         return getattr(self, f"_{name}")()

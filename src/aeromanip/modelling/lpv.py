@@ -35,7 +35,19 @@ __all__ = [
 
 @dataclass(frozen=True)
 class AttitudeLPV:
-    """Discrete attitude LPV model (24): ω⁺ = A ω + B (τ + τ̄). ``theta`` (18,) = [vec P1, vec P2]."""
+    """Discrete attitude LPV model (24): ω⁺ = A ω + B (τ + τ̄).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (3, 3) state matrix I + dt P1.
+    B : numpy.ndarray
+        (3, 3) input matrix dt P2, rad/s per N·m.
+    theta : numpy.ndarray
+        (18,) scheduling parameters [vec P1, vec P2].
+    tau_bar : numpy.ndarray
+        (3,) reaction torque τ̄ added to the input, N·m.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -45,7 +57,19 @@ class AttitudeLPV:
 
 @dataclass(frozen=True)
 class ArmLPV:
-    """Discrete arm LPV model (41): x⁺ = A x + B (τ_arm - T), x = [q, dq]. ``phi`` (3 n²,)."""
+    """Discrete arm LPV model (41): x⁺ = A x + B (τ_arm - T), x = [q, dq].
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (2n, 2n) state matrix.
+    B : numpy.ndarray
+        (2n, n) input matrix.
+    phi : numpy.ndarray
+        (3 n²,) scheduling parameters [vec P2, vec P1, vec P3].
+    T : numpy.ndarray
+        (n,) the part T of G = Q q + T, subtracted from the input, N·m.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -58,7 +82,18 @@ class AttitudeParts:
     """The ω-free factors of eq. (25): P2 = (I_t − M_d)⁻¹ and P2 times the total coefficient matrices.
 
     P1(ω) = Pc·diag(q, r, p) + Ps·diag(p, q, r) + Pl (columns scaled), so a whole horizon of ω̃(i)
-    shares one model evaluation. All (3, 3).
+    shares one model evaluation.
+
+    Parameters
+    ----------
+    P2 : numpy.ndarray
+        (3, 3) (I_t − M_d)⁻¹.
+    Pc : numpy.ndarray
+        (3, 3) P2 times the total coefficient of the rate products [pq, qr, pr].
+    Ps : numpy.ndarray
+        (3, 3) P2 times the total coefficient of the squared rates [p², q², r²].
+    Pl : numpy.ndarray
+        (3, 3) P2 times the coefficient M_l of the rates.
     """
 
     P2: np.ndarray
@@ -67,18 +102,42 @@ class AttitudeParts:
     Pl: np.ndarray
 
     def P1(self, omega: np.ndarray) -> np.ndarray:
-        """P1(ω) of eq. (25), (3, 3)."""
+        """P1(ω) of eq. (25).
+
+        Parameters
+        ----------
+        omega : numpy.ndarray
+            (3,) body rates (p, q, r), rad/s.
+
+        Returns
+        -------
+        numpy.ndarray
+            (3, 3) P1(ω).
+        """
         p, q, r = omega
         return self.Pc * np.array([q, r, p]) + self.Ps * np.array([p, q, r]) + self.Pl
 
 
 def inverse(M: np.ndarray) -> np.ndarray:
-    """M⁻¹ of a small non-singular matrix: the adjugate formula for 3 x 3 (on Python floats, ~2 µs), else
-    ``np.linalg.inv`` (whose ~10 µs are LAPACK dispatch at this size). Agrees with LAPACK to round-off.
+    """M⁻¹ of a small non-singular matrix.
+
+    The adjugate formula for 3 x 3 (on Python floats, ~2 µs), else ``np.linalg.inv`` (whose ~10 µs are
+    LAPACK dispatch at this size). Agrees with LAPACK to round-off.
+
+    Parameters
+    ----------
+    M : numpy.ndarray
+        (k, k) matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        (k, k) inverse, a new array.
 
     Raises
     ------
-    np.linalg.LinAlgError : M is singular (as ``np.linalg.inv``).
+    numpy.linalg.LinAlgError
+        M is singular (as ``np.linalg.inv``).
     """
     if M.shape != (3, 3):
         return np.linalg.inv(M)
@@ -100,7 +159,24 @@ def inverse(M: np.ndarray) -> np.ndarray:
 def attitude_parts(
     r: ReactionTerms, inertia: np.ndarray, uav_M_c: np.ndarray, uav_M_s: np.ndarray
 ) -> AttitudeParts:
-    """The factors of eq. (25) from the reaction terms ``r`` and the UAV's own terms of (5b)."""
+    """The factors of eq. (25) from the reaction terms ``r`` and the UAV's own terms of (5b).
+
+    Parameters
+    ----------
+    r : ReactionTerms
+        The arm's decomposed reaction (M_d, M_c, M_s, M_l read).
+    inertia : numpy.ndarray
+        (3,) the UAV's principal moments I_t, kg·m².
+    uav_M_c : numpy.ndarray
+        (3, 3) the UAV's own coefficient of the rate products [pq, qr, pr], kg·m².
+    uav_M_s : numpy.ndarray
+        (3, 3) the UAV's own coefficient of the squared rates [p², q², r²], kg·m².
+
+    Returns
+    -------
+    AttitudeParts
+        The ω-free factors.
+    """
     P2 = inverse(np.diag(inertia) - r.M_d)
     return AttitudeParts(P2=P2, Pc=P2 @ (uav_M_c + r.M_c), Ps=P2 @ (uav_M_s + r.M_s), Pl=P2 @ r.M_l)
 
@@ -113,7 +189,28 @@ def attitude_lpv(
     uav_M_s: np.ndarray,
     dt: float,
 ) -> AttitudeLPV:
-    """Eqs. (24)-(25) at the scheduling point (ω = ρ1..3 and the arm terms in ``r``)."""
+    """Eqs. (24)-(25) at the scheduling point (ω = ρ1..3 and the arm terms in ``r``).
+
+    Parameters
+    ----------
+    omega : numpy.ndarray
+        (3,) body rates ρ1..3, rad/s.
+    r : ReactionTerms
+        The arm's decomposed reaction.
+    inertia : numpy.ndarray
+        (3,) the UAV's principal moments I_t, kg·m².
+    uav_M_c : numpy.ndarray
+        (3, 3) the UAV's own coefficient of the rate products [pq, qr, pr], kg·m².
+    uav_M_s : numpy.ndarray
+        (3, 3) the UAV's own coefficient of the squared rates [p², q², r²], kg·m².
+    dt : float
+        Sampling time, s.
+
+    Returns
+    -------
+    AttitudeLPV
+        The discrete model.
+    """
     parts = attitude_parts(r, inertia, uav_M_c, uav_M_s)
     P1 = parts.P1(omega)
     return AttitudeLPV(
@@ -138,7 +235,20 @@ def _arm_constants(n: int, dt: float, scheme: str) -> tuple[np.ndarray, np.ndarr
 
 
 def arm_base_matrix(n: int, dt: float) -> np.ndarray:
-    """The parameter-free part of the arm model (41), [[I, dt I], [0, I]], (2n, 2n), read-only."""
+    """The parameter-free part of the arm model (41), [[I, dt I], [0, I]].
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    dt : float
+        Sampling time, s.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2n, 2n) matrix, read-only and shared.
+    """
     return _arm_constants(n, float(dt), "euler")[0]
 
 
@@ -150,6 +260,25 @@ def arm_lpv(a: ArmTerms, dt: float, scheme: str = "euler") -> ArmLPV:
     zero-order-held plant; with the explicit form a high-gain MPC believes q cannot move in one step and
     chatters (measured: ±τ_max every 25 ms on ``paper-s1``). Each parameter then scales two entries
     (by dt² and by dt).
+
+    Parameters
+    ----------
+    a : ArmTerms
+        The arm terms at the scheduling point (M, C, Q, T read).
+    dt : float
+        Sampling time, s.
+    scheme : {"euler", "symplectic"}
+        The discretisation.
+
+    Returns
+    -------
+    ArmLPV
+        The discrete model.
+
+    Raises
+    ------
+    ValueError
+        Where ``scheme`` is neither ``"euler"`` nor ``"symplectic"``.
     """
     if scheme not in ("euler", "symplectic"):
         raise ValueError(f"scheme: expected 'euler' or 'symplectic', got {scheme!r}")

@@ -165,18 +165,32 @@ def _load() -> ctypes.CDLL:
 class AttitudeHorizon:
     """A(i) = I + dt P1(ω̃(i)), B(i) = dt P2 (eqs. 24-25) along a horizon of body rates ω̃(i).
 
+    ``horizon(r, omegas)`` writes A, B for the reaction terms ``r`` and the rates ``omegas`` and returns
+    θ = [vec P1(ω̃(0)), vec P2] (see :meth:`__call__`).
+
     Parameters
     ----------
-    inertia : (3,) UAV principal inertia, kg m².  uav_M_c, uav_M_s : (3, 3) the UAV's own terms of (5b).
-    dt : s.  A, B : (N, n_x, n_x), (N, n_x, 3) arrays the results are written into (e.g. the MPC's input
-        buffers); n_x = 3, or 6 for the rotor-lag state of :mod:`aeromanip.controllers.attitude`.
-    lag_c : with n_x = 6, the share c of the period's mean torque carried by the actual torque: the ω rows
-        get A[:3, 3:] = c dt P2 and B[:3] = (1 − c) dt P2; rows 3..5 are the caller's (constant).
-    compiled : the C implementation (default: when :func:`aeromanip.native.native_enabled`); NumPy (and a
+    inertia : numpy.ndarray
+        (3,) UAV principal inertia, kg m².
+    uav_M_c : numpy.ndarray
+        (3, 3) the UAV's own coefficient of the rate products [pq, qr, pr] in (5b), kg m².
+    uav_M_s : numpy.ndarray
+        (3, 3) the UAV's own coefficient of the squared rates [p², q², r²] in (5b), kg m².
+    dt : float
+        Sampling time, s.
+    A : numpy.ndarray
+        (N, n_x, n_x) array the state matrices are written into (e.g. the MPC's input buffer); n_x = 3,
+        or 6 for the rotor-lag state of :mod:`aeromanip.controllers.attitude`. Writable, C-contiguous
+        float64.
+    B : numpy.ndarray
+        (N, n_x, 3) array the input matrices are written into, like ``A``.
+    lag_c : float, optional
+        With n_x = 6, the share c of the period's mean torque carried by the actual torque: the ω rows
+        get A[:3, 3:] = c dt P2 and B[:3] = (1 − c) dt P2; rows 3..5 are the caller's (constant). None
+        for n_x = 3.
+    compiled : bool, optional
+        The C implementation (default: when :func:`aeromanip.native.native_enabled`); NumPy (and a
         warning) when it does not compile.
-
-    ``horizon(r, omegas)`` writes A, B for the reaction terms ``r`` and ``omegas`` (N, 3), rad/s, and
-    returns θ = [vec P1(ω̃(0)), vec P2] (18,), a new array.
     """
 
     def __init__(
@@ -215,6 +229,25 @@ class AttitudeHorizon:
             self._eye = np.eye(3)
 
     def __call__(self, r: ReactionTerms, omegas: np.ndarray) -> np.ndarray:
+        """Write A(i), B(i) along the horizon into the buffers given at construction.
+
+        Parameters
+        ----------
+        r : ReactionTerms
+            The arm's decomposed reaction (M_d, M_c, M_s, M_l read).
+        omegas : numpy.ndarray
+            (N, 3) body rates ω̃(i) along the horizon, rad/s.
+
+        Returns
+        -------
+        numpy.ndarray
+            (18,) θ = [vec P1(ω̃(0)), vec P2], a new array.
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            Where I_t - M_d is singular.
+        """
         if self.compiled:
             t = self._terms
             t[0], t[1], t[2], t[3] = r.M_d, r.M_c, r.M_s, r.M_l
@@ -245,8 +278,27 @@ class AttitudeHorizon:
 
 
 class ArmLPVKernel:
-    """:func:`~aeromanip.modelling.lpv.arm_lpv` for one arm size and step: ``kernel(a) -> ArmLPV`` (fresh
-    arrays), compiled when :func:`aeromanip.native.native_enabled` (or as ``compiled`` says)."""
+    """:func:`~aeromanip.modelling.lpv.arm_lpv` for one arm size and step: ``kernel(a) -> ArmLPV``.
+
+    Compiled when :func:`aeromanip.native.native_enabled` (or as ``compiled`` says).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints; the compiled path takes up to ``MAX_JOINTS``, more use NumPy.
+    dt : float
+        Sampling time, s.
+    scheme : {"euler", "symplectic"}
+        The discretisation, as :func:`~aeromanip.modelling.lpv.arm_lpv` takes it.
+    compiled : bool, optional
+        The C implementation (default: when :func:`aeromanip.native.native_enabled`); NumPy (and a
+        warning) when it does not compile.
+
+    Raises
+    ------
+    ValueError
+        Where ``scheme`` is neither ``"euler"`` nor ``"symplectic"``.
+    """
 
     def __init__(self, n: int, dt: float, scheme: str = "euler", *, compiled: bool | None = None):
         if scheme not in ("euler", "symplectic"):
@@ -265,6 +317,23 @@ class ArmLPVKernel:
             )
 
     def __call__(self, a: ArmTerms) -> ArmLPV:
+        """Eqs. (41)-(42) from the arm terms at the scheduling point.
+
+        Parameters
+        ----------
+        a : ArmTerms
+            The arm terms (M, C, Q, T read) of ``n`` joints.
+
+        Returns
+        -------
+        ArmLPV
+            The discrete model, in fresh arrays.
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            Where the arm's mass matrix is singular.
+        """
         if not self.compiled:
             return arm_lpv(a, self.dt, self.scheme)
         m = self._in

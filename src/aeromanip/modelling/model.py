@@ -27,7 +27,22 @@ class ReactionTerms:
     tau_rea = M_d dω + M_c [pq, qr, pr] + M_s [p², q², r²] + M_l ω + tau_bar   (N·m)
     f_rea = M_f f_z + f_bar                                                   (N)
 
-    M_d (3, 3) kg·m²; M_c, M_s (3, 3) kg·m²; M_l (3, 3) kg·m²/s; tau_bar (3,) N·m; M_f (3,); f_bar (3,) N.
+    Parameters
+    ----------
+    M_d : numpy.ndarray
+        (3, 3) coefficient of the body angular acceleration dω, kg·m².
+    M_c : numpy.ndarray
+        (3, 3) coefficient of the rate products [pq, qr, pr], kg·m².
+    M_s : numpy.ndarray
+        (3, 3) coefficient of the squared rates [p², q², r²], kg·m².
+    M_l : numpy.ndarray
+        (3, 3) coefficient of the body rates ω, kg·m²/s.
+    tau_bar : numpy.ndarray
+        (3,) remaining torque, N·m.
+    M_f : numpy.ndarray
+        (3,) coefficient of the collective thrust f_z (dimensionless).
+    f_bar : numpy.ndarray
+        (3,) remaining force, N.
     """
 
     M_d: np.ndarray
@@ -39,7 +54,20 @@ class ReactionTerms:
     f_bar: np.ndarray
 
     def torque(self, omega: np.ndarray, domega: np.ndarray) -> np.ndarray:
-        """Rebuild tau_rea (3,) from the decomposition, eq. (10)."""
+        """Rebuild tau_rea from the decomposition, eq. (10).
+
+        Parameters
+        ----------
+        omega : numpy.ndarray
+            (3,) body rates (p, q, r), rad/s.
+        domega : numpy.ndarray
+            (3,) body angular acceleration, rad/s².
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) tau_rea, N·m.
+        """
         p, q, r = omega
         return (
             self.M_d @ domega
@@ -50,7 +78,18 @@ class ReactionTerms:
         )
 
     def force(self, f_z: float) -> np.ndarray:
-        """Rebuild f_rea (3,) from the decomposition, eq. (11)."""
+        """Rebuild f_rea from the decomposition, eq. (11).
+
+        Parameters
+        ----------
+        f_z : float
+            Collective thrust, N.
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) f_rea, N.
+        """
         return self.M_f * f_z + self.f_bar
 
 
@@ -58,7 +97,18 @@ class ReactionTerms:
 class ArmTerms:
     """Arm dynamics on the moving base, eqs. (8) and (39): M ddq + C dq + G = tau_arm, G = Q q + T.
 
-    M, C, Q : (n, n); G, T : (n,). Units of joint torque (N·m) per rad, rad/s, rad/s².
+    Parameters
+    ----------
+    M : numpy.ndarray
+        (n, n) inertia matrix, N·m per rad/s².
+    C : numpy.ndarray
+        (n, n) Coriolis and centrifugal matrix, N·m per rad/s.
+    G : numpy.ndarray
+        (n,) gravity and base-acceleration torque, N·m.
+    Q : numpy.ndarray
+        (n, n) coefficient of q in G, N·m per rad.
+    T : numpy.ndarray
+        (n,) remainder of G, N·m.
     """
 
     M: np.ndarray
@@ -73,9 +123,11 @@ class UAMModel:
 
     Parameters
     ----------
-    uam : the UAM parameters.
-    coupling : ``"exact"`` (floating-base dynamics, algebraic loop solved) or ``"paper"`` (base
-        acceleration [0, 0, f_z / m_total] in the recursion, as printed). See docs/model.md.
+    uam : UAMParams
+        The UAM parameters.
+    coupling : {"exact", "paper"}
+        ``"exact"`` (floating-base dynamics, algebraic loop solved) or ``"paper"`` (base acceleration
+        [0, 0, f_z / m_total] in the recursion, as printed). See docs/model.md.
     """
 
     def __init__(self, uam: UAMParams, coupling: str = "exact"):
@@ -130,6 +182,18 @@ class UAMModel:
         In ``exact`` mode this is the full floating-base dynamics; in ``paper`` mode it is the paper's
         model: (12b) with the paper's reaction terms, the arm (9) with v_dot_0 = [0, 0, f_z/m_total], and
         (12a) with m = m_uav.
+
+        Parameters
+        ----------
+        s : State
+            The state.
+        u : Inputs
+            Collective thrust (N), body torque (N·m) and joint torques (N·m).
+
+        Returns
+        -------
+        Accelerations
+            Inertial ζ̈ (m/s²), body ω̇ (rad/s²), q̈ (rad/s²).
         """
         n = self.n
         vals = self._fn["floating_terms"](s.q, s.dq, s.omega, (u.f_z,))
@@ -143,7 +207,24 @@ class UAMModel:
         return Accelerations(acc=acc, domega=domega, ddq=ddq)
 
     def reaction(self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float) -> ReactionTerms:
-        """Decomposition (10)-(11) of the arm's reaction at ``s`` with joint and body accelerations."""
+        """Decomposition (10)-(11) of the arm's reaction at ``s`` with joint and body accelerations.
+
+        Parameters
+        ----------
+        s : State
+            The state (joint angles and rates, body rates).
+        ddq : numpy.ndarray
+            (n,) joint accelerations, rad/s².
+        domega : numpy.ndarray
+            (3,) body angular acceleration, rad/s².
+        f_z : float
+            Collective thrust, N.
+
+        Returns
+        -------
+        ReactionTerms
+            The decomposed reaction, body frame.
+        """
         Md, Mc, Ms, Ml, tb = self._unpack(
             self._fn["reaction_torque_terms"](s.q, s.dq, ddq, (float(f_z),)),
             (3, 3),
@@ -156,25 +237,91 @@ class UAMModel:
         return ReactionTerms(M_d=Md, M_c=Mc, M_s=Ms, M_l=Ml, tau_bar=tb, M_f=Mf, f_bar=fb)
 
     def reaction_tau_bar(self, s: State, ddq: np.ndarray, f_z: float) -> np.ndarray:
-        """tau_bar (3,) N·m of eq. (10) alone: ``reaction(...).tau_bar`` without the other terms."""
+        """tau_bar of eq. (10) alone: ``reaction(...).tau_bar`` without the other terms.
+
+        Parameters
+        ----------
+        s : State
+            The state (joint angles and rates).
+        ddq : numpy.ndarray
+            (n,) joint accelerations, rad/s².
+        f_z : float
+            Collective thrust, N.
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) tau_bar, N·m.
+        """
         return np.asarray(self._fn["reaction_torque_terms"](s.q, s.dq, ddq, (float(f_z),)), dtype=float)[-3:]
 
     def reaction_force_terms(
         self, s: State, ddq: np.ndarray, domega: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """M_f (3,) and f_bar (3,) N of eq. (11) alone: ``reaction(...)``'s, without its torque terms."""
+        """M_f and f_bar of eq. (11) alone: ``reaction(...)``'s, without its torque terms.
+
+        Parameters
+        ----------
+        s : State
+            The state (joint angles and rates, body rates).
+        ddq : numpy.ndarray
+            (n,) joint accelerations, rad/s².
+        domega : numpy.ndarray
+            (3,) body angular acceleration, rad/s².
+
+        Returns
+        -------
+        M_f : numpy.ndarray
+            (3,) coefficient of f_z.
+        f_bar : numpy.ndarray
+            (3,) remaining force, N.
+        """
         Mf, fb = self._unpack(self._fn["reaction_force_terms"](s.q, s.dq, ddq, s.omega, domega), (3,), (3,))
         return Mf, fb
 
     def reaction_wrench(
         self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Recursive Newton-Euler reaction (f_rea (3,) N, tau_rea (3,) N·m), body frame, undecomposed."""
+        """Recursive Newton-Euler reaction, body frame, undecomposed.
+
+        Parameters
+        ----------
+        s : State
+            The state (joint angles and rates, body rates).
+        ddq : numpy.ndarray
+            (n,) joint accelerations, rad/s².
+        domega : numpy.ndarray
+            (3,) body angular acceleration, rad/s².
+        f_z : float
+            Collective thrust, N.
+
+        Returns
+        -------
+        f_rea : numpy.ndarray
+            (3,) reaction force, N.
+        tau_rea : numpy.ndarray
+            (3,) reaction torque, N·m.
+        """
         v = np.asarray(self._fn["reaction_wrench"](s.q, s.dq, ddq, s.omega, domega, (float(f_z),)))
         return v[:3], v[3:]
 
     def arm_terms(self, s: State, domega: np.ndarray, f_z: float) -> ArmTerms:
-        """M, C, G, Q, T of eqs. (8) and (39) at ``s`` (ω from ``s``, ω̇ and f_z given)."""
+        """M, C, G, Q, T of eqs. (8) and (39) at ``s`` (ω from ``s``, ω̇ and f_z given).
+
+        Parameters
+        ----------
+        s : State
+            The state (joint angles and rates, body rates).
+        domega : numpy.ndarray
+            (3,) body angular acceleration, rad/s².
+        f_z : float
+            Collective thrust, N.
+
+        Returns
+        -------
+        ArmTerms
+            The arm's terms.
+        """
         n = self.n
         M, C, G, Q, T = self._unpack(
             self._fn["arm_terms"](s.q, s.dq, s.omega, domega, (float(f_z),)),
@@ -187,8 +334,28 @@ class UAMModel:
         return ArmTerms(M=M, C=C, G=G, Q=Q, T=T)
 
     def arm_mcg(self, s: State, domega: np.ndarray, f_z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """M (n, n), C (n, n), G (n,) of eq. (8) alone: ``arm_terms``' values without its sinc split (Q, T),
-        at a twentieth of the cost. For controllers that need only eq. (8), e.g. computed torque."""
+        """M, C, G of eq. (8) alone: ``arm_terms``' values without its sinc split (Q, T).
+
+        At a twentieth of the cost. For controllers that need only eq. (8), e.g. computed torque.
+
+        Parameters
+        ----------
+        s : State
+            The state (joint angles and rates, body rates).
+        domega : numpy.ndarray
+            (3,) body angular acceleration, rad/s².
+        f_z : float
+            Collective thrust, N.
+
+        Returns
+        -------
+        M : numpy.ndarray
+            (n, n) inertia matrix.
+        C : numpy.ndarray
+            (n, n) Coriolis and centrifugal matrix.
+        G : numpy.ndarray
+            (n,) gravity and base-acceleration torque, N·m.
+        """
         n = self.n
         M, C, G = self._unpack(
             self._fn["arm_mcg"](s.q, s.dq, s.omega, domega, (float(f_z),)), (n, n), (n, n), (n,)
@@ -196,7 +363,22 @@ class UAMModel:
         return M, C, G
 
     def rotational_acceleration(self, s: State, tau: np.ndarray, r: ReactionTerms) -> np.ndarray:
-        """ω̇ of the modified UAV model (12b) with the decomposed reaction ``r``. Returns (3,) rad/s²."""
+        """ω̇ of the modified UAV model (12b) with the decomposed reaction ``r``.
+
+        Parameters
+        ----------
+        s : State
+            The state (body rates).
+        tau : numpy.ndarray
+            (3,) body torque, N·m.
+        r : ReactionTerms
+            The decomposed reaction.
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) ω̇, rad/s².
+        """
         p, q, rr = s.omega
         I = np.diag(self._I)
         rhs = (
@@ -209,7 +391,22 @@ class UAMModel:
         return np.linalg.solve(I - r.M_d, rhs)
 
     def translational_acceleration(self, s: State, f_z: float, r: ReactionTerms) -> np.ndarray:
-        """ζ̈ of the modified UAV model (12a), m = m_uav. Returns (3,) m/s²."""
+        """ζ̈ of the modified UAV model (12a), m = m_uav.
+
+        Parameters
+        ----------
+        s : State
+            The state (Euler angles).
+        f_z : float
+            Collective thrust, N.
+        r : ReactionTerms
+            The decomposed reaction (its force terms).
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) ζ̈, m/s².
+        """
         F = f_z * self._e3 + r.force(f_z)
         return euler_to_matrix(s.euler) @ F / self.uam.m_uav - self.uam.gravity * self._e3
 

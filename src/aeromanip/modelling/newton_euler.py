@@ -23,7 +23,18 @@ __all__ = ["ArmSymbols", "NewtonEulerResult", "newton_euler", "rational_vector"]
 
 
 def rational_vector(v: np.ndarray) -> sp.Matrix:
-    """Exact rationals from the decimal representation of each entry (0.166 -> 83/500)."""
+    """Exact rationals from the decimal representation of each entry (0.166 -> 83/500).
+
+    Parameters
+    ----------
+    v : numpy.ndarray
+        (k,) numbers.
+
+    Returns
+    -------
+    sympy.Matrix
+        (k, 1) column of rationals.
+    """
     return sp.Matrix([sp.Rational(repr(float(x))) for x in v])
 
 
@@ -34,7 +45,25 @@ def _rodrigues(axis: sp.Matrix, angle: sp.Symbol) -> sp.Matrix:
 
 @dataclass(frozen=True)
 class ArmSymbols:
-    """The symbols of the derivation; each tuple is in index order."""
+    """The symbols of the derivation; each tuple is in index order.
+
+    Parameters
+    ----------
+    q : tuple of sympy.Symbol
+        (n,) joint angles, rad.
+    dq : tuple of sympy.Symbol
+        (n,) joint rates, rad/s.
+    ddq : tuple of sympy.Symbol
+        (n,) joint accelerations, rad/s².
+    w : tuple of sympy.Symbol
+        (3,) angular velocity of the base, body coordinates, rad/s.
+    dw : tuple of sympy.Symbol
+        (3,) angular acceleration of the base, body coordinates, rad/s².
+    a0 : tuple of sympy.Symbol
+        (3,) proper acceleration of the base origin, body coordinates, gravity included, m/s².
+    f_z : sympy.Symbol
+        Collective thrust, N.
+    """
 
     q: tuple[sp.Symbol, ...]
     dq: tuple[sp.Symbol, ...]
@@ -46,6 +75,20 @@ class ArmSymbols:
 
     @classmethod
     def make(cls, n: int) -> ArmSymbols:
+        """Fresh real symbols for an ``n``-link arm (``q1..qn``, ``dq1..``, ``ddq1..``, ``wx..``, ``dwx..``,
+        ``a0x..``, ``f_z``).
+
+        Parameters
+        ----------
+        n : int
+            Number of links.
+
+        Returns
+        -------
+        ArmSymbols
+            The symbols.
+        """
+
         def vec(name: str, k: int) -> tuple[sp.Symbol, ...]:
             return tuple(sp.symbols(f"{name}1:{k + 1}", real=True))
 
@@ -64,10 +107,15 @@ class ArmSymbols:
 class NewtonEulerResult:
     """Outputs of the recursion, all functions of (q, dq, ddq, w, dw, a0).
 
-    joint_torque : (n,) tau_{i} = tau_i^T Z_i, eq. (7c).
-    base_force : (3,) force the body exerts on link 1, body coordinates (= -f_arm^rea).
-    base_torque : (3,) torque the body exerts on link 1 about the *body origin*, body coordinates
-        (= -tau_arm^rea; equals R_01 tau_1 when the mount offset is zero, as in the paper).
+    Parameters
+    ----------
+    joint_torque : list of sympy.Expr
+        (n,) tau_{i} = tau_i^T Z_i, eq. (7c), N·m.
+    base_force : list of sympy.Expr
+        (3,) force the body exerts on link 1, body coordinates (= -f_arm^rea), N.
+    base_torque : list of sympy.Expr
+        (3,) torque the body exerts on link 1 about the *body origin*, body coordinates
+        (= -tau_arm^rea; equals R_01 tau_1 when the mount offset is zero, as in the paper), N·m.
     """
 
     joint_torque: list[sp.Expr]
@@ -76,7 +124,20 @@ class NewtonEulerResult:
 
 
 def newton_euler(arm: ArmParams, s: ArmSymbols) -> NewtonEulerResult:
-    """Run eqs. (6a)-(6f) outward and (7a)-(7c) inward for ``arm`` with base motion symbols."""
+    """Run eqs. (6a)-(6f) outward and (7a)-(7c) inward for ``arm`` with base motion symbols.
+
+    Parameters
+    ----------
+    arm : ArmParams
+        The links: joint axes and positions, centres of mass, masses and principal inertias.
+    s : ArmSymbols
+        The symbols of the joint and base motion, for ``arm.n`` links.
+
+    Returns
+    -------
+    NewtonEulerResult
+        Joint torques and the wrench the body exerts on link 1.
+    """
     n = arm.n
     axes = [rational_vector(lk.joint_axis) for lk in arm.links]
     pos = [rational_vector(lk.joint_pos) for lk in arm.links]  # ^{i-1}P_i
