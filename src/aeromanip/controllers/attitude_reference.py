@@ -60,7 +60,22 @@ class NoThrustSolution(ValueError):
 
 
 def reaction_force(f_z: float, M_f: np.ndarray, f_bar: np.ndarray) -> np.ndarray:
-    """Body force of thrust plus arm reaction, F(f_z) = M_f f_z + f̄ + f_z e3 (eqs. 11, 14). (3,), N."""
+    """Body force of thrust plus arm reaction, F(f_z) = M_f f_z + f̄ + f_z e3 (eqs. 11, 14).
+
+    Parameters
+    ----------
+    f_z : float
+        Collective thrust, N.
+    M_f : numpy.ndarray
+        (3,) reaction-force coefficients on f_z (eq. 11), dimensionless.
+    f_bar : numpy.ndarray
+        (3,) reaction-force residual f̄ (eq. 11), body frame, N.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) F(f_z), body frame, N.
+    """
     return np.array([M_f[0] * f_z + f_bar[0], M_f[1] * f_z + f_bar[1], (1.0 + M_f[2]) * f_z + f_bar[2]])
 
 
@@ -69,17 +84,22 @@ def thrust_from_force(u_star: np.ndarray, M_f: np.ndarray, f_bar: np.ndarray) ->
 
     Parameters
     ----------
-    u_star : (3,) commanded inertial force, N.
-    M_f : (3,) reaction-force coefficients on f_z (eq. 11), dimensionless.
-    f_bar : (3,) reaction-force residual f̄ (eq. 11), body frame, N.
+    u_star : numpy.ndarray
+        (3,) commanded inertial force, N.
+    M_f : numpy.ndarray
+        (3,) reaction-force coefficients on f_z (eq. 11), dimensionless.
+    f_bar : numpy.ndarray
+        (3,) reaction-force residual f̄ (eq. 11), body frame, N.
 
     Returns
     -------
-    f_z : the largest real root, N (> 0).
+    f_z : float
+        The largest real root, N (> 0).
 
     Raises
     ------
-    NoThrustSolution : no real root, or no positive one.
+    NoThrustSolution
+        No real root, or no positive one.
     """
     m1, m2, m3 = M_f[0], M_f[1], 1.0 + M_f[2]
     fx, fy, fz = f_bar[0], f_bar[1], f_bar[2]
@@ -102,16 +122,24 @@ def angles_from_force(u_star: np.ndarray, psi: float, F: np.ndarray) -> tuple[fl
 
     Parameters
     ----------
-    u_star : (3,) commanded inertial force, N.  psi : yaw reference, rad.
-    F : (3,) body force with |F| = |u*| (from :func:`thrust_from_force`), N.
+    u_star : numpy.ndarray
+        (3,) commanded inertial force, N.
+    psi : float
+        Yaw reference, rad.
+    F : numpy.ndarray
+        (3,) body force with |F| = |u*| (from :func:`thrust_from_force`), N.
 
     Returns
     -------
-    (phi, theta) : rad.
+    phi : float
+        Roll reference φ_r, rad.
+    theta : float
+        Pitch reference θ_r, rad.
 
     Raises
     ------
-    NoThrustSolution : a² + b² < c² (no roll reaches the lateral force; |F_x| exceeds what pitch can tilt).
+    NoThrustSolution
+        a² + b² < c² (no roll reaches the lateral force; |F_x| exceeds what pitch can tilt).
     """
     cp, sp = math.cos(psi), math.sin(psi)
     ux, uy, uz = u_star[0], u_star[1], u_star[2]
@@ -136,9 +164,32 @@ def angles_from_force(u_star: np.ndarray, psi: float, F: np.ndarray) -> tuple[fl
 def attitude_from_force(
     u_star: np.ndarray, psi: float, M_f: np.ndarray, f_bar: np.ndarray
 ) -> tuple[float, float, float]:
-    """(f_z, φ_r, θ_r) of eqs. (19)-(21): thrust (N) and attitude (rad) with R(φ_r, θ_r, ψ) F(f_z) = u*.
+    """(f_z, φ_r, θ_r) of eqs. (19)-(21): thrust and attitude with R(φ_r, θ_r, ψ) F(f_z) = u*.
 
-    Raises :class:`NoThrustSolution` when no such thrust/attitude exists.
+    Parameters
+    ----------
+    u_star : numpy.ndarray
+        (3,) commanded inertial force, N.
+    psi : float
+        Yaw reference, rad.
+    M_f : numpy.ndarray
+        (3,) reaction-force coefficients on f_z (eq. 11), dimensionless.
+    f_bar : numpy.ndarray
+        (3,) reaction-force residual f̄ (eq. 11), body frame, N.
+
+    Returns
+    -------
+    f_z : float
+        Collective thrust, N.
+    phi : float
+        Roll reference φ_r, rad.
+    theta : float
+        Pitch reference θ_r, rad.
+
+    Raises
+    ------
+    NoThrustSolution
+        When no such thrust/attitude exists.
     """
     f_z = thrust_from_force(u_star, M_f, f_bar)
     F = reaction_force(f_z, M_f, f_bar)
@@ -152,11 +203,16 @@ class AttitudeReferenceResult:
 
     Attributes
     ----------
-    f_z : collective thrust reference, N.
-    euler : (3,) η_r = (φ_r, θ_r, ψ_r), rad.
-    euler_rate : (3,) η̇_r (backward difference), rad/s.
-    omega : (3,) body-rate reference ω_r = T(η)(η̇_r + K_η(η_r - η)), rad/s.
-    ok : False when (19)-(21) had no solution this step; the previous thrust and attitude reference were
+    f_z : float
+        Collective thrust reference, N.
+    euler : numpy.ndarray
+        (3,) η_r = (φ_r, θ_r, ψ_r), rad.
+    euler_rate : numpy.ndarray
+        (3,) η̇_r (backward difference), rad/s.
+    omega : numpy.ndarray
+        (3,) body-rate reference ω_r = T(η)(η̇_r + K_η(η_r - η)), rad/s.
+    ok : bool
+        False when (19)-(21) had no solution this step; the previous thrust and attitude reference were
         held (or hover, f_z = |u*|, level, on the first step).
     """
 
@@ -170,13 +226,16 @@ class AttitudeReferenceResult:
 class AttitudeReference:
     """Thrust, attitude and body-rate references from the LMPC force (eqs. 19-21, 2).
 
+    Call the object once per control step (see :meth:`__call__`); it keeps the previous η_r and its
+    time for the backward difference η̇_r (zero on the first call after :meth:`reset`).
+
     Parameters
     ----------
-    gain : K_η of the attitude-error feedback, 1/s (``cfg.controller.attitude_gain``, 10 in the paper
+    gain : float or numpy.ndarray, default 6.0
+        K_η of the attitude-error feedback, 1/s (``cfg.controller.attitude_gain``, 10 in the paper
         config; ``controller.geometric.attitude_gain``, 6, for that baseline). A scalar or (3,) per angle.
-
-    Call ``ref(t, u_star, psi_r, M_f, f_bar, euler)`` once per control step; it keeps the previous η_r and
-    its time for the backward difference η̇_r (zero on the first call after :meth:`reset`).
+    feedforward : bool, default True
+        Add η̇_r to the feedback, ω_r = T(η)(η̇_r + K_η(η_r - η)); without it ω_r = T(η) K_η (η_r - η).
     """
 
     def __init__(self, gain: float | np.ndarray = 6.0, feedforward: bool = True):
@@ -207,9 +266,23 @@ class AttitudeReference:
 
         Parameters
         ----------
-        t : s.  u_star : (3,) LMPC force, N.  psi_r : yaw reference, rad.
-        M_f, f_bar : (3,) reaction-force terms of eq. (11) (body frame; dimensionless, N).
-        euler : (3,) measured η = (φ, θ, ψ), rad.
+        t : float
+            Time, s.
+        u_star : numpy.ndarray
+            (3,) LMPC force, N.
+        psi_r : float
+            Yaw reference, rad.
+        M_f : numpy.ndarray
+            (3,) reaction-force coefficients of eq. (11), body frame, dimensionless.
+        f_bar : numpy.ndarray
+            (3,) reaction-force residual of eq. (11), body frame, N.
+        euler : numpy.ndarray
+            (3,) measured η = (φ, θ, ψ), rad.
+
+        Returns
+        -------
+        AttitudeReferenceResult
+            Thrust, attitude, attitude-rate and body-rate references.
         """
         eta = self._eta
         ok = True
@@ -247,5 +320,22 @@ class AttitudeReference:
 
 
 def force_from_attitude(euler: np.ndarray, f_z: float, M_f: np.ndarray, f_bar: np.ndarray) -> np.ndarray:
-    """u = R(η) F(f_z), eq. (14) computed directly (inverse of :func:`attitude_from_force`). (3,), N."""
+    """u = R(η) F(f_z), eq. (14) computed directly (inverse of :func:`attitude_from_force`).
+
+    Parameters
+    ----------
+    euler : numpy.ndarray
+        (3,) ZYX Euler angles η, rad.
+    f_z : float
+        Collective thrust, N.
+    M_f : numpy.ndarray
+        (3,) reaction-force coefficients on f_z (eq. 11), dimensionless.
+    f_bar : numpy.ndarray
+        (3,) reaction-force residual f̄ (eq. 11), body frame, N.
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) inertial force u, N.
+    """
     return euler_to_matrix(euler) @ reaction_force(f_z, M_f, f_bar)

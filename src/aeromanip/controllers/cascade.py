@@ -48,9 +48,16 @@ class LoopRates:
 
     Attributes
     ----------
-    physics_dt : plant step, s.
-    outer, attitude, arm : loop periods in physics steps.
-    base : their greatest common divisor (the runner's control period), physics steps.
+    physics_dt : float
+        Plant step, s.
+    outer : int
+        Period of the outer loop, physics steps.
+    attitude : int
+        Period of the attitude loop, physics steps.
+    arm : int
+        Period of the arm loop, physics steps.
+    base : int
+        Their greatest common divisor (the runner's control period), physics steps.
     """
 
     physics_dt: float
@@ -65,7 +72,18 @@ class LoopRates:
         return self.base * self.physics_dt
 
     def every(self, loop: str) -> int:
-        """How many base periods lie between two runs of ``loop`` ("outer", "attitude", "arm")."""
+        """How many base periods lie between two runs of ``loop``.
+
+        Parameters
+        ----------
+        loop : {"outer", "attitude", "arm"}
+            The loop.
+
+        Returns
+        -------
+        int
+            Its period in base periods.
+        """
         return getattr(self, loop) // self.base
 
 
@@ -79,9 +97,21 @@ def _steps(dt: float, physics_dt: float, field_path: str) -> int:
 def loop_rates(cfg: Config) -> LoopRates:
     """Loop periods of ``cfg`` in physics steps.
 
+    Parameters
+    ----------
+    cfg : Config
+        Configuration: ``sim.physics_dt`` and ``controller.{translation,attitude,arm}.dt`` (the arm takes
+        the attitude's period when ``controller.arm`` is None).
+
+    Returns
+    -------
+    LoopRates
+        The periods.
+
     Raises
     ------
-    ConfigError : a loop period (``controller.{translation,attitude,arm}.dt``) is not a whole multiple of
+    ConfigError
+        A loop period (``controller.{translation,attitude,arm}.dt``) is not a whole multiple of
         ``sim.physics_dt``; the message names the field.
     """
     h = float(cfg.sim.physics_dt)
@@ -99,13 +129,27 @@ class CascadeInfo:
 
     Attributes
     ----------
-    outer, attitude, arm : each loop's :class:`LoopInfo` when it ran in this call, else None (held).
-    f_z : thrust applied, N.  u_star : (3,) the LMPC force held, N.
-    target : the attitude target held.
-    signals : the coupling signals of this call.
-    reaction_force, reaction_torque : (3,) reaction wrench on the UAV estimated by recursive Newton-Euler
-        from the measured state and the signals, body frame, N and N·m.
-    step_time_s : wall time of the whole call, s.
+    outer : LoopInfo or None
+        The outer loop's info when it ran in this call, else None (held).
+    attitude : LoopInfo or None
+        The attitude loop's info when it ran in this call, else None (held).
+    arm : LoopInfo or None
+        The arm loop's info when it ran in this call, else None (held).
+    f_z : float
+        Thrust applied, N.
+    u_star : numpy.ndarray
+        (3,) the LMPC force held, N.
+    target : AttitudeTarget
+        The attitude target held.
+    signals : CouplingSignals
+        The coupling signals of this call.
+    reaction_force : numpy.ndarray
+        (3,) reaction force on the UAV estimated by recursive Newton-Euler from the measured state and the
+        signals, body frame, N.
+    reaction_torque : numpy.ndarray
+        (3,) reaction torque, estimated likewise, body frame, N·m.
+    step_time_s : float
+        Wall time of the whole call, s.
     """
 
     outer: LoopInfo | None
@@ -146,19 +190,26 @@ class Cascade:
 
     Parameters
     ----------
-    outer : the outer loop (LMPC + attitude reference).
-    attitude : an :class:`~aeromanip.controllers.contracts.AttitudeLoop`.
-    arm : an :class:`~aeromanip.controllers.contracts.ArmLoop`.
-    model : the UAM model (``reaction_wrench`` for the recorded reaction estimate).
-    cfg : configuration (loop periods and the physics step).
-    name : the controller's registered name (for records).
-    settle : step 5 of the module docstring, ``settle(measurement, signals) -> tau`` (N·m, (3,)); None:
-        none.
+    outer : OuterLoop
+        The outer loop (LMPC + attitude reference).
+    attitude : AttitudeLoop
+        An :class:`~aeromanip.controllers.contracts.AttitudeLoop`.
+    arm : ArmLoop
+        An :class:`~aeromanip.controllers.contracts.ArmLoop`.
+    model : UAMModel
+        The UAM model (``reaction_wrench`` for the recorded reaction estimate).
+    cfg : Config
+        Configuration (loop periods and the physics step).
+    name : str, default ""
+        The controller's registered name (for records).
+    settle : callable, optional
+        Step 5 of the module docstring, ``settle(measurement, signals) -> tau`` (N·m, (3,)); None: none.
 
     Raises
     ------
-    ConfigError : a loop period is not a whole multiple of the physics step, or a loop's ``dt`` differs
-        from its configured period.
+    ConfigError
+        A loop period is not a whole multiple of the physics step, or a loop's ``dt`` differs from its
+        configured period.
     """
 
     def __init__(
@@ -219,15 +270,21 @@ class Cascade:
 
         Parameters
         ----------
-        t : time, s (a whole multiple of :attr:`dt`).
-        measurement : the measured state.
-        ref : the reference at t.
-        preview : the reference over the outer loop's horizon (the scenario's reference object).
+        t : float
+            Time, s (a whole multiple of :attr:`dt`).
+        measurement : State
+            The measured state.
+        ref : Reference
+            The reference at t.
+        preview : ReferencePreview, optional
+            The reference over the outer loop's horizon (the scenario's reference object).
 
         Returns
         -------
-        Inputs : the command to hold over the next base period.
-        CascadeInfo : what each loop did.
+        inputs : Inputs
+            The command to hold over the next base period.
+        info : CascadeInfo
+            What each loop did.
         """
         t0 = time.perf_counter()
         k = round(t / self.dt)

@@ -43,7 +43,18 @@ class ReferencePreview(Protocol):
     """A reference that can be sampled ahead of time (the LMPC's horizon)."""
 
     def translational(self, times: np.ndarray) -> np.ndarray:
-        """(k, 6) ``[x, ẋ, y, ẏ, z, ż]`` at each of ``times`` (k,), m and m/s (the LMPC state order)."""
+        """The translational reference at each of ``times``.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            (k,) times, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            (k, 6) ``[x, ẋ, y, ẏ, z, ż]``, m and m/s (the LMPC state order).
+        """
         ...
 
 
@@ -53,10 +64,14 @@ class CouplingSignals:
 
     Attributes
     ----------
-    f_z : collective thrust of the outer loop, N (known before the attitude and arm problems).
-    domega : (3,) body angular acceleration estimate, rad/s² (backward difference of measured ω).
-    ddq : (n_l,) joint acceleration estimate, rad/s² (backward difference of measured q̇).
-    ddq_ref : (n_l,) reference joint acceleration, rad/s².
+    f_z : float
+        Collective thrust of the outer loop, N (known before the attitude and arm problems).
+    domega : numpy.ndarray
+        (3,) body angular acceleration estimate, rad/s² (backward difference of measured ω).
+    ddq : numpy.ndarray
+        (n_l,) joint acceleration estimate, rad/s² (backward difference of measured q̇).
+    ddq_ref : numpy.ndarray
+        (n_l,) reference joint acceleration, rad/s².
     """
 
     f_z: float
@@ -71,9 +86,12 @@ class AttitudeTarget:
 
     Attributes
     ----------
-    euler : (3,) η_r = (φ_r, θ_r, ψ_r), rad.
-    omega : (3,) body-rate reference ω_r = T(η)(η̇_r + K_η(η_r − η)), rad/s, in the current body frame.
-    domega : (3,) its rate of change, rad/s² (backward difference over outer-loop steps; may be 0).
+    euler : numpy.ndarray
+        (3,) η_r = (φ_r, θ_r, ψ_r), rad.
+    omega : numpy.ndarray
+        (3,) body-rate reference ω_r = T(η)(η̇_r + K_η(η_r − η)), rad/s, in the current body frame.
+    domega : numpy.ndarray
+        (3,) its rate of change, rad/s² (backward difference over outer-loop steps; may be 0).
     """
 
     euler: np.ndarray
@@ -87,12 +105,16 @@ class LoopInfo:
 
     Attributes
     ----------
-    solve_time_s : wall time of the step, s.
-    status : ``"ok"`` for a normal solve; anything else marks a degraded step, e.g. ``"soft"`` (solved
-        after softening state constraints), ``"fallback_shifted"``, ``"fallback_lqr"``, ``"fallback_hold"``.
+    solve_time_s : float
+        Wall time of the step, s.
+    status : str
+        ``"ok"`` for a normal solve; anything else marks a degraded step, e.g. ``"soft"`` (solved after
+        softening state constraints), ``"fallback_shifted"``, ``"fallback_lqr"``, ``"fallback_hold"``.
         Metrics count every status other than ``"ok"`` as infeasible.
-    fallback : True when the command did not come from the loop's regular solution.
-    details : loop-specific data (e.g. tube data, the LMPC's :class:`~aeromanip.controllers.lmpc.LMPCInfo`).
+    fallback : bool
+        True when the command did not come from the loop's regular solution.
+    details : mapping of str to object
+        Loop-specific data (e.g. tube data, the LMPC's :class:`~aeromanip.controllers.lmpc.LMPCInfo`).
     """
 
     solve_time_s: float
@@ -107,9 +129,12 @@ class OuterCommand:
 
     Attributes
     ----------
-    f_z : collective thrust, N.
-    u_star : (3,) inertial force planned by the LMPC, N (eq. 14: u* = R F(f_z)).
-    target : the attitude loop's target.
+    f_z : float
+        Collective thrust, N.
+    u_star : numpy.ndarray
+        (3,) inertial force planned by the LMPC, N (eq. 14: u* = R F(f_z)).
+    target : AttitudeTarget
+        The attitude loop's target.
     """
 
     f_z: float
@@ -129,7 +154,26 @@ class AttitudeLoop(Protocol):
     def __call__(
         self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
-        """Body torque τ (3,), N·m, and what the step did."""
+        """One attitude step.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        state : State
+            The measured state.
+        target : AttitudeTarget
+            What the outer loop asks of the attitude loop.
+        sig : CouplingSignals
+            This step's cross-coupling signals.
+
+        Returns
+        -------
+        tau : numpy.ndarray
+            (3,) body torque τ, N·m.
+        info : LoopInfo
+            What the step did.
+        """
         ...
 
 
@@ -145,14 +189,38 @@ class ArmLoop(Protocol):
     def __call__(
         self, t: float, state: State, ref: Reference, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
-        """Joint torques τ_arm (n_l,), N·m, and what the step did."""
+        """One arm step.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        state : State
+            The measured state.
+        ref : Reference
+            The scenario's reference at ``t``.
+        sig : CouplingSignals
+            This step's cross-coupling signals.
+
+        Returns
+        -------
+        tau_arm : numpy.ndarray
+            (n_l,) joint torques τ_arm, N·m.
+        info : LoopInfo
+            What the step did.
+        """
         ...
 
 
 class ReactionForceTerms(NamedTuple):
     """Reaction-force terms of eq. (11), body frame: f_rea = M_f f_z + f̄.
 
-    M_f : (3,) dimensionless.  f_bar : (3,) N.
+    Parameters
+    ----------
+    M_f : numpy.ndarray
+        (3,) coefficient of f_z, dimensionless.
+    f_bar : numpy.ndarray
+        (3,) remaining force f̄, N.
     """
 
     M_f: np.ndarray

@@ -70,17 +70,26 @@ class LMPCInfo:
 
     Attributes
     ----------
-    solve_time_s : wall time of the whole step (building the QP data, solving, fallback), s.
-    qp_time_s : DAQP's own solve time of the last QP solved, s.
-    status : status of the QP whose solution was used, or of the last QP tried when falling back.
+    solve_time_s : float
+        Wall time of the whole step (building the QP data, solving, fallback), s.
+    qp_time_s : float
+        DAQP's own solve time of the last QP solved, s.
+    status : QPStatus
+        Status of the QP whose solution was used, or of the last QP tried when falling back.
         ``SOFT_OPTIMAL``: the hard QP was infeasible and the velocity bounds were softened.
-    fallback : True when the command did not come from a QP solution.
-    fallback_kind : ``"none"``, ``"shifted"`` (previous plan, shifted), ``"lqr"`` (unconstrained law),
-        or ``"hold"`` (non-finite data: the previous force was held).
-    fallback_count : fallbacks since the last :meth:`TranslationalLMPC.reset`.
-    iterations : active-set iterations of the QP(s) solved this step.
-    predicted : (N, 6) predicted ``x_m(i|k)``, i = 1..N (m, m/s), for the plan applied.
-    inputs : (N, 3) planned ``u(i|k)``, i = 0..N-1, N.
+    fallback : bool
+        True when the command did not come from a QP solution.
+    fallback_kind : str
+        ``"none"``, ``"shifted"`` (previous plan, shifted), ``"lqr"`` (unconstrained law), or ``"hold"``
+        (non-finite data: the previous force was held).
+    fallback_count : int
+        Fallbacks since the last :meth:`TranslationalLMPC.reset`.
+    iterations : int
+        Active-set iterations of the QP(s) solved this step.
+    predicted : numpy.ndarray
+        (N, 6) predicted ``x_m(i|k)``, i = 1..N (m, m/s), for the plan applied.
+    inputs : numpy.ndarray
+        (N, 3) planned ``u(i|k)``, i = 0..N-1, N.
     """
 
     solve_time_s: float
@@ -99,15 +108,30 @@ def translational_model(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Discrete translational model of eqs. (13), (15): ``x(k+1) = A x + B u + B_d w``.
 
+    State order ``[x, ẋ, y, ẏ, z, ż]``. Gravity enters as ``B_d @ [0, 0, -g]``.
+
     Parameters
     ----------
-    mass : kg.  dt : s.
-    discretization : ``"zoh"`` (exact for a held force) or ``"euler"`` (eq. 15 as printed).
+    mass : float
+        Model mass, kg.
+    dt : float
+        Sampling time, s.
+    discretization : {"zoh", "euler"}
+        ``"zoh"`` (exact for a held force) or ``"euler"`` (eq. 15 as printed).
 
     Returns
     -------
-    A : (6, 6), B : (6, 3) (per N), B_d : (6, 3) (per m/s² of specific force), state order
-        ``[x, ẋ, y, ẏ, z, ż]``. Gravity enters as ``B_d @ [0, 0, -g]``.
+    A : numpy.ndarray
+        (6, 6) state matrix.
+    B : numpy.ndarray
+        (6, 3) input matrix, per N.
+    B_d : numpy.ndarray
+        (6, 3) disturbance matrix, per m/s² of specific force.
+
+    Raises
+    ------
+    ValueError
+        Where ``discretization`` is neither ``"zoh"`` nor ``"euler"``.
     """
     if discretization == "zoh":
         bd = np.array([0.5 * dt * dt, dt])
@@ -124,7 +148,23 @@ def translational_model(
 def augment(A: np.ndarray, B: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Δ-augmented model (16)-(17) with C_m = I: state ``[Δx_m; y_m]``, input Δu, disturbance ε = Δw.
 
-    Returns ``(A_ζ, B_ζ, B_ζ^d)`` of shapes (2n, 2n), (2n, n_u), (2n, n_w).
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (n, n) state matrix of the model.
+    B : numpy.ndarray
+        (n, n_u) input matrix.
+    Bd : numpy.ndarray
+        (n, n_w) disturbance matrix.
+
+    Returns
+    -------
+    A_ζ : numpy.ndarray
+        (2n, 2n) augmented state matrix.
+    B_ζ : numpy.ndarray
+        (2n, n_u) augmented input matrix.
+    B_ζ^d : numpy.ndarray
+        (2n, n_w) augmented disturbance matrix.
     """
     n = A.shape[0]
     Aa = np.block([[A, np.zeros((n, n))], [A, np.eye(n)]])
@@ -136,20 +176,30 @@ class TranslationalLMPC:
 
     Parameters
     ----------
-    cfg : configuration (default: the ``paper`` config). Supplies Table II weights
+    cfg : Config, optional
+        Configuration (default: the ``paper`` config). Supplies Table II weights
         (``cfg.controller.translation``), gravity and masses.
-    params : overrides ``cfg.controller.translation`` (horizon, dt, Q (12,), R (3,), vel_max, tilt_max).
-    mass : model mass, kg; default ``cfg.uam.m_uav`` (see the module docstring: the arm acts through
-        the reaction force inside u = R F, so the model mass is the UAV body's).
-    force_z_min, force_z_max : bounds on the vertical component of u, N. Defaults: ``0.2·mass·g`` (keeps
-        the force cone well defined and the thrust positive), and the rotors' total thrust at the tilt
+    params : TranslationMPCParams, optional
+        Overrides ``cfg.controller.translation`` (horizon, dt, Q (12,), R (3,), vel_max, tilt_max).
+    mass : float, optional
+        Model mass, kg; default ``cfg.uam.m_uav`` (see the module docstring: the arm acts through the
+        reaction force inside u = R F, so the model mass is the UAV body's).
+    force_z_min : float, optional
+        Lower bound on the vertical component of u, N. Default ``0.2·mass·g`` (keeps the force cone well
+        defined and the thrust positive).
+    force_z_max : float, optional
+        Upper bound on the vertical component of u, N. Default: the rotors' total thrust at the tilt
         limit minus the weight of the mass the model does not carry:
         ``n_rotors·thrust_max·cos(tilt_max) - (m_total - mass)·g``.
-    discretization : ``"zoh"`` (default) or ``"euler"`` (eq. 15 as printed).
-    velocity_from : first prediction index i whose velocity is bounded, x(i|k) for i = velocity_from..N.
-        Default 1: x(1|k) already depends on Δu(0|k). The paper's (18) starts at 2 (x(i+1|k), i >= 1).
-    qp_settings : DAQP settings; default ``primal_tol = 1e-10`` so that hard constraints hold to 1e-9.
-    rho_soft : DAQP reciprocal weight of softened velocity violations (used only after the hard QP fails).
+    discretization : {"zoh", "euler"}
+        ``"zoh"`` (default) or ``"euler"`` (eq. 15 as printed).
+    velocity_from : int, default 1
+        First prediction index i whose velocity is bounded, x(i|k) for i = velocity_from..N. Default 1:
+        x(1|k) already depends on Δu(0|k). The paper's (18) starts at 2 (x(i+1|k), i >= 1).
+    qp_settings : dict, optional
+        DAQP settings; default ``primal_tol = 1e-10`` so that hard constraints hold to 1e-9.
+    rho_soft : float, default 1e-8
+        DAQP reciprocal weight of softened velocity violations (used only after the hard QP fails).
 
     Notes
     -----
@@ -321,7 +371,18 @@ class TranslationalLMPC:
         return self._u_prev.copy()
 
     def project_input(self, u: np.ndarray) -> np.ndarray:
-        """Project a force (3,) in place on the input set U: u_z clipped first, then u_x, u_y to the cone."""
+        """Project a force in place on the input set U: u_z clipped first, then u_x, u_y to the cone.
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            (3,) inertial force, N; overwritten.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``u`` itself.
+        """
         u[2] = min(max(u[2], self.force_z_min), self.force_z_max)
         lim = self.tan_tilt * u[2]
         u[0] = min(max(u[0], -lim), lim)
@@ -340,18 +401,25 @@ class TranslationalLMPC:
 
         Parameters
         ----------
-        t : time, s.
-        x : (6,) measured ``[x, ẋ, y, ẏ, z, ż]`` (m, m/s), inertial.
-        ref : (6,) constant reference of ``x_m`` over the horizon, or (N, 6) reference of x_m(i|k),
+        t : float
+            Time, s.
+        x : numpy.ndarray
+            (6,) measured ``[x, ẋ, y, ẏ, z, ż]`` (m, m/s), inertial.
+        ref : numpy.ndarray
+            (6,) constant reference of ``x_m`` over the horizon, or (N, 6) reference of x_m(i|k),
             i = 1..N. Its increments ``r(i) - r(i-1)`` are the reference of Δx_m (zero when constant;
             the first increment of a trajectory is taken equal to the second).
-        u_prev : (3,) force actually applied over the last period, N (default: the last output).
-        disturbance : (3,) specific-force disturbance w of (13), m/s², held over the horizon.
+        u_prev : numpy.ndarray, optional
+            (3,) force actually applied over the last period, N (default: the last output).
+        disturbance : numpy.ndarray, optional
+            (3,) specific-force disturbance w of (13), m/s², held over the horizon.
 
         Returns
         -------
-        u_star : (3,) commanded inertial force u(0|k) = [u_x, u_y, u_z + m g], N (a new array).
-        info : :class:`LMPCInfo`.
+        u_star : numpy.ndarray
+            (3,) commanded inertial force u(0|k) = [u_x, u_y, u_z + m g], N (a new array).
+        info : LMPCInfo
+            What the step did.
         """
         t0 = time.perf_counter()
         N, nf = self.N, self._nf

@@ -16,18 +16,44 @@ __all__ = ["RateMonitor", "OffsetMonitor", "TubePlan", "TubeSample", "tube_sampl
 
 
 class RateMonitor:
-    """Counts steps whose measured parameter change left the assumed bounds |Δθ| <= Δθ̄."""
+    """Counts steps whose measured parameter change left the assumed bounds |Δθ| <= Δθ̄.
+
+    Parameters
+    ----------
+    bound : numpy.ndarray
+        (p,) per-step rate bounds Δθ̄, in the units of θ per step.
+
+    Attributes
+    ----------
+    exceeded : int
+        Steps since :meth:`reset` whose change left the bounds.
+    steps : int
+        Steps since :meth:`reset` that were checked (every call but the first).
+    """
 
     def __init__(self, bound: np.ndarray):
         self.bound = bound
         self.reset()
 
     def reset(self) -> None:
+        """Forget the previous θ and zero the counts."""
         self._prev: np.ndarray | None = None
         self.exceeded = 0
         self.steps = 0
 
     def __call__(self, theta: np.ndarray) -> bool:
+        """Check this step's θ against the previous one.
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            (p,) the measured parameters; kept (not copied) as the next call's previous value.
+
+        Returns
+        -------
+        bool
+            True when some |Δθ_j| exceeded its bound; False on the first call after :meth:`reset`.
+        """
         out = False
         if self._prev is not None:
             self.steps += 1
@@ -39,11 +65,25 @@ class RateMonitor:
 
 class OffsetMonitor:
     """Counts periods whose actual mean acceleration was off the one the input offset assumed by more than
-    ``bound``: the error bound of W's offset term (``ddq_error``, ``domega_error``), rad/s².
+    ``bound``.
 
     :meth:`assume` records the acceleration this period's offset is evaluated at (again if it is
     re-evaluated, as the settle step does); calling the monitor with the next period's measured velocity
     checks the period that just ended against the velocities' difference over ``dt``.
+
+    Parameters
+    ----------
+    bound : float
+        The error bound of W's offset term (``ddq_error``, ``domega_error``), rad/s².
+    dt : float
+        The period, s.
+
+    Attributes
+    ----------
+    exceeded : int
+        Periods since :meth:`reset` whose error exceeded ``bound``.
+    steps : int
+        Periods since :meth:`reset` that were checked.
     """
 
     def __init__(self, bound: float, dt: float):
@@ -56,11 +96,19 @@ class OffsetMonitor:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the assumed acceleration and the last velocity, and zero the counts."""
         self._has_assumed = self._has_velocity = False
         self.exceeded = 0
         self.steps = 0
 
     def assume(self, acceleration: np.ndarray) -> None:
+        """Record the acceleration this period's input offset is evaluated at.
+
+        Parameters
+        ----------
+        acceleration : numpy.ndarray
+            (k,) the assumed acceleration, rad/s² (copied).
+        """
         if self._assumed is None:
             self._assumed = np.array(acceleration, dtype=float)
         else:
@@ -68,6 +116,19 @@ class OffsetMonitor:
         self._has_assumed = True
 
     def __call__(self, velocity: np.ndarray) -> bool:
+        """Check the period that just ended, then start the next one at ``velocity``.
+
+        Parameters
+        ----------
+        velocity : numpy.ndarray
+            (k,) the measured velocity at the start of the next period, rad/s (copied).
+
+        Returns
+        -------
+        bool
+            True when some entry of |(v − v_prev)/dt − assumed| exceeded ``bound``; False when the period
+            had no assumed acceleration or no previous velocity.
+        """
         out = False
         if self._has_assumed and self._has_velocity:
             self.steps += 1
@@ -91,8 +152,16 @@ class OffsetMonitor:
 class TubeSample:
     """The tube's cross-section for the current sample, predicted one step earlier.
 
-    nominal, lo, hi : (n,) x̃(1|k−1) and the interval hull of x̃(1|k−1) ⊕ R(1|k−1).
-    inside : the measured state lies in [lo, hi].
+    Parameters
+    ----------
+    nominal : numpy.ndarray
+        (n,) x̃(1|k−1).
+    lo : numpy.ndarray
+        (n,) lower corner of the interval hull of x̃(1|k−1) ⊕ R(1|k−1).
+    hi : numpy.ndarray
+        (n,) upper corner of that interval hull.
+    inside : bool
+        The measured state lies in [lo, hi].
     """
 
     nominal: np.ndarray
@@ -114,14 +183,18 @@ def tube_sample(prev: TubePlan | None, x: np.ndarray, tol: float = 1e-9) -> Tube
 
     Parameters
     ----------
-    prev : the previous step's plan, None before the first step.
-    x : (n,) the measured state; it may be the leading part of the MPC's state (the measured ω of the
+    prev : TubePlan or None
+        The previous step's plan, None before the first step.
+    x : numpy.ndarray
+        (n,) the measured state; it may be the leading part of the MPC's state (the measured ω of the
         lag-augmented attitude state).
-    tol : slack on the tube's bounds, in the units of ``x``.
+    tol : float, default 1e-9
+        Slack on the tube's bounds, in the units of ``x``.
 
     Returns
     -------
-    TubeSample or None : the cross-section and whether ``x`` lies in it; None before the first step.
+    TubeSample or None
+        The cross-section and whether ``x`` lies in it; None before the first step.
     """
     if prev is None:
         return None

@@ -60,6 +60,18 @@ class QPStatus(enum.IntEnum):
 
     @classmethod
     def from_exitflag(cls, flag: int) -> QPStatus:
+        """The status of a DAQP exit flag.
+
+        Parameters
+        ----------
+        flag : int
+            DAQP's exit flag.
+
+        Returns
+        -------
+        QPStatus
+            The member of that value; ``SOLVER_ERROR`` for a flag no member has.
+        """
         # A dict lookup: ``cls(int(flag))`` goes through the enum machinery (~1 µs per solve).
         return _STATUS_BY_FLAG.get(int(flag), cls.SOLVER_ERROR)
 
@@ -73,11 +85,15 @@ class QPResult:
 
     Attributes
     ----------
-    x : (n,) solution. It is the solver's preallocated output buffer: the next ``solve`` overwrites it,
+    x : numpy.ndarray
+        (n,) solution. It is the solver's preallocated output buffer: the next ``solve`` overwrites it,
         copy it to keep it. Undefined (last content) when ``status.ok`` is False.
-    status : :class:`QPStatus`.
-    iterations : active-set iterations (0 when nothing was solved).
-    solve_time : solver-reported solve time, s (0.0 when nothing was solved).
+    status : QPStatus
+        Outcome of the solve.
+    iterations : int
+        Active-set iterations (0 when nothing was solved).
+    solve_time : float
+        Solver-reported solve time, s (0.0 when nothing was solved).
     """
 
     x: np.ndarray
@@ -98,15 +114,26 @@ class DenseQP:
 
     Parameters
     ----------
-    H : (n, n) symmetric positive definite Hessian (fixed for the lifetime of the object).
-    f : (n,) linear term.
-    A : (m, n) constraint matrix, or None for no general constraints.
-    bupper, blower : (m,) bounds on ``A x``; None means +inf / -inf. Use +-inf (or |b| >= 1e30) for
-        one-sided rows.
-    lb, ub : (n,) simple bounds on x, or None for none (both or neither; +-inf allowed entrywise).
-    soft : (m,) bool mask of general constraints that may be violated (DAQP soft constraints, penalised
+    H : numpy.ndarray
+        (n, n) symmetric positive definite Hessian (fixed for the lifetime of the object).
+    f : numpy.ndarray
+        (n,) linear term.
+    A : numpy.ndarray, optional
+        (m, n) constraint matrix, or None for no general constraints.
+    bupper : numpy.ndarray, optional
+        (m,) upper bounds on ``A x``; None means +inf. Use +inf (or b >= 1e30) for one-sided rows.
+    blower : numpy.ndarray, optional
+        (m,) lower bounds on ``A x``; None means -inf. Use -inf (or b <= -1e30) for one-sided rows.
+    lb : numpy.ndarray, optional
+        (n,) simple lower bounds on x, or None for none (both or neither of ``lb``, ``ub``; -inf allowed
+        entrywise).
+    ub : numpy.ndarray, optional
+        (n,) simple upper bounds on x, or None for none (+inf allowed entrywise).
+    soft : numpy.ndarray, optional
+        (m,) bool mask of general constraints that may be violated (DAQP soft constraints, penalised
         by 1/rho_soft per unit² of violation), or None for all hard.
-    settings : DAQP settings overriding the defaults, e.g. ``{"primal_tol": 1e-10, "iter_limit": 500}``.
+    settings : dict, optional
+        DAQP settings overriding the defaults, e.g. ``{"primal_tol": 1e-10, "iter_limit": 500}``.
 
     Notes
     -----
@@ -223,19 +250,37 @@ class DenseQP:
     ) -> bool:
         """Copy new numbers into the preallocated arrays and refresh the solver.
 
+        With no argument at all, f and the bounds are resent.
+
         Parameters
         ----------
-        f : (n,) new linear term.  bupper, blower : (m,) new general-constraint bounds.
-        A : (m, n) new constraint matrix (costs a new LDP transform; avoid per step if fixed).
-        H : (n, n) new Hessian (costs a new factorisation; the LPV-MPCs need it every step).
-        lb, ub : (n,) new simple bounds.
-        f_changed, bounds_changed, H_changed, A_changed : resend the buffers written directly by the
-            caller (:attr:`f`, the bounds, :attr:`H`, :attr:`A`). With no argument at all, f and the
-            bounds are resent.
+        f : numpy.ndarray, optional
+            (n,) new linear term.
+        bupper : numpy.ndarray, optional
+            (m,) new upper bounds of the general constraints.
+        blower : numpy.ndarray, optional
+            (m,) new lower bounds of the general constraints.
+        A : numpy.ndarray, optional
+            (m, n) new constraint matrix (costs a new LDP transform; avoid per step if fixed).
+        H : numpy.ndarray, optional
+            (n, n) new Hessian (costs a new factorisation; the LPV-MPCs need it every step).
+        lb : numpy.ndarray, optional
+            (n,) new simple lower bounds.
+        ub : numpy.ndarray, optional
+            (n,) new simple upper bounds.
+        f_changed : bool, default False
+            Resend :attr:`f`, written directly by the caller.
+        bounds_changed : bool, default False
+            Resend the bounds, written directly by the caller.
+        H_changed : bool, default False
+            Resend :attr:`H`, written directly by the caller.
+        A_changed : bool, default False
+            Resend :attr:`A`, written directly by the caller.
 
         Returns
         -------
-        bool : True when the solver accepted the data. When False the next :meth:`solve` reports
+        bool
+            True when the solver accepted the data. When False the next :meth:`solve` reports
             ``QPStatus.INVALID_DATA`` without solving (DAQP would otherwise solve stale data).
         """
         send_f = f_changed or f is not None
@@ -293,7 +338,18 @@ class DenseQP:
         return QPResult(self._x, status, int(info["iterations"]), float(info["solve_time"]))
 
     def constraint_violation(self, x: np.ndarray) -> float:
-        """Largest violation of the hard and soft constraints at ``x`` (>= 0), same units as the bounds."""
+        """Largest violation of the hard and soft constraints at ``x``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            (n,) candidate solution.
+
+        Returns
+        -------
+        float
+            The violation (>= 0), same units as the bounds.
+        """
         ms = self.n_bounds
         v = 0.0
         if ms:
