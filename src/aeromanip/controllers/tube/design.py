@@ -44,7 +44,26 @@ class TubeDesignError(ValueError):
 
 
 def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Discrete LQR: ``K`` with ``u = K x`` (A_K = A + B K) and the DARE solution ``P``."""
+    """Discrete LQR: ``K`` with ``u = K x`` (A_K = A + B K) and the DARE solution ``P``.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (n, n) state matrix.
+    B : numpy.ndarray
+        (n, m) input matrix.
+    Q : numpy.ndarray
+        (n, n) state weight.
+    R : numpy.ndarray
+        (m, m) input weight.
+
+    Returns
+    -------
+    K : numpy.ndarray
+        (m, n) gain.
+    P : numpy.ndarray
+        (n, n) solution of the discrete algebraic Riccati equation.
+    """
     P = scipy.linalg.solve_discrete_are(A, B, Q, R)
     K = -np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     return K, P
@@ -56,32 +75,64 @@ class TubeDesign:
 
     Attributes
     ----------
-    entry_map : parameter structure; A0, B0 : (n, n), (n, m) parameter-free parts.
-    theta_nominal : (p,) the design point of K.  theta_lo, theta_hi : (p,) the sampled parameter box.
-    rate_bound : (p,) Δθ̄, bound on one step's parameter change.
-    K : (m, n) ancillary gain (u = K x).  P : (n, n) terminal weight; ``P_source`` says where it came from
-        ("config"; "lyapunov": the nominal cost-to-go of K; "lyapunov-scaled": it scaled to hold at every
-        sample; "lmi": the LMI over the samples; "lmi-scaled": it scaled the same way) and
-        ``lyapunov_margin`` is the largest eigenvalue of
-        A_Kᵀ P A_K − P + Q + Kᵀ R K over the samples (<= 0: eq. 49 holds), for K and, with a matched
-        terminal law, for K_f(θ) too.
-    schur_radius : largest spectral radius of A_K(θ) over the samples and check samples (< 1 required).
-    w1 : (n,) half-widths of one step's W over the whole envelope (online: until a previous plan exists).
-    w_offset : (n,) the input-offset error's share of every W(i|k) (see :func:`design_tube`).
-    x_env, u_env : (n,), (m,) half-widths of the envelope boxes bounding x and u in W.
-    X_f : terminal set: maximal RPI set of the LQR closed loop, for every A_K in the convex hull of
-        ``vertices`` and every w in ``W_terminal`` (the input-offset error); ``terminal_robust`` False
-        when that set was empty and the disturbance-free (positively invariant) set was taken instead.
-        ``terminal_envelope`` True when X_f is moreover invariant under the closed loop at every design
-        and check sample (:func:`_envelope_terminal_set`); False: only on the hull of ``vertices``
+    entry_map : EntryMap
+        Parameter structure.
+    A0 : numpy.ndarray
+        (n, n) parameter-free part of A.
+    B0 : numpy.ndarray
+        (n, m) parameter-free part of B.
+    theta_nominal : numpy.ndarray
+        (p,) the design point of K.
+    theta_lo : numpy.ndarray
+        (p,) lower corner of the sampled parameter box.
+    theta_hi : numpy.ndarray
+        (p,) upper corner of the sampled parameter box.
+    rate_bound : numpy.ndarray
+        (p,) Δθ̄, bound on one step's parameter change.
+    K : numpy.ndarray
+        (m, n) ancillary gain (u = K x).
+    P : numpy.ndarray
+        (n, n) terminal weight.
+    P_source : str
+        Where ``P`` came from: "config"; "lyapunov": the nominal cost-to-go of K; "lyapunov-scaled": it
+        scaled to hold at every sample; "lmi": the LMI over the samples; "lmi-scaled": it scaled the same
+        way.
+    lyapunov_margin : float
+        The largest eigenvalue of A_Kᵀ P A_K − P + Q + Kᵀ R K over the samples (<= 0: eq. 49 holds), for
+        K and, with a matched terminal law, for K_f(θ) too.
+    schur_radius : float
+        Largest spectral radius of A_K(θ) over the samples and check samples (< 1 required).
+    w1 : numpy.ndarray
+        (n,) half-widths of one step's W over the whole envelope (online: until a previous plan exists).
+    w_offset : numpy.ndarray
+        (n,) the input-offset error's share of every W(i|k) (see :func:`design_tube`).
+    x_env : numpy.ndarray
+        (n,) half-widths of the envelope box bounding x in W.
+    u_env : numpy.ndarray
+        (m,) half-widths of the envelope box bounding u in W.
+    X_f : HPolytope
+        Terminal set: maximal RPI set of the LQR closed loop, for every A_K in the convex hull of
+        ``vertices`` and every w in ``W_terminal`` (the input-offset error).
+    vertices : numpy.ndarray
+        (V, n, n) those closed-loop matrices (the nominal and the extreme samples, and the samples that
+        :func:`_grown_envelope_set` added); with a matched terminal law, A_cl alone.
+    W_terminal : ZonotopeHull
+        The input-offset error set (hull of zonotopes; its box is ``w_offset``).
+    terminal_robust : bool
+        False when the robust terminal set was empty and the disturbance-free (positively invariant) set
+        was taken instead.
+    terminal_envelope : bool
+        True when X_f is moreover invariant under the closed loop at every design and check sample
+        (:func:`_envelope_terminal_set`); False: only on the hull of ``vertices``
         (``report['terminal_envelope_note']`` says why).
-    vertices : (V, n, n) those closed-loop matrices (the nominal and the extreme samples, and the samples
-        that :func:`_grown_envelope_set` added); with a matched terminal law, A_cl alone.
-    terminal_loop : (n, n) A_cl of the matched terminal law (:func:`matched_gain`), or None: the terminal
-        law is K. X_f, P and (49) are for this law (:meth:`terminal_gain`, :meth:`terminal_closed_loop`);
-        the tube and the fallback use K.
-    W_terminal : the input-offset error set (hull of zonotopes; its box is ``w_offset``).
-    report : human-readable design numbers (one entry per check).
+    terminal_loop : numpy.ndarray or None
+        (n, n) A_cl of the matched terminal law (:func:`matched_gain`), or None: the terminal law is K.
+        X_f, P and (49) are for this law (:meth:`terminal_gain`, :meth:`terminal_closed_loop`); the tube
+        and the fallback use K.
+    design_time_s : float
+        Wall time of :func:`design_tube`, s.
+    report : dict
+        Human-readable design numbers (one entry per check).
     """
 
     entry_map: EntryMap
@@ -110,17 +161,57 @@ class TubeDesign:
     report: dict = field(default_factory=dict)
 
     def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A(θ), B(θ) of the LPV model."""
+        """A(θ), B(θ) of the LPV model.
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            (p,) scheduling parameters θ.
+
+        Returns
+        -------
+        A : numpy.ndarray
+            (n, n) A(θ).
+        B : numpy.ndarray
+            (n, m) B(θ).
+        """
         return self.entry_map.matrices(theta, self.A0, self.B0)
 
     def terminal_gain(self, theta: np.ndarray) -> np.ndarray:
-        """(m, n) the terminal law's gain at θ: K, or the matched K_f(θ) of ``terminal_loop``."""
+        """The terminal law's gain at θ: K, or the matched K_f(θ) of ``terminal_loop``.
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            (p,) scheduling parameters θ.
+
+        Returns
+        -------
+        numpy.ndarray
+            (m, n) the gain.
+
+        Raises
+        ------
+        TubeDesignError
+            Where A_cl − A(θ) is not in the range of B(θ) (see :func:`matched_gain`).
+        """
         if self.terminal_loop is None:
             return self.K
         return matched_gain(*self.matrices(theta), self.terminal_loop)
 
     def terminal_closed_loop(self, theta: np.ndarray) -> np.ndarray:
-        """(n, n) A(θ) + B(θ) K_f(θ): the closed loop the terminal set and (49) are designed for."""
+        """A(θ) + B(θ) K_f(θ): the closed loop the terminal set and (49) are designed for.
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            (p,) scheduling parameters θ.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n, n) the closed-loop matrix.
+        """
         A, B = self.matrices(theta)
         return A + B @ self.terminal_gain(theta)
 
@@ -128,9 +219,27 @@ class TubeDesign:
 def rate_bound(
     theta: Callable[[np.ndarray], np.ndarray], rho: np.ndarray, steps: np.ndarray, rates: np.ndarray
 ) -> np.ndarray:
-    """Σ_j |∂θ/∂ρ_j|(ρ) Δρ̄_j: the bound on one period's parameter change |Δθ| at the scheduling point
-    ``rho`` when each signal ρ_j changes by at most ``rates[j]`` per period (central differences with
-    step ``steps[j]``). The offline designs take its maximum over envelope samples, times a margin."""
+    """Σ_j |∂θ/∂ρ_j|(ρ) Δρ̄_j: the bound on one period's parameter change |Δθ| at a scheduling point.
+
+    Each signal ρ_j changes by at most ``rates[j]`` per period; the derivatives are central differences.
+    The offline designs take its maximum over envelope samples, times a margin.
+
+    Parameters
+    ----------
+    theta : callable
+        ``theta(rho) -> (p,)`` the parameters at a scheduling point.
+    rho : numpy.ndarray
+        (k,) the scheduling point.
+    steps : numpy.ndarray
+        (k,) step of the central difference for each ρ_j, in the units of ρ_j.
+    rates : numpy.ndarray
+        (k,) Δρ̄_j, the largest change of each ρ_j in one period.
+
+    Returns
+    -------
+    numpy.ndarray
+        (p,) the bound on |Δθ|.
+    """
     out = np.zeros_like(theta(rho))
     for j, (h, r) in enumerate(zip(steps, rates, strict=True)):
         e = np.zeros_like(rho)
@@ -362,9 +471,27 @@ def _minimal_rpi_share(AK: np.ndarray, W: ZonotopeHull, O: HPolytope, steps: int
 def terminal_constraints(
     x_env: np.ndarray, K: np.ndarray, u_max: np.ndarray, input_fraction: float
 ) -> tuple[HPolytope, HPolytope]:
-    """X and U_K of the terminal set: the state envelope box |x| <= x_env, and |K x| <= input_fraction ·
-    u_max (the rest of the actuator box is left for the per-step input offsets) for the gain K (m, n), or
-    for each of the gains K (S, m, n) of a scheduled terminal law."""
+    """X and U_K of the terminal set: the state envelope box and the share of the actuator box for K x.
+
+    Parameters
+    ----------
+    x_env : numpy.ndarray
+        (n,) half-widths of the state envelope box |x| <= x_env.
+    K : numpy.ndarray
+        (m, n) the gain, or (S, m, n) each of the gains of a scheduled terminal law.
+    u_max : numpy.ndarray
+        (m,) half-widths of the actuator box.
+    input_fraction : float
+        Share of the actuator box for |K x| <= input_fraction · u_max (the rest of the actuator box is
+        left for the per-step input offsets).
+
+    Returns
+    -------
+    X : HPolytope
+        The state box.
+    U_K : HPolytope
+        The rows ``|K x| <= input_fraction · u_max``, for every gain.
+    """
     u_f = input_fraction * np.asarray(u_max, float)
     gains = np.asarray(K, float).reshape(-1, *np.shape(K)[-2:])
     rows = np.concatenate([np.vstack([k, -k]) for k in gains])
@@ -377,12 +504,28 @@ MATCH_TOL = 1e-9
 
 
 def matched_gain(A: np.ndarray, B: np.ndarray, A_cl: np.ndarray) -> np.ndarray:
-    """K_f with A + B K_f = A_cl (least squares), the terminal law that makes the closed loop ``A_cl`` at
-    this parameter (computed torque for the arm: the columns of A_cl − A lie in the range of B).
+    """K_f with A + B K_f = A_cl (least squares), the terminal law that makes the closed loop ``A_cl``.
+
+    At this parameter: computed torque for the arm (the columns of A_cl − A lie in the range of B).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (n, n) A(θ).
+    B : numpy.ndarray
+        (n, m) B(θ).
+    A_cl : numpy.ndarray
+        (n, n) the closed loop to match.
+
+    Returns
+    -------
+    numpy.ndarray
+        (m, n) K_f.
 
     Raises
     ------
-    TubeDesignError : A_cl − A is not in the range of B (residual above MATCH_TOL).
+    TubeDesignError
+        A_cl − A is not in the range of B (residual above MATCH_TOL).
     """
     K_f = np.linalg.lstsq(B, A_cl - A, rcond=None)[0]
     residual = float(np.abs(A + B @ K_f - A_cl).max())
@@ -418,32 +561,62 @@ def design_tube(
 
     Parameters
     ----------
-    entry_map : parameter structure of the LPV model; A0, B0 : its parameter-free parts.
-    theta_samples : (S, p) parameters at samples of the operating envelope.
-    theta_nominal : (p,) design point of K.  rate_bound : (p,) Δθ̄.
-    Q, R, P_cfg : (n, n), (m, m), (n, n) weights (Table II).
-    u_max : (m,) half-widths of the actuator box U.
-    x_env, u_env : (n,), (m,) half-widths of the envelope boxes used to bound w (within the state box and
-        <= u_max + the input offsets); x_env is also the state box of the terminal set.
-    input_fraction : share of the actuator box the terminal set may use for u = K x.
-    max_vertices : extreme samples (least stable first) besides the nominal in the terminal set's family.
-    offset : per-step disturbance from the error of the input offset (τ̄ of the attitude, T of the arm:
+    entry_map : EntryMap
+        Parameter structure of the LPV model.
+    A0 : numpy.ndarray
+        (n, n) parameter-free part of A.
+    B0 : numpy.ndarray
+        (n, m) parameter-free part of B.
+    theta_samples : numpy.ndarray
+        (S, p) parameters at samples of the operating envelope.
+    theta_nominal : numpy.ndarray
+        (p,) design point of K.
+    rate_bound : numpy.ndarray
+        (p,) Δθ̄.
+    Q : numpy.ndarray
+        (n, n) state weight (Table II).
+    R : numpy.ndarray
+        (m, m) input weight (Table II).
+    P_cfg : numpy.ndarray
+        (n, n) configured terminal weight (Table II).
+    u_max : numpy.ndarray
+        (m,) half-widths of the actuator box U.
+    x_env : numpy.ndarray
+        (n,) half-widths of the envelope box used to bound x in w (within the state box); also the state
+        box of the terminal set.
+    u_env : numpy.ndarray
+        (m,) half-widths of the envelope box used to bound u in w (<= u_max + the input offsets).
+    input_fraction : float
+        Share of the actuator box the terminal set may use for u = K x.
+    max_vertices : int, default 8
+        Extreme samples (least stable first) besides the nominal in the terminal set's family.
+    offset : ZonotopeHull, optional
+        Per-step disturbance from the error of the input offset (τ̄ of the attitude, T of the arm:
         u = τ + τ̄ is known only as well as the accelerations it is evaluated at), as the hull of its
         zonotopes at samples of the envelope. Its box is added to every W(i|k); the set itself is the
         terminal set's disturbance. None: zero.
-    R_ancillary : (m, m) input weight of the ancillary LQR gain K (None: R, the MPC's).
-    check_samples : (S', p) further parameters at which K must be Schur and P satisfy (49) as well, and
-        whose closed loops the terminal set must hold under (with the design samples'; see
+    R_ancillary : numpy.ndarray, optional
+        (m, m) input weight of the ancillary LQR gain K (None: R, the MPC's).
+    check_samples : numpy.ndarray, optional
+        (S', p) further parameters at which K must be Schur and P satisfy (49) as well, and whose closed
+        loops the terminal set must hold under (with the design samples'; see
         :func:`_envelope_terminal_set`); None: none.
-    terminal_loop : (n, n) A_cl of a matched terminal law (:func:`matched_gain`): X_f and P are designed
-        for u = K_f(θ) x with A(θ) + B(θ) K_f(θ) = A_cl at every θ, so the terminal closed loop is A_cl
-        over the whole parameter box and only the input constraint |K_f(θ) x| <= the input share depends
-        on θ (imposed at every design and check sample). None: the terminal law is the ancillary K.
+    terminal_loop : numpy.ndarray, optional
+        (n, n) A_cl of a matched terminal law (:func:`matched_gain`): X_f and P are designed for
+        u = K_f(θ) x with A(θ) + B(θ) K_f(θ) = A_cl at every θ, so the terminal closed loop is A_cl over
+        the whole parameter box and only the input constraint |K_f(θ) x| <= the input share depends on θ
+        (imposed at every design and check sample). None: the terminal law is the ancillary K.
+
+    Returns
+    -------
+    TubeDesign
+        The offline ingredients.
 
     Raises
     ------
-    TubeDesignError : K does not stabilise every sample, no terminal weight satisfies (49), or the
-        terminal set is empty; the message has the numbers.
+    TubeDesignError
+        K does not stabilise every sample, no terminal weight satisfies (49), or the terminal set is
+        empty; the message has the numbers.
     """
     t0 = time.perf_counter()
     n = B0.shape[0]

@@ -285,16 +285,48 @@ class TubeKernel:
 
     Parameters
     ----------
-    N, n, m : horizon, states, inputs.
-    K : (m, n) ancillary gain.  Q, P : (n, n) stage and terminal weights.  R : (m, m) input weight.
-    compiled : use the C implementation (default: when :func:`aeromanip.native.native_enabled`); the
-        NumPy one (and a warning) when it does not compile.
+    N : int
+        Horizon.
+    n : int
+        Number of states.
+    m : int
+        Number of inputs.
+    K : numpy.ndarray
+        (m, n) ancillary gain.
+    Q : numpy.ndarray
+        (n, n) stage weight of the state.
+    P : numpy.ndarray
+        (n, n) terminal weight.
+    R : numpy.ndarray
+        (m, m) input weight.
+    compiled : bool, optional
+        Use the C implementation (default: when :func:`aeromanip.native.native_enabled`); the NumPy one
+        (and a warning) when it does not compile.
 
-    Attributes (written by the step methods; read them, do not keep them)
+    Attributes
     ----------
-    A, B, W : (N, n, n), (N, n, m), (N, n) inputs of :meth:`predict` (pass these arrays to skip a copy).
-    Phi (N n, n), Gam (N n, N m), G (N+1, n, N n), u_margin (N, m), hull (N+1, n), free (N n,).
-    xu : (N, n+m) the |x|, |u| bounds of the last :meth:`disturbance`.
+    A : numpy.ndarray
+        (N, n, n) input of :meth:`predict` (pass this array to skip a copy).
+    B : numpy.ndarray
+        (N, n, m) input of :meth:`predict` (pass this array to skip a copy).
+    W : numpy.ndarray
+        (N, n) input of :meth:`predict` (pass this array to skip a copy); :meth:`disturbance` writes it.
+    Phi : numpy.ndarray
+        (N n, n) Φ of the prediction x̃(1..N) = Φ x + Γ U.
+    Gam : numpy.ndarray
+        (N n, N m) Γ of the prediction.
+    G : numpy.ndarray
+        (N+1, n, N n) generators of the tube R(0..N).
+    u_margin : numpy.ndarray
+        (N, m) support of K R(i) along each input axis, i = 0..N-1.
+    hull : numpy.ndarray
+        (N+1, n) half-widths of the interval hull of R(i), i = 0..N.
+    free : numpy.ndarray
+        (N n,) the free response Φ x.
+    xu : numpy.ndarray
+        (N, n+m) the |x|, |u| bounds of the last :meth:`disturbance`.
+
+    The attributes are written by the step methods: read them, do not keep them.
 
     Notes
     -----
@@ -349,7 +381,21 @@ class TubeKernel:
         w_offset: np.ndarray,
     ) -> None:
         """The map of :meth:`disturbance`: W(i) = (i+1) (z[xu_index] @ w_gain) + w_offset, z clipped to
-        [lo, hi]; w_gain (p, n), xu_index (p,) indices into z = (|x|, |u|) bounds (n + m)."""
+        [lo, hi].
+
+        Parameters
+        ----------
+        w_gain : numpy.ndarray
+            (p, n) gain from the selected bounds to W.
+        xu_index : numpy.ndarray
+            (p,) indices into z = (|x|, |u|) bounds (n + m).
+        lo : numpy.ndarray
+            (n + m,) lower clip of z.
+        hi : numpy.ndarray
+            (n + m,) upper clip of z.
+        w_offset : numpy.ndarray
+            (n,) constant share of every W(i).
+        """
         N, n, m = self.N, self.n, self.m
         self._w_gain = np.ascontiguousarray(w_gain, dtype=float)
         self._xu_index = np.ascontiguousarray(xu_index, dtype=np.int64)
@@ -372,9 +418,20 @@ class TubeKernel:
             self._absK_ptr, self._xu_ptr = _ptr(self._absK), _ptr(self.xu)
 
     def disturbance(self, prev_x: np.ndarray, prev_hull: np.ndarray, prev_u: np.ndarray) -> None:
-        """W (into :attr:`W`) and the |x|, |u| bounds it assumed (into :attr:`xu`) from the previous
-        plan x̃(0..N|k-1) (N+1, n), its hull (N+1, n) and ũ(0..N-1|k-1) (N, m); see :meth:`set_disturbance`.
-        Arrays that are already :attr:`prev_x`, :attr:`prev_hull` or :attr:`prev_u` are not copied."""
+        """W (into :attr:`W`) and the |x|, |u| bounds it assumed (into :attr:`xu`) from the previous plan.
+
+        See :meth:`set_disturbance`. Arrays that are already :attr:`prev_x`, :attr:`prev_hull` or
+        :attr:`prev_u` are not copied.
+
+        Parameters
+        ----------
+        prev_x : numpy.ndarray
+            (N+1, n) the previous plan x̃(0..N|k-1).
+        prev_hull : numpy.ndarray
+            (N+1, n) its hull.
+        prev_u : numpy.ndarray
+            (N, m) ũ(0..N-1|k-1).
+        """
         for buf, a in ((self.prev_x, prev_x), (self.prev_hull, prev_hull), (self.prev_u, prev_u)):
             if a is not buf:
                 np.copyto(buf, a)
@@ -391,8 +448,26 @@ class TubeKernel:
         bl: np.ndarray,
         bu: np.ndarray,
     ) -> None:
-        """The state box half-widths x_max (n,) and where :meth:`bounds` writes: input bounds lb, ub
-        (N m,) and the bounds bl, bu ((N-1) n,) of the state rows (the solver's own buffers)."""
+        """The state box half-widths and where :meth:`bounds` writes (the solver's own buffers).
+
+        Parameters
+        ----------
+        x_max : numpy.ndarray
+            (n,) state box half-widths.
+        lb : numpy.ndarray
+            (N m,) lower input bounds, written by :meth:`bounds`.
+        ub : numpy.ndarray
+            (N m,) upper input bounds, written by :meth:`bounds`.
+        bl : numpy.ndarray
+            ((N-1) n,) lower bounds of the state rows, written by :meth:`bounds`.
+        bu : numpy.ndarray
+            ((N-1) n,) upper bounds of the state rows, written by :meth:`bounds`.
+
+        Raises
+        ------
+        ValueError
+            Where a buffer is not a writable C-contiguous float64 array of its size.
+        """
         N, n, m = self.N, self.n, self.m
         for name, a, size in (
             ("lb", lb, N * m),
@@ -416,9 +491,22 @@ class TubeKernel:
     def bounds(self, u_lo: np.ndarray, u_hi: np.ndarray, tube: bool) -> tuple[bool, bool]:
         """Input and state-row bounds of the tightened QP (after :meth:`predict` and :meth:`qp_data`).
 
-        Returns (clamped, empty): the tube was wider than a limit (|K R(i)| > 45 % of the input range,
-        or the hull of R(i), i >= 1, > 90 % of x_max), so the bounds are the untightened ones; and some
-        lower bound exceeds its upper bound.
+        Parameters
+        ----------
+        u_lo : numpy.ndarray
+            (m,) lower corner of the actuator box.
+        u_hi : numpy.ndarray
+            (m,) upper corner of the actuator box.
+        tube : bool
+            Tighten by the tube; False gives the nominal bounds.
+
+        Returns
+        -------
+        clamped : bool
+            The tube was wider than a limit (|K R(i)| > 45 % of the input range, or the hull of R(i),
+            i >= 1, > 90 % of x_max), so the bounds are the untightened ones.
+        empty : bool
+            Some lower bound exceeds its upper bound.
         """
         self._u_lo[:] = u_lo
         self._u_hi[:] = u_hi
@@ -429,8 +517,22 @@ class TubeKernel:
         return self._bounds_numpy(tube)
 
     def nominal(self, U: np.ndarray, check: bool) -> tuple[np.ndarray, bool]:
-        """The nominal plan [x; Φ x + Γ U] (N+1, n) (a new array) of the solution U (N m,), and with
-        ``check`` whether it and its tube leave the bounds :attr:`xu` that W assumed."""
+        """The nominal plan [x; Φ x + Γ U] of the solution U.
+
+        Parameters
+        ----------
+        U : numpy.ndarray
+            (N m,) the QP's solution ũ(0..N-1).
+        check : bool
+            Check whether the plan and its tube leave the bounds :attr:`xu` that W assumed.
+
+        Returns
+        -------
+        plan : numpy.ndarray
+            (N+1, n) the nominal plan, a new array.
+        left : bool
+            With ``check``, whether the plan and its tube leave the bounds :attr:`xu`.
+        """
         np.copyto(self._U, U)
         if self.compiled:
             N, n, m = self.N, self.n, self.m
@@ -441,7 +543,17 @@ class TubeKernel:
         return self._nominal_numpy(check)
 
     def predict(self, A: np.ndarray, B: np.ndarray, W: np.ndarray) -> None:
-        """Φ, Γ, the tube generators G, ``hull`` and ``u_margin`` for the model A, B and the boxes W."""
+        """Φ, Γ, the tube generators G, ``hull`` and ``u_margin`` for the model A, B and the boxes W.
+
+        Parameters
+        ----------
+        A : numpy.ndarray
+            (N, n, n) nominal state matrices along the horizon.
+        B : numpy.ndarray
+            (N, n, m) nominal input matrices along the horizon.
+        W : numpy.ndarray
+            (N, n) half-widths of the boxes W(i).
+        """
         if A is not self.A:
             np.copyto(self.A, A)
         if B is not self.B:
@@ -454,7 +566,20 @@ class TubeKernel:
             self._predict_numpy()
 
     def bind_qp(self, H: np.ndarray, f: np.ndarray) -> None:
-        """Where :meth:`qp_data` writes H (N m, N m) and f (N m,): the solver's own buffers, bound once."""
+        """Where :meth:`qp_data` writes H and f: the solver's own buffers, bound once.
+
+        Parameters
+        ----------
+        H : numpy.ndarray
+            (N m, N m) Hessian buffer.
+        f : numpy.ndarray
+            (N m,) linear-term buffer.
+
+        Raises
+        ------
+        ValueError
+            Where a buffer is not a writable C-contiguous float64 array of its shape.
+        """
         Nm = self.N * self.m
         native.check_buffer("H", H, (Nm, Nm))
         native.check_buffer("f", f, (Nm,))
@@ -462,7 +587,15 @@ class TubeKernel:
         self._qp_out = (_ptr(H), _ptr(f))
 
     def qp_data(self, x: np.ndarray, x_ref: np.ndarray) -> None:
-        """``free`` = Φ x, and H, f of the condensed QP written into the arrays of :meth:`bind_qp`."""
+        """``free`` = Φ x, and H, f of the condensed QP written into the arrays of :meth:`bind_qp`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            (n,) measured state.
+        x_ref : numpy.ndarray
+            (n,) reference, held over the horizon.
+        """
         self._x[:] = x
         self._x_ref[:] = x_ref
         if self.compiled:

@@ -40,14 +40,30 @@ TERMINAL_CHECK_TOL = 1e-9
 class TubeStep:
     """What one tube LPV-MPC step produced.
 
-    u : (m,) input to apply.  status : "ok"; "tube_clamped" (tube wider than the constraints: solved
-        without tightening); "no_terminal" (solved without the terminal constraint);
-        "fallback_shifted" or "fallback_lqr" (the QP failed).
-    nominal_x : (N+1, n) x̃(0..N|k).  nominal_u : (N, m) ũ(0..N-1|k).
-    tube_lo, tube_hi : (N+1, n) interval hull of x̃(i|k) ⊕ R(i|k).
-    qp_time_s : s, DAQP's solve.  tighten_time_s : s, W, prediction, tube, QP data and bounds.
-    tightened_empty : the (clamped) tightened bounds crossed.
-    clamped : the tube was wider than 90 % of a constraint box; the step solved the nominal problem.
+    Parameters
+    ----------
+    u : numpy.ndarray
+        (m,) input to apply.
+    status : str
+        "ok"; "tube_clamped" (tube wider than the constraints: solved without tightening);
+        "no_terminal" (solved without the terminal constraint); "fallback_shifted" or "fallback_lqr" (the
+        QP failed).
+    nominal_x : numpy.ndarray
+        (N+1, n) x̃(0..N|k).
+    nominal_u : numpy.ndarray
+        (N, m) ũ(0..N-1|k).
+    tube_lo : numpy.ndarray
+        (N+1, n) lower corner of the interval hull of x̃(i|k) ⊕ R(i|k).
+    tube_hi : numpy.ndarray
+        (N+1, n) upper corner of that interval hull.
+    qp_time_s : float
+        DAQP's solve, s.
+    tighten_time_s : float
+        W, prediction, tube, QP data and bounds, s.
+    tightened_empty : bool
+        The (clamped) tightened bounds crossed.
+    clamped : bool
+        The tube was wider than 90 % of a constraint box; the step solved the nominal problem.
     """
 
     u: np.ndarray
@@ -67,13 +83,25 @@ class TubeLPVMPC:
 
     Parameters
     ----------
-    design : the offline design.  N : horizon.  Q, R : stage weights (n, n), (m, m).
-    x_max : (n,) state box half-widths.  tube : False gives the nominal LPV-MPC (no tightening, no
-        terminal set shrinkage by R(N): the ``lpv-mpc-notube`` ablation and the ERTF baseline).
-    terminal : impose x̃(N) ∈ X_f ⊖ R(N).
-    input_rows : (r, m) rows E of further constraints ``lo <= E ũ(0|k) <= hi`` on the first input, with
-        ``lo``, ``hi`` given each step (the attitude's: the allocation's rotor thrust limits). ũ(0|k) is
-        the applied input (x̃(0|k) = x(k), e = 0), so these rows need no tightening.
+    design : TubeDesign
+        The offline design.
+    N : int
+        Horizon.
+    Q : numpy.ndarray
+        (n, n) stage weight of the state.
+    R : numpy.ndarray
+        (m, m) stage weight of the input.
+    x_max : numpy.ndarray
+        (n,) state box half-widths.
+    tube : bool, default True
+        False gives the nominal LPV-MPC (no tightening, no terminal set shrinkage by R(N): the
+        ``lpv-mpc-notube`` ablation and the ERTF baseline).
+    terminal : bool, default True
+        Impose x̃(N) ∈ X_f ⊖ R(N).
+    input_rows : numpy.ndarray, optional
+        (r, m) rows E of further constraints ``lo <= E ũ(0|k) <= hi`` on the first input, with ``lo``,
+        ``hi`` given each step (the attitude's: the allocation's rotor thrust limits). ũ(0|k) is the
+        applied input (x̃(0|k) = x(k), e = 0), so these rows need no tightening.
 
     Notes
     -----
@@ -189,10 +217,27 @@ class TubeLPVMPC:
 
         Parameters
         ----------
-        x : (n,) measured state.  x_ref : (n,) reference (held over the horizon, eq. 38).
-        A_seq, B_seq : (N, n, n), (N, n, m) nominal model along θ̃(i|k), i = 0..N-1.
-        u_lo, u_hi : (m,) actuator box of the input u in this step's coordinates.
-        row_lo, row_hi : (r,) bounds of the ``input_rows`` on ũ(0|k) (required when there are such rows).
+        x : numpy.ndarray
+            (n,) measured state.
+        x_ref : numpy.ndarray
+            (n,) reference (held over the horizon, eq. 38).
+        A_seq : numpy.ndarray
+            (N, n, n) nominal state matrices along θ̃(i|k), i = 0..N-1.
+        B_seq : numpy.ndarray
+            (N, n, m) nominal input matrices along θ̃(i|k), i = 0..N-1.
+        u_lo : numpy.ndarray
+            (m,) lower corner of the actuator box of the input u in this step's coordinates.
+        u_hi : numpy.ndarray
+            (m,) upper corner of that box.
+        row_lo : numpy.ndarray, optional
+            (r,) lower bounds of the ``input_rows`` on ũ(0|k) (required when there are such rows).
+        row_hi : numpy.ndarray, optional
+            (r,) upper bounds of the ``input_rows`` (required when there are such rows).
+
+        Returns
+        -------
+        TubeStep
+            What the step produced.
         """
         N, m = self.N, self.m
         t0 = time.perf_counter()
