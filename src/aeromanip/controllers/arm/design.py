@@ -47,8 +47,10 @@ class ArmDesign:
 
     Attributes
     ----------
-    tube : the tube LPV-MPC design (gain, terminal weight, rate bounds, terminal set).
-    fixed_base : designed for the fixed-base arm model of the ERTF baseline.
+    tube : TubeDesign
+        The tube LPV-MPC design (gain, terminal weight, rate bounds, terminal set).
+    fixed_base : bool
+        Designed for the fixed-base arm model of the ERTF baseline.
     """
 
     tube: TubeDesign
@@ -56,8 +58,23 @@ class ArmDesign:
 
 
 def arm_entry_map(n: int, dt: float) -> EntryMap:
-    """Symplectic form of (41): φ = [vec P2, vec P1, vec P3] twice — once on the q̇ rows (scale dt),
-    once on the q rows (scale dt²) — so that every parameter still scales a single entry."""
+    """Symplectic form of (41): φ = [vec P2, vec P1, vec P3] twice.
+
+    Once on the q̇ rows (scale dt), once on the q rows (scale dt²), so that every parameter still scales
+    a single entry.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    dt : float
+        The arm loop's period, s.
+
+    Returns
+    -------
+    EntryMap
+        6 n² parameters over a (2n, 2n) state matrix and a (2n, n) input matrix.
+    """
     entries = []
     for row0, scale in ((n, dt), (0, dt * dt)):
         entries += [("A", row0 + r, c, scale) for r in range(n) for c in range(n)]
@@ -71,11 +88,13 @@ def symplectic_parameters(phi: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    phi : (3 n²,) φ = [vec P2, vec P1, vec P3].
+    phi : numpy.ndarray
+        (3 n²,) φ = [vec P2, vec P1, vec P3].
 
     Returns
     -------
-    numpy.ndarray : (6 n²,) the parameters in the order of :func:`arm_entry_map`.
+    numpy.ndarray
+        (6 n²,) the parameters in the order of :func:`arm_entry_map`.
     """
     return np.concatenate([phi, phi])
 
@@ -85,10 +104,12 @@ class ArmParameters:
 
     Parameters
     ----------
-    model : the UAM model.
-    dt : the arm loop's period, s.
-    fixed_base : evaluate the fixed-base model (base at rest, proper acceleration g e3) whatever the
-        signals.
+    model : UAMModel
+        The UAM model.
+    dt : float
+        The arm loop's period, s.
+    fixed_base : bool
+        Evaluate the fixed-base model (base at rest, proper acceleration g e3) whatever the signals.
     """
 
     def __init__(self, model: UAMModel, dt: float, fixed_base: bool):
@@ -99,7 +120,22 @@ class ArmParameters:
         self._lpv = ArmLPVKernel(model.n, dt, "symplectic")  # arm_lpv(terms, dt, "symplectic"), compiled
 
     def lpv(self, s: State, domega: np.ndarray, f_z: float) -> ArmLPV:
-        """The arm's LPV model at state ``s``, ω̇ ``domega`` (3,) rad/s² and thrust ``f_z`` (N)."""
+        """The arm's LPV model at the scheduling signals.
+
+        Parameters
+        ----------
+        s : State
+            The state (joint angles and rates, body rates ω).
+        domega : numpy.ndarray
+            (3,) body angular acceleration ω̇, rad/s².
+        f_z : float
+            Collective thrust, N.
+
+        Returns
+        -------
+        ArmLPV
+            The discrete model (symplectic form).
+        """
         if self.fixed_base:
             s = s.replace(omega=self._zero3)
             domega, f_z = self._zero3, self._f_rest
@@ -111,14 +147,18 @@ def arm_design(cfg: Config, model: UAMModel, *, fixed_base: bool = False) -> Arm
 
     Parameters
     ----------
-    cfg : configuration; the design reads ``controller.arm`` (dt, Q, R, P, state_max,
-        ancillary_R_scale, terminal_rate_weight, design_seed), ``controller.tube`` (the envelope) and the UAM.
-    model : the UAM model.
-    fixed_base : design for the fixed-base arm model of the ERTF baseline.
+    cfg : Config
+        Configuration; the design reads ``controller.arm`` (dt, Q, R, P, state_max, ancillary_R_scale,
+        terminal_rate_weight, design_seed), ``controller.tube`` (the envelope) and the UAM.
+    model : UAMModel
+        The UAM model.
+    fixed_base : bool, default False
+        Design for the fixed-base arm model of the ERTF baseline.
 
     Returns
     -------
-    ArmDesign : the finished design.
+    ArmDesign
+        The finished design.
     """
     key = arm_design_key(cfg, model, fixed_base=fixed_base)
     tube = cached_design(key, lambda: _arm_design(cfg, model, fixed_base))
@@ -128,9 +168,19 @@ def arm_design(cfg: Config, model: UAMModel, *, fixed_base: bool = False) -> Arm
 def arm_design_key(cfg: Config, model: UAMModel, *, fixed_base: bool = False) -> dict:
     """The design cache's key of :func:`arm_design` (same arguments): what the design reads.
 
+    Parameters
+    ----------
+    cfg : Config
+        Configuration, as :func:`arm_design` takes it.
+    model : UAMModel
+        The UAM model, as :func:`arm_design` takes it.
+    fixed_base : bool, default False
+        As :func:`arm_design` takes it.
+
     Returns
     -------
-    dict : the key (see :func:`~aeromanip.controllers.design_cache.design_key`).
+    dict
+        The key (see :func:`~aeromanip.controllers.design_cache.design_key`).
     """
     c = cfg.controller.arm
     read = ("dt", "Q", "R", "P", "state_max", "ancillary_R_scale", "terminal_rate_weight", "design_seed")
@@ -220,22 +270,29 @@ def _arm_design(cfg: Config, model: UAMModel, fixed_base: bool) -> TubeDesign:
 
 
 def computed_torque_loop(c: ArmMPCParams, A0: np.ndarray, n: int, dt: float) -> np.ndarray:
-    """A_cl of the arm's computed-torque terminal law: the symplectic double integrator q̈ = a
-    (q⁺ = q + dt q̇⁺, q̇⁺ = q̇ + dt a) under the LQR gain of (diag(Q_q, terminal_rate_weight), R).
+    """A_cl of the arm's computed-torque terminal law.
+
+    The symplectic double integrator q̈ = a (q⁺ = q + dt q̇⁺, q̇⁺ = q̇ + dt a) under the LQR gain of
+    (diag(Q_q, terminal_rate_weight), R).
 
     Every sample's model reaches it by state feedback (:func:`~aeromanip.controllers.tube.matched_gain`):
     the input enters the q̇ rows through dt P3 and the q rows through dt² P3, P3 invertible.
 
     Parameters
     ----------
-    c : the arm MPC's settings (Q, R, terminal_rate_weight).
-    A0 : (2n, 2n) the parameter-free part of the arm model.
-    n : number of joints.
-    dt : period, s.
+    c : ArmMPCParams
+        The arm MPC's settings (Q, R, terminal_rate_weight).
+    A0 : numpy.ndarray
+        (2n, 2n) the parameter-free part of the arm model.
+    n : int
+        Number of joints.
+    dt : float
+        Period, s.
 
     Returns
     -------
-    numpy.ndarray : (2n, 2n) A_cl.
+    numpy.ndarray
+        (2n, 2n) A_cl.
     """
     B_di = np.vstack([dt * dt * np.eye(n), dt * np.eye(n)])
     Q_f = np.diag(np.concatenate([np.asarray(c.Q)[:n], np.full(n, c.terminal_rate_weight)]))

@@ -54,9 +54,12 @@ class AttitudeDesign:
 
     Attributes
     ----------
-    tube : the tube LPV-MPC design (gain, terminal weight, rate bounds, terminal set).
-    lag : the rotor lag the model carries as a state; None: no lag state.
-    rigid : designed for the rigid-UAV model of the ERTF baseline (no arm terms in θ).
+    tube : TubeDesign
+        The tube LPV-MPC design (gain, terminal weight, rate bounds, terminal set).
+    lag : ActuatorLag or None
+        The rotor lag the model carries as a state; None: no lag state.
+    rigid : bool
+        Designed for the rigid-UAV model of the ERTF baseline (no arm terms in θ).
     """
 
     tube: TubeDesign
@@ -73,8 +76,10 @@ class ActuatorLag:
 
     Attributes
     ----------
-    a : exp(−dt/T), the share of τ_a left after one period.
-    c : (T/dt)(1 − a), the share of the period's mean carried by τ_a.
+    a : float
+        exp(−dt/T), the share of τ_a left after one period.
+    c : float
+        (T/dt)(1 − a), the share of the period's mean carried by τ_a.
     """
 
     a: float
@@ -82,21 +87,58 @@ class ActuatorLag:
 
     @classmethod
     def of(cls, time_constant: float, dt: float) -> ActuatorLag | None:
-        """The lag of time constant ``time_constant`` (s) over ``dt`` (s); None for no lag (0)."""
+        """The lag of time constant ``time_constant`` over ``dt``.
+
+        Parameters
+        ----------
+        time_constant : float
+            The lag's time constant T, s; 0 (or less) for no lag.
+        dt : float
+            The period, s.
+
+        Returns
+        -------
+        ActuatorLag or None
+            The lag; None for no lag.
+        """
         if time_constant <= 0.0:
             return None
         a = math.exp(-dt / time_constant)
         return cls(a=a, c=time_constant / dt * (1.0 - a))
 
     def theta(self, theta: np.ndarray) -> np.ndarray:
-        """[vec P1, vec P2] -> [vec P1, vec P2, vec P2] (the parameters of :func:`attitude_entry_map`)."""
+        """[vec P1, vec P2] -> [vec P1, vec P2, vec P2] (the parameters of :func:`attitude_entry_map`).
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            (..., 18) [vec P1, vec P2].
+
+        Returns
+        -------
+        numpy.ndarray
+            (..., 27) [vec P1, vec P2, vec P2].
+        """
         return np.concatenate([theta, theta[..., 9:]], axis=-1)
 
 
 def attitude_lag(cfg: Config, enabled: bool | None = None) -> ActuatorLag | None:
-    """The rotor lag an attitude MPC models, None for none; ``enabled`` None: ``controller.actuator_lag``.
+    """The rotor lag an attitude MPC models, None for none.
 
     None as well for a plant without rotors (``sim.mode = "wrench"``: the torque is applied exactly).
+
+    Parameters
+    ----------
+    cfg : Config
+        Configuration: the rotors' time constant, ``controller.attitude.dt``, ``sim.mode`` and
+        ``controller.actuator_lag``.
+    enabled : bool, optional
+        Whether to model the lag; None: ``controller.actuator_lag``.
+
+    Returns
+    -------
+    ActuatorLag or None
+        The lag, or None.
     """
     if not (cfg.controller.actuator_lag if enabled is None else enabled) or cfg.sim.mode == "wrench":
         return None
@@ -108,6 +150,18 @@ def attitude_entry_map(dt: float, lag: ActuatorLag | None = None) -> EntryMap:
 
     With ``lag``: the model of the module docstring; θ_10..18 scale A's (ω, z) block by dt·c and
     θ_19..27 B's ω rows by dt·(1 − c).
+
+    Parameters
+    ----------
+    dt : float
+        The attitude loop's period, s.
+    lag : ActuatorLag, optional
+        The rotor lag the model carries as a state; None: no lag state.
+
+    Returns
+    -------
+    EntryMap
+        18 parameters over a (3, 3) model, or 27 over a (6, 3) model with ``lag``.
     """
     entries = [("A", r, c, dt) for r in range(3) for c in range(3)]
     if lag is None:
@@ -119,7 +173,24 @@ def attitude_entry_map(dt: float, lag: ActuatorLag | None = None) -> EntryMap:
 
 
 def attitude_structure(dt: float, lag: ActuatorLag | None) -> tuple[EntryMap, np.ndarray, np.ndarray]:
-    """The entry map and the parameter-free parts A0, B0 of the attitude model (with or without lag)."""
+    """The entry map and the parameter-free parts A0, B0 of the attitude model (with or without lag).
+
+    Parameters
+    ----------
+    dt : float
+        The attitude loop's period, s.
+    lag : ActuatorLag or None
+        The rotor lag the model carries as a state; None: no lag state.
+
+    Returns
+    -------
+    entry_map : EntryMap
+        See :func:`attitude_entry_map`.
+    A0 : numpy.ndarray
+        (n, n) parameter-free part of A, n = 3 (6 with ``lag``).
+    B0 : numpy.ndarray
+        (n, 3) parameter-free part of B.
+    """
     entry_map = attitude_entry_map(dt, lag)
     if lag is None:
         return entry_map, np.eye(3), np.zeros((3, 3))
@@ -131,7 +202,24 @@ def attitude_structure(dt: float, lag: ActuatorLag | None) -> tuple[EntryMap, np
 def attitude_weights(
     c: AttitudeMPCParams, lag: ActuatorLag | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Q, R, P (Table II) in the model's state: the actual torque z is not weighted (its cost is R's)."""
+    """Q, R, P (Table II) in the model's state: the actual torque z is not weighted (its cost is R's).
+
+    Parameters
+    ----------
+    c : AttitudeMPCParams
+        The attitude settings: the diagonals ``Q``, ``R``, ``P``.
+    lag : ActuatorLag or None
+        The rotor lag the model carries as a state; None: no lag state.
+
+    Returns
+    -------
+    Q : numpy.ndarray
+        (n, n) state weight, n = 3 (6 with ``lag``).
+    R : numpy.ndarray
+        (3, 3) input weight.
+    P : numpy.ndarray
+        (n, n) terminal weight.
+    """
     Q, R, P = np.diag(c.Q), np.diag(c.R), np.diag(c.P)
     if lag is None:
         return Q, R, P
@@ -140,16 +228,52 @@ def attitude_weights(
 
 
 class AttitudeParameters:
-    """θ(ρ) = [vec P1, vec P2] of eq. (25) for one model (:func:`aeromanip.modelling.attitude_parts`)."""
+    """θ(ρ) = [vec P1, vec P2] of eq. (25) for one model (:func:`aeromanip.modelling.attitude_parts`).
+
+    Parameters
+    ----------
+    model : UAMModel
+        The UAM model whose reaction decomposition gives θ.
+    """
 
     def __init__(self, model: UAMModel):
         self.model = model
 
     def parts(self, r: ReactionTerms) -> AttitudeParts:
+        """The ω-free factors of eq. (25) for the reaction terms ``r``.
+
+        Parameters
+        ----------
+        r : ReactionTerms
+            The arm's decomposed reaction.
+
+        Returns
+        -------
+        AttitudeParts
+            The factors.
+        """
         m = self.model
         return attitude_parts(r, m.uam.uav.inertia, m.uav_M_c, m.uav_M_s)
 
     def theta(self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float) -> np.ndarray:
+        """θ = [vec P1(ω), vec P2] at the state ``s`` and the given accelerations and thrust.
+
+        Parameters
+        ----------
+        s : State
+            The state (joint angles and rates, body rates ω).
+        ddq : numpy.ndarray
+            (n_l,) joint accelerations, rad/s².
+        domega : numpy.ndarray
+            (3,) body angular acceleration, rad/s².
+        f_z : float
+            Collective thrust, N.
+
+        Returns
+        -------
+        numpy.ndarray
+            (18,) θ.
+        """
         parts = self.parts(self.model.reaction(s, ddq, domega, f_z))
         return np.concatenate([parts.P1(s.omega).ravel(), parts.P2.ravel()])
 
@@ -161,16 +285,21 @@ def attitude_design(
 
     Parameters
     ----------
-    cfg : configuration; the design reads ``controller.attitude`` (dt, Q, R, P, ancillary_R_scale,
+    cfg : Config
+        Configuration; the design reads ``controller.attitude`` (dt, Q, R, P, ancillary_R_scale,
         design_seed), ``controller.tube`` (the envelope) and the UAM.
-    model : the UAM model whose reaction decomposition gives θ.
-    rigid : design for the rigid-UAV model of the ERTF baseline (the arm's reaction terms left out of the
+    model : UAMModel
+        The UAM model whose reaction decomposition gives θ.
+    rigid : bool, default False
+        Design for the rigid-UAV model of the ERTF baseline (the arm's reaction terms left out of the
         model: θ from the UAV inertia and gyroscopic terms only).
-    lag : the rotor lag the model carries as a state (:func:`attitude_lag`), None for none.
+    lag : ActuatorLag, optional
+        The rotor lag the model carries as a state (:func:`attitude_lag`), None for none.
 
     Returns
     -------
-    AttitudeDesign : the finished design.
+    AttitudeDesign
+        The finished design.
     """
     key = attitude_design_key(cfg, model, rigid=rigid, lag=lag)
     tube = cached_design(key, lambda: _attitude_design(cfg, model, rigid, lag))
@@ -182,9 +311,21 @@ def attitude_design_key(
 ) -> dict:
     """The design cache's key of :func:`attitude_design` (same arguments): what the design reads.
 
+    Parameters
+    ----------
+    cfg : Config
+        Configuration, as :func:`attitude_design` takes it.
+    model : UAMModel
+        The UAM model, as :func:`attitude_design` takes it.
+    rigid : bool, default False
+        As :func:`attitude_design` takes it.
+    lag : ActuatorLag, optional
+        As :func:`attitude_design` takes it.
+
     Returns
     -------
-    dict : the key (see :func:`~aeromanip.controllers.design_cache.design_key`).
+    dict
+        The key (see :func:`~aeromanip.controllers.design_cache.design_key`).
     """
     c = cfg.controller.attitude
     return design_key(
