@@ -20,14 +20,19 @@ def envelope_state(rng: np.random.Generator, n: int, env: TubeDesignParams, corn
 
     Parameters
     ----------
-    rng : the random stream (drawn from in a fixed order, so a seed gives the same samples).
-    n : number of joints.
-    env : the envelope.
-    corner : each of ω, q, q̇ at ± its bound (random signs), a corner of the envelope; False: uniform.
+    rng : numpy.random.Generator
+        The random stream (drawn from in a fixed order, so a seed gives the same samples).
+    n : int
+        Number of joints.
+    env : TubeDesignParams
+        The envelope.
+    corner : bool, default False
+        Each of ω, q, q̇ at ± its bound (random signs), a corner of the envelope; False: uniform.
 
     Returns
     -------
-    State : the sample (position, velocity and attitude zero).
+    State
+        The sample (position, velocity and attitude zero).
     """
     z = np.zeros(3)
 
@@ -44,14 +49,25 @@ def envelope_signals(
 
     Parameters
     ----------
-    rng, n, env, corner : as for :func:`envelope_state`.
-    f_total : m_total g, N; the thrust envelope ``env.f_z`` is in multiples of it.
+    rng : numpy.random.Generator
+        The random stream, as for :func:`envelope_state`.
+    n : int
+        Number of joints.
+    env : TubeDesignParams
+        The envelope.
+    f_total : float
+        m_total g, N; the thrust envelope ``env.f_z`` is in multiples of it.
+    corner : bool, default False
+        Draw a corner of the envelope, as for :func:`envelope_state`; False: uniform.
 
     Returns
     -------
-    state : a sample of :func:`envelope_state`.
-    domega : (3,) ω̇, rad/s², uniform in ± ``env.domega`` (each at ± the bound with ``corner``).
-    f_z : thrust, N, uniform in the thrust envelope (either end with ``corner``).
+    state : State
+        A sample of :func:`envelope_state`.
+    domega : numpy.ndarray
+        (3,) ω̇, rad/s², uniform in ± ``env.domega`` (each at ± the bound with ``corner``).
+    f_z : float
+        Thrust, N, uniform in the thrust envelope (either end with ``corner``).
     """
     s = envelope_state(rng, n, env, corner)
     lo_f, hi_f = env.f_z[0] * f_total, env.f_z[1] * f_total

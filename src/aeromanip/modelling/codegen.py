@@ -304,13 +304,18 @@ class GeneratedFunctions(Mapping[str, Callable]):
 
     Parameters
     ----------
-    key : cache key (file-name safe) identifying everything the expressions depend on.
-    names : the functions this model offers.
-    build : ``build(name) -> FunctionSpec``, called only on a cache miss of ``name``.
-    leading : ``{name: (source, keep)}``: functions that return the first ``keep`` outputs of
-        ``source``, computed by the same statements (bit-identical to ``source(...)[:keep]``) without
-        the work only the other outputs need.
-    backend : ``"c"`` or ``"python"``; default :func:`default_backend`.
+    key : str
+        Cache key (file-name safe) identifying everything the expressions depend on.
+    names : sequence of str
+        The functions this model offers.
+    build : callable
+        ``build(name) -> FunctionSpec``, called only on a cache miss of ``name``.
+    leading : mapping of str to tuple (str, int), optional
+        ``{name: (source, keep)}``: functions that return the first ``keep`` outputs of ``source``,
+        computed by the same statements (bit-identical to ``source(...)[:keep]``) without the work only
+        the other outputs need.
+    backend : {"c", "python"}, optional
+        The backend; default :func:`default_backend`.
     """
 
     def __init__(

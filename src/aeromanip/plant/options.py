@@ -33,10 +33,14 @@ class WindOptions:
 
     Attributes
     ----------
-    mean : (3,) constant force, N.
-    gust_std : (3,) stationary standard deviation of the gust force per axis, N.
-    gust_time_constant : correlation time of the gusts, s.
-    update_dt : gust sample period, s (rounded to a whole number of physics steps, at least one).
+    mean : numpy.ndarray
+        (3,) constant force, N.
+    gust_std : numpy.ndarray
+        (3,) stationary standard deviation of the gust force per axis, N.
+    gust_time_constant : float
+        Correlation time of the gusts, s.
+    update_dt : float
+        Gust sample period, s (rounded to a whole number of physics steps, at least one).
     """
 
     mean: np.ndarray = field(default_factory=lambda: _vec3((0.0, 0.0, 0.0), "mean"))
@@ -63,10 +67,14 @@ class PayloadOptions:
 
     Attributes
     ----------
-    mass : kg.
-    time : grasp time, s (takes effect at the first physics step at or after it).
-    radius : the payload is a solid sphere of this radius centred at the tip, m (0: a point mass).
-    offset : (3,) payload centre relative to the tip, in the last link's frame, m.
+    mass : float
+        Mass, kg.
+    time : float
+        Grasp time, s (takes effect at the first physics step at or after it).
+    radius : float
+        The payload is a solid sphere of this radius centred at the tip, m (0: a point mass).
+    offset : numpy.ndarray
+        (3,) payload centre relative to the tip, in the last link's frame, m.
     """
 
     mass: float
@@ -88,9 +96,12 @@ class RotorFailure:
 
     Attributes
     ----------
-    rotor : rotor index (0-based, order of ``RotorParams.positions``).
-    fraction : lost fraction in [0, 1] (1: the rotor stops producing thrust).
-    time : s (takes effect at the first physics step at or after it).
+    rotor : int
+        Rotor index (0-based, order of ``RotorParams.positions``).
+    fraction : float
+        Lost fraction in [0, 1] (1: the rotor stops producing thrust).
+    time : float
+        Time of the failure, s (takes effect at the first physics step at or after it).
     """
 
     rotor: int
@@ -110,14 +121,19 @@ class PlantOptions:
 
     Attributes
     ----------
-    wind : wind force model, or None (no wind).
-    payload : a grasp, or None.
-    rotor_failures : rotor thrust losses, applied at their times.
-    initial_thrust : rotor state after :meth:`Plant.reset` when no thrusts are given: ``"hover"``
-        (actual and commanded thrust = allocation of f_z = m_total g, tau = 0, so a UAM reset at rest
-        starts trimmed) or ``"zero"``.
-    integrator : MuJoCo integrator, ``"RK4"`` (4th order) or ``"implicitfast"`` (1st order, about 3.5x
-        faster); None (default): ``cfg.sim.integrator``. The motor lag is the exact discretisation under both.
+    wind : WindOptions or None
+        Wind force model, or None (no wind).
+    payload : PayloadOptions or None
+        A grasp, or None.
+    rotor_failures : tuple of RotorFailure
+        Rotor thrust losses, applied at their times.
+    initial_thrust : {"hover", "zero"}
+        Rotor state after :meth:`Plant.reset` when no thrusts are given: ``"hover"`` (actual and commanded
+        thrust = allocation of f_z = m_total g, tau = 0, so a UAM reset at rest starts trimmed) or
+        ``"zero"``.
+    integrator : {"RK4", "implicitfast"} or None
+        MuJoCo integrator, ``"RK4"`` (4th order) or ``"implicitfast"`` (1st order, about 3.5x faster);
+        None (default): ``cfg.sim.integrator``. The motor lag is the exact discretisation under both.
     """
 
     wind: WindOptions | None = None

@@ -78,10 +78,14 @@ class Plant:
 
     Parameters
     ----------
-    cfg : the configuration (``cfg.uam`` builds the model; ``cfg.sim`` gives the step, mode and noise).
-    options : disturbances and initial rotor state (:class:`~aeromanip.plant.options.PlantOptions`).
-    mode : ``"rotors"`` (allocation, motor lag, thrust limits) or ``"wrench"`` ((f_z, tau) applied exactly
-        at the body origin); default ``cfg.sim.mode``.
+    cfg : Config
+        The configuration (``cfg.uam`` builds the model; ``cfg.sim`` gives the step, mode and noise).
+    options : PlantOptions, optional
+        Disturbances and initial rotor state (:class:`~aeromanip.plant.options.PlantOptions`); default
+        the undisturbed plant.
+    mode : {"rotors", "wrench"}, optional
+        ``"rotors"`` (allocation, motor lag, thrust limits) or ``"wrench"`` ((f_z, tau) applied exactly at
+        the body origin); default ``cfg.sim.mode``.
 
     Notes
     -----
@@ -150,15 +154,19 @@ class Plant:
 
         Parameters
         ----------
-        state : the initial true state.
-        seed : seeds the sensor noise and the gusts (independent streams); None: fresh OS entropy.
-        thrusts : (N_rotors,) initial actual and commanded rotor thrusts, N (rotor mode); default from
+        state : State
+            The initial true state.
+        seed : int, optional
+            Seeds the sensor noise and the gusts (independent streams); None: fresh OS entropy.
+        thrusts : numpy.ndarray, optional
+            (N_rotors,) initial actual and commanded rotor thrusts, N (rotor mode); default from
             ``options.initial_thrust`` (``"hover"``: the allocation of f_z = m_total g, tau = 0). In wrench
             mode the initial wrench command is (m_total g, 0) for "hover", 0 for "zero".
 
         Returns
         -------
-        State : the first measurement.
+        State
+            The first measurement.
         """
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
@@ -206,13 +214,16 @@ class Plant:
 
         Parameters
         ----------
-        command : :class:`Inputs` (f_z, N; tau (3,), N·m; tau_arm (n_l,), N·m), allocated to the rotors in
-            rotor mode, applied exactly in wrench mode; or :class:`RotorCommand` (rotor mode only).
-        duration : s.
+        command : Inputs or RotorCommand
+            :class:`Inputs` (f_z, N; tau (3,), N·m; tau_arm (n_l,), N·m), allocated to the rotors in rotor
+            mode, applied exactly in wrench mode; or :class:`RotorCommand` (rotor mode only).
+        duration : float, optional
+            How long to hold it, s; default one physics step.
 
         Returns
         -------
-        State : the measurement at the end (as :meth:`measure`).
+        State
+            The measurement at the end (as :meth:`measure`).
         """
         self._write_command(command, self._ctrl_thr, self._ctrl_arm)
         n = 1 if duration is None else round(duration / self.dt)
@@ -380,12 +391,22 @@ class Plant:
 
         Parameters
         ----------
-        camera : ``"chase"`` (follows the UAM), ``"overview"`` (fixed), a camera id, or None (free camera).
-        width, height : pixels (at most 1920 x 1080).
+        camera : str, int or None, default "chase"
+            ``"chase"`` (follows the UAM), ``"overview"`` (fixed), a camera id, or None (free camera).
+        width : int, default 640
+            Image width, pixels (at most 1920).
+        height : int, default 480
+            Image height, pixels (at most 1080).
+
+        Returns
+        -------
+        numpy.ndarray
+            (height, width, 3) uint8 RGB image.
 
         Raises
         ------
-        RenderingUnavailable : no OpenGL backend; the message says to set ``MUJOCO_GL=egl`` or ``osmesa``.
+        RenderingUnavailable
+            No OpenGL backend; the message says to set ``MUJOCO_GL=egl`` or ``osmesa``.
         """
         if self._renderer is None:
             self._renderer = OffscreenRenderer(self.model)

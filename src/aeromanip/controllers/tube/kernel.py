@@ -326,10 +326,10 @@ class TubeKernel:
     xu : numpy.ndarray
         (N, n+m) the |x|, |u| bounds of the last :meth:`disturbance`.
 
-    The attributes are written by the step methods: read them, do not keep them.
-
     Notes
     -----
+    The attributes are written by the step methods: read them, do not keep them.
+
     Set up once with :meth:`bind_qp`, :meth:`set_disturbance` and :meth:`bind_bounds`; then each step
     calls :meth:`disturbance` (when there is a previous plan), :meth:`predict`, :meth:`qp_data`,
     :meth:`bounds` and, after the QP, :meth:`nominal`, in this order (each reads what the previous wrote).
