@@ -129,9 +129,22 @@ class State:
 
     @property
     def n_joints(self) -> int:
+        """Number of arm joints n_l."""
         return int(self.q.shape[0])
 
     def replace(self, **changes: np.ndarray) -> State:
+        """A new State with the named fields replaced (validated as by the constructor).
+
+        Parameters
+        ----------
+        **changes : numpy.ndarray
+            New values by field name (``pos``, ``vel``, ``euler``, ``omega``, ``q``, ``dq``).
+
+        Returns
+        -------
+        State
+            The new state.
+        """
         kw = {k: getattr(self, k) for k in ("pos", "vel", "euler", "omega", "q", "dq")} | changes
         return State(**kw)
 
@@ -242,6 +255,7 @@ class StateLayout:
 
     @property
     def size(self) -> int:
+        """Length of the flat vector, 12 + 2 n_joints."""
         return 12 + 2 * self.n_joints
 
     def flatten(self, s: State) -> np.ndarray:

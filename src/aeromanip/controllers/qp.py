@@ -218,6 +218,7 @@ class DenseQP:
 
     @property
     def settings(self) -> dict:
+        """DAQP's settings as its model reports them (after the constructor's ``settings``)."""
         return self._model.settings
 
     def _clip_inf(self) -> None:
