@@ -6,12 +6,13 @@ its signature, apart from ``self``, ``cls``, ``*args`` and ``**kwargs``, has its
 docstring, read by numpydoc's parser (``numpydoc.docscrape``), which must read the docstring without a
 warning. A function or method documents its parameters under ``Parameters`` (or ``Other Parameters``);
 a class documents its constructor's parameters under ``Parameters``, and a dataclass may document its
-fields under ``Attributes`` instead. An entry may name several parameters separated by commas, as
-numpydoc allows (``x1, x2 : float``). A ``Parameters`` entry that names no parameter of the signature,
-or a parameter documented twice, is reported as well: it documents a signature that does not exist.
+fields under ``Attributes`` instead. Each entry names one parameter: numpydoc reads ``x1, x2 : float``,
+but one description for two parameters is where their units and shapes get lost. A ``Parameters`` entry
+that names no parameter of the signature, or a parameter documented twice, is reported as well: it
+documents a signature that does not exist.
 
-Enumerations are checked through their members' docstrings only: the constructor of an ``enum.Enum``
-subclass is the enumeration's functional API, whose signature belongs to the standard library.
+Enumerations are checked through their methods only: the constructor of an ``enum.Enum`` subclass is the
+enumeration's functional API, whose signature belongs to the standard library.
 """
 
 from __future__ import annotations
@@ -173,7 +174,8 @@ def parse(obj: object) -> tuple[NumpyDocString | None, list[str]]:
 
 
 def entry_names(doc: NumpyDocString, sections: tuple[str, ...]) -> list[str]:
-    """Names the entries of ``sections`` document, an entry naming several split at commas.
+    """Names the entries of ``sections`` document, an entry naming several split at commas (see
+    :func:`combined_entries`).
 
     Parameters
     ----------
@@ -192,6 +194,24 @@ def entry_names(doc: NumpyDocString, sections: tuple[str, ...]) -> list[str]:
         for entry in doc[section]:
             names += [n.strip().lstrip("*") for n in entry.name.split(",") if n.strip()]
     return names
+
+
+def combined_entries(doc: NumpyDocString, sections: tuple[str, ...]) -> list[str]:
+    """The entries of ``sections`` that name several parameters at once (``"x1, x2"``).
+
+    Parameters
+    ----------
+    doc : NumpyDocString
+        Parsed docstring.
+    sections : tuple of str
+        Section titles.
+
+    Returns
+    -------
+    list of str
+        The entries' names as written.
+    """
+    return [entry.name for section in sections for entry in doc[section] if "," in entry.name]
 
 
 def problems_of(qualname: str, obj: object) -> list[str]:
@@ -215,13 +235,17 @@ def problems_of(qualname: str, obj: object) -> list[str]:
     doc, problems = parse(obj)
     if doc is None:
         return [f"{qualname}: {p}" for p in problems]
-    params = entry_names(doc, ("Parameters", "Other Parameters"))
-    have = list(params)
+    sections = ("Parameters", "Other Parameters")
     if inspect.isclass(obj) and dataclasses.is_dataclass(obj):
-        have += entry_names(doc, ("Attributes",))
+        sections += ("Attributes",)
+    params = entry_names(doc, ("Parameters", "Other Parameters"))
+    have = entry_names(doc, sections)
     missing = [p for p in want if p not in have]
     if missing:
         problems.append(f"undocumented parameters {missing}")
+    combined = combined_entries(doc, sections)
+    if combined:
+        problems.append(f"documents several parameters in one entry {combined}")
     allowed = set(want) | set(variadic_parameters(obj))
     unknown = [p for p in params if p not in allowed]
     if unknown:
@@ -234,11 +258,16 @@ def problems_of(qualname: str, obj: object) -> list[str]:
 
 @pytest.mark.parametrize("module_name", module_names())
 def test_public_names_document_every_parameter(module_name: str) -> None:
-    """Each public name of the module documents each parameter of its signature, once, readably."""
-    if module_name in PENDING:
-        pytest.skip("docstrings pending")
+    """Each public name of the module documents each parameter of its signature, once, readably.
+
+    A module in PENDING is skipped while it fails; once it passes, the test fails until it leaves PENDING.
+    """
     module = importlib.import_module(module_name)
     problems = [line for qualname, obj in public_targets(module) for line in problems_of(qualname, obj)]
+    if module_name in PENDING:
+        if problems:
+            pytest.skip("docstrings pending")
+        pytest.fail(f"{module_name} documents every parameter now: remove it from PENDING")
     assert not problems, f"{module_name}:\n  " + "\n  ".join(problems)
 
 
@@ -287,6 +316,7 @@ def test_the_check_catches_what_it_is_for() -> None:
     assert problems_of("ok", _documented) == []
     assert problems_of("bad", _undocumented) == [
         "bad: undocumented parameters ['b']",
+        "bad: documents several parameters in one entry ['a, c']",
         "bad: documents parameters the signature lacks ['c']",
     ]
     assert problems_of("compact", _compact) == ["compact: undocumented parameters ['y']"]

@@ -32,12 +32,16 @@ class EntryMap:
 
     Parameters
     ----------
-    n_x, n_u : int
-        State and input dimensions.
+    n_x : int
+        State dimension.
+    n_u : int
+        Input dimension.
     in_B : ndarray of bool, shape (p,)
         Which matrix each parameter enters.
-    row, col : ndarray of int, shape (p,)
-        Entry position.
+    row : ndarray of int, shape (p,)
+        Row of each parameter's entry.
+    col : ndarray of int, shape (p,)
+        Column of each parameter's entry.
     scale : ndarray, shape (p,)
         Coefficient ``s_j`` (e.g. the sampling time ``dt`` for an Euler discretisation).
     """

@@ -58,8 +58,15 @@ class Zonotope:
 
         Parameters
         ----------
-        lo, hi : ndarray, shape (n,)
-            Bounds, ``lo <= hi``.
+        lo : ndarray, shape (n,)
+            Lower bounds, ``lo <= hi``.
+        hi : ndarray, shape (n,)
+            Upper bounds.
+
+        Returns
+        -------
+        Zonotope
+            Center ``(lo + hi) / 2``, generators ``diag((hi - lo) / 2)``.
         """
         lo, hi = _as_vector(lo, "lo"), _as_vector(hi, "hi")
         if lo.shape != hi.shape or np.any(lo > hi):
