@@ -66,7 +66,8 @@ class WholeBodyInfo:
     Attributes
     ----------
     whole_body : the solve's :class:`~aeromanip.controllers.contracts.LoopInfo` when it solved in this
-        call, else None (held); ``details``: ``iterations``, ``cost``, ``stop`` (Crocoddyl's stopping criterion).
+        call, else None (held); ``details``: ``iterations``, ``cost``, ``stop`` (Crocoddyl's stopping
+        criterion).
     thrusts : (N_rotors,) commanded rotor thrusts, N.  tau_arm : (n,) commanded joint torques, N·m.
     wrench : (4,) the body wrench ``[f_z, tau]`` the thrusts produce, N and N·m.
     step_time_s : wall time of the whole call, s.
