@@ -73,6 +73,17 @@ GRIDS: dict[str, tuple[Stage, ...]] = {
         ),
         _critically_damped("controller.geometric", (5.0, 8.0, 10.0, 12.0)),
     ),
+    # The whole-body NMPC's free weights (its horizon, node spacing and iteration budget are settings of
+    # the compute/accuracy trade-off, not tuned here); nmpc-converged shares them.
+    "nmpc": (
+        _grid(
+            **{
+                "controller.nmpc.w_q": (200.0, 1000.0, 3000.0),
+                "controller.nmpc.w_rot": ([1.0, 1.0, 20.0], [10.0, 10.0, 20.0]),
+                "controller.nmpc.w_pos": (60.0, 300.0),
+            }
+        ),
+    ),
 }
 
 

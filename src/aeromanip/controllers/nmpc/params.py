@@ -1,9 +1,9 @@
 """Settings of the whole-body NMPC: the ``[controller.nmpc]`` table of a configuration.
 
 Weights are diagonal entries of the quadratic costs ``0.5 Σ w_i r_i²`` that Crocoddyl integrates over each
-node (times the node spacing); a scalar weight applies to every entry of its group. The defaults were chosen
-on the tuning scenario ``tune-steps`` (hover with position, yaw and joint steps), never on the evaluation
-scenarios, by ``benchmarks/tune_nmpc.py`` (its docstring states the rule; ``docs/nmpc.md`` has the numbers).
+node (times the node spacing); a scalar weight applies to every entry of its group. The weights of the
+``paper`` configuration are chosen by the project's tuning rule on the tuning scenario, never on the
+evaluation scenarios (``aeromanip tune nmpc``, :mod:`aeromanip.tuning`).
 """
 
 from __future__ import annotations
