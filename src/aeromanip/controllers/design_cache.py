@@ -27,6 +27,7 @@ import tempfile
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
+from aeromanip import progress
 from aeromanip.modelling.codegen import cache_dir
 from aeromanip.sets import cache_key
 
@@ -108,9 +109,10 @@ def cached_design(key: Mapping[str, Any], compute: Callable[[], T]) -> T:
         try:
             with path.open("rb") as fh:
                 return pickle.load(fh)
-        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, ValueError):
-            pass  # unreadable: recompute
-    value = compute()
+        except Exception:  # unreadable, truncated, or naming code that no longer exists: recompute
+            pass
+    with progress.step(f"designing the {key.get('kind', '')} tube (first use, cached)"):
+        value = compute()
     directory.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
     with os.fdopen(fd, "wb") as fh:

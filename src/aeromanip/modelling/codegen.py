@@ -44,6 +44,7 @@ from types import ModuleType
 import numpy as np
 import sympy as sp
 
+from aeromanip import progress
 from aeromanip.native import cache_dir, compile_c, compiler_works, load_or_warn, write_atomic
 from aeromanip.params import ConfigError
 
@@ -370,7 +371,8 @@ class GeneratedFunctions(Mapping[str, Callable]):
         else:
             path = self._path(name, ".py")
             if not path.is_file():
-                write_atomic(path, _PY_HEADER + _python_source(name, self._build(name)))
+                with progress.step(f"deriving the model for this UAM (first use, cached): {name}"):
+                    write_atomic(path, _PY_HEADER + _python_source(name, self._build(name)))
         return path
 
     def _load_python(self, name: str) -> Callable:  # the generated function itself (lists in)

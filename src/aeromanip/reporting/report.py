@@ -283,9 +283,10 @@ def reproduce(
         wall = time.perf_counter() - w0
         if progress is not None:
             sys.stderr.write("\n")
+        sim_wall = rec.meta.wall_time_s
         log(
-            f"{tag}: {rec.meta.status} in {wall:.1f} s "
-            f"(real-time factor {rec.meta.real_time_factor:.1f})"
+            f"{tag}: {rec.meta.status}, simulated {rec.t[-1] if rec.t.size else 0.0:g} s in {sim_wall:.1f} s "
+            f"(real-time factor {rec.meta.real_time_factor:.1f}); set-up {max(0.0, wall - sim_wall):.1f} s"
             + (f": {rec.meta.message}" if rec.meta.message else "")
         )
         outcomes.append(RunOutcome(spec.name, c, run_dir, metrics, rec.meta.message, False, wall))
