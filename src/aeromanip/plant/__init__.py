@@ -7,7 +7,7 @@ from aeromanip.plant.allocation import AllocationReport, Allocator, allocation_m
 from aeromanip.plant.mjcf import build_mjcf
 from aeromanip.plant.options import PayloadOptions, PlantOptions, RotorFailure, WindOptions
 from aeromanip.plant.plant import Plant, RotorCommand
-from aeromanip.plant.render import RenderingUnavailable, save_png
+from aeromanip.plant.render import RenderingUnavailable
 
 __all__ = [
     "Plant",
@@ -21,5 +21,4 @@ __all__ = [
     "allocation_matrix",
     "build_mjcf",
     "RenderingUnavailable",
-    "save_png",
 ]

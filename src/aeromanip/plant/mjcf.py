@@ -8,6 +8,9 @@ Layout of the generated model (names are part of the plant's contract with :mod:
   hinge ``q{i}`` about ``joint_axis`` through the body origin, inertial at ``com`` with diagonal
   ``inertia`` and ``mass``; site ``ee`` at the tip of the last link (payload attachment point);
 * site ``origin`` at the UAV origin and sites ``rotor0`` .. at ``RotorParams.positions``;
+* cameras (:data:`CAMERAS`): ``chase`` and ``side`` ride with the UAM (MuJoCo's ``trackcom``: they follow the
+  centre of mass of the UAV and its arm without turning with it) and frame the UAV with its arm, whatever
+  the arm's reach; ``overview`` is fixed in the world;
 * actuators, in this order: joint motors ``tau{i}`` (``ctrlrange`` = ±torque_limit), then either
   four body-wrench actuators ``f_z, tau_x, tau_y, tau_z`` on site ``origin`` (``mode="wrench"``) or one
   actuator per rotor (``mode="rotors"``) on site ``rotor{i}`` with gear ``[0, 0, 1, 0, 0, s_i k_m]``: the
@@ -29,7 +32,15 @@ import numpy as np
 
 from aeromanip.params import UAMParams
 
-__all__ = ["build_mjcf", "rk4_lag_time_constant", "INTEGRATOR", "INTEGRATORS", "WRENCH_ACTUATORS"]
+__all__ = [
+    "build_mjcf",
+    "rk4_lag_time_constant",
+    "camera_xml",
+    "CAMERAS",
+    "INTEGRATOR",
+    "INTEGRATORS",
+    "WRENCH_ACTUATORS",
+]
 
 #: Default of :func:`build_mjcf` when no integrator is named: RK4 (4th order, 4 force evaluations per
 #: step), the accuracy reference (measured: 2e-12 m after 2 s of manoeuvring at 1 kHz, against 2.4e-3 m
@@ -37,6 +48,13 @@ __all__ = ["build_mjcf", "rk4_lag_time_constant", "INTEGRATOR", "INTEGRATORS", "
 #: instead (the paper config: implicitfast, 3.5x cheaper per step; docs/plant.md has what it changes).
 INTEGRATOR = "RK4"
 INTEGRATORS = ("RK4", "implicitfast")
+
+#: The model's cameras: name -> what it shows.
+CAMERAS = {
+    "chase": "follows the UAM from behind and above, UAV and arm in view",
+    "side": "follows the UAM from its side (the arm's plane at zero yaw), UAV and arm in view",
+    "overview": "fixed in the world, 4 m from the origin",
+}
 
 #: Names of the body-wrench actuators of ``mode="wrench"`` (in body axes, at the body origin).
 WRENCH_ACTUATORS = ("f_z", "tau_x", "tau_y", "tau_z")
@@ -82,6 +100,43 @@ def rk4_lag_time_constant(tau: float, h: float) -> float:
 def _v(x: np.ndarray | list[float] | tuple[float, ...]) -> str:
     """A vector as MJCF text, printed with full double precision (repr) so nothing is rounded."""
     return " ".join(repr(float(c)) for c in x)
+
+
+def _look_at(eye: np.ndarray, target: np.ndarray) -> str:
+    """MJCF ``xyaxes`` of a camera at ``eye`` looking at ``target`` with the world z axis up in the image."""
+    back = np.asarray(eye, float) - np.asarray(target, float)
+    back /= np.linalg.norm(back)
+    x = np.cross([0.0, 0.0, 1.0], back)
+    x /= np.linalg.norm(x)
+    y = np.cross(back, x)
+    return " ".join(f"{c:.6f}" for c in (*x, *y))
+
+
+def camera_xml(uam: UAMParams, fovy_deg: float = 45.0) -> list[str]:
+    """The ``<camera>`` elements of the UAV body (``chase``, ``side``), sized to the UAM.
+
+    Each looks at the middle of the box spanned by the rotors and the stretched-out arm, from far enough
+    that a sphere around that box (plus a quarter margin) fits the vertical field of view ``fovy_deg``.
+    """
+    rot = uam.uav.rotors
+    pts = [np.zeros(3), *np.asarray(rot.positions, float)]
+    reach = np.zeros(3)
+    for lk in uam.arm.links:  # every joint at zero: the arm's own extent (it is at most the sum of lengths)
+        reach = reach + np.asarray(lk.joint_pos, float)
+        pts.append(reach + np.asarray(lk.tip, float))
+    pts = np.array(pts)
+    centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    arm_len = sum(float(np.linalg.norm(lk.tip)) + float(np.linalg.norm(lk.joint_pos)) for lk in uam.arm.links)
+    radius = 1.25 * max(float(np.linalg.norm(pts - centre, axis=1).max()), arm_len, rot.arm_length)
+    dist = radius / math.tan(math.radians(fovy_deg) / 2.0)
+    # Relative to the subtree CoM, which trackcom follows; the CoM sits between the UAV and the arm.
+    chase = centre + dist * np.array([-0.66, -0.66, 0.36])
+    side = centre + dist * np.array([0.0, -0.97, 0.24])
+    return [
+        f'<camera name="{name}" mode="trackcom" pos="{_v(eye)}" xyaxes="{_look_at(eye, centre)}" '
+        f'fovy="{fovy_deg:g}"/>'
+        for name, eye in (("chase", chase), ("side", side))
+    ]
 
 
 def _link_geom(tip: np.ndarray, radius: float, rgba: str) -> str:
@@ -192,13 +247,13 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors", integrat
   </asset>
   <worldbody>
     <light name="sun" pos="0 0 6" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid"/>
+    <geom name="floor" type="plane" size="0 0 1" material="grid"/>
     <camera name="overview" pos="4 -4 3" xyaxes="0.707 0.707 0 -0.4 0.4 0.825"/>
     <body name="uav" pos="0 0 0">
       <freejoint name="root"/>
       <inertial pos="0 0 0" mass="{uam.uav.mass!r}" diaginertia="{_v(uam.uav.inertia)}"/>
       <site name="origin" pos="0 0 0" size="0.01"/>
-      <camera name="chase" mode="trackcom" pos="-1.6 -1.6 0.9" xyaxes="0.707 -0.707 0 0.25 0.25 0.935"/>
+      {nl.join(camera_xml(uam))}
       {nl.join(uav_geoms)}
       {nl.join(arm_open)}
       {"".join(arm_close)}

@@ -2,14 +2,21 @@
 
 Each ``fig_*`` function takes the records of one scenario (``records[controller]``) and returns a
 :class:`matplotlib.figure.Figure` built without pyplot: no global backend state, no display needed, and the
-figures render with the Agg canvas whatever backend the user configured. :func:`save_png` writes one
-atomically.
+figures render with the Agg canvas whatever backend the user configured. :func:`save_figure` writes one
+atomically (PNG, and SVG or PDF on request).
+
+Every controller is drawn in its own style (:mod:`aeromanip.reporting.colors`); ``styles`` maps a record's
+label to another style where one controller appears twice (``aeromanip plot`` of several runs). Legends sit
+outside the axes, to the right of the figure, so that they never cover data. :func:`figure_set` lists the
+figures of one scenario: every figure of :data:`FIGURES` for the main comparison, and the tracking figures
+of :data:`ABLATION_FIGURES` again for ``lpv-mpc`` against its ablations.
 """
 
 from __future__ import annotations
 
 import io
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +24,21 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from aeromanip.experiment.records import Record, write_atomic
+from aeromanip.reporting.colors import (
+    ControllerStyle,
+    controller_color,
+    controller_style,
+    draw_order,
+    is_main,
+)
 
 __all__ = [
     "FIGURES",
+    "ABLATION_FIGURES",
+    "FIGURE_FORMATS",
+    "FigureSpec",
+    "figure_set",
+    "save_figure",
     "TUBE_WINDOW_S",
     "controller_color",
     "has_signal",
@@ -39,24 +58,21 @@ Records = Mapping[str, Record]
 #: The paper shows the tubes over the first 15 s (Figs. 8–9).
 TUBE_WINDOW_S = 15.0
 
-# Fixed colours per controller, so a controller looks the same in every figure and scenario.
-_COLORS = {
-    "lpv-mpc": "tab:blue",
-    "ertf": "tab:red",
-    "geometric": "tab:green",
-    "lpv-mpc-notube": "tab:purple",
-    "lpv-mpc-exact": "tab:orange",
-    "lpv-mpc-nolag": "tab:brown",
-}
-_CYCLE = ("tab:pink", "tab:olive", "tab:cyan", "tab:gray")
-_REF = {"color": "k", "linestyle": "--", "linewidth": 1.0}
+_REF = {"color": "k", "linestyle": "--", "linewidth": 1.0, "zorder": 1.0}
+Styles = Mapping[str, ControllerStyle] | None
 
 
-def controller_color(name: str) -> str:
-    """The colour of controller ``name`` (fixed for the paper's controllers, hashed otherwise)."""
-    if name in _COLORS:
-        return _COLORS[name]
-    return _CYCLE[sum(map(ord, name)) % len(_CYCLE)]
+def _style(name: str, styles: Styles) -> ControllerStyle:
+    if styles is not None and name in styles:
+        return styles[name]
+    return controller_style(name)
+
+
+def _line(name: str, styles: Styles, **over) -> dict:
+    st = _style(name, styles)
+    kw = {"color": st.color, "linestyle": st.linestyle, "linewidth": st.linewidth, "zorder": st.zorder}
+    kw.update(over)
+    return kw
 
 
 def _figure(
@@ -90,9 +106,15 @@ def _first(records: Records) -> Record:
     return next(iter(records.values()))
 
 
-def _legend(ax) -> None:
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="best", fontsize="small", ncol=2)
+def _legend(fig: Figure) -> None:
+    """One legend for the whole figure, outside the axes on the right (labels deduplicated)."""
+    seen: dict[str, object] = {}
+    for ax in fig.axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if not lab.startswith("_"):
+                seen.setdefault(lab, h)
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="outside right upper", fontsize="small")
 
 
 def _time_rows(
@@ -104,6 +126,7 @@ def _time_rows(
     *,
     reference_per_controller: bool = False,
     ref_label: str = "reference",
+    styles: Styles = None,
 ) -> Figure:
     """Rows of time plots: each controller's ``actual`` against ``reference`` (shared or per controller)."""
     if not records:
@@ -114,25 +137,23 @@ def _time_rows(
         ref = reference(r0)
         for i, ax in enumerate(axes[:, 0]):
             ax.plot(r0.t, ref[:, i], label=ref_label, **_REF)
-    for name, rec in records.items():
-        col = controller_color(name)
+    for name in draw_order(records):
+        rec = records[name]
         y = actual(rec)
         for i, ax in enumerate(axes[:, 0]):
-            ax.plot(rec.t, y[:, i], color=col, linewidth=1.2, label=name)
+            ax.plot(rec.t, y[:, i], label=name, **_line(name, styles))
             if reference is not None and reference_per_controller:
                 ax.plot(
                     rec.t,
                     reference(rec)[:, i],
-                    color=col,
-                    linestyle="--",
-                    linewidth=0.9,
                     label=f"{name} {ref_label}",
+                    **_line(name, styles, linestyle=(0, (1, 1.5)), linewidth=0.9, alpha=0.8),
                 )
     for ax, lab in zip(axes[:, 0], labels, strict=True):
         ax.set_ylabel(lab)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("t (s)")
-    _legend(axes[0, 0])
+    _legend(fig)
     fig.suptitle(title)
     return fig
 
@@ -140,29 +161,34 @@ def _time_rows(
 # ------------------------------------------------------------------------------------------------
 # Figs. 4/10, 5/11, 6/12, 7/13: tracking
 # ------------------------------------------------------------------------------------------------
-def fig_path3d(records: Records, scenario: str) -> Figure:
-    """3-D path of every controller against the reference path (Figs. 4 and 10)."""
+def fig_path3d(records: Records, scenario: str, styles: Styles = None) -> Figure:
+    """3-D path of every controller against the reference path (Figs. 4 and 10).
+
+    ``lpv-mpc`` is drawn last and widest, and the other paths half transparent, so no line hides it.
+    """
     title = f"{scenario}: 3-D path vs reference (cf. Figs. 4, 10)"
     if not records:
         return _empty(title, "no runs")
-    fig = Figure(figsize=(7.0, 6.0), layout="constrained")
+    fig = Figure(figsize=(8.2, 6.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(projection="3d")
     r0 = _first(records)
     ref = r0["ref.pos"]
     ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **_REF)
-    for name, rec in records.items():
-        p = rec["state.pos"]
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], color=controller_color(name), linewidth=1.2, label=name)
+    order = draw_order(records)
+    for name in order:
+        p = records[name]["state.pos"]
+        top = name == order[-1]
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], label=name, **_line(name, styles, alpha=1.0 if top else 0.75))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.legend(loc="upper left", fontsize="small")
+    _legend(fig)
     fig.suptitle(title)
     return fig
 
 
-def fig_position(records: Records, scenario: str) -> Figure:
+def fig_position(records: Records, scenario: str, styles: Styles = None) -> Figure:
     """x, y, z against the reference (Figs. 5 and 11)."""
     return _time_rows(
         records,
@@ -170,13 +196,14 @@ def fig_position(records: Records, scenario: str) -> Figure:
         ["x (m)", "y (m)", "z (m)"],
         lambda r: r["state.pos"],
         lambda r: r["ref.pos"],
+        styles=styles,
     )
 
 
-def fig_attitude(records: Records, scenario: str) -> Figure:
+def fig_attitude(records: Records, scenario: str, styles: Styles = None) -> Figure:
     """φ, θ, ψ against each controller's own outer-loop attitude target η_r (Figs. 6 and 12).
 
-    The target differs per controller (it comes out of each one's LMPC), so each is drawn dashed in the
+    The target differs per controller (it comes out of each one's LMPC), so each is drawn dotted in the
     controller's colour; this is also the error the attitude IAE integrates.
     """
     return _time_rows(
@@ -187,10 +214,11 @@ def fig_attitude(records: Records, scenario: str) -> Figure:
         lambda r: r["target.euler"],
         reference_per_controller=True,
         ref_label="target",
+        styles=styles,
     )
 
 
-def fig_joints(records: Records, scenario: str) -> Figure:
+def fig_joints(records: Records, scenario: str, styles: Styles = None) -> Figure:
     """q1..qn against the joint reference (Figs. 7 and 13)."""
     n = _first(records).n_joints if records else 0
     return _time_rows(
@@ -199,6 +227,7 @@ def fig_joints(records: Records, scenario: str) -> Figure:
         [f"q{i + 1} (rad)" for i in range(n)],
         lambda r: r["state.q"],
         lambda r: r["ref.q"],
+        styles=styles,
     )
 
 
@@ -213,6 +242,7 @@ def _tube_fig(
     actual: Callable[[Record], np.ndarray],
     labels: Callable[[Record], list[str]],
     window: float,
+    styles: Styles = None,
 ) -> Figure:
     names = [f"{prefix}.{k}" for k in ("nominal", "lo", "hi")]
     with_tube = {c: r for c, r in records.items() if all(has_signal(r, s) for s in names)}
@@ -236,18 +266,20 @@ def _tube_fig(
             ax.plot(t, lo[:, i], color="tab:green", linewidth=0.8)
             ax.plot(t, hi[:, i], color="tab:brown", linewidth=0.8)
             ax.plot(t, nom[:, i], color="k", linewidth=1.0, label="nominal")
-            ax.plot(t, act[:, i], color="tab:blue", linewidth=1.0, label="actual")
+            ax.plot(t, act[:, i], color=_style(name, styles).color, linewidth=1.0, label="actual")
             ax.grid(True, alpha=0.3)
             if j == 0:
                 ax.set_ylabel(labels(rec)[i])
         axes[0, j].set_title(name)
         axes[-1, j].set_xlabel("t (s)")
-    _legend(axes[0, 0])
+    _legend(fig)
     fig.suptitle(title)
     return fig
 
 
-def fig_tube_attitude(records: Records, scenario: str, window: float = TUBE_WINDOW_S) -> Figure:
+def fig_tube_attitude(
+    records: Records, scenario: str, styles: Styles = None, window: float = TUBE_WINDOW_S
+) -> Figure:
     """Nominal and actual p, q inside the attitude tube over 0–``window`` s (Fig. 8).
 
     Uses ``tube.attitude.{nominal,lo,hi}`` (the nominal prediction made one step earlier and the interval
@@ -261,10 +293,13 @@ def fig_tube_attitude(records: Records, scenario: str, window: float = TUBE_WIND
         lambda r: r["state.omega"][:, :2],
         lambda r: ["p (rad/s)", "q (rad/s)"],
         window,
+        styles,
     )
 
 
-def fig_tube_arm(records: Records, scenario: str, window: float = TUBE_WINDOW_S) -> Figure:
+def fig_tube_arm(
+    records: Records, scenario: str, styles: Styles = None, window: float = TUBE_WINDOW_S
+) -> Figure:
     """Nominal and actual q̇1..q̇n inside the arm tube over 0–``window`` s (Fig. 9).
 
     ``tube.arm.*`` are over [q, q̇]; the figure shows the q̇ half, as the paper does.
@@ -277,6 +312,7 @@ def fig_tube_arm(records: Records, scenario: str, window: float = TUBE_WINDOW_S)
         lambda r: r["state.dq"],
         lambda r: [f"q̇{i + 1} (rad/s)" for i in range(r.n_joints)],
         window,
+        styles,
     )
 
 
@@ -290,6 +326,7 @@ def _wrench_fig(
     reaction: str,
     uav_label: str,
     unit: str,
+    styles: Styles = None,
 ) -> Figure:
     if not records:
         return _empty(title, "no runs")
@@ -297,14 +334,14 @@ def _wrench_fig(
     for j, (name, rec) in enumerate(records.items()):
         u, r = uav(rec), rec[reaction]
         for i, ax in enumerate(axes[:, j]):
-            ax.plot(rec.t, u[:, i], color=controller_color(name), linewidth=1.1, label=uav_label)
+            ax.plot(rec.t, u[:, i], color=_style(name, styles).color, linewidth=1.1, label=uav_label)
             ax.plot(rec.t, r[:, i], color="k", linewidth=0.9, linestyle="--", label="reaction (RNE estimate)")
             ax.grid(True, alpha=0.3)
             if j == 0:
                 ax.set_ylabel(f"{'xyz'[i]} ({unit})")
         axes[0, j].set_title(name)
         axes[-1, j].set_xlabel("t (s)")
-    _legend(axes[0, 0])
+    _legend(fig)
     fig.suptitle(title)
     return fig
 
@@ -316,7 +353,7 @@ def _uav_force(rec: Record) -> np.ndarray:
     return f
 
 
-def fig_force(records: Records, scenario: str) -> Figure:
+def fig_force(records: Records, scenario: str, styles: Styles = None) -> Figure:
     """UAV force (body frame, [0, 0, f_z] acting) against the estimated arm reaction force (Fig. 14)."""
     return _wrench_fig(
         records,
@@ -325,10 +362,11 @@ def fig_force(records: Records, scenario: str) -> Figure:
         "reaction.force",
         "UAV force [0, 0, f_z] (acting)",
         "N",
+        styles,
     )
 
 
-def fig_torque(records: Records, scenario: str) -> Figure:
+def fig_torque(records: Records, scenario: str, styles: Styles = None) -> Figure:
     """UAV torque (body frame, acting) against the estimated arm reaction torque (Fig. 15)."""
     return _wrench_fig(
         records,
@@ -337,6 +375,7 @@ def fig_torque(records: Records, scenario: str) -> Figure:
         "reaction.torque",
         "UAV torque (acting)",
         "N·m",
+        styles,
     )
 
 
@@ -353,12 +392,99 @@ FIGURES: dict[str, tuple[Callable[[Records, str], Figure], str, str]] = {
 }
 
 
-def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
-    """Render ``fig`` with Agg and write it to ``path`` atomically (temporary file + ``os.replace``)."""
-    buf = io.BytesIO()
-    FigureCanvasAgg(fig)  # whatever canvas the figure had, render with Agg
-    fig.savefig(buf, format="png", dpi=dpi)
+#: The figures drawn a second time for ``lpv-mpc`` against its ablations (the tracking figures).
+ABLATION_FIGURES = ("path3d", "position", "attitude", "joints")
+#: The file formats :func:`save_figure` writes (PNG always; SVG and PDF on request).
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    """One figure of a scenario.
+
+    Attributes
+    ----------
+    scenario : the scenario's name (the figure's title).
+    stem : key of :data:`FIGURES`.
+    group : ``"main"`` (the headline comparison) or ``"ablations"``.
+    controllers : the records it draws, in order.
+    caption, paper : from :data:`FIGURES`.
+    """
+
+    scenario: str
+    stem: str
+    group: str
+    controllers: tuple[str, ...]
+    caption: str
+    paper: str
+
+    @property
+    def file_stem(self) -> str:
+        """``<scenario>-<stem>`` for the main figures, ``<scenario>-<stem>-ablations`` for the others."""
+        return f"{self.scenario}-{self.stem}" + ("" if self.group == "main" else "-ablations")
+
+    def draw(self, records: Records, styles: Styles = None) -> Figure:
+        """The figure from ``records`` (those of :attr:`controllers` that are present)."""
+        fn = FIGURES[self.stem][0]
+        return fn({c: records[c] for c in self.controllers if c in records}, self.scenario, styles)
+
+
+def figure_set(controllers: Sequence[str], scenario: str) -> list[FigureSpec]:
+    """The figures of ``scenario`` for runs labelled ``controllers``.
+
+    Every figure of :data:`FIGURES` shows the main comparison (the controllers of
+    :data:`~aeromanip.reporting.colors.MAIN_CONTROLLERS`; all of them when none is); where other
+    controllers ran, the :data:`ABLATION_FIGURES` show them again beside ``lpv-mpc`` (when it ran).
+    """
+    main = [c for c in controllers if is_main(c)]
+    rest = [c for c in controllers if not is_main(c)]
+    if not main:
+        main, rest = list(controllers), []
+    specs = [FigureSpec(scenario, k, "main", tuple(main), cap, ppr) for k, (_, cap, ppr) in FIGURES.items()]
+    if rest:
+        abl = tuple((["lpv-mpc"] if "lpv-mpc" in controllers else []) + rest)
+        for k in ABLATION_FIGURES:
+            _, cap, ppr = FIGURES[k]
+            specs.append(FigureSpec(scenario, k, "ablations", abl, f"{cap} (ablations)", ppr))
+    return specs
+
+
+def save_figure(
+    fig: Figure, path: str | Path, formats: Sequence[str] = ("png",), dpi: int = 110
+) -> list[Path]:
+    """Write ``fig`` once per format, atomically, beside ``path`` with the format's suffix.
+
+    Parameters
+    ----------
+    fig : the figure (rendered with Agg, or matplotlib's SVG/PDF backends).
+    path : the file; its suffix is replaced by each format's.
+    formats : some of :data:`FIGURE_FORMATS`.
+    dpi : resolution of the PNG, dots per inch.
+
+    Returns
+    -------
+    list[Path] : the written files, in the order of ``formats``.
+    """
+    bad = [f for f in formats if f not in FIGURE_FORMATS]
+    if bad:
+        raise ValueError(f"figure format {bad[0]!r}: expected one of {', '.join(FIGURE_FORMATS)}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, buf.getvalue())
-    return path
+    FigureCanvasAgg(fig)  # whatever canvas the figure had, render with Agg (savefig switches for svg/pdf)
+    out = []
+    for fmt in formats:
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=dpi, metadata=_METADATA[fmt])
+        target = path.with_suffix(f".{fmt}")
+        write_atomic(target, buf.getvalue())
+        out.append(target)
+    return out
+
+
+# Fixed metadata: the files of equal figures are equal (no creation date, no software version stamp).
+_METADATA = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None}, "pdf": {"CreationDate": None}}
+
+
+def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
+    """Render ``fig`` with Agg and write it to ``path`` atomically as PNG (:func:`save_figure`)."""
+    return save_figure(fig, path, ("png",), dpi)[0]
