@@ -1,4 +1,4 @@
-"""Command line: ``aeromanip run | scenarios | controllers | reproduce``.
+"""Command line: ``aeromanip run | scenarios | controllers | reproduce | plot | render``.
 
 Exit codes: 0 success; 1 a run that did not complete (DIVERGED, NAN, ...; its record is still written);
 2 bad input (unknown scenario or controller, bad configuration, unwritable output folder), reported as one
@@ -135,6 +135,11 @@ def _add_reproduce(p: argparse.ArgumentParser) -> None:
         "one the project has not registered yet is reported as not available and skipped",
     )
     p.add_argument("--config", default="paper", help="config name or TOML path (default: paper)")
+    p.add_argument(
+        "--scenarios", type=_controller_list, default=None,
+        help="comma-separated registered scenario names or scenario TOML files (default: paper-s1,paper-s2)",
+    )  # fmt: skip
+    p.add_argument("--no-videos", action="store_true", help="skip the videos of the main controllers")
     p.add_argument("--seed", type=int, default=0, help="seed of every run (default: 0)")
     p.add_argument(
         "--duration", type=float, default=None, help="simulated time per run, s (overrides --quick)"
@@ -153,15 +158,21 @@ def _add_reproduce(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from aeromanip.reporting.report import PAPER_CONTROLLERS, ReproduceOptions, reproduce
+    from aeromanip.reporting.report import PAPER_CONTROLLERS, PAPER_SCENARIOS, ReproduceOptions, reproduce
 
     if args.duration is not None and not args.duration > 0.0:
         raise UsageError(f"--duration: expected a positive number of seconds, got {args.duration}")
     out = Path(args.out)
     _check_writable(out)
+    videos = not args.no_videos
+    if videos and getattr(args, "gl_problem", None):
+        print(f"aeromanip reproduce: no videos: {args.gl_problem}", file=sys.stderr)
+        videos = False
     opts = ReproduceOptions(
         out=out,
         controllers=tuple(args.controllers or PAPER_CONTROLLERS),
+        scenarios=tuple(args.scenarios or PAPER_SCENARIOS),
+        videos=videos,
         config=args.config,
         seed=args.seed,
         quick=args.quick,
@@ -183,6 +194,118 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print("aeromanip: interrupted (rerun with --resume to continue)", file=sys.stderr)
         return 130
     return 0 if result.ok else 1
+
+
+# ------------------------------------------------------------------------------------------------
+# plot, render (seeing runs)
+# ------------------------------------------------------------------------------------------------
+def _load_runs(dirs: Sequence[str]) -> list:
+    from aeromanip.experiment import load_record
+
+    runs = []
+    for d in dirs:
+        if not (Path(d) / "record.npz").is_file() or not (Path(d) / "meta.json").is_file():
+            raise UsageError(
+                f"RUN_DIR {d!r} has no record.npz and meta.json (write one with `aeromanip run`)"
+            )
+        runs.append(load_record(d))
+    return runs
+
+
+def _add_plot(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="folders written by `aeromanip run`")
+    p.add_argument("--out", default=None, help="figure folder (default: RUN_DIR/figures of the first run)")
+    p.add_argument(
+        "--format", dest="formats", type=_controller_list, default=["png"],
+        help="comma-separated figure formats: png, svg, pdf (default: png)",
+    )  # fmt: skip
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from aeromanip.reporting.colors import CYCLE_COLORS, controller_style, is_main
+    from aeromanip.reporting.figures import FIGURE_FORMATS, run_labels, write_figures
+
+    bad = [f for f in args.formats if f not in FIGURE_FORMATS]
+    if bad:
+        raise UsageError(f"--format: unknown format {bad[0]!r}; expected some of {', '.join(FIGURE_FORMATS)}")
+    runs = _load_runs(args.run_dirs)
+    labels = run_labels(runs)
+    styles, owner = {}, {}
+    for i, (label, rec) in enumerate(zip(labels, runs)):
+        st = controller_style(rec.meta.controller)
+        repeat = label != rec.meta.controller  # the same controller twice: its own colour per run
+        styles[label] = replace(st, color=CYCLE_COLORS[i % len(CYCLE_COLORS)]) if repeat else st
+        owner[label] = rec.meta.controller
+    out = Path(args.out or Path(args.run_dirs[0]) / "figures")
+    _check_writable(out)
+    scenarios = sorted({r.meta.scenario for r in runs})
+    name = scenarios[0] if len(scenarios) == 1 else " / ".join(scenarios)
+    written = write_figures(
+        dict(zip(labels, runs)), name, out, tuple(args.formats), styles, lambda lb: is_main(owner[lb])
+    )
+    files = [p for _, ps in written for p in ps]
+    print(f"wrote {len(files)} figures of {len(runs)} runs ({', '.join(labels)}) to {out}")
+    return 0
+
+
+def _add_render(p: argparse.ArgumentParser) -> None:
+    from aeromanip.plant.mjcf import CAMERAS
+
+    p.add_argument("run_dir", metavar="RUN_DIR", help="folder written by `aeromanip run`")
+    p.add_argument("--out", default=None, help="video file, .mp4 or .webm (default: RUN_DIR/run.mp4)")
+    p.add_argument(
+        "--camera", default="chase", help=f"one of {', '.join((*CAMERAS, 'scene'))} (default: chase)"
+    )
+    p.add_argument("--speed", type=float, default=1.0, help="simulated s per video s (default: 1.0)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default: 30)")
+    p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT in pixels (default: 640x480)")
+    p.add_argument("--shadows", action="store_true", help="MuJoCo's shadows and reflections (slower)")
+
+
+def _early_gl(argv: Sequence[str] | None) -> str | None:
+    """Choose MuJoCo's headless backend before anything imports mujoco (commands that render only).
+
+    Returns the reason when none works (None otherwise); the command reports it where it needs one.
+    """
+    words = list(sys.argv[1:] if argv is None else argv)
+    if not words or words[0] not in ("render", "reproduce") or "--no-videos" in words:
+        return None
+    from aeromanip.gl import GLBackendUnavailable, choose_gl_backend
+
+    try:
+        choose_gl_backend()
+    except GLBackendUnavailable as exc:
+        return str(exc)
+    return None
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    if getattr(args, "gl_problem", None):
+        raise UsageError(args.gl_problem)
+    backend = os.environ.get("MUJOCO_GL", "")
+    from aeromanip.plant import RenderingUnavailable
+    from aeromanip.reporting.video import VideoOptions, progress_bar, render_video
+
+    try:
+        width, height = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--size: expected WIDTHxHEIGHT such as 640x480, got {args.size!r}") from None
+    opts = VideoOptions(width, height, args.fps, args.speed, args.camera, args.shadows, args.shadows)
+    (record,) = _load_runs([args.run_dir])
+    out = Path(args.out or Path(args.run_dir) / "run.mp4")
+    _check_writable(out.parent)
+    try:
+        res = render_video(record, out, opts, progress_bar())
+    except RenderingUnavailable as exc:
+        raise UsageError(str(exc)) from None
+    print(
+        f"wrote {res.path}: {res.frames} frames, {res.duration_s:.2f} s at {opts.fps:g} fps, "
+        f"{res.width}x{res.height}, camera {opts.camera}, rendered in {res.wall_s:.1f} s "
+        f"(MUJOCO_GL={backend})"
+    )
+    return 0
 
 
 # ------------------------------------------------------------------------------------------------
@@ -213,6 +336,8 @@ COMMANDS: dict[
     "scenarios": ("list the registered scenarios", lambda p: None, cmd_scenarios),
     "controllers": ("list the registered controllers", lambda p: None, cmd_controllers),
     "reproduce": ("run the paper's simulation study and write its report", _add_reproduce, cmd_reproduce),
+    "plot": ("draw the figures of one or several runs, overlaid", _add_plot, cmd_plot),
+    "render": ("replay a run's record as a video of the UAM", _add_render, cmd_render),
 }
 
 
@@ -228,11 +353,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code (see the module docstring)."""
+    gl_problem = _early_gl(argv)  # before the imports below: they load mujoco
     from aeromanip.controllers.registry import UnknownController
     from aeromanip.scenarios import UnknownScenario
 
     try:
         args = build_parser().parse_args(argv)
+        args.gl_problem = gl_problem
         return int(args.func(args))
     except (UsageError, ConfigError, UnknownScenario, UnknownController) as exc:
         print(f"aeromanip: error: {exc}", file=sys.stderr)

@@ -127,7 +127,7 @@ def camera_xml(uam: UAMParams, fovy_deg: float = 45.0) -> list[str]:
     pts = np.array(pts)
     centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
     arm_len = sum(float(np.linalg.norm(lk.tip)) + float(np.linalg.norm(lk.joint_pos)) for lk in uam.arm.links)
-    radius = 1.25 * max(float(np.linalg.norm(pts - centre, axis=1).max()), arm_len, rot.arm_length)
+    radius = 1.05 * max(float(np.linalg.norm(pts - centre, axis=1).max()), arm_len, rot.arm_length)
     dist = radius / math.tan(math.radians(fovy_deg) / 2.0)
     # Relative to the subtree CoM, which trackcom follows; the CoM sits between the UAV and the arm.
     chase = centre + dist * np.array([-0.66, -0.66, 0.36])

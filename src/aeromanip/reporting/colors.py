@@ -16,6 +16,7 @@ from matplotlib.colors import to_rgb
 
 __all__ = [
     "MAIN_CONTROLLERS",
+    "CYCLE_COLORS",
     "ControllerStyle",
     "controller_style",
     "controller_color",
@@ -40,7 +41,8 @@ _ABLATION = {
     "lpv-mpc-exact": ("#56B4E9", "-."),  # sky blue
     "lpv-mpc-nolag": ("#6A3D9A", ":"),  # purple
 }
-_CYCLE = ("#999999", "#8C564B", "#17BECF", "#BCBD22", "#F0E442")
+#: Colours of labels without a fixed style (and of repeated runs of one controller in one figure).
+CYCLE_COLORS = _CYCLE = ("#999999", "#8C564B", "#17BECF", "#BCBD22", "#F0E442")
 _DASHES = ("--", "-.", ":", (0, (5, 1, 1, 1, 1, 1)))
 
 

@@ -39,6 +39,8 @@ __all__ = [
     "FigureSpec",
     "figure_set",
     "save_figure",
+    "write_figures",
+    "run_labels",
     "TUBE_WINDOW_S",
     "controller_color",
     "has_signal",
@@ -429,18 +431,21 @@ class FigureSpec:
         return fn({c: records[c] for c in self.controllers if c in records}, self.scenario, styles)
 
 
-def figure_set(controllers: Sequence[str], scenario: str) -> list[FigureSpec]:
+def figure_set(
+    controllers: Sequence[str], scenario: str, main: Callable[[str], bool] = is_main
+) -> list[FigureSpec]:
     """The figures of ``scenario`` for runs labelled ``controllers``.
 
     Every figure of :data:`FIGURES` shows the main comparison (the controllers of
     :data:`~aeromanip.reporting.colors.MAIN_CONTROLLERS`; all of them when none is); where other
     controllers ran, the :data:`ABLATION_FIGURES` show them again beside ``lpv-mpc`` (when it ran).
+    ``main`` says which labels belong to the headline comparison.
     """
-    main = [c for c in controllers if is_main(c)]
-    rest = [c for c in controllers if not is_main(c)]
-    if not main:
-        main, rest = list(controllers), []
-    specs = [FigureSpec(scenario, k, "main", tuple(main), cap, ppr) for k, (_, cap, ppr) in FIGURES.items()]
+    head = [c for c in controllers if main(c)]
+    rest = [c for c in controllers if not main(c)]
+    if not head:
+        head, rest = list(controllers), []
+    specs = [FigureSpec(scenario, k, "main", tuple(head), cap, ppr) for k, (_, cap, ppr) in FIGURES.items()]
     if rest:
         abl = tuple((["lpv-mpc"] if "lpv-mpc" in controllers else []) + rest)
         for k in ABLATION_FIGURES:
@@ -488,3 +493,36 @@ _METADATA = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None}, 
 def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
     """Render ``fig`` with Agg and write it to ``path`` atomically as PNG (:func:`save_figure`)."""
     return save_figure(fig, path, ("png",), dpi)[0]
+
+
+def run_labels(records: Sequence[Record]) -> list[str]:
+    """Labels of runs to overlay: the controller, with the scenario and seed where that is not unique."""
+    base = [r.meta.controller or "run" for r in records]
+    labels = []
+    for r, b in zip(records, base):
+        label = b if base.count(b) == 1 else f"{b} ({r.meta.scenario}, seed {r.meta.seed})"
+        while label in labels:
+            label += "'"
+        labels.append(label)
+    return labels
+
+
+def write_figures(
+    records: Records,
+    scenario: str,
+    out_dir: str | Path,
+    formats: Sequence[str] = ("png",),
+    styles: Styles = None,
+    main: Callable[[str], bool] = is_main,
+) -> list[tuple[FigureSpec, list[Path]]]:
+    """Draw :func:`figure_set` of ``records`` and write each figure as ``out_dir/<file_stem>.<format>``.
+
+    Returns
+    -------
+    list : (figure, written files) in the order of :func:`figure_set`.
+    """
+    out = []
+    for spec in figure_set(list(records), scenario, main):
+        fig = spec.draw(records, styles)
+        out.append((spec, save_figure(fig, Path(out_dir) / f"{spec.file_stem}.png", formats)))
+    return out
