@@ -5,11 +5,13 @@ default) it runs the closed loop with :func:`aeromanip.experiment.run`, saves th
 :func:`aeromanip.metrics.compute_metrics`' document, then draws the figures and writes ``report.md``::
 
     DIR/report.md                               the report (tables, figures, timing, links)
+    DIR/report.html                             the same report as a web page (figures, videos)
     DIR/summary.json                            what ran, for tools (the README generator)
     DIR/<scenario>/<controller>/record.npz      signals        (aeromanip.experiment.save_record)
     DIR/<scenario>/<controller>/meta.json       metadata
     DIR/<scenario>/<controller>/metrics.json    metrics + "run_key" (what the run was, for --resume)
-    DIR/figures/<scenario>-<figure>.png         figures (reporting.figures.FIGURES)
+    DIR/figures/<scenario>-<figure>.png         figures (reporting.figures.figure_set)
+    DIR/videos/<scenario>.mp4                   the main controllers side by side (reporting.video)
 
 Every file is written atomically. With ``resume=True`` a run whose ``metrics.json`` carries the same run key
 (config digest, scenario digest, controller, duration, seed) and whose record exists is loaded instead of
@@ -36,7 +38,9 @@ from aeromanip.experiment.records import Record, load_record, save_record, write
 from aeromanip.experiment.status import ExitStatus
 from aeromanip.params import Config
 from aeromanip.reporting import tables
-from aeromanip.reporting.figures import FIGURES, save_png
+from aeromanip.reporting.colors import is_main
+from aeromanip.reporting.figures import figure_set, write_figures
+from aeromanip.reporting.html import report_page
 from aeromanip.scenarios import ScenarioSpec
 
 __all__ = [
@@ -81,6 +85,8 @@ class ReproduceOptions:
     config : config name or TOML path.  seed : plant seed of every run.
     quick : :data:`QUICK_DURATION_S` per run (tests).  duration : per-run duration, s (None: the
     scenario's, or the quick one).  resume : reuse runs whose metrics.json matches (see the module doc).
+    videos : write one video per scenario of the main controllers side by side (needs an OpenGL backend;
+    without one the report says so).  video_fps : its frame rate.
     """
 
     out: Path
@@ -91,6 +97,8 @@ class ReproduceOptions:
     quick: bool = False
     duration: float | None = None
     resume: bool = False
+    videos: bool = True
+    video_fps: float = 30.0
 
 
 @dataclass
@@ -172,9 +180,42 @@ def split_controllers(
     return avail, later, unknown
 
 
-def figure_files(scenarios: Sequence[str]) -> list[str]:
+def figure_files(scenarios: Sequence[str], controllers: Sequence[str] = PAPER_CONTROLLERS) -> list[str]:
     """The figure files the report links, relative to the output folder."""
-    return [f"figures/{s}-{stem}.png" for s in scenarios for stem in FIGURES]
+    return [f"figures/{f.file_stem}.png" for s in scenarios for f in figure_set(controllers, s)]
+
+
+#: Pixels of one controller's tile in the study's videos (three side by side: 1248 x 320).
+VIDEO_TILE = (416, 320)
+
+
+def _write_videos(
+    out: Path, records: Mapping[str, Mapping[str, Record]], fps: float, log: Log
+) -> tuple[dict[str, str], str]:
+    """One video per scenario of its main controllers; (scenario -> relative path, why none were made)."""
+    try:
+        from aeromanip.plant import RenderingUnavailable
+        from aeromanip.reporting.video import VideoOptions, render_runs
+    except ImportError as exc:  # imageio or imageio-ffmpeg missing: the viz extra
+        return {}, f"no videos: {exc} (install aeromanip[viz])"
+    opts = VideoOptions(width=VIDEO_TILE[0], height=VIDEO_TILE[1], fps=fps, camera="chase")
+    made: dict[str, str] = {}
+    for scenario, by_c in records.items():
+        runs = [(c, r) for c, r in by_c.items() if is_main(c)]
+        if not runs:
+            continue
+        rel = f"videos/{scenario}.mp4"
+        try:
+            res = render_runs(runs, out / rel, opts)
+        except RenderingUnavailable as exc:
+            log(f"aeromanip reproduce: no videos: {exc}")
+            return made, f"no videos: {exc}"
+        log(
+            f"aeromanip reproduce: wrote {rel} ({res.frames} frames, {res.duration_s:.2f} s; "
+            f"rendered in {res.wall_s:.1f} s)"
+        )
+        made[scenario] = rel
+    return made, ""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -298,11 +339,14 @@ def reproduce(
             break
 
     figures: list[Path] = []
-    for spec in specs:
-        for stem, (fn, _, _) in FIGURES.items():
-            fig = fn(records[spec.name], spec.name)
-            figures.append(save_png(fig, out / "figures" / f"{spec.name}-{stem}.png"))
     ran = [c for c in avail if c not in failed]
+    for spec in specs:
+        by_c = {c: records[spec.name][c] for c in ran if c in records[spec.name]}
+        for _, paths in write_figures(by_c, spec.name, out / "figures"):
+            figures += paths
+    videos, no_videos = ({}, "videos not requested")
+    if opts.videos:
+        videos, no_videos = _write_videos(out, records, opts.video_fps, log)
     durations = {s.name: _run_duration(opts, s) for s in specs}
     report = render_report(
         metrics={s.name: {o.controller: o.metrics for o in outcomes if o.scenario == s.name} for s in specs},
@@ -312,9 +356,13 @@ def reproduce(
         unavailable=unavailable,
         failed=failed,
         header=_header(opts, cfg, durations) | {"interrupted": "yes" if interrupted else "no"},
+        videos=videos,
+        no_videos=no_videos,
     )
     report_path = out / "report.md"
     write_atomic(report_path, report.encode())
+    page = report_page(report, "aeromanip: reproduction of the paper's simulation study", ran)
+    write_atomic(out / "report.html", page.encode())
     summary = {
         "scenarios": [s.name for s in specs],
         "controllers": ran,
@@ -332,6 +380,7 @@ def reproduce(
             for s in specs
         },
         "figures": [str(p.relative_to(out)) for p in figures],
+        "videos": videos,
         "interrupted": interrupted,
     }
     write_atomic(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
@@ -379,12 +428,16 @@ def render_report(
     unavailable: Mapping[str, str],
     failed: Mapping[str, str],
     header: Mapping[str, str],
+    videos: Mapping[str, str] | None = None,
+    no_videos: str = "",
 ) -> str:
     """The markdown of ``report.md`` from the runs' metrics documents (pure: no files are read).
 
-    Links are relative to the report's folder: ``<scenario>/<controller>/metrics.json`` and
-    ``figures/<scenario>-<figure>.png``.
+    Links are relative to the report's folder: ``<scenario>/<controller>/{record.npz, meta.json,
+    metrics.json}``, ``figures/<scenario>-<figure>.png`` and ``videos[scenario]`` (None or empty: the
+    figures only; ``no_videos`` says why).
     """
+    videos = videos or {}
     links = {(s, c): f"{s}/{c}/metrics.json" for s in scenarios for c in metrics.get(s, {})}
     L: list[str] = ["# Reproduction of the paper's simulation study (sec. V, Figs. 4–15, Table III)", ""]
     L += [
@@ -416,14 +469,27 @@ def render_report(
         L += ["† the run stopped early: its IAE covers less time and is not comparable.", ""]
     L += ["Ranking per state (lowest IAE first; complete runs only):", ""]
     L += [tables.ranking_table(metrics, scenarios, controllers), ""]
+    L += ["## Videos", ""]
+    if videos:
+        L += [
+            "Each run replayed from its record (no new simulation), the main controllers side by side, "
+            "the reference path black and the end effector's path in the controller's colour.",
+            "",
+        ]
+        for s in scenarios:
+            if s in videos:
+                mains = [c for c in controllers if is_main(c) and c in metrics.get(s, {})]
+                L += [f"[{s}: {', '.join(mains)}]({videos[s]})", ""]
+    else:
+        L += [f"None: {no_videos or 'no main controller ran'}.", ""]
     L += ["## Figures", ""]
     for s in scenarios:
         L += [f"### {s}", ""]
-        for stem, (_, caption, paper) in FIGURES.items():
+        for f in figure_set(controllers, s):
             L += [
-                f"**{caption}** (cf. the paper's {paper})",
+                f"**{f.caption}** (cf. the paper's {f.paper})",
                 "",
-                f"![{s} {caption}](figures/{s}-{stem}.png)",
+                f"![{s} {f.caption}](figures/{f.file_stem}.png)",
                 "",
             ]
     L += ["## Solver timing", ""]

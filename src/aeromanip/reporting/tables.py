@@ -210,13 +210,13 @@ def runs_table(
     links: Mapping[tuple[str, str], str] | None = None,
     messages: Mapping[tuple[str, str], str] | None = None,
 ) -> str:
-    """One row per run: status, simulated time, why it stopped (if it did), a link to its metrics.json.
+    """One row per run: status, simulated time, why it stopped (if it did), links to its files.
 
     ``messages[(scenario, controller)]`` is the run's exit message (``meta.json``); ``links`` the relative
-    path of its metrics.json.
+    path of its metrics.json, beside which the record and meta.json are linked too.
     """
     links, messages = links or {}, messages or {}
-    lines = _header(["scenario", "controller", "status", "simulated (s)", "message", "metrics"])
+    lines = _header(["scenario", "controller", "status", "simulated (s)", "message", "files"])
     lines[1] = _row(["---", "---", "---", "---:", "---", "---"])
     for s in scenarios:
         for c in controllers:
@@ -232,11 +232,17 @@ def runs_table(
                         str(m.get("status", "?")),
                         fmt_number(m.get("duration_s"), 4),
                         str(messages.get((s, c), "") or "").replace("|", "\\|"),
-                        f"[metrics.json]({link})" if link else "–",
+                        _run_files(link) if link else "–",
                     ]
                 )
             )
     return "\n".join(lines)
+
+
+def _run_files(metrics_link: str) -> str:
+    folder = metrics_link.rpartition("/")[0]
+    pre = f"{folder}/" if folder else ""
+    return " · ".join(f"[{f}]({pre}{f})" for f in ("record.npz", "meta.json", "metrics.json"))
 
 
 def _get(d: Mapping[str, Any], *path: str) -> Any:
