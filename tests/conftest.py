@@ -10,6 +10,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent / "conformance"))
 sys.path.insert(0, str(Path(__file__).parent / "regression"))
 
+from aeromanip.gl import GLBackendUnavailable, choose_gl_backend  # noqa: E402
+
+try:  # MuJoCo reads MUJOCO_GL when first imported: choose before any test imports it
+    choose_gl_backend()
+except GLBackendUnavailable:
+    pass  # the rendering tests skip with the reason
+
 import numpy as np  # noqa: E402
 
 from aeromanip import Inputs, State, load_config  # noqa: E402

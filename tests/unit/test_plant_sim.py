@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import struct
-import zlib
-
 import mujoco
 import numpy as np
 import pytest
@@ -18,7 +15,6 @@ from aeromanip.plant import (
     RotorCommand,
     RotorFailure,
     WindOptions,
-    save_png,
 )
 
 CFG = load_config("paper")
@@ -253,6 +249,9 @@ def test_rotor_failure_cuts_thrust_at_its_time():
 
 
 def test_render_and_png(tmp_path):
+    """A rendered frame written and read back by imageio is the same image (PNG is lossless)."""
+    import imageio.v3 as iio
+
     plant = Plant(CFG)
     plant.reset(State.hover(3, pos=np.array([0, 0, 1.0])))
     try:
@@ -260,18 +259,8 @@ def test_render_and_png(tmp_path):
     except RenderingUnavailable as exc:
         pytest.skip(str(exc))
     assert img.shape == (120, 160, 3) and img.dtype == np.uint8 and img.std() > 0
-    path = save_png(img, tmp_path / "uam.png")
+    path = tmp_path / "uam.png"
+    iio.imwrite(path, img)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    np.testing.assert_array_equal(iio.imread(path), img)
     plant.close()
-
-
-def test_save_png_round_trip(tmp_path):
-    """PNG written by save_png decodes (zlib, filter 0 rows) to the same pixels."""
-    img = np.random.default_rng(0).integers(0, 256, size=(7, 5, 3), dtype=np.uint8)
-    data = save_png(img, tmp_path / "x.png").read_bytes()
-    w, h = struct.unpack(">II", data[16:24])
-    idat_len = struct.unpack(">I", data[33:37])[0]
-    raw = zlib.decompress(data[41 : 41 + idat_len])
-    rows = np.frombuffer(raw, np.uint8).reshape(h, 1 + 3 * w)
-    assert (w, h) == (5, 7) and np.all(rows[:, 0] == 0)
-    np.testing.assert_array_equal(rows[:, 1:].reshape(h, w, 3), img)
