@@ -16,12 +16,26 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
+# Seeing runs: MuJoCo renders offscreen through EGL or, failing that, OSMesa (libosmesa6); the browser test
+# of report.html drives Debian's chromium (Playwright cannot download its own browser here). Best effort:
+# without them the videos are skipped with one line and the browser test is skipped.
+SYSTEM_PKGS_RUN := libegl1 libosmesa6
+SYSTEM_PKGS_DEV := $(SYSTEM_PKGS_RUN) chromium
+define apt_install
+	@missing=$$(for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then echo "installing $$missing"; \
+	  (apt-get install -y -q $$missing >/dev/null 2>&1 || (apt-get update -q >/dev/null && \
+	   apt-get install -y -q $$missing >/dev/null)) || echo "warning: could not install $$missing"; fi
+endef
+
 $(STAMP_RUN): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e .
+	$(call apt_install,$(SYSTEM_PKGS_RUN))
+	$(BIN)/pip install -q -e ".[viz]"
 	touch $@
 
 $(STAMP_DEV): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e ".[dev,sweep]"
+	$(call apt_install,$(SYSTEM_PKGS_DEV))
+	$(BIN)/pip install -q -e ".[dev,sweep,viz]"
 	touch $@ $(STAMP_RUN)
 
 run: $(STAMP_RUN)

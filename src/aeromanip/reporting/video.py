@@ -54,7 +54,7 @@ Progress = Callable[[int, int], None]
 
 _CODECS = {".mp4": ("libx264", ["-preset", "veryfast", "-crf", "23", "-movflags", "+faststart"]),
            ".webm": ("libvpx-vp9", ["-deadline", "realtime", "-cpu-used", "8", "-b:v", "1M"])}  # fmt: skip
-_TRACE_POINTS = 400  # the most segments of each drawn path (the reference; the trace of the end effector)
+_TRACE_POINTS = 250  # the most segments of each drawn path (the reference; the trace of the end effector)
 
 
 @dataclass(frozen=True)
