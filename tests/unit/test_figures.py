@@ -148,3 +148,24 @@ def test_html_converter():
     assert '<img src="figures/x.png" alt="a figure"' in out
     assert '<video controls preload="metadata" src="videos/s.mp4"' in out
     assert "a note &lt;b&gt;" in out  # text is escaped
+
+
+def test_cli_reproduce_on_user_scenarios(tmp_path):
+    """``reproduce --scenarios`` runs a registered name and a scenario file, and the report and report.html
+    show each one's figures (one per figure of the set)."""
+    from pathlib import Path
+
+    import aeromanip
+
+    toml = Path(aeromanip.__file__).parent / "data" / "scenarios" / "hover.toml"
+    user = tmp_path / "mine.toml"
+    user.write_text(toml.read_text().replace('name = "hover"', 'name = "mine"'))
+    out = tmp_path / "study"
+    argv = ["reproduce", "--scenarios", f"hover,{user}", "--controllers", "geometric", "--duration", "0.3"]
+    assert main([*argv, "--no-videos", "--out", str(out)]) == 0
+    md, page = (out / "report.md").read_text(), (out / "report.html").read_text()
+    for s in ("hover", "mine"):
+        assert (out / s / "geometric" / "record.npz").is_file()
+        for spec in figures.figure_set(["geometric"], s):
+            assert f"figures/{spec.file_stem}.png" in md and f'src="figures/{spec.file_stem}.png"' in page
+    assert "None: videos not requested." in md
