@@ -1,6 +1,10 @@
-"""Figures, tables and the paper reproduction report (``aeromanip reproduce``) built from run records."""
+"""Figures, tables, videos and the paper reproduction report (``aeromanip reproduce``) built from run records.
 
-from aeromanip.reporting.figures import FIGURES, save_png
+Videos (:mod:`aeromanip.reporting.video`) import MuJoCo's renderer: import that module yourself.
+"""
+
+from aeromanip.reporting.colors import MAIN_CONTROLLERS, controller_style
+from aeromanip.reporting.figures import FIGURES, figure_set, save_figure, save_png, write_figures
 from aeromanip.reporting.report import (
     KNOWN_CONTROLLERS,
     PAPER_CONTROLLERS,
@@ -25,7 +29,12 @@ __all__ = [
     "KNOWN_CONTROLLERS",
     "QUICK_DURATION_S",
     "FIGURES",
+    "figure_set",
+    "write_figures",
+    "save_figure",
     "save_png",
+    "MAIN_CONTROLLERS",
+    "controller_style",
     "PAPER_IAE",
     "iae_table",
     "ranking_table",
