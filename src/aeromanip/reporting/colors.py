@@ -1,8 +1,7 @@
 """One look per controller, shared by the figures, the videos and the HTML report.
 
 The main comparison (:data:`MAIN_CONTROLLERS`) gets solid lines in distinct, colour-blind-safe hues (the
-Okabe–Ito palette); ablations of ``lpv-mpc`` (names ``lpv-mpc-*``) get their own hues and dashed or dotted
-lines, so that a headline figure and an ablation figure can never be confused. A controller the project
+Okabe–Ito palette); ablations (``lpv-mpc-*``, ``ertf-*``, ``nmpc-converged``) get dashed or dotted lines, so that a headline figure and an ablation figure can never be confused. A controller the project
 does not know gets a hue from a fixed cycle chosen by its name, the same in every run.
 """
 
@@ -40,6 +39,12 @@ _ABLATION = {
     "lpv-mpc-notube": ("#E69F00", "--"),  # orange
     "lpv-mpc-exact": ("#56B4E9", "-."),  # sky blue
     "lpv-mpc-nolag": ("#6A3D9A", ":"),  # purple
+    "lpv-mpc-noterminal": ("#F0E442", (0, (5, 1, 1, 1, 1, 1))),  # yellow
+    "ertf-fd": ("#D55E00", "--"),  # ertf's vermillion, dashed
+    "ertf-qs": ("#D55E00", ":"),
+    "ertf-terminal": ("#8C564B", "-."),  # brown
+    "ertf-noterminal": ("#8C564B", ":"),
+    "nmpc-converged": ("#CC79A7", "--"),  # nmpc's reddish purple, dashed
 }
 #: Colours of labels without a fixed style (and of repeated runs of one controller in one figure).
 CYCLE_COLORS = _CYCLE = ("#999999", "#8C564B", "#17BECF", "#BCBD22", "#F0E442")

@@ -16,6 +16,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from aeromanip.reporting.colors import MAIN_CONTROLLERS
 from aeromanip.reporting.tables import fmt_number, state_label
 
 __all__ = [
@@ -33,8 +34,6 @@ __all__ = [
     "NEGLIGIBLE",
 ]
 
-#: The controllers of the headline comparison, in the order shown (those that ran).
-MAIN_CONTROLLERS = ("lpv-mpc", "ertf", "geometric", "nmpc")
 #: Each ablation: the controller it modifies and what it removes or changes.
 ABLATIONS: dict[str, tuple[str, str]] = {
     "lpv-mpc-notube": ("lpv-mpc", "the tightening by the tubes (terminal set kept)"),
