@@ -1,4 +1,4 @@
-"""Command line: ``aeromanip run | scenarios | controllers | reproduce``.
+"""Command line: ``aeromanip run | scenarios | controllers | reproduce | campaign``.
 
 Exit codes: 0 success; 1 a run that did not complete (DIVERGED, NAN, ...; its record is still written);
 2 bad input (unknown scenario or controller, bad configuration, unwritable output folder), reported as one
@@ -186,6 +186,56 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------------------------
+# campaign
+# ------------------------------------------------------------------------------------------------
+def _add_campaign(p: argparse.ArgumentParser) -> None:
+    p.add_argument("campaign", help="campaign TOML file (see docs/campaigns.md)")
+    p.add_argument(
+        "--out", required=True, help="output folder (runs/, results.parquet, results.csv, report.md)"
+    )
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers", type=int, default=None, help="LocalCluster worker processes (default: cores)"
+    )
+    where.add_argument(
+        "--scheduler", default=None, help="address of a running Dask scheduler (tcp://host:port)"
+    )
+    p.add_argument("--resume", action="store_true", help="skip the runs the output folder already holds")
+    p.add_argument(
+        "--only", action="append", default=[], metavar="RUN_ID", help="rerun one run here (repeatable)"
+    )
+    p.add_argument("--dry-run", action="store_true", help="print the number of runs and a wall-time estimate")
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from aeromanip.campaigns import CampaignOptions, run_campaign
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: expected a positive integer, got {args.workers}")
+    out = Path(args.out)
+    if not args.dry_run:
+        _check_writable(out)
+    opts = CampaignOptions(
+        campaign=Path(args.campaign),
+        out=out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        only=tuple(args.only),
+        dry_run=args.dry_run,
+    )
+    r = run_campaign(opts)
+    if args.dry_run:
+        return 0
+    print(
+        f"{r.total} runs: {r.ran} run now, {r.skipped} already done, {r.refused} refused, "
+        f"{r.failed} not COMPLETE, {r.not_run} left for --resume; {r.wall_s:.1f} s; "
+        f"wrote {r.table}, {r.report}"
+    )
+    return 0 if r.not_run == 0 else 1
+
+
+# ------------------------------------------------------------------------------------------------
 # listings
 # ------------------------------------------------------------------------------------------------
 def cmd_scenarios(args: argparse.Namespace) -> int:
@@ -213,6 +263,11 @@ COMMANDS: dict[
     "scenarios": ("list the registered scenarios", lambda p: None, cmd_scenarios),
     "controllers": ("list the registered controllers", lambda p: None, cmd_controllers),
     "reproduce": ("run the paper's simulation study and write its report", _add_reproduce, cmd_reproduce),
+    "campaign": (
+        "run a robustness campaign on Dask and write its table and report",
+        _add_campaign,
+        cmd_campaign,
+    ),
 }
 
 

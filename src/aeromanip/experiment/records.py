@@ -128,6 +128,10 @@ class RunMeta:
     steps : samples recorded.  wall_time_s : wall time of the closed loop, s.
     real_time_factor : simulated time / wall time.
     config : the configuration as a table; config_source : its file or name.
+    config_digest : hash of the controllers' parsed configuration.  plant_config : the plant's
+    configuration as a table when it differs from ``config`` (model mismatch), else None.
+    plant_config_digest : hash of the plant's parsed configuration (equal to ``config_digest`` without
+    mismatch).
     commit : git commit of the source tree (``+dirty`` when it had local changes; "unknown" outside git).
     packages : versions of the packages that shape the numbers (and Python).
     created : ISO 8601 time of the run.
@@ -152,13 +156,16 @@ class RunMeta:
     commit: str
     packages: Mapping[str, str]
     created: str
+    config_digest: str = ""
+    plant_config: Mapping[str, Any] | None = None
+    plant_config_digest: str = ""
 
     def to_json(self) -> dict[str, Any]:
         return _jsonable(asdict(self))
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any]) -> RunMeta:
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
 @dataclass(frozen=True)

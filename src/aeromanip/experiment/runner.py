@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import datetime as _dt
 import functools
+import hashlib
+import json
 import math
 import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from importlib import metadata
 from pathlib import Path
 
@@ -32,7 +34,7 @@ from aeromanip.experiment.status import ExitStatus
 from aeromanip.params import Config, ConfigError
 from aeromanip.scenarios import ScenarioReference, ScenarioSpec, get_scenario
 
-__all__ = ["DivergenceLimits", "run", "git_commit", "package_versions"]
+__all__ = ["DivergenceLimits", "run", "git_commit", "package_versions", "config_digest"]
 
 _PACKAGES = ("aeromanip", "numpy", "scipy", "sympy", "mujoco", "daqp")
 
@@ -89,6 +91,17 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def config_digest(cfg: Config) -> str:
+    """Hash (16 hex digits) of a configuration's parsed values: equal for equal parameters, whatever file
+    or code produced them."""
+    doc = json.dumps(
+        {"uam": asdict(cfg.uam), "controller": asdict(cfg.controller), "sim": asdict(cfg.sim)},
+        sort_keys=True,
+        default=lambda x: x.tolist() if hasattr(x, "tolist") else repr(x),
+    )
+    return hashlib.sha256(doc.encode()).hexdigest()[:16]
+
+
 def _tilt(euler: np.ndarray) -> float:
     # Angle between body z and inertial z: cos(tilt) = R[2, 2] = cos(phi) cos(theta).
     return math.acos(max(-1.0, min(1.0, math.cos(euler[0]) * math.cos(euler[1]))))
@@ -111,6 +124,7 @@ def run(
     limits: DivergenceLimits | None = None,
     progress: ProgressFn | None = None,
     name: str | None = None,
+    plant_cfg: Config | None = None,
 ) -> Record:
     """Run ``controller`` on ``scenario`` against the MuJoCo plant.
 
@@ -124,6 +138,9 @@ def run(
     limits : divergence limits.
     progress : called with (t, duration) about every simulated half second.
     name : the controller's name in the record (default: the registered name, or ``cascade.name``).
+    plant_cfg : the plant's configuration when it differs from the controllers' (model mismatch): the
+        plant's physics, step and sensor noise come from it, the controllers and their limits from ``cfg``
+        (default: ``cfg``). The record stores both configurations and their digests.
 
     Returns
     -------
@@ -156,7 +173,12 @@ def run(
         raise ConfigError("controller", f"a cascade with the configured base period {dt} s", cascade.dt)
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (2**63))
-    plant = Plant(cfg, spec.disturbances.plant_options(cfg.sim.integrator))
+    plant_cfg = cfg if plant_cfg is None else plant_cfg
+    if plant_cfg.uam.n_joints != n:
+        raise ConfigError(
+            "plant_cfg.uam.arm.links", f"{n} links (as the controllers' config)", plant_cfg.uam.n_joints
+        )
+    plant = Plant(plant_cfg, spec.disturbances.plant_options(plant_cfg.sim.integrator))
 
     steps = int(math.floor(T / dt + 1e-9))
     rec = RecordBuilder(steps + 1, n)
@@ -246,6 +268,9 @@ def run(
         real_time_factor=sim_time / wall if wall > 0 else float("inf"),
         config=dict(cfg.raw),
         config_source=cfg.source,
+        config_digest=config_digest(cfg),
+        plant_config=None if plant_cfg is cfg else dict(plant_cfg.raw),
+        plant_config_digest=config_digest(plant_cfg),
         commit=git_commit(),
         packages=package_versions(),
         created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),

@@ -1,0 +1,441 @@
+"""Running a campaign: one Dask task per run, each run's files written atomically under ``DIR/runs/<id>/``.
+
+The client expands the grid, writes the refused runs itself, builds the designs once
+(:func:`~aeromanip.campaigns.designs.prepare_designs`), scatters the bundle to every worker and submits the
+runs that ``DIR/runs/`` does not hold yet. A worker returns the run's files as bytes; the client writes
+them into ``DIR/runs/.tmp-<id>-*`` and renames the folder to ``DIR/runs/<id>``, so a run folder is complete
+or absent whenever the campaign is killed, and a resumed campaign runs exactly the missing ones.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aeromanip.campaigns.designs import DesignBundle, WorkerRefused, built_locally, code_path, install_bundle
+from aeromanip.campaigns.grid import RunSpec, expand
+from aeromanip.campaigns.spec import CampaignSpec, load_campaign
+from aeromanip.experiment.records import write_atomic
+from aeromanip.params import Config, ConfigError
+from aeromanip.scenarios import ScenarioSpec, scenario_from_dict
+
+__all__ = [
+    "REFUSED",
+    "ERROR",
+    "CampaignOptions",
+    "CampaignResult",
+    "run_campaign",
+    "execute_run",
+    "completed_runs",
+    "estimate_wall_s",
+    "rerun_command",
+]
+
+#: Status of a run the up-front physical checks refuse (it never runs).
+REFUSED = "REFUSED"
+#: Status of a run whose task raised outside the closed loop (its message says what).
+ERROR = "ERROR"
+
+#: Wall seconds per simulated second of one run on one core, measured on the development machine
+#: (``benchmarks/bench_campaign.py``: 20 s runs of paper-s1 with noise, each controller built once).
+_WALL_PER_SIM_S = {"lpv-mpc": 0.06, "lpv-mpc-notube": 0.05, "ertf": 0.04, "geometric": 0.05}
+_WALL_PER_SIM_S_OTHER = 0.08
+
+
+@dataclass(frozen=True)
+class CampaignOptions:
+    """How to run a campaign.
+
+    campaign : the campaign file.  out : the output folder.  workers : LocalCluster worker processes
+    (None: one per core).  scheduler : address of an existing Dask scheduler (overrides ``workers``).
+    resume : skip runs ``out/runs`` already holds.  only : run just these run ids, in this process.
+    dry_run : print the plan, run nothing.  progress : where progress lines go (None: nowhere).
+    """
+
+    campaign: Path
+    out: Path
+    workers: int | None = None
+    scheduler: str | None = None
+    resume: bool = False
+    only: tuple[str, ...] = ()
+    dry_run: bool = False
+    progress: Any = sys.stderr
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """What a campaign did.
+
+    total : runs in the campaign.  skipped : already present (resume).  ran : run now.  refused : REFUSED.
+    failed : run now and not COMPLETE.  not_run : left for a later ``--resume`` (refused workers).
+    wall_s : wall time, s.  table : ``results.parquet`` (None for a dry run).  report : ``report.md``.
+    """
+
+    total: int
+    skipped: int
+    ran: int
+    refused: int
+    failed: int
+    not_run: int
+    wall_s: float
+    table: Path | None
+    report: Path | None
+
+
+def _refusal(cfg: Config, spec: ScenarioSpec) -> str | None:
+    """Why the plant of ``cfg`` cannot fly ``spec`` at all (None: it may run).
+
+    The up-front physical checks: every failed rotor exists, and the rotors' thrust left after the
+    scenario's failures lifts the UAM with its payload.
+    """
+    rotors = cfg.uam.uav.rotors
+    thrust = rotors.count * rotors.thrust_max
+    for i, f in enumerate(spec.disturbances.rotor_failures):
+        if f.rotor >= rotors.count:
+            return (
+                f"scenario.disturbances.rotor_failures[{i}].rotor = {f.rotor}, "
+                f"but the plant has {rotors.count} rotors"
+            )
+        thrust -= f.fraction * rotors.thrust_max
+    payload = spec.disturbances.payload.mass if spec.disturbances.payload is not None else 0.0
+    weight = (cfg.uam.m_total + payload) * cfg.uam.gravity
+    if thrust < weight:
+        return (
+            f"too little thrust: the rotors give at most {thrust:.1f} N after the failures, "
+            f"the UAM with its {payload:g} kg payload weighs {weight:.1f} N"
+        )
+    return None
+
+
+def estimate_wall_s(runs: Sequence[RunSpec], workers: int) -> float:
+    """Estimated wall time of ``runs`` on ``workers`` single-threaded workers, s (design time excluded)."""
+    total = sum(r.duration * _WALL_PER_SIM_S.get(r.controller, _WALL_PER_SIM_S_OTHER) for r in runs)
+    return total / max(1, workers)
+
+
+# ------------------------------------------------------------------------------------------------
+# Worker side
+# ------------------------------------------------------------------------------------------------
+_CASCADES: OrderedDict[str, Any] = OrderedDict()
+
+
+def _cascade(name: str, cfg_doc: Mapping[str, Any], cfg: Config) -> Any:
+    """A cascade per (controller, config) and process, reset by the runner before each run."""
+    from aeromanip.controllers.registry import make_controller
+
+    key = json.dumps([name, cfg_doc], sort_keys=True, default=repr)
+    if key not in _CASCADES:
+        _CASCADES[key] = make_controller(name, cfg)
+        while len(_CASCADES) > 8:
+            _CASCADES.popitem(last=False)
+    _CASCADES.move_to_end(key)
+    return _CASCADES[key]
+
+
+def _json(doc: Any) -> bytes:
+    return (json.dumps(doc, indent=2, sort_keys=True, allow_nan=True, default=repr) + "\n").encode()
+
+
+def rerun_command(campaign: Path | str, out: Path | str, run_id: str) -> str:
+    """The command that reruns one run alone."""
+    return f"aeromanip campaign {campaign} --out {out} --only {run_id}"
+
+
+def _run_doc(run: RunSpec, status: str, message: str, **extra: Any) -> dict[str, Any]:
+    return {
+        "run_id": run.run_id,
+        "controller": run.controller,
+        "scenario": run.scenario,
+        "point": run.point,
+        "seed": run.seed,
+        "random": run.random,
+        "mismatch": run.mismatch,
+        "duration_s": run.duration,
+        "axis_values": dict(run.axis_values),
+        "status": status,
+        "message": message,
+        **extra,
+        "controller_config": run.controller_config,
+        "plant_config": run.plant_config,
+        "scenario_doc": run.scenario_doc,
+    }
+
+
+def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> dict[str, bytes]:
+    """Run one campaign run (on a worker or here) and return its files: ``run.json`` always,
+    ``metrics.json``, ``meta.json`` and ``record.npz`` when the closed loop ran.
+
+    ``bundle`` None uses this host's design cache (``--only``).
+
+    Raises
+    ------
+    WorkerRefused : this process runs another code path or code version than the bundle's builder.
+    """
+    from aeromanip.experiment import run as run_loop
+    from aeromanip.metrics import compute_metrics
+
+    t0 = time.perf_counter()
+    folder = install_bundle(bundle) if bundle is not None else None
+    files: dict[str, bytes] = {}
+    extra: dict[str, Any] = {"rerun": rerun, "code_path": asdict(code_path()), "host": os.uname().nodename}
+    try:
+        cfg = Config.from_dict(run.controller_config)
+        plant_cfg = Config.from_dict(run.plant_config)
+        spec = scenario_from_dict(run.scenario_doc, source=run.scenario)
+        t_build = time.perf_counter()
+        cascade = _cascade(run.controller, run.controller_config, cfg)
+        t_loop = time.perf_counter()
+        record = run_loop(
+            spec,
+            cascade,
+            cfg,
+            duration=run.duration,
+            seed=run.seed,
+            name=run.controller,
+            plant_cfg=plant_cfg,
+        )
+        metrics = compute_metrics(record, cfg).to_json()
+        t_done = time.perf_counter()
+        bio = io.BytesIO()
+        np.savez_compressed(bio, **dict(record.signals))
+        files["record.npz"] = bio.getvalue()
+        files["meta.json"] = _json(record.meta.to_json())
+        files["metrics.json"] = _json(metrics)
+        status, message = record.meta.status, record.meta.message
+        extra |= {
+            "build_s": t_loop - t_build,
+            "loop_s": record.meta.wall_time_s,
+            "run_s": t_done - t_loop,
+            "config_digest": record.meta.config_digest,
+            "plant_config_digest": record.meta.plant_config_digest,
+        }
+    except Exception as exc:
+        status, message = ERROR, f"{type(exc).__name__}: {exc}"
+    if bundle is not None and folder is not None:
+        extra["design_bundle"] = bundle.digest
+        extra["worker_built"] = built_locally(bundle, folder)
+    extra["task_s"] = time.perf_counter() - t0
+    files["run.json"] = _json(_run_doc(run, status, message, **extra))
+    return files
+
+
+# ------------------------------------------------------------------------------------------------
+# Client side
+# ------------------------------------------------------------------------------------------------
+def completed_runs(out: Path) -> set[str]:
+    """Run ids with a complete folder under ``out/runs`` (renamed into place, so complete)."""
+    runs = out / "runs"
+    if not runs.is_dir():
+        return set()
+    return {
+        p.name
+        for p in runs.iterdir()
+        if p.is_dir() and not p.name.startswith(".") and (p / "run.json").is_file()
+    }
+
+
+def _write_run(out: Path, run_id: str, files: Mapping[str, bytes], replace: bool = False) -> None:
+    runs = out / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    final = runs / run_id
+    if final.exists() and not replace:
+        return  # a duplicate (a task the scheduler ran twice): the first copy stays
+    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{run_id}-", dir=runs))
+    for name, data in files.items():
+        with open(tmp / name, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+    if final.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".old-{run_id}-", dir=runs))
+        os.rename(final, old / run_id)
+        os.rename(tmp, final)
+        shutil.rmtree(old)
+    else:
+        os.rename(tmp, final)
+
+
+def _clean_tmp(out: Path) -> None:
+    runs = out / "runs"
+    if runs.is_dir():
+        for p in runs.iterdir():
+            if p.name.startswith((".tmp-", ".old-")):
+                shutil.rmtree(p, ignore_errors=True)
+
+
+class _Progress:
+    """Runs done / total, failures, ETA: a live line on a terminal, one line per 10 % otherwise."""
+
+    def __init__(self, stream: Any, total: int):
+        self.stream, self.total, self.done, self.failed = stream, total, 0, 0
+        self.t0 = time.perf_counter()
+        self.tty = bool(stream is not None and hasattr(stream, "isatty") and stream.isatty())
+        self.decile = 0
+
+    def step(self, ok: bool) -> None:
+        self.done += 1
+        self.failed += 0 if ok else 1
+        if self.stream is None or self.total == 0:
+            return
+        el = time.perf_counter() - self.t0
+        eta = el / self.done * (self.total - self.done)
+        line = f"runs {self.done}/{self.total}, failures {self.failed}, ETA {eta:.0f} s"
+        if self.tty:
+            self.stream.write(f"\r  {line}   ")
+            if self.done == self.total:
+                self.stream.write("\n")
+        elif math.floor(10 * self.done / self.total) > self.decile:
+            self.decile = math.floor(10 * self.done / self.total)
+            self.stream.write(f"  {line}\n")
+        self.stream.flush()
+
+
+def _client(opts: CampaignOptions) -> tuple[Any, Any]:
+    from distributed import Client, LocalCluster
+
+    if opts.scheduler:
+        return Client(opts.scheduler, timeout=30), None
+    n = opts.workers or os.cpu_count() or 1
+    cluster = LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, scheduler_port=0
+    )
+    return Client(cluster), cluster
+
+
+def _check_workers(client: Any, bundle: DesignBundle) -> None:
+    paths = client.run(lambda: asdict(code_path()))
+    bad = {w: p for w, p in paths.items() if p != asdict(bundle.path)}
+    if bad:
+        w, p = next(iter(bad.items()))
+        raise ConfigError(
+            "--scheduler",
+            f"workers with the client's code path {asdict(bundle.path)}; {len(bad)} differ, e.g. {w}: {p}",
+            show_got=False,
+        )
+
+
+def _write_campaign_doc(out: Path, spec: CampaignSpec, runs: Sequence[RunSpec]) -> None:
+    doc = {
+        "name": spec.name,
+        "source": spec.source,
+        "axes": [a.key for a in spec.axes],
+        "controllers": list(spec.controllers),
+        "runs": [r.run_id for r in runs],
+    }
+    write_atomic(out / "campaign.json", _json(doc))
+
+
+def run_campaign(opts: CampaignOptions) -> CampaignResult:
+    """Run (or resume) a campaign and write its table and report.
+
+    Raises
+    ------
+    ConfigError : a bad campaign file or axis (before any run), an existing output without ``resume``,
+        an unknown ``only`` id, or workers whose code path differs from the client's.
+    """
+    from aeromanip.campaigns.report import write_report
+    from aeromanip.campaigns.table import write_table
+
+    t0 = time.perf_counter()
+    spec = load_campaign(opts.campaign)
+    runs = expand(spec)
+    by_id = {r.run_id: r for r in runs}
+    out = opts.out
+    if opts.dry_run:
+        workers = opts.workers or os.cpu_count() or 1
+        est = estimate_wall_s(runs, workers)
+        print(f"{spec.name}: {len(runs)} runs; estimated wall time {est:.0f} s on {workers} workers")
+        return CampaignResult(len(runs), 0, 0, 0, 0, 0, time.perf_counter() - t0, None, None)
+    for rid in opts.only:
+        if rid not in by_id:
+            raise ConfigError("--only", f"a run id of this campaign (see {out}/campaign.json)", rid)
+    done = completed_runs(out)
+    if done and not opts.resume and not opts.only:
+        raise ConfigError(
+            "--out", f"an empty folder, or --resume ({out} already holds {len(done)} runs)", show_got=False
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    _clean_tmp(out)
+    _write_campaign_doc(out, spec, runs)
+    selected = [by_id[r] for r in opts.only] if opts.only else runs
+    skipped = 0 if opts.only else sum(r.run_id in done for r in runs)
+    todo = selected if opts.only else [r for r in runs if r.run_id not in done]
+    refused = 0
+    to_submit: list[RunSpec] = []
+    for r in todo:
+        reason = _refusal(Config.from_dict(r.plant_config), scenario_from_dict(r.scenario_doc))
+        if reason is None:
+            to_submit.append(r)
+        else:
+            refused += 1
+            files = {"run.json": _json(_run_doc(r, REFUSED, reason))}
+            _write_run(out, r.run_id, files, replace=bool(opts.only))
+    progress = _Progress(opts.progress, len(to_submit))
+    failed = not_run = 0
+    rerun = {r.run_id: rerun_command(opts.campaign, out, r.run_id) for r in to_submit}
+    if opts.only:
+        for r in to_submit:
+            files = execute_run(r, None, rerun[r.run_id])
+            _write_run(out, r.run_id, files, replace=True)
+            ok = json.loads(files["run.json"])["status"] == "COMPLETE"
+            failed += 0 if ok else 1
+            progress.step(ok)
+    elif to_submit:
+        from distributed import as_completed
+
+        from aeromanip.campaigns.designs import prepare_designs
+
+        bundle = prepare_designs([(r.controller, r.controller_config) for r in to_submit])
+        client, cluster = _client(opts)
+        try:
+            _check_workers(client, bundle)
+            shipped = client.scatter(bundle, broadcast=True)
+            futures = {
+                client.submit(execute_run, r, shipped, rerun[r.run_id], key=f"run-{r.run_id}", pure=False): r
+                for r in to_submit
+            }
+            for fut in as_completed(futures):
+                r = futures[fut]
+                try:
+                    files = fut.result()
+                except WorkerRefused as exc:
+                    not_run += 1
+                    print(f"aeromanip: run {r.run_id} not run: {exc}", file=sys.stderr)
+                    progress.step(False)
+                    continue
+                except Exception as exc:  # the worker died (KilledWorker) or the task could not run
+                    files = {"run.json": _json(_run_doc(r, ERROR, f"{type(exc).__name__}: {exc}"))}
+                _write_run(out, r.run_id, files)
+                ok = json.loads(files["run.json"])["status"] == "COMPLETE"
+                failed += 0 if ok else 1
+                progress.step(ok)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    table = write_table(out, [r.run_id for r in runs])
+    report = write_report(out, spec)
+    return CampaignResult(
+        total=len(runs),
+        skipped=skipped,
+        ran=len(to_submit) - not_run,
+        refused=refused,
+        failed=failed,
+        not_run=not_run,
+        wall_s=time.perf_counter() - t0,
+        table=table,
+        report=report,
+    )
