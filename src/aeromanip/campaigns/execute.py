@@ -227,6 +227,7 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
     if bundle is not None and folder is not None:
         extra["design_bundle"] = bundle.digest
         extra["worker_built"] = built_locally(bundle, folder)
+        extra["worker_cache"] = str(folder)
     extra["task_s"] = time.perf_counter() - t0
     files["run.json"] = _json(_run_doc(run, status, message, **extra))
     return files
