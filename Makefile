@@ -4,8 +4,9 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP_RUN := $(VENV)/.installed-run
 STAMP_DEV := $(VENV)/.installed-dev
+STAMP_CAMPAIGN := $(VENV)/.installed-campaign
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint bench campaign clean
 
 # The model's generated functions are compiled C when a compiler works (aeromanip.modelling.codegen);
 # without one they fall back to plain Python, 10-30x slower per call. Install gcc where apt can.
@@ -26,6 +27,15 @@ $(STAMP_DEV): pyproject.toml | $(BIN)/python
 
 run: $(STAMP_RUN)
 	$(BIN)/aeromanip reproduce --out results/paper --controllers lpv-mpc,ertf,geometric,lpv-mpc-notube,lpv-mpc-exact,lpv-mpc-nolag
+
+$(STAMP_CAMPAIGN): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e ".[campaign]"
+	touch $@ $(STAMP_RUN)
+
+# The shipped robustness campaign (320 runs of 20 s) on a LocalCluster, one worker per core; rerunning
+# resumes (complete runs are kept) and rewrites the table and report. See docs/campaigns.md.
+campaign: $(STAMP_CAMPAIGN)
+	$(BIN)/aeromanip campaign configs/campaigns/robustness.toml --out results/campaigns/robustness --resume
 
 test: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q

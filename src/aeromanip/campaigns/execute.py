@@ -82,6 +82,9 @@ class CampaignResult:
     total : runs in the campaign.  skipped : already present (resume).  ran : run now.  refused : REFUSED.
     failed : run now and not COMPLETE.  not_run : left for a later ``--resume`` (refused workers).
     wall_s : wall time, s.  table : ``results.parquet`` (None for a dry run).  report : ``report.md``.
+    prepare_s : building the designs on the client, s.  cluster_s : starting or joining the cluster, s.
+    execute_s : from the first submission to the last run written, s.
+    worker_peak_rss_mb : peak resident memory of each worker process, MiB (empty without a cluster).
     """
 
     total: int
@@ -93,6 +96,10 @@ class CampaignResult:
     wall_s: float
     table: Path | None
     report: Path | None
+    prepare_s: float = 0.0
+    cluster_s: float = 0.0
+    execute_s: float = 0.0
+    worker_peak_rss_mb: tuple[float, ...] = ()
 
 
 def _refusal(cfg: Config, spec: ScenarioSpec) -> str | None:
@@ -316,6 +323,12 @@ def _client(opts: CampaignOptions) -> tuple[Any, Any]:
     return Client(cluster), cluster
 
 
+def _peak_rss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+
+
 def _check_workers(client: Any, bundle: DesignBundle) -> None:
     paths = client.run(lambda: asdict(code_path()))
     bad = {w: p for w, p in paths.items() if p != asdict(bundle.path)}
@@ -386,6 +399,8 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
             _write_run(out, r.run_id, files, replace=bool(opts.only))
     progress = _Progress(opts.progress, len(to_submit))
     failed = not_run = 0
+    prepare_s = cluster_s = execute_s = 0.0
+    peak: tuple[float, ...] = ()
     rerun = {r.run_id: rerun_command(opts.campaign, out, r.run_id) for r in to_submit}
     if opts.only:
         for r in to_submit:
@@ -399,10 +414,15 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
 
         from aeromanip.campaigns.designs import prepare_designs
 
+        t_prep = time.perf_counter()
         bundle = prepare_designs([(r.controller, r.controller_config) for r in to_submit])
+        t_cluster = time.perf_counter()
+        prepare_s = t_cluster - t_prep
         client, cluster = _client(opts)
         try:
             _check_workers(client, bundle)
+            t_exec = time.perf_counter()
+            cluster_s = t_exec - t_cluster
             shipped = client.scatter(bundle, broadcast=True)
             futures = {
                 client.submit(execute_run, r, shipped, rerun[r.run_id], key=f"run-{r.run_id}", pure=False): r
@@ -423,6 +443,8 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
                 ok = json.loads(files["run.json"])["status"] == "COMPLETE"
                 failed += 0 if ok else 1
                 progress.step(ok)
+            execute_s = time.perf_counter() - t_exec
+            peak = tuple(sorted(client.run(_peak_rss_mb).values()))
         finally:
             client.close()
             if cluster is not None:
@@ -439,4 +461,8 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
         wall_s=time.perf_counter() - t0,
         table=table,
         report=report,
+        prepare_s=prepare_s,
+        cluster_s=cluster_s,
+        execute_s=execute_s,
+        worker_peak_rss_mb=peak,
     )
