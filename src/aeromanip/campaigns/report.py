@@ -287,7 +287,36 @@ def write_report(out: Path, spec: CampaignSpec) -> Path:
     lines += ["", "Each run's folder `runs/<run-id>/run.json` holds the command that reruns it alone.", ""]
     path = out / "report.md"
     write_atomic(path, "\n".join(lines).encode())
+    write_atomic(out / "summary.md", "\n".join(summary_lines(rows, controllers, spec.name)).encode())
     return path
+
+
+def summary_lines(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str], name: str) -> list[str]:
+    """A short Markdown block for a README: per controller, survival and the median position IAE, and
+    the first controller's paired win rate against each of the others."""
+    pos = GROUPS["position IAE (x+y+z, m·s)"]
+    flying = [r for r in rows if r["status"] != "REFUSED"]
+    lines = [
+        f"Campaign `{name}`: {len(rows)} runs ({len(rows) - len(flying)} refused). Survival is the COMPLETE "
+        "fraction (Wilson 95 % interval); the median position IAE (x+y+z, m·s) is over COMPLETE runs "
+        "(bootstrap 95 % interval).",
+        "",
+        "| controller | survival | median position IAE |",
+        "|---|---|---|",
+    ]
+    for c in controllers:
+        rc = [r for r in flying if r["controller"] == c]
+        sv = rate_ci(sum(_complete(r) for r in rc), len(rc))
+        med = median_ci([_group_value(r, pos) for r in rc if _complete(r)])
+        lines.append(f"| {c} | {sv.text('.1%')} | {med.text()} |")
+    if len(controllers) > 1:
+        a = controllers[0]
+        wins = []
+        for b in controllers[1:]:
+            iv = paired_wins(rows, a, b, lambda r: _group_value(r, pos))
+            wins.append(f"{iv.text('.0%')} against {b}")
+        lines += ["", f"{a} has the lower position IAE in paired runs " + "; ".join(wins) + "."]
+    return lines + [""]
 
 
 _ORDER = ("x", "y", "z", "phi", "theta", "psi")
