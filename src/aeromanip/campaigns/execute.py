@@ -191,6 +191,7 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
     ------
     WorkerRefused : this process runs another code path or code version than the bundle's builder.
     """
+    from aeromanip.campaigns.end_effector import end_effector_errors
     from aeromanip.experiment import run as run_loop
     from aeromanip.metrics import compute_metrics
 
@@ -215,6 +216,7 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
             plant_cfg=plant_cfg,
         )
         metrics = compute_metrics(record, cfg).to_json()
+        metrics["end_effector"] = asdict(end_effector_errors(record, cfg.uam))
         t_done = time.perf_counter()
         bio = io.BytesIO()
         np.savez_compressed(bio, **dict(record.signals))
