@@ -264,6 +264,9 @@ def _write_run(out: Path, run_id: str, files: Mapping[str, bytes], replace: bool
     if final.exists() and not replace:
         return  # a duplicate (a task the scheduler ran twice): the first copy stays
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{run_id}-", dir=runs))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a run folder is an ordinary folder
     for name, data in files.items():
         with open(tmp / name, "wb") as fh:
             fh.write(data)
