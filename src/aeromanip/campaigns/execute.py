@@ -49,10 +49,12 @@ REFUSED = "REFUSED"
 #: Status of a run whose task raised outside the closed loop (its message says what).
 ERROR = "ERROR"
 
-#: Wall seconds per simulated second of one run on one core, measured on the development machine
-#: (``benchmarks/bench_campaign.py``: 20 s runs of paper-s1 with noise, each controller built once).
-_WALL_PER_SIM_S = {"lpv-mpc": 0.06, "lpv-mpc-notube": 0.05, "ertf": 0.04, "geometric": 0.05}
-_WALL_PER_SIM_S_OTHER = 0.08
+#: Wall seconds per simulated second of one run on one worker, for ``--dry-run``: measured by
+#: ``benchmarks/bench_campaign.py`` (1 worker, paper-s1 with noise, 10 s runs) on a 2-core host at load
+#: 4.6-6.1;
+#: other controllers get the slowest of these.
+_WALL_PER_SIM_S = {"lpv-mpc": 0.069, "lpv-mpc-notube": 0.067, "ertf": 0.047, "geometric": 0.028}
+_WALL_PER_SIM_S_OTHER = max(_WALL_PER_SIM_S.values())
 
 
 @dataclass(frozen=True)
