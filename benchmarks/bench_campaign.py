@@ -8,7 +8,7 @@ and metrics (``run_s`` in ``run.json``); ``overhead_share_after_build`` also tak
 building of each controller from the shipped designs (``build_s``); design preparation on the client and
 cluster start-up are reported apart. The load average is printed: the numbers mean little on a busy host.
 
-    PYTHONPATH=src python benchmarks/bench_campaign.py [--duration 10] [--seeds 3] [--workers 1,2]
+    PYTHONPATH=src python benchmarks/bench_campaign.py [--duration 20] [--seeds 3] [--workers 1,2]
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def measure(workers: int, duration: float, seeds: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--workers", default="1,2")
     a = ap.parse_args()

@@ -197,3 +197,34 @@ def test_paired_wins():
     iv = paired_wins(rows, "a", "b", metric)
     assert (iv.value, iv.n) == (pytest.approx(2 / 3), 3)
     assert paired_wins(rows, "b", "a", metric).value == pytest.approx(1 / 3)
+
+
+def test_run_row_columns(tmp_path):
+    import json
+
+    from aeromanip.campaigns.table import run_row
+
+    run = {
+        "run_id": "r",
+        "controller": "c",
+        "scenario": "s",
+        "point": 0,
+        "seed": 1,
+        "random": True,
+        "mismatch": True,
+        "status": "COMPLETE",
+        "message": "",
+        "axis_values": {"plant.a.*.m": [0.1, 0.2], "scenario.w": [1.0, 0.5], "plant.b": 5.0},
+        "random_axes": ["plant.a.*.m"],
+        "loop_s": 0.5,
+    }
+    (tmp_path / "run.json").write_text(json.dumps(run))
+    (tmp_path / "metrics.json").write_text(
+        json.dumps({"status": "COMPLETE", "iae": {"x": 0.25}, "new": {"k": 1}})
+    )
+    row = run_row(tmp_path)
+    # A drawn axis over '*': one column per element; a grid value that is a list: its JSON text.
+    assert row["axis:plant.a.*.m.0"] == 0.1 and row["axis:plant.a.*.m.1"] == 0.2
+    assert row["axis:scenario.w"] == "[1.0, 0.5]" and row["axis:plant.b"] == 5.0
+    # Every metric, also one the table does not know of, flattened; the timing under time:.
+    assert row["iae.x"] == 0.25 and row["new.k"] == 1 and row["time:loop_s"] == 0.5 and "status" in row

@@ -44,6 +44,7 @@ class RunSpec:
     axis_values : axis key -> value (a ``uniform`` axis over ``*``: one value per element, a list).
     controller_config, plant_config, scenario_doc : the generated documents (plain tables).
     duration : s.  random : whether anything in the run depends on the seed.
+    random_axes : keys of the ``uniform`` axes (their values are draws).
     """
 
     run_id: str
@@ -57,6 +58,7 @@ class RunSpec:
     scenario_doc: Mapping[str, Any]
     duration: float
     random: bool
+    random_axes: tuple[str, ...] = ()
 
     @property
     def mismatch(self) -> bool:
@@ -258,6 +260,7 @@ def expand(spec: CampaignSpec) -> list[RunSpec]:
                             scenario_doc=docs["scenario"],
                             duration=duration,
                             random=random,
+                            random_axes=tuple(a.key for a in spec.random_axes),
                         )
                     )
     ids = [r.run_id for r in runs]

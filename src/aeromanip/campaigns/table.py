@@ -62,7 +62,7 @@ def run_row(folder: Path) -> dict[str, Any]:
         for k in ("run_id", "controller", "scenario", "point", "seed", "random", "mismatch", "status")
     }
     row["message"] = run.get("message", "")
-    random_keys = {k for k, v in run["axis_values"].items() if isinstance(v, list) and "*" in k}
+    random_keys = set(run.get("random_axes", ()))
     row |= _axis_columns(run["axis_values"], random_keys)
     metrics = folder / "metrics.json"
     if metrics.is_file():
