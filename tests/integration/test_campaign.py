@@ -146,8 +146,11 @@ def test_real_scheduler_and_two_worker_processes(two_workers, tmp_path):
         out = tmp_path / "out"
         assert main(["campaign", str(SMOKE), "--out", str(out), "--scheduler", address]) == 0
         assert _metrics(out) == _metrics(two_workers)
-        hosts = {json.loads((p / "run.json").read_text())["worker_cache"] for p in (out / "runs").iterdir()}
-        assert 1 <= len(hosts) <= 2  # one fresh bundle folder per worker process
+        runs = [json.loads((p / "run.json").read_text()) for p in (out / "runs").iterdir()]
+        # Workers whose host cache is empty: each loaded the shipped bundle and computed nothing itself.
+        assert all(r["worker_built"] == [] for r in runs)
+        assert 1 <= len({r["worker_cache"] for r in runs}) <= 2  # one fresh bundle folder per worker process
+        assert not (tmp_path / "empty-host-cache").exists()
     finally:
         for p in reversed(procs):
             p.terminate()
