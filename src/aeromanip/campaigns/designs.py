@@ -43,7 +43,7 @@ class CodePath:
     """Which implementation a process runs.
 
     native : the compiled C kernels (tube MPC step, LPV kernel) are used.  codegen : the model's generated
-    functions' backend (``"c"`` or ``"python"``).  code : package version and commit.
+    functions' backend (``"c"`` or ``"python"``).  code : package version and source hash.
     """
 
     native: bool
@@ -163,7 +163,7 @@ def install_bundle(bundle: DesignBundle) -> Path:
     if here != bundle.path:
         raise WorkerRefused(
             f"worker code path {here} differs from the client's {bundle.path} "
-            "(install a C compiler or the same aeromanip commit on the worker)"
+            "(install a C compiler or the same aeromanip source on the worker)"
         )
     folder = _INSTALLED.get(bundle.digest)
     if folder is None:

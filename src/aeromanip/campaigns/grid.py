@@ -11,12 +11,14 @@ with seed 0 only. Every generated config and scenario goes through :meth:`Config
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -66,17 +68,21 @@ class RunSpec:
         return dict(self.plant_config) != dict(self.controller_config)
 
 
+@functools.lru_cache(maxsize=1)
 def code_version() -> str:
-    """Package version and source commit: part of every run id, so changed code reruns."""
+    """Package version and a hash of the package's Python source: part of every run id, so changed code
+    reruns, while a change elsewhere (docs, tests, a commit of the same source) does not."""
     from importlib import metadata
-
-    from aeromanip.experiment.runner import git_commit
 
     try:
         version = metadata.version("aeromanip")
     except metadata.PackageNotFoundError:
         version = "unknown"
-    return f"{version}+{git_commit()}"
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return f"{version}+src.{h.hexdigest()[:16]}"
 
 
 def _canon(x: Any) -> str:
