@@ -17,7 +17,6 @@ import shutil
 import sys
 import tempfile
 import time
-from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -138,20 +137,13 @@ def estimate_wall_s(runs: Sequence[RunSpec], workers: int) -> float:
 # ------------------------------------------------------------------------------------------------
 # Worker side
 # ------------------------------------------------------------------------------------------------
-_CASCADES: OrderedDict[str, Any] = OrderedDict()
-
-
-def _cascade(name: str, cfg_doc: Mapping[str, Any], cfg: Config) -> Any:
-    """A cascade per (controller, config) and process, reset by the runner before each run."""
+def _cascade(name: str, cfg: Config) -> Any:
+    """A new cascade for each run. Reusing one across runs (reset between them) changes the last digits of
+    later runs' metrics with the runs that came before, so results would depend on how the scheduler
+    spread the runs over the workers; built per run from the designs already loaded, it costs about 10 ms."""
     from aeromanip.controllers.registry import make_controller
 
-    key = json.dumps([name, cfg_doc], sort_keys=True, default=repr)
-    if key not in _CASCADES:
-        _CASCADES[key] = make_controller(name, cfg)
-        while len(_CASCADES) > 8:
-            _CASCADES.popitem(last=False)
-    _CASCADES.move_to_end(key)
-    return _CASCADES[key]
+    return make_controller(name, cfg)
 
 
 def _json(doc: Any) -> bytes:
@@ -207,7 +199,7 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
         plant_cfg = Config.from_dict(run.plant_config)
         spec = scenario_from_dict(run.scenario_doc, source=run.scenario)
         t_build = time.perf_counter()
-        cascade = _cascade(run.controller, run.controller_config, cfg)
+        cascade = _cascade(run.controller, cfg)
         t_loop = time.perf_counter()
         record = run_loop(
             spec,
