@@ -1,9 +1,9 @@
 """One look per controller, shared by the figures, the videos and the HTML report.
 
 The main comparison (:data:`MAIN_CONTROLLERS`) gets solid lines in distinct, colour-blind-safe hues (the
-Okabe–Ito palette); ablations (``lpv-mpc-*``, ``ertf-*``, ``nmpc-converged``) get dashed or dotted lines, so that a headline figure and an ablation figure can never be confused. A controller the project
-does not know gets a hue from a fixed cycle chosen by its name, the same in every run.
-"""
+Okabe–Ito palette); ablations (``lpv-mpc-*``, ``ertf-*``, ``nmpc-converged``) get dashed or dotted lines, so
+that a headline figure and an ablation figure can never be confused. A controller the project does not know
+gets a hue from a fixed cycle chosen by its name, the same in every run."""
 
 from __future__ import annotations
 
