@@ -50,6 +50,7 @@ $(STAMP_CAMPAIGN): pyproject.toml | $(BIN)/python
 # resumes (complete runs are kept) and rewrites the table and report. See docs/campaigns.md.
 campaign: $(STAMP_CAMPAIGN)
 	$(BIN)/aeromanip campaign configs/campaigns/robustness.toml --out results/campaigns/robustness --resume
+	$(BIN)/python -m aeromanip.reporting.readme results/campaigns/robustness --campaign --readme README.md
 
 test: $(STAMP_DEV)
 	$(BIN)/python -m pytest -q

@@ -106,7 +106,9 @@ def test_a_fault_gives_a_complete_consistent_record(tmp_path, controller, fault)
     for i in range(cfg.uam.n_joints):
         e = rec["state.q"][:, i] - rec["ref.q"][:, i]
         assert m.iae[f"q{i + 1}"] == pytest.approx(_trapezoid(t, e), rel=1e-12, abs=1e-15)
-    assert all(math.isfinite(v) for v in m.iae.values())
+    # Every metric is a finite number, or None where the controller has no such quantity (roll and pitch
+    # of a controller without an attitude target).
+    assert all(v is None or math.isfinite(v) for v in m.iae.values())
     # The record survives a save and load unchanged.
     save_record(rec, tmp_path)
     back = load_record(tmp_path)

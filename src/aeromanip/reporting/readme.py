@@ -27,12 +27,18 @@ __all__ = [
     "results_block",
     "block_trees",
     "replace_block",
+    "update_campaign_block",
+    "CAMPAIGN_BEGIN",
+    "CAMPAIGN_END",
     "update_readme",
     "main",
 ]
 
 BEGIN = "<!-- results:begin -->"
 END = "<!-- results:end -->"
+#: Markers of the campaign summary block (``make campaign`` fills it from the campaign's ``summary.md``).
+CAMPAIGN_BEGIN = "<!-- campaign:begin -->"
+CAMPAIGN_END = "<!-- campaign:end -->"
 #: The two figures the README shows (scenario 1: the 3-D path, Fig. 4, and the attitude, Fig. 6).
 README_FIGURES = ("paper-s1-path3d.png", "paper-s1-attitude.png")
 
@@ -126,17 +132,46 @@ def block_trees(text: str) -> dict[str, str]:
     return dict(re.findall(r"`([\w.-]+)/` tree `([0-9a-f]{40})`", block))
 
 
-def replace_block(text: str, block: str) -> str:
-    """``text`` with the part between :data:`BEGIN` and :data:`END` replaced by ``block``.
+def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:
+    """``text`` with the part between the markers ``begin`` and ``end`` replaced by ``block``.
+
+    Parameters
+    ----------
+    text : the README.
+    block : the new content.
+    begin, end : the markers (default: the results block's).
+
+    Returns
+    -------
+    str : the new README.
 
     Raises
     ------
     ValueError : the markers are missing or out of order.
     """
-    i, j = text.find(BEGIN), text.find(END)
+    i, j = text.find(begin), text.find(end)
     if i < 0 or j < i:
-        raise ValueError(f"README has no {BEGIN} ... {END} block")
-    return text[: i + len(BEGIN)] + "\n" + block.rstrip() + "\n" + text[j:]
+        raise ValueError(f"README has no {begin} ... {end} block")
+    return text[: i + len(begin)] + "\n" + block.rstrip() + "\n" + text[j:]
+
+
+def update_campaign_block(results: str | Path, readme: str | Path = "README.md") -> Path:
+    """Rewrite ``readme``'s campaign block from a campaign folder's generated ``summary.md``.
+
+    Parameters
+    ----------
+    results : the campaign's output folder (``aeromanip campaign ... --out DIR``).
+    readme : the README to rewrite.
+
+    Returns
+    -------
+    pathlib.Path : ``readme``.
+    """
+    results, readme = Path(results), Path(readme)
+    block = (results / "summary.md").read_text()
+    block += f"\n\nFull campaign report: `{results / 'report.md'}` (`make campaign`)."
+    write_atomic(readme, replace_block(readme.read_text(), block, CAMPAIGN_BEGIN, CAMPAIGN_END).encode())
+    return readme
 
 
 def update_readme(results: str | Path, readme: str | Path = "README.md") -> Path:
@@ -167,9 +202,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     p.add_argument("results", help="output folder of `aeromanip reproduce` (e.g. results/paper)")
     p.add_argument("--readme", default="README.md", help="README to rewrite (default: README.md)")
+    p.add_argument(
+        "--campaign", action="store_true", help="`results` is a campaign folder: rewrite the campaign block"
+    )
     args = p.parse_args(argv)
     try:
-        path = update_readme(args.results, args.readme)
+        update = update_campaign_block if args.campaign else update_readme
+        path = update(args.results, args.readme)
     except (OSError, ValueError, KeyError) as exc:
         print(f"aeromanip.reporting.readme: error: {exc}", file=sys.stderr)
         return 2
