@@ -27,6 +27,7 @@ __all__ = [
     "task_table",
     "diagnostic_table",
     "comparison_sentences",
+    "winner_sentences",
     "certificate_table",
     "ablation_table",
     "ablation_sentences",
@@ -153,6 +154,39 @@ def comparison_sentences(
                 f"({_names(lower)}) and higher on {len(higher)} ({_names(higher)}); "
                 f"task cost {fmt_number(cost_m)} against {fmt_number(cost_c)}."
             )
+    return out
+
+
+def _violations(m: Mapping[str, Any]) -> int:
+    cv = m.get("constraint_violations") or {}
+    return sum(int(v) for k, v in cv.items() if not k.endswith("_excess") and v is not None)
+
+
+def winner_sentences(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> list[str]:
+    """Where each controller wins, per scenario, computed from data: the least task cost, the fewest
+    samples with a violated constraint (velocity, tilt, joint angle, rate and torque limits), and the
+    least median compute per control step (this machine's wall time)."""
+    out = []
+    names = task_names(_n_joints(metrics))
+    for s in scenarios:
+        by = {c: metrics[s][c] for c in controllers if _complete(metrics.get(s, {}).get(c))}
+        if len(by) < 2:
+            continue
+        cost = {c: _task_cost(m, names) for c, m in by.items()}
+        viol = {c: _violations(m) for c, m in by.items()}
+        step = {
+            c: ((m.get("timing") or {}).get("control_step_ms") or {}).get("median") for c, m in by.items()
+        }
+        step = {c: v for c, v in step.items() if v is not None}
+        best = min(cost, key=cost.get)
+        fewest = min(viol.values())
+        clean = [c for c, v in viol.items() if v == fewest]
+        parts = [f"tracking: `{best}` (task cost {fmt_number(cost[best])})"]
+        parts.append("constraints: " + ", ".join(f"`{c}`" for c in clean) + f" ({fewest} violating samples)")
+        if step:
+            fast = min(step, key=step.get)
+            parts.append(f"compute: `{fast}` ({fmt_number(step[fast])} ms median per control step)")
+        out.append(f"On {s}, among the complete runs, the best " + "; ".join(parts) + ".")
     return out
 
 

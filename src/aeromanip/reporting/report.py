@@ -459,6 +459,7 @@ def comparison_sections(
         "",
     ]
     L += [f"- {s}" for s in comparison.comparison_sentences(metrics, scenarios, main)]
+    L += [f"- {s}" for s in comparison.winner_sentences(metrics, scenarios, main)]
     L += [""]
     if ablations:
         L += [f"{level} What the tube, the terminal set and the other choices change", ""]
