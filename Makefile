@@ -40,7 +40,7 @@ $(STAMP_DEV): pyproject.toml | $(BIN)/python
 	touch $@ $(STAMP_RUN)
 
 run: $(STAMP_RUN)
-	$(BIN)/aeromanip reproduce --out results/paper --controllers lpv-mpc,ertf,geometric,lpv-mpc-notube,lpv-mpc-noterminal,lpv-mpc-exact,lpv-mpc-nolag,ertf-fd,ertf-terminal,nmpc,nmpc-converged
+	$(BIN)/aeromanip reproduce --out results/paper --readme README.md --controllers lpv-mpc,ertf,geometric,lpv-mpc-notube,lpv-mpc-noterminal,lpv-mpc-exact,lpv-mpc-nolag,ertf-fd,ertf-terminal,nmpc,nmpc-converged
 
 $(STAMP_CAMPAIGN): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e ".[campaign]"
