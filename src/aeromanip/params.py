@@ -14,8 +14,11 @@ Units are SI throughout (kg, m, s, N, N·m, rad). ``docs/configuration.md`` show
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import math
+import re
+import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, TypeVar
@@ -57,10 +60,21 @@ class ConfigError(ValueError):
 
     Parameters
     ----------
-    field_path : dotted path of the field, e.g. ``uam.arm.links[1].mass``.
-    expected : what the field must be (and, where it helps, how to fix it).
-    got : the value found.
-    show_got : append ``got`` to the message.
+    field_path : str
+        Dotted path of the field, e.g. ``uam.arm.links[1].mass``.
+    expected : str
+        What the field must be (and, where it helps, how to fix it).
+    got : object, optional
+        The value found.
+    show_got : bool, default True
+        Append ``got`` to the message.
+
+    Attributes
+    ----------
+    field : str
+        The field's dotted path (``field_path``).
+    expected : str
+        What the field must be.
     """
 
     def __init__(self, field_path: str, expected: str, got: Any = None, *, show_got: bool = True):
@@ -84,7 +98,8 @@ class Context:
 
     Parameters
     ----------
-    n_joints : number of arm joints (0 where no arm is known yet).
+    n_joints : int, default 0
+        Number of arm joints (0 where no arm is known yet).
     """
 
     n_joints: int = 0
@@ -116,7 +131,25 @@ def _vector_of(
 def number(
     *, positive: bool = False, nonneg: bool = False, unit: str = "", maximum: float | None = None
 ) -> Reader:
-    """A finite number (positive or non-negative where asked, at most ``maximum``)."""
+    """A reader of a finite number (positive or non-negative where asked, at most ``maximum``).
+
+    Parameters
+    ----------
+    positive : bool, default False
+        Require a number > 0.
+    nonneg : bool, default False
+        Require a number >= 0.
+    unit : str, default ""
+        The unit the error message names; empty: none.
+    maximum : float or None, optional
+        The largest value allowed; None: no upper bound.
+
+    Returns
+    -------
+    callable
+        ``read(value, path, ctx) -> float``; a boolean, a non-number, a non-finite number or one out of
+        bounds raises :class:`ConfigError`.
+    """
 
     def read(x: Any, path: str, ctx: Context) -> float:
         v = _number_of(x, path, positive=positive, nonneg=nonneg, unit=unit)
@@ -128,7 +161,19 @@ def number(
 
 
 def integer(minimum: int = 1) -> Reader:
-    """An integer >= ``minimum``."""
+    """A reader of an integer >= ``minimum``.
+
+    Parameters
+    ----------
+    minimum : int, default 1
+        The smallest value allowed.
+
+    Returns
+    -------
+    callable
+        ``read(value, path, ctx) -> int``; a boolean, a non-integer or a smaller one raises
+        :class:`ConfigError`.
+    """
 
     def read(x: Any, path: str, ctx: Context) -> int:
         if isinstance(x, bool) or not isinstance(x, int) or x < minimum:
@@ -139,14 +184,45 @@ def integer(minimum: int = 1) -> Reader:
 
 
 def flag(x: Any, path: str, ctx: Context) -> bool:
-    """true or false."""
+    """Read true or false.
+
+    Parameters
+    ----------
+    x : object
+        The TOML value.
+    path : str
+        Its dotted path, for error messages.
+    ctx : Context
+        Unused (the reader signature).
+
+    Returns
+    -------
+    bool
+        The value.
+
+    Raises
+    ------
+    ConfigError
+        ``x`` is not a boolean.
+    """
     if not isinstance(x, bool):
         raise ConfigError(path, "true or false", x)
     return x
 
 
 def choice(*options: str) -> Reader:
-    """One of ``options``."""
+    """A reader of one of ``options``.
+
+    Parameters
+    ----------
+    *options : str
+        The allowed values.
+
+    Returns
+    -------
+    callable
+        ``read(value, path, ctx) -> str``; any other value raises :class:`ConfigError`.
+    """
 
     def read(x: Any, path: str, ctx: Context) -> str:
         if x not in options:
@@ -157,7 +233,23 @@ def choice(*options: str) -> Reader:
 
 
 def vector(size: int | Callable[[Context], int], *, positive: bool = False, unit: str = "") -> Reader:
-    """A list of ``size`` numbers (``size`` may depend on the context)."""
+    """A reader of a list of ``size`` finite numbers, returned as a read-only array.
+
+    Parameters
+    ----------
+    size : int or callable
+        Number of entries, or ``size(ctx) -> int`` where it depends on the context.
+    positive : bool, default False
+        Require every entry > 0.
+    unit : str, default ""
+        The unit the error message names; empty: none.
+
+    Returns
+    -------
+    callable
+        ``read(value, path, ctx) -> numpy.ndarray`` of shape (size,); a wrong length or entry raises
+        :class:`ConfigError`.
+    """
 
     def read(x: Any, path: str, ctx: Context) -> np.ndarray:
         n = size(ctx) if callable(size) else size
@@ -167,7 +259,27 @@ def vector(size: int | Callable[[Context], int], *, positive: bool = False, unit
 
 
 def unit_vector(x: Any, path: str, ctx: Context) -> np.ndarray:
-    """A unit vector of 3 numbers."""
+    """Read a unit vector of 3 numbers (norm 1 within 1e-9).
+
+    Parameters
+    ----------
+    x : object
+        The TOML value.
+    path : str
+        Its dotted path, for error messages.
+    ctx : Context
+        Unused (the reader signature).
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) the vector, read-only.
+
+    Raises
+    ------
+    ConfigError
+        ``x`` is not a list of 3 finite numbers of norm 1.
+    """
     v = _vector_of(x, path, 3)
     if abs(float(np.linalg.norm(v)) - 1.0) > 1e-9:
         raise ConfigError(path, "a unit vector of 3 numbers (norm 1)", list(x))
@@ -175,7 +287,23 @@ def unit_vector(x: Any, path: str, ctx: Context) -> np.ndarray:
 
 
 def diagonal(size: int | Callable[[Context], int], *, positive: bool = True, unit: str = "") -> Reader:
-    """A diagonal weight or box: a scalar (the same on every entry) or a list of ``size`` entries."""
+    """A reader of a diagonal weight or box: a scalar (the same on every entry) or a list of ``size`` entries.
+
+    Parameters
+    ----------
+    size : int or callable
+        Number of entries, or ``size(ctx) -> int`` where it depends on the context.
+    positive : bool, default True
+        Require entries > 0; False: entries >= 0.
+    unit : str, default ""
+        The unit the error message names; empty: none.
+
+    Returns
+    -------
+    callable
+        ``read(value, path, ctx) -> numpy.ndarray`` of shape (size,), read-only; a wrong length or entry
+        raises :class:`ConfigError`.
+    """
 
     def read(x: Any, path: str, ctx: Context) -> np.ndarray:
         n = size(ctx) if callable(size) else size
@@ -208,15 +336,20 @@ def setting(default: Any, read: Reader, doc: str, *, unit: str = "") -> Any:
 
     Parameters
     ----------
-    default : the value when the file leaves it out, as it would be written in the file (parsed by
-        ``read`` like a stated value); :data:`REQUIRED` for none; None for an optional setting.
-    read : the reader that checks and converts the value.
-    doc : one line saying what it is.
-    unit : its unit (for the documentation).
+    default : object
+        The value when the file leaves it out, as it would be written in the file (parsed by ``read`` like a
+        stated value); :data:`REQUIRED` for none; None for an optional setting.
+    read : callable
+        The reader ``read(value, path, ctx)`` that checks and converts the value.
+    doc : str
+        One line saying what it is.
+    unit : str, default ""
+        Its unit (for the documentation).
 
     Returns
     -------
-    dataclasses.Field : the field (its dataclass default is ``default`` as written).
+    dataclasses.Field
+        The field (its dataclass default is ``default`` as written).
     """
     meta = {"read": read, "doc": doc, "unit": unit, "default": default}
     if default is REQUIRED:
@@ -247,26 +380,30 @@ def _join(path: str, name: str) -> str:
 
 
 def parse(cls: type[T], d: Any, path: str, ctx: Context | None = None) -> T:
-    """Read the section ``cls`` from the table ``d``.
+    """Read the section ``cls``, the section's dataclass, from the table ``d``.
 
     Every field declared with :func:`setting` is read from ``d`` or, when absent, from its default;
-    unknown keys are rejected; then the class's ``_check(values, path)`` (if any) checks relations between
-    fields and fills derived ones.
+    unknown keys are rejected; then the class's ``_check(values, path, ctx)`` (if any) checks relations
+    between fields and fills derived ones.
 
     Parameters
     ----------
-    cls : the section's dataclass.
-    d : the parsed TOML table.
-    path : its dotted path, for error messages.
-    ctx : what vector sizes depend on.
+    d : mapping of str to object
+        The parsed TOML table.
+    path : str
+        Its dotted path, for error messages.
+    ctx : Context or None, optional
+        What vector sizes depend on; None: ``Context()`` (no arm).
 
     Returns
     -------
-    The section.
+    object
+        The section, an instance of ``cls``.
 
     Raises
     ------
-    ConfigError : a field is missing, unknown or wrong; the message names it.
+    ConfigError
+        ``d`` is not a table, or a field is missing, unknown or wrong; the message names it.
     """
     ctx = Context() if ctx is None else ctx
     d = _table(d, path)
@@ -284,8 +421,57 @@ def parse(cls: type[T], d: Any, path: str, ctx: Context | None = None) -> T:
     return cls(**values)
 
 
+def _type_name(annotation: Any) -> str:
+    """A field's annotation in numpydoc's words: ``np.ndarray | None`` reads ``numpy.ndarray or None``.
+
+    Parameters
+    ----------
+    annotation : str or type
+        The dataclass field's type (a string under postponed evaluation of annotations).
+
+    Returns
+    -------
+    str
+        The type as a numpydoc entry states it.
+    """
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", repr(annotation))
+    return " or ".join(part.strip().replace("np.ndarray", "numpy.ndarray") for part in text.split("|"))
+
+
+def _sentence(text: str) -> str:
+    """``text`` with its first letter capitalised where it starts with a plain lower-case word.
+
+    A first word that is a symbol or a name (``k_m``, ``K_η``, ``|p|``) is left as written.
+
+    Parameters
+    ----------
+    text : str
+        One line of a setting's documentation.
+
+    Returns
+    -------
+    str
+        The line as the start of a sentence.
+    """
+    if re.match(r"[a-z]+(?:-[a-z]+)*(?=[ ,:;(]|$)", text):
+        return text[0].upper() + text[1:]
+    return text
+
+
 def settings_doc(cls: type) -> str:
-    """The "Parameters" section of a section's docstring, from its :func:`setting` declarations."""
+    """The "Parameters" section of a section's docstring, from its :func:`setting` declarations.
+
+    Parameters
+    ----------
+    cls : type
+        The section's dataclass.
+
+    Returns
+    -------
+    str
+        A numpydoc ``Parameters`` section: one entry per declared setting, its type from the field's
+        annotation, its description the setting's documentation line with the unit and the default.
+    """
     lines = ["Parameters", "----------"]
     for f in fields(cls):
         if "doc" not in f.metadata:
@@ -299,7 +485,18 @@ def settings_doc(cls: type) -> str:
             dflt = " Default: its section's defaults."
         else:
             dflt = f" Default: {default!r}."
-        lines.append(f"{f.name} : {meta['doc']}{unit}.{dflt}".replace("..", "."))
+        text = f"{_sentence(meta['doc'])}{unit}.{dflt}".replace("..", ".")
+        lines.append(f"{f.name} : {_type_name(f.type)}")
+        lines.append(
+            textwrap.fill(
+                text,
+                width=110,
+                initial_indent="    ",
+                subsequent_indent="    ",
+                break_long_words=False,
+                break_on_hyphens=False,
+            )
+        )
     return "\n".join(lines)
 
 
@@ -324,7 +521,9 @@ def settings_markdown() -> str:
 
     Returns
     -------
-    str : markdown.
+    str
+        Markdown: an introduction, then per section its title, the first line of its docstring and a table
+        of its settings (default, unit, meaning).
     """
     lines = [
         "# Configuration settings",
@@ -357,8 +556,20 @@ def settings_markdown() -> str:
 
 
 def section(cls: type[T]) -> type[T]:
-    """Class decorator: append the generated settings documentation to the class docstring."""
-    cls.__doc__ = (cls.__doc__ or "").rstrip() + "\n\n" + settings_doc(cls) + "\n"
+    """Class decorator: append the generated settings documentation to the class docstring.
+
+    Parameters
+    ----------
+    cls : type
+        A frozen dataclass whose fields are declared with :func:`setting`.
+
+    Returns
+    -------
+    type
+        ``cls`` itself, its docstring dedented and followed by :func:`settings_doc`'s ``Parameters``
+        section.
+    """
+    cls.__doc__ = inspect.cleandoc(cls.__doc__ or "") + "\n\n" + settings_doc(cls) + "\n"
     return cls
 
 
@@ -415,7 +626,25 @@ class LinkParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> LinkParams:
-        """Read a link table (see :func:`parse`)."""
+        """Read a link table (see :func:`parse`); a missing ``tip`` becomes twice the CoM.
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The ``[[uam.arm.links]]`` table.
+        path : str
+            Its dotted path, for error messages.
+
+        Returns
+        -------
+        LinkParams
+            The link; ``q_max`` must exceed ``q_min``.
+
+        Raises
+        ------
+        ConfigError
+            A field is missing, unknown or wrong; the message names it.
+        """
         return parse(cls, d, path)
 
 
@@ -425,7 +654,8 @@ class ArmParams:
 
     Parameters
     ----------
-    links : the links (``[[uam.arm.links]]``), at least one.
+    links : tuple of LinkParams
+        The links (``[[uam.arm.links]]``), at least one.
     """
 
     links: tuple[LinkParams, ...]
@@ -447,7 +677,25 @@ class ArmParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> ArmParams:
-        """Read the ``[uam.arm]`` table."""
+        """Read the ``[uam.arm]`` table.
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The ``[uam.arm]`` table.
+        path : str
+            Its dotted path, for error messages.
+
+        Returns
+        -------
+        ArmParams
+            The arm; ``links`` is required and non-empty.
+
+        Raises
+        ------
+        ConfigError
+            A field is missing, unknown or wrong; the message names it.
+        """
         d = _table(d, path)
         _reject_unknown(d, {"links"}, path)
         links = d.get("links")
@@ -509,7 +757,25 @@ class RotorParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> RotorParams:
-        """Read the ``[uam.uav.rotors]`` table."""
+        """Read the ``[uam.uav.rotors]`` table.
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The ``[uam.uav.rotors]`` table.
+        path : str
+            Its dotted path, for error messages.
+
+        Returns
+        -------
+        RotorParams
+            The rotors; ``count`` must be even and ``thrust_max`` exceed ``thrust_min``.
+
+        Raises
+        ------
+        ConfigError
+            A field is missing, unknown or wrong; the message names it.
+        """
         return parse(cls, d, path)
 
 
@@ -519,9 +785,12 @@ class UAVParams:
 
     Parameters
     ----------
-    mass : kg.
-    inertia : (3,) principal inertia about its CoM (the body origin), kg·m².
-    rotors : the rotors (``[uam.uav.rotors]``).
+    mass : float
+        Body mass, kg.
+    inertia : numpy.ndarray
+        (3,) principal inertia about its CoM (the body origin), kg·m².
+    rotors : RotorParams
+        The rotors (``[uam.uav.rotors]``).
     """
 
     mass: float
@@ -530,7 +799,25 @@ class UAVParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> UAVParams:
-        """Read the ``[uam.uav]`` table."""
+        """Read the ``[uam.uav]`` table; ``mass`` and ``inertia`` are required, ``rotors`` defaults.
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The ``[uam.uav]`` table.
+        path : str
+            Its dotted path, for error messages.
+
+        Returns
+        -------
+        UAVParams
+            The multirotor body.
+
+        Raises
+        ------
+        ConfigError
+            A field is missing, unknown or wrong; the message names it.
+        """
         d = _table(d, path)
         _reject_unknown(d, {"mass", "inertia", "rotors"}, path)
         for key in ("mass", "inertia"):
@@ -549,9 +836,12 @@ class UAMParams:
 
     Parameters
     ----------
-    gravity : m/s², acting along −z of the inertial frame (default 9.81).
-    uav : the multirotor body.
-    arm : the arm.
+    gravity : float
+        Gravitational acceleration, m/s², acting along −z of the inertial frame (``[uam]`` default 9.81).
+    uav : UAVParams
+        The multirotor body.
+    arm : ArmParams
+        The arm.
     """
 
     gravity: float
@@ -580,7 +870,25 @@ class UAMParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str = "uam") -> UAMParams:
-        """Read the ``[uam]`` table."""
+        """Read the ``[uam]`` table; ``uav`` and ``arm`` are required, ``gravity`` defaults to 9.81 m/s².
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The ``[uam]`` table.
+        path : str, default "uam"
+            Its dotted path, for error messages.
+
+        Returns
+        -------
+        UAMParams
+            The aerial manipulator.
+
+        Raises
+        ------
+        ConfigError
+            A field is missing, unknown or wrong; the message names it.
+        """
         d = _table(d, path)
         _reject_unknown(d, {"gravity", "uav", "arm"}, path)
         for key in ("uav", "arm"):
@@ -695,7 +1003,18 @@ class GeometricParams:
 
     @classmethod
     def default(cls, n_joints: int) -> GeometricParams:
-        """The default gains for an arm of ``n_joints`` joints."""
+        """The default gains for an arm of ``n_joints`` joints.
+
+        Parameters
+        ----------
+        n_joints : int
+            Number of arm joints (the size of ``arm_kp`` and ``arm_kd``).
+
+        Returns
+        -------
+        GeometricParams
+            The section with every setting at its default.
+        """
         return parse(cls, {}, "controller.geometric", Context(n_joints))
 
 
@@ -828,7 +1147,31 @@ class ControllerParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str, arm: ArmParams) -> ControllerParams:
-        """Read the ``[controller]`` table for an arm ``arm`` (vector sizes and the arm's state box)."""
+        """Read the ``[controller]`` table for an arm ``arm`` (vector sizes and the arm's state box).
+
+        An absent ``controller.arm.state_max`` becomes the joint limits of the UAM: max(−q_min, q_max) on
+        q (rad), dq_max less ``arm_rate_margin`` on q̇ (rad/s).
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The ``[controller]`` table.
+        path : str
+            Its dotted path, for error messages.
+        arm : ArmParams
+            The arm the controllers drive.
+
+        Returns
+        -------
+        ControllerParams
+            The controllers' settings.
+
+        Raises
+        ------
+        ConfigError
+            A field is missing, unknown or wrong (``attitude.terminal_rate_weight`` is the arm's alone, and
+            ``arm_rate_margin`` must be less than every link's ``dq_max``); the message names it.
+        """
         d = _table(d, path)
         if "terminal_rate_weight" in _table(d.get("attitude", {}), f"{path}.attitude"):
             raise ConfigError(
@@ -888,11 +1231,16 @@ class Config:
 
     Parameters
     ----------
-    uam : the aerial manipulator.
-    controller : the controllers.
-    sim : the simulation.
-    source : where it came from (a registered name or a path).
-    raw : the parsed TOML it was read from.
+    uam : UAMParams
+        The aerial manipulator.
+    controller : ControllerParams
+        The controllers.
+    sim : SimParams
+        The simulation.
+    source : str, default "<dict>"
+        Where it came from (a registered name or a path).
+    raw : mapping of str to object
+        The parsed TOML it was read from (not compared between configurations).
     """
 
     uam: UAMParams
@@ -903,7 +1251,25 @@ class Config:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str = "<dict>") -> Config:
-        """Read and validate a whole configuration document."""
+        """Read and validate a whole configuration document.
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The parsed TOML document: ``[uam]`` (required), ``[controller]`` and ``[sim]``.
+        source : str, default "<dict>"
+            Where it came from (a registered name or a path).
+
+        Returns
+        -------
+        Config
+            The configuration, ``raw`` set to ``d``.
+
+        Raises
+        ------
+        ConfigError
+            A field is missing, unknown or wrong; the message names it.
+        """
         _reject_unknown(d, {"uam", "controller", "sim"}, "")
         if "uam" not in d:
             raise ConfigError("uam", "this field (it is required)", show_got=False)

@@ -37,9 +37,11 @@ class ModelReactionForce:
 
     Parameters
     ----------
-    model : a :class:`~aeromanip.modelling.UAMModel` (anything with ``reaction(s, ddq, domega, f_z)``).
-    use_accelerations : evaluate f̄ with the estimated ω̇ and q̈ (True) or with ω̇ = q̈ = 0 (False: the
-        quasi-static reaction — arm weight, centripetal and Coriolis terms at the measured ω, q, q̇).
+    model : object
+        A :class:`~aeromanip.modelling.UAMModel` (anything with ``reaction(s, ddq, domega, f_z)``).
+    use_accelerations : bool, default True
+        Evaluate f̄ with the estimated ω̇ and q̈ (True) or with ω̇ = q̈ = 0 (False: the quasi-static
+        reaction — arm weight, centripetal and Coriolis terms at the measured ω, q, q̇).
 
     Notes
     -----
@@ -55,6 +57,23 @@ class ModelReactionForce:
         self.use_accelerations = use_accelerations
 
     def __call__(self, state: State, ddq: np.ndarray, domega: np.ndarray) -> ReactionForceTerms:
+        """The reaction-force terms at the measured state.
+
+        Parameters
+        ----------
+        state : State
+            The measured state.
+        ddq : numpy.ndarray
+            (n_l,) joint acceleration estimate, rad/s² (ignored without ``use_accelerations``).
+        domega : numpy.ndarray
+            (3,) body angular acceleration estimate, rad/s² (ignored without ``use_accelerations``).
+
+        Returns
+        -------
+        ReactionForceTerms
+            ``M_f`` ((3,), dimensionless) and ``f_bar`` ((3,), N), body frame; f_z enters only the torque
+            terms of the decomposition, so the force terms do not depend on it.
+        """
         if not self.use_accelerations:
             ddq, domega = np.zeros(state.n_joints), np.zeros(3)
         # f_z enters only the torque terms of the decomposition; the force terms do not depend on it.
@@ -77,9 +96,16 @@ class OuterLoop:
 
     Parameters
     ----------
-    cfg : configuration (``cfg.controller.translation`` for the LMPC, ``cfg.controller.attitude_gain``).
-    reaction_force : source of the reaction-force terms ``M_f, f̄`` of eq. (11), see :data:`ReactionForceFn`.
-    lmpc, attitude_reference : override the default :class:`TranslationalLMPC` / :class:`AttitudeReference`.
+    cfg : Config
+        Configuration: ``cfg.controller.translation`` for the LMPC, ``cfg.controller.attitude_gain`` and
+        ``cfg.controller.rate_feedforward`` for the attitude reference, the thrust range of the actuator
+        limits.
+    reaction_force : ReactionForceFn
+        Source of the reaction-force terms ``M_f, f̄`` of eq. (11), see :data:`ReactionForceFn`.
+    lmpc : TranslationalLMPC or None, optional
+        Overrides the default :class:`TranslationalLMPC` of ``cfg``.
+    attitude_reference : AttitudeReference or None, optional
+        Overrides the default :class:`AttitudeReference` of ``cfg``.
 
     Notes
     -----
@@ -120,7 +146,24 @@ class OuterLoop:
         self._t_prev = 0.0
 
     def horizon_reference(self, t: float, ref: Reference, preview: ReferencePreview | None) -> np.ndarray:
-        """(N, 6) reference ``[x, ẋ, y, ẏ, z, ż]`` at t + i·dt, i = 1..N (m, m/s)."""
+        """The LMPC's reference over its horizon, at t + i·dt, i = 1..N.
+
+        Parameters
+        ----------
+        t : float
+            Time of the step, s.
+        ref : Reference
+            The reference at ``t``; its position, velocity and acceleration give the second-order Taylor
+            expansion used without a preview.
+        preview : ReferencePreview or None
+            The reference over the horizon; None: the Taylor expansion of ``ref``.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N, 6) reference ``[x, ẋ, y, ẏ, z, ż]``, m and m/s. Without a preview it is a buffer the loop
+            overwrites at the next call.
+        """
         times = t + self._offsets
         if preview is not None:
             return preview.translational(times)
@@ -144,10 +187,29 @@ class OuterLoop:
 
         Parameters
         ----------
-        t : s.  state : measured state.  ref : reference at t.
-        domega : (3,) body angular acceleration estimate, rad/s² (default 0), for the reaction terms.
-        ddq : (n_l,) joint acceleration estimate, rad/s² (default 0), for the reaction terms.
-        preview : the reference over the horizon (see the class notes).
+        t : float
+            Time, s.
+        state : State
+            The measured state.
+        ref : Reference
+            The reference at ``t``.
+        domega : numpy.ndarray or None, optional
+            (3,) body angular acceleration estimate, rad/s², for the reaction terms; None: 0.
+        ddq : numpy.ndarray or None, optional
+            (n_l,) joint acceleration estimate, rad/s², for the reaction terms; None: 0.
+        preview : ReferencePreview or None, optional
+            The reference over the horizon (see the class notes).
+
+        Returns
+        -------
+        cmd : OuterCommand
+            The thrust f_z (N, clipped to the thrust range of the actuator limits), the LMPC's planned force
+            u* (N) and the attitude target.
+        info : LoopInfo
+            What the step did: status ``"ok"``, ``"soft"`` or ``"fallback_<kind>"`` of the LMPC, an
+            ``"ok"`` turned ``"no_thrust_solution"`` where the attitude reference's ``ok`` is False;
+            ``fallback`` True on an LMPC fallback or where ``ok`` is False; ``details`` holds ``"lmpc"``
+            (:class:`LMPCInfo`), ``"attitude_reference"`` (its output), ``"M_f"`` and ``"f_bar"``.
         """
         t0 = time.perf_counter()
         x = self._x

@@ -23,6 +23,11 @@ class ReactionWrenchMemo:
     arguments each step (the cascade's state, estimator arrays and thrust); identity of the arguments
     (the memo holds them, so their ids cannot be reused) returns the last result instead of a second
     evaluation. Everything else is forwarded to the model.
+
+    Parameters
+    ----------
+    model : object
+        A :class:`~aeromanip.modelling.UAMModel` (anything with ``reaction_wrench(s, ddq, domega, f_z)``).
     """
 
     def __init__(self, model: Any):
@@ -36,6 +41,28 @@ class ReactionWrenchMemo:
     def reaction_wrench(
         self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float
     ) -> tuple[np.ndarray, np.ndarray]:
+        """The model's reaction wrench, the last result where every argument is the last call's.
+
+        ``s``, ``ddq`` and ``domega`` are compared by identity, ``f_z`` by value.
+
+        Parameters
+        ----------
+        s : State
+            The state (joint angles and rates, body rates).
+        ddq : numpy.ndarray
+            (n_l,) joint accelerations, rad/s².
+        domega : numpy.ndarray
+            (3,) body angular acceleration, rad/s².
+        f_z : float
+            Collective thrust, N.
+
+        Returns
+        -------
+        f_rea : numpy.ndarray
+            (3,) reaction force, N, body frame.
+        tau_rea : numpy.ndarray
+            (3,) reaction torque, N·m, body frame.
+        """
         a = self._args
         if a and a[0] is s and a[1] is ddq and a[2] is domega and a[3] == f_z and self._out is not None:
             return self._out

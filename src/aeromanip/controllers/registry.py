@@ -50,10 +50,21 @@ class ControllerUnavailable(UnknownController):
 class ControllerEntry:
     """One registered controller: its name, factory and a one-line description.
 
-    requires : importable module names it needs beyond the core dependencies.
-    install : the one-line command that installs them.
-    pins : (distribution, version) pairs that must be installed at exactly that version (a known-bad
-        combination otherwise computes wrong numbers silently).
+    Attributes
+    ----------
+    name : str
+        The name the controller is built by (``aeromanip run --controller NAME``).
+    factory : callable
+        ``factory(cfg) -> Cascade``: builds the controller for a :class:`~aeromanip.params.Config`.
+    description : str
+        One line saying what the controller is.
+    requires : tuple of str
+        Importable module names it needs beyond the core dependencies; empty: none.
+    install : str
+        The one-line command that installs them; empty: no hint.
+    pins : tuple of (str, str)
+        (distribution, version) pairs that must be installed at exactly that version (a known-bad
+        combination otherwise computes wrong numbers silently); empty: none.
     """
 
     name: str
@@ -64,8 +75,14 @@ class ControllerEntry:
     pins: tuple[tuple[str, str], ...] = ()
 
     def unavailable(self) -> str | None:
-        """Why the controller cannot be built here (missing modules or wrong pinned versions, and the
-        install hint), or None."""
+        """Why the controller cannot be built here, or None when it can.
+
+        Returns
+        -------
+        str or None
+            The missing modules, else the pinned versions that are not installed, with the install hint;
+            None when every required module is importable and every pin matches.
+        """
         hint = f"; install with: {self.install}" if self.install else ""
         missing = [m for m in self.requires if importlib.util.find_spec(m) is None]
         if missing:
@@ -96,8 +113,30 @@ def register(
     install: str = "",
     pins: tuple[tuple[str, str], ...] = (),
 ) -> None:
-    """Register ``factory`` under ``name`` (``replace=True`` to overwrite an existing entry); ``requires``:
-    optional modules it needs, ``install``: the command that installs them, ``pins``: exact versions."""
+    """Register ``factory`` under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The controller's name.
+    factory : callable
+        ``factory(cfg) -> Cascade``, called by :func:`make_controller`.
+    description : str
+        One line saying what the controller is.
+    replace : bool, default False
+        Overwrite an existing entry of that name.
+    requires : tuple of str, default ()
+        Optional modules it needs beyond the core dependencies.
+    install : str, default ""
+        The command that installs them.
+    pins : tuple of (str, str), default ()
+        (distribution, version) pairs that must be installed at exactly that version.
+
+    Raises
+    ------
+    ValueError
+        ``name`` is already registered and ``replace`` is False.
+    """
     if name in _REGISTRY and not replace:
         raise ValueError(f"controller {name!r} is already registered")
     _REGISTRY[name] = ControllerEntry(
@@ -113,9 +152,20 @@ def register(
 def unavailable_reason(name: str) -> str | None:
     """Why the registered controller ``name`` cannot be built here, or None when it can.
 
+    Parameters
+    ----------
+    name : str
+        A registered controller's name.
+
+    Returns
+    -------
+    str or None
+        The reason with its install hint (:meth:`ControllerEntry.unavailable`); None when it can be built.
+
     Raises
     ------
-    UnknownController : ``name`` is not registered.
+    UnknownController
+        ``name`` is not registered (the message lists the registered names).
     """
     if name not in _REGISTRY:
         raise UnknownController(f"unknown controller {name!r}; registered: {', '.join(controller_names())}")
@@ -123,23 +173,51 @@ def unavailable_reason(name: str) -> str | None:
 
 
 def controller_names() -> list[str]:
-    """Registered names, sorted."""
+    """Registered names.
+
+    Returns
+    -------
+    list of str
+        The names, sorted.
+    """
     return sorted(_REGISTRY)
 
 
 def entries() -> list[ControllerEntry]:
-    """Registered controllers, sorted by name."""
+    """Registered controllers.
+
+    Returns
+    -------
+    list of ControllerEntry
+        The entries, sorted by name.
+    """
     return [_REGISTRY[k] for k in controller_names()]
 
 
 def make_controller(name: str, cfg: Config) -> Cascade:
     """Build the controller ``name`` for ``cfg``.
 
+    Parameters
+    ----------
+    name : str
+        A registered controller's name.
+    cfg : Config
+        The configuration the controller is built for.
+
+    Returns
+    -------
+    Cascade
+        The controller, ready to run.
+
     Raises
     ------
-    UnknownController : ``name`` is not registered (the message lists the registered names).
-    ControllerUnavailable : an optional package it needs is missing (the message says how to install it).
-    ConfigError : the configuration does not suit the controller.
+    UnknownController
+        ``name`` is not registered (the message lists the registered names).
+    ControllerUnavailable
+        An optional package it needs is missing or a pinned version is not installed (the message says
+        how to install it).
+    ConfigError
+        The configuration does not suit the controller.
     """
     reason = unavailable_reason(name)
     if reason is not None:

@@ -29,17 +29,23 @@ class ArmTubeMPC:
 
     Parameters
     ----------
-    cfg : configuration (``controller.arm``, ``controller.tube``).
-    model : the UAM model.
-    design : the finished design (:func:`~aeromanip.controllers.arm.design.arm_design`); a fixed-base
-        design gives the ERTF baseline's arm MPC.
-    tube : False gives the nominal LPV-MPC.
-    terminal : impose the terminal constraint x̃(N) ∈ X_f (⊖ R(N) with the tube).
+    cfg : Config
+        Configuration; the loop reads ``controller.arm`` and ``controller.tube``.
+    model : UAMModel
+        The UAM model.
+    design : ArmDesign
+        The finished design (:func:`~aeromanip.controllers.arm.design.arm_design`); a fixed-base design
+        gives the ERTF baseline's arm MPC.
+    tube : bool, default True
+        False gives the nominal LPV-MPC.
+    terminal : bool, default True
+        Impose the terminal constraint x̃(N) ∈ X_f (⊖ R(N) with the tube).
 
     Attributes
     ----------
-    domega_source : where ω̇ for the arm terms comes from, a callable returning (3,) rad/s²; None: the
-        cascade's backward difference of the measured ω.
+    domega_source : callable or None
+        Where ω̇ for the arm terms comes from, a callable returning (3,) rad/s²; None: the cascade's
+        backward difference of the measured ω.
     """
 
     def __init__(
@@ -73,6 +79,7 @@ class ArmTubeMPC:
         self.reset()
 
     def reset(self) -> None:
+        """Forget all internal state (as after construction): the MPC's warm start, the monitors, the plan."""
         self.mpc.reset()
         self.monitor.reset()
         if self.offsets is not None:
@@ -97,6 +104,30 @@ class ArmTubeMPC:
     def __call__(
         self, t: float, state: State, ref: Reference, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
+        """One arm step: the LPV model at the measurement, the tube MPC, the torque clipped to ±τ_max.
+
+        Parameters
+        ----------
+        t : float
+            Time, s (the arm loop's law does not depend on it).
+        state : State
+            The measured state.
+        ref : Reference
+            The scenario's reference at ``t``; the loop tracks ``ref.q`` (rad) and ``ref.dq`` (rad/s).
+        sig : CouplingSignals
+            This step's cross-coupling signals: ``sig.f_z`` (N) and, unless :attr:`domega_source` is set,
+            ``sig.domega`` (rad/s²) enter the arm's LPV model.
+
+        Returns
+        -------
+        tau_arm : numpy.ndarray
+            (n_l,) joint torques τ_arm = ũ + T, N·m, clipped to ±τ_max of the actuator limits.
+        info : LoopInfo
+            What the step did; ``details`` holds ``"tube"`` (the MPC step), ``"tube_now"`` (the tube sample
+            of the measured state, None without the tube), ``"rate_exceeded"`` (the rate monitor's
+            verdict), ``"lpv_time_s"`` (wall time of the LPV evaluation, s) and, on a floating base,
+            ``"offset_exceeded"`` (the offset monitor's verdict).
+        """
         t0 = time.perf_counter()
         domega = sig.domega if self.domega_source is None else self.domega_source()
         details = {}

@@ -39,21 +39,27 @@ class AttitudeTubeMPC:
 
     Parameters
     ----------
-    cfg : configuration (``controller.attitude``, ``controller.tube``, ``controller.exact_allocation``,
-        ``sim.mode``).
-    model : the UAM model whose reaction decomposition schedules the LPV model.
-    design : the finished design (:func:`~aeromanip.controllers.attitude.design.attitude_design`). A
-        rigid design gives the ERTF baseline's attitude MPC: the rigid-UAV model, and the arm's reaction
-        torque estimated by recursive Newton-Euler from the measured signals, held over the horizon as a
-        measured disturbance (u = τ + τ_rea); use it with ``tube=False``.
-    tube : False gives the nominal LPV-MPC (no tightening by reachable sets).
-    terminal : impose the terminal constraint x̃(N) ∈ X_f (⊖ R(N) with the tube).
+    cfg : Config
+        Configuration; the loop reads ``controller.attitude``, ``controller.tube``,
+        ``controller.exact_allocation`` and ``sim.mode``.
+    model : UAMModel
+        The UAM model whose reaction decomposition schedules the LPV model.
+    design : AttitudeDesign
+        The finished design (:func:`~aeromanip.controllers.attitude.design.attitude_design`). A rigid
+        design gives the ERTF baseline's attitude MPC: the rigid-UAV model, and the arm's reaction torque
+        estimated by recursive Newton-Euler from the measured signals, held over the horizon as a measured
+        disturbance (u = τ + τ_rea); use it with ``tube=False``.
+    tube : bool, default True
+        False gives the nominal LPV-MPC (no tightening by reachable sets).
+    terminal : bool, default True
+        Impose the terminal constraint x̃(N) ∈ X_f (⊖ R(N) with the tube).
 
     Attributes
     ----------
-    ddq_source : where q̈ for τ̄ comes from, a callable returning (n_l,) rad/s²; None: the cascade's
-        backward difference of the measured q̇ (see :mod:`aeromanip.controllers.lpv_mpc` for the choice
-        of ``lpv-mpc``).
+    ddq_source : callable or None
+        Where q̈ for τ̄ comes from, a callable returning (n_l,) rad/s²; None: the cascade's backward
+        difference of the measured q̇ (see :mod:`aeromanip.controllers.lpv_mpc` for the choice of
+        ``lpv-mpc``).
     """
 
     def __init__(
@@ -114,6 +120,8 @@ class AttitudeTubeMPC:
         self.reset()
 
     def reset(self) -> None:
+        """Forget all internal state (as after construction): the MPC's warm start, the monitors, the plan,
+        the lag model's torque, and the last command (zero torque at the hover thrust)."""
         self.mpc.reset()
         self.monitor.reset()
         if self.offsets is not None:
@@ -132,6 +140,30 @@ class AttitudeTubeMPC:
     def __call__(
         self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
+        """One attitude step: the LPV model along the horizon, the tube MPC, the torque τ = u − τ̄.
+
+        Parameters
+        ----------
+        t : float
+            Time, s (the attitude loop's law does not depend on it).
+        state : State
+            The measured state.
+        target : AttitudeTarget
+            What the outer loop asks of the attitude loop; the loop tracks ``target.omega`` (rad/s).
+        sig : CouplingSignals
+            This step's cross-coupling signals: ``sig.f_z`` (N), ``sig.domega`` (rad/s²) and, unless
+            :attr:`ddq_source` is set (and always for a rigid design), ``sig.ddq`` (rad/s²).
+
+        Returns
+        -------
+        tau : numpy.ndarray
+            (3,) body torque τ, N·m.
+        info : LoopInfo
+            What the step did; ``details`` holds ``"tube"`` (the MPC step), ``"tube_now"`` (the tube sample
+            of the measured ω, None without the tube), ``"rate_exceeded"`` (the rate monitor's verdict),
+            ``"lpv_time_s"`` (wall time of the LPV evaluation, s), ``"input_offset"`` ((3,) τ̄, N·m) and,
+            for a design that is not rigid, ``"offset_exceeded"`` (the offset monitor's verdict).
+        """
         t0 = time.perf_counter()
         if self.rigid:
             r = RIGID_UAV
@@ -196,7 +228,23 @@ class AttitudeTubeMPC:
         The QP used the q̈ of :attr:`ddq_source` (the arm's plan of one step earlier); the arm has since
         planned this period. The torque that gives the planned mean input u(0) under the new τ̄ is
         τ = u(0) − τ̄_old − (τ̄_new − τ̄_old)/(1 − c): τ̄ acts at once, the command through the lag (c = 0
-        without it). Clipped to the actuator box. Returns the torque to apply, N·m (3,).
+        without it). With ``controller.exact_allocation`` the shift is shortened to the longest part that
+        keeps the torque exactly allocatable. Clipped to the actuator box.
+
+        Parameters
+        ----------
+        state : State
+            The measured state of this period.
+        sig : CouplingSignals
+            This step's cross-coupling signals; ``sig.f_z`` (N) enters τ̄.
+        ddq : numpy.ndarray
+            (n_l,) the arm's planned joint acceleration for this period, rad/s².
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) the torque to apply, N·m; the torque of :meth:`__call__` unchanged for a rigid design or
+            before the first step.
         """
         if self.rigid or self._prev_step is None:
             return self._tau

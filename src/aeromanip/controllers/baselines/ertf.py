@@ -42,9 +42,17 @@ class RNEReactionForce:
 
     Parameters
     ----------
-    model : the UAM model (``reaction_wrench``).
-    f_hover : the thrust assumed before the first attitude step, N.
-    quasi_static : evaluate the estimate at ω̇ = q̈ = 0 instead of the accelerations passed in.
+    model : object
+        The UAM model (anything with ``reaction_wrench(s, ddq, domega, f_z)``).
+    f_hover : float
+        The thrust assumed before the first attitude step, N.
+    quasi_static : bool, default False
+        Evaluate the estimate at ω̇ = q̈ = 0 instead of the accelerations passed in.
+
+    Attributes
+    ----------
+    f_z : float
+        The thrust the estimate is evaluated at, N: the last applied one (``f_hover`` after :meth:`reset`).
     """
 
     def __init__(self, model, f_hover: float, *, quasi_static: bool = False):
@@ -56,7 +64,22 @@ class RNEReactionForce:
         self.f_z = self.f_hover
 
     def __call__(self, state: State, ddq: np.ndarray, domega: np.ndarray) -> ReactionForceTerms:
-        """M_f = 0 and f̄ = the RNE reaction force at ``state``, ``ddq`` (n,) and ``domega`` (3,), N."""
+        """M_f = 0 and f̄ = the RNE reaction force at the measured state and the last thrust.
+
+        Parameters
+        ----------
+        state : State
+            The measured state.
+        ddq : numpy.ndarray
+            (n_l,) joint acceleration estimate, rad/s² (zero when quasi-static).
+        domega : numpy.ndarray
+            (3,) body angular acceleration estimate, rad/s² (zero when quasi-static).
+
+        Returns
+        -------
+        ReactionForceTerms
+            ``M_f`` = 0 ((3,)) and ``f_bar`` = the reaction force ((3,), N, body frame).
+        """
         if self.quasi_static:
             ddq, domega = np.zeros_like(ddq), np.zeros_like(domega)
         f_rea, _ = self.model.reaction_wrench(state, ddq, domega, self.f_z)
@@ -90,14 +113,20 @@ def make_ertf(
 
     Parameters
     ----------
-    cfg : configuration (``[controller.ertf]`` and the lpv-mpc settings its MPCs share).
-    accelerations : "measured" or "quasi-static" (module docstring); None: ``controller.ertf.accelerations``.
-    terminal : the nominal MPCs keep the terminal constraint; None: ``controller.ertf.terminal``.
-    name : the controller's name in records.
+    cfg : Config
+        Configuration: ``[controller.ertf]`` and the lpv-mpc settings its MPCs share.
+    accelerations : {"measured", "quasi-static"} or None, optional
+        The accelerations of the reaction estimate (module docstring); None:
+        ``controller.ertf.accelerations``.
+    terminal : bool or None, optional
+        The nominal MPCs keep the terminal constraint; None: ``controller.ertf.terminal``.
+    name : str, default "ertf"
+        The controller's name in records.
 
     Returns
     -------
-    Cascade : the controller.
+    Cascade
+        The controller.
     """
     e = cfg.controller.ertf
     accelerations = e.accelerations if accelerations is None else accelerations

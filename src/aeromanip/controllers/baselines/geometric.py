@@ -76,9 +76,13 @@ class GeometricAttitude:
 
     Parameters
     ----------
-    model : the UAM model (``reaction_wrench``).
-    cfg : configuration (inertia, rotors, ``controller.attitude.dt``).
-    gains : ``k_R`` (3,) 1/s², ``k_omega`` (3,) 1/s; default ``cfg.controller.geometric``.
+    model : object
+        The UAM model (anything with ``reaction_wrench(s, ddq, domega, f_z)``).
+    cfg : Config
+        Configuration: the UAV's inertia, the actuator limits, ``controller.attitude.dt``.
+    gains : GeometricParams or None, optional
+        ``k_R`` (3,) 1/s², ``k_omega`` (3,) 1/s and ``accelerations``; None: ``cfg.controller.geometric``,
+        else :meth:`GeometricParams.default`.
     """
 
     def __init__(self, model: Any, cfg: Config, gains: GeometricParams | None = None):
@@ -99,6 +103,28 @@ class GeometricAttitude:
     def __call__(
         self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
+        """One attitude step: the geometric law of the module docstring, clipped to the body-torque box.
+
+        Parameters
+        ----------
+        t : float
+            Time, s (the law does not depend on it).
+        state : State
+            The measured state.
+        target : AttitudeTarget
+            The outer loop's target: η_r (rad), ω_r (rad/s) and ω̇_r (rad/s²).
+        sig : CouplingSignals
+            This step's cross-coupling signals: ``sig.f_z`` (N) and, unless quasi-static, ``sig.ddq`` and
+            ``sig.domega`` (rad/s²) enter τ_rea.
+
+        Returns
+        -------
+        tau : numpy.ndarray
+            (3,) body torque τ, N·m.
+        info : LoopInfo
+            Status ``"ok"``, never a fallback; ``details`` holds ``"e_R"`` ((3,), rad), ``"tau_rea"``
+            ((3,), N·m) and ``"saturated"`` (True where τ was clipped).
+        """
         t0 = time.perf_counter()
         R = euler_to_matrix(state.euler)
         Rd = euler_to_matrix(target.euler)
@@ -127,11 +153,17 @@ class ComputedTorqueArm:
 
     Parameters
     ----------
-    model : the UAM model (``arm_mcg`` when it has one, else ``arm_terms``: the same M, C, G).
-    cfg : configuration (joint torque limits, ``controller.arm.dt``).
-    gains : ``arm_kp`` (n,) 1/s², ``arm_kd`` (n,) 1/s; default ``cfg.controller.geometric``.
-    use_domega : evaluate M, C, G with the estimated base angular acceleration (True) or with ω̇ = 0
-        (False, default; see the notes).
+    model : object
+        The UAM model (``arm_mcg`` when it has one, else ``arm_terms``: the same M, C, G).
+    cfg : Config
+        Configuration: the joint torque limits, ``controller.arm.dt`` (``controller.attitude.dt`` without
+        an arm section).
+    gains : GeometricParams or None, optional
+        ``arm_kp`` (n,) 1/s², ``arm_kd`` (n,) 1/s; None: ``cfg.controller.geometric``, else
+        :meth:`GeometricParams.default`.
+    use_domega : bool, default False
+        Evaluate M, C, G with the estimated base angular acceleration (True) or with ω̇ = 0 (False; see the
+        notes).
 
     Notes
     -----
@@ -163,6 +195,28 @@ class ComputedTorqueArm:
     def __call__(
         self, t: float, state: State, ref: Reference, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
+        """One arm step: the computed-torque PD law, clipped to each joint's torque limit.
+
+        Parameters
+        ----------
+        t : float
+            Time, s (the law does not depend on it).
+        state : State
+            The measured state.
+        ref : Reference
+            The scenario's reference at ``t``: q_r (rad), q̇_r (rad/s) and q̈_r (rad/s²).
+        sig : CouplingSignals
+            This step's cross-coupling signals: ``sig.f_z`` (N) and, with ``use_domega``, ``sig.domega``
+            (rad/s²) enter M, C, G.
+
+        Returns
+        -------
+        tau_arm : numpy.ndarray
+            (n_l,) joint torques τ_arm, N·m.
+        info : LoopInfo
+            Status ``"ok"``, never a fallback; ``details`` holds ``"saturated"`` (True where τ_arm was
+            clipped).
+        """
         t0 = time.perf_counter()
         domega = sig.domega if self.use_domega else self._zero3
         if self._mcg is not None:  # eq. (8) alone: the model's arm_terms also computes the sinc split Q, T
@@ -184,8 +238,17 @@ def make_geometric(cfg: Config, model: Any | None = None) -> Cascade:
 
     Parameters
     ----------
-    cfg : configuration.  model : a :class:`~aeromanip.modelling.UAMModel` of ``cfg.uam`` (default: built,
-        ``coupling="exact"``, from the on-disk cache).
+    cfg : Config
+        Configuration; ``controller.geometric`` gives the gains (:meth:`GeometricParams.default` where it
+        is absent).
+    model : UAMModel or None, optional
+        A :class:`~aeromanip.modelling.UAMModel` of ``cfg.uam``; None: built, ``coupling="exact"``, from the
+        on-disk cache.
+
+    Returns
+    -------
+    Cascade
+        The controller, named ``"geometric"``.
     """
     if model is None:
         from aeromanip.modelling import UAMModel

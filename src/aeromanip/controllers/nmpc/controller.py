@@ -63,16 +63,38 @@ def _scenario_horizon(ref: ScenarioReference, times: np.ndarray) -> tuple[np.nda
 class WholeBodyInfo:
     """What one NMPC call did (the runner's view of a controller step).
 
+    The fields from ``outer`` on are those of a cascade's step that this controller does not have; they
+    are always None.
+
     Attributes
     ----------
-    whole_body : the solve's :class:`~aeromanip.controllers.contracts.LoopInfo` when it solved in this
-        call, else None (held); ``details``: ``iterations``, ``cost``, ``stop`` (Crocoddyl's stopping
-        criterion).
-    thrusts : (N_rotors,) commanded rotor thrusts, N.  tau_arm : (n,) commanded joint torques, N·m.
-    wrench : (4,) the body wrench ``[f_z, tau]`` the thrusts produce, N and N·m.
-    step_time_s : wall time of the whole call, s.
-    outer, attitude, arm, target, u_star, signals, reaction_force, reaction_torque : None; this controller
-        has no cascade loops, attitude target, LMPC force or reaction estimate.
+    whole_body : LoopInfo or None
+        The solve's :class:`~aeromanip.controllers.contracts.LoopInfo` when it solved in this call, else
+        None (held); ``details``: ``iterations``, ``cost``, ``stop`` (Crocoddyl's stopping criterion).
+    thrusts : numpy.ndarray
+        (N_rotors,) commanded rotor thrusts, N.
+    tau_arm : numpy.ndarray
+        (n,) commanded joint torques, N·m.
+    wrench : numpy.ndarray
+        (4,) the body wrench ``[f_z, tau]`` the thrusts produce, N and N·m.
+    step_time_s : float
+        Wall time of the whole call, s.
+    outer : None
+        Always None: this controller has no outer loop.
+    attitude : None
+        Always None: this controller has no attitude loop.
+    arm : None
+        Always None: this controller has no arm loop.
+    target : None
+        Always None: this controller has no attitude target.
+    u_star : None
+        Always None: this controller has no LMPC force.
+    signals : None
+        Always None: this controller has no cascade coupling signals.
+    reaction_force : None
+        Always None: this controller has no reaction-force estimate.
+    reaction_torque : None
+        Always None: this controller has no reaction-torque estimate.
     """
 
     whole_body: LoopInfo | None
@@ -95,15 +117,22 @@ class WholeBodyNMPC:
 
     Parameters
     ----------
-    cfg : configuration (the UAM, ``[controller.nmpc]``, the physics step and the cascades' base period).
-    params : NMPC settings (default: parsed from ``cfg.controller.nmpc``).
-    converged : iterate to tolerance (``max_iterations``) instead of the fixed budget ``iterations``.
-    name : the registered name (for records).
+    cfg : Config
+        Configuration: the UAM, ``[controller.nmpc]``, the physics step and the cascades' base period.
+    params : NMPCParams or None, optional
+        NMPC settings; None: parsed from ``cfg.controller.nmpc``.
+    converged : bool, default False
+        Iterate to tolerance (``max_iterations``) instead of the fixed budget ``iterations``.
+    name : str, default "nmpc"
+        The registered name (for records).
 
     Raises
     ------
-    ConfigError : a wrong ``[controller.nmpc]`` field, or a period that is not a whole multiple of the base
-        control period.
+    ConfigError
+        A wrong ``[controller.nmpc]`` field, or a period that is not a whole multiple of the base control
+        period.
+    ImportError
+        ``crocoddyl`` or ``pin`` is not installed.
     """
 
     def __init__(
@@ -314,14 +343,22 @@ class WholeBodyNMPC:
 
         Parameters
         ----------
-        t : time, s.  measurement : the measured state.  ref : the reference at t.
-        preview : the scenario's reference (``translational(times)`` and ``joints(t)``); None: ``ref`` is held
-            over the horizon.
+        t : float
+            Time, s.
+        measurement : State
+            The measured state.
+        ref : Reference
+            The reference at ``t``.
+        preview : object, optional
+            The scenario's reference (``translational(times)`` and ``joints(t)``); None: ``ref`` is held over
+            the horizon.
 
         Returns
         -------
-        RotorCommand : rotor thrusts (N_rotors,) N and joint torques (n,) N·m to hold.
-        WholeBodyInfo : what the call did.
+        cmd : RotorCommand
+            Rotor thrusts (N_rotors,) N and joint torques (n,) N·m to hold.
+        info : WholeBodyInfo
+            What the call did.
         """
         t0 = time.perf_counter()
         info = None
@@ -341,5 +378,20 @@ class WholeBodyNMPC:
 
 
 def make_nmpc(cfg: Config, *, converged: bool = False, name: str = "nmpc") -> WholeBodyNMPC:
-    """The registered ``nmpc`` (fixed iteration budget) or ``nmpc-converged`` (iterate to tolerance)."""
+    """The registered ``nmpc`` (fixed iteration budget) or ``nmpc-converged`` (iterate to tolerance).
+
+    Parameters
+    ----------
+    cfg : Config
+        Configuration; the NMPC settings are parsed from ``cfg.controller.nmpc``.
+    converged : bool, default False
+        Iterate to tolerance (``nmpc-converged``) instead of the fixed budget (``nmpc``).
+    name : str, default "nmpc"
+        The registered name (for records).
+
+    Returns
+    -------
+    WholeBodyNMPC
+        The controller.
+    """
     return WholeBodyNMPC(cfg, converged=converged, name=name)

@@ -53,7 +53,26 @@ def _require() -> None:
 
 
 def build_pinocchio_model(uam: UAMParams) -> pin.Model:
-    """The UAM as a Pinocchio model: free-flyer UAV body and the arm's revolute joints (module docstring)."""
+    """The UAM as a Pinocchio model: free-flyer UAV body and the arm's revolute joints (module docstring).
+
+    The joints' position, velocity and effort limits are the links' ``q_min``/``q_max`` (rad), ``dq_max``
+    (rad/s) and ``torque_limit`` (N·m).
+
+    Parameters
+    ----------
+    uam : UAMParams
+        The UAM parameters (the plant's and the symbolic model's source).
+
+    Returns
+    -------
+    pinocchio.Model
+        The multibody, gravity ``-g e3``.
+
+    Raises
+    ------
+    ImportError
+        ``crocoddyl`` or ``pin`` is not installed (the message gives the install command).
+    """
     _require()
     model = pin.Model()
     model.gravity.linear = np.array([0.0, 0.0, -uam.gravity])
@@ -85,6 +104,22 @@ def build_thrusters(uam: UAMParams) -> list:
 
     Crocoddyl's clockwise thruster produces ``+ctorque·T`` about body z and the counter-clockwise one
     ``-ctorque·T``; a rotor of spin ``s_i`` adds ``s_i k_m T_i``, so spin +1 maps to ``CW``.
+
+    Parameters
+    ----------
+    uam : UAMParams
+        The UAM parameters (the plant's and the symbolic model's source).
+
+    Returns
+    -------
+    list of crocoddyl.Thruster
+        One per rotor, in the rotors' order: hub position (m), yaw coefficient k_m (N·m/N), thrust limits
+        ``thrust_min``, ``thrust_max`` (N).
+
+    Raises
+    ------
+    ImportError
+        ``crocoddyl`` or ``pin`` is not installed (the message gives the install command).
     """
     _require()
     rot = uam.uav.rotors
@@ -104,14 +139,40 @@ def build_thrusters(uam: UAMParams) -> list:
 
 
 def state_to_x(s: State) -> np.ndarray:
-    """The project's state -> Crocoddyl's ``x = [q, v]`` ((7 + n) + (6 + n),)."""
+    """The project's state -> Crocoddyl's ``x = [q, v]``.
+
+    Parameters
+    ----------
+    s : State
+        The project's state (inertial position and velocity, ZYX Euler angles, body rates, joints).
+
+    Returns
+    -------
+    numpy.ndarray
+        ((7 + n) + (6 + n),) ``[ζ, quaternion (x, y, z, w), q_arm, Rᵀ ζ̇, ω, q̇_arm]``; m, 1, rad, m/s,
+        rad/s, rad/s.
+    """
     R = euler_to_matrix(s.euler)
     w, qx, qy, qz = matrix_to_quat(R)
     return np.concatenate([s.pos, [qx, qy, qz, w], s.q, R.T @ s.vel, s.omega, s.dq])
 
 
 def x_to_state(x: np.ndarray, n_joints: int) -> State:
-    """Crocoddyl's ``x = [q, v]`` -> the project's state (ZYX Euler angles from the quaternion)."""
+    """Crocoddyl's ``x = [q, v]`` -> the project's state (ZYX Euler angles from the quaternion).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        ((7 + n) + (6 + n),) Crocoddyl's state (:func:`state_to_x` gives its layout); the quaternion need
+        not be normalised.
+    n_joints : int
+        Number of arm joints n.
+
+    Returns
+    -------
+    State
+        The project's state; the inertial velocity is R times the body-frame base velocity.
+    """
     nq = 7 + n_joints
     qx, qy, qz, w = x[3:7]
     R = quat_to_matrix(np.array([w, qx, qy, qz]) / np.linalg.norm(x[3:7]))
@@ -122,7 +183,18 @@ def x_to_state(x: np.ndarray, n_joints: int) -> State:
 
 
 def hover_controls(uam: UAMParams) -> np.ndarray:
-    """``u`` of hover at q = 0: the pseudo-inverse share of ``m_total g`` per rotor, zero joint torques."""
+    """``u`` of hover at q = 0: the pseudo-inverse share of ``m_total g`` per rotor, zero joint torques.
+
+    Parameters
+    ----------
+    uam : UAMParams
+        The UAM parameters (the plant's and the symbolic model's source).
+
+    Returns
+    -------
+    numpy.ndarray
+        (N_rotors + n,) ``[T_1..T_N, tau_arm]``, N and N·m.
+    """
     from aeromanip.plant.allocation import allocation_matrix
 
     P = np.linalg.pinv(allocation_matrix(uam.uav.rotors))
@@ -131,7 +203,15 @@ def hover_controls(uam: UAMParams) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ControlBounds:
-    """Box of the control vector ``u = [T_1..T_N, tau_arm]``: lower and upper bounds, N and N·m."""
+    """Box of the control vector ``u = [T_1..T_N, tau_arm]``.
+
+    Attributes
+    ----------
+    lower : numpy.ndarray
+        (N_rotors + n,) lower bounds, N and N·m.
+    upper : numpy.ndarray
+        (N_rotors + n,) upper bounds, N and N·m.
+    """
 
     lower: np.ndarray
     upper: np.ndarray
@@ -142,14 +222,30 @@ class WholeBodyModel:
 
     Parameters
     ----------
-    uam : the UAM parameters (the plant's and the symbolic model's source).
+    uam : UAMParams
+        The UAM parameters (the plant's and the symbolic model's source).
 
     Attributes
     ----------
-    pin_model : ``pinocchio.Model``.  state : ``crocoddyl.StateMultibody``.
-    actuation : ``crocoddyl.ActuationModelFloatingBaseThrusters``.
-    n_rotors, n_joints : sizes; ``nu = n_rotors + n_joints``.
-    bounds : the control box (:class:`ControlBounds`): rotor thrust limits, joint torque limits.
+    pin_model : pinocchio.Model
+        The multibody (:func:`build_pinocchio_model`).
+    state : crocoddyl.StateMultibody
+        Crocoddyl's state of it.
+    actuation : crocoddyl.ActuationModelFloatingBaseThrusters
+        The thruster actuation (:func:`build_thrusters`) and the joint motors.
+    n_rotors : int
+        Number of rotors N_rotors.
+    n_joints : int
+        Number of arm joints n.
+    nu : int
+        Size of the control vector, ``n_rotors + n_joints``.
+    bounds : ControlBounds
+        The control box: rotor thrust limits, joint torque limits.
+
+    Raises
+    ------
+    ImportError
+        ``crocoddyl`` or ``pin`` is not installed (the message gives the install command).
     """
 
     def __init__(self, uam: UAMParams):
@@ -176,20 +272,60 @@ class WholeBodyModel:
         self._dad = self._dam.createData()
 
     def generalized_forces(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Generalised forces (6 + n,) at ``x`` for ``u``: body wrench [f, τ], then joint torques."""
+        """Generalised forces at ``x`` for ``u``: body wrench [f, τ], then joint torques.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            ((7 + n) + (6 + n),) Crocoddyl's state.
+        u : numpy.ndarray
+            (nu,) controls ``[T_1..T_N, tau_arm]``, N and N·m.
+
+        Returns
+        -------
+        numpy.ndarray
+            (6 + n,) ``[f, τ, tau_arm]``, N, N·m and N·m (body wrench in the body frame).
+        """
         ad = self.actuation.createData()
         self.actuation.calc(ad, x, u)
         return np.array(ad.tau)
 
     def acceleration(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Crocoddyl's forward dynamics ``v̇`` (6 + n,) at ``x`` under ``u`` (Pinocchio's convention: base
-        spatial acceleration in the body frame)."""
+        """Crocoddyl's forward dynamics ``v̇`` at ``x`` under ``u``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            ((7 + n) + (6 + n),) Crocoddyl's state.
+        u : numpy.ndarray
+            (nu,) controls ``[T_1..T_N, tau_arm]``, N and N·m.
+
+        Returns
+        -------
+        numpy.ndarray
+            (6 + n,) ``v̇`` in Pinocchio's convention (base spatial acceleration in the body frame, m/s² and
+            rad/s², then q̈ in rad/s²).
+        """
         self._dam.calc(self._dad, x, u)
         return np.array(self._dad.xout)
 
     def forward_dynamics(self, s: State, thrusts: np.ndarray, tau_arm: np.ndarray) -> Accelerations:
-        """Accelerations of the UAM under rotor ``thrusts`` (N_rotors,) N and ``tau_arm`` (n,) N·m, in the
-        project's convention (ζ̈ inertial of the body origin, ω̇ body, q̈), through Crocoddyl's dynamics."""
+        """Accelerations of the UAM under rotor thrusts and joint torques, through Crocoddyl's dynamics.
+
+        Parameters
+        ----------
+        s : State
+            The project's state.
+        thrusts : numpy.ndarray
+            (N_rotors,) rotor thrusts, N.
+        tau_arm : numpy.ndarray
+            (n,) joint torques, N·m.
+
+        Returns
+        -------
+        Accelerations
+            In the project's convention: ζ̈ inertial of the body origin (m/s²), ω̇ body (rad/s²), q̈ (rad/s²).
+        """
         x = state_to_x(s)
         a = self.acceleration(x, np.concatenate([thrusts, tau_arm]))
         R = euler_to_matrix(s.euler)

@@ -48,7 +48,9 @@ class NMPCParams:
     )
     max_iterations: int = setting(50, integer(), "iteration cap of nmpc-converged")
     tolerance: float = setting(
-        1e-8, number(positive=True), "nmpc-converged stops when Crocoddyl's stopping criterion is below this"
+        1e-8,
+        number(positive=True),
+        "tolerance of nmpc-converged: it stops when Crocoddyl's stopping criterion is below this",
     )
     integrator: str = setting("euler", choice(*INTEGRATORS), "discretisation: symplectic Euler or RK4")
     w_pos: np.ndarray = setting(
@@ -82,16 +84,21 @@ class NMPCParams:
 
         Parameters
         ----------
-        d : the table.
-        path : its dotted path, for error messages.
-        n_joints : number of arm joints.
+        d : mapping of str to object
+            The table.
+        path : str
+            Its dotted path, for error messages (e.g. ``"controller.nmpc"``).
+        n_joints : int
+            Number of arm joints (the size of ``w_q`` and ``w_dq``).
 
         Returns
         -------
-        NMPCParams : the settings.
+        NMPCParams
+            The settings.
 
         Raises
         ------
-        ConfigError : a wrong field (the message names it and what is expected).
+        ConfigError
+            A wrong field (the message names it and what is expected).
         """
         return parse(cls, d, path, Context(n_joints))
