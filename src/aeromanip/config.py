@@ -23,17 +23,47 @@ __all__ = ["load_config", "registered_configs", "read_toml", "config_dir"]
 
 
 def config_dir() -> Path:
-    """Folder of the registered configuration files."""
+    """Folder of the registered configuration files.
+
+    Returns
+    -------
+    pathlib.Path
+        The package's ``data`` folder, which holds ``NAME.toml`` per registered name.
+    """
     return Path(str(resources.files("aeromanip") / "data"))
 
 
 def registered_configs() -> list[str]:
-    """Names accepted by :func:`load_config` besides paths."""
+    """Names accepted by :func:`load_config` besides paths.
+
+    Returns
+    -------
+    list of str
+        The stems of the registered configuration files, sorted.
+    """
     return sorted(p.stem for p in config_dir().glob("*.toml"))
 
 
 def read_toml(path: Path, what: str = "config") -> dict[str, Any]:
-    """Parse one TOML file; a missing or malformed file raises :class:`ConfigError`."""
+    """Parse one TOML file.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+    what : str, default "config"
+        The field the error message names; for ``"config"`` it also lists the registered names.
+
+    Returns
+    -------
+    dict of str to object
+        The parsed document.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, not valid TOML, not UTF-8 text, or not readable.
+    """
     if not path.is_file():
         names = f" or one of {', '.join(registered_configs())}" if what == "config" else ""
         raise ConfigError(what, f"an existing TOML file{names}", str(path))
@@ -69,7 +99,27 @@ def _merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def load_raw(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
-    """The merged dictionary of a config and its chain of bases (no validation)."""
+    """The merged dictionary of a config and its chain of bases (no validation).
+
+    A ``base`` is a registered name, or a path relative to the folder of the file that names it.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A registered name (see :func:`registered_configs`) or a path to a TOML file.
+    _seen : tuple of pathlib.Path, default ()
+        The resolved files of the chain so far (a cycle check); callers leave it out.
+
+    Returns
+    -------
+    dict of str to object
+        The document, every table it does not state inherited from its bases; without the ``base`` key.
+
+    Raises
+    ------
+    ConfigError
+        A file is missing or unreadable, a name is not registered, or the bases form a cycle.
+    """
     path = _resolve(name_or_path)
     if path.resolve() in _seen:
         raise ConfigError("base", "a chain of bases without cycles", str(path))
@@ -93,17 +143,25 @@ def load_raw(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str
 def load_config(name_or_path: str | Path = "paper", overrides: Mapping[str, Any] | None = None) -> Config:
     """Load and validate a configuration.
 
+    Physical plausibility (rigid-body inertias, thrust margin) is checked where a configuration is used
+    for a run: :func:`aeromanip.validation.check_config` and :func:`aeromanip.validation.validate_run`.
+
     Parameters
     ----------
-    name_or_path : a registered name (see :func:`registered_configs`) or a path to a TOML file.
-    overrides : optional nested mapping merged on top (same schema as the file).
+    name_or_path : str or pathlib.Path, default "paper"
+        A registered name (see :func:`registered_configs`) or a path to a TOML file.
+    overrides : mapping of str to object or None, optional
+        Nested mapping merged on top (same schema as the file); None: none.
+
+    Returns
+    -------
+    Config
+        The validated configuration, its ``source`` the name or path given.
 
     Raises
     ------
-    ConfigError : a field is wrong or missing; the message names the field and what is expected.
-
-    Physical plausibility (rigid-body inertias, thrust margin) is checked where a configuration is used
-    for a run: :func:`aeromanip.validation.check_config` and :func:`aeromanip.validation.validate_run`.
+    ConfigError
+        A field is wrong or missing; the message names the field and what is expected.
     """
     raw = load_raw(name_or_path)
     if overrides:

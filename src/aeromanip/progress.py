@@ -29,10 +29,14 @@ __all__ = ["ProgressEvent", "Listener", "note", "step", "listen", "set_listener"
 class ProgressEvent:
     """One progress message.
 
+    Its text (``str(event)``) is ``"WHAT ..."``, and ``"WHAT ... 4.1 s"`` once the work has ended.
+
     Attributes
     ----------
-    what : the work, e.g. "designing the attitude tube".
-    elapsed_s : None when the work starts (or for a plain note); its wall time, s, when it ends.
+    what : str
+        The work, e.g. "designing the attitude tube".
+    elapsed_s : float or None
+        None when the work starts (or for a plain note); its wall time, s, when it ends.
     """
 
     what: str
@@ -49,7 +53,18 @@ _listener: Listener | None = None
 
 
 def set_listener(listener: Listener | None) -> Listener | None:
-    """Install ``listener`` (None: silence); returns the previous one."""
+    """Install ``listener`` for every later message.
+
+    Parameters
+    ----------
+    listener : callable or None
+        Called with each :class:`ProgressEvent`; None: silence.
+
+    Returns
+    -------
+    callable or None
+        The listener installed before.
+    """
     global _listener
     with _lock:
         previous, _listener = _listener, listener
@@ -58,7 +73,18 @@ def set_listener(listener: Listener | None) -> Listener | None:
 
 @contextlib.contextmanager
 def listen(listener: Listener | None) -> Iterator[None]:
-    """Install ``listener`` for the duration of the block, then restore the previous one."""
+    """Install ``listener`` for the duration of the block, then restore the previous one.
+
+    Parameters
+    ----------
+    listener : callable or None
+        Called with each :class:`ProgressEvent` inside the block; None: silence.
+
+    Yields
+    ------
+    None
+        Control, with the listener installed (restored also when the block raises).
+    """
     previous = set_listener(listener)
     try:
         yield
@@ -73,13 +99,30 @@ def _emit(event: ProgressEvent) -> None:
 
 
 def note(what: str) -> None:
-    """Announce a piece of work (no timing)."""
+    """Announce a piece of work (no timing).
+
+    Parameters
+    ----------
+    what : str
+        The work, e.g. "deriving the model for this UAM (first use, cached)".
+    """
     _emit(ProgressEvent(what))
 
 
 @contextlib.contextmanager
 def step(what: str) -> Iterator[None]:
-    """Announce ``what`` now and its wall time when the block ends (also when it raises)."""
+    """Announce ``what`` now and its wall time when the block ends (also when it raises).
+
+    Parameters
+    ----------
+    what : str
+        The work, e.g. "designing the attitude tube".
+
+    Yields
+    ------
+    None
+        Control, between the two announcements.
+    """
     _emit(ProgressEvent(what))
     t0 = time.perf_counter()
     try:

@@ -2,9 +2,10 @@
 
 The rule, the same for every controller:
 
-1. Run the controller on the tuning scenario (``tune``: hover with a position and yaw step at t = 0 and
-   joint steps of another amplitude and period than any evaluation scenario) for each candidate of its
-   grid (:data:`GRIDS`), with the configuration's other settings unchanged, seed 0.
+1. Run the controller on the tuning scenario (``tune``: a figure eight, not the evaluation scenarios'
+   circle, with a slow height oscillation, and joint steps of another amplitude, period and sign pattern
+   than any evaluation scenario) for each candidate of its grid (:data:`GRIDS`), with the configuration's
+   other settings unchanged, seed 0.
 2. Score each run by its task cost J: the sum of the task IAE, x, y, z (m·s), ψ (rad·s) and every joint
    (rad·s), in SI units as they are. Roll and pitch, which are errors against each cascade's own target,
    are not part of it. A run that does not complete scores +∞.
@@ -77,7 +78,13 @@ GRIDS: dict[str, tuple[Stage, ...]] = {
 
 
 def tunable() -> list[str]:
-    """The controllers with a tuning grid."""
+    """The controllers with a tuning grid.
+
+    Returns
+    -------
+    list of str
+        Their names, sorted.
+    """
     return sorted(GRIDS)
 
 
@@ -87,11 +94,16 @@ class Trial:
 
     Parameters
     ----------
-    settings : the candidate, {dotted setting: value}, with the best values of the earlier stages.
-    stage : index of the grid stage it belongs to.
-    status : the run's exit status.
-    cost : the task cost J (+∞ for a run that did not complete).
-    iae : the task IAE it is the sum of, per state.
+    settings : mapping of str to object
+        The candidate, {dotted setting: value}, with the best values of the earlier stages.
+    stage : int
+        Index of the grid stage it belongs to (0 for the first).
+    status : str
+        The run's exit status.
+    cost : float
+        The task cost J, m·s and rad·s summed (+∞ for a run that did not complete).
+    iae : mapping of str to float
+        The task IAE it is the sum of, per state (m·s or rad·s).
     """
 
     settings: Mapping[str, Any]
@@ -107,10 +119,14 @@ class TuningResult:
 
     Parameters
     ----------
-    controller : the tuned controller.
-    scenario : the tuning scenario.
-    best : the chosen settings, {dotted setting: value}.
-    trials : every run, in the order run.
+    controller : str
+        The tuned controller.
+    scenario : str
+        The tuning scenario (name or path).
+    best : mapping of str to object
+        The chosen settings, {dotted setting: value}.
+    trials : tuple of Trial
+        Every run, in the order run.
     """
 
     controller: str
@@ -119,7 +135,14 @@ class TuningResult:
     trials: tuple[Trial, ...]
 
     def toml(self) -> str:
-        """The chosen values as TOML tables, to paste into a configuration."""
+        """The chosen values as TOML tables, to paste into a configuration.
+
+        Returns
+        -------
+        str
+            One table per ``[controller...]`` section, its header followed by a comment naming the command
+            and scenario that chose the values.
+        """
         tables: dict[str, list[str]] = {}
         for path, value in self.best.items():
             table, key = path.rsplit(".", 1)
@@ -135,11 +158,15 @@ def task_cost(iae: Mapping[str, float]) -> tuple[float, dict[str, float]]:
 
     Parameters
     ----------
-    iae : IAE per state (``metrics.json``'s ``iae``).
+    iae : mapping of str to float
+        IAE per state (``metrics.json``'s ``iae``), m·s or rad·s.
 
     Returns
     -------
-    tuple : J (m·s and rad·s summed), and the terms it sums.
+    cost : float
+        J, m·s and rad·s summed.
+    terms : dict of str to float
+        The terms it sums, per state.
     """
     terms = {k: float(v) for k, v in iae.items() if k in TASK_STATES or k.startswith("q")}
     return math.fsum(terms.values()), terms
@@ -168,19 +195,26 @@ def tune(
 
     Parameters
     ----------
-    controller : a controller of :data:`GRIDS`.
-    config : the configuration name or path the candidates modify.
-    scenario : the tuning scenario (name or path).
-    duration : simulated time per run, s (None: the scenario's).
-    log : called with one line per run.
+    controller : str
+        A controller of :data:`GRIDS`.
+    config : str, default "paper"
+        The configuration name or path the candidates modify.
+    scenario : str, default TUNING_SCENARIO
+        The tuning scenario (name or path).
+    duration : float or None, optional
+        Simulated time per run, s; None: the scenario's.
+    log : callable or None, optional
+        Called with one line per run; None: silent.
 
     Returns
     -------
-    TuningResult : the chosen settings and every trial.
+    TuningResult
+        The chosen settings and every trial.
 
     Raises
     ------
-    KeyError : ``controller`` has no tuning grid.
+    KeyError
+        ``controller`` has no tuning grid.
     """
     if controller not in GRIDS:
         raise KeyError(f"no tuning grid for {controller!r}; tunable: {', '.join(tunable())}")

@@ -35,7 +35,6 @@ import aeromanip
 # pending" and leaves this set once it passes.
 PENDING = {
     "aeromanip.cli",
-    "aeromanip.config",
     "aeromanip.experiment.records",
     "aeromanip.experiment.runner",
     "aeromanip.metrics.tracking",
@@ -44,9 +43,6 @@ PENDING = {
     "aeromanip.reporting.readme",
     "aeromanip.reporting.report",
     "aeromanip.reporting.tables",
-    "aeromanip.scenarios.references",
-    "aeromanip.scenarios.registry",
-    "aeromanip.scenarios.spec",
 }
 
 EXEMPT = {"self", "cls"}

@@ -41,11 +41,21 @@ _MAX_SWAPS = 50
 def prepare_parent(target: str | Path) -> Path:
     """Create the parent folder of ``target`` and check that a folder can be made in it.
 
-    Returns the target as a :class:`Path`.
+    Parameters
+    ----------
+    target : str or pathlib.Path
+        The result folder to be written (it need not exist).
+
+    Returns
+    -------
+    pathlib.Path
+        ``target`` as a path.
 
     Raises
     ------
-    OSError : the parent cannot be created or written, or ``target`` exists and is not a folder.
+    OSError
+        The parent cannot be created or written, or ``target`` exists and is not a folder
+        (:class:`NotADirectoryError`).
     """
     target = Path(target)
     if target.exists() and not target.is_dir():
@@ -95,16 +105,21 @@ def atomic_dir(target: str | Path, *, keep: bool = False) -> Iterator[Path]:
 
     Parameters
     ----------
-    target : the folder the result should end up in; its parent is created.
-    keep : start from a copy (hard links) of the target's current contents.
+    target : str or pathlib.Path
+        The folder the result should end up in; its parent is created.
+    keep : bool, default False
+        Start from a copy (hard links where the file system allows) of the target's current contents.
 
     Yields
     ------
-    Path : the temporary folder to write into (beside ``target``).
+    pathlib.Path
+        The temporary folder to write into (beside ``target``).
 
     Raises
     ------
-    OSError : the parent is not writable or ``target`` is a file (before the body runs).
+    OSError
+        The parent is not writable or ``target`` is a file (before the body runs), or other writers kept
+        replacing the target (after it).
     """
     target = prepare_parent(target)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}{TEMP_MARKER}", dir=target.parent))

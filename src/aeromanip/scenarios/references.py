@@ -19,7 +19,22 @@ __all__ = ["ScenarioReference", "square_wave"]
 
 
 def square_wave(t: float, start: float, period: float) -> float:
-    """0 before ``start``; then +1 for the first half of each period and −1 for the second half."""
+    """0 before ``start``; then +1 for the first half of each period and −1 for the second half.
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    start : float
+        Time of the first step, s.
+    period : float
+        Period of the wave, s (positive).
+
+    Returns
+    -------
+    float
+        0.0, +1.0 or −1.0.
+    """
     if t < start:
         return 0.0
     phase = ((t - start) / period) % 1.0
@@ -31,8 +46,15 @@ class ScenarioReference:
 
     Parameters
     ----------
-    spec : the scenario.
-    n_joints : number of joints of the arm (joint signs must match it, or be empty: all zero).
+    spec : ScenarioSpec
+        The scenario.
+    n_joints : int
+        Number of joints of the arm (joint signs must match it, or be empty: all zero).
+
+    Raises
+    ------
+    ConfigError
+        The scenario's joint signs do not match ``n_joints``.
     """
 
     def __init__(self, spec: ScenarioSpec, n_joints: int):
@@ -58,7 +80,22 @@ class ScenarioReference:
         ]
 
     def uav(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position (m), velocity (m/s) and acceleration (m/s²) at t, each (3,)."""
+        """The UAV's reference at t.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        pos : numpy.ndarray
+            (3,) position, m.
+        vel : numpy.ndarray
+            (3,) velocity, m/s.
+        acc : numpy.ndarray
+            (3,) acceleration, m/s².
+        """
         pos, vel, acc = [], [], []
         for A, w, phi, c, t0, v in self._axes:
             arg = w * t + phi
@@ -69,17 +106,51 @@ class ScenarioReference:
         return np.array(pos), np.array(vel), np.array(acc)
 
     def joints(self, t: float) -> np.ndarray:
-        """(n_l,) joint reference at t, rad."""
+        """The joint reference at t.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n_l,) joint angles, rad.
+        """
         return self.signs * (self.q_amp * square_wave(t, self.q_start, self.q_period))
 
     def __call__(self, t: float) -> Reference:
-        """The reference at t."""
+        """The reference at t.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        Reference
+            The UAV's position, velocity and acceleration, the yaw, the joint angles, and zero joint rates
+            and accelerations.
+        """
         pos, vel, acc = self.uav(t)
         z = self._zeros_q
         return Reference(pos=pos, vel=vel, acc=acc, yaw=self.yaw, q=self.joints(t), dq=z, ddq=z)
 
     def translational(self, times: np.ndarray) -> np.ndarray:
-        """(k, 6) ``[x, ẋ, y, ẏ, z, ż]`` at ``times`` (k,), m and m/s (the LMPC's state order)."""
+        """The translational reference at each of ``times``.
+
+        Parameters
+        ----------
+        times : numpy.ndarray
+            (k,) times, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            (k, 6) ``[x, ẋ, y, ẏ, z, ż]``, m and m/s (the LMPC's state order).
+        """
         rows = []
         for t in np.asarray(times, dtype=float).tolist():  # a horizon of a few points: scalar math
             row = []

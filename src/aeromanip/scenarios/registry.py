@@ -40,12 +40,34 @@ class ShadowedScenarioWarning(UserWarning):
 
 
 def scenario_dir() -> Path:
-    """Folder of the registered scenario files."""
+    """Folder of the registered scenario files.
+
+    Returns
+    -------
+    pathlib.Path
+        The ``scenarios`` folder of the registered configurations.
+    """
     return config_dir() / "scenarios"
 
 
 def load_scenario_file(path: str | Path) -> ScenarioSpec:
-    """Read and validate one scenario file. Raises :class:`ConfigError` naming the wrong field."""
+    """Read and validate one scenario file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The scenario TOML file.
+
+    Returns
+    -------
+    ScenarioSpec
+        The scenario, its ``source`` the file's absolute path.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing or malformed; the message names the wrong field.
+    """
     p = Path(path)
     if not p.is_file():
         raise ConfigError("scenario", "an existing scenario TOML file", str(p))
@@ -65,17 +87,40 @@ def _registered() -> dict[str, ScenarioSpec]:
 
 
 def scenario_names() -> list[str]:
-    """Names of the registered scenarios, sorted."""
+    """Names of the registered scenarios.
+
+    Returns
+    -------
+    list of str
+        The names, sorted.
+    """
     return sorted(_registered())
 
 
 def get_scenario(name_or_path: str | Path) -> ScenarioSpec:
     """A registered scenario by name, or a scenario file by path (``*.toml`` or an existing file).
 
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A registered name (see :func:`scenario_names`) or a path to a scenario file.
+
+    Returns
+    -------
+    ScenarioSpec
+        The scenario; a registered one's ``source`` is ``registry:NAME``.
+
     Raises
     ------
-    UnknownScenario : not a registered name nor a file.
-    ConfigError : the file is malformed (the message names the field).
+    UnknownScenario
+        Not a registered name nor a file.
+    ConfigError
+        The file is malformed (the message names the field).
+
+    Warns
+    -----
+    ShadowedScenarioWarning
+        The file uses the name of a registered scenario.
     """
     s = str(name_or_path)
     if s in _registered():

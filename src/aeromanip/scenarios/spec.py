@@ -111,9 +111,23 @@ def _only(d: Mapping[str, Any], allowed: set[str], path: str) -> None:
 class AxisMotion:
     """One UAV axis: ``p(t) = c + A·sin(ω·t + φ) + v·max(0, t − t_0)``.
 
-    c = offset, A = amplitude, ω = frequency, φ = phase, t_0 = ramp_start, v = ramp_rate.
+    c = offset, A = amplitude, ω = frequency, φ = phase, t_0 = ramp_start, v = ramp_rate. Every field
+    defaults to 0 (the axis rests at 0).
 
-    amplitude, offset : m.  frequency : rad/s.  phase : rad.  ramp_start : s.  ramp_rate : m/s.
+    Attributes
+    ----------
+    amplitude : float
+        A, m.
+    frequency : float
+        ω, rad/s (>= 0).
+    phase : float
+        φ, rad.
+    offset : float
+        c, m.
+    ramp_start : float
+        t_0, s (>= 0).
+    ramp_rate : float
+        v, m/s.
     """
 
     amplitude: float = 0.0
@@ -127,6 +141,25 @@ class AxisMotion:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> AxisMotion:
+        """Read a ``[uav.x]``, ``[uav.y]`` or ``[uav.z]`` table; absent keys are 0.
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The axis's table.
+        path : str
+            Its dotted path, for error messages.
+
+        Returns
+        -------
+        AxisMotion
+            The axis motion.
+
+        Raises
+        ------
+        ConfigError
+            A key is unknown or a value wrong; the message names the field.
+        """
         _only(d, set(cls.KEYS), path)
         return cls(
             amplitude=_num(d, "amplitude", path, 0.0),
@@ -143,7 +176,16 @@ class JointSteps:
     """Joint references: 0 before ``start``; then ``sign_i·amplitude`` for the first half of each
     ``period`` and ``−sign_i·amplitude`` for the second half.
 
-    amplitude : rad.  period, start : s.  signs : (n_l,) of ±1 or 0.
+    Attributes
+    ----------
+    amplitude : float
+        Step amplitude, rad (default 0).
+    period : float
+        Period of the square wave, s (positive; default 1).
+    signs : tuple of float
+        (n_l,) sign of each joint, +1, −1 or 0; empty (the default): every joint at 0.
+    start : float
+        Time of the first step, s (>= 0; default 0).
     """
 
     amplitude: float = 0.0
@@ -153,6 +195,25 @@ class JointSteps:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> JointSteps:
+        """Read the ``[joints]`` table; absent keys take the defaults.
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The ``[joints]`` table.
+        path : str
+            Its dotted path, for error messages.
+
+        Returns
+        -------
+        JointSteps
+            The joint step references.
+
+        Raises
+        ------
+        ConfigError
+            A key is unknown or a value wrong; the message names the field.
+        """
         _only(d, {"amplitude", "period", "signs", "start"}, path)
         signs = _vec(d, "signs", path, None, ())
         if any(s not in (-1.0, 0.0, 1.0) for s in signs):
@@ -167,7 +228,23 @@ class JointSteps:
 
 @dataclass(frozen=True)
 class InitialState:
-    """Initial true state; empty ``q``, ``dq`` mean zeros for every joint. Units as :class:`State`."""
+    """Initial true state; empty ``q``, ``dq`` mean zeros for every joint. Units as :class:`State`.
+
+    Attributes
+    ----------
+    pos : tuple of float
+        (3,) inertial position, m (default 0).
+    vel : tuple of float
+        (3,) inertial velocity, m/s (default 0).
+    euler : tuple of float
+        (3,) ZYX Euler angles (φ, θ, ψ), rad (default level).
+    omega : tuple of float
+        (3,) body rates, rad/s (default 0).
+    q : tuple of float
+        (n_l,) joint angles, rad; empty (the default): zeros.
+    dq : tuple of float
+        (n_l,) joint rates, rad/s; empty (the default): zeros.
+    """
 
     pos: tuple[float, ...] = (0.0, 0.0, 0.0)
     vel: tuple[float, ...] = (0.0, 0.0, 0.0)
@@ -178,6 +255,25 @@ class InitialState:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> InitialState:
+        """Read the ``[initial]`` table; absent keys take the defaults.
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The ``[initial]`` table.
+        path : str
+            Its dotted path, for error messages.
+
+        Returns
+        -------
+        InitialState
+            The initial state (joint vectors' lengths are checked by :meth:`state`).
+
+        Raises
+        ------
+        ConfigError
+            A key is unknown or a value wrong; the message names the field.
+        """
         _only(d, {"pos", "vel", "euler", "omega", "q", "dq"}, path)
         z3 = (0.0, 0.0, 0.0)
         return cls(
@@ -192,9 +288,20 @@ class InitialState:
     def state(self, n_joints: int) -> State:
         """The initial :class:`State` for an arm of ``n_joints`` joints.
 
+        Parameters
+        ----------
+        n_joints : int
+            Number of arm joints.
+
+        Returns
+        -------
+        State
+            The state, with zero joint angles and rates where ``q``, ``dq`` are empty.
+
         Raises
         ------
-        ConfigError : ``q`` or ``dq`` has the wrong length.
+        ConfigError
+            ``q`` or ``dq`` has the wrong length.
         """
         for name in ("q", "dq"):
             v = getattr(self, name)
@@ -215,7 +322,17 @@ class InitialState:
 
 @dataclass(frozen=True)
 class Disturbances:
-    """Plant disturbances of a scenario (see :mod:`aeromanip.plant.options`); the default is none."""
+    """Plant disturbances of a scenario (see :mod:`aeromanip.plant.options`); the default is none.
+
+    Attributes
+    ----------
+    wind : WindOptions or None
+        Wind at the UAV CoM (N, inertial); None: no wind.
+    payload : PayloadOptions or None
+        A grasp at the end effector; None: none.
+    rotor_failures : tuple of RotorFailure
+        Rotor thrust losses; empty: none.
+    """
 
     wind: WindOptions | None = None
     payload: PayloadOptions | None = None
@@ -223,6 +340,26 @@ class Disturbances:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> Disturbances:
+        """Read the ``[disturbances]`` table: optional ``wind``, ``payload`` and ``rotor_failures``.
+
+        Parameters
+        ----------
+        d : mapping of str to object
+            The ``[disturbances]`` table.
+        path : str
+            Its dotted path, for error messages.
+
+        Returns
+        -------
+        Disturbances
+            The disturbances.
+
+        Raises
+        ------
+        ConfigError
+            A key is unknown or a value wrong (a rotor failure's ``fraction`` outside [0, 1], options the
+            plant rejects); the message names the field.
+        """
         _only(d, {"wind", "payload", "rotor_failures"}, path)
         wind = payload = None
         try:
@@ -271,7 +408,18 @@ class Disturbances:
         return cls(wind=wind, payload=payload, rotor_failures=tuple(failures))
 
     def plant_options(self, integrator: str | None = None) -> PlantOptions:
-        """The plant options of these disturbances (``integrator`` None: the config's)."""
+        """The plant options of these disturbances.
+
+        Parameters
+        ----------
+        integrator : str or None, optional
+            The plant's MuJoCo integrator; None: the configuration's.
+
+        Returns
+        -------
+        PlantOptions
+            Wind, payload, rotor failures and the integrator.
+        """
         return PlantOptions(
             wind=self.wind, payload=self.payload, rotor_failures=self.rotor_failures, integrator=integrator
         )
@@ -283,15 +431,32 @@ class ScenarioSpec:
 
     Attributes
     ----------
-    name, version : registry key and version (records store both).
-    description : one line.
-    duration : s.
-    x, y, z : per-axis UAV motion.  yaw : ψ_r, rad.
-    joints : joint step references.
-    initial : initial true state.
-    disturbances : plant disturbances.
-    source : where it came from (registry or file path).
-    raw : the parsed TOML (stored in records' metadata).
+    name : str
+        Registry key (records store it).
+    version : int
+        Version, >= 1 (records store it).
+    description : str
+        One line.
+    duration : float
+        Simulated time, s.
+    x : AxisMotion
+        UAV motion along inertial x.
+    y : AxisMotion
+        UAV motion along inertial y.
+    z : AxisMotion
+        UAV motion along inertial z.
+    yaw : float
+        ψ_r, rad.
+    joints : JointSteps
+        Joint step references.
+    initial : InitialState
+        Initial true state.
+    disturbances : Disturbances
+        Plant disturbances.
+    source : str
+        Where it came from (registry or file path).
+    raw : mapping of str to object
+        The parsed TOML (stored in records' metadata; not compared between scenarios).
     """
 
     name: str
@@ -314,11 +479,28 @@ class ScenarioSpec:
         return f"{self.name}@{self.version}"
 
     def digest(self) -> str:
-        """Hash of the scenario's parameters (identifies a scenario file's numbers in records)."""
+        """Hash of the scenario's parameters (identifies a scenario file's numbers in records).
+
+        Returns
+        -------
+        str
+            The first 16 hex digits of the SHA-256 of ``raw`` as sorted JSON.
+        """
         return hashlib.sha256(json.dumps(self.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
     def check_arm(self, n_joints: int) -> None:
-        """Raise :class:`ConfigError` when the joint signs or initial joint state do not fit ``n_joints``."""
+        """Check that the joint signs and the initial joint state fit an arm of ``n_joints`` joints.
+
+        Parameters
+        ----------
+        n_joints : int
+            Number of arm joints.
+
+        Raises
+        ------
+        ConfigError
+            The joint signs or the initial ``q``, ``dq`` have another length (empty is allowed).
+        """
         if self.joints.signs and len(self.joints.signs) != n_joints:
             raise ConfigError(
                 "scenario.joints.signs",
@@ -329,7 +511,25 @@ class ScenarioSpec:
 
 
 def scenario_from_dict(d: Mapping[str, Any], source: str = "<dict>") -> ScenarioSpec:
-    """Validate a parsed scenario file. Raises :class:`ConfigError` naming the wrong field."""
+    """Validate a parsed scenario file.
+
+    Parameters
+    ----------
+    d : mapping of str to object
+        The parsed TOML document (the format of the module docstring).
+    source : str, default "<dict>"
+        Where it came from (registry or file path).
+
+    Returns
+    -------
+    ScenarioSpec
+        The scenario, ``raw`` a copy of ``d``.
+
+    Raises
+    ------
+    ConfigError
+        A key is unknown, a required one missing or a value wrong; the message names the field.
+    """
     path = "scenario"
     if not isinstance(d, Mapping):
         raise ConfigError(path, "a table", d)
