@@ -85,10 +85,23 @@ _PERIOD_RTOL = 1e-9
 # Configuration
 # ------------------------------------------------------------------------------------------------
 def check_inertia(moments: Sequence[float], field_path: str) -> None:
-    """Raise :class:`ConfigError` unless ``moments`` (3 principal moments, kg·m²) can belong to a rigid body.
+    """Raise :class:`ConfigError` unless ``moments`` can belong to a rigid body.
 
     A rigid body's principal moments are positive and each is at most the sum of the other two
-    (``I_xx = ∫(y² + z²) dm`` etc.); equality is a body with no extent along one axis.
+    (``I_xx = ∫(y² + z²) dm`` etc.); equality is a body with no extent along one axis (relative
+    tolerance :data:`INERTIA_RTOL`).
+
+    Parameters
+    ----------
+    moments : sequence of float
+        The 3 principal moments, kg·m².
+    field_path : str
+        The field the error names, e.g. ``uam.uav.inertia``.
+
+    Raises
+    ------
+    ConfigError
+        Not 3 positive finite moments, or one exceeds the sum of the other two.
     """
     m = [float(v) for v in moments]
     if len(m) != 3 or not all(math.isfinite(v) and v > 0.0 for v in m):
@@ -107,7 +120,19 @@ def check_inertia(moments: Sequence[float], field_path: str) -> None:
 
 
 def check_config(cfg: Config) -> None:
-    """Physical checks of a configuration alone (see the module docstring). Raises :class:`ConfigError`."""
+    """Physical checks of a configuration alone (see the module docstring): the inertias of the UAV and
+    of every link.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+
+    Raises
+    ------
+    ConfigError
+        An inertia no rigid body can have; the message names the field.
+    """
     check_inertia(cfg.uam.uav.inertia, "uam.uav.inertia")
     for i, link in enumerate(cfg.uam.arm.links):
         check_inertia(link.inertia, f"uam.arm.links[{i}].inertia")
@@ -122,10 +147,16 @@ class HoverMargin:
 
     Attributes
     ----------
-    weight_n : (UAM mass + payload mass) · g, N.
-    thrust_max_n, thrust_min_n : sum of the rotors' thrust limits, N.
-    tilt_max_rad : the largest tilt the translational controller commands, rad.
-    needed_n : ``weight_n / cos(tilt_max_rad)``: the total thrust that holds the weight at that tilt, N.
+    weight_n : float
+        (UAM mass + payload mass) · g, N.
+    thrust_max_n : float
+        Sum of the rotors' maximum thrusts, N.
+    thrust_min_n : float
+        Sum of the rotors' minimum thrusts, N.
+    tilt_max_rad : float
+        The largest tilt the translational controller commands, rad.
+    needed_n : float
+        ``weight_n / cos(tilt_max_rad)``: the total thrust that holds the weight at that tilt, N.
     """
 
     weight_n: float
@@ -146,7 +177,21 @@ class HoverMargin:
 
 
 def hover_margin(cfg: Config, payload_mass: float = 0.0) -> HoverMargin:
-    """The hover thrust margin of ``cfg`` carrying ``payload_mass`` (kg)."""
+    """The hover thrust margin of ``cfg`` carrying ``payload_mass``.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+    payload_mass : float, default 0.0
+        Mass carried besides the UAM, kg.
+
+    Returns
+    -------
+    HoverMargin
+        Weight, thrust limits, the tilt (``controller.translation.tilt_max``, capped just below π/2) and
+        the thrust needed at it.
+    """
     rotors = cfg.uam.uav.rotors
     weight = (cfg.uam.m_total + float(payload_mass)) * cfg.uam.gravity
     tilt = min(float(cfg.controller.translation.tilt_max), 0.5 * math.pi - 1e-6)
@@ -176,7 +221,21 @@ def _check_rotor_failures(spec: ScenarioSpec, cfg: Config) -> None:
 
 
 def check_hover(cfg: Config, payload_mass: float = 0.0) -> None:
-    """Raise :class:`ConfigError` unless :func:`hover_margin` of ``cfg`` with ``payload_mass`` (kg) is ok."""
+    """Raise :class:`ConfigError` unless :func:`hover_margin` of ``cfg`` with ``payload_mass`` is ok.
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+    payload_mass : float, default 0.0
+        Mass carried besides the UAM, kg.
+
+    Raises
+    ------
+    ConfigError
+        ``uam.uav.rotors.thrust_max`` cannot hold the weight at the tilt, or ``thrust_min`` cannot let the
+        UAM descend; the message says the thrust that would.
+    """
     h = hover_margin(cfg, payload_mass)
     with_payload = f" with the scenario's {payload_mass:g} kg payload" if payload_mass > 0.0 else ""
     if h.thrust_max_n < h.needed_n:
@@ -263,9 +322,23 @@ def _check_initial(spec: ScenarioSpec, cfg: Config, limits: DivergenceLimits) ->
 
 
 def check_scenario(spec: ScenarioSpec, cfg: Config, limits: DivergenceLimits | None = None) -> None:
-    """Check ``spec`` against ``cfg`` (see the module docstring). Raises :class:`ConfigError`.
+    """Check ``spec`` against ``cfg`` (see the module docstring).
 
-    ``limits``: the divergence limits of the run (default: the runner's).
+    Parameters
+    ----------
+    spec : ScenarioSpec
+        The scenario.
+    cfg : Config
+        The configuration.
+    limits : DivergenceLimits or None, optional
+        The divergence limits of the run; None: the runner's defaults.
+
+    Raises
+    ------
+    ConfigError
+        The first failing check: the arm's size, rotor failure indices, the hover margin with the
+        scenario's payload, joint references and initial joint state within the limits, the initial
+        state within the divergence limits.
     """
     from aeromanip.experiment.runner import DivergenceLimits
 
@@ -285,19 +358,47 @@ def _fmt(x: float) -> str:
 
 
 def nearest_durations(duration: float, dt: float) -> tuple[float, float]:
-    """The two whole, positive multiples of ``dt`` nearest to ``duration`` (s), ascending: the pair that
-    brackets it, or ``(dt, 2 dt)`` below one period."""
+    """The two whole, positive multiples of ``dt`` nearest to ``duration``.
+
+    Parameters
+    ----------
+    duration : float
+        A duration, s (any float; a non-finite or non-positive one gives ``(dt, 2 dt)``).
+    dt : float
+        The control period, s.
+
+    Returns
+    -------
+    tuple of float
+        Ascending, s, rounded to 12 decimals: the pair that brackets ``duration``, or ``(dt, 2 dt)`` below
+        one period.
+    """
     k = max(1, math.floor(duration / dt)) if math.isfinite(duration) and duration > 0 else 1
     return round(k * dt, 12), round((k + 1) * dt, 12)
 
 
 def check_duration(duration: Any, dt: float, field_path: str = "duration") -> int:
-    """The number of control periods of ``duration`` (s).
+    """The number of control periods of ``duration``.
+
+    Parameters
+    ----------
+    duration : object
+        The duration as given, s.
+    dt : float
+        The base control period, s.
+    field_path : str, default "duration"
+        The field the error names.
+
+    Returns
+    -------
+    int
+        The whole number of periods (>= 1; a relative round-off of 1e-9 is absorbed).
 
     Raises
     ------
-    ConfigError : not a number, not finite, shorter than one period ``dt`` or not a whole number of them;
-        the message names the two nearest valid durations.
+    ConfigError
+        Not a number, not finite, shorter than one period ``dt`` or not a whole number of them; the message
+        names the two nearest valid durations.
     """
     if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not math.isfinite(duration):
         raise ConfigError(field_path, "a finite number of seconds", duration)
@@ -316,7 +417,25 @@ def check_duration(duration: Any, dt: float, field_path: str = "duration") -> in
 
 
 def check_seed(seed: Any, field_path: str = "seed") -> int:
-    """``seed`` as an int. Raises :class:`ConfigError` unless it is an integer in ``[0, SEED_MAX)``."""
+    """``seed`` as an int.
+
+    Parameters
+    ----------
+    seed : object
+        The seed as given (a Python or NumPy integer).
+    field_path : str, default "seed"
+        The field the error names.
+
+    Returns
+    -------
+    int
+        The seed.
+
+    Raises
+    ------
+    ConfigError
+        Not an integer in ``[0, SEED_MAX)`` (a boolean is not one).
+    """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < SEED_MAX:
         raise ConfigError(field_path, "an integer from 0 to 2**63 - 1 (seed of noise and gusts)", seed)
     return int(seed)
@@ -328,9 +447,14 @@ class RecordEstimate:
 
     Attributes
     ----------
-    samples : samples recorded (periods + 1).  row_bytes : bytes per sample.
-    memory_bytes : peak memory of the record while running (buffers and the finished copy).
-    disk_bytes : upper bound of ``record.npz`` (uncompressed signals).
+    samples : int
+        Samples recorded (periods + 1).
+    row_bytes : int
+        Bytes per sample.
+    memory_bytes : int
+        Peak memory of the record while running (buffers and the finished copy), bytes.
+    disk_bytes : int
+        Upper bound of ``record.npz`` (uncompressed signals), bytes.
     """
 
     samples: int
@@ -346,7 +470,20 @@ def _row_bytes(n_joints: int) -> int:
 
 
 def estimate_record(steps: int, n_joints: int) -> RecordEstimate:
-    """The size of the record of a run of ``steps`` control periods of an arm with ``n_joints`` joints."""
+    """The size of the record of a run of ``steps`` control periods of an arm with ``n_joints`` joints.
+
+    Parameters
+    ----------
+    steps : int
+        Control periods of the run.
+    n_joints : int
+        Number of arm joints.
+
+    Returns
+    -------
+    RecordEstimate
+        Samples, bytes per sample, peak memory and the disk bound.
+    """
     row = _row_bytes(n_joints)
     samples = int(steps) + 1
     return RecordEstimate(samples, row, _RECORD_COPIES * row * samples, row * samples)
@@ -380,11 +517,25 @@ def check_record_fits(
 ) -> None:
     """Refuse a record that would not fit in memory, or on the disk of ``out`` (when given).
 
-    ``available_memory`` and ``free_disk`` (bytes) default to what the system reports now.
+    Parameters
+    ----------
+    estimate : RecordEstimate
+        The record's size.
+    out : str or pathlib.Path or None, optional
+        The output folder (it need not exist: its nearest existing parent's disk is checked); None: the
+        disk is not checked unless ``free_disk`` is given.
+    field_path : str, default "duration"
+        The field the error names.
+    available_memory : int or None, optional
+        Memory available, bytes; None: what the system reports now. The record may take at most
+        :data:`MEMORY_FRACTION` of it.
+    free_disk : int or None, optional
+        Free disk space at ``out``, bytes; None: what the system reports now.
 
     Raises
     ------
-    ConfigError : with the estimate and the limit.
+    ConfigError
+        With the estimate and the limit.
     """
     mem = _available_memory() if available_memory is None else available_memory
     if mem is not None and estimate.memory_bytes > MEMORY_FRACTION * mem:
@@ -420,9 +571,16 @@ class RunPlan:
 
     Attributes
     ----------
-    duration_s : simulated time, s (a whole number of periods).  steps : control periods.
-    control_dt_s : base control period, s.  seed : plant seed (None: drawn at run time).
-    record : the record's size.
+    duration_s : float
+        Simulated time, s (a whole number of periods).
+    steps : int
+        Control periods.
+    control_dt_s : float
+        Base control period, s.
+    seed : int or None
+        Plant seed (None: drawn at run time).
+    record : RecordEstimate
+        The record's size.
     """
 
     duration_s: float
@@ -447,15 +605,33 @@ def validate_run(
 
     Parameters
     ----------
-    cfg, spec : configuration and scenario.
-    duration : s (None: the scenario's).  seed : None is allowed (drawn at run time).
-    limits : divergence limits (default: the runner's).  out : output folder (its disk is checked).
-    duration_field, seed_field : names of the fields in error messages (the CLI passes its options);
-        ``duration_field`` defaults to ``duration``, or ``scenario.duration`` when ``duration`` is None.
+    cfg : Config
+        The configuration.
+    spec : ScenarioSpec
+        The scenario.
+    duration : float or None, optional
+        Simulated time, s; None: the scenario's.
+    seed : int or None, default 0
+        Plant seed; None is allowed (drawn at run time).
+    limits : DivergenceLimits or None, optional
+        Divergence limits; None: the runner's.
+    out : str or pathlib.Path or None, optional
+        Output folder (its disk is checked); None: no disk check.
+    duration_field : str or None, optional
+        Name of the duration field in error messages (the CLI passes its option); None: ``duration``, or
+        ``scenario.duration`` when ``duration`` is None.
+    seed_field : str, default "seed"
+        Name of the seed field in error messages.
+
+    Returns
+    -------
+    RunPlan
+        The duration, steps, base period, seed and record size of the run.
 
     Raises
     ------
-    ConfigError : the first failing check.
+    ConfigError
+        The first failing check.
     """
     from aeromanip.controllers.cascade import loop_rates
 
@@ -476,7 +652,8 @@ def check_environment() -> None:
 
     Raises
     ------
-    ConfigError : an unknown ``AEROMANIP_CODEGEN``, or ``c`` with no working compiler.
+    ConfigError
+        An unknown ``AEROMANIP_CODEGEN``, or ``c`` with no working compiler.
     """
     from aeromanip.modelling.codegen import default_backend
 
@@ -490,7 +667,15 @@ def check_environment() -> None:
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ControllerSelection:
-    """Controllers asked for: ``run`` those registered; ``skipped`` maps the others to why (a note)."""
+    """Controllers asked for, split into those to run and those skipped.
+
+    Attributes
+    ----------
+    run : tuple of str
+        The registered, available controllers, in the order asked, each once.
+    skipped : dict of str to str
+        The registered but unavailable ones, each mapped to why (a note).
+    """
 
     run: tuple[str, ...]
     skipped: dict[str, str] = field(default_factory=dict)
@@ -502,9 +687,22 @@ def check_controllers(names: Sequence[str], field_path: str = "controller") -> C
     A registered name runs; a registered controller that is unavailable here (an optional dependency
     missing) is skipped with a note; any other name is an error, so a typo never shrinks a study.
 
+    Parameters
+    ----------
+    names : sequence of str
+        Controller names as asked for (repeats are ignored).
+    field_path : str, default "controller"
+        The field the error names.
+
+    Returns
+    -------
+    ControllerSelection
+        Those to run and those skipped with a note.
+
     Raises
     ------
-    UnknownController : an unknown name (the message names the field and lists the registered ones).
+    UnknownController
+        An unknown name (the message names the field and lists the registered ones).
     """
     from aeromanip.controllers.registry import UnknownController, controller_names, unavailable_reason
 
@@ -540,8 +738,14 @@ class FileCheck:
 
     Attributes
     ----------
-    target : what was checked (as given).  kind : "config" or "scenario" ("" when undecidable).
-    error : None when valid, else the one-line reason.  name : the scenario's name or the config's source.
+    target : str
+        What was checked (as given).
+    kind : str
+        "config" or "scenario" ("" when undecidable).
+    error : str or None
+        None when valid, else the one-line reason.
+    name : str
+        The scenario's name or the config's source ("" when invalid).
     """
 
     target: str
@@ -551,6 +755,7 @@ class FileCheck:
 
     @property
     def ok(self) -> bool:
+        """True when the target is valid (no ``error``)."""
         return self.error is None
 
 
@@ -586,7 +791,20 @@ def _kind(target: str) -> str:
 def check_file(target: str | Path, cfg: Config | None = None) -> FileCheck:
     """Validate one configuration or scenario (a file or a registered name); nothing is simulated.
 
-    A scenario is checked against ``cfg`` (default: the ``paper`` configuration), with its own duration.
+    A configuration is loaded and given :func:`check_config` and :func:`check_hover`; a scenario is
+    checked against ``cfg`` with :func:`validate_run`, with its own duration.
+
+    Parameters
+    ----------
+    target : str or pathlib.Path
+        A configuration or scenario TOML file, or a registered name.
+    cfg : Config or None, optional
+        The configuration a scenario is checked against; None: the ``paper`` configuration.
+
+    Returns
+    -------
+    FileCheck
+        The outcome; a :class:`ConfigError` becomes its ``error``, never raised.
     """
     from aeromanip.config import load_config
     from aeromanip.scenarios.registry import get_scenario
@@ -612,5 +830,18 @@ def check_file(target: str | Path, cfg: Config | None = None) -> FileCheck:
 
 
 def check_files(targets: Sequence[str | Path], cfg: Config | None = None) -> list[FileCheck]:
-    """:func:`check_file` of each target, in order."""
+    """:func:`check_file` of each target, in order.
+
+    Parameters
+    ----------
+    targets : sequence of str or pathlib.Path
+        Configuration or scenario files, or registered names.
+    cfg : Config or None, optional
+        The configuration scenarios are checked against; None: the ``paper`` configuration.
+
+    Returns
+    -------
+    list of FileCheck
+        One per target, in order.
+    """
     return [check_file(t, cfg) for t in targets]
