@@ -35,26 +35,14 @@ import aeromanip
 # pending" and leaves this set once it passes.
 PENDING = {
     "aeromanip.cli",
-    "aeromanip.config",
-    "aeromanip.controllers.arm.loop",
-    "aeromanip.controllers.attitude.loop",
-    "aeromanip.controllers.baselines.ertf",
-    "aeromanip.controllers.baselines.geometric",
-    "aeromanip.controllers.outer",
-    "aeromanip.controllers.reaction",
-    "aeromanip.controllers.registry",
     "aeromanip.experiment.records",
     "aeromanip.experiment.runner",
     "aeromanip.metrics.tracking",
-    "aeromanip.params",
     "aeromanip.plant.render",
     "aeromanip.reporting.figures",
     "aeromanip.reporting.readme",
     "aeromanip.reporting.report",
     "aeromanip.reporting.tables",
-    "aeromanip.scenarios.references",
-    "aeromanip.scenarios.registry",
-    "aeromanip.scenarios.spec",
 }
 
 EXEMPT = {"self", "cls"}
