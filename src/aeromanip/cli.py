@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import sys
 import time
@@ -157,28 +158,33 @@ def summary_table(metrics: Mapping[str, Any], setup_s: float | None = None) -> s
     ----------
     metrics : a ``metrics.json`` document.  setup_s : wall time before the closed loop started, s.
     """
+
+    def num(v: Any, spec: str) -> str:
+        return format(v, spec) if isinstance(v, (int, float)) and math.isfinite(v) else "–"
+
     lines = []
     iae = metrics.get("iae", {})
     if iae:
         lines.append(f"  {'state':<8} {'IAE':>10}  unit")
         for k, v in iae.items():
-            lines.append(f"  {k:<8} {v:>10.4g}  {_UNITS.get(k, 'rad·s')}")
+            lines.append(f"  {k:<8} {num(v, '>10.4g'):>10}  {_UNITS.get(k, 'rad·s')}")
     ee = metrics.get("end_effector")
     if isinstance(ee, Mapping):
         for k, v in ee.items():
-            if isinstance(v, (int, float)):
-                lines.append(f"  {'ee ' + k:<8} {v:>10.4g}")
+            lines.append(f"  {'ee ' + k:<8} {num(v, '>10.4g'):>10}")
     timing = metrics.get("timing", {})
     step = timing.get("control_step_ms", {})
     if step:
         lines.append(
-            f"  control step: median {step.get('median', float('nan')):.3g} ms, "
-            f"p99 {step.get('p99', float('nan')):.3g} ms, max {step.get('max', float('nan')):.3g} ms"
+            f"  control step: median {num(step.get('median'), '.3g')} ms, "
+            f"p99 {num(step.get('p99'), '.3g')} ms, max {num(step.get('max'), '.3g')} ms"
         )
     rtf = timing.get("real_time_factor")
-    sim = metrics.get("duration_s", 0.0)
-    wall = sim / rtf if rtf else float("nan")
-    times = f"  simulation {wall:.2f} s for {sim:.2f} s simulated (real-time factor {rtf:.1f})"
+    sim = metrics.get("duration_s") or 0.0
+    wall = sim / rtf if isinstance(rtf, (int, float)) and rtf else None
+    times = (
+        f"  simulation {num(wall, '.2f')} s for {sim:.2f} s simulated (real-time factor {num(rtf, '.1f')})"
+    )
     if setup_s is not None:
         times = f"  setup {setup_s:.1f} s (model and designs, cached after first use);" + times[1:]
     lines.append(times)

@@ -225,10 +225,13 @@ def test_invalid_seeds(seed):
 # ------------------------------------------------------------------------------------------------
 def test_record_estimate_counts_every_signal():
     """Independent count from the signal catalogue: float64 8 B per value, status strings 32 UCS-4
-    characters (128 B), fallback flags 1 B; 3 joints."""
+    characters (128 B), fallback flags 1 B; 3 joints, 6 rotors (token ``r``)."""
+
+    def size_of(s: str) -> int:
+        return 6 if s == "r" else 3 * int(s[:-1] or 1) if s.endswith("n") else int(s)
 
     def width(shape):
-        return int(np.prod([3 * int(s[:-1] or 1) if s.endswith("n") else int(s) for s in shape]))
+        return int(np.prod([size_of(s) for s in shape]))
 
     row = 0
     for name, (shape, _, _) in SIGNALS.items():
@@ -272,7 +275,7 @@ def test_controller_names(monkeypatch):
     sel = check_controllers(["lpv-mpc", "geometric", "lpv-mpc"], "--controllers")
     assert sel.run == ("lpv-mpc", "geometric") and sel.skipped == {}
     with pytest.raises(
-        UnknownController, match="--controllers: unknown controller 'foo'; registered: ertf, geo"
+        UnknownController, match="--controllers: unknown controller 'foo'; registered: ertf, ertf-fd"
     ):
         check_controllers(["lpv-mpc", "foo"], "--controllers")
     import aeromanip.controllers.registry as registry
