@@ -74,6 +74,7 @@ def results_block(
     -------
     str : markdown.
     """
+    from aeromanip.reporting.colors import MAIN_CONTROLLERS
     from aeromanip.reporting.report import comparison_sections
 
     scen, ctrl = list(summary["scenarios"]), list(summary["controllers"])
@@ -93,7 +94,9 @@ def results_block(
     if summary.get("quick"):
         lines += ["", "_Quick run: short durations, numbers not comparable with the paper's._"]
     lines += [""]
-    lines += comparison_sections(metrics, scen, ctrl, summary.get("actuator_limits") or {}, level="###")
+    limits = summary.get("actuator_limits") or {}
+    lines += comparison_sections(metrics, scen, ctrl, limits, level="###", headline_only=True)
+    main = [c for c in MAIN_CONTROLLERS if c in ctrl]
     lines += [
         "### Table III form",
         "",
@@ -101,7 +104,7 @@ def results_block(
         "target). The paper's columns are its printed values; its trajectories are not published, so equal "
         "numbers are not expected — compare the ranking.",
         "",
-        tables.iae_table(metrics, scen, ctrl),
+        tables.iae_table(metrics, scen, main),
         "",
     ]
     for f in figures:
@@ -109,9 +112,10 @@ def results_block(
     lines += [
         "### Timings (this machine; they vary between machines and runs)",
         "",
-        tables.timing_table(metrics, scen, ctrl),
+        tables.timing_table(metrics, scen, main),
         "",
-        f"Full report (all figures, statuses, fallbacks): `{report_link}`.",
+        f"Full report (every controller and ablation in every table, all figures, statuses, fallbacks): "
+        f"`{report_link}`.",
     ]
     return "\n".join(lines)
 

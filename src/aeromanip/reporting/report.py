@@ -430,6 +430,7 @@ def comparison_sections(
     controllers: Sequence[str],
     limits: Mapping[str, Mapping[str, Any] | None],
     level: str = "##",
+    headline_only: bool = False,
 ) -> list[str]:
     """The comparison part of the report and the README (markdown lines): the task-metric table of the main
     controllers with its generated sentences, the ablations, the inner-loop diagnostics, the certificates
@@ -441,6 +442,8 @@ def comparison_sections(
     scenarios, controllers : what ran, in order.
     limits : each controller's ``actuator_limits`` (``meta.json``).
     level : markdown heading prefix of the sections.
+    headline_only : the task and diagnostic tables show the main controllers only (the README); the
+        ablations keep their own table either way.
 
     Returns
     -------
@@ -455,7 +458,7 @@ def comparison_sections(
         "distance from where the reference pose (ζ_r, level, ψ_r) and the reference joint angles put it. "
         "The task cost is the sum of the state IAE (m·s and rad·s).",
         "",
-        comparison.task_table(metrics, scenarios, main + others),
+        comparison.task_table(metrics, scenarios, main if headline_only else main + others),
         "",
     ]
     L += [f"- {s}" for s in comparison.comparison_sentences(metrics, scenarios, main)]
@@ -471,7 +474,7 @@ def comparison_sections(
         "Roll and pitch against each cascade's own outer-loop attitude target: how well the inner loop "
         "follows what its outer loop asks, not a task metric (the targets differ between cascades).",
         "",
-        comparison.diagnostic_table(metrics, scenarios, main + others),
+        comparison.diagnostic_table(metrics, scenarios, main if headline_only else main + others),
         "",
     ]
     L += [f"{level} Certificates", ""]
