@@ -181,7 +181,7 @@ def test_refused_rows_and_bad_axis(tmp_path, capsys):
     assert (r.refused, r.ran) == (N_RUNS, 0)
     rows = pq.read_table(tmp_path / "h" / "results.parquet").to_pylist()
     assert {x["status"] for x in rows} == {"REFUSED"} and all(
-        "too little thrust" in x["message"] for x in rows
+        "thrust_max" in x["message"] for x in rows
     )
     bad = tmp_path / "bad.toml"
     bad.write_text(SMOKE.read_text().replace('"plant.uam.uav.mass"', '"plant.uam.uav.mas"'))

@@ -136,21 +136,23 @@ def test_random_axis_values_change_the_run_id_with_the_seed_only():
 # Refusals
 # ------------------------------------------------------------------------------------------------
 def test_refusal_thrust_against_weight():
-    # Closed form: 6 rotors x 25 N = 150 N; m_total = 5 + 3 x 0.166 = 5.498 kg, g = 9.8 m/s^2.
+    """The campaign refuses what the up-front checks refuse. Closed form: 6 rotors x 25 N = 150 N must hold
+    the weight at the LMPC's tilt_max 0.6 rad, (m_total + payload) g / cos 0.6 with m_total = 5 + 3 x 0.166
+    = 5.498 kg and g = 9.8 m/s^2: a 7.0 kg payload needs 148.4 N (runs), 7.5 kg 154.3 N (refused). A rotor
+    fault is a run-time outcome, not a refusal; a rotor index the plant does not have is refused."""
     cfg = load_config("paper")
     base = dict(get_scenario("paper-s1").raw)
-    ok = scenario_from_dict(base | {"disturbances": {"payload": {"mass": 9.0, "time": 1.0}}})  # 142.1 N
-    heavy = scenario_from_dict(base | {"disturbances": {"payload": {"mass": 10.0, "time": 1.0}}})  # 151.9 N
+    ok = scenario_from_dict(base | {"disturbances": {"payload": {"mass": 7.0, "time": 1.0}}})
+    heavy = scenario_from_dict(base | {"disturbances": {"payload": {"mass": 7.5, "time": 1.0}}})
     assert _refusal(cfg, ok) is None
     reason = _refusal(cfg, heavy)
-    assert reason is not None and "150.0 N" in reason and "151.9 N" in reason
-    # A 30 % loss of one rotor removes 7.5 N: 142.5 N left, the 9 kg payload (142.1 N) still flies.
+    assert reason is not None and "150 N" in reason and "154.3 N" in reason
     fail = {"rotor_failures": [{"rotor": 0, "fraction": 0.3, "time": 1.0}]}
     assert (
-        _refusal(cfg, scenario_from_dict(base | {"disturbances": fail | {"payload": {"mass": 9.0}}})) is None
+        _refusal(cfg, scenario_from_dict(base | {"disturbances": fail | {"payload": {"mass": 7.0}}})) is None
     )
     missing = scenario_from_dict(base | {"disturbances": {"rotor_failures": [{"rotor": 6, "fraction": 0.3}]}})
-    assert "6 rotors" in _refusal(cfg, missing)
+    assert "rotor index 0..5" in _refusal(cfg, missing)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ PACKAGE = Path(aeromanip.__file__).parent
 
 #: Top-level modules and packages of ``aeromanip`` by layer (a module may import its own and lower layers).
 LAYERS = (
-    {"params", "types", "rotations", "native", "config", "progress"},
+    {"params", "types", "rotations", "native", "config", "progress", "gl"},
     {"modelling", "sets", "plant"},
     {"scenarios"},
     {"controllers"},
