@@ -5,6 +5,9 @@ per-step kernel (:mod:`aeromanip.controllers.tube.kernel`). Both keep a NumPy/Py
 runs without a compiler; ``AEROMANIP_NATIVE=0`` forces it (``AEROMANIP_CODEGEN`` chooses the model's
 backend on its own).
 
+The C sources are package data, one file per kernel under ``aeromanip/kernels/`` (read with
+:func:`kernel_source`), each commented with the equations it computes.
+
 Libraries are written to ``$AEROMANIP_CACHE`` (default ``~/.cache/aeromanip``) under a temporary name and
 renamed, so concurrent processes never load half a file. Flags: ``-O2 -ffp-contract=off`` (IEEE
 arithmetic as written: no fast-math, no fused multiply-add whatever the CPU offers), ``$CC`` (default
@@ -34,6 +37,7 @@ __all__ = [
     "check_buffer",
     "compile_c",
     "compiler_works",
+    "kernel_source",
     "library_for",
     "load_or_warn",
     "native_enabled",
@@ -135,9 +139,34 @@ def wanted(compiled: bool | None) -> bool:
     Returns
     -------
     bool
-        ``compiled``, or :func:`native_enabled` for None.
+        ``compiled``, or :func:`native_enabled` for None; then, where no compiler works (and
+        ``AEROMANIP_NATIVE`` is not ``0``), a RuntimeWarning says so once per process and ``$CC``.
     """
-    return native_enabled() if compiled is None else bool(compiled)
+    if compiled is not None:
+        return bool(compiled)
+    if native_enabled():
+        return True
+    if os.environ.get("AEROMANIP_NATIVE", "1").strip() != "0":
+        _warn_no_compiler()
+    return False
+
+
+_warned_no_compiler: set[str] = set()
+
+
+def _warn_no_compiler() -> None:
+    """Say once per process and ``$CC`` that the kernels run in NumPy because no compiler works."""
+    cc = " ".join(_compiler())
+    if cc in _warned_no_compiler:
+        return
+    _warned_no_compiler.add(cc)
+    warnings.warn(
+        f"no working C compiler (CC={cc!r}): the compiled kernels fall back to NumPy (same results to "
+        "round-off, slower); install one (e.g. gcc) or point CC at it, or set AEROMANIP_NATIVE=0 to choose "
+        "NumPy without this warning",
+        RuntimeWarning,
+        stacklevel=3,
+    )
 
 
 def check_buffer(name: str, a: np.ndarray, shape: tuple[int, ...]) -> None:
@@ -205,6 +234,29 @@ def compile_c(c_path: Path, lib_path: Path) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def kernel_source(name: str) -> str:
+    """The C source of one kernel, shipped as package data in ``aeromanip/kernels/``.
+
+    Parameters
+    ----------
+    name : str
+        File name, e.g. ``"tube.c"``.
+
+    Returns
+    -------
+    str
+        The source text.
+
+    Raises
+    ------
+    FileNotFoundError
+        No such kernel in the installed package (an incomplete installation).
+    """
+    from importlib import resources
+
+    return resources.files("aeromanip").joinpath("kernels", name).read_text(encoding="utf-8")
 
 
 def library_for(source: str, stem: str) -> ctypes.CDLL:

@@ -182,3 +182,45 @@ def test_kernel_that_does_not_compile_falls_back_to_numpy(tmp_path, monkeypatch)
     finally:
         tube_kernel._library.cache_clear()
         lpv_kernel._library.cache_clear()
+
+
+def test_kernel_sources_are_package_data_with_their_functions():
+    """Each kernel's C source is a file of the package, declared as package data, and defines the
+    functions its Python loader binds (a set property of the two texts)."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    from pathlib import Path
+
+    pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+    data = tomllib.loads(pyproject.read_text())["tool"]["setuptools"]["package-data"]["aeromanip"]
+    assert "kernels/*.c" in data
+    functions = {
+        "tube.c": ("tube_predict", "tube_disturbance", "tube_bounds", "tube_nominal", "tube_qp"),
+        "lpv.c": ("attitude_horizon", "arm_lpv"),
+    }
+    for name, names in functions.items():
+        text = native.kernel_source(name)
+        for fn in names:
+            assert f" {fn}(" in text, (name, fn)
+    with pytest.raises(FileNotFoundError):
+        native.kernel_source("no_such_kernel.c")
+
+
+def test_no_compiler_warns_once_and_takes_numpy(monkeypatch):
+    """With no working compiler the default path is NumPy, said once per process in a RuntimeWarning
+    that names the compiler and the fix; AEROMANIP_NATIVE=0 chooses NumPy silently."""
+    import warnings
+
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    monkeypatch.setattr(native, "_warned_no_compiler", set())
+    with pytest.warns(RuntimeWarning, match=r"no working C compiler \(CC='/nonexistent/cc'\).*fall back"):
+        assert native.wanted(None) is False
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert native.wanted(None) is False  # said once
+        monkeypatch.setenv("AEROMANIP_NATIVE", "0")
+        monkeypatch.setattr(native, "_warned_no_compiler", set())
+        assert native.wanted(None) is False
+    assert native.wanted(True) is True  # an explicit choice is the caller's
