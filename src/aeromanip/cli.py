@@ -193,6 +193,7 @@ def _run_inputs(args: argparse.Namespace):
         out=out,
         duration_field="scenario.duration" if args.duration is None else "--duration",
         seed_field="--seed",
+        streamed=True,
     )
     return cfg, spec, out, plan
 
@@ -221,7 +222,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     from aeromanip import progress as progress_hook
     from aeromanip.controllers.registry import make_controller
-    from aeromanip.experiment import run, save_record
+    from aeromanip.experiment import run
     from aeromanip.experiment.records import write_atomic
     from aeromanip.metrics import compute_metrics
 
@@ -233,16 +234,23 @@ def cmd_run(args: argparse.Namespace) -> int:
             cascade = make_controller(args.controller, cfg)
     setup_s = time.perf_counter() - t0
     progress = _progress_printer(args.quiet or args.json)
-    record = run(
-        spec, cascade, cfg, duration=args.duration, seed=args.seed, progress=progress, name=args.controller
-    )
-    if progress is not None:
-        sys.stderr.write("\n")
-    metrics = compute_metrics(record, cfg).to_json()
-    with _open_out(out) as tmp:
-        save_record(record, tmp)
+    with _open_out(out) as tmp:  # the record streams into it; metrics from its chunks
+        record = run(
+            spec,
+            cascade,
+            cfg,
+            duration=args.duration,
+            seed=args.seed,
+            progress=progress,
+            name=args.controller,
+            out=tmp,
+        )
+        if progress is not None:
+            sys.stderr.write("\n")
+        metrics = compute_metrics(record, cfg).to_json()
         write_atomic(tmp / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode())
     m = record.meta
+    simulated_s = (m.steps - 1) * m.control_dt_s  # the last sample's time
     if args.json:
         _emit_json(
             {
@@ -251,7 +259,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 "scenario": spec.name,
                 "scenario_source": m.scenario_source,
                 "controller": args.controller,
-                "simulated_s": float(record.t[-1]),
+                "simulated_s": simulated_s,
                 "setup_s": setup_s,
                 "simulation_wall_s": m.wall_time_s,
                 "real_time_factor": m.real_time_factor,
@@ -262,8 +270,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     else:
         print(
-            f"{m.status}: {spec.name} with {args.controller}, {record.t[-1]:.2f} s simulated; "
-            f"wrote {out}/record.npz, meta.json, metrics.json"
+            f"{m.status}: {spec.name} with {args.controller}, {simulated_s:.2f} s simulated; "
+            f"wrote {out}/record.parquet, meta.json, metrics.json"
         )
         if not args.quiet:
             print(summary_table(metrics, setup_s))

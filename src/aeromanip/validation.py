@@ -16,8 +16,9 @@ Checks
 - :func:`check_duration`: a whole, positive number of base control periods (the error names the two
   nearest valid durations).
 - :func:`check_seed`: an integer in ``[0, 2**63)``.
-- :func:`estimate_record` and :func:`check_record_fits`: the record's size against free memory (the
-  record is built in memory) and free disk space at the output folder.
+- :func:`estimate_record` and :func:`check_record_fits`: the record's size against free memory (a
+  record built in memory grows with the duration; a streamed one holds one chunk) and free disk space at
+  the output folder.
 - :func:`check_environment`: ``AEROMANIP_CODEGEN`` and the compiler it asks for.
 - :func:`validate_run`: all of the above but the environment, for one run;
   :func:`check_controllers`: controller names; :func:`check_files`: configuration and scenario files
@@ -328,15 +329,19 @@ class RecordEstimate:
 
     Attributes
     ----------
-    samples : samples recorded (periods + 1).  row_bytes : bytes per sample.
-    memory_bytes : peak memory of the record while running (buffers and the finished copy).
-    disk_bytes : upper bound of ``record.npz`` (uncompressed signals).
+    samples : samples recorded (periods + 1).  row_bytes : bytes per sample in memory.
+    memory_bytes : peak memory of the record while running: in memory, the buffers and the finished
+        copy; streamed, one chunk of buffers and its Parquet table (independent of the duration).
+    disk_bytes : upper bound of the record file: ``record.npz`` (uncompressed signals), or, streamed,
+        ``record.parquet`` (uncompressed column values and the per-row-group overhead).
+    streamed : the record is streamed to disk in chunks.
     """
 
     samples: int
     row_bytes: int
     memory_bytes: int
     disk_bytes: int
+    streamed: bool = False
 
 
 def _row_bytes(n_joints: int) -> int:
@@ -345,11 +350,51 @@ def _row_bytes(n_joints: int) -> int:
     return int(sum(a.nbytes for a in RecordBuilder(1, n_joints).buf.values()))
 
 
-def estimate_record(steps: int, n_joints: int) -> RecordEstimate:
-    """The size of the record of a run of ``steps`` control periods of an arm with ``n_joints`` joints."""
+#: Parquet bytes per value, uncompressed (an upper bound): float64 8, a status (dictionary index, int32)
+#: 4, a fallback flag 1 (bit-packed in fact).
+_PARQUET_VALUE_BYTES = {"status.": 4, "fallback.": 1}
+#: Parquet bytes per column and row group besides the values (page headers, statistics, a status
+#: dictionary of at most a few dozen short strings, the column's footer entry): an upper bound.
+_PARQUET_COLUMN_OVERHEAD = 4096
+#: Bytes of the file besides its row groups (magic, schema): an upper bound.
+_PARQUET_FILE_OVERHEAD = 1 << 16
+
+
+def _parquet_row_bytes(n_joints: int) -> tuple[int, int]:
+    """(bytes per sample of the uncompressed Parquet values, number of columns)."""
+    from aeromanip.experiment.records import RecordBuilder
+
+    row = 0
+    buf = RecordBuilder(1, n_joints).buf
+    for name, a in buf.items():
+        per = next((v for k, v in _PARQUET_VALUE_BYTES.items() if name.startswith(k)), 8)
+        row += per * a.size
+    return row, len(buf)
+
+
+def estimate_record(
+    steps: int, n_joints: int, *, streamed: bool = False, chunk: int | None = None
+) -> RecordEstimate:
+    """The size of the record of a run of ``steps`` control periods of an arm with ``n_joints`` joints.
+
+    Parameters
+    ----------
+    steps : control periods.  n_joints : joints of the arm.
+    streamed : the runner streams the record to disk (``run(..., out=...)``).
+    chunk : samples per streamed chunk (default: the runner's ``CHUNK_SAMPLES``).
+    """
     row = _row_bytes(n_joints)
     samples = int(steps) + 1
-    return RecordEstimate(samples, row, _RECORD_COPIES * row * samples, row * samples)
+    if not streamed:
+        return RecordEstimate(samples, row, _RECORD_COPIES * row * samples, row * samples)
+    from aeromanip.experiment.runner import CHUNK_SAMPLES
+
+    chunk = CHUNK_SAMPLES if chunk is None else int(chunk)
+    pq_row, columns = _parquet_row_bytes(n_joints)
+    groups = -(-samples // chunk)
+    disk = pq_row * samples + groups * columns * _PARQUET_COLUMN_OVERHEAD + _PARQUET_FILE_OVERHEAD
+    memory = _RECORD_COPIES * row * min(chunk, samples)
+    return RecordEstimate(samples, row, memory, disk, streamed=True)
 
 
 def _available_memory() -> int | None:
@@ -405,7 +450,8 @@ def check_record_fits(
     if estimate.disk_bytes > disk:
         raise ConfigError(
             field_path,
-            f"a record that fits on the disk: up to {_gb(estimate.disk_bytes)}, {_gb(disk)} free at "
+            f"a record that fits on the disk: {estimate.samples} samples need up to "
+            f"{_gb(estimate.disk_bytes)}, {_gb(disk)} free at "
             f"{out}; fix: a shorter duration or another --out",
             show_got=False,
         )
@@ -442,6 +488,8 @@ def validate_run(
     out: str | Path | None = None,
     duration_field: str | None = None,
     seed_field: str = "seed",
+    streamed: bool = False,
+    chunk: int | None = None,
 ) -> RunPlan:
     """Every up-front check of one run (config, scenario, duration, seed, record size).
 
@@ -452,6 +500,8 @@ def validate_run(
     limits : divergence limits (default: the runner's).  out : output folder (its disk is checked).
     duration_field, seed_field : names of the fields in error messages (the CLI passes its options);
         ``duration_field`` defaults to ``duration``, or ``scenario.duration`` when ``duration`` is None.
+    streamed, chunk : the record is streamed to ``out`` in chunks of ``chunk`` samples (its memory does
+        not grow with the duration; the disk check uses the Parquet size).
 
     Raises
     ------
@@ -466,7 +516,7 @@ def validate_run(
         duration_field = "scenario.duration" if duration is None else "duration"
     steps = check_duration(spec.duration if duration is None else duration, dt, duration_field)
     seed = None if seed is None else check_seed(seed, seed_field)
-    est = estimate_record(steps, cfg.uam.n_joints)
+    est = estimate_record(steps, cfg.uam.n_joints, streamed=streamed, chunk=chunk)
     check_record_fits(est, out, field_path=duration_field)
     return RunPlan(duration_s=steps * dt, steps=steps, control_dt_s=dt, seed=seed, record=est)
 

@@ -10,8 +10,9 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
+
+from aeromanip.experiment import load_record
 
 
 def _cli(*args, cwd=None, **env_vars):
@@ -40,7 +41,7 @@ def test_run_writes_record_meta_and_metrics(tmp_path):
         "run", "hover", "--controller", "geometric", "--duration", "0.5", "--seed", "7", "--out", str(out)
     )
     assert r.returncode == 0, r.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["meta.json", "metrics.json", "record.npz"]
+    assert sorted(p.name for p in out.iterdir()) == ["meta.json", "metrics.json", "record.parquet"]
     m = json.loads((out / "metrics.json").read_text())
     assert m["status"] == "COMPLETE" and m["scenario"] == "hover" and m["controller"] == "geometric"
     assert set(m["iae"]) == {"x", "y", "z", "phi", "theta", "psi", "q1", "q2", "q3"}
@@ -126,7 +127,7 @@ def _main(capsys, *args):
         (["run", "ROTOR99", "--controller", "geometric"], ["rotor_failures[0].rotor", "0..5"]),
         (
             ["run", "hover", "--controller", "geometric", "--duration", "1e8"],
-            ["--duration", "fits in memory"],
+            ["--duration", "fits on the disk", "4000000001 samples need up to"],
         ),
         (["run", "hover", "--controller", "geometric", "--duration", "0.001"], ["0.025 s or 0.05 s"]),
         (["run", "hover", "--controller", "geometric", "--duration", "0.0333"], ["0.025 s or 0.05 s"]),
@@ -254,8 +255,7 @@ def test_sigterm_ends_a_run_with_its_partial_record(tmp_path):
     assert p.returncode == 130, stderr
     meta = json.loads((out / "meta.json").read_text())
     assert meta["status"] == "INTERRUPTED" and "SIGTERM" in meta["message"]
-    with np.load(out / "record.npz") as z:
-        n = z["t"].size
+    n = load_record(out).t.size
     assert meta["steps"] == n and 0 < n < 16001
     assert json.loads((out / "metrics.json").read_text())["duration_s"] == pytest.approx((n - 1) * 0.025)
     assert not [q for q in tmp_path.iterdir() if ".tmp-" in q.name]
@@ -275,8 +275,7 @@ def test_two_runs_into_one_folder_leave_one_complete_result(tmp_path):
         assert p.returncode == 0
     meta = json.loads((out / "meta.json").read_text())
     metrics = json.loads((out / "metrics.json").read_text())
-    with np.load(out / "record.npz") as z:
-        t_end = float(z["t"][-1])
+    t_end = float(load_record(out).t[-1])
     assert meta["duration_s"] in (0.5, 1.0)
     assert t_end == pytest.approx(meta["duration_s"]) and metrics["duration_s"] == pytest.approx(t_end)
     assert sorted(q.name for q in tmp_path.iterdir()) == ["same"]

@@ -12,12 +12,14 @@ from aeromanip.experiment.records import (
 )
 from aeromanip.experiment.runner import DivergenceLimits, git_commit, package_versions, run
 from aeromanip.experiment.status import ExitStatus
+from aeromanip.experiment.stream import RecordFile
 
 __all__ = [
     "run",
     "DivergenceLimits",
     "ExitStatus",
     "Record",
+    "RecordFile",
     "RunMeta",
     "RecordBuilder",
     "SIGNALS",

@@ -1,4 +1,5 @@
-"""Trajectory records: named signals of one run, saved as ``record.npz`` plus ``meta.json``.
+"""Trajectory records: named signals of one run, saved as ``record.npz`` plus ``meta.json``, or streamed
+to ``record.parquet`` while the run goes (:mod:`aeromanip.experiment.stream`); :func:`load_record` reads both.
 
 Signals are sampled once per base control period at ``t_k = k·dt`` (before the command computed at t_k
 is applied). Every signal is an array whose first axis is time; the catalogue is :data:`SIGNALS`.
@@ -239,16 +240,23 @@ def _dim(token: str, n_joints: int, n_rotors: int) -> int:
 
 
 class RecordBuilder:
-    """Preallocated buffers the runner fills sample by sample; :meth:`finish` truncates to what was run.
+    """Buffers the runner fills sample by sample: the whole run in memory, or one chunk streamed to disk.
+
+    Without a sink the buffers hold ``capacity`` samples and :meth:`finish` truncates them to what was
+    run. With a sink they hold one chunk of ``capacity`` samples: :meth:`slot` hands the chunk to the sink
+    when it is full and starts the next in the same (reset) buffers, so memory does not grow with the run.
 
     Parameters
     ----------
-    capacity : the most samples the run can produce.  n_joints : number of joints.
-    n_rotors : number of rotors.
+    capacity : samples the buffers hold (the whole run without a sink, one chunk with one).
+    n_joints : number of joints.  n_rotors : number of rotors.
+    sink : where full chunks go (``sink.write(buffers, rows)``), or None to keep everything.
     """
 
-    def __init__(self, capacity: int, n_joints: int, n_rotors: int = 6):
+    def __init__(self, capacity: int, n_joints: int, n_rotors: int = 6, sink: Any = None):
         self.capacity = capacity
+        self.sink = sink
+        self.base = 0  # sample index of the first row of the buffers
         self.buf: dict[str, np.ndarray] = {}
         for name, (shape, _, _) in SIGNALS.items():
             dims = tuple(_dim(s, n_joints, n_rotors) for s in shape)
@@ -259,9 +267,35 @@ class RecordBuilder:
             else:
                 self.buf[name] = np.full((capacity, *dims), np.nan)
 
+    def slot(self, k: int) -> int:
+        """The buffer row of sample ``k`` (samples come in order); with a sink, flushes a full chunk first."""
+        j = k - self.base
+        if j >= self.capacity and self.sink is not None:
+            self._flush(self.capacity)
+            j = k - self.base
+        return j
+
+    def _flush(self, rows: int) -> None:
+        self.sink.write(self.buf, rows)
+        self.base += rows
+        for name, a in self.buf.items():
+            if name.startswith("status."):
+                a.fill("")
+            elif name.startswith("fallback."):
+                a.fill(False)
+            else:
+                a.fill(np.nan)
+
     def finish(self, steps: int, meta: RunMeta) -> Record:
-        """The record of the first ``steps`` samples."""
+        """The record of the first ``steps`` samples (in memory: no sink)."""
+        if self.sink is not None:
+            raise ValueError("a streamed record is finished with finish_stream")
         return Record(signals={k: v[:steps].copy() for k, v in self.buf.items()}, meta=meta)
+
+    def finish_stream(self, steps: int) -> None:
+        """Hand the sink the samples not yet written, up to ``steps`` in all, and close it."""
+        self._flush(steps - self.base)
+        self.sink.close()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -304,8 +338,13 @@ def save_record(record: Record, out_dir: str | Path) -> tuple[Path, Path]:
 
 
 def load_record(out_dir: str | Path) -> Record:
-    """Read a record written by :func:`save_record`."""
+    """Read the record in ``out_dir`` into memory: a streamed one (``record.parquet``, see
+    :mod:`aeromanip.experiment.stream`) or one written by :func:`save_record` (``record.npz``)."""
+    from aeromanip.experiment.stream import RecordFile, is_streamed
+
     out = Path(out_dir)
+    if is_streamed(out):
+        return RecordFile.open(out).load()
     with np.load(out / "record.npz", allow_pickle=False) as z:
         signals = {k: z[k] for k in z.files}
     meta = RunMeta.from_json(json.loads((out / "meta.json").read_text()))

@@ -20,8 +20,10 @@ A run that stops early keeps its record up to and including the sample that stop
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import functools
+import json
 import math
 import signal
 import subprocess
@@ -37,8 +39,10 @@ import numpy as np
 
 from aeromanip.config import load_config
 from aeromanip.controllers.cascade import Cascade, loop_rates
-from aeromanip.experiment.records import LOOPS, Record, RecordBuilder, RunMeta
+from aeromanip.experiment.output import atomic_dir
+from aeromanip.experiment.records import LOOPS, Record, RecordBuilder, RunMeta, write_atomic
 from aeromanip.experiment.status import ExitStatus
+from aeromanip.experiment.stream import META_FILE, RECORD_FILE, ParquetSink, RecordFile
 from aeromanip.params import Config, ConfigError
 from aeromanip.plant.allocation import allocation_matrix
 from aeromanip.plant.plant import RotorCommand
@@ -47,6 +51,9 @@ from aeromanip.scenarios import ScenarioReference, ScenarioSpec, get_scenario
 __all__ = ["DivergenceLimits", "run", "git_commit", "package_versions", "catch_stop_signals", "STOP_SIGNALS"]
 
 _PACKAGES = ("aeromanip", "numpy", "scipy", "sympy", "mujoco", "daqp", "crocoddyl", "pin")
+
+#: Samples per streamed chunk (a Parquet row group): 4096 periods of 25 ms are 102 s simulated.
+CHUNK_SAMPLES = 4096
 
 #: ``progress(t, duration)``: called about every simulated half second.
 ProgressFn = Callable[[float, float], None]
@@ -123,7 +130,9 @@ def run(
     limits: DivergenceLimits | None = None,
     progress: ProgressFn | None = None,
     name: str | None = None,
-) -> Record:
+    out: str | Path | None = None,
+    chunk: int = CHUNK_SAMPLES,
+) -> Record | RecordFile:
     """Run ``controller`` on ``scenario`` against the MuJoCo plant.
 
     Parameters
@@ -136,10 +145,15 @@ def run(
     limits : divergence limits.
     progress : called with (t, duration) about every simulated half second.
     name : the controller's name in the record (default: the registered name, or ``cascade.name``).
+    out : stream the record to this folder as the run goes (``record.parquet`` in chunks of ``chunk``
+        samples, and ``meta.json``; see :mod:`aeromanip.experiment.stream`), written atomically: the folder
+        appears complete when the run ends, however it ends. None: keep the record in memory.
+    chunk : samples per streamed chunk (Parquet row group); memory holds one chunk.
 
     Returns
     -------
-    Record : the signals and metadata; ``record.status`` says how it ended.
+    Record or RecordFile : the signals and metadata (in memory), or, with ``out``, the streamed record
+        on disk; ``.status`` says how the run ended.
 
     Raises
     ------
@@ -158,7 +172,11 @@ def run(
     dt = rates.control_dt
     from aeromanip.validation import validate_run
 
-    plan = validate_run(cfg, spec, duration=duration, seed=seed, limits=limits)
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise ConfigError("chunk", "a positive whole number of samples per streamed chunk", chunk)
+    plan = validate_run(
+        cfg, spec, duration=duration, seed=seed, limits=limits, out=out, streamed=out is not None, chunk=chunk
+    )
     T = float(spec.duration if duration is None else duration)
     n = cfg.uam.n_joints
     reference = ScenarioReference(spec, n)
@@ -172,120 +190,135 @@ def run(
         seed = int(np.random.SeedSequence().entropy % (2**63))
     plant = Plant(cfg, spec.disturbances.plant_options(cfg.sim.integrator))
 
-    steps = plan.steps
-    rec = RecordBuilder(steps + 1, n, cfg.uam.uav.rotors.count)
-    b = rec.buf
-    cascade.reset()
-    meas = plant.reset(x0, seed=int(seed))
-    status, message = ExitStatus.COMPLETE, ""
-    report_every = max(1, round(0.5 / dt))
-    # Per-step work is a few dozen small array copies; bind the buffers once (no f-string keys per step).
-    state_rows = [(b[f"state.{key}"], b[f"meas.{key}"], key) for key in _STATE_FIELDS]
-    b_t, b_ref = b["t"], [(b[f"ref.{key}"], key) for key in ("pos", "vel", "acc", "yaw", "q", "dq")]
-    b_fz, b_tau, b_tau_arm = b["applied.f_z"], b["applied.tau"], b["applied.tau_arm"]
-    b_thrusts = b["applied.thrusts"]
-    cmd_rows = _CommandRows(b, cfg)
-    h = rates.physics_dt
-    delay_setting = cfg.sim.compute_delay
-    period_steps = rates.base
-    wrench_plant = plant.mode == "wrench"
-    held = None  # the command on the plant (None before the first)
-    pos_limit, tilt_limit, rate_limit = limits.position_error, limits.tilt, limits.body_rate
-    k = 0
-    wall0 = time.perf_counter()
-    restore_signals = catch_stop_signals()
-    try:
-        while True:
-            t = k * dt
-            s = plant.state()
-            ref = reference(t)
-            applied = plant.applied_wrench()
-            b_t[k] = t
-            for buf_s, buf_m, key in state_rows:
-                buf_s[k] = getattr(s, key)
-                buf_m[k] = getattr(meas, key)
-            for buf, key in b_ref:
-                buf[k] = getattr(ref, key)
-            b_fz[k], b_tau[k], b_tau_arm[k] = applied.f_z, applied.tau, applied.tau_arm
-            b_thrusts[k] = plant.rotor_thrusts()
-            if not plant.finite():
-                status, message = ExitStatus.NAN, f"non-finite true state at t = {t:.3f} s"
-                break
-            d = s.pos - ref.pos
-            err = math.sqrt(d @ d)  # = np.linalg.norm(d), which computes sqrt(d . d) for a vector
-            tilt, rate = _tilt(s.euler), math.sqrt(s.omega @ s.omega)
-            if err > pos_limit or tilt > tilt_limit or rate > rate_limit:
-                status = ExitStatus.DIVERGED
-                message = (
-                    f"diverged at t = {t:.3f} s: position error {err:.3g} m (limit {limits.position_error}), "
-                    f"tilt {tilt:.3g} rad (limit {limits.tilt}), body rate {rate:.3g} rad/s "
-                    f"(limit {limits.body_rate})"
-                )
-                break
-            if k >= steps:
-                break
-            try:
-                call0 = time.perf_counter()
-                u, info = cascade(t, meas, ref, preview=reference)
-                call_s = time.perf_counter() - call0
-            except Exception as exc:  # the record up to here is the useful output of a failing controller
-                status, message = ExitStatus.CONTROLLER_ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
-                break
-            cmd_rows.record(k, u, info)
-            if not cmd_rows.finite(u):
-                status, message = ExitStatus.CONTROLLER_ERROR, f"non-finite command at t = {t:.3f} s"
-                break
-            if wrench_plant and isinstance(u, RotorCommand):
-                u = cmd_rows.wrench_of(k, u)
-            try:
-                delay = 0 if held is None else _delay_steps(delay_setting, call_s, h, period_steps)
-                if delay:
-                    plant.step(held, delay * h)
-                meas = plant.step(u, (period_steps - delay) * h)
-                held = u
-            except Exception as exc:
-                status, message = ExitStatus.PLANT_ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
-                break
-            k += 1
-            if progress is not None and k % report_every == 0:
-                progress(k * dt, T)
-    except KeyboardInterrupt as exc:
-        how = f" by {exc.args[0]}" if exc.args else ""
-        status, message = ExitStatus.INTERRUPTED, f"interrupted{how} at t = {k * dt:.3f} s"
-    finally:
-        restore_signals()
-    wall = time.perf_counter() - wall0
-    plant.close()
-    sim_time = k * dt
-    meta = RunMeta(
-        scenario=spec.name,
-        scenario_version=spec.version,
-        scenario_digest=spec.digest(),
-        scenario_params=dict(spec.raw),
-        scenario_source=spec.source,
-        controller=name,
-        seed=int(seed),
-        duration_s=T,
-        control_dt_s=dt,
-        rates={
-            "outer": rates.outer * rates.physics_dt,
-            "attitude": rates.attitude * rates.physics_dt,
-            "arm": rates.arm * rates.physics_dt,
-            "physics": rates.physics_dt,
-        },
-        status=status.value,
-        message=message,
-        steps=k + 1,
-        wall_time_s=wall,
-        real_time_factor=sim_time / wall if wall > 0 else float("inf"),
-        config=dict(cfg.raw),
-        config_source=cfg.source,
-        commit=git_commit(),
-        packages=package_versions(),
-        created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        actuator_limits=_limits_of(cascade),
-    )
-    return rec.finish(k + 1, meta)
+    with contextlib.ExitStack() as stack:
+        steps = plan.steps
+        n_rotors = cfg.uam.uav.rotors.count
+        if out is None:
+            rec = RecordBuilder(steps + 1, n, n_rotors)
+        else:
+            tmp = stack.enter_context(atomic_dir(out))
+            sink = ParquetSink(tmp / RECORD_FILE, RecordBuilder(1, n, n_rotors).buf)
+            stack.callback(sink.close)
+            rec = RecordBuilder(min(chunk, steps + 1), n, n_rotors, sink=sink)
+        b = rec.buf
+        cascade.reset()
+        meas = plant.reset(x0, seed=int(seed))
+        status, message = ExitStatus.COMPLETE, ""
+        report_every = max(1, round(0.5 / dt))
+        # Per-step work is a few dozen small array copies; bind the buffers once (no f-string keys per step).
+        state_rows = [(b[f"state.{key}"], b[f"meas.{key}"], key) for key in _STATE_FIELDS]
+        b_t, b_ref = b["t"], [(b[f"ref.{key}"], key) for key in ("pos", "vel", "acc", "yaw", "q", "dq")]
+        b_fz, b_tau, b_tau_arm = b["applied.f_z"], b["applied.tau"], b["applied.tau_arm"]
+        b_thrusts = b["applied.thrusts"]
+        cmd_rows = _CommandRows(b, cfg)
+        h = rates.physics_dt
+        delay_setting = cfg.sim.compute_delay
+        period_steps = rates.base
+        wrench_plant = plant.mode == "wrench"
+        held = None  # the command on the plant (None before the first)
+        pos_limit, tilt_limit, rate_limit = limits.position_error, limits.tilt, limits.body_rate
+        k = 0
+        wall0 = time.perf_counter()
+        restore_signals = catch_stop_signals()
+        try:
+            while True:
+                t = k * dt
+                s = plant.state()
+                ref = reference(t)
+                applied = plant.applied_wrench()
+                j = rec.slot(k)  # the buffer row of sample k (a new chunk when streaming)
+                b_t[j] = t
+                for buf_s, buf_m, key in state_rows:
+                    buf_s[j] = getattr(s, key)
+                    buf_m[j] = getattr(meas, key)
+                for buf, key in b_ref:
+                    buf[j] = getattr(ref, key)
+                b_fz[j], b_tau[j], b_tau_arm[j] = applied.f_z, applied.tau, applied.tau_arm
+                b_thrusts[j] = plant.rotor_thrusts()
+                if not plant.finite():
+                    status, message = ExitStatus.NAN, f"non-finite true state at t = {t:.3f} s"
+                    break
+                d = s.pos - ref.pos
+                err = math.sqrt(d @ d)  # = np.linalg.norm(d), which computes sqrt(d . d) for a vector
+                tilt, rate = _tilt(s.euler), math.sqrt(s.omega @ s.omega)
+                if err > pos_limit or tilt > tilt_limit or rate > rate_limit:
+                    status = ExitStatus.DIVERGED
+                    message = (
+                        f"diverged at t = {t:.3f} s: position error {err:.3g} m "
+                        f"(limit {limits.position_error}), tilt {tilt:.3g} rad (limit {limits.tilt}), "
+                        f"body rate {rate:.3g} rad/s "
+                        f"(limit {limits.body_rate})"
+                    )
+                    break
+                if k >= steps:
+                    break
+                try:
+                    call0 = time.perf_counter()
+                    u, info = cascade(t, meas, ref, preview=reference)
+                    call_s = time.perf_counter() - call0
+                except Exception as exc:  # the record up to here is the useful output of a failing controller
+                    status = ExitStatus.CONTROLLER_ERROR
+                    message = f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
+                    break
+                cmd_rows.record(j, u, info)
+                if not cmd_rows.finite(u):
+                    status, message = ExitStatus.CONTROLLER_ERROR, f"non-finite command at t = {t:.3f} s"
+                    break
+                if wrench_plant and isinstance(u, RotorCommand):
+                    u = cmd_rows.wrench_of(j, u)
+                try:
+                    delay = 0 if held is None else _delay_steps(delay_setting, call_s, h, period_steps)
+                    if delay:
+                        plant.step(held, delay * h)
+                    meas = plant.step(u, (period_steps - delay) * h)
+                    held = u
+                except Exception as exc:
+                    status, message = ExitStatus.PLANT_ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
+                    break
+                k += 1
+                if progress is not None and k % report_every == 0:
+                    progress(k * dt, T)
+        except KeyboardInterrupt as exc:
+            how = f" by {exc.args[0]}" if exc.args else ""
+            status, message = ExitStatus.INTERRUPTED, f"interrupted{how} at t = {k * dt:.3f} s"
+        finally:
+            restore_signals()
+        wall = time.perf_counter() - wall0
+        plant.close()
+        sim_time = k * dt
+        meta = RunMeta(
+            scenario=spec.name,
+            scenario_version=spec.version,
+            scenario_digest=spec.digest(),
+            scenario_params=dict(spec.raw),
+            scenario_source=spec.source,
+            controller=name,
+            seed=int(seed),
+            duration_s=T,
+            control_dt_s=dt,
+            rates={
+                "outer": rates.outer * rates.physics_dt,
+                "attitude": rates.attitude * rates.physics_dt,
+                "arm": rates.arm * rates.physics_dt,
+                "physics": rates.physics_dt,
+            },
+            status=status.value,
+            message=message,
+            steps=k + 1,
+            wall_time_s=wall,
+            real_time_factor=sim_time / wall if wall > 0 else float("inf"),
+            config=dict(cfg.raw),
+            config_source=cfg.source,
+            commit=git_commit(),
+            packages=package_versions(),
+            created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            actuator_limits=_limits_of(cascade),
+        )
+        if out is None:
+            return rec.finish(k + 1, meta)
+        rec.finish_stream(k + 1)
+        write_atomic(tmp / META_FILE, (json.dumps(meta.to_json(), indent=2, allow_nan=True) + "\n").encode())
+    return RecordFile(path=Path(out), meta=meta)
 
 
 def _limits_of(cascade: Cascade) -> dict | None:

@@ -16,15 +16,18 @@ scheduling signals left the envelope the designs are certified over (``[controll
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from aeromanip.experiment.records import LOOPS, Record
 from aeromanip.modelling.kinematics import end_effector_position
 from aeromanip.params import Config
+
+if TYPE_CHECKING:
+    from aeromanip.experiment.stream import RecordFile
 
 __all__ = [
     "iae",
@@ -40,6 +43,7 @@ __all__ = [
     "TimingStats",
     "ConstraintViolations",
     "Metrics",
+    "MetricsAccumulator",
     "compute_metrics",
 ]
 
@@ -388,49 +392,262 @@ def bound_exceedances(record: Record, signal: str) -> dict[str, int] | None:
     return out or None
 
 
-def compute_metrics(record: Record, cfg: Config) -> Metrics:
+class _Integral:
+    """IAE, RMSE and max |e| of one error signal fed chunk by chunk: what :func:`_integrals` gives for
+    the whole signal. The trapezoid across a chunk boundary joins the last finite sample of one chunk to
+    the first of the next; with a single chunk these are the same operations on the same arrays."""
+
+    def __init__(self) -> None:
+        self.iae, self.sq, self.max = 0.0, 0.0, -math.inf
+        self.first_t = self.last_t = self.first_e = self.last_e = math.nan
+        self.count = 0
+
+    def add(self, t: np.ndarray, e: np.ndarray) -> None:
+        ok = np.isfinite(e)
+        if not ok.all():
+            t, e = t[ok], e[ok]
+        if e.size == 0:
+            return
+        n = int(e.size)
+        if self.count == 0:
+            self.first_t, self.first_e = float(t[0]), float(e[0])
+        else:
+            t, e = np.concatenate(([self.last_t], t)), np.concatenate(([self.last_e], e))
+        if t.size >= 2:
+            self.iae += float(iae(t, e))
+            dt = np.diff(t)
+            self.sq += float((0.5 * (e[1:] ** 2 + e[:-1] ** 2) * dt).sum(axis=0))
+        self.max = max(self.max, float(max_abs(e)))
+        self.count += n
+        self.last_t, self.last_e = float(t[-1]), float(e[-1])
+
+    def result(self) -> tuple[float, float, float]:
+        """(IAE, RMSE, max |e|); NaN for a signal with no finite sample."""
+        if self.count == 0:
+            return math.nan, math.nan, math.nan
+        if self.count < 2:
+            return 0.0, abs(self.first_e), self.max
+        return self.iae, float(np.sqrt(self.sq / (self.last_t - self.first_t))), self.max
+
+
+class _Excess:
+    """Count and max excess of :func:`_excess`, fed chunk by chunk."""
+
+    def __init__(self) -> None:
+        self.count, self.max = 0, 0.0
+
+    def add(self, counted: tuple[int, float]) -> None:
+        self.count += counted[0]
+        self.max = max(self.max, counted[1])
+
+
+@dataclass
+class _TubeCount:
+    """Running counts of :func:`tube_containment` for one loop."""
+
+    finite: bool = False
+    prev: str | None = None  # status of the last loop step seen (it predicted the next step's sample)
+    counted: int = 0
+    inside: float = 0.0
+    clamped: int = 0
+    steps: int = 0
+
+
+class MetricsAccumulator:
+    """The metrics of a record fed one chunk of consecutive samples at a time.
+
+    Memory is independent of the run's length except for the timing quantiles, which
+    :meth:`result` computes from one column at a time (``column(name)``, 8 bytes per sample). One chunk
+    holding the whole record gives exactly :func:`compute_metrics`' numbers; more chunks agree to
+    round-off (the integrals sum per chunk).
+
+    Parameters
+    ----------
+    cfg : the configuration the run used (constraint limits, envelope, arm geometry).
+    """
+
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        self.errors: dict[str, _Integral] = {}
+        self.ee = _Integral()
+        self.loops: list[str] | None = None
+        self.fallbacks: dict[str, int] = {}
+        self.statuses: dict[str, dict[str, int]] = {}
+        kinds = ("velocity", "tilt", "joint_angle", "joint_rate", "joint_torque")
+        self.excess = {k: _Excess() for k in kinds}
+        self.any_tilt = False
+        self.tube: dict[str, _TubeCount] = {}
+        self.envelope: dict[str, list] = {}  # loop -> [monitor seen finite, steps outside]
+        self.bounds: dict[str, dict[str, int]] = {"rate": {}, "offset": {}}
+        self.first_t = self.last_t = math.nan
+        self.samples = 0
+
+    def add(self, chunk: Record) -> None:
+        """Account for the samples of ``chunk`` (the next rows of the record)."""
+        t = chunk.t
+        if t.size == 0:
+            return
+        if self.samples == 0:
+            self.first_t = float(t[0])
+        self.last_t = float(t[-1])
+        self.samples += int(t.size)
+        for k, e in tracking_errors(chunk).items():
+            self.errors.setdefault(k, _Integral()).add(t, e)
+        self.ee.add(t, end_effector_error(chunk, self.cfg))
+        if self.loops is None:  # records older than a loop lack it
+            self.loops = [lp for lp in LOOPS if f"status.{lp}" in chunk.signals]
+        for lp in self.loops:
+            status = chunk[f"status.{lp}"]
+            self.fallbacks[lp] = self.fallbacks.get(lp, 0) + int(chunk[f"fallback.{lp}"].sum())
+            names, counts = np.unique(status[status != ""], return_counts=True)
+            seen = self.statuses.setdefault(lp, {})
+            for k, c in zip(names, counts, strict=True):
+                seen[str(k)] = seen.get(str(k), 0) + int(c)
+        self._constraints(chunk)
+        self._tube(chunk)
+        self._envelope(chunk)
+        for signal, seen in self.bounds.items():
+            for lp in ("attitude", "arm"):
+                name = f"{signal}.{lp}.exceeded"
+                if name in chunk.signals:
+                    v = chunk[name]
+                    v = v[np.isfinite(v)]
+                    if v.size:
+                        seen[lp] = seen.get(lp, 0) + int(v.sum())
+
+    def _constraints(self, chunk: Record) -> None:
+        links = self.cfg.uam.arm.links
+        tr = self.cfg.controller.translation
+        self.excess["velocity"].add(_excess(chunk["state.vel"], tr.vel_max))
+        u = chunk["cmd.u_star"]
+        if np.isfinite(u).any():
+            self.any_tilt = True
+            tilt = np.arctan2(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
+            self.excess["tilt"].add(_excess(tilt, tr.tilt_max))
+        q = chunk["state.q"]
+        lo = np.array([lk.q_min for lk in links])
+        hi = np.array([lk.q_max for lk in links])
+        self.excess["joint_angle"].add(_excess(np.maximum(np.maximum(q - hi, lo - q), 0.0), 0.0))
+        self.excess["joint_rate"].add(_excess(chunk["state.dq"], np.array([lk.dq_max for lk in links])))
+        self.excess["joint_torque"].add(_excess(chunk["cmd.tau_arm"], self.cfg.uam.arm.torque_limits))
+
+    def _tube(self, chunk: Record) -> None:
+        for lp in ("attitude", "arm"):
+            name = f"tube.{lp}.inside"
+            if name not in chunk.signals:
+                continue
+            acc = self.tube.setdefault(lp, _TubeCount())
+            acc.finite = acc.finite or bool(np.isfinite(chunk[name]).any())
+            status = chunk[f"status.{lp}"]
+            steps = np.flatnonzero(status != "")
+            if steps.size == 0:
+                continue
+            st, inside = status[steps], chunk[name][steps]
+            if acc.prev is None:  # the first loop step of the run predicts nothing that is recorded
+                prev, inside = st[:-1], inside[1:]
+            else:
+                prev = np.concatenate(([acc.prev], st[:-1]))
+            imposed = np.isin(prev, TUBE_IMPOSED) & np.isfinite(inside)
+            acc.counted += int(imposed.sum())
+            acc.inside += float(inside[imposed].sum())
+            acc.clamped += int((st == "tube_clamped").sum())
+            acc.steps += int(steps.size)
+            acc.prev = str(st[-1])
+
+    def _envelope(self, chunk: Record) -> None:
+        env = self.cfg.controller.tube
+        w, q, dq = chunk["meas.omega"], chunk["meas.q"], chunk["meas.dq"]
+        outside = (np.abs(w) > env.omega).any(axis=1) | (np.abs(q) > env.q).any(axis=1)
+        outside |= (np.abs(dq) > env.dq).any(axis=1)
+        f_total = self.cfg.uam.m_total * self.cfg.uam.gravity
+        f_z = chunk["cmd.f_z"]
+        arm = outside | (np.abs(chunk["signals.domega"]) > env.domega).any(axis=1)
+        arm |= (f_z < env.f_z[0] * f_total) | (f_z > env.f_z[1] * f_total)
+        for lp, bad in (("attitude", outside), ("arm", arm)):
+            name = f"rate.{lp}.exceeded"
+            if name not in chunk.signals:
+                continue
+            acc = self.envelope.setdefault(lp, [False, 0])
+            acc[0] = acc[0] or bool(np.isfinite(chunk[name]).any())
+            acc[1] += int((bad & (chunk[f"status.{lp}"] != "")).sum())
+
+    def result(self, meta: Any, column: Callable[[str], np.ndarray]) -> Metrics:
+        """The metrics of everything added.
+
+        Parameters
+        ----------
+        meta : the record's :class:`~aeromanip.experiment.records.RunMeta`.
+        column : name -> (K,) the whole signal (only the wall-time signals ``time.*`` are asked for).
+        """
+        loops = self.loops or []
+        stats = {k: v.result() for k, v in self.errors.items()}
+        ee = self.ee.result()
+        fb = {lp: self.fallbacks.get(lp, 0) for lp in loops}
+        statuses = {lp: dict(sorted(self.statuses.get(lp, {}).items())) for lp in loops}
+        x = self.excess
+        constraints = ConstraintViolations(
+            velocity=x["velocity"].count,
+            velocity_max_excess=x["velocity"].max,
+            tilt=x["tilt"].count if self.any_tilt else None,
+            tilt_max_excess=x["tilt"].max if self.any_tilt else None,
+            joint_angle=x["joint_angle"].count,
+            joint_angle_max_excess=x["joint_angle"].max,
+            joint_rate=x["joint_rate"].count,
+            joint_rate_max_excess=x["joint_rate"].max,
+            joint_torque=x["joint_torque"].count,
+            joint_torque_max_excess=x["joint_torque"].max,
+        )
+        tube: dict[str, Any] = {}
+        for lp, acc in self.tube.items():
+            if not acc.finite:
+                continue
+            share = acc.inside / acc.counted if acc.counted else None
+            tube[f"{lp}_containment"] = None if acc.clamped > 0.5 * acc.steps else share
+            tube[f"{lp}_imposed"] = acc.counted
+            tube[f"{lp}_clamped"] = acc.clamped
+        envelope = {lp: n for lp, (finite, n) in self.envelope.items() if finite}
+        return Metrics(
+            status=meta.status,
+            scenario=meta.scenario,
+            controller=meta.controller,
+            iae={k: _finite_or_none(v[0]) for k, v in stats.items()},
+            rmse={k: _finite_or_none(v[1]) for k, v in stats.items()},
+            max_error={k: _finite_or_none(v[2]) for k, v in stats.items()},
+            end_effector={"iae": ee[0], "rmse": ee[1], "max": ee[2]},
+            control_step=TimingStats.of(column("time.step")),
+            loops={lp: TimingStats.of(column(f"time.{lp}")) for lp in loops},
+            real_time_factor=float(meta.real_time_factor),
+            fallbacks=sum(fb.values()),
+            infeasible=sum(fb.values()),
+            fallbacks_by_loop=fb,
+            infeasible_by_loop=dict(fb),
+            statuses=statuses,
+            constraints=constraints,
+            duration_s=self.last_t - self.first_t if self.samples else 0.0,
+            tube=tube or None,
+            rate_bound_exceeded=self.bounds["rate"] or None,
+            offset_bound_exceeded=self.bounds["offset"] or None,
+            envelope_exceeded=envelope or None,
+        )
+
+
+def compute_metrics(record: Record | RecordFile, cfg: Config) -> Metrics:
     """All metrics of ``record``.
 
     Parameters
     ----------
-    record : a run's record.
+    record : a run's record in memory, or a streamed one on disk (read one chunk at a time, and one
+        wall-time column at a time for the timing quantiles).
     cfg : the configuration it ran with (constraint limits, envelope, arm geometry).
 
     Returns
     -------
     Metrics : the metrics.
     """
-    t = record.t
-    errs = tracking_errors(record)
-    loops = [lp for lp in LOOPS if f"status.{lp}" in record.signals]  # records older than a loop lack it
-    runs = {lp: record[f"status.{lp}"] != "" for lp in loops}
-    fb = {lp: int(record[f"fallback.{lp}"].sum()) for lp in loops}
-    statuses = {}
-    for lp in loops:
-        names, counts = np.unique(record[f"status.{lp}"][runs[lp]], return_counts=True)
-        statuses[lp] = {str(k): int(c) for k, c in zip(names, counts, strict=True)}
-    stats = {k: _integrals(t, e) for k, e in errs.items()}
-    ee = _integrals(t, end_effector_error(record, cfg))
-    return Metrics(
-        status=record.meta.status,
-        scenario=record.meta.scenario,
-        controller=record.meta.controller,
-        iae={k: _finite_or_none(v[0]) for k, v in stats.items()},
-        rmse={k: _finite_or_none(v[1]) for k, v in stats.items()},
-        max_error={k: _finite_or_none(v[2]) for k, v in stats.items()},
-        end_effector={"iae": ee[0], "rmse": ee[1], "max": ee[2]},
-        control_step=TimingStats.of(record["time.step"]),
-        loops={lp: TimingStats.of(record[f"time.{lp}"]) for lp in loops},
-        real_time_factor=float(record.meta.real_time_factor),
-        fallbacks=sum(fb.values()),
-        infeasible=sum(fb.values()),
-        fallbacks_by_loop=fb,
-        infeasible_by_loop=dict(fb),
-        statuses=statuses,
-        constraints=constraint_violations(record, cfg),
-        duration_s=float(t[-1] - t[0]) if t.size else 0.0,
-        tube=tube_containment(record),
-        rate_bound_exceeded=bound_exceedances(record, "rate"),
-        offset_bound_exceeded=bound_exceedances(record, "offset"),
-        envelope_exceeded=envelope_exceedances(record, cfg),
-    )
+    acc = MetricsAccumulator(cfg)
+    if isinstance(record, Record):
+        acc.add(record)
+        return acc.result(record.meta, record.__getitem__)
+    for chunk in record.chunks():
+        acc.add(chunk)
+    return acc.result(record.meta, record.column)
