@@ -7,6 +7,11 @@ Each run is a fresh subprocess (``run(..., out=DIR)`` then the metrics from the 
     PYTHONPATH=src python benchmarks/bench_record.py                       # 60 s against 3 h
     PYTHONPATH=src python benchmarks/bench_record.py --durations 60 600    # quicker
     PYTHONPATH=src python benchmarks/bench_record.py --in-memory           # the in-memory record too
+    PYTHONPATH=src python benchmarks/bench_record.py --codecs 120          # size, write time per codec
+
+``--codecs D``: one D-second run's record written in the runner's chunks with each Parquet codec
+(``none``, ``snappy``, ``zstd``) and as ``record.npz`` (compressed), with the bytes per sample and the
+write time per chunk.
 """
 
 from __future__ import annotations
@@ -80,6 +85,44 @@ def measure(scenario: str, controller: str, duration: float, streamed: bool) -> 
     return {"duration_s": duration, "streamed": streamed, **doc}
 
 
+def codecs(scenario: str, controller: str, duration: float) -> dict:
+    """Size and write time of one record in each format (the runner's chunk size)."""
+    import time
+
+    from aeromanip.experiment import run, save_record
+    from aeromanip.experiment.runner import CHUNK_SAMPLES
+    from aeromanip.experiment.stream import ParquetSink
+
+    rec = run(scenario, controller, duration=duration, seed=0)
+    K = rec.t.size
+    out = {"samples": K, "chunk": CHUNK_SAMPLES}
+    with tempfile.TemporaryDirectory(prefix="bench-record-") as tmp:
+        warm = ParquetSink(Path(tmp) / "warm.parquet", rec.signals)  # pyarrow's first use loads its kernels
+        warm.write(rec.signals, min(K, CHUNK_SAMPLES))
+        warm.close()
+        for codec in ("none", "snappy", "zstd"):
+            path = Path(tmp) / f"{codec}.parquet"
+            t0 = time.perf_counter()
+            sink = ParquetSink(path, rec.signals, compression=codec)
+            for a in range(0, K, CHUNK_SAMPLES):
+                rows = min(CHUNK_SAMPLES, K - a)
+                sink.write({k: v[a : a + rows] for k, v in rec.signals.items()}, rows)
+            sink.close()
+            wall = time.perf_counter() - t0
+            out[f"parquet_{codec}"] = {
+                "bytes_per_sample": path.stat().st_size / K,
+                "write_us_per_sample": 1e6 * wall / K,
+            }
+        t0 = time.perf_counter()
+        save_record(rec, Path(tmp) / "npz")
+        wall = time.perf_counter() - t0
+        out["npz_compressed_whole_run"] = {
+            "bytes_per_sample": (Path(tmp) / "npz" / "record.npz").stat().st_size / K,
+            "write_us_per_sample": 1e6 * wall / K,
+        }
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="paper-s1")
@@ -88,7 +131,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--in-memory", action="store_true", help="also measure the in-memory record (both lengths)"
     )
+    ap.add_argument("--codecs", type=float, metavar="D", help="compare file formats on one D-second run")
     args = ap.parse_args(argv)
+    if args.codecs:
+        doc = codecs(args.scenario, args.controller, args.codecs)
+        print(json.dumps({"benchmark": "record-codecs", **doc}, indent=2))
+        return 0
     short, long = args.durations
     runs = [measure(args.scenario, args.controller, d, True) for d in (short, long)]
     if args.in_memory:

@@ -75,8 +75,10 @@ class ParquetSink:
         self.names = list(template)
         fields = [pa.field(k, _arrow_type(a), nullable=False) for k, a in template.items()]
         self.schema = pa.schema(fields, metadata={_FORMAT_KEY: _FORMAT_VERSION})
+        # Dictionary encoding for the status strings only: on float columns it costs 5x the write time.
+        statuses = [f.name for f in fields if pa.types.is_dictionary(f.type)]
         self._writer: pq.ParquetWriter | None = pq.ParquetWriter(
-            str(self.path), self.schema, compression=compression, use_dictionary=True
+            str(self.path), self.schema, compression=compression, use_dictionary=statuses
         )
         self.rows = 0
 
