@@ -172,7 +172,7 @@ class RecordFile:
         """
         pf = self._file()
         for i in range(pf.num_row_groups):
-            table = pf.read_row_group(i, columns=None if names is None else list(names))
+            table = pf.read_row_group(i, columns=None if names is None else list(names), use_threads=False)
             yield Record(signals=_table_signals(table), meta=self.meta)
 
     def column(self, name: str) -> np.ndarray:
@@ -185,8 +185,8 @@ class RecordFile:
         pf = self._file()
         if name not in pf.schema_arrow.names:
             raise KeyError(f"no signal {name!r}; signals: {', '.join(sorted(pf.schema_arrow.names))}")
-        return _to_numpy(pf.read(columns=[name]).column(name))
+        return _to_numpy(pf.read(columns=[name], use_threads=False).column(name))
 
     def load(self) -> Record:
         """The whole record in memory."""
-        return Record(signals=_table_signals(self._file().read()), meta=self.meta)
+        return Record(signals=_table_signals(self._file().read(use_threads=False)), meta=self.meta)
