@@ -83,7 +83,13 @@ class ParquetSink:
         self.rows = 0
 
     def write(self, buffers: Mapping[str, np.ndarray], rows: int) -> None:
-        """Append the first ``rows`` samples of ``buffers`` (name -> (≥ rows, ...) array) as one row group."""
+        """Append one row group.
+
+        Parameters
+        ----------
+        buffers : name -> (≥ rows, ...) array, every column of the schema.
+        rows : how many samples (the first rows of each buffer) to append.
+        """
         if self._writer is None:
             raise ValueError(f"{self.path}: the sink is closed")
         if rows <= 0:
@@ -100,7 +106,12 @@ class ParquetSink:
 
 
 def is_streamed(out_dir: str | Path) -> bool:
-    """Whether ``out_dir`` holds a streamed record (``record.parquet``)."""
+    """Whether a run folder holds a streamed record (``record.parquet``).
+
+    Parameters
+    ----------
+    out_dir : the run folder.
+    """
     return (Path(out_dir) / RECORD_FILE).is_file()
 
 
@@ -141,7 +152,12 @@ class RecordFile:
 
     @classmethod
     def open(cls, out_dir: str | Path) -> RecordFile:
-        """The streamed record in ``out_dir``."""
+        """The streamed record in a run folder.
+
+        Parameters
+        ----------
+        out_dir : the folder holding ``record.parquet`` and ``meta.json``.
+        """
         out = Path(out_dir)
         meta = RunMeta.from_json(json.loads((out / META_FILE).read_text()))
         return cls(path=out, meta=meta)
@@ -177,6 +193,10 @@ class RecordFile:
 
     def column(self, name: str) -> np.ndarray:
         """One signal over the whole run, (K, ...) array.
+
+        Parameters
+        ----------
+        name : the signal (see :data:`~aeromanip.experiment.records.SIGNALS`).
 
         Raises
         ------
