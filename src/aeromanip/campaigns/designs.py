@@ -42,8 +42,14 @@ class WorkerRefused(RuntimeError):
 class CodePath:
     """Which implementation a process runs.
 
-    native : the compiled C kernels (tube MPC step, LPV kernel) are used.  codegen : the model's generated
-    functions' backend (``"c"`` or ``"python"``).  code : package version and source hash.
+    Attributes
+    ----------
+    native : bool
+        The compiled C kernels (tube MPC step, LPV kernel) are used.
+    codegen : str
+        The model's generated functions' backend (``"c"`` or ``"python"``).
+    code : str
+        Package version and source hash.
     """
 
     native: bool
@@ -69,8 +75,16 @@ def code_path() -> CodePath:
 class DesignBundle:
     """The cache files the campaign's controllers need.
 
-    files : path relative to the cache folder -> contents.  digest : hash of the files (16 hex digits).
-    path : the code path the client built with.  build_s : wall time of the builds on the client, s.
+    Attributes
+    ----------
+    files : Mapping of str to bytes
+        Path relative to the cache folder -> contents.
+    digest : str
+        Hash of the files (16 hex digits).
+    path : CodePath
+        The code path the client built with.
+    build_s : float
+        Wall time of the builds on the client, s.
     """
 
     files: Mapping[str, bytes]
@@ -122,6 +136,19 @@ def prepare_designs(
     its design cache is this host's (``AEROMANIP_CACHE`` or the default), which only saves the client
     time: the workers get the bundle, not the host's cache.
 
+    Parameters
+    ----------
+    jobs : sequence of (str, Mapping)
+        ``(controller name, controller config table)`` pairs; repeated pairs are built once.
+    env : Mapping of str to str, optional
+        Environment of the child process; None uses this process's environment. The package's source
+        folder is prepended to its ``PYTHONPATH`` either way.
+
+    Returns
+    -------
+    DesignBundle
+        The cache files the builds used, their digest, the client's code path and the build wall time.
+
     Raises
     ------
     RuntimeError : a build failed (the message carries the child's last lines of output).
@@ -153,7 +180,17 @@ _INSTALLED: dict[str, Path] = {}
 
 def install_bundle(bundle: DesignBundle) -> Path:
     """Write ``bundle`` into a fresh folder of this process (once per bundle) and point
-    ``AEROMANIP_CACHE`` at it; returns the folder.
+    ``AEROMANIP_CACHE`` at it.
+
+    Parameters
+    ----------
+    bundle : DesignBundle
+        Cache files built by the client.
+
+    Returns
+    -------
+    Path
+        The folder holding the bundle's files (the same folder on each call with the same bundle).
 
     Raises
     ------
@@ -178,6 +215,19 @@ def install_bundle(bundle: DesignBundle) -> Path:
 
 
 def built_locally(bundle: DesignBundle, folder: Path) -> list[str]:
-    """Cache files in ``folder`` that the bundle did not bring (designs or code the worker computed)."""
+    """Cache files in ``folder`` that the bundle did not bring (designs or code the worker computed).
+
+    Parameters
+    ----------
+    bundle : DesignBundle
+        The bundle installed into ``folder``.
+    folder : Path
+        The cache folder :func:`install_bundle` returned.
+
+    Returns
+    -------
+    list of str
+        Paths relative to ``folder``, sorted.
+    """
     have = {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
     return sorted(have - set(bundle.files))

@@ -61,10 +61,24 @@ _WALL_PER_SIM_S_OTHER = max(_WALL_PER_SIM_S.values())
 class CampaignOptions:
     """How to run a campaign.
 
-    campaign : the campaign file.  out : the output folder.  workers : LocalCluster worker processes
-    (None: one per core).  scheduler : address of an existing Dask scheduler (overrides ``workers``).
-    resume : skip runs ``out/runs`` already holds.  only : run just these run ids, in this process.
-    dry_run : print the plan, run nothing.  progress : where progress lines go (None: nowhere).
+    Attributes
+    ----------
+    campaign : Path
+        The campaign file.
+    out : Path
+        The output folder.
+    workers : int or None
+        LocalCluster worker processes (None: one per core).
+    scheduler : str or None
+        Address of an existing Dask scheduler (overrides ``workers``).
+    resume : bool
+        Skip runs ``out/runs`` already holds.
+    only : tuple of str
+        Run just these run ids, in this process.
+    dry_run : bool
+        Print the plan, run nothing.
+    progress : file-like or None
+        Where progress lines go (None: nowhere).
     """
 
     campaign: Path
@@ -81,12 +95,34 @@ class CampaignOptions:
 class CampaignResult:
     """What a campaign did.
 
-    total : runs in the campaign.  skipped : already present (resume).  ran : run now.  refused : REFUSED.
-    failed : run now and not COMPLETE.  not_run : left for a later ``--resume`` (refused workers).
-    wall_s : wall time, s.  table : ``results.parquet`` (None for a dry run).  report : ``report.md``.
-    prepare_s : building the designs on the client, s.  cluster_s : starting or joining the cluster, s.
-    execute_s : from the first submission to the last run written, s.
-    worker_peak_rss_mb : peak resident memory of each worker process, MiB (empty without a cluster).
+    Attributes
+    ----------
+    total : int
+        Runs in the campaign.
+    skipped : int
+        Runs already present (resume).
+    ran : int
+        Runs run now.
+    refused : int
+        Runs refused (REFUSED).
+    failed : int
+        Runs run now and not COMPLETE.
+    not_run : int
+        Runs left for a later ``--resume`` (refused workers).
+    wall_s : float
+        Wall time, s.
+    table : Path or None
+        ``results.parquet`` (None for a dry run).
+    report : Path or None
+        ``report.md`` (None for a dry run).
+    prepare_s : float
+        Building the designs on the client, s.
+    cluster_s : float
+        Starting or joining the cluster, s.
+    execute_s : float
+        From the first submission to the last run written, s.
+    worker_peak_rss_mb : tuple of float
+        Peak resident memory of each worker process, MiB (empty without a cluster).
     """
 
     total: int
@@ -119,7 +155,21 @@ def _refusal(cfg: Config, spec: ScenarioSpec) -> str | None:
 
 
 def estimate_wall_s(runs: Sequence[RunSpec], workers: int) -> float:
-    """Estimated wall time of ``runs`` on ``workers`` single-threaded workers, s (design time excluded)."""
+    """Estimated wall time of ``runs`` on ``workers`` single-threaded workers (design time excluded).
+
+    Parameters
+    ----------
+    runs : sequence of RunSpec
+        The runs; each costs its duration times the measured wall seconds per simulated second of its
+        controller (the slowest measured rate for a controller not measured).
+    workers : int
+        Single-threaded worker processes (fewer than 1 counts as 1).
+
+    Returns
+    -------
+    float
+        Estimated wall time, s.
+    """
     total = sum(r.duration * _WALL_PER_SIM_S.get(r.controller, _WALL_PER_SIM_S_OTHER) for r in runs)
     return total / max(1, workers)
 
@@ -141,7 +191,22 @@ def _json(doc: Any) -> bytes:
 
 
 def rerun_command(campaign: Path | str, out: Path | str, run_id: str) -> str:
-    """The command that reruns one run alone."""
+    """The command that reruns one run alone.
+
+    Parameters
+    ----------
+    campaign : Path or str
+        The campaign file.
+    out : Path or str
+        The campaign's output folder.
+    run_id : str
+        Id of the run.
+
+    Returns
+    -------
+    str
+        An ``aeromanip campaign ... --only <run_id>`` command line.
+    """
     return f"aeromanip campaign {campaign} --out {out} --only {run_id}"
 
 
@@ -170,7 +235,20 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
     """Run one campaign run (on a worker or here) and return its files: ``run.json`` always,
     ``metrics.json``, ``meta.json`` and ``record.npz`` when the closed loop ran.
 
-    ``bundle`` None uses this host's design cache (``--only``).
+    Parameters
+    ----------
+    run : RunSpec
+        The run: controller, configurations, scenario, seed and duration.
+    bundle : DesignBundle or None
+        Designs built by the client, installed before the run; None uses this host's design cache
+        (``--only``).
+    rerun : str, optional
+        The command that reruns this run alone, stored in ``run.json``.
+
+    Returns
+    -------
+    dict of str to bytes
+        File name -> contents.
 
     Raises
     ------
@@ -229,7 +307,18 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
 # Client side
 # ------------------------------------------------------------------------------------------------
 def completed_runs(out: Path) -> set[str]:
-    """Run ids with a complete folder under ``out/runs`` (renamed into place, so complete)."""
+    """Run ids with a complete folder under ``out/runs`` (renamed into place, so complete).
+
+    Parameters
+    ----------
+    out : Path
+        The campaign's output folder.
+
+    Returns
+    -------
+    set of str
+        Run ids; empty where ``out/runs`` does not exist.
+    """
     runs = out / "runs"
     if not runs.is_dir():
         return set()
@@ -333,6 +422,16 @@ def _write_campaign_doc(out: Path, spec: CampaignSpec, runs: Sequence[RunSpec]) 
 
 def run_campaign(opts: CampaignOptions) -> CampaignResult:
     """Run (or resume) a campaign and write its table and report.
+
+    Parameters
+    ----------
+    opts : CampaignOptions
+        The campaign file, output folder, workers or scheduler, and what to run.
+
+    Returns
+    -------
+    CampaignResult
+        Run counts, timings and the paths of the table and report.
 
     Raises
     ------

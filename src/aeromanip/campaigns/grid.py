@@ -40,13 +40,30 @@ class RunSpec:
 
     Attributes
     ----------
-    run_id : 16 hex digits, a hash of every other field but ``point`` and of the code version.
-    controller : registered controller name.  scenario : the scenario's name as the campaign file gives it.
-    point : index of the grid point (within the campaign).  seed : the seed index (plant seed and draws).
-    axis_values : axis key -> value (a ``uniform`` axis over ``*``: one value per element, a list).
-    controller_config, plant_config, scenario_doc : the generated documents (plain tables).
-    duration : s.  random : whether anything in the run depends on the seed.
-    random_axes : keys of the ``uniform`` axes (their values are draws).
+    run_id : str
+        16 hex digits, a hash of every other field but ``point`` and of the code version.
+    controller : str
+        Registered controller name.
+    scenario : str
+        The scenario's name as the campaign file gives it.
+    point : int
+        Index of the grid point (within the campaign).
+    seed : int
+        The seed index (plant seed and draws).
+    axis_values : Mapping of str to object
+        Axis key -> value (a ``uniform`` axis over ``*``: one value per element, a list).
+    controller_config : Mapping of str to object
+        The generated controller configuration document (plain tables).
+    plant_config : Mapping of str to object
+        The generated plant configuration document (plain tables).
+    scenario_doc : Mapping of str to object
+        The generated scenario document (plain tables).
+    duration : float
+        Simulated duration, s.
+    random : bool
+        Whether anything in the run depends on the seed.
+    random_axes : tuple of str
+        Keys of the ``uniform`` axes (their values are draws).
     """
 
     run_id: str
@@ -90,7 +107,18 @@ def _canon(x: Any) -> str:
 
 
 def run_id(fields: Mapping[str, Any]) -> str:
-    """16 hex digits of SHA-256 over the canonical JSON of ``fields``."""
+    """16 hex digits of SHA-256 over the canonical JSON of ``fields``.
+
+    Parameters
+    ----------
+    fields : Mapping of str to object
+        The fields that determine a run; keys are sorted, values without a JSON form hash by ``repr``.
+
+    Returns
+    -------
+    str
+        16 lower-case hex digits.
+    """
     return hashlib.sha256(_canon(dict(fields)).encode()).hexdigest()[:16]
 
 
@@ -116,6 +144,17 @@ def _concrete(doc: Any, path: Sequence[str], where: str) -> list[tuple[str, ...]
 
 def set_path(doc: Any, path: Sequence[str], value: Any, where: str) -> None:
     """Set ``doc[path] = value`` in place; creates missing tables, ``N == len(array)`` appends one.
+
+    Parameters
+    ----------
+    doc : dict or list
+        The document (nested tables and arrays), modified in place.
+    path : sequence of str
+        Keys of tables and decimal indices of arrays, outermost first.
+    value : object
+        The value to set.
+    where : str
+        Field name an error reports (e.g. the axis).
 
     Raises
     ------
@@ -181,6 +220,16 @@ class _Point:
 
 def expand(spec: CampaignSpec) -> list[RunSpec]:
     """Every run of ``spec``, in a fixed order (scenario, grid point, seed, controller).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign: configuration, scenarios, axes, controllers, seeds and duration.
+
+    Returns
+    -------
+    list of RunSpec
+        The runs; a grid point where nothing is random runs with seed 0 only.
 
     Raises
     ------

@@ -33,7 +33,19 @@ GROUPS = {
 
 @dataclass(frozen=True)
 class Interval:
-    """An estimate with a 95 % interval and the sample size it came from."""
+    """An estimate with a 95 % interval and the sample size it came from.
+
+    Attributes
+    ----------
+    value : float
+        The estimate (NaN where ``n`` is 0).
+    low : float
+        Lower end of the 95 % interval.
+    high : float
+        Upper end of the 95 % interval.
+    n : int
+        Sample size behind the estimate.
+    """
 
     value: float
     low: float
@@ -41,13 +53,39 @@ class Interval:
     n: int
 
     def text(self, fmt: str = ".3g") -> str:
+        """The estimate as ``value [low, high] (n=N)``.
+
+        Parameters
+        ----------
+        fmt : str, optional
+            Format specification of the three numbers (e.g. ``".1%"`` for a rate).
+
+        Returns
+        -------
+        str
+            The text; ``"–"`` where ``n`` is 0 or the value is not finite.
+        """
         if self.n == 0 or not math.isfinite(self.value):
             return "–"
         return f"{self.value:{fmt}} [{self.low:{fmt}}, {self.high:{fmt}}] (n={self.n})"
 
 
 def median_ci(x: Sequence[float], seed: int = 0) -> Interval:
-    """Median of ``x`` with a percentile-bootstrap 95 % interval (one value: the interval is that value)."""
+    """Median of ``x`` with a percentile-bootstrap 95 % interval (one value: the interval is that value).
+
+    Parameters
+    ----------
+    x : sequence of float
+        Sample; None and non-finite values are left out.
+    seed : int, optional
+        Seed of the bootstrap's resampling.
+
+    Returns
+    -------
+    Interval
+        Median, interval (2000 resamples, percentile method) and the count of values used; NaN with
+        ``n = 0`` for an empty sample.
+    """
     from scipy.stats import bootstrap
 
     a = np.asarray([v for v in x if v is not None and math.isfinite(v)], dtype=float)
@@ -71,7 +109,20 @@ def median_ci(x: Sequence[float], seed: int = 0) -> Interval:
 
 
 def rate_ci(k: int, n: int) -> Interval:
-    """``k / n`` with its Wilson 95 % interval."""
+    """``k / n`` with its Wilson 95 % interval.
+
+    Parameters
+    ----------
+    k : int
+        Successes.
+    n : int
+        Trials.
+
+    Returns
+    -------
+    Interval
+        The rate and its interval; NaN with ``n = 0`` where there are no trials.
+    """
     from scipy.stats import binomtest
 
     if n == 0:
@@ -92,7 +143,26 @@ def _group_value(r: Mapping[str, Any], states: Sequence[str]) -> float | None:
 
 
 def paired_wins(rows: Sequence[Mapping[str, Any]], a: str, b: str, metric: Callable) -> Interval:
-    """Fraction of the paired runs where controller ``a`` beats ``b`` on ``metric`` (lower is better)."""
+    """Fraction of the paired runs where controller ``a`` beats ``b`` on ``metric`` (lower is better).
+
+    Parameters
+    ----------
+    rows : sequence of Mapping
+        Rows of the campaign table (``scenario``, ``point``, ``seed``, ``controller``, ``status`` and the
+        metric's columns); REFUSED rows are left out.
+    a : str
+        Controller whose wins are counted.
+    b : str
+        Controller it is compared against, on the same scenario, grid point and seed.
+    metric : callable
+        Row -> value, or None where the run did not complete; a completed run beats one that did not,
+        and pairs where neither completed are left out.
+
+    Returns
+    -------
+    Interval
+        The win rate with its Wilson 95 % interval over the counted pairs.
+    """
     key = lambda r: (r["scenario"], r["point"], r["seed"])  # noqa: E731
     ra = {key(r): r for r in rows if r["controller"] == a and r["status"] != "REFUSED"}
     rb = {key(r): r for r in rows if r["controller"] == b and r["status"] != "REFUSED"}
@@ -121,7 +191,20 @@ def _label(v: Any) -> str:
 
 
 def write_report(out: Path, spec: CampaignSpec) -> Path:
-    """Write ``out/report.md`` and ``out/figures/*.png`` from ``out/results.parquet``; returns the path."""
+    """Write ``out/report.md`` and ``out/figures/*.png`` from ``out/results.parquet``.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign's output folder, holding ``results.parquet``.
+    spec : CampaignSpec
+        The campaign (its name, axes and controllers order the report).
+
+    Returns
+    -------
+    Path
+        The path of ``report.md``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

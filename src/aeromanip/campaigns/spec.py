@@ -46,11 +46,16 @@ class Axis:
 
     Attributes
     ----------
-    key : the dotted path as written (``plant.uam.uav.mass``).
-    target : ``"plant"``, ``"config"`` or ``"scenario"`` (the first component).
-    path : the remaining components (strings; ``"*"`` and decimal indices included).
-    values : the grid values (a ``values`` axis), else empty.
-    uniform : ``(low, high)`` of a per-seed uniform draw, else None.
+    key : str
+        The dotted path as written (``plant.uam.uav.mass``).
+    target : str
+        ``"plant"``, ``"config"`` or ``"scenario"`` (the first component).
+    path : tuple of str
+        The remaining components (strings; ``"*"`` and decimal indices included).
+    values : tuple
+        The grid values (a ``values`` axis), else empty.
+    uniform : (float, float) or None
+        ``(low, high)`` of a per-seed uniform draw, else None.
     """
 
     key: str
@@ -71,11 +76,22 @@ class CampaignSpec:
 
     Attributes
     ----------
-    name : campaign name.  config : the controllers' config (name or resolved path).
-    scenarios : scenario names or resolved paths.  controllers : controller names.
-    seeds : runs per grid point where something is random (≥ 1).
-    duration : s, or None for each scenario's own.
-    axes : grid and random axes, in file order.  source : the file it was read from.
+    name : str
+        Campaign name.
+    config : str
+        The controllers' config (name or resolved path).
+    scenarios : tuple of str
+        Scenario names or resolved paths.
+    controllers : tuple of str
+        Controller names.
+    seeds : int
+        Runs per grid point where something is random (≥ 1).
+    duration : float or None
+        Simulated duration of each run, s, or None for each scenario's own.
+    axes : tuple of Axis
+        Grid and random axes, in file order.
+    source : str
+        The file it was read from.
     """
 
     name: str
@@ -143,6 +159,21 @@ def campaign_from_dict(
 ) -> CampaignSpec:
     """Validate a parsed campaign file (names are checked here; documents in :mod:`.grid`).
 
+    Parameters
+    ----------
+    d : Mapping of str to object
+        The parsed campaign file.
+    source : str, optional
+        Where it came from, kept in :attr:`CampaignSpec.source`.
+    folder : Path or None, optional
+        Folder that relative config and scenario paths resolve against; None resolves them against the
+        working directory.
+
+    Returns
+    -------
+    CampaignSpec
+        The validated campaign.
+
     Raises
     ------
     ConfigError : a key is missing or wrong; the message names it.
@@ -186,6 +217,22 @@ def campaign_from_dict(
 
 
 def load_campaign(path: str | Path) -> CampaignSpec:
-    """Read and validate a campaign file. Raises :class:`ConfigError` naming the wrong key."""
+    """Read and validate a campaign file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The campaign TOML; relative paths inside it resolve against its folder.
+
+    Returns
+    -------
+    CampaignSpec
+        The validated campaign.
+
+    Raises
+    ------
+    ConfigError
+        The file is unreadable or a key is missing or wrong; the message names it.
+    """
     p = Path(path)
     return campaign_from_dict(read_toml(p, what="campaign"), source=str(p), folder=p.parent)

@@ -26,7 +26,20 @@ METRIC_SKIP = frozenset({"status", "scenario", "controller"})
 
 
 def flatten(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested tables to dotted keys; lists of numbers to ``key.i``; other lists to their JSON text."""
+    """Nested tables to dotted keys; lists of numbers to ``key.i``; other lists to their JSON text.
+
+    Parameters
+    ----------
+    doc : Mapping of str to object
+        Nested document (e.g. a run's ``metrics.json``).
+    prefix : str, optional
+        Text put before every key (``"parent."`` for a nested table).
+
+    Returns
+    -------
+    dict of str to object
+        Flat row: dotted key -> value (numbers in lists as float).
+    """
     out: dict[str, Any] = {}
     for k, v in doc.items():
         key = f"{prefix}{k}"
@@ -55,7 +68,19 @@ def _axis_columns(values: Mapping[str, Any], random_keys: set[str]) -> dict[str,
 
 
 def run_row(folder: Path) -> dict[str, Any]:
-    """The row of one run folder (``run.json`` and, when present, ``metrics.json``)."""
+    """The row of one run folder (``run.json`` and, when present, ``metrics.json``).
+
+    Parameters
+    ----------
+    folder : Path
+        The run folder, ``out/runs/<id>``.
+
+    Returns
+    -------
+    dict of str to object
+        Column -> value: the run's identity and status, its axis values (``axis:<key>``), its flattened
+        metrics and its timings (``time:<name>``, s).
+    """
     run = json.loads((folder / "run.json").read_text())
     row: dict[str, Any] = {
         k: run[k]
@@ -75,7 +100,20 @@ def run_row(folder: Path) -> dict[str, Any]:
 
 
 def load_rows(out: Path, run_ids: Sequence[str]) -> list[dict[str, Any]]:
-    """Rows of the run folders of ``run_ids`` present under ``out/runs``, in that order."""
+    """Rows of the run folders of ``run_ids`` present under ``out/runs``, in that order.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign's output folder.
+    run_ids : sequence of str
+        Run ids; those without a folder holding ``run.json`` are left out.
+
+    Returns
+    -------
+    list of dict
+        One row per present run (see :func:`run_row`).
+    """
     rows = []
     for rid in run_ids:
         folder = out / "runs" / rid
@@ -85,7 +123,20 @@ def load_rows(out: Path, run_ids: Sequence[str]) -> list[dict[str, Any]]:
 
 
 def write_table(out: Path, run_ids: Sequence[str]) -> Path:
-    """Write ``out/results.parquet`` and ``out/results.csv``; returns the Parquet path."""
+    """Write ``out/results.parquet`` and ``out/results.csv``.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign's output folder.
+    run_ids : sequence of str
+        Run ids, in row order; runs without a folder are left out.
+
+    Returns
+    -------
+    Path
+        The Parquet file's path.
+    """
     import pyarrow as pa
     import pyarrow.csv as pcsv
     import pyarrow.parquet as pq
