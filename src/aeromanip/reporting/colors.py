@@ -57,11 +57,16 @@ class ControllerStyle:
 
     Attributes
     ----------
-    color : hex colour ``#RRGGBB``.
-    linestyle : matplotlib line style (``"-"`` for the main comparison, dashes for ablations).
-    linewidth : points.
-    zorder : drawing order (``lpv-mpc`` on top, so that the other lines never hide it).
-    main : True for a controller of :data:`MAIN_CONTROLLERS`.
+    color : str
+        Hex colour ``#RRGGBB``.
+    linestyle : str or tuple
+        Matplotlib line style (``"-"`` for the main comparison, dashes for ablations).
+    linewidth : float
+        Line width, points.
+    zorder : float
+        Drawing order (``lpv-mpc`` on top, so that the other lines never hide it).
+    main : bool
+        True for a controller of :data:`MAIN_CONTROLLERS`.
     """
 
     color: str
@@ -72,7 +77,18 @@ class ControllerStyle:
 
 
 def is_main(name: str) -> bool:
-    """True when ``name`` belongs to the headline comparison (:data:`MAIN_CONTROLLERS`)."""
+    """True when ``name`` belongs to the headline comparison (:data:`MAIN_CONTROLLERS`).
+
+    Parameters
+    ----------
+    name : str
+        Controller name.
+
+    Returns
+    -------
+    bool
+        Whether ``name`` is in :data:`MAIN_CONTROLLERS`.
+    """
     return name in MAIN_CONTROLLERS
 
 
@@ -81,7 +97,19 @@ def _hashed(name: str, options: tuple) -> object:
 
 
 def controller_style(name: str) -> ControllerStyle:
-    """The style of controller ``name`` (fixed for the project's controllers, derived from the name else)."""
+    """The style of controller ``name`` (fixed for the project's controllers, derived from the name else).
+
+    Parameters
+    ----------
+    name : str
+        Controller name (or any run label).
+
+    Returns
+    -------
+    ControllerStyle
+        Colour, line style, width, z-order and whether it is a main controller; the same for the same
+        name in every run.
+    """
     if name in _MAIN:
         rank = MAIN_CONTROLLERS.index(name)
         return ControllerStyle(_MAIN[name], "-", 1.6 if rank == 0 else 1.2, 3.0 - 0.1 * rank, True)
@@ -92,22 +120,70 @@ def controller_style(name: str) -> ControllerStyle:
 
 
 def controller_color(name: str) -> str:
-    """The hex colour ``#RRGGBB`` of controller ``name``."""
+    """The hex colour ``#RRGGBB`` of controller ``name``.
+
+    Parameters
+    ----------
+    name : str
+        Controller name.
+
+    Returns
+    -------
+    str
+        Hex colour ``#RRGGBB``.
+    """
     return controller_style(name).color
 
 
 def controller_rgba(name: str, alpha: float = 1.0) -> tuple[float, float, float, float]:
-    """The colour of controller ``name`` as RGBA in [0, 1] (MuJoCo geoms)."""
+    """The colour of controller ``name`` as RGBA in [0, 1] (MuJoCo geoms).
+
+    Parameters
+    ----------
+    name : str
+        Controller name.
+    alpha : float, optional
+        Opacity in [0, 1].
+
+    Returns
+    -------
+    tuple of float
+        ``(r, g, b, a)``, each in [0, 1].
+    """
     r, g, b = to_rgb(controller_color(name))
     return (r, g, b, float(alpha))
 
 
 def split_main(names: Iterable[str]) -> tuple[list[str], list[str]]:
-    """(main comparison, the others), each in the order given."""
+    """(main comparison, the others), each in the order given.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Controller names.
+
+    Returns
+    -------
+    main : list of str
+        The names in :data:`MAIN_CONTROLLERS`.
+    others : list of str
+        The rest.
+    """
     names = list(names)
     return [n for n in names if is_main(n)], [n for n in names if not is_main(n)]
 
 
 def draw_order(names: Iterable[str]) -> list[str]:
-    """``names`` sorted so the controller with the highest z-order is drawn last (ties keep their order)."""
+    """``names`` sorted so the controller with the highest z-order is drawn last (ties keep their order).
+
+    Parameters
+    ----------
+    names : iterable of str
+        Controller names.
+
+    Returns
+    -------
+    list of str
+        The names in drawing order.
+    """
     return sorted(names, key=lambda n: controller_style(n).zorder)

@@ -62,7 +62,18 @@ def _complete(m: Mapping[str, Any] | None) -> bool:
 
 
 def task_names(n_joints: int) -> list[str]:
-    """The task metrics: x, y, z, psi, q1..qn and ``ee`` (the end-effector error)."""
+    """The task metrics: x, y, z, psi, q1..qn and ``ee`` (the end-effector error).
+
+    Parameters
+    ----------
+    n_joints : int
+        Joints of the arm.
+
+    Returns
+    -------
+    list of str
+        ``["x", "y", "z", "psi", "q1", ..., "qn", "ee"]``.
+    """
     return ["x", "y", "z", "psi", *(f"q{i + 1}" for i in range(n_joints)), "ee"]
 
 
@@ -71,7 +82,20 @@ def _label(name: str) -> str:
 
 
 def task_value(m: Mapping[str, Any], name: str) -> float:
-    """The IAE of task metric ``name`` in the metrics document ``m`` (NaN if absent)."""
+    """The IAE of task metric ``name`` in the metrics document ``m`` (NaN if absent).
+
+    Parameters
+    ----------
+    m : Mapping of str to object
+        A parsed ``metrics.json`` document.
+    name : str
+        Task metric, one of :func:`task_names` (``"ee"``: the end-effector error's IAE, m·s).
+
+    Returns
+    -------
+    float
+        The IAE in the state's unit times seconds; NaN if absent.
+    """
     if name == "ee":
         v = (m.get("end_effector") or {}).get("iae")
     else:
@@ -96,7 +120,22 @@ def _columns(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[s
 
 def task_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> str:
     """Task IAE, one row per task metric, one column per (scenario, controller) run; † marks a run that
-    stopped early (its integral covers less time)."""
+    stopped early (its integral covers less time).
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    scenarios : sequence of str
+        Scenarios, in column order.
+    controllers : sequence of str
+        Controllers, in column order within a scenario; runs ``metrics`` lacks are left out.
+
+    Returns
+    -------
+    str
+        A markdown table.
+    """
     cols = _columns(metrics, scenarios, controllers)
     heads = [f"{s} {c}" + ("" if _complete(metrics[s][c]) else " †") for s, c in cols]
     lines = [_row(["task metric (IAE)", *heads]), _row(["---", *["---:"] * len(cols)])]
@@ -106,7 +145,22 @@ def task_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence
 
 
 def diagnostic_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> str:
-    """Roll and pitch IAE against each cascade's own outer-loop target (– where a controller has none)."""
+    """Roll and pitch IAE against each cascade's own outer-loop target (– where a controller has none).
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    scenarios : sequence of str
+        Scenarios, in column order.
+    controllers : sequence of str
+        Controllers, in column order within a scenario; runs ``metrics`` lacks are left out.
+
+    Returns
+    -------
+    str
+        A markdown table, rows roll and pitch.
+    """
     cols = _columns(metrics, scenarios, controllers)
     lines = [_row(["inner-loop diagnostic (IAE)", *(f"{s} {c}" for s, c in cols)])]
     lines.append(_row(["---", *["---:"] * len(cols)]))
@@ -130,6 +184,23 @@ def comparison_sentences(
     For each scenario and other controller with complete runs: on how many of the task metrics ``main``'s
     IAE is lower, naming them, and the total task cost of each (the sum of the state IAE; the
     end-effector error is not added to it, as it is made of the same errors).
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    scenarios : sequence of str
+        Scenarios, in sentence order.
+    controllers : sequence of str
+        Controllers ``main`` is compared with (``main`` itself is skipped).
+    main : str, optional
+        The controller the sentences are about.
+
+    Returns
+    -------
+    list of str
+        One sentence per (scenario, other controller); one sentence for a scenario where ``main`` did not
+        complete.
     """
     out = []
     for s in scenarios:
@@ -165,7 +236,22 @@ def _violations(m: Mapping[str, Any]) -> int:
 def winner_sentences(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> list[str]:
     """Where each controller wins, per scenario, computed from data: the least task cost, the fewest
     samples with a violated constraint (velocity, tilt, joint angle, rate and torque limits), and the
-    least median compute per control step (this machine's wall time)."""
+    least median compute per control step (this machine's wall time).
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    scenarios : sequence of str
+        Scenarios, in sentence order.
+    controllers : sequence of str
+        Controllers compared; only their complete runs count.
+
+    Returns
+    -------
+    list of str
+        One sentence per scenario with at least two complete runs.
+    """
     out = []
     names = task_names(_n_joints(metrics))
     for s in scenarios:
@@ -202,7 +288,22 @@ def _containment_cell(tube: Mapping[str, Any] | None, loop: str) -> str:
 
 def certificate_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> str:
     """Per run and tube loop: containment where the tube was imposed, steps outside the certified
-    envelope, parameter-rate and input-offset bounds exceeded, and QP failures (infeasible)."""
+    envelope, parameter-rate and input-offset bounds exceeded, and QP failures (infeasible).
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    scenarios : sequence of str
+        Scenarios, in row order.
+    controllers : sequence of str
+        Controllers, in row order within a scenario; runs ``metrics`` lacks are left out.
+
+    Returns
+    -------
+    str
+        A markdown table, one row per run (– where a run has no tube).
+    """
     heads = [
         "scenario",
         "controller",
@@ -245,7 +346,23 @@ def _task_cost(m: Mapping[str, Any], names: Sequence[str]) -> float:
 
 def ablation_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> str:
     """Each ablation that ran against the controller it modifies: task cost and its relative change, per
-    scenario."""
+    scenario.
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    scenarios : sequence of str
+        Scenarios, in column order.
+    controllers : sequence of str
+        Controllers that ran; those in :data:`ABLATIONS` get a row.
+
+    Returns
+    -------
+    str
+        A markdown table; a cell is – where the ablation did not run, or its status where it or its base
+        did not complete.
+    """
     names = task_names(_n_joints(metrics))
     present = [a for a in controllers if a in ABLATIONS]
     lines = [_row(["ablation", "what it changes", *(f"{s} task cost (change)" for s in scenarios)])]
@@ -266,7 +383,22 @@ def ablation_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequ
 
 def ablation_sentences(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> list[str]:
     """What each ablation changes, in words computed from the task costs (below :data:`NEGLIGIBLE` of
-    relative change: "does not change the result")."""
+    relative change: "does not change the result").
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    scenarios : sequence of str
+        Scenarios compared.
+    controllers : sequence of str
+        Controllers that ran; those in :data:`ABLATIONS` get a sentence.
+
+    Returns
+    -------
+    list of str
+        One sentence per ablation with a complete run and a complete base run on some scenario.
+    """
     names = task_names(_n_joints(metrics))
     out = []
     for a in (a for a in controllers if a in ABLATIONS):
@@ -293,11 +425,13 @@ def authority_table(limits: Mapping[str, Mapping[str, Any]]) -> str:
 
     Parameters
     ----------
-    limits : ``actuator_limits`` of each controller's ``meta.json``, by controller.
+    limits : Mapping of str to Mapping
+        ``actuator_limits`` of each controller's ``meta.json``, by controller.
 
     Returns
     -------
-    str : a markdown table (roll, pitch, yaw torque box with its share of the authority; thrust range;
+    str
+        A markdown table (roll, pitch, yaw torque box with its share of the authority; thrust range;
         joint torque box).
     """
     lines = [
