@@ -31,7 +31,21 @@ class GLBackendUnavailable(RuntimeError):
 
 
 def gl_works(backend: str, timeout_s: float = 60.0) -> bool:
-    """True when a child Python with ``MUJOCO_GL=backend`` can create a MuJoCo OpenGL context."""
+    """True when a child Python with ``MUJOCO_GL=backend`` can create a MuJoCo OpenGL context.
+
+    Parameters
+    ----------
+    backend : str
+        Value of ``MUJOCO_GL`` to try (``"egl"``, ``"osmesa"``; ``"osmesa"`` also sets
+        ``PYOPENGL_PLATFORM`` unless it is set).
+    timeout_s : float, optional
+        Wall time the child may take, s; a child that takes longer counts as failed.
+
+    Returns
+    -------
+    bool
+        Whether the child created, made current and freed a 16 x 16 context.
+    """
     env = dict(os.environ, MUJOCO_GL=backend)
     if backend == "osmesa":
         env.setdefault("PYOPENGL_PLATFORM", "osmesa")
@@ -49,11 +63,13 @@ def choose_gl_backend() -> str:
 
     Returns
     -------
-    str : the value of ``MUJOCO_GL`` (the user's, or the first of :data:`BACKENDS` that works).
+    str
+        The value of ``MUJOCO_GL`` (the user's, or the first of :data:`BACKENDS` that works).
 
     Raises
     ------
-    GLBackendUnavailable : nothing was set and neither backend works (one line naming the package).
+    GLBackendUnavailable
+        Nothing was set and neither backend works (one line naming the package).
     """
     current = os.environ.get("MUJOCO_GL", "").strip()
     if current or "mujoco" in sys.modules:

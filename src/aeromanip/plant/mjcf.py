@@ -117,6 +117,18 @@ def camera_xml(uam: UAMParams, fovy_deg: float = 45.0) -> list[str]:
 
     Each looks at the middle of the box spanned by the rotors and the stretched-out arm, from far enough
     that a sphere around that box (plus a quarter margin) fits the vertical field of view ``fovy_deg``.
+
+    Parameters
+    ----------
+    uam : UAMParams
+        The aerial manipulator: rotor positions and arm links, m.
+    fovy_deg : float, optional
+        Vertical field of view of the cameras, degrees.
+
+    Returns
+    -------
+    list of str
+        Two ``<camera>`` elements (``chase``, ``side``), tracking the subtree's centre of mass.
     """
     rot = uam.uav.rotors
     pts = [np.zeros(3), *np.asarray(rot.positions, float)]

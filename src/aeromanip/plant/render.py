@@ -34,7 +34,8 @@ class OffscreenRenderer:
 
     Parameters
     ----------
-    model : the MuJoCo model.
+    model : mujoco.MjModel
+        The MuJoCo model.
     """
 
     def __init__(self, model: mujoco.MjModel):
@@ -42,7 +43,31 @@ class OffscreenRenderer:
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
 
     def render(self, data: mujoco.MjData, camera: str | int | None, width: int, height: int) -> np.ndarray:
-        """RGB image (height, width, 3) uint8 of ``data`` from ``camera`` (name, id, or None: free camera)."""
+        """RGB image of ``data`` from ``camera``.
+
+        Parameters
+        ----------
+        data : mujoco.MjData
+            The state to draw.
+        camera : str or int or None
+            Camera name or id; None: the free camera.
+        width : int
+            Image width, pixels.
+        height : int
+            Image height, pixels.
+
+        Returns
+        -------
+        np.ndarray
+            RGB image, uint8, shape (height, width, 3).
+
+        Raises
+        ------
+        RenderingUnavailable
+            No OpenGL backend.
+        ValueError
+            The size exceeds the model's offscreen buffer.
+        """
         key = (int(width), int(height))
         r = self._renderers.get(key)
         if r is None:
@@ -57,6 +82,7 @@ class OffscreenRenderer:
         return r.render().copy()
 
     def close(self) -> None:
+        """Free every renderer made so far."""
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
@@ -69,10 +95,28 @@ _EYE9 = np.eye(3).ravel()
 def make_renderer(model: mujoco.MjModel, width: int, height: int, max_geom: int = 10000) -> mujoco.Renderer:
     """A ``mujoco.Renderer`` of ``width`` x ``height`` pixels with room for ``max_geom`` scene geoms.
 
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The MuJoCo model.
+    width : int
+        Image width, pixels.
+    height : int
+        Image height, pixels.
+    max_geom : int, optional
+        Geoms the scene can hold (the model's and any added, such as lines).
+
+    Returns
+    -------
+    mujoco.Renderer
+        The renderer.
+
     Raises
     ------
-    RenderingUnavailable : no OpenGL backend (the message names the Debian package).
-    ValueError : the size exceeds the model's offscreen buffer (``<global offwidth offheight>``).
+    RenderingUnavailable
+        No OpenGL backend (the message names the Debian package).
+    ValueError
+        The size exceeds the model's offscreen buffer (``<global offwidth offheight>``).
     """
     try:
         return mujoco.Renderer(model, height=int(height), width=int(width), max_geom=int(max_geom))
@@ -83,7 +127,17 @@ def make_renderer(model: mujoco.MjModel, width: int, height: int, max_geom: int 
 
 
 def set_scene_effects(scene: mujoco.MjvScene, *, shadows: bool, reflections: bool) -> None:
-    """Switch MuJoCo's shadow and reflection passes (each costs a render of the scene per frame)."""
+    """Switch MuJoCo's shadow and reflection passes (each costs a render of the scene per frame).
+
+    Parameters
+    ----------
+    scene : mujoco.MjvScene
+        The scene whose render flags are set.
+    shadows : bool
+        Draw shadows.
+    reflections : bool
+        Draw floor reflections.
+    """
     scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
     scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = bool(reflections)
 
@@ -97,14 +151,19 @@ def add_polyline(scene: mujoco.MjvScene, points: np.ndarray, rgba: np.ndarray, w
 
     Parameters
     ----------
-    scene : the scene after ``update_scene`` (the geoms are added for this frame only).
-    points : (M, 3) world positions, m; rows with NaN end the line there.
-    rgba : (4,) colour in [0, 1].
-    width : line width, pixels.
+    scene : mujoco.MjvScene
+        The scene after ``update_scene`` (the geoms are added for this frame only).
+    points : np.ndarray
+        World positions, m, shape (M, 3); rows with NaN end the line there.
+    rgba : np.ndarray
+        Colour in [0, 1], shape (4,).
+    width : float
+        Line width, pixels.
 
     Returns
     -------
-    int : the segments added (fewer than M - 1 where the scene is full or a point is NaN).
+    int
+        The segments added (fewer than M - 1 where the scene is full or a point is NaN).
     """
     pts = np.asarray(points, dtype=float)
     colour = np.asarray(rgba, dtype=np.float32)

@@ -111,7 +111,17 @@ def _paragraph(text: str, controllers: set[str]) -> str:
 def markdown_to_html(text: str, controllers: Iterable[str] = ()) -> str:
     """The HTML body of the report markdown ``text`` (see the module docstring for what is understood).
 
-    ``controllers`` are the names whose table cells are drawn with the controller's colour.
+    Parameters
+    ----------
+    text : str
+        The report's markdown.
+    controllers : iterable of str, optional
+        The names whose table cells are drawn with the controller's colour.
+
+    Returns
+    -------
+    str
+        HTML elements, one block per line group, without ``<html>`` or ``<body>``.
     """
     ctl = set(controllers)
     lines = text.splitlines()
@@ -164,7 +174,22 @@ def markdown_to_html(text: str, controllers: Iterable[str] = ()) -> str:
 
 
 def report_page(markdown: str, title: str, controllers: Iterable[str] = ()) -> str:
-    """A complete HTML5 document of the report ``markdown`` (UTF-8, styles inline, no scripts)."""
+    """A complete HTML5 document of the report ``markdown`` (UTF-8, styles inline, no scripts).
+
+    Parameters
+    ----------
+    markdown : str
+        The report's markdown.
+    title : str
+        The page title (escaped).
+    controllers : iterable of str, optional
+        The names whose table cells are drawn with the controller's colour.
+
+    Returns
+    -------
+    str
+        The document's text.
+    """
     return (
         '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<link rel="icon" href="data:,">\n'
         f"<title>{html.escape(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"

@@ -63,15 +63,31 @@ class VideoOptions:
 
     Attributes
     ----------
-    width, height : pixels of one run's tile (multiples of 16 encode without resizing).
-    fps : frames per second of the video.
-    speed : simulated seconds per second of video (2.0: twice as fast as real time).
-    camera : one of :data:`VIDEO_CAMERAS`.
-    shadows, reflections : MuJoCo's shadow and floor-reflection passes (each a second render of the
-        scene; off by default so that a 40 s run at 640 x 480, 30 fps renders well within a minute).
-    trace : draw the reference path and the end effector's path.
-    antialias : 4x multisampling (measured on the CPU renderer: 66 ms per 640 x 480 frame against 30 ms
+    width : int
+        Width of one run's tile, pixels, in [16, 1920] (multiples of 16 encode without resizing).
+    height : int
+        Height of one run's tile, pixels, in [16, 1920] (multiples of 16 encode without resizing).
+    fps : float
+        Frames per second of the video, in [1, 240].
+    speed : float
+        Simulated seconds per second of video, in [0.01, 100] (2.0: twice as fast as real time).
+    camera : str
+        One of :data:`VIDEO_CAMERAS`.
+    shadows : bool
+        MuJoCo's shadow pass (a second render of the scene; off by default so that a 40 s run at
+        640 x 480, 30 fps renders well within a minute).
+    reflections : bool
+        MuJoCo's floor-reflection pass (a second render of the scene; off by default, as ``shadows``).
+    trace : bool
+        Draw the reference path and the end effector's path.
+    antialias : bool
+        4x multisampling (measured on the CPU renderer: 66 ms per 640 x 480 frame against 30 ms
         without, which is the default).
+
+    Raises
+    ------
+    ConfigError
+        A field out of its range, or an unknown camera; the message names the field.
     """
 
     width: int = 640
@@ -99,7 +115,23 @@ class VideoOptions:
 
 @dataclass(frozen=True)
 class VideoResult:
-    """A written video: its file, frames, duration (frames / fps, s), size and the wall time it took, s."""
+    """A written video: its file, frames, duration, size and the wall time it took.
+
+    Attributes
+    ----------
+    path : Path
+        The video file.
+    frames : int
+        Frames written.
+    duration_s : float
+        Duration of the video, frames / fps, s.
+    width : int
+        Width of the video, pixels (the tiles side by side).
+    height : int
+        Height of the video, pixels.
+    wall_s : float
+        Wall time of the rendering and encoding, s.
+    """
 
     path: Path
     frames: int
@@ -110,9 +142,23 @@ class VideoResult:
 
 
 def frame_times(t_end: float, fps: float, speed: float) -> np.ndarray:
-    """Simulated times of the frames: ``k · speed / fps`` for every frame up to ``t_end`` (s), (F,).
+    """Simulated times of the frames: ``k · speed / fps`` for every frame up to ``t_end``.
 
     The video lasts ``F / fps`` s with ``F = floor(t_end · fps / speed) + 1`` (the first frame at t = 0).
+
+    Parameters
+    ----------
+    t_end : float
+        Last simulated time to show, s.
+    fps : float
+        Frames per second of the video.
+    speed : float
+        Simulated seconds per second of video.
+
+    Returns
+    -------
+    np.ndarray
+        Simulated times, s, shape (F,).
     """
     count = int(np.floor(t_end * fps / speed + 1e-9)) + 1
     return np.arange(count) * (speed / fps)
@@ -123,12 +169,17 @@ def slerp(q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    q0, q1 : (F, 4) unit quaternions (w, x, y, z).
-    a : (F,) fractions in [0, 1] (0: q0, 1: q1).
+    q0 : np.ndarray
+        Start unit quaternions (w, x, y, z), shape (F, 4).
+    q1 : np.ndarray
+        End unit quaternions (w, x, y, z), shape (F, 4).
+    a : np.ndarray
+        Fractions in [0, 1] (0: q0, 1: q1), shape (F,).
 
     Returns
     -------
-    np.ndarray : (F, 4) unit quaternions.
+    np.ndarray
+        Unit quaternions (w, x, y, z), shape (F, 4).
     """
     q0 = np.asarray(q0, float)
     q1 = np.asarray(q1, float).copy()
@@ -157,6 +208,23 @@ def replay_qpos(record: Record, times: np.ndarray) -> np.ndarray:
     Position and joint angles are interpolated linearly, the attitude by :func:`slerp` between the
     quaternions of the samples' ZYX Euler angles. Times outside the record hold its first or last sample
     with finite values.
+
+    Parameters
+    ----------
+    record : Record
+        The run; samples with a non-finite position, attitude or joint angle are skipped.
+    times : np.ndarray
+        Simulated times, s, shape (F,).
+
+    Returns
+    -------
+    np.ndarray
+        MuJoCo ``qpos`` (position, quaternion w, x, y, z, joint angles), shape (F, 7 + n).
+
+    Raises
+    ------
+    ValueError
+        The record has no sample with a finite state.
     """
     keep = _valid_samples(record)
     t = record.t[keep]
@@ -176,7 +244,18 @@ def replay_qpos(record: Record, times: np.ndarray) -> np.ndarray:
 
 
 def progress_bar(label: str = "render") -> Progress | None:
-    """A one-line progress bar on stderr (None when stderr is not a terminal)."""
+    """A one-line progress bar on stderr (None when stderr is not a terminal).
+
+    Parameters
+    ----------
+    label : str, optional
+        Text shown before the bar.
+
+    Returns
+    -------
+    callable or None
+        Called with (frames done, frames in all); None when stderr is not a terminal.
+    """
     if not sys.stderr.isatty():
         return None
 
@@ -297,19 +376,26 @@ def render_runs(
 
     Parameters
     ----------
-    records : (label, record) pairs, left to right; each is replayed in the model of its own config.
-    out : the video file (``.mp4``: H.264; ``.webm``: VP9); written atomically, folders created.
-    opts : size of one tile, frame rate, speed, camera and effects.
-    progress : called with (frames done, frames in all) after each frame.
+    records : sequence of (str, Record)
+        (label, record) pairs, left to right; each is replayed in the model of its own config.
+    out : str or Path
+        The video file (``.mp4``: H.264; ``.webm``: VP9); written atomically, folders created.
+    opts : VideoOptions, optional
+        Size of one tile, frame rate, speed, camera and effects.
+    progress : callable or None, optional
+        Called with (frames done, frames in all) after each frame.
 
     Returns
     -------
-    VideoResult : the file, its frame count and duration, the wall time.
+    VideoResult
+        The file, its frame count and duration, the wall time.
 
     Raises
     ------
-    ConfigError : an unknown file suffix, or no record.
-    RenderingUnavailable : no OpenGL backend.
+    ConfigError
+        An unknown file suffix, or no record.
+    RenderingUnavailable
+        No OpenGL backend.
     """
     import imageio.v2 as imageio
 
@@ -370,5 +456,31 @@ def render_video(
     progress: Progress | None = None,
     label: str | None = None,
 ) -> VideoResult:
-    """The video of one run (see :func:`render_runs`); ``label`` defaults to the record's controller."""
+    """The video of one run (see :func:`render_runs`).
+
+    Parameters
+    ----------
+    record : Record
+        The run, replayed in the model of its own config.
+    out : str or Path
+        The video file (``.mp4``: H.264; ``.webm``: VP9); written atomically, folders created.
+    opts : VideoOptions, optional
+        Size, frame rate, speed, camera and effects.
+    progress : callable or None, optional
+        Called with (frames done, frames in all) after each frame.
+    label : str or None, optional
+        Caption of the run; None uses the record's controller (``"run"`` where it has none).
+
+    Returns
+    -------
+    VideoResult
+        The file, its frame count and duration, the wall time.
+
+    Raises
+    ------
+    ConfigError
+        An unknown file suffix.
+    RenderingUnavailable
+        No OpenGL backend.
+    """
     return render_runs([(label or record.meta.controller or "run", record)], out, opts, progress)
