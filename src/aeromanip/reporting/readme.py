@@ -65,14 +65,19 @@ def results_block(
 
     Parameters
     ----------
-    summary : the ``summary.json`` of a ``reproduce`` folder.
-    metrics : ``metrics[scenario][controller]``.
-    figures : the README's figure paths, relative to the README.
-    report_link : the report's path, relative to the README.
+    summary : Mapping of str to object
+        The ``summary.json`` of a ``reproduce`` folder.
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    figures : sequence of str
+        The README's figure paths, relative to the README.
+    report_link : str
+        The report's path, relative to the README.
 
     Returns
     -------
-    str : markdown.
+    str
+        Markdown.
     """
     from aeromanip.reporting.report import comparison_sections
 
@@ -121,11 +126,13 @@ def block_trees(text: str) -> dict[str, str]:
 
     Parameters
     ----------
-    text : the README.
+    text : str
+        The README.
 
     Returns
     -------
-    dict : folder -> tree hash.
+    dict of str to str
+        Folder -> tree hash (40 hex digits).
     """
     i, j = text.find(BEGIN), text.find(END)
     block = text[i:j] if 0 <= i < j else ""
@@ -137,17 +144,24 @@ def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> 
 
     Parameters
     ----------
-    text : the README.
-    block : the new content.
-    begin, end : the markers (default: the results block's).
+    text : str
+        The README.
+    block : str
+        The new content.
+    begin : str, optional
+        The opening marker (default: the results block's).
+    end : str, optional
+        The closing marker (default: the results block's).
 
     Returns
     -------
-    str : the new README.
+    str
+        The new README.
 
     Raises
     ------
-    ValueError : the markers are missing or out of order.
+    ValueError
+        The markers are missing or out of order.
     """
     i, j = text.find(begin), text.find(end)
     if i < 0 or j < i:
@@ -160,12 +174,15 @@ def update_campaign_block(results: str | Path, readme: str | Path = "README.md")
 
     Parameters
     ----------
-    results : the campaign's output folder (``aeromanip campaign ... --out DIR``).
-    readme : the README to rewrite.
+    results : str or Path
+        The campaign's output folder (``aeromanip campaign ... --out DIR``).
+    readme : str or Path, optional
+        The README to rewrite (atomically).
 
     Returns
     -------
-    pathlib.Path : ``readme``.
+    pathlib.Path
+        ``readme``.
     """
     results, readme = Path(results), Path(readme)
     block = (results / "summary.md").read_text()
@@ -175,7 +192,28 @@ def update_campaign_block(results: str | Path, readme: str | Path = "README.md")
 
 
 def update_readme(results: str | Path, readme: str | Path = "README.md") -> Path:
-    """Rewrite ``readme``'s results block from the ``reproduce`` folder ``results``; returns ``readme``."""
+    """Rewrite ``readme``'s results block from the ``reproduce`` folder ``results``.
+
+    The figures of :data:`README_FIGURES` that ``results/figures`` holds are copied to ``docs/figures/``
+    beside the README.
+
+    Parameters
+    ----------
+    results : str or Path
+        The ``reproduce`` output folder (holding ``summary.json``).
+    readme : str or Path, optional
+        The README to rewrite (atomically).
+
+    Returns
+    -------
+    pathlib.Path
+        ``readme``.
+
+    Raises
+    ------
+    ValueError
+        The README has no results block.
+    """
     results, readme = Path(results), Path(readme)
     summary = json.loads((results / "summary.json").read_text())
     metrics = _load_metrics(results, summary)
@@ -197,6 +235,19 @@ def update_readme(results: str | Path, readme: str | Path = "README.md") -> Path
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: rewrite the README's results block (or, with ``--campaign``, its campaign block).
+
+    Parameters
+    ----------
+    argv : sequence of str or None, optional
+        Arguments after the program name; None reads ``sys.argv``.
+
+    Returns
+    -------
+    int
+        Exit status: 0 on success, 2 where a file is missing or unreadable, a document lacks a field or
+        the README has no block.
+    """
     p = argparse.ArgumentParser(
         prog="python -m aeromanip.reporting.readme", description=__doc__.split("\n")[0]
     )

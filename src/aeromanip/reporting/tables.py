@@ -60,18 +60,53 @@ Metrics = Mapping[str, Mapping[str, Mapping[str, Any]]]
 
 
 def state_names(n_joints: int) -> list[str]:
-    """The rows of Table III: x, y, z, phi, theta, psi, q1..qn (the keys of ``metrics.json["iae"]``)."""
+    """The rows of Table III: x, y, z, phi, theta, psi, q1..qn (the keys of ``metrics.json["iae"]``).
+
+    Parameters
+    ----------
+    n_joints : int
+        Joints of the arm.
+
+    Returns
+    -------
+    list of str
+        State names, in row order.
+    """
     return ["x", "y", "z", "phi", "theta", "psi", *(f"q{i + 1}" for i in range(n_joints))]
 
 
 def state_label(name: str) -> str:
-    """Row label with its IAE unit, e.g. ``x (m·s)``, ``φ (rad·s)``."""
+    """Row label with its IAE unit, e.g. ``x (m·s)``, ``φ (rad·s)``.
+
+    Parameters
+    ----------
+    name : str
+        State name (see :func:`state_names`); x, y and z are in m·s, the others in rad·s.
+
+    Returns
+    -------
+    str
+        The label (Greek letters for the angles).
+    """
     unit = "m·s" if name in ("x", "y", "z") else "rad·s"
     return f"{_GREEK.get(name, name)} ({unit})"
 
 
 def fmt_number(v: Any, digits: int = 3) -> str:
-    """``digits`` significant digits; ``–`` for missing, ``nan`` for NaN; integers as they are."""
+    """``digits`` significant digits; ``–`` for missing, ``nan`` for NaN; integers as they are.
+
+    Parameters
+    ----------
+    v : object
+        Number, None, bool (``yes`` / ``no``), or anything else (shown by ``str`` where it is no number).
+    digits : int, optional
+        Significant digits of a float.
+
+    Returns
+    -------
+    str
+        The cell text (``∞`` and ``−∞`` for infinities, ``0`` for zero).
+    """
     if v is None:
         return "–"
     if isinstance(v, bool):
@@ -126,14 +161,22 @@ def iae_table(
 
     Parameters
     ----------
-    metrics : ``metrics[scenario][controller]`` -> parsed ``metrics.json``; missing runs are left out.
-    scenarios, controllers : column order.
-    paper : the paper's printed values per controller (default :data:`PAPER_IAE`); shown as extra columns
+    metrics : Mapping
+        ``metrics[scenario][controller]`` -> parsed ``metrics.json``; missing runs are left out.
+    scenarios : sequence of str
+        Scenarios, in column order.
+    controllers : sequence of str
+        Controllers, in column order within a scenario.
+    paper : Mapping of str to Mapping of str to float, optional
+        The paper's printed values per controller (default :data:`PAPER_IAE`); shown as extra columns
         right after ``paper_scenario``'s own columns, headed "(paper)".
+    paper_scenario : str, optional
+        The scenario the paper's values belong to.
 
     Returns
     -------
-    str : a markdown table (runs that stopped early are marked ``†``).
+    str
+        A markdown table (runs that stopped early are marked ``†``).
     """
     paper = PAPER_IAE if paper is None else paper
     cols: list[tuple[str, Any]] = []  # (heading, function state -> cell)
@@ -180,6 +223,25 @@ def ranking_table(
     """Per state, the controllers ordered by IAE (lowest first), ours per scenario and the paper's.
 
     Only complete runs take part: a run that stopped early has a smaller integral for the wrong reason.
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]`` -> parsed ``metrics.json``.
+    scenarios : sequence of str
+        Scenarios, one column each.
+    controllers : sequence of str
+        Controllers ranked; a state a controller has no value for (a loop it lacks) leaves it out.
+    paper : Mapping of str to Mapping of str to float, optional
+        The paper's printed values per controller (default :data:`PAPER_IAE`), ranked in a last column;
+        empty: no such column.
+    paper_scenario : str, optional
+        The scenario the paper's values belong to (its column heading).
+
+    Returns
+    -------
+    str
+        A markdown table; equal values are joined by ``=``, others by ``<``.
     """
     paper = PAPER_IAE if paper is None else paper
     heads = [f"{s} (ours)" for s in scenarios]
@@ -212,8 +274,24 @@ def runs_table(
 ) -> str:
     """One row per run: status, simulated time, why it stopped (if it did), links to its files.
 
-    ``messages[(scenario, controller)]`` is the run's exit message (``meta.json``); ``links`` the relative
-    path of its metrics.json, beside which the record and meta.json are linked too.
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]`` -> parsed ``metrics.json``; missing runs are left out.
+    scenarios : sequence of str
+        Scenarios, in row order.
+    controllers : sequence of str
+        Controllers, in row order within a scenario.
+    links : Mapping of (str, str) to str, optional
+        ``links[(scenario, controller)]``: the relative path of the run's metrics.json, beside which the
+        record and meta.json are linked too.
+    messages : Mapping of (str, str) to str, optional
+        ``messages[(scenario, controller)]``: the run's exit message (``meta.json``).
+
+    Returns
+    -------
+    str
+        A markdown table.
     """
     links, messages = links or {}, messages or {}
     lines = _header(["scenario", "controller", "status", "simulated (s)", "message", "files"])
@@ -278,6 +356,22 @@ def timing_table(
 
     Tube columns (containment rates from ``metrics["tube"]``, ``metrics["rate_bound_exceeded"]``,
     ``metrics["offset_bound_exceeded"]``) appear only when some run reports them.
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]`` -> parsed ``metrics.json``; missing runs are left out.
+    scenarios : sequence of str
+        Scenarios, in row order.
+    controllers : sequence of str
+        Controllers, in row order within a scenario.
+    links : Mapping of (str, str) to str, optional
+        ``links[(scenario, controller)]``: the relative path of the run's metrics.json.
+
+    Returns
+    -------
+    str
+        A markdown table.
     """
     links = links or {}
     runs = [(s, c, metrics[s][c]) for s in scenarios for c in controllers if c in metrics.get(s, {})]
