@@ -77,12 +77,29 @@ def _stderr(msg: str) -> None:
 class ReproduceOptions:
     """What to run and where.
 
-    out : output folder.  controllers, scenarios : what to run (in report order).
-    config : config name or TOML path.  seed : plant seed of every run.
-    quick : :data:`QUICK_DURATION_S` per run (tests).  duration : per-run duration, s (None: the
-    scenario's, or the quick one).  resume : reuse runs whose metrics.json matches (see the module doc).
-    videos : write one video per scenario of the main controllers side by side (needs an OpenGL backend;
-    without one the report says so).  video_fps : its frame rate.
+    Attributes
+    ----------
+    out : Path
+        Output folder.
+    controllers : tuple of str
+        Controllers to run (in report order).
+    scenarios : tuple of str
+        Scenarios to run (in report order).
+    config : str
+        Config name or TOML path.
+    seed : int
+        Plant seed of every run.
+    quick : bool
+        :data:`QUICK_DURATION_S` per run (tests).
+    duration : float or None
+        Per-run duration, s (None: the scenario's, or the quick one).
+    resume : bool
+        Reuse runs whose metrics.json matches (see the module doc).
+    videos : bool
+        Write one video per scenario of the main controllers side by side (needs an OpenGL backend;
+        without one the report says so).
+    video_fps : float
+        The videos' frame rate, frames per second.
     """
 
     out: Path
@@ -99,7 +116,25 @@ class ReproduceOptions:
 
 @dataclass
 class RunOutcome:
-    """One (scenario, controller) run: where it is, its metrics document, whether it was reused."""
+    """One (scenario, controller) run: where it is, its metrics document, whether it was reused.
+
+    Attributes
+    ----------
+    scenario : str
+        Scenario name.
+    controller : str
+        Controller name.
+    dir : Path
+        The run's folder (``record.npz``, ``meta.json``, ``metrics.json``).
+    metrics : dict of str to object
+        The parsed ``metrics.json``.
+    message : str
+        The run's exit message (empty where it completed without one).
+    resumed : bool
+        The run was reused (``--resume``), not run.
+    wall_s : float
+        Wall time of building and running it, s (0 for a reused run).
+    """
 
     scenario: str
     controller: str
@@ -111,12 +146,29 @@ class RunOutcome:
 
     @property
     def complete(self) -> bool:
+        """The run's status is COMPLETE."""
         return self.metrics.get("status") == "COMPLETE"
 
 
 @dataclass
 class ReproduceResult:
-    """What :func:`reproduce` did: the runs, the controllers skipped (name -> why), the files written."""
+    """What :func:`reproduce` did: the runs, the controllers skipped (name -> why), the files written.
+
+    Attributes
+    ----------
+    outcomes : list of RunOutcome
+        The runs, in the order they ran.
+    unavailable : dict of str to str
+        Registered controllers this host cannot run -> why (skipped).
+    failed : dict of str to str
+        Controllers that failed to build or run -> the error.
+    report : Path
+        The written ``report.md``.
+    figures : list of Path
+        The written figure files.
+    interrupted : bool
+        The study stopped early (Ctrl-C); ``--resume`` continues it.
+    """
 
     outcomes: list[RunOutcome]
     unavailable: dict[str, str]
@@ -135,12 +187,42 @@ class ReproduceResult:
 # Run keys (--resume)
 # ------------------------------------------------------------------------------------------------
 def config_digest(cfg: Config) -> str:
-    """Hash of the configuration's parameters (its TOML as a table)."""
+    """Hash of the configuration's parameters (its TOML as a table).
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration.
+
+    Returns
+    -------
+    str
+        16 hex digits of SHA-256 over its sorted JSON.
+    """
     return hashlib.sha256(json.dumps(cfg.raw, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 def run_key(cfg: Config, spec: ScenarioSpec, controller: str, duration: float, seed: int) -> dict[str, Any]:
-    """What makes two runs the same run: equal keys, equal numbers (for the same source code)."""
+    """What makes two runs the same run: equal keys, equal numbers (for the same source code).
+
+    Parameters
+    ----------
+    cfg : Config
+        The configuration (its digest goes in the key).
+    spec : ScenarioSpec
+        The scenario (its name and digest go in the key).
+    controller : str
+        Controller name.
+    duration : float
+        Simulated duration, s.
+    seed : int
+        Plant seed.
+
+    Returns
+    -------
+    dict of str to object
+        ``config_digest``, ``scenario``, ``scenario_digest``, ``controller``, ``duration_s`` and ``seed``.
+    """
     return {
         "config_digest": config_digest(cfg),
         "scenario": spec.name,
@@ -152,7 +234,21 @@ def run_key(cfg: Config, spec: ScenarioSpec, controller: str, duration: float, s
 
 
 def is_current(run_dir: Path, key: Mapping[str, Any]) -> bool:
-    """True when ``run_dir`` holds a complete set of files written for run ``key``."""
+    """True when ``run_dir`` holds a complete set of files written for run ``key``.
+
+    Parameters
+    ----------
+    run_dir : Path
+        The run's folder.
+    key : Mapping of str to object
+        The run key (:func:`run_key`) its ``metrics.json`` must hold.
+
+    Returns
+    -------
+    bool
+        Whether ``record.npz``, ``meta.json`` and a readable ``metrics.json`` with this key are there, and
+        the run was not interrupted (an interrupted run is redone).
+    """
     try:
         m = json.loads((run_dir / "metrics.json").read_text())
     except (OSError, ValueError):
@@ -167,19 +263,37 @@ def split_controllers(names: Sequence[str], registered: Sequence[str]) -> tuple[
 
     Parameters
     ----------
-    names : the controllers asked for.
-    registered : the registered names.
+    names : sequence of str
+        The controllers asked for.
+    registered : sequence of str
+        The registered names.
 
     Returns
     -------
-    tuple of list of str : the registered ones and the unknown ones.
+    known : list of str
+        The registered ones.
+    unknown : list of str
+        The unknown ones.
     """
     seen = list(dict.fromkeys(names))
     return [n for n in seen if n in registered], [n for n in seen if n not in registered]
 
 
 def figure_files(scenarios: Sequence[str], controllers: Sequence[str] = PAPER_CONTROLLERS) -> list[str]:
-    """The figure files the report links, relative to the output folder."""
+    """The figure files the report links, relative to the output folder.
+
+    Parameters
+    ----------
+    scenarios : sequence of str
+        Scenario names.
+    controllers : sequence of str, optional
+        The controllers that ran (they decide which figures exist).
+
+    Returns
+    -------
+    list of str
+        ``figures/<stem>.png`` paths, per scenario in the order of :func:`figure_set`.
+    """
     return [f"figures/{f.file_stem}.png" for s in scenarios for f in figure_set(controllers, s)]
 
 
@@ -259,17 +373,26 @@ def reproduce(
 
     Parameters
     ----------
-    opts : what to run.  log : one line per event (default: stderr).
-    progress : per-run progress callback ``(t, duration)`` passed to the runner.
+    opts : ReproduceOptions
+        What to run.
+    log : callable, optional
+        Called with one line per event (default: stderr).
+    progress : callable or None, optional
+        Per-run progress callback ``(t, duration)`` passed to the runner.
 
     Returns
     -------
-    ReproduceResult : the runs, skipped controllers and written files.
+    ReproduceResult
+        The runs, skipped controllers and written files.
 
     Raises
     ------
-    UnknownController : a name in ``opts.controllers`` that the project does not know.
-    UnknownScenario, ConfigError : bad scenario or configuration.
+    UnknownController
+        A name in ``opts.controllers`` that the project does not know.
+    UnknownScenario
+        A bad scenario.
+    ConfigError
+        A bad scenario or configuration.
     """
     from aeromanip.config import load_config
     from aeromanip.controllers.registry import UnknownController, controller_names, unavailable_reason
@@ -437,14 +560,21 @@ def comparison_sections(
 
     Parameters
     ----------
-    metrics : ``metrics[scenario][controller]``.
-    scenarios, controllers : what ran, in order.
-    limits : each controller's ``actuator_limits`` (``meta.json``).
-    level : markdown heading prefix of the sections.
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    scenarios : sequence of str
+        The scenarios that ran, in order.
+    controllers : sequence of str
+        The controllers that ran, in order.
+    limits : Mapping of str to Mapping or None
+        Each controller's ``actuator_limits`` (``meta.json``).
+    level : str, optional
+        Markdown heading prefix of the sections.
 
     Returns
     -------
-    list of str : markdown lines.
+    list of str
+        Markdown lines.
     """
     main = [c for c in comparison.MAIN_CONTROLLERS if c in controllers]
     others = [c for c in controllers if c not in main]
@@ -512,8 +642,36 @@ def render_report(
     """The markdown of ``report.md`` from the runs' metrics documents (pure: no files are read).
 
     Links are relative to the report's folder: ``<scenario>/<controller>/{record.npz, meta.json,
-    metrics.json}``, ``figures/<scenario>-<figure>.png`` and ``videos[scenario]`` (None or empty: the
-    figures only; ``no_videos`` says why).
+    metrics.json}``, ``figures/<scenario>-<figure>.png`` and ``videos[scenario]``.
+
+    Parameters
+    ----------
+    metrics : Mapping
+        ``metrics[scenario][controller]``: parsed ``metrics.json`` documents.
+    messages : Mapping of (str, str) to str
+        ``messages[(scenario, controller)]``: the run's exit message (``meta.json``).
+    scenarios : sequence of str
+        The scenarios, in report order.
+    controllers : sequence of str
+        The controllers that ran, in report order.
+    unavailable : Mapping of str to str
+        Controllers skipped as not available here -> why.
+    failed : Mapping of str to str
+        Controllers that failed to build or run -> the error.
+    header : Mapping of str to str
+        ``command``, ``commit``, ``config``, ``durations``, ``created``, and ``quick`` and
+        ``interrupted`` (``"yes"`` adds the matching note).
+    limits : Mapping of str to Mapping or None, optional
+        Each controller's ``actuator_limits`` (``meta.json``); None: no authority section.
+    videos : Mapping of str to str or None, optional
+        Scenario -> relative path of its video; None or empty: the figures only.
+    no_videos : str, optional
+        Why there are no videos (shown where ``videos`` is empty).
+
+    Returns
+    -------
+    str
+        The markdown of ``report.md``.
     """
     videos = videos or {}
     links = {(s, c): f"{s}/{c}/metrics.json" for s in scenarios for c in metrics.get(s, {})}
