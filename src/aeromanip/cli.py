@@ -156,7 +156,15 @@ def summary_table(metrics: Mapping[str, Any], setup_s: float | None = None) -> s
 
     Parameters
     ----------
-    metrics : a ``metrics.json`` document.  setup_s : wall time before the closed loop started, s.
+    metrics : Mapping of str to object
+        A ``metrics.json`` document.
+    setup_s : float or None, optional
+        Wall time before the closed loop started, s; None leaves the setup time out.
+
+    Returns
+    -------
+    str
+        The table's lines (– for a value the metrics lack or that is not finite).
     """
 
     def num(v: Any, spec: str) -> str:
@@ -753,7 +761,19 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit code (see the module docstring)."""
+    """Entry point of the ``aeromanip`` command (see the module docstring).
+
+    Parameters
+    ----------
+    argv : sequence of str or None, optional
+        Arguments after the program name; None reads ``sys.argv``.
+
+    Returns
+    -------
+    int
+        The exit code: 0 success, 1 a run that did not complete, 2 bad input (a one-line error on
+        stderr), 130 interrupted.
+    """
     gl_problem = _early_gl(argv)  # before the imports below: they load mujoco
     from aeromanip.controllers.registry import UnknownController
     from aeromanip.experiment.runner import catch_stop_signals

@@ -34,15 +34,9 @@ import aeromanip
 # Modules whose docstrings are still being rewritten; each is skipped with the reason "docstrings
 # pending" and leaves this set once it passes.
 PENDING = {
-    "aeromanip.cli",
     "aeromanip.experiment.records",
     "aeromanip.experiment.runner",
     "aeromanip.metrics.tracking",
-    "aeromanip.plant.render",
-    "aeromanip.reporting.figures",
-    "aeromanip.reporting.readme",
-    "aeromanip.reporting.report",
-    "aeromanip.reporting.tables",
 }
 
 EXEMPT = {"self", "cls"}

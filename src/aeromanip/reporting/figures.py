@@ -97,7 +97,20 @@ def _empty(fig_title: str, why: str) -> Figure:
 
 
 def has_signal(record: Record, name: str) -> bool:
-    """True when ``record`` has signal ``name`` with at least one finite value."""
+    """True when ``record`` has signal ``name`` with at least one finite value.
+
+    Parameters
+    ----------
+    record : Record
+        The run.
+    name : str
+        Signal name (e.g. ``tube.attitude.nominal``).
+
+    Returns
+    -------
+    bool
+        Whether the signal is there with at least one finite value.
+    """
     if name not in record.signals:
         return False
     a = record.signals[name]
@@ -167,6 +180,20 @@ def fig_path3d(records: Records, scenario: str, styles: Styles = None) -> Figure
     """3-D path of every controller against the reference path (Figs. 4 and 10).
 
     ``lpv-mpc`` is drawn last and widest, and the other paths half transparent, so no line hides it.
+
+    Parameters
+    ----------
+    records : Mapping of str to Record
+        ``records[label]``: the runs of one scenario.
+    scenario : str
+        The scenario's name (the figure's title).
+    styles : Mapping of str to ControllerStyle or None, optional
+        Label -> style where a label's own controller style is not wanted (None: each label's own).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (no pyplot state).
     """
     title = f"{scenario}: 3-D path vs reference (cf. Figs. 4, 10)"
     if not records:
@@ -191,7 +218,22 @@ def fig_path3d(records: Records, scenario: str, styles: Styles = None) -> Figure
 
 
 def fig_position(records: Records, scenario: str, styles: Styles = None) -> Figure:
-    """x, y, z against the reference (Figs. 5 and 11)."""
+    """x, y, z against the reference (Figs. 5 and 11).
+
+    Parameters
+    ----------
+    records : Mapping of str to Record
+        ``records[label]``: the runs of one scenario.
+    scenario : str
+        The scenario's name (the figure's title).
+    styles : Mapping of str to ControllerStyle or None, optional
+        Label -> style where a label's own controller style is not wanted (None: each label's own).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (no pyplot state).
+    """
     return _time_rows(
         records,
         f"{scenario}: position vs reference (cf. Figs. 5, 11)",
@@ -207,6 +249,20 @@ def fig_attitude(records: Records, scenario: str, styles: Styles = None) -> Figu
 
     The target differs per controller (it comes out of each one's LMPC), so each is drawn dotted in the
     controller's colour; this is also the error the attitude IAE integrates.
+
+    Parameters
+    ----------
+    records : Mapping of str to Record
+        ``records[label]``: the runs of one scenario.
+    scenario : str
+        The scenario's name (the figure's title).
+    styles : Mapping of str to ControllerStyle or None, optional
+        Label -> style where a label's own controller style is not wanted (None: each label's own).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (no pyplot state).
     """
     return _time_rows(
         records,
@@ -221,7 +277,22 @@ def fig_attitude(records: Records, scenario: str, styles: Styles = None) -> Figu
 
 
 def fig_joints(records: Records, scenario: str, styles: Styles = None) -> Figure:
-    """q1..qn against the joint reference (Figs. 7 and 13)."""
+    """q1..qn against the joint reference (Figs. 7 and 13).
+
+    Parameters
+    ----------
+    records : Mapping of str to Record
+        ``records[label]``: the runs of one scenario.
+    scenario : str
+        The scenario's name (the figure's title).
+    styles : Mapping of str to ControllerStyle or None, optional
+        Label -> style where a label's own controller style is not wanted (None: each label's own).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (no pyplot state).
+    """
     n = _first(records).n_joints if records else 0
     return _time_rows(
         records,
@@ -286,6 +357,22 @@ def fig_tube_attitude(
 
     Uses ``tube.attitude.{nominal,lo,hi}`` (the nominal prediction made one step earlier and the interval
     hull of its reachable set); controllers without them are left out, and a figure without any says so.
+
+    Parameters
+    ----------
+    records : Mapping of str to Record
+        ``records[label]``: the runs of one scenario.
+    scenario : str
+        The scenario's name (the figure's title).
+    styles : Mapping of str to ControllerStyle or None, optional
+        Label -> style where a label's own controller style is not wanted (None: each label's own).
+    window : float, optional
+        End of the time window shown, s.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (no pyplot state).
     """
     return _tube_fig(
         records,
@@ -305,6 +392,22 @@ def fig_tube_arm(
     """Nominal and actual q̇1..q̇n inside the arm tube over 0–``window`` s (Fig. 9).
 
     ``tube.arm.*`` are over [q, q̇]; the figure shows the q̇ half, as the paper does.
+
+    Parameters
+    ----------
+    records : Mapping of str to Record
+        ``records[label]``: the runs of one scenario.
+    scenario : str
+        The scenario's name (the figure's title).
+    styles : Mapping of str to ControllerStyle or None, optional
+        Label -> style where a label's own controller style is not wanted (None: each label's own).
+    window : float, optional
+        End of the time window shown, s.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (no pyplot state).
     """
     return _tube_fig(
         records,
@@ -356,7 +459,22 @@ def _uav_force(rec: Record) -> np.ndarray:
 
 
 def fig_force(records: Records, scenario: str, styles: Styles = None) -> Figure:
-    """UAV force (body frame, [0, 0, f_z] acting) against the estimated arm reaction force (Fig. 14)."""
+    """UAV force (body frame, [0, 0, f_z] acting) against the estimated arm reaction force (Fig. 14).
+
+    Parameters
+    ----------
+    records : Mapping of str to Record
+        ``records[label]``: the runs of one scenario.
+    scenario : str
+        The scenario's name (the figure's title).
+    styles : Mapping of str to ControllerStyle or None, optional
+        Label -> style where a label's own controller style is not wanted (None: each label's own).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (no pyplot state).
+    """
     return _wrench_fig(
         records,
         f"{scenario}: UAV force vs estimated reaction force, body frame (cf. Fig. 14)",
@@ -369,7 +487,22 @@ def fig_force(records: Records, scenario: str, styles: Styles = None) -> Figure:
 
 
 def fig_torque(records: Records, scenario: str, styles: Styles = None) -> Figure:
-    """UAV torque (body frame, acting) against the estimated arm reaction torque (Fig. 15)."""
+    """UAV torque (body frame, acting) against the estimated arm reaction torque (Fig. 15).
+
+    Parameters
+    ----------
+    records : Mapping of str to Record
+        ``records[label]``: the runs of one scenario.
+    scenario : str
+        The scenario's name (the figure's title).
+    styles : Mapping of str to ControllerStyle or None, optional
+        Label -> style where a label's own controller style is not wanted (None: each label's own).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (no pyplot state).
+    """
     return _wrench_fig(
         records,
         f"{scenario}: UAV torque vs estimated reaction torque, body frame (cf. Fig. 15)",
@@ -406,11 +539,18 @@ class FigureSpec:
 
     Attributes
     ----------
-    scenario : the scenario's name (the figure's title).
-    stem : key of :data:`FIGURES`.
-    group : ``"main"`` (the headline comparison) or ``"ablations"``.
-    controllers : the records it draws, in order.
-    caption, paper : from :data:`FIGURES`.
+    scenario : str
+        The scenario's name (the figure's title).
+    stem : str
+        Key of :data:`FIGURES`.
+    group : str
+        ``"main"`` (the headline comparison) or ``"ablations"``.
+    controllers : tuple of str
+        The records it draws, in order.
+    caption : str
+        The caption, from :data:`FIGURES`.
+    paper : str
+        The paper's figures it corresponds to, from :data:`FIGURES`.
     """
 
     scenario: str
@@ -426,7 +566,20 @@ class FigureSpec:
         return f"{self.scenario}-{self.stem}" + ("" if self.group == "main" else "-ablations")
 
     def draw(self, records: Records, styles: Styles = None) -> Figure:
-        """The figure from ``records`` (those of :attr:`controllers` that are present)."""
+        """The figure from ``records`` (those of :attr:`controllers` that are present).
+
+        Parameters
+        ----------
+        records : Mapping of str to Record
+            ``records[label]``: the runs of the scenario; labels not in :attr:`controllers` are ignored.
+        styles : Mapping of str to ControllerStyle or None, optional
+            Label -> style where a label's own controller style is not wanted (None: each label's own).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure.
+        """
         fn = FIGURES[self.stem][0]
         return fn({c: records[c] for c in self.controllers if c in records}, self.scenario, styles)
 
@@ -440,6 +593,20 @@ def figure_set(
     :data:`~aeromanip.reporting.colors.MAIN_CONTROLLERS`; all of them when none is); where other
     controllers ran, the :data:`ABLATION_FIGURES` show them again beside ``lpv-mpc`` (when it ran).
     ``main`` says which labels belong to the headline comparison.
+
+    Parameters
+    ----------
+    controllers : sequence of str
+        Labels of the runs, in drawing order.
+    scenario : str
+        The scenario's name.
+    main : callable, optional
+        Label -> whether it belongs to the headline comparison.
+
+    Returns
+    -------
+    list of FigureSpec
+        The main figures in the order of :data:`FIGURES`, then the ablation figures.
     """
     head = [c for c in controllers if main(c)]
     rest = [c for c in controllers if not main(c)]
@@ -461,14 +628,24 @@ def save_figure(
 
     Parameters
     ----------
-    fig : the figure (rendered with Agg, or matplotlib's SVG/PDF backends).
-    path : the file; its suffix is replaced by each format's.
-    formats : some of :data:`FIGURE_FORMATS`.
-    dpi : resolution of the PNG, dots per inch.
+    fig : matplotlib.figure.Figure
+        The figure (rendered with Agg, or matplotlib's SVG/PDF backends).
+    path : str or Path
+        The file; its suffix is replaced by each format's.
+    formats : sequence of str, optional
+        Some of :data:`FIGURE_FORMATS`.
+    dpi : int, optional
+        Resolution of the PNG, dots per inch.
 
     Returns
     -------
-    list[Path] : the written files, in the order of ``formats``.
+    list of Path
+        The written files, in the order of ``formats``.
+
+    Raises
+    ------
+    ValueError
+        A format not in :data:`FIGURE_FORMATS`.
     """
     bad = [f for f in formats if f not in FIGURE_FORMATS]
     if bad:
@@ -491,12 +668,38 @@ _METADATA = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None}, 
 
 
 def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
-    """Render ``fig`` with Agg and write it to ``path`` atomically as PNG (:func:`save_figure`)."""
+    """Render ``fig`` with Agg and write it to ``path`` atomically as PNG (:func:`save_figure`).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or Path
+        The file; its suffix is replaced by ``.png``.
+    dpi : int, optional
+        Resolution, dots per inch.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
     return save_figure(fig, path, ("png",), dpi)[0]
 
 
 def run_labels(records: Sequence[Record]) -> list[str]:
-    """Labels of runs to overlay: the controller, with the scenario and seed where that is not unique."""
+    """Labels of runs to overlay: the controller, with the scenario and seed where that is not unique.
+
+    Parameters
+    ----------
+    records : sequence of Record
+        The runs, in order.
+
+    Returns
+    -------
+    list of str
+        One distinct label per run, in order (a ``'`` appended while a label repeats).
+    """
     base = [r.meta.controller or "run" for r in records]
     labels = []
     for r, b in zip(records, base):
@@ -517,9 +720,25 @@ def write_figures(
 ) -> list[tuple[FigureSpec, list[Path]]]:
     """Draw :func:`figure_set` of ``records`` and write each figure as ``out_dir/<file_stem>.<format>``.
 
+    Parameters
+    ----------
+    records : Mapping of str to Record
+        ``records[label]``: the runs of one scenario.
+    scenario : str
+        The scenario's name.
+    out_dir : str or Path
+        Folder of the figure files (created).
+    formats : sequence of str, optional
+        Some of :data:`FIGURE_FORMATS`.
+    styles : Mapping of str to ControllerStyle or None, optional
+        Label -> style where a label's own controller style is not wanted (None: each label's own).
+    main : callable, optional
+        Label -> whether it belongs to the headline comparison.
+
     Returns
     -------
-    list : (figure, written files) in the order of :func:`figure_set`.
+    list of (FigureSpec, list of Path)
+        (figure, written files) in the order of :func:`figure_set`.
     """
     out = []
     for spec in figure_set(list(records), scenario, main):
