@@ -33,11 +33,7 @@ import aeromanip
 
 # Modules whose docstrings are still being rewritten; each is skipped with the reason "docstrings
 # pending" and leaves this set once it passes.
-PENDING = {
-    "aeromanip.experiment.records",
-    "aeromanip.experiment.runner",
-    "aeromanip.metrics.tracking",
-}
+PENDING: set[str] = set()
 
 EXEMPT = {"self", "cls"}
 

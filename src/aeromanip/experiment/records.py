@@ -129,26 +129,55 @@ class RunMeta:
 
     Attributes
     ----------
-    scenario : name; scenario_version, scenario_digest : version and parameter hash.
-    scenario_params : the scenario's parameters (its TOML as a table).
-    controller : registered controller name.
-    seed : seed of the plant's random streams (noise, gusts).
-    duration_s : requested duration, s.  control_dt_s : base control period, s.
-    rates : loop periods, s (``outer``, ``attitude``, ``arm``, ``physics``).
-    status : :class:`ExitStatus` value.  message : why the run stopped (empty when complete).
-    steps : samples recorded.  wall_time_s : wall time of the closed loop, s.
-    real_time_factor : simulated time / wall time.
-    config : the configuration as a table; config_source : its file or name.
-    config_digest : hash of the controllers' parsed configuration.  plant_config : the plant's
-    configuration as a table when it differs from ``config`` (model mismatch), else None.
-    plant_config_digest : hash of the plant's parsed configuration (equal to ``config_digest`` without
-    mismatch).
-    commit : git commit of the source tree (``+dirty`` when it had local changes; "unknown" outside git).
-    packages : versions of the packages that shape the numbers (and Python).
-    created : ISO 8601 time of the run.
-    actuator_limits : the limits the controller imposed (``f_z``, ``tau``, ``tau_arm``, ``rotor_thrust``,
-        each ``[[min..], [max..]]``; and ``tau_authority``, what the rotors could produce), None when unknown.
-    scenario_source : where the scenario came from: ``registry:NAME`` or the absolute path of its file.
+    scenario : str
+        Scenario name.
+    scenario_version : int
+        Its version.
+    scenario_digest : str
+        Hash of its parameters.
+    scenario_params : Mapping
+        The scenario's parameters (its TOML as a table).
+    controller : str
+        Registered controller name.
+    seed : int
+        Seed of the plant's random streams (noise, gusts).
+    duration_s : float
+        Requested duration, s.
+    control_dt_s : float
+        Base control period, s.
+    rates : Mapping
+        Loop periods, s (``outer``, ``attitude``, ``arm``, ``physics``).
+    status : str
+        :class:`ExitStatus` value.
+    message : str
+        Why the run stopped (empty when complete).
+    steps : int
+        Samples recorded.
+    wall_time_s : float
+        Wall time of the closed loop, s.
+    real_time_factor : float
+        Simulated time / wall time.
+    config : Mapping
+        The configuration as a table.
+    config_source : str
+        Its file or name.
+    commit : str
+        Git commit of the source tree (``+dirty`` when it had local changes; "unknown" outside git).
+    packages : Mapping
+        Versions of the packages that shape the numbers (and Python).
+    created : str
+        ISO 8601 time of the run.
+    actuator_limits : Mapping or None
+        The limits the controller imposed (``f_z``, ``tau``, ``tau_arm``, ``rotor_thrust``, each
+        ``[[min..], [max..]]``; and ``tau_authority``, what the rotors could produce), None when unknown.
+    scenario_source : str
+        Where the scenario came from: ``registry:NAME`` or the absolute path of its file.
+    config_digest : str
+        Hash of the controllers' parsed configuration.
+    plant_config : Mapping or None
+        The plant's configuration as a table when it differs from ``config`` (model mismatch), else None.
+    plant_config_digest : str
+        Hash of the plant's parsed configuration (equal to ``config_digest`` without mismatch).
     """
 
     scenario: str
@@ -177,10 +206,23 @@ class RunMeta:
     plant_config_digest: str = ""
 
     def to_json(self) -> dict[str, Any]:
+        """The ``meta.json`` document."""
         return _jsonable(asdict(self))
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any]) -> RunMeta:
+        """Read a ``meta.json`` document (fields a record written earlier lacks take their defaults).
+
+        Parameters
+        ----------
+        d : Mapping
+            The parsed document.
+
+        Returns
+        -------
+        RunMeta
+            The metadata.
+        """
         return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
@@ -189,6 +231,13 @@ class Record:
     """The named signals of one run and its metadata (see :data:`SIGNALS`).
 
     ``record["state.pos"]`` is a (K, 3) array; :attr:`t` the (K,) sample times. Arrays are read-only.
+
+    Parameters
+    ----------
+    signals : Mapping of str to numpy.ndarray
+        Each signal, time along the first axis.
+    meta : RunMeta
+        The run's metadata.
     """
 
     signals: Mapping[str, np.ndarray]
@@ -222,7 +271,20 @@ class Record:
         return int(self.signals["state.q"].shape[1])
 
     def equal_signals(self, other: Record, *, ignore: tuple[str, ...] = ("time.",)) -> bool:
-        """True when every signal (except wall-time ones, prefix ``time.``) is bit-identical."""
+        """True when every signal (except wall-time ones, prefix ``time.``) is bit-identical.
+
+        Parameters
+        ----------
+        other : Record
+            The record to compare with.
+        ignore : tuple of str
+            Prefixes of the signals left out of the comparison.
+
+        Returns
+        -------
+        bool
+            Whether the two records' signals are equal.
+        """
         keys = [k for k in self.signals if not k.startswith(ignore)]
         if sorted(keys) != sorted(k for k in other.signals if not k.startswith(ignore)):
             return False
@@ -255,9 +317,14 @@ class RecordBuilder:
 
     Parameters
     ----------
-    capacity : samples the buffers hold (the whole run without a sink, one chunk with one).
-    n_joints : number of joints.  n_rotors : number of rotors.
-    sink : where full chunks go (``sink.write(buffers, rows)``), or None to keep everything.
+    capacity : int
+        Samples the buffers hold (the whole run without a sink, one chunk with one).
+    n_joints : int
+        Number of joints.
+    n_rotors : int
+        Number of rotors.
+    sink : object or None
+        Where full chunks go (``sink.write(buffers, rows)``), or None to keep everything.
     """
 
     def __init__(self, capacity: int, n_joints: int, n_rotors: int = 6, sink: Any = None):
@@ -275,7 +342,18 @@ class RecordBuilder:
                 self.buf[name] = np.full((capacity, *dims), np.nan)
 
     def slot(self, k: int) -> int:
-        """The buffer row of sample ``k`` (samples come in order); with a sink, flushes a full chunk first."""
+        """The buffer row of sample ``k`` (samples come in order); with a sink, flushes a full chunk first.
+
+        Parameters
+        ----------
+        k : int
+            Sample index from the start of the run.
+
+        Returns
+        -------
+        int
+            The row of the buffers to write it into.
+        """
         j = k - self.base
         if j >= self.capacity and self.sink is not None:
             self._flush(self.capacity)
@@ -294,13 +372,32 @@ class RecordBuilder:
                 a.fill(np.nan)
 
     def finish(self, steps: int, meta: RunMeta) -> Record:
-        """The record of the first ``steps`` samples (in memory: no sink)."""
+        """The record of the first ``steps`` samples (in memory: no sink).
+
+        Parameters
+        ----------
+        steps : int
+            Samples run.
+        meta : RunMeta
+            The run's metadata.
+
+        Returns
+        -------
+        Record
+            The record.
+        """
         if self.sink is not None:
             raise ValueError("a streamed record is finished with finish_stream")
         return Record(signals={k: v[:steps].copy() for k, v in self.buf.items()}, meta=meta)
 
     def finish_stream(self, steps: int) -> None:
-        """Hand the sink the samples not yet written, up to ``steps`` in all, and close it."""
+        """Hand the sink the samples not yet written, up to ``steps`` in all, and close it.
+
+        Parameters
+        ----------
+        steps : int
+            Samples run.
+        """
         self._flush(steps - self.base)
         self.sink.close()
 
@@ -309,7 +406,15 @@ class RecordBuilder:
 # Files
 # ------------------------------------------------------------------------------------------------
 def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
+    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file to write.
+    data : bytes
+        Its content.
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -332,7 +437,17 @@ def write_atomic(path: Path, data: bytes) -> None:
 def save_record(record: Record, out_dir: str | Path) -> tuple[Path, Path]:
     """Write ``out_dir/record.npz`` (signals) and ``out_dir/meta.json`` atomically; create ``out_dir``.
 
-    Returns the two paths.
+    Parameters
+    ----------
+    record : Record
+        The record.
+    out_dir : str or pathlib.Path
+        The folder.
+
+    Returns
+    -------
+    tuple of pathlib.Path
+        The two paths.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -346,7 +461,18 @@ def save_record(record: Record, out_dir: str | Path) -> tuple[Path, Path]:
 
 def load_record(out_dir: str | Path) -> Record:
     """Read the record in ``out_dir`` into memory: a streamed one (``record.parquet``, see
-    :mod:`aeromanip.experiment.stream`) or one written by :func:`save_record` (``record.npz``)."""
+    :mod:`aeromanip.experiment.stream`) or one written by :func:`save_record` (``record.npz``).
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The run's folder.
+
+    Returns
+    -------
+    Record
+        The record.
+    """
     from aeromanip.experiment.stream import RecordFile, is_streamed
 
     out = Path(out_dir)

@@ -72,8 +72,14 @@ ProgressFn = Callable[[float, float], None]
 class DivergenceLimits:
     """When a run counts as diverged.
 
-    position_error : |ζ − ζ_r| (Euclidean), m.  tilt : angle between body z and inertial z, rad.
-    body_rate : |ω| (Euclidean), rad/s.
+    Parameters
+    ----------
+    position_error : float
+        Largest |ζ − ζ_r| (Euclidean), m.
+    tilt : float
+        Largest angle between body z and inertial z, rad.
+    body_rate : float
+        Largest |ω| (Euclidean), rad/s.
     """
 
     position_error: float = 5.0

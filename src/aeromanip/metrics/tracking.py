@@ -49,7 +49,20 @@ __all__ = [
 
 
 def iae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """Integral of |e| dt by the trapezoidal rule. t : (K,) s; e : (K,) or (K, m). Returns () or (m,)."""
+    """Integral of |e| dt by the trapezoidal rule.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (K,) sample times, s.
+    e : numpy.ndarray
+        (K,) or (K, m) errors.
+
+    Returns
+    -------
+    numpy.ndarray
+        () or (m,) the integrals (units of e times s).
+    """
     a = np.abs(np.asarray(e, dtype=float))
     if t.size < 2:
         return np.zeros(a.shape[1:])
@@ -58,7 +71,20 @@ def iae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
 
 
 def rmse(t: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """Root mean square over time, sqrt(∫e² dt / T) (trapezoidal). Returns () or (m,)."""
+    """Root mean square over time, sqrt(∫e² dt / T) (trapezoidal).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (K,) sample times, s.
+    e : numpy.ndarray
+        (K,) or (K, m) errors.
+
+    Returns
+    -------
+    numpy.ndarray
+        () or (m,) the RMS values (units of e).
+    """
     e = np.asarray(e, dtype=float)
     if t.size < 2:
         return np.abs(e[0]) if e.shape[0] else np.zeros(e.shape[1:])
@@ -67,7 +93,18 @@ def rmse(t: np.ndarray, e: np.ndarray) -> np.ndarray:
 
 
 def max_abs(e: np.ndarray) -> np.ndarray:
-    """max |e| over time. Returns () or (m,)."""
+    """max |e| over time.
+
+    Parameters
+    ----------
+    e : numpy.ndarray
+        (K,) or (K, m) errors.
+
+    Returns
+    -------
+    numpy.ndarray
+        () or (m,) the largest magnitudes.
+    """
     e = np.abs(np.asarray(e, dtype=float))
     return e.max(axis=0) if e.shape[0] else np.zeros(e.shape[1:])
 
@@ -135,7 +172,19 @@ def _integrals(t: np.ndarray, e: np.ndarray) -> tuple[float, float, float]:
 
 @dataclass(frozen=True)
 class TimingStats:
-    """Wall time of one loop's steps, ms: median, 99th percentile, max; ``count`` steps."""
+    """Wall time of one loop's steps.
+
+    Parameters
+    ----------
+    median : float
+        Median, ms.
+    p99 : float
+        99th percentile, ms.
+    max : float
+        Largest, ms.
+    count : int
+        Steps timed.
+    """
 
     median: float
     p99: float
@@ -144,6 +193,18 @@ class TimingStats:
 
     @classmethod
     def of(cls, seconds: np.ndarray) -> TimingStats:
+        """The statistics of ``seconds`` (wall times, s; NaN where the loop did not run).
+
+        Parameters
+        ----------
+        seconds : numpy.ndarray
+            (K,) wall times, s.
+
+        Returns
+        -------
+        TimingStats
+            The statistics, ms (NaN and count 0 when nothing ran).
+        """
         s = np.asarray(seconds, dtype=float)
         s = s[np.isfinite(s)] * 1e3
         if s.size == 0:
@@ -157,10 +218,29 @@ class TimingStats:
 class ConstraintViolations:
     """Samples (count) where a constraint of the configuration was exceeded, and by how much (max excess).
 
-    velocity : |ζ̇_i| > vel_max (m/s).  tilt : tilt of the LMPC force u* above tilt_max (rad); None (and
-    its excess None) for a controller that plans no such force.
-    joint_angle : q outside [q_min, q_max] (rad).  joint_rate : |q̇| > dq_max (rad/s).
-    joint_torque : commanded |τ_arm| above the torque limit (N·m; the plant clips it).
+    Parameters
+    ----------
+    velocity : int
+        Samples with |ζ̇_i| > vel_max.
+    velocity_max_excess : float
+        Largest excess, m/s.
+    tilt : int or None
+        Samples with the tilt of the LMPC force u* above tilt_max; None for a controller that plans no
+        such force.
+    tilt_max_excess : float or None
+        Largest excess, rad (None as ``tilt``).
+    joint_angle : int
+        Samples with q outside [q_min, q_max].
+    joint_angle_max_excess : float
+        Largest excess, rad.
+    joint_rate : int
+        Samples with |q̇| > dq_max.
+    joint_rate_max_excess : float
+        Largest excess, rad/s.
+    joint_torque : int
+        Samples with a commanded |τ_arm| above the torque limit (the plant clips it).
+    joint_torque_max_excess : float
+        Largest excess, N·m.
     """
 
     velocity: int
@@ -220,9 +300,11 @@ class Metrics:
     Parameters
     ----------
     status : the run's exit status.
-    scenario, controller : names.
+    scenario : the scenario's name.
+    controller : the controller's name.
     iae : per state, ∫|e| dt (m·s or rad·s; None where a diagnostic does not exist).
-    rmse, max_error : per state (m or rad).
+    rmse : per state (m or rad).
+    max_error : per state (m or rad).
     end_effector : ``iae`` (m·s), ``rmse`` (m), ``max`` (m) of the end effector's distance from its
         reference position.
     control_step : wall time of the whole controller call.
@@ -230,7 +312,8 @@ class Metrics:
     real_time_factor : simulated / wall time of the closed loop.
     fallbacks : loop steps that fell back (their QP failed: infeasible or not solved).
     infeasible : loop steps whose QP failed (the fallbacks; other outcomes are counted by status).
-    fallbacks_by_loop, infeasible_by_loop : the same per loop.
+    fallbacks_by_loop : fallbacks per loop.
+    infeasible_by_loop : failed QPs per loop.
     statuses : per loop, how many steps ended with each status.
     constraints : violations.
     duration_s : simulated time, s.
@@ -483,7 +566,13 @@ class MetricsAccumulator:
         self.samples = 0
 
     def add(self, chunk: Record) -> None:
-        """Account for the samples of ``chunk`` (the next rows of the record)."""
+        """Account for the samples of ``chunk`` (the next rows of the record).
+
+        Parameters
+        ----------
+        chunk : Record
+            The next rows of the record.
+        """
         t = chunk.t
         if t.size == 0:
             return
