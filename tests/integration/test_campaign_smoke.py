@@ -58,6 +58,8 @@ def test_table_report_and_fresh_worker_caches(two_workers):
     assert (two_workers / "results.csv").read_text().count("\n") == N_RUNS + 1
     report = (two_workers / "report.md").read_text()
     assert "## Paired comparisons" in report and "figures/box_position_paper_s1.png" in report
+    page = (two_workers / "report.html").read_text()  # the same content as a web page, figures linked
+    assert '<img src="figures/box_position_paper_s1.png"' in page and "Paired comparisons" in page
     for folder in (two_workers / "runs").iterdir():
         run = json.loads((folder / "run.json").read_text())
         # Each worker loaded the client's designs from a fresh folder of its own and computed nothing.

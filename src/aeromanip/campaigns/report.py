@@ -21,6 +21,7 @@ import numpy as np
 
 from aeromanip.campaigns.spec import CampaignSpec
 from aeromanip.experiment.records import write_atomic
+from aeromanip.reporting.html import report_page
 
 __all__ = ["Interval", "median_ci", "rate_ci", "paired_wins", "write_report", "GROUPS"]
 
@@ -369,7 +370,11 @@ def write_report(out: Path, spec: CampaignSpec) -> Path:
             plt.close(fig)
     lines += ["", "Each run's folder `runs/<run-id>/run.json` holds the command that reruns it alone.", ""]
     path = out / "report.md"
-    write_atomic(path, "\n".join(lines).encode())
+    text = "\n".join(lines)
+    write_atomic(path, text.encode())
+    # The same content as a web page, figures by relative links (the study's report.html does the same).
+    page = report_page(text, f"Campaign {spec.name}", controllers)
+    write_atomic(out / "report.html", page.encode())
     write_atomic(out / "summary.md", "\n".join(summary_lines(rows, controllers, spec.name)).encode())
     return path
 
