@@ -505,9 +505,11 @@ def _load_runs(dirs: Sequence[str]) -> list:
 
     runs = []
     for d in dirs:
-        if not (Path(d) / "record.npz").is_file() or not (Path(d) / "meta.json").is_file():
+        has_record = any((Path(d) / name).is_file() for name in ("record.parquet", "record.npz"))
+        if not has_record or not (Path(d) / "meta.json").is_file():
             raise UsageError(
-                f"RUN_DIR {d!r} has no record.npz and meta.json (write one with `aeromanip run`)"
+                f"RUN_DIR {d!r} has no record (record.parquet or record.npz) and meta.json "
+                "(write one with `aeromanip run`)"
             )
         runs.append(load_record(d))
     return runs
