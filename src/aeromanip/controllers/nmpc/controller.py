@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from aeromanip.controllers.actuators import actuator_limits
 from aeromanip.controllers.cascade import loop_rates
 from aeromanip.controllers.contracts import LoopInfo, Reference
 from aeromanip.controllers.nmpc.model import WholeBodyModel, crocoddyl, hover_controls, state_to_x
@@ -144,6 +145,9 @@ class WholeBodyNMPC:
         )
         self.cfg = cfg
         self.name = name
+        # Its inputs are the rotor thrusts (within their limits) and the joint torques: the limits and the
+        # boxes they imply are the ones every controller records (actuator_limits).
+        self.limits = actuator_limits(cfg)
         self.converged_mode = converged
         self.dt = loop_rates(cfg).control_dt  # the runner's base period
         every = round(p.period / self.dt)
