@@ -33,4 +33,8 @@ def test_every_controller_records_the_same_limits(name):
     if unavailable_reason(name) is not None:
         pytest.skip(unavailable_reason(name))
     cfg = load_config("paper")
-    assert make_controller(name, cfg).limits.to_json() == actuator_limits(cfg).to_json()
+    got = dict(make_controller(name, cfg).limits.to_json())
+    expected = actuator_limits(cfg).to_json()
+    # A controller that commands rotor thrusts says so; its limits are the same rotors' (and boxes).
+    assert got.pop("inputs") == ("rotor thrusts" if name.startswith("nmpc") else "wrench")
+    assert got == {k: v for k, v in expected.items() if k != "inputs"}

@@ -69,3 +69,7 @@ def test_authority_table_states_the_share_of_the_rotors_authority():
     }
     table = comparison.authority_table({"lpv-mpc": lim})
     assert "9.95 of 17.3 (58 %)" in table and "0.69 of 1.2 (58 %)" in table and "0 – 150" in table
+    thrusts = comparison.authority_table(
+        {"nmpc": lim | {"inputs": "rotor thrusts", "rotor_thrust": [[0.0], [25.0]]}}
+    )
+    assert "up to 17.3 (rotor thrusts 0–25 N)" in thrusts

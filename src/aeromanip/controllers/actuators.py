@@ -87,6 +87,9 @@ class ActuatorLimits:
     rotor_thrust : (min, max) thrust of one rotor, N (for controllers that command rotor thrusts).
     tau_authority : (3,) the rotors' full torque authority about mid-range thrust, N·m
         (:func:`midrange_torque_box`).
+    inputs : what the controller commands: ``"wrench"`` (f_z and τ within the boxes above, allocated to the
+        rotors by the plant) or ``"rotor thrusts"`` (each within ``rotor_thrust``: the torque it may ask
+        for is the rotors' whole authority, less what the thrust needs).
     """
 
     f_z: tuple[float, float]
@@ -94,6 +97,7 @@ class ActuatorLimits:
     tau_arm: np.ndarray
     rotor_thrust: tuple[float, float]
     tau_authority: np.ndarray
+    inputs: str = "wrench"
 
     def to_json(self) -> dict[str, list[list[float]]]:
         """The ``actuator_limits`` entry of a record's metadata: ``[min..], [max..]`` per input."""
@@ -103,6 +107,7 @@ class ActuatorLimits:
             "tau_arm": [(-self.tau_arm).tolist(), self.tau_arm.tolist()],
             "rotor_thrust": [[self.rotor_thrust[0]], [self.rotor_thrust[1]]],
             "tau_authority": [(-self.tau_authority).tolist(), self.tau_authority.tolist()],
+            "inputs": self.inputs,
         }
 
 

@@ -443,10 +443,16 @@ def authority_table(limits: Mapping[str, Mapping[str, Any]]) -> str:
             lines.append(_row([c, "–", "–", "–", "–", "–"]))
             continue
         tau, full = lim["tau"][1], lim["tau_authority"][1]
-        cells = [
-            f"{fmt_number(t)} of {fmt_number(a)} ({100 * t / a:.0f} %)"
-            for t, a in zip(tau, full, strict=True)
-        ]
+        if lim.get("inputs") == "rotor thrusts":  # each rotor within its range: the whole authority
+            lo, hi = lim["rotor_thrust"][0][0], lim["rotor_thrust"][1][0]
+            cells = [
+                f"up to {fmt_number(a)} (rotor thrusts {fmt_number(lo)}–{fmt_number(hi)} N)" for a in full
+            ]
+        else:
+            cells = [
+                f"{fmt_number(t)} of {fmt_number(a)} ({100 * t / a:.0f} %)"
+                for t, a in zip(tau, full, strict=True)
+            ]
         f_lo, f_hi = lim["f_z"][0][0], lim["f_z"][1][0]
         arm = ", ".join(fmt_number(v) for v in lim["tau_arm"][1])
         lines.append(_row([c, *cells, f"{fmt_number(f_lo)} – {fmt_number(f_hi)}", arm]))

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -147,7 +147,7 @@ class WholeBodyNMPC:
         self.name = name
         # Its inputs are the rotor thrusts (within their limits) and the joint torques: the limits and the
         # boxes they imply are the ones every controller records (actuator_limits).
-        self.limits = actuator_limits(cfg)
+        self.limits = replace(actuator_limits(cfg), inputs="rotor thrusts")
         self.converged_mode = converged
         self.dt = loop_rates(cfg).control_dt  # the runner's base period
         every = round(p.period / self.dt)
