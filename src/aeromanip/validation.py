@@ -378,6 +378,10 @@ def nearest_durations(duration: float, dt: float) -> tuple[float, float]:
     return round(k * dt, 12), round((k + 1) * dt, 12)
 
 
+#: The most control periods a run may have: 2**53, the largest count float64 sample times hold exactly.
+_MAX_PERIODS = 2**53
+
+
 def check_duration(duration: Any, dt: float, field_path: str = "duration") -> int:
     """The number of control periods of ``duration``.
 
@@ -398,13 +402,17 @@ def check_duration(duration: Any, dt: float, field_path: str = "duration") -> in
     Raises
     ------
     ConfigError
-        Not a number, not finite, shorter than one period ``dt`` or not a whole number of them; the message
-        names the two nearest valid durations.
+        Not a number, not finite, longer than 2**53 periods, shorter than one period ``dt`` or not a whole
+        number of them; the message names the two nearest valid durations.
     """
     if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not math.isfinite(duration):
         raise ConfigError(field_path, "a finite number of seconds", duration)
     d = float(duration)
     periods = d / dt
+    if periods > _MAX_PERIODS:  # sample times and counts stop being exact (and sizes overflow) beyond it
+        raise ConfigError(
+            field_path, f"at most {_fmt(_MAX_PERIODS * dt)} s (2**53 control periods of {_fmt(dt)} s)", d
+        )
     k = round(periods)
     if k >= 1 and abs(periods - k) <= _PERIOD_RTOL * max(1.0, periods):
         return int(k)

@@ -298,3 +298,11 @@ def test_check_file_kinds(tmp_path):
     assert (r.kind, r.ok) == ("config", False) and r.error.startswith("uam.uav.rotors.thrust_max")
     r = check_file(tmp_path / "missing.toml")
     assert not r.ok and r.error.startswith("file:")
+
+
+def test_absurdly_long_duration_is_one_line_not_an_overflow():
+    """A duration beyond 2**53 control periods (found by the CLI fuzz test: 1.387e303 s) is refused with
+    the bound, before any size estimate can overflow."""
+    with pytest.raises(ConfigError, match=r"at most 2\.2517998\d*e\+14 s \(2\*\*53 control periods"):
+        check_duration(1.3871089003567253e303, 0.025, "--duration")
+    assert check_duration(2**53 * 0.025, 0.025) == 2**53
