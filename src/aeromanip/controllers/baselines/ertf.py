@@ -58,6 +58,15 @@ class RNEReactionForce:
     def __init__(self, model, f_hover: float, *, quasi_static: bool = False):
         self.model, self.f_hover, self.quasi_static = model, f_hover, quasi_static
         self.f_z = f_hover
+        self._zeros: dict[int, np.ndarray] = {}  # read-only zero vectors by length, built once
+
+    def _zero(self, like: np.ndarray) -> np.ndarray:
+        """A read-only zero vector of ``like``'s length, built on first use and reused after."""
+        z = self._zeros.get(like.size)
+        if z is None:
+            z = self._zeros[like.size] = np.zeros(like.size)
+            z.setflags(write=False)
+        return z
 
     def reset(self) -> None:
         """Forget the last thrust."""
@@ -81,7 +90,7 @@ class RNEReactionForce:
             ``M_f`` = 0 ((3,)) and ``f_bar`` = the reaction force ((3,), N, body frame).
         """
         if self.quasi_static:
-            ddq, domega = np.zeros_like(ddq), np.zeros_like(domega)
+            ddq, domega = self._zero(ddq), self._zero(domega)
         f_rea, _ = self.model.reaction_wrench(state, ddq, domega, self.f_z)
         return ReactionForceTerms(M_f=np.zeros(3), f_bar=f_rea)
 
@@ -102,7 +111,7 @@ class _ThrustTap:
     ) -> tuple[np.ndarray, LoopInfo]:
         self.force.f_z = sig.f_z
         if self.force.quasi_static:
-            sig = replace(sig, domega=np.zeros_like(sig.domega), ddq=np.zeros_like(sig.ddq))
+            sig = replace(sig, domega=self.force._zero(sig.domega), ddq=self.force._zero(sig.ddq))
         return self.loop(t, state, target, sig)
 
 
