@@ -48,6 +48,12 @@ __all__ = [
 ]
 
 
+def _trapezoid(t: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """∫a dt by the trapezoidal rule over (K,) times ``t`` (K >= 2) of (K,) or (K, m) samples ``a``."""
+    dt = np.diff(t).reshape((-1,) + (1,) * (a.ndim - 1))
+    return (0.5 * (a[1:] + a[:-1]) * dt).sum(axis=0)
+
+
 def iae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
     """Integral of |e| dt by the trapezoidal rule.
 
@@ -66,8 +72,7 @@ def iae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
     a = np.abs(np.asarray(e, dtype=float))
     if t.size < 2:
         return np.zeros(a.shape[1:])
-    dt = np.diff(t).reshape((-1,) + (1,) * (a.ndim - 1))
-    return (0.5 * (a[1:] + a[:-1]) * dt).sum(axis=0)
+    return _trapezoid(t, a)
 
 
 def rmse(t: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -88,8 +93,7 @@ def rmse(t: np.ndarray, e: np.ndarray) -> np.ndarray:
     e = np.asarray(e, dtype=float)
     if t.size < 2:
         return np.abs(e[0]) if e.shape[0] else np.zeros(e.shape[1:])
-    dt = np.diff(t).reshape((-1,) + (1,) * (e.ndim - 1))
-    return np.sqrt((0.5 * (e[1:] ** 2 + e[:-1] ** 2) * dt).sum(axis=0) / (t[-1] - t[0]))
+    return np.sqrt(_trapezoid(t, e**2) / (t[-1] - t[0]))
 
 
 def max_abs(e: np.ndarray) -> np.ndarray:
@@ -158,16 +162,6 @@ def end_effector_error(record: Record, cfg: Config) -> np.ndarray:
     level = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw])
     wanted = end_effector_position(uam, record["ref.pos"], level, record["ref.q"])
     return np.linalg.norm(actual - wanted, axis=1)
-
-
-def _integrals(t: np.ndarray, e: np.ndarray) -> tuple[float, float, float]:
-    """IAE, RMSE and max |e| over the finite samples of ``e`` (NaN for none)."""
-    ok = np.isfinite(e)
-    if not ok.any():
-        return math.nan, math.nan, math.nan
-    if not ok.all():  # a diagnostic undefined at some samples (the one that ended a run)
-        t, e = t[ok], e[ok]
-    return float(iae(t, e)), float(rmse(t, e)), float(max_abs(e))
 
 
 @dataclass(frozen=True)
@@ -262,35 +256,80 @@ def _excess(x: np.ndarray, bound: np.ndarray | float) -> tuple[int, float]:
     return int(bad.sum()), float(ex[bad].max()) if bad.any() else 0.0
 
 
+class _Excess:
+    """Count and max excess of :func:`_excess`, fed chunk by chunk."""
+
+    def __init__(self) -> None:
+        self.count, self.max = 0, 0.0
+
+    def add(self, counted: tuple[int, float]) -> None:
+        self.count += counted[0]
+        self.max = max(self.max, counted[1])
+
+
+class _ConstraintCounts:
+    """:func:`constraint_violations` of a record fed one chunk of consecutive samples at a time.
+
+    Parameters
+    ----------
+    cfg : the configuration the run used (its limits).
+    """
+
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        kinds = ("velocity", "tilt", "joint_angle", "joint_rate", "joint_torque")
+        self.excess = {k: _Excess() for k in kinds}
+        self.any_tilt = False  # a controller that plans no force u* has no tilt to violate
+
+    def add(self, chunk: Record) -> None:
+        """Account for the samples of ``chunk`` (the next rows of the record)."""
+        links = self.cfg.uam.arm.links
+        tr = self.cfg.controller.translation
+        self.excess["velocity"].add(_excess(chunk["state.vel"], tr.vel_max))
+        u = chunk["cmd.u_star"]
+        if np.isfinite(u).any():
+            self.any_tilt = True
+            tilt = np.arctan2(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
+            self.excess["tilt"].add(_excess(tilt, tr.tilt_max))
+        q = chunk["state.q"]
+        lo = np.array([lk.q_min for lk in links])
+        hi = np.array([lk.q_max for lk in links])
+        self.excess["joint_angle"].add(_excess(np.maximum(np.maximum(q - hi, lo - q), 0.0), 0.0))
+        self.excess["joint_rate"].add(_excess(chunk["state.dq"], np.array([lk.dq_max for lk in links])))
+        self.excess["joint_torque"].add(_excess(chunk["cmd.tau_arm"], self.cfg.uam.arm.torque_limits))
+
+    def result(self) -> ConstraintViolations:
+        """The violations of everything added."""
+        x = self.excess
+        return ConstraintViolations(
+            velocity=x["velocity"].count,
+            velocity_max_excess=x["velocity"].max,
+            tilt=x["tilt"].count if self.any_tilt else None,
+            tilt_max_excess=x["tilt"].max if self.any_tilt else None,
+            joint_angle=x["joint_angle"].count,
+            joint_angle_max_excess=x["joint_angle"].max,
+            joint_rate=x["joint_rate"].count,
+            joint_rate_max_excess=x["joint_rate"].max,
+            joint_torque=x["joint_torque"].count,
+            joint_torque_max_excess=x["joint_torque"].max,
+        )
+
+
 def constraint_violations(record: Record, cfg: Config) -> ConstraintViolations:
-    """Count constraint violations of ``record`` against the limits of ``cfg``."""
-    links = cfg.uam.arm.links
-    tr = cfg.controller.translation
-    v_n, v_x = _excess(record["state.vel"], tr.vel_max)
-    u = record["cmd.u_star"]
-    t_n, t_x = None, None
-    if np.isfinite(u).any():
-        tilt = np.arctan2(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
-        t_n, t_x = _excess(tilt, tr.tilt_max)
-    q = record["state.q"]
-    lo = np.array([lk.q_min for lk in links])
-    hi = np.array([lk.q_max for lk in links])
-    q_ex = np.maximum(q - hi, lo - q)
-    qa_n, qa_x = _excess(np.maximum(q_ex, 0.0), 0.0)
-    qr_n, qr_x = _excess(record["state.dq"], np.array([lk.dq_max for lk in links]))
-    tq_n, tq_x = _excess(record["cmd.tau_arm"], cfg.uam.arm.torque_limits)
-    return ConstraintViolations(
-        velocity=v_n,
-        velocity_max_excess=v_x,
-        tilt=t_n,
-        tilt_max_excess=t_x,
-        joint_angle=qa_n,
-        joint_angle_max_excess=qa_x,
-        joint_rate=qr_n,
-        joint_rate_max_excess=qr_x,
-        joint_torque=tq_n,
-        joint_torque_max_excess=tq_x,
-    )
+    """Count constraint violations of ``record`` against the limits of ``cfg``.
+
+    Parameters
+    ----------
+    record : a run's record.
+    cfg : the configuration it ran with (velocity, tilt, joint angle, rate and torque limits).
+
+    Returns
+    -------
+    ConstraintViolations : samples over each limit and the largest excess.
+    """
+    acc = _ConstraintCounts(cfg)
+    acc.add(record)
+    return acc.result()
 
 
 @dataclass(frozen=True)
@@ -392,6 +431,62 @@ def _nan_to_none(x: Any) -> Any:
 TUBE_IMPOSED = ("ok", "no_terminal")
 
 
+@dataclass
+class _TubeCount:
+    """Running counts of :func:`tube_containment` for one loop."""
+
+    finite: bool = False
+    prev: str | None = None  # status of the last loop step seen (it predicted the next step's sample)
+    counted: int = 0
+    inside: float = 0.0
+    clamped: int = 0
+    steps: int = 0
+
+
+class _TubeContainment:
+    """:func:`tube_containment` of a record fed one chunk of consecutive samples at a time; a loop step's
+    prediction is checked at the next loop step, in the next chunk where the step ends one."""
+
+    def __init__(self) -> None:
+        self.loops: dict[str, _TubeCount] = {}
+
+    def add(self, chunk: Record) -> None:
+        """Account for the samples of ``chunk`` (the next rows of the record)."""
+        for lp in ("attitude", "arm"):
+            name = f"tube.{lp}.inside"
+            if name not in chunk.signals:
+                continue
+            acc = self.loops.setdefault(lp, _TubeCount())
+            acc.finite = acc.finite or bool(np.isfinite(chunk[name]).any())
+            status = chunk[f"status.{lp}"]
+            steps = np.flatnonzero(status != "")
+            if steps.size == 0:
+                continue
+            st, inside = status[steps], chunk[name][steps]
+            if acc.prev is None:  # the first loop step of the run predicts nothing that is recorded
+                prev, inside = st[:-1], inside[1:]
+            else:
+                prev = np.concatenate(([acc.prev], st[:-1]))
+            imposed = np.isin(prev, TUBE_IMPOSED) & np.isfinite(inside)
+            acc.counted += int(imposed.sum())
+            acc.inside += float(inside[imposed].sum())
+            acc.clamped += int((st == "tube_clamped").sum())
+            acc.steps += int(steps.size)
+            acc.prev = str(st[-1])
+
+    def result(self) -> dict[str, Any] | None:
+        """The containment of everything added (:func:`tube_containment`'s form)."""
+        out: dict[str, Any] = {}
+        for lp, acc in self.loops.items():
+            if not acc.finite:
+                continue
+            share = acc.inside / acc.counted if acc.counted else None
+            out[f"{lp}_containment"] = None if acc.clamped > 0.5 * acc.steps else share
+            out[f"{lp}_imposed"] = acc.counted
+            out[f"{lp}_clamped"] = acc.clamped
+        return out or None
+
+
 def tube_containment(record: Record) -> dict[str, Any] | None:
     """How often the measured state lay in the tube predicted for it, per tube loop.
 
@@ -408,22 +503,44 @@ def tube_containment(record: Record) -> dict[str, Any] | None:
         more than half of its steps), ``{loop}_imposed`` (samples counted) and ``{loop}_clamped`` (steps
         with status ``tube_clamped``); None for a record without tube data.
     """
-    out: dict[str, Any] = {}
-    for lp in ("attitude", "arm"):
-        name = f"tube.{lp}.inside"
-        if name not in record.signals or not np.isfinite(record[name]).any():
-            continue
-        status = record[f"status.{lp}"]
-        steps = np.flatnonzero(status != "")
-        inside = record[name][steps[1:]]  # each predicted at the loop step before it
-        imposed = np.isin(status[steps[:-1]], TUBE_IMPOSED) & np.isfinite(inside)
-        clamped = int((status[steps] == "tube_clamped").sum())
-        counted = int(imposed.sum())
-        share = float(inside[imposed].mean()) if counted else None
-        out[f"{lp}_containment"] = None if clamped > 0.5 * steps.size else share
-        out[f"{lp}_imposed"] = counted
-        out[f"{lp}_clamped"] = clamped
-    return out or None
+    acc = _TubeContainment()
+    acc.add(record)
+    return acc.result()
+
+
+class _EnvelopeCount:
+    """:func:`envelope_exceedances` of a record fed one chunk of consecutive samples at a time.
+
+    Parameters
+    ----------
+    cfg : the configuration the run used (the envelope).
+    """
+
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        self.loops: dict[str, list] = {}  # loop -> [monitor seen finite, steps outside]
+
+    def add(self, chunk: Record) -> None:
+        """Account for the samples of ``chunk`` (the next rows of the record)."""
+        env = self.cfg.controller.tube
+        w, q, dq = chunk["meas.omega"], chunk["meas.q"], chunk["meas.dq"]
+        outside = (np.abs(w) > env.omega).any(axis=1) | (np.abs(q) > env.q).any(axis=1)
+        outside |= (np.abs(dq) > env.dq).any(axis=1)
+        f_total = self.cfg.uam.m_total * self.cfg.uam.gravity
+        f_z = chunk["cmd.f_z"]
+        arm = outside | (np.abs(chunk["signals.domega"]) > env.domega).any(axis=1)
+        arm |= (f_z < env.f_z[0] * f_total) | (f_z > env.f_z[1] * f_total)
+        for lp, bad in (("attitude", outside), ("arm", arm)):
+            name = f"rate.{lp}.exceeded"
+            if name not in chunk.signals:
+                continue
+            acc = self.loops.setdefault(lp, [False, 0])
+            acc[0] = acc[0] or bool(np.isfinite(chunk[name]).any())
+            acc[1] += int((bad & (chunk[f"status.{lp}"] != "")).sum())
+
+    def result(self) -> dict[str, int] | None:
+        """Steps outside the envelope per loop of everything added (:func:`envelope_exceedances`' form)."""
+        return {lp: n for lp, (finite, n) in self.loops.items() if finite} or None
 
 
 def envelope_exceedances(record: Record, cfg: Config) -> dict[str, int] | None:
@@ -442,43 +559,61 @@ def envelope_exceedances(record: Record, cfg: Config) -> dict[str, int] | None:
     -------
     dict or None : steps per loop with a tube design (a rate monitor in the record); None if none.
     """
-    env = cfg.controller.tube
-    w, q, dq = record["meas.omega"], record["meas.q"], record["meas.dq"]
-    outside = (np.abs(w) > env.omega).any(axis=1) | (np.abs(q) > env.q).any(axis=1)
-    outside |= (np.abs(dq) > env.dq).any(axis=1)
-    f_total = cfg.uam.m_total * cfg.uam.gravity
-    f_z = record["cmd.f_z"]
-    arm = outside | (np.abs(record["signals.domega"]) > env.domega).any(axis=1)
-    arm |= (f_z < env.f_z[0] * f_total) | (f_z > env.f_z[1] * f_total)
-    out = {}
-    for lp, bad in (("attitude", outside), ("arm", arm)):
-        name = f"rate.{lp}.exceeded"
-        if name not in record.signals or not np.isfinite(record[name]).any():
-            continue
-        runs = record[f"status.{lp}"] != ""
-        out[lp] = int((bad & runs).sum())
-    return out or None
+    acc = _EnvelopeCount(cfg)
+    acc.add(record)
+    return acc.result()
+
+
+class _BoundCount:
+    """:func:`bound_exceedances` of a record fed one chunk of consecutive samples at a time.
+
+    Parameters
+    ----------
+    signal : ``"rate"`` or ``"offset"``.
+    """
+
+    def __init__(self, signal: str):
+        self.signal = signal
+        self.loops: dict[str, int] = {}
+
+    def add(self, chunk: Record) -> None:
+        """Account for the samples of ``chunk`` (the next rows of the record)."""
+        for lp in ("attitude", "arm"):
+            name = f"{self.signal}.{lp}.exceeded"
+            if name in chunk.signals:
+                v = chunk[name]
+                v = v[np.isfinite(v)]
+                if v.size:
+                    self.loops[lp] = self.loops.get(lp, 0) + int(v.sum())
+
+    def result(self) -> dict[str, int] | None:
+        """Steps per loop of everything added (:func:`bound_exceedances`' form)."""
+        return dict(self.loops) or None
 
 
 def bound_exceedances(record: Record, signal: str) -> dict[str, int] | None:
-    """Steps at which a loop's assumed bound was exceeded, per loop, from ``{signal}.{loop}.exceeded``
-    (None: no data). ``"rate"``: the measured parameter change left Δθ̄; ``"offset"``: the period's
-    acceleration left the input offset's error bound."""
-    out = {}
-    for lp in ("attitude", "arm"):
-        name = f"{signal}.{lp}.exceeded"
-        if name in record.signals:
-            v = record[name]
-            v = v[np.isfinite(v)]
-            if v.size:
-                out[lp] = int(v.sum())
-    return out or None
+    """Steps at which a loop's assumed bound was exceeded, per loop, from ``{signal}.{loop}.exceeded``.
+
+    Parameters
+    ----------
+    record : a run's record.
+    signal : ``"rate"``: the measured parameter change left Δθ̄; ``"offset"``: the period's acceleration
+        left the input offset's error bound.
+
+    Returns
+    -------
+    dict or None : steps per loop; None where the record has no such data.
+    """
+    acc = _BoundCount(signal)
+    acc.add(record)
+    return acc.result()
 
 
 class _Integral:
-    """IAE, RMSE and max |e| of one error signal fed chunk by chunk: what :func:`_integrals` gives for
-    the whole signal. The trapezoid across a chunk boundary joins the last finite sample of one chunk to
-    the first of the next; with a single chunk these are the same operations on the same arrays."""
+    """IAE, RMSE and max |e| of one error signal fed chunk by chunk, over its finite samples (a diagnostic
+    is undefined at some: the sample that ended a run). The trapezoid across a chunk boundary joins the
+    last finite sample of one chunk to the first of the next; with a single chunk these are
+    :func:`iae`, :func:`rmse` and :func:`max_abs` of the finite samples."""
 
     def __init__(self) -> None:
         self.iae, self.sq, self.max = 0.0, 0.0, -math.inf
@@ -486,6 +621,7 @@ class _Integral:
         self.count = 0
 
     def add(self, t: np.ndarray, e: np.ndarray) -> None:
+        """Account for the next samples: (K,) times ``t``, s, and (K,) errors ``e``."""
         ok = np.isfinite(e)
         if not ok.all():
             t, e = t[ok], e[ok]
@@ -498,8 +634,7 @@ class _Integral:
             t, e = np.concatenate(([self.last_t], t)), np.concatenate(([self.last_e], e))
         if t.size >= 2:
             self.iae += float(iae(t, e))
-            dt = np.diff(t)
-            self.sq += float((0.5 * (e[1:] ** 2 + e[:-1] ** 2) * dt).sum(axis=0))
+            self.sq += float(_trapezoid(t, e**2))
         self.max = max(self.max, float(max_abs(e)))
         self.count += n
         self.last_t, self.last_e = float(t[-1]), float(e[-1])
@@ -513,36 +648,14 @@ class _Integral:
         return self.iae, float(np.sqrt(self.sq / (self.last_t - self.first_t))), self.max
 
 
-class _Excess:
-    """Count and max excess of :func:`_excess`, fed chunk by chunk."""
-
-    def __init__(self) -> None:
-        self.count, self.max = 0, 0.0
-
-    def add(self, counted: tuple[int, float]) -> None:
-        self.count += counted[0]
-        self.max = max(self.max, counted[1])
-
-
-@dataclass
-class _TubeCount:
-    """Running counts of :func:`tube_containment` for one loop."""
-
-    finite: bool = False
-    prev: str | None = None  # status of the last loop step seen (it predicted the next step's sample)
-    counted: int = 0
-    inside: float = 0.0
-    clamped: int = 0
-    steps: int = 0
-
-
 class MetricsAccumulator:
     """The metrics of a record fed one chunk of consecutive samples at a time.
 
     Memory is independent of the run's length except for the timing quantiles, which
     :meth:`result` computes from one column at a time (``column(name)``, 8 bytes per sample). One chunk
-    holding the whole record gives exactly :func:`compute_metrics`' numbers; more chunks agree to
-    round-off (the integrals sum per chunk).
+    holding the whole record gives exactly the numbers of :func:`tube_containment`,
+    :func:`envelope_exceedances`, :func:`bound_exceedances` and :func:`constraint_violations` (each is
+    one chunk of the same accumulator); more chunks agree to round-off (the integrals sum per chunk).
 
     Parameters
     ----------
@@ -556,12 +669,10 @@ class MetricsAccumulator:
         self.loops: list[str] | None = None
         self.fallbacks: dict[str, int] = {}
         self.statuses: dict[str, dict[str, int]] = {}
-        kinds = ("velocity", "tilt", "joint_angle", "joint_rate", "joint_torque")
-        self.excess = {k: _Excess() for k in kinds}
-        self.any_tilt = False
-        self.tube: dict[str, _TubeCount] = {}
-        self.envelope: dict[str, list] = {}  # loop -> [monitor seen finite, steps outside]
-        self.bounds: dict[str, dict[str, int]] = {"rate": {}, "offset": {}}
+        self.constraints = _ConstraintCounts(cfg)
+        self.tube = _TubeContainment()
+        self.envelope = _EnvelopeCount(cfg)
+        self.bounds = {signal: _BoundCount(signal) for signal in ("rate", "offset")}
         self.first_t = self.last_t = math.nan
         self.samples = 0
 
@@ -592,73 +703,11 @@ class MetricsAccumulator:
             seen = self.statuses.setdefault(lp, {})
             for k, c in zip(names, counts, strict=True):
                 seen[str(k)] = seen.get(str(k), 0) + int(c)
-        self._constraints(chunk)
-        self._tube(chunk)
-        self._envelope(chunk)
-        for signal, seen in self.bounds.items():
-            for lp in ("attitude", "arm"):
-                name = f"{signal}.{lp}.exceeded"
-                if name in chunk.signals:
-                    v = chunk[name]
-                    v = v[np.isfinite(v)]
-                    if v.size:
-                        seen[lp] = seen.get(lp, 0) + int(v.sum())
-
-    def _constraints(self, chunk: Record) -> None:
-        links = self.cfg.uam.arm.links
-        tr = self.cfg.controller.translation
-        self.excess["velocity"].add(_excess(chunk["state.vel"], tr.vel_max))
-        u = chunk["cmd.u_star"]
-        if np.isfinite(u).any():
-            self.any_tilt = True
-            tilt = np.arctan2(np.hypot(u[:, 0], u[:, 1]), u[:, 2])
-            self.excess["tilt"].add(_excess(tilt, tr.tilt_max))
-        q = chunk["state.q"]
-        lo = np.array([lk.q_min for lk in links])
-        hi = np.array([lk.q_max for lk in links])
-        self.excess["joint_angle"].add(_excess(np.maximum(np.maximum(q - hi, lo - q), 0.0), 0.0))
-        self.excess["joint_rate"].add(_excess(chunk["state.dq"], np.array([lk.dq_max for lk in links])))
-        self.excess["joint_torque"].add(_excess(chunk["cmd.tau_arm"], self.cfg.uam.arm.torque_limits))
-
-    def _tube(self, chunk: Record) -> None:
-        for lp in ("attitude", "arm"):
-            name = f"tube.{lp}.inside"
-            if name not in chunk.signals:
-                continue
-            acc = self.tube.setdefault(lp, _TubeCount())
-            acc.finite = acc.finite or bool(np.isfinite(chunk[name]).any())
-            status = chunk[f"status.{lp}"]
-            steps = np.flatnonzero(status != "")
-            if steps.size == 0:
-                continue
-            st, inside = status[steps], chunk[name][steps]
-            if acc.prev is None:  # the first loop step of the run predicts nothing that is recorded
-                prev, inside = st[:-1], inside[1:]
-            else:
-                prev = np.concatenate(([acc.prev], st[:-1]))
-            imposed = np.isin(prev, TUBE_IMPOSED) & np.isfinite(inside)
-            acc.counted += int(imposed.sum())
-            acc.inside += float(inside[imposed].sum())
-            acc.clamped += int((st == "tube_clamped").sum())
-            acc.steps += int(steps.size)
-            acc.prev = str(st[-1])
-
-    def _envelope(self, chunk: Record) -> None:
-        env = self.cfg.controller.tube
-        w, q, dq = chunk["meas.omega"], chunk["meas.q"], chunk["meas.dq"]
-        outside = (np.abs(w) > env.omega).any(axis=1) | (np.abs(q) > env.q).any(axis=1)
-        outside |= (np.abs(dq) > env.dq).any(axis=1)
-        f_total = self.cfg.uam.m_total * self.cfg.uam.gravity
-        f_z = chunk["cmd.f_z"]
-        arm = outside | (np.abs(chunk["signals.domega"]) > env.domega).any(axis=1)
-        arm |= (f_z < env.f_z[0] * f_total) | (f_z > env.f_z[1] * f_total)
-        for lp, bad in (("attitude", outside), ("arm", arm)):
-            name = f"rate.{lp}.exceeded"
-            if name not in chunk.signals:
-                continue
-            acc = self.envelope.setdefault(lp, [False, 0])
-            acc[0] = acc[0] or bool(np.isfinite(chunk[name]).any())
-            acc[1] += int((bad & (chunk[f"status.{lp}"] != "")).sum())
+        self.constraints.add(chunk)
+        self.tube.add(chunk)
+        self.envelope.add(chunk)
+        for bound in self.bounds.values():
+            bound.add(chunk)
 
     def result(self, meta: Any, column: Callable[[str], np.ndarray]) -> Metrics:
         """The metrics of everything added.
@@ -673,28 +722,6 @@ class MetricsAccumulator:
         ee = self.ee.result()
         fb = {lp: self.fallbacks.get(lp, 0) for lp in loops}
         statuses = {lp: dict(sorted(self.statuses.get(lp, {}).items())) for lp in loops}
-        x = self.excess
-        constraints = ConstraintViolations(
-            velocity=x["velocity"].count,
-            velocity_max_excess=x["velocity"].max,
-            tilt=x["tilt"].count if self.any_tilt else None,
-            tilt_max_excess=x["tilt"].max if self.any_tilt else None,
-            joint_angle=x["joint_angle"].count,
-            joint_angle_max_excess=x["joint_angle"].max,
-            joint_rate=x["joint_rate"].count,
-            joint_rate_max_excess=x["joint_rate"].max,
-            joint_torque=x["joint_torque"].count,
-            joint_torque_max_excess=x["joint_torque"].max,
-        )
-        tube: dict[str, Any] = {}
-        for lp, acc in self.tube.items():
-            if not acc.finite:
-                continue
-            share = acc.inside / acc.counted if acc.counted else None
-            tube[f"{lp}_containment"] = None if acc.clamped > 0.5 * acc.steps else share
-            tube[f"{lp}_imposed"] = acc.counted
-            tube[f"{lp}_clamped"] = acc.clamped
-        envelope = {lp: n for lp, (finite, n) in self.envelope.items() if finite}
         return Metrics(
             status=meta.status,
             scenario=meta.scenario,
@@ -711,12 +738,12 @@ class MetricsAccumulator:
             fallbacks_by_loop=fb,
             infeasible_by_loop=dict(fb),
             statuses=statuses,
-            constraints=constraints,
+            constraints=self.constraints.result(),
             duration_s=self.last_t - self.first_t if self.samples else 0.0,
-            tube=tube or None,
-            rate_bound_exceeded=self.bounds["rate"] or None,
-            offset_bound_exceeded=self.bounds["offset"] or None,
-            envelope_exceeded=envelope or None,
+            tube=self.tube.result(),
+            rate_bound_exceeded=self.bounds["rate"].result(),
+            offset_bound_exceeded=self.bounds["offset"].result(),
+            envelope_exceeded=self.envelope.result(),
         )
 
 
