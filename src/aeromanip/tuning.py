@@ -28,9 +28,9 @@ from typing import Any
 from aeromanip.config import load_config
 from aeromanip.experiment import run
 from aeromanip.metrics import compute_metrics
-from aeromanip.metrics.tracking import TASK_STATES
+from aeromanip.metrics.tracking import task_cost, task_terms
 
-__all__ = ["GRIDS", "TUNING_SCENARIO", "Trial", "TuningResult", "task_cost", "tune", "tunable"]
+__all__ = ["GRIDS", "TUNING_SCENARIO", "Trial", "TuningResult", "tune", "tunable"]
 
 #: The scenario every cascade is tuned on.
 TUNING_SCENARIO = "tune"
@@ -164,25 +164,6 @@ class TuningResult:
         return "\n".join(f"[{t}]  {rule}\n" + "\n".join(lines) for t, lines in tables.items())
 
 
-def task_cost(iae: Mapping[str, float]) -> tuple[float, dict[str, float]]:
-    """The task cost J of the tuning rule: the sum of the task IAE (x, y, z, ψ, every joint).
-
-    Parameters
-    ----------
-    iae : mapping of str to float
-        IAE per state (``metrics.json``'s ``iae``), m·s or rad·s.
-
-    Returns
-    -------
-    cost : float
-        J, m·s and rad·s summed.
-    terms : dict of str to float
-        The terms it sums, per state.
-    """
-    terms = {k: float(v) for k, v in iae.items() if k in TASK_STATES or k.startswith("q")}
-    return math.fsum(terms.values()), terms
-
-
 def _nested(settings: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for path, value in settings.items():
@@ -238,7 +219,7 @@ def tune(
             cfg = load_config(config, overrides=_nested(settings))
             record = run(scenario, controller, cfg, duration=duration, seed=0)
             metrics = compute_metrics(record, cfg)
-            cost, terms = task_cost(metrics.iae)
+            cost, terms = task_cost(metrics.iae), task_terms(metrics.iae)
             if not record.status.ok or not math.isfinite(cost):
                 cost = math.inf
             trials.append(Trial(settings, stage, record.status.value, cost, terms))

@@ -10,6 +10,7 @@ import pytest
 from aeromanip import load_config
 from aeromanip.experiment.records import Record, RecordBuilder, RunMeta
 from aeromanip.metrics import TimingStats, compute_metrics, iae, max_abs, rmse
+from aeromanip.metrics.tracking import task_cost, task_terms
 
 
 def test_iae_of_a_sine_is_four():
@@ -28,6 +29,17 @@ def test_iae_rmse_max_per_column_and_nonuniform_grid():
     np.testing.assert_allclose(iae(t, e), [6.0, 4.5], atol=1e-12)
     np.testing.assert_allclose(rmse(t, e), [2.0, math.sqrt(3.0)], atol=2e-3)
     np.testing.assert_allclose(max_abs(e), [2.0, 3.0], atol=0)
+
+
+def test_task_cost_sums_position_yaw_and_joints_only():
+    """Set property: roll, pitch and the end effector are not terms. Closed form: 0.5 + 0.25 + 0.125 +
+    2 + 1 + 4 = 7.875, every term a power of two times a small integer, so the sum is exact (tolerance
+    0). A task state without a value (None, or absent from a requested name) is NaN."""
+    iae = {"x": 0.5, "y": 0.25, "z": 0.125, "phi": 9.0, "theta": None, "psi": 2.0, "q1": 1.0, "q2": 4.0}
+    assert list(task_terms(iae)) == ["x", "y", "z", "psi", "q1", "q2"]
+    assert task_cost(iae) == 7.875
+    assert task_cost(iae, ["x", "psi", "ee", "phi"]) == 2.5
+    assert math.isnan(task_cost(iae, ["x", "q3"])) and math.isnan(task_cost(iae | {"z": None}))
 
 
 def test_timing_stats_ignore_not_run_steps():

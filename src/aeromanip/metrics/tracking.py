@@ -16,7 +16,7 @@ scheduling signals left the envelope the designs are certified over (``[controll
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -35,6 +35,8 @@ __all__ = [
     "max_abs",
     "tracking_errors",
     "TASK_STATES",
+    "task_terms",
+    "task_cost",
     "DIAGNOSTIC_STATES",
     "end_effector_error",
     "tube_containment",
@@ -117,6 +119,51 @@ def max_abs(e: np.ndarray) -> np.ndarray:
 TASK_STATES = ("x", "y", "z", "psi")
 #: Errors against a cascade's own outer-loop target: diagnostics of its inner loop.
 DIAGNOSTIC_STATES = ("phi", "theta")
+
+
+def _is_task_state(name: str) -> bool:
+    return name in TASK_STATES or (name[:1] == "q" and name[1:].isdigit())
+
+
+def task_terms(iae: Mapping[str, float | None], names: Iterable[str] | None = None) -> dict[str, float]:
+    """The terms of the task cost: the IAE of x, y, z, ψ and every joint.
+
+    Parameters
+    ----------
+    iae : mapping of str to float or None
+        IAE per state (``metrics.json``'s ``iae``), m·s or rad·s.
+    names : iterable of str or None, optional
+        The metrics to take, in order; those that are not task states (roll, pitch, the end effector's
+        ``"ee"``) are not terms. None: the task states of ``iae``, in its order.
+
+    Returns
+    -------
+    dict of str to float
+        IAE per task state, m·s or rad·s; NaN where ``iae`` has none.
+    """
+    names = iae if names is None else names
+    return {k: math.nan if iae.get(k) is None else float(iae[k]) for k in names if _is_task_state(k)}
+
+
+def task_cost(iae: Mapping[str, float | None], names: Iterable[str] | None = None) -> float:
+    """The task cost J: the sum of the task IAE (x, y, z, ψ, every joint), in SI units as they are.
+
+    Roll and pitch (errors against each cascade's own target) are not part of it, nor is the end
+    effector's error (it is made of the same errors).
+
+    Parameters
+    ----------
+    iae : mapping of str to float or None
+        IAE per state (``metrics.json``'s ``iae``), m·s or rad·s.
+    names : iterable of str or None, optional
+        The metrics to sum (:func:`task_terms`); None: every task state of ``iae``.
+
+    Returns
+    -------
+    float
+        J, m·s and rad·s summed (exactly rounded, so independent of the order); NaN where a term is.
+    """
+    return math.fsum(task_terms(iae, names).values())
 
 
 def tracking_errors(record: Record) -> dict[str, np.ndarray]:

@@ -16,6 +16,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from aeromanip.metrics.tracking import task_cost
 from aeromanip.reporting.colors import MAIN_CONTROLLERS
 from aeromanip.reporting.tables import fmt_number, state_label
 
@@ -218,8 +219,7 @@ def comparison_sentences(
                 continue
             lower = [k for k in names if task_value(by[main], k) < task_value(by[c], k)]
             higher = [k for k in names if task_value(by[main], k) > task_value(by[c], k)]
-            cost_m = math.fsum(task_value(by[main], k) for k in names if k != "ee")
-            cost_c = math.fsum(task_value(by[c], k) for k in names if k != "ee")
+            cost_m, cost_c = _task_cost(by[main], names), _task_cost(by[c], names)
             out.append(
                 f"On {s}, `{main}` is lower than `{c}` on {len(lower)} of the {len(names)} task metrics "
                 f"({_names(lower)}) and higher on {len(higher)} ({_names(higher)}); "
@@ -341,7 +341,8 @@ def certificate_table(metrics: Metrics, scenarios: Sequence[str], controllers: S
 
 
 def _task_cost(m: Mapping[str, Any], names: Sequence[str]) -> float:
-    return math.fsum(task_value(m, k) for k in names if k != "ee")
+    """:func:`~aeromanip.metrics.tracking.task_cost` over ``names`` of the metrics document ``m``."""
+    return task_cost(m.get("iae") or {}, names)
 
 
 def ablation_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> str:
