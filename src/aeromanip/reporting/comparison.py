@@ -13,7 +13,8 @@ target, diagnostics of its inner loop, shown apart.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from aeromanip.metrics.tracking import task_cost
@@ -119,6 +120,30 @@ def _columns(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[s
     return [(s, c) for s in scenarios for c in controllers if c in metrics.get(s, {})]
 
 
+def _iae(m: Mapping[str, Any], name: str) -> Any:
+    return (m.get("iae") or {}).get(name)
+
+
+def _run_table(
+    metrics: Metrics,
+    scenarios: Sequence[str],
+    controllers: Sequence[str],
+    corner: str,
+    rows: Sequence[tuple[str, str]],
+    value: Callable[[Mapping[str, Any], str], Any],
+    *,
+    mark: bool,
+) -> str:
+    """A markdown table of one column per (scenario, controller) run and one row per (label, key) of
+    ``rows``, the cells ``value(document, key)``; ``mark``: † on the runs that stopped early."""
+    cols = _columns(metrics, scenarios, controllers)
+    heads = [f"{s} {c}" + (" †" if mark and not _complete(metrics[s][c]) else "") for s, c in cols]
+    lines = [_row([corner, *heads]), _row(["---", *["---:"] * len(cols)])]
+    for label, key in rows:
+        lines.append(_row([label, *(fmt_number(value(metrics[s][c], key)) for s, c in cols)]))
+    return "\n".join(lines)
+
+
 def task_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> str:
     """Task IAE, one row per task metric, one column per (scenario, controller) run; † marks a run that
     stopped early (its integral covers less time).
@@ -137,12 +162,8 @@ def task_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence
     str
         A markdown table.
     """
-    cols = _columns(metrics, scenarios, controllers)
-    heads = [f"{s} {c}" + ("" if _complete(metrics[s][c]) else " †") for s, c in cols]
-    lines = [_row(["task metric (IAE)", *heads]), _row(["---", *["---:"] * len(cols)])]
-    for k in task_names(_n_joints(metrics)):
-        lines.append(_row([_label(k), *(fmt_number(task_value(metrics[s][c], k)) for s, c in cols)]))
-    return "\n".join(lines)
+    rows = [(_label(k), k) for k in task_names(_n_joints(metrics))]
+    return _run_table(metrics, scenarios, controllers, "task metric (IAE)", rows, task_value, mark=True)
 
 
 def diagnostic_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> str:
@@ -162,14 +183,8 @@ def diagnostic_table(metrics: Metrics, scenarios: Sequence[str], controllers: Se
     str
         A markdown table, rows roll and pitch.
     """
-    cols = _columns(metrics, scenarios, controllers)
-    lines = [_row(["inner-loop diagnostic (IAE)", *(f"{s} {c}" for s, c in cols)])]
-    lines.append(_row(["---", *["---:"] * len(cols)]))
-    for k in ("phi", "theta"):
-        lines.append(
-            _row([state_label(k), *(fmt_number((metrics[s][c].get("iae") or {}).get(k)) for s, c in cols)])
-        )
-    return "\n".join(lines)
+    rows = [(state_label(k), k) for k in ("phi", "theta")]
+    return _run_table(metrics, scenarios, controllers, "inner-loop diagnostic (IAE)", rows, _iae, mark=False)
 
 
 def _names(items: Sequence[str]) -> str:
@@ -345,6 +360,25 @@ def _task_cost(m: Mapping[str, Any], names: Sequence[str]) -> float:
     return task_cost(m.get("iae") or {}, names)
 
 
+@dataclass(frozen=True)
+class _Change:
+    """An ablation's task cost on one scenario and its change against the controller it modifies."""
+
+    cost: float  # the ablation's task cost, m·s and rad·s summed
+    relative: float  # (cost − the base's) / the base's
+
+
+def _ablation_change(
+    by: Mapping[str, Mapping[str, Any]], ablation: str, names: Sequence[str]
+) -> _Change | None:
+    """The change ``ablation`` makes on a scenario's runs ``by``; None unless it and its base completed."""
+    base = ABLATIONS[ablation][0]
+    if not (_complete(by.get(ablation)) and _complete(by.get(base))):
+        return None
+    ca, cb = _task_cost(by[ablation], names), _task_cost(by[base], names)
+    return _Change(cost=ca, relative=(ca - cb) / cb)
+
+
 def ablation_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> str:
     """Each ablation that ran against the controller it modifies: task cost and its relative change, per
     scenario.
@@ -365,19 +399,18 @@ def ablation_table(metrics: Metrics, scenarios: Sequence[str], controllers: Sequ
         did not complete.
     """
     names = task_names(_n_joints(metrics))
-    present = [a for a in controllers if a in ABLATIONS]
     lines = [_row(["ablation", "what it changes", *(f"{s} task cost (change)" for s in scenarios)])]
     lines.append(_row(["---", "---", *["---:"] * len(scenarios)]))
-    for a in present:
+    for a in (a for a in controllers if a in ABLATIONS):
         base, what = ABLATIONS[a]
         cells = []
         for s in scenarios:
-            by = metrics.get(s, {})
-            if not (_complete(by.get(a)) and _complete(by.get(base))):
+            change = _ablation_change(metrics.get(s, {}), a, names)
+            if change is None:
+                by = metrics.get(s, {})
                 cells.append("–" if a not in by else str(by[a].get("status")))
                 continue
-            ca, cb = _task_cost(by[a], names), _task_cost(by[base], names)
-            cells.append(f"{fmt_number(ca)} ({100 * (ca - cb) / cb:+.1f} % vs `{base}`)")
+            cells.append(f"{fmt_number(change.cost)} ({100 * change.relative:+.1f} % vs `{base}`)")
         lines.append(_row([f"`{a}`", what, *cells]))
     return "\n".join(lines)
 
@@ -406,11 +439,10 @@ def ablation_sentences(metrics: Metrics, scenarios: Sequence[str], controllers: 
         base, what = ABLATIONS[a]
         parts = []
         for s in scenarios:
-            by = metrics.get(s, {})
-            if not (_complete(by.get(a)) and _complete(by.get(base))):
+            change = _ablation_change(metrics.get(s, {}), a, names)
+            if change is None:
                 continue
-            ca, cb = _task_cost(by[a], names), _task_cost(by[base], names)
-            rel = (ca - cb) / cb
+            rel = change.relative
             if abs(rel) < NEGLIGIBLE:
                 parts.append(f"does not change the result on {s} ({100 * rel:+.1f} %)")
             else:
