@@ -173,6 +173,12 @@ def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> 
     return text[: i + len(begin)] + "\n" + block.rstrip() + "\n" + text[j:]
 
 
+def _rewrite_block(readme: Path, block: str, begin: str, end: str) -> Path:
+    """Replace ``readme``'s block between ``begin`` and ``end`` with ``block``, atomically; ``readme``."""
+    write_atomic(readme, replace_block(readme.read_text(), block, begin, end).encode())
+    return readme
+
+
 def update_campaign_block(results: str | Path, readme: str | Path = "README.md") -> Path:
     """Rewrite ``readme``'s campaign block from a campaign folder's generated ``summary.md``.
 
@@ -187,12 +193,16 @@ def update_campaign_block(results: str | Path, readme: str | Path = "README.md")
     -------
     pathlib.Path
         ``readme``.
+
+    Raises
+    ------
+    ValueError
+        The README has no campaign block.
     """
     results, readme = Path(results), Path(readme)
     block = (results / "summary.md").read_text()
     block += f"\n\nFull campaign report: `{results / 'report.md'}` (`make campaign`)."
-    write_atomic(readme, replace_block(readme.read_text(), block, CAMPAIGN_BEGIN, CAMPAIGN_END).encode())
-    return readme
+    return _rewrite_block(readme, block, CAMPAIGN_BEGIN, CAMPAIGN_END)
 
 
 def update_readme(results: str | Path, readme: str | Path = "README.md") -> Path:
@@ -233,9 +243,7 @@ def update_readme(results: str | Path, readme: str | Path = "README.md") -> Path
         report_link = str((results / "report.md").resolve().relative_to(readme.parent.resolve()))
     except ValueError:
         report_link = str(results / "report.md")
-    block = results_block(summary, metrics, rels, report_link)
-    write_atomic(readme, replace_block(readme.read_text(), block).encode())
-    return readme
+    return _rewrite_block(readme, results_block(summary, metrics, rels, report_link), BEGIN, END)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -267,7 +275,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, ValueError, KeyError) as exc:
         print(f"aeromanip.reporting.readme: error: {exc}", file=sys.stderr)
         return 2
-    print(f"rewrote the results block of {path}")
+    print(f"rewrote the {'campaign' if args.campaign else 'results'} block of {path}")
     return 0
 
 
