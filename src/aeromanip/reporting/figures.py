@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -304,6 +305,30 @@ def fig_joints(records: Records, scenario: str, styles: Styles = None) -> Figure
     )
 
 
+def _run_columns(
+    records: Records,
+    title: str,
+    ylabels: Sequence[str],
+    draw: Callable[[str, Record], Callable[[Axes, int], None]],
+) -> Figure:
+    """One column of time axes per run, one row per entry of ``ylabels``: ``draw(label, record)`` gives
+    the function that draws row ``i`` of that run's column on ``ax``; grid, labels, titles and the one
+    legend are added here."""
+    fig, axes = _figure(len(ylabels), len(records), height=1.8)
+    for j, (name, rec) in enumerate(records.items()):
+        row = draw(name, rec)
+        for i, ax in enumerate(axes[:, j]):
+            row(ax, i)
+            ax.grid(True, alpha=0.3)
+            if j == 0:
+                ax.set_ylabel(ylabels[i])
+        axes[0, j].set_title(name)
+        axes[-1, j].set_xlabel("t (s)")
+    _legend(fig)
+    fig.suptitle(title)
+    return fig
+
+
 # ------------------------------------------------------------------------------------------------
 # Figs. 8–9: nominal and actual trajectories inside the tube
 # ------------------------------------------------------------------------------------------------
@@ -325,29 +350,25 @@ def _tube_fig(
             f"{'has' if len(records) == 1 else 'have'} no finite {prefix}.* signals (not a tube controller)"
         )
         return _empty(f"{title} — no tube data", why)
-    rows = len(labels(_first(with_tube)))
-    fig, axes = _figure(rows, len(with_tube), height=1.8)
-    for j, (name, rec) in enumerate(with_tube.items()):
+
+    def draw(name: str, rec: Record) -> Callable[[Axes, int], None]:
         keep = rec.t <= window + 1e-9
         t = rec.t[keep]
         cols = columns(rec)
         nom, lo, hi = (rec[s][keep][:, cols] for s in names)
         act = actual(rec)[keep]
-        for i, ax in enumerate(axes[:, j]):
+
+        def row(ax: Axes, i: int) -> None:
             # The paper's styling: tube filled, green lower and brown upper edge, nominal black, actual blue.
             ax.fill_between(t, lo[:, i], hi[:, i], color="tab:blue", alpha=0.18, linewidth=0, label="tube")
             ax.plot(t, lo[:, i], color="tab:green", linewidth=0.8)
             ax.plot(t, hi[:, i], color="tab:brown", linewidth=0.8)
             ax.plot(t, nom[:, i], color="k", linewidth=1.0, label="nominal")
             ax.plot(t, act[:, i], color=_style(name, styles).color, linewidth=1.0, label="actual")
-            ax.grid(True, alpha=0.3)
-            if j == 0:
-                ax.set_ylabel(labels(rec)[i])
-        axes[0, j].set_title(name)
-        axes[-1, j].set_xlabel("t (s)")
-    _legend(fig)
-    fig.suptitle(title)
-    return fig
+
+        return row
+
+    return _run_columns(with_tube, title, labels(_first(with_tube)), draw)
 
 
 def fig_tube_attitude(
@@ -435,20 +456,17 @@ def _wrench_fig(
 ) -> Figure:
     if not records:
         return _empty(title, "no runs")
-    fig, axes = _figure(3, len(records), height=1.8)
-    for j, (name, rec) in enumerate(records.items()):
+
+    def draw(name: str, rec: Record) -> Callable[[Axes, int], None]:
         u, r = uav(rec), rec[reaction]
-        for i, ax in enumerate(axes[:, j]):
+
+        def row(ax: Axes, i: int) -> None:
             ax.plot(rec.t, u[:, i], color=_style(name, styles).color, linewidth=1.1, label=uav_label)
             ax.plot(rec.t, r[:, i], color="k", linewidth=0.9, linestyle="--", label="reaction (RNE estimate)")
-            ax.grid(True, alpha=0.3)
-            if j == 0:
-                ax.set_ylabel(f"{'xyz'[i]} ({unit})")
-        axes[0, j].set_title(name)
-        axes[-1, j].set_xlabel("t (s)")
-    _legend(fig)
-    fig.suptitle(title)
-    return fig
+
+        return row
+
+    return _run_columns(records, title, [f"{a} ({unit})" for a in "xyz"], draw)
 
 
 def _uav_force(rec: Record) -> np.ndarray:
