@@ -90,6 +90,7 @@ class ConfigError(ValueError):
 # Readers: ``read(value, path, ctx) -> parsed``; ``ctx`` carries what a section's sizes depend on.
 # ----------------------------------------------------------------------------------------------
 Reader = Callable[[Any, str, "Context"], Any]
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -126,6 +127,22 @@ def _vector_of(
     out = np.array([_number_of(v, f"{path}[{i}]", positive=positive, nonneg=nonneg) for i, v in enumerate(x)])
     out.setflags(write=False)
     return out
+
+
+def _checked(ok: Callable[[Any], bool], expected: str, convert: Callable[[Any], T]) -> Reader:
+    """A reader returning ``convert(x)`` where ``ok(x)``, else raising ``ConfigError(path, expected, x)``."""
+
+    def read(x: Any, path: str, ctx: Context) -> T:
+        if not ok(x):
+            raise ConfigError(path, expected, x)
+        return convert(x)
+
+    return read
+
+
+def _size_in(size: int | Callable[[Context], int], ctx: Context) -> int:
+    """A vector reader's length: ``size``, or ``size(ctx)`` where it depends on the context."""
+    return size(ctx) if callable(size) else size
 
 
 def number(
@@ -175,39 +192,15 @@ def integer(minimum: int = 1) -> Reader:
         :class:`ConfigError`.
     """
 
-    def read(x: Any, path: str, ctx: Context) -> int:
-        if isinstance(x, bool) or not isinstance(x, int) or x < minimum:
-            raise ConfigError(path, f"an integer >= {minimum}", x)
-        return int(x)
+    def ok(x: Any) -> bool:
+        return not isinstance(x, bool) and isinstance(x, int) and x >= minimum
 
-    return read
+    return _checked(ok, f"an integer >= {minimum}", int)
 
 
-def flag(x: Any, path: str, ctx: Context) -> bool:
-    """Read true or false.
-
-    Parameters
-    ----------
-    x : object
-        The TOML value.
-    path : str
-        Its dotted path, for error messages.
-    ctx : Context
-        Unused (the reader signature).
-
-    Returns
-    -------
-    bool
-        The value.
-
-    Raises
-    ------
-    ConfigError
-        ``x`` is not a boolean.
-    """
-    if not isinstance(x, bool):
-        raise ConfigError(path, "true or false", x)
-    return x
+#: The reader of true or false (``read(value, path, ctx) -> bool``; any other value raises
+#: :class:`ConfigError`).
+flag: Reader = _checked(lambda x: isinstance(x, bool), "true or false", bool)
 
 
 def choice(*options: str) -> Reader:
@@ -223,13 +216,7 @@ def choice(*options: str) -> Reader:
     callable
         ``read(value, path, ctx) -> str``; any other value raises :class:`ConfigError`.
     """
-
-    def read(x: Any, path: str, ctx: Context) -> str:
-        if x not in options:
-            raise ConfigError(path, " or ".join(repr(o) for o in options), x)
-        return str(x)
-
-    return read
+    return _checked(lambda x: x in options, " or ".join(repr(o) for o in options), str)
 
 
 def vector(size: int | Callable[[Context], int], *, positive: bool = False, unit: str = "") -> Reader:
@@ -252,8 +239,7 @@ def vector(size: int | Callable[[Context], int], *, positive: bool = False, unit
     """
 
     def read(x: Any, path: str, ctx: Context) -> np.ndarray:
-        n = size(ctx) if callable(size) else size
-        return _vector_of(x, path, n, positive=positive, unit=unit)
+        return _vector_of(x, path, _size_in(size, ctx), positive=positive, unit=unit)
 
     return read
 
@@ -306,7 +292,7 @@ def diagonal(size: int | Callable[[Context], int], *, positive: bool = True, uni
     """
 
     def read(x: Any, path: str, ctx: Context) -> np.ndarray:
-        n = size(ctx) if callable(size) else size
+        n = _size_in(size, ctx)
         if isinstance(x, (int, float)) and not isinstance(x, bool):
             v = np.full(n, _number_of(x, path, positive=positive, nonneg=not positive, unit=unit))
             v.setflags(write=False)
@@ -357,9 +343,6 @@ def setting(default: Any, read: Reader, doc: str, *, unit: str = "") -> Any:
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: default, metadata=meta)
     return field(default=default, metadata=meta)
-
-
-T = TypeVar("T")
 
 
 def _table(x: Any, path: str) -> Mapping[str, Any]:

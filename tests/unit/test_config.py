@@ -14,6 +14,7 @@ import pytest
 
 import aeromanip
 from aeromanip import ConfigError, load_config
+from aeromanip.params import Context, choice, flag, integer
 
 AXIS_Y = "[0.0, 1.0, 0.0]"
 
@@ -205,3 +206,22 @@ def test_cli_bad_config_one_line_exit_2(tmp_path, name, field):
     assert len(lines) == 1, r.stderr
     assert field in lines[0] and "expected" in lines[0], lines[0]
     assert not (out / "record.npz").exists()
+
+
+def test_readers_return_the_value_or_say_what_was_expected():
+    """The exact messages: ``<path>: expected <what>, got <repr>`` (the form :class:`ConfigError` gives)."""
+    ctx = Context()
+    assert flag(False, "a.b", ctx) is False and choice("x", "y")("y", "a.b", ctx) == "y"
+    assert integer(2)(3, "a.b", ctx) == 3
+    cases = [
+        (flag, 1, "a.b: expected true or false, got 1"),
+        (integer(2), True, "a.b: expected an integer >= 2, got True"),
+        (integer(2), 1, "a.b: expected an integer >= 2, got 1"),
+        (integer(2), 2.0, "a.b: expected an integer >= 2, got 2.0"),
+        (choice("x", "y"), "z", "a.b: expected 'x' or 'y', got 'z'"),
+        (choice("x", "y"), ["x"], "a.b: expected 'x' or 'y', got ['x']"),
+    ]
+    for read, value, message in cases:
+        with pytest.raises(ConfigError) as err:
+            read(value, "a.b", ctx)
+        assert str(err.value) == message and err.value.field == "a.b"
