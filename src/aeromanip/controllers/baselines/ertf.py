@@ -19,8 +19,6 @@ the terminal constraint. The variants not chosen are registered as ablations.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from aeromanip.controllers.arm import ArmTubeMPC, arm_design
@@ -95,9 +93,25 @@ class RNEReactionForce:
         return ReactionForceTerms(M_f=np.zeros(3), f_bar=f_rea)
 
 
+class _QuasiStaticModel:
+    """The model as the quasi-static attitude loop sees it: its reaction wrench at ω̇ = q̈ = 0 (the
+    estimate's zero vectors, whatever accelerations the step's signals carry); all else forwarded."""
+
+    def __init__(self, model, force: RNEReactionForce):
+        self._model, self._force = model, force
+
+    def __getattr__(self, name: str):
+        return getattr(self._model, name)
+
+    def reaction_wrench(
+        self, s: State, ddq: np.ndarray, domega: np.ndarray, f_z: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        zero = self._force._zero
+        return self._model.reaction_wrench(s, zero(ddq), zero(domega), f_z)
+
+
 class _ThrustTap:
-    """The attitude loop, telling the reaction-force estimate which thrust was applied, and giving the
-    loop the estimate's accelerations (zero when quasi-static)."""
+    """The attitude loop, telling the reaction-force estimate which thrust was applied."""
 
     def __init__(self, loop: AttitudeTubeMPC, force: RNEReactionForce):
         self.loop, self.force, self.dt = loop, force, loop.dt
@@ -110,8 +124,6 @@ class _ThrustTap:
         self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
         self.force.f_z = sig.f_z
-        if self.force.quasi_static:
-            sig = replace(sig, domega=self.force._zero(sig.domega), ddq=self.force._zero(sig.ddq))
         return self.loop(t, state, target, sig)
 
 
@@ -146,11 +158,9 @@ def make_ertf(
     )
     reference = AttitudeReference(e.attitude_gain, feedforward=cfg.controller.rate_feedforward)
     outer = OuterLoop(cfg, force, attitude_reference=reference)
-    attitude = _ThrustTap(
-        AttitudeTubeMPC(
-            cfg, model, attitude_design(cfg, model, rigid=True, lag=None), tube=False, terminal=terminal
-        ),
-        force,
-    )
+    # The rigid attitude loop takes ω̇ and q̈ only into its RNE offset: quasi-static, its model zeroes them.
+    seen = _QuasiStaticModel(model, force) if force.quasi_static else model
+    design = attitude_design(cfg, model, rigid=True, lag=None)
+    attitude = _ThrustTap(AttitudeTubeMPC(cfg, seen, design, tube=False, terminal=terminal), force)
     arm = ArmTubeMPC(cfg, model, arm_design(cfg, model, fixed_base=True), tube=False, terminal=terminal)
     return Cascade(outer, attitude, arm, model, cfg, name=name)
