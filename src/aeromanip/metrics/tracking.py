@@ -296,6 +296,12 @@ class ConstraintViolations:
     joint_torque_max_excess: float
 
 
+def _one_chunk(acc: Any, record: Record) -> Any:
+    """What the accumulator ``acc`` (``add(chunk)``, ``result()``) gives for ``record`` as one chunk."""
+    acc.add(record)
+    return acc.result()
+
+
 def _excess(x: np.ndarray, bound: np.ndarray | float) -> tuple[int, float]:
     ex = np.nan_to_num(np.abs(x) - bound, nan=0.0)
     ex = ex.reshape(ex.shape[0], -1).max(axis=1) if ex.ndim > 1 else ex
@@ -374,9 +380,7 @@ def constraint_violations(record: Record, cfg: Config) -> ConstraintViolations:
     -------
     ConstraintViolations : samples over each limit and the largest excess.
     """
-    acc = _ConstraintCounts(cfg)
-    acc.add(record)
-    return acc.result()
+    return _one_chunk(_ConstraintCounts(cfg), record)
 
 
 @dataclass(frozen=True)
@@ -550,9 +554,7 @@ def tube_containment(record: Record) -> dict[str, Any] | None:
         more than half of its steps), ``{loop}_imposed`` (samples counted) and ``{loop}_clamped`` (steps
         with status ``tube_clamped``); None for a record without tube data.
     """
-    acc = _TubeContainment()
-    acc.add(record)
-    return acc.result()
+    return _one_chunk(_TubeContainment(), record)
 
 
 class _EnvelopeCount:
@@ -606,9 +608,7 @@ def envelope_exceedances(record: Record, cfg: Config) -> dict[str, int] | None:
     -------
     dict or None : steps per loop with a tube design (a rate monitor in the record); None if none.
     """
-    acc = _EnvelopeCount(cfg)
-    acc.add(record)
-    return acc.result()
+    return _one_chunk(_EnvelopeCount(cfg), record)
 
 
 class _BoundCount:
@@ -651,9 +651,7 @@ def bound_exceedances(record: Record, signal: str) -> dict[str, int] | None:
     -------
     dict or None : steps per loop; None where the record has no such data.
     """
-    acc = _BoundCount(signal)
-    acc.add(record)
-    return acc.result()
+    return _one_chunk(_BoundCount(signal), record)
 
 
 class _Integral:
