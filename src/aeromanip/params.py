@@ -133,6 +133,27 @@ def _checked(ok: Callable[[Any], bool], expected: str, convert: Callable[[Any], 
     """A reader returning ``convert(x)`` where ``ok(x)``, else raising ``ConfigError(path, expected, x)``."""
 
     def read(x: Any, path: str, ctx: Context) -> T:
+        """Check the TOML value ``x`` and convert it.
+
+        Parameters
+        ----------
+        x : object
+            The TOML value.
+        path : str
+            Its dotted path, for error messages.
+        ctx : Context
+            Unused (the reader signature).
+
+        Returns
+        -------
+        object
+            The converted value.
+
+        Raises
+        ------
+        ConfigError
+            ``x`` fails the check; the message names ``path`` and what was expected.
+        """
         if not ok(x):
             raise ConfigError(path, expected, x)
         return convert(x)
