@@ -557,6 +557,14 @@ def tube_containment(record: Record) -> dict[str, Any] | None:
     return _one_chunk(_TubeContainment(), record)
 
 
+@dataclass
+class _EnvelopeLoop:
+    """Running counts of :func:`envelope_exceedances` for one loop."""
+
+    finite: bool = False  # its rate monitor was seen with a value (the loop has a tube design)
+    outside: int = 0  # loop steps outside the envelope
+
+
 class _EnvelopeCount:
     """:func:`envelope_exceedances` of a record fed one chunk of consecutive samples at a time.
 
@@ -567,7 +575,7 @@ class _EnvelopeCount:
 
     def __init__(self, cfg: Config):
         self.cfg = cfg
-        self.loops: dict[str, list] = {}  # loop -> [monitor seen finite, steps outside]
+        self.loops: dict[str, _EnvelopeLoop] = {}
 
     def add(self, chunk: Record) -> None:
         """Account for the samples of ``chunk`` (the next rows of the record)."""
@@ -583,13 +591,13 @@ class _EnvelopeCount:
             name = f"rate.{lp}.exceeded"
             if name not in chunk.signals:
                 continue
-            acc = self.loops.setdefault(lp, [False, 0])
-            acc[0] = acc[0] or bool(np.isfinite(chunk[name]).any())
-            acc[1] += int((bad & (chunk[f"status.{lp}"] != "")).sum())
+            acc = self.loops.setdefault(lp, _EnvelopeLoop())
+            acc.finite = acc.finite or bool(np.isfinite(chunk[name]).any())
+            acc.outside += int((bad & (chunk[f"status.{lp}"] != "")).sum())
 
     def result(self) -> dict[str, int] | None:
         """Steps outside the envelope per loop of everything added (:func:`envelope_exceedances`' form)."""
-        return {lp: n for lp, (finite, n) in self.loops.items() if finite} or None
+        return {lp: acc.outside for lp, acc in self.loops.items() if acc.finite} or None
 
 
 def envelope_exceedances(record: Record, cfg: Config) -> dict[str, int] | None:
