@@ -105,7 +105,34 @@ def test_first_solve_after_reset_iterates_to_tolerance(cfg):
     _, info = ctrl(0.0, s, _hover_ref(n))
     assert info.whole_body.details["iterations"] > 1
     _, info = ctrl(ctrl.dt, s, _hover_ref(n))
-    assert info.whole_body.details["iterations"] == 1 and info.whole_body.status == "budget"
+    # From the converged plan shifted, the one iteration either moves the plan or its line search keeps it.
+    assert info.whole_body.details["iterations"] == 1 and info.whole_body.status in ("budget", "rejected")
+
+
+def test_a_rejected_step_keeps_the_shifted_plan(cfg):
+    # A solve whose line search accepts no step length leaves the warm start (the plan shifted by one
+    # node) as the solution: status "rejected", not a fallback, and the command is that plan's next control.
+    n = cfg.uam.n_joints
+    ctrl = WholeBodyNMPC(cfg)
+    s = State.hover(n, pos=np.array([0.2, 0.0, 1.0]))
+    ctrl(0.0, s, _hover_ref(n))
+    plan = np.array(ctrl.solver.us)
+
+    class NoStep:  # the solver, except that its line search accepts nothing: the warm start stays
+        def __init__(self, solver):
+            self._solver = solver
+
+        def solve(self, xs, us, *args):
+            self._solver.setCandidate(xs, us, False)
+            return False
+
+        def __getattr__(self, name):
+            return getattr(self._solver, name)
+
+    ctrl.solver = NoStep(ctrl.solver)
+    cmd, info = ctrl(ctrl.dt, s, _hover_ref(n))
+    assert info.whole_body.status == "rejected" and not info.whole_body.fallback
+    np.testing.assert_array_equal(np.concatenate([cmd.thrusts, cmd.tau_arm]), plan[1])
 
 
 def test_reset_forgets_the_plan(cfg):
@@ -135,7 +162,7 @@ def test_closed_loop_record_of_thrust_commands(cfg):
     assert m["iae"]["phi"] is None and m["iae"]["theta"] is None and m["iae"]["psi"] >= 0.0
     assert m["constraint_violations"]["tilt"] is None
     statuses = m["statuses"]["whole_body"]
-    assert sum(statuses.values()) == 40 and set(statuses) <= {"budget", "converged"} and m["infeasible"] == 0
+    assert sum(statuses.values()) == 40 and set(statuses) <= {"budget", "converged", "rejected"} and m["infeasible"] == 0
     assert m["iae"]["q1"] > 0.0
 
 

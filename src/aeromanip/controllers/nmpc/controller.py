@@ -13,11 +13,19 @@ Each solve (every ``period``):
    angles and rates inside the UAM's limits and roll and pitch within ``controller.translation.tilt_max``
    (the bound the cascades' LMPC puts on the tilt of its force), weighted ``w_limits``;
 4. the first control of the plan, ``u = [T_1..T_N, tau_arm]``, is commanded as rotor thrusts and joint
-   torques. A solve that fails (non-finite result, a solver exception, or the regularisation at its
-   maximum) falls back to the previous plan's next control (status ``fallback_shifted``), counted.
+   torques, its joint torques first passed through the joint-rate bound
+   (:class:`~aeromanip.controllers.nmpc.rate_limit.JointRateLimit`: the rates predicted at the end of the
+   hold stay within ``dq_max`` less ``controller.arm_rate_margin``, the arm MPCs' rate box). A solve that
+   fails (non-finite result, a solver exception, or the regularisation at its maximum) falls back to the
+   previous plan's next control (status ``fallback_shifted``), counted.
+
+The line search of ``nmpc`` tries ``line_search_steps`` step lengths (1, 1/2, ..., halving);
+``nmpc-converged`` keeps Crocoddyl's ten.
 
 Statuses: ``converged`` (stopping criterion below the tolerance), ``budget`` (the iteration budget was
-spent first), ``fallback_shifted``. The rotors' first-order lag is not in the model.
+spent first), ``rejected`` (the line search accepted no step length: the plan is the warm start, the
+previous plan shifted, and its first control is applied; the solve itself did not fail),
+``fallback_shifted``. The rotors' first-order lag is not in the model.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ from aeromanip.controllers.cascade import loop_rates
 from aeromanip.controllers.contracts import LoopInfo, Reference
 from aeromanip.controllers.nmpc.model import WholeBodyModel, crocoddyl, hover_controls, state_to_x
 from aeromanip.controllers.nmpc.params import NMPCParams
+from aeromanip.controllers.nmpc.rate_limit import JointRateLimit
 from aeromanip.params import Config, ConfigError
 from aeromanip.plant.allocation import allocation_matrix
 from aeromanip.plant.plant import RotorCommand
@@ -43,7 +52,7 @@ from aeromanip.types import State
 __all__ = ["WholeBodyNMPC", "WholeBodyInfo", "make_nmpc", "STATUSES"]
 
 #: Every status a step can end with.
-STATUSES = ("converged", "budget", "fallback_shifted")
+STATUSES = ("converged", "budget", "rejected", "fallback_shifted")
 
 _BIG = 1e10  # "no bound" in Crocoddyl's activation bounds
 
@@ -162,6 +171,13 @@ class WholeBodyNMPC:
         self._u_hover = hover_controls(cfg.uam)
         self._lo, self._hi = np.array(m.bounds.lower), np.array(m.bounds.upper)
         self._build_problem()
+        links = cfg.uam.arm.links
+        self.rate_limit = JointRateLimit(
+            m,
+            np.array([lk.dq_max for lk in links]) - cfg.controller.arm_rate_margin,
+            np.asarray(cfg.uam.arm.torque_limits, dtype=float),
+            p.period,
+        )
         self.reset()
 
     # ------------------------------------------------------------------------------------------
@@ -250,6 +266,10 @@ class WholeBodyNMPC:
         self.problem.nthreads = 1
         self.solver = crocoddyl.SolverBoxFDDP(self.problem)
         self.solver.th_stop = p.tolerance
+        if not self.converged_mode:
+            # With one iteration a short step barely moves the plan, so a step length below 2^-(n-1) is as
+            # good as a rejection; each one tried costs a rollout of the horizon (docs/nmpc.md, timing).
+            self.solver.alphas = [0.5**i for i in range(p.line_search_steps)]
         self._maxiter = p.max_iterations if self.converged_mode else p.iterations
         self._node_times = np.arange(p.horizon + 1) * p.node_dt
         self._X = np.zeros((p.horizon + 1, self.model.state.nx))  # node references, rows of x
@@ -305,7 +325,7 @@ class WholeBodyNMPC:
         else:
             xs = [x0, *self._xs[2:], self._xs[-1]]
             us = [*self._us[1:], self._us[-1]]
-        status, fallback = "budget", False
+        status, fallback, limited = "budget", False, False
         # After a reset the first solve has no previous plan to start from: it iterates to tolerance (as a
         # real-time iteration scheme is started from a converged solution), later ones spend the budget.
         maxiter = self.params.max_iterations if self._xs is None else self._maxiter
@@ -320,7 +340,12 @@ class WholeBodyNMPC:
             # One copy each (the solver's arrays alias its own storage, which the next solve overwrites).
             self._xs, self._us = np.array(self.solver.xs), np.array(self.solver.us)
             self._u = np.minimum(np.maximum(self._us[0], self._lo), self._hi)
-            status = "converged" if converged else "budget"
+            if converged:
+                status = "converged"
+            elif np.array_equal(self._us, us):  # no step length accepted: the warm start kept
+                status = "rejected"
+            else:
+                status = "budget"
         else:
             fallback = True
             self._fallbacks += 1
@@ -331,7 +356,12 @@ class WholeBodyNMPC:
                 self._u = self._us[0].copy()
             else:
                 self._u = self._u_hover.copy()
+        limit = self.rate_limit(x0, self._u)
+        if limit.active:
+            limited = True
+            self._u = np.concatenate([self._u[: self.n_rotors], limit.tau_arm])
         extra = {
+            "rate_limited": limited,
             "iterations": int(self.solver.iter) if ok else 0,
             "cost": float(self.solver.cost) if ok else math.nan,
             "stop": float(self.solver.stop) if ok else math.nan,

@@ -52,6 +52,11 @@ class NMPCParams:
         number(positive=True),
         "tolerance of nmpc-converged: it stops when Crocoddyl's stopping criterion is below this",
     )
+    line_search_steps: int = setting(
+        5,
+        integer(),
+        "step lengths nmpc's line search tries: 1, 1/2, ..., 2^-(n-1) (nmpc-converged: Crocoddyl's 10)",
+    )
     integrator: str = setting("euler", choice(*INTEGRATORS), "discretisation: symplectic Euler or RK4")
     w_pos: np.ndarray = setting(
         [60.0, 60.0, 60.0], diagonal(3, positive=False), "position weight", unit="1/m^2"
