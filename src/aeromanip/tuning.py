@@ -75,15 +75,24 @@ GRIDS: dict[str, tuple[Stage, ...]] = {
         _critically_damped("controller.geometric", (5.0, 8.0, 10.0, 12.0)),
     ),
     # The whole-body NMPC's free weights (its horizon, node spacing and iteration budget are settings of
-    # the compute/accuracy trade-off, not tuned here); nmpc-converged shares them.
+    # the compute/accuracy trade-off, not tuned here); nmpc-converged shares them. First the joints' weight
+    # against their torque's (what sets how hard the one-iteration plan swings the arm) and the tilt
+    # weight, then the position against the terminal factor, then the rate weights.
     "nmpc": (
         _grid(
             **{
-                "controller.nmpc.w_q": (200.0, 1000.0, 3000.0),
-                "controller.nmpc.w_rot": ([1.0, 1.0, 20.0], [10.0, 10.0, 20.0]),
-                "controller.nmpc.w_pos": (60.0, 300.0),
+                "controller.nmpc.w_q": (200.0, 600.0, 1000.0),
+                "controller.nmpc.w_tau_arm": (0.1, 0.3, 1.0),
+                "controller.nmpc.w_rot": ([1.0, 1.0, 20.0], [3.0, 3.0, 20.0]),
             }
         ),
+        _grid(
+            **{
+                "controller.nmpc.w_pos": (60.0, 150.0, 300.0),
+                "controller.nmpc.terminal_weight": (1.0, 10.0, 30.0),
+            }
+        ),
+        _grid(**{"controller.nmpc.w_dq": (0.25, 0.5, 1.0), "controller.nmpc.w_vel": (6.0, 20.0)}),
     ),
 }
 

@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip("crocoddyl")
 
 from aeromanip import State, load_config  # noqa: E402
-from aeromanip.controllers.nmpc.model import WholeBodyModel, hover_controls, state_to_x  # noqa: E402
+from aeromanip.controllers.nmpc.model import WholeBodyModel, hover_controls, pin, state_to_x  # noqa: E402
 from aeromanip.controllers.nmpc.rate_limit import JointRateLimit  # noqa: E402
 
 HOLD = 0.025  # s, the NMPC's period
@@ -37,8 +37,15 @@ def _x(cfg, dq) -> np.ndarray:
     return state_to_x(s)
 
 
-def _predicted(model, x, u) -> np.ndarray:
-    return x[-3:] + HOLD * model.acceleration(x, u)[6:]
+def _predicted(model, x, u, substeps=5) -> np.ndarray:
+    """Joint rates at the end of the hold: symplectic Euler over the model's accelerations, written here
+    apart from the bound's own integration (Crocoddyl's Euler action model)."""
+    nq, h = 7 + model.n_joints, HOLD / substeps
+    q, v = x[:nq].copy(), x[nq:].copy()
+    for _ in range(substeps):
+        v = v + h * model.acceleration(np.concatenate([q, v]), u)
+        q = pin.integrate(model.pin_model, q, v * h)
+    return v[6:]
 
 
 def test_inside_the_bound_the_plan_is_kept(setup):
@@ -51,9 +58,9 @@ def test_inside_the_bound_the_plan_is_kept(setup):
 
 
 def test_a_rate_leaving_the_bound_ends_the_hold_on_it(setup):
-    # Joint 1 near its bound and pushed further: its predicted rate (through the model's own forward
-    # dynamics, not the bound's affine map) lands on the bound, joints 2 and 3 keep their accelerations.
-    # Tolerance 1e-9 rad/s: the dynamics are affine in the joint torques at a fixed state, so only round-off.
+    # Joint 1 near its bound and pushed further: its rate at the end of the hold (integrated here, apart from
+    # the bound's code) lands on the bound within the bound's stopping tolerance 1e-3 rad/s; joints 2 and 3
+    # end near their planned rates (1e-2 rad/s: the Newton steps aim at them but stop on joint 1 alone).
     cfg, model, limit, bound, lim = setup
     x = _x(cfg, [bound[0] - 0.01, 0.5, -0.3])
     u = hover_controls(cfg.uam)
@@ -63,8 +70,8 @@ def test_a_rate_leaving_the_bound_ends_the_hold_on_it(setup):
     out = limit(x, u)
     assert out.active and np.all(np.abs(out.tau_arm) < lim)  # premise of the exact landing: no torque clipped
     after = _predicted(model, x, np.concatenate([u[:6], out.tau_arm]))
-    assert after[0] == pytest.approx(bound[0], abs=1e-9)
-    np.testing.assert_allclose(after[1:], before[1:], rtol=0, atol=1e-9)
+    assert after[0] == pytest.approx(bound[0], abs=1e-3)
+    np.testing.assert_allclose(after[1:], before[1:], rtol=0, atol=1e-2)
 
 
 def test_torques_stay_within_their_limits(setup):

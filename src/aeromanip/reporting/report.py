@@ -36,7 +36,7 @@ from typing import Any
 from aeromanip.experiment.records import Record, load_record, save_record, write_atomic
 from aeromanip.experiment.status import ExitStatus
 from aeromanip.params import Config
-from aeromanip.reporting import comparison, tables
+from aeromanip.reporting import comparison, frontier, tables
 from aeromanip.reporting.colors import is_main
 from aeromanip.reporting.figures import figure_set, write_figures
 from aeromanip.reporting.html import report_page
@@ -484,6 +484,12 @@ def reproduce(
         videos=videos,
         no_videos=no_videos,
     )
+    if not interrupted:  # the frontier section: nmpc against the cascades (empty when nmpc was not asked for)
+        window = QUICK_DURATION_S if opts.quick else opts.duration or frontier.WINDOW_S
+        window = min(frontier.WINDOW_S, window)
+        section, frontier_files = frontier.study_section(cfg, ran, unavailable, out, window_s=window, log=log)
+        report += section
+        figures += frontier_files
     report_path = out / "report.md"
     write_atomic(report_path, report.encode())
     page = report_page(report, "aeromanip: reproduction of the paper's simulation study", ran)
