@@ -13,10 +13,9 @@ so a machine shared with other work loads every controller alike. It prints JSON
   targets                        nmpc step median <= 1.0 ms, p99 <= 2.0 ms
   machine                        processor, CPU count, load average at the start, Python and NumPy versions
 
-With ``--frontier FILE.png`` it also runs ``nmpc`` at horizons 10/20/40 and 1/2/3 iterations per step, with
-``sim.compute_delay = "measured"`` (each command acts after its own solve time) like every controller on
-the figure, and draws step time against task error (sum of the IAE of x, y, z and the joints), the cascades
-as single points.
+With ``--frontier FILE.png`` it also runs the frontier of ``aeromanip reproduce``'s report
+(:mod:`aeromanip.reporting.frontier`: ``nmpc`` at horizons 10/20/40 and 1/2/3 iterations per step and the
+cascades, all with ``sim.compute_delay = "measured"``) on ``--duration`` s and draws it to FILE.
 
 Usage: ``python benchmarks/bench_nmpc.py [--duration 20] [--repeats 2] [--controllers NAME ...]
 [--frontier docs/figures/nmpc-frontier.png]``
@@ -25,7 +24,6 @@ Usage: ``python benchmarks/bench_nmpc.py [--duration 20] [--repeats 2] [--contro
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import platform
@@ -37,8 +35,8 @@ import numpy as np
 from aeromanip import load_config
 from aeromanip.controllers.registry import make_controller, unavailable_reason
 from aeromanip.experiment import run
-from aeromanip.experiment.records import write_atomic
 from aeromanip.metrics import compute_metrics
+from aeromanip.reporting.frontier import draw, run_frontier, task_error
 
 CONTROLLERS = ("nmpc", "nmpc-converged", "lpv-mpc", "ertf", "geometric")
 TARGET_MEDIAN_MS, TARGET_P99_MS = 1.0, 2.0
@@ -56,11 +54,6 @@ def _stats(samples_s: np.ndarray) -> dict[str, float]:
         "max": round(float(a.max()), 4),
         "n": int(a.size),
     }
-
-
-def task_error(iae: dict) -> float:
-    """Sum of the IAE of the position (m·s) and of the joints (rad·s)."""
-    return float(sum(v for k, v in iae.items() if k in ("x", "y", "z") or (k[0] == "q" and k[1:].isdigit())))
 
 
 def compare(names: list[str], duration: float, repeats: int) -> dict[str, object]:
@@ -84,7 +77,7 @@ def compare(names: list[str], duration: float, repeats: int) -> dict[str, object
             "step_ms": _stats(np.concatenate([x["time.step"] for x in rs])),
             "real_time_factor": round(float(np.median([x.meta.real_time_factor for x in rs])), 2),
             "iae": {k: (None if v is None else round(v, 4)) for k, v in m.iae.items()},
-            "task_error": round(task_error({k: v for k, v in m.iae.items() if v is not None}), 4),
+            "task_error": round(task_error(m.iae), 4),
             "statuses": {lp: dict(v) for lp, v in m.statuses.items() if v},
             "status": sorted({x.meta.status for x in rs}),
         }
@@ -95,94 +88,10 @@ def compare(names: list[str], duration: float, repeats: int) -> dict[str, object
 
 
 def frontier(duration: float, path: Path) -> dict[str, object]:
-    """nmpc at N 10/20/40 and 1/2/3 iterations and the cascades, all with the measured compute delay."""
-    base = load_config("paper")
-    cfg = dataclasses.replace(base, sim=dataclasses.replace(base.sim, compute_delay="measured"))
-    points = []
-    for horizon in (10, 20, 40):
-        for iterations in (1, 2, 3):
-            table = dict(cfg.controller.nmpc) | {"horizon": horizon, "iterations": iterations}
-            c = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, nmpc=table))
-            ctrl = make_controller("nmpc", c)
-            rec = run(SCENARIO, ctrl, c, duration=duration, seed=0)
-            m = compute_metrics(rec, c)
-            points.append(
-                {
-                    "controller": "nmpc",
-                    "horizon": horizon,
-                    "iterations": iterations,
-                    "step_ms": _stats(rec["time.step"])["median"],
-                    "task_error": task_error({k: v for k, v in m.iae.items() if v is not None}),
-                    "status": rec.meta.status,
-                }
-            )
-            print(json.dumps(points[-1]), file=sys.stderr)
-    for name in ("lpv-mpc", "ertf", "geometric"):
-        rec = run(SCENARIO, make_controller(name, cfg), cfg, duration=duration, seed=0)
-        m = compute_metrics(rec, cfg)
-        points.append(
-            {
-                "controller": name,
-                "step_ms": _stats(rec["time.step"])["median"],
-                "task_error": task_error({k: v for k, v in m.iae.items() if v is not None}),
-                "status": rec.meta.status,
-            }
-        )
-        print(json.dumps(points[-1]), file=sys.stderr)
-    _draw(points, path, duration)
-    return {"compute_delay": "measured", "duration_s": duration, "points": points, "figure": str(path)}
-
-
-def _draw(points: list[dict], path: Path, duration: float) -> None:
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7.0, 4.5))
-    markers = {10: "o", 20: "s", 40: "^"}
-    for horizon, mk in markers.items():
-        pts = [p for p in points if p["controller"] == "nmpc" and p["horizon"] == horizon]
-        ax.plot(
-            [p["step_ms"] for p in pts],
-            [p["task_error"] for p in pts],
-            marker=mk,
-            label=f"nmpc N = {horizon}",
-        )
-        for p in pts:
-            if p["status"] != "COMPLETE":  # a run cut short: its integral is not comparable
-                ax.plot([p["step_ms"]], [p["task_error"]], marker="x", color="k", markersize=10, linestyle="")
-            ax.annotate(
-                f"{p['iterations']} it",
-                (p["step_ms"], p["task_error"]),
-                fontsize=7,
-                xytext=(3, 3),
-                textcoords="offset points",
-            )
-    for p in points:
-        if p["controller"] != "nmpc":
-            ax.plot(
-                [p["step_ms"]],
-                [p["task_error"]],
-                marker="*",
-                markersize=12,
-                linestyle="",
-                label=p["controller"],
-            )
-    ax.set_xscale("log")
-    ax.set_xlabel("controller step, median (ms)")
-    ax.set_ylabel("task error: IAE x + y + z (m s) + joints (rad s)")
-    ax.set_title(f"{SCENARIO}, {duration:g} s, compute delay = measured solve time")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, buf.getvalue())
+    """The report's frontier (:mod:`aeromanip.reporting.frontier`) on ``duration`` s, drawn to ``path``."""
+    f = run_frontier(load_config("paper"), window_s=duration, log=lambda s: print(s, file=sys.stderr))
+    draw(f, path)
+    return f.to_json() | {"figure": str(path)}
 
 
 def main() -> None:

@@ -85,3 +85,23 @@ def test_torques_stay_within_their_limits(setup):
     assert out.active and np.all(np.abs(out.tau_arm) <= lim)
     before, after = _predicted(model, x, u), _predicted(model, x, np.concatenate([u[:6], out.tau_arm]))
     assert np.all(np.abs(after[:2]) < np.abs(before[:2]))
+
+
+def test_random_plans_never_end_further_outside(setup):
+    # Set property over 40 random states and plans (seed 3): the commanded torques are within the limits,
+    # and their rates at the end of the hold (integrated here) are inside the bound to 1e-3 rad/s, or, where
+    # the plan left it, exceed it by no more than the plan's rates did.
+    cfg, model, limit, bound, lim = setup
+    rng = np.random.default_rng(3)
+    inside = 0
+    for _ in range(40):
+        x = _x(cfg, rng.uniform(-bound - 1.0, bound + 1.0))
+        u = hover_controls(cfg.uam)
+        u[6:] = rng.uniform(-lim, lim)
+        out = limit(x, u)
+        assert np.all(np.abs(out.tau_arm) <= lim)
+        before = np.max(np.abs(_predicted(model, x, u)) - bound)
+        after = np.max(np.abs(_predicted(model, x, np.concatenate([u[:6], out.tau_arm]))) - bound)
+        assert after <= max(1e-3, before + 1e-9)
+        inside += after <= 1e-3
+    assert inside >= 28  # 31 of the 40 are brought inside: the bound did work here

@@ -2,17 +2,19 @@
 
 Box-FDDP bounds only the controls; a state bound such as ``|q̇| <= dq_max`` can only enter its cost, as a
 barrier that lets the rate pass the bound whenever the tracking terms or a rejected step outweigh it. This
-module imposes it on the command instead. At the measured state the joint accelerations are affine in the
-joint torques (thrusts held):
+module imposes it on the command instead.
 
-    q̈(τ) = q̈(τ₀) + B (τ − τ₀),    B = (M⁻¹)_arm,arm  (n, n), positive definite,
-
-The rate at the end of the command's hold time ``T`` is predicted by integrating the model over the hold
-(``substeps`` symplectic Euler steps, the command held). Where that prediction leaves ``[-r, r]``
-(r = dq_max less a margin), the joint is to end the hold on the bound, the others on their predicted rates,
-and the torques are corrected by Newton steps ``Δτ = B⁻¹ (q̇_target − q̇_T(τ)) / T`` (B taken at the
-measured state; the rates at the end of the hold are close to affine in τ over one hold), each within the
-torque limits, until the bounded joints land within ``tol`` of the bound.
+The joint rates at the end of the command's hold time ``T`` are predicted by integrating the model over the
+hold (``substeps`` symplectic Euler steps of Crocoddyl's action model, the command held), with their
+Jacobian ``J = ∂q̇_T/∂τ`` (n, n) chained through the steps' derivatives. Where the prediction leaves
+``[-r, r]`` (r = dq_max less a margin), those joints are to end the hold on the bound and the others on
+their predicted rates; Gauss-Newton steps ``J Δτ = q̇_target − q̇_T(τ)`` (the bounded joints' rows weighted
+100 times the others', torques that pass their limits fixed there), each halved until it lowers the
+weighted miss, correct the torques until the bounded joints land within ``tol`` of the bound. Over one
+hold of this light arm the rates are far from affine in τ (the torques move the configuration), so the
+Jacobian is re-evaluated at each step; where the steps stall outside the bound, the torques are shrunk
+towards zero (factors 1/2, 1/4, 0) and the first that keeps every rate inside, else the one of least excess,
+is commanded.
 """
 
 from __future__ import annotations
@@ -21,11 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aeromanip.controllers.nmpc.model import WholeBodyModel, crocoddyl, pin
+from aeromanip.controllers.nmpc.model import WholeBodyModel, crocoddyl
 
 __all__ = ["RateLimitResult", "JointRateLimit"]
 
-_PRIORITY = 100.0  # weight of a bounded joint's acceleration row over a free joint's
+_PRIORITY = 100.0  # weight of a bounded joint's row over a free joint's
+_HALVINGS = 4  # most halvings of one Gauss-Newton step
+_SHRINK = (0.5, 0.25, 0.0)  # factors on the torques tried where the Gauss-Newton steps stall
 
 
 @dataclass(frozen=True)
@@ -60,7 +64,7 @@ class JointRateLimit:
     substeps : int, default 5
         Integration steps of the prediction over the hold.
     newton_steps : int, default 3
-        Most torque corrections per call.
+        Most Gauss-Newton corrections of the torques per call.
     tol : float, default 1e-3
         How close to the bound (rad/s) a corrected rate must land before the corrections stop.
     """
@@ -82,8 +86,6 @@ class JointRateLimit:
         self.rate_bound = np.asarray(rate_bound, dtype=float)
         self.torque_limit = np.asarray(torque_limit, dtype=float)
         self.hold = float(hold)
-        self._data = model.pin_model.createData()
-        self._nq = 7 + self.n
         self.substeps, self.newton_steps, self.tol = int(substeps), int(newton_steps), float(tol)
         dam = crocoddyl.DifferentialActionModelFreeFwdDynamics(
             model.state, model.actuation, crocoddyl.CostModelSum(model.state, model.nu)
@@ -110,7 +112,7 @@ class JointRateLimit:
         xk = x
         for _ in range(self.substeps):
             step.calc(data, xk, u)
-            xk = data.xnext
+            xk = data.xnext.copy()
         return np.array(xk[-self.n :])
 
     def __call__(self, x: np.ndarray, u: np.ndarray) -> RateLimitResult:
@@ -128,39 +130,69 @@ class JointRateLimit:
         RateLimitResult
             The torques to command and whether they differ from the plan's.
         """
-        T, r = self.hold, self.rate_bound
+        r = self.rate_bound
         thrusts, tau = u[: self.n_rotors], u[self.n_rotors :]
         predicted = self.rates_after_hold(x, u)
         if np.all(np.abs(predicted) <= r):
             return RateLimitResult(tau_arm=tau, active=False)
-        Minv = pin.computeMinverse(self.model.pin_model, self._data, x[: self._nq])
-        B = np.triu(Minv)[6:, 6:]  # Pinocchio fills the upper triangle only
-        B = B + np.triu(B, 1).T
         # Joints whose prediction leaves the bound end the hold on it; the others keep their end rate.
         target = np.clip(predicted, -r, r)
         bound = target != predicted
+        w = np.where(bound, _PRIORITY, 1.0)
+        miss = float(np.sum((w * (target - predicted)) ** 2))
         for _ in range(self.newton_steps):
-            tau = self._torques(B, tau, (target - predicted) / T, bound)
-            predicted = self.rates_after_hold(x, np.concatenate([thrusts, tau]))
+            J = self._jacobian(x, np.concatenate([thrusts, tau]))
+            step = self._gauss_newton(J, tau, target - predicted, w) - tau
+            for _ in range(_HALVINGS + 1):
+                trial = tau + step
+                rates = self.rates_after_hold(x, np.concatenate([thrusts, trial]))
+                trial_miss = float(np.sum((w * (target - rates)) ** 2))
+                if trial_miss < miss:
+                    break
+                step = 0.5 * step
+            else:
+                break  # no step lowers the miss: keep the best torques so far
+            tau, predicted, miss = trial, rates, trial_miss
             if np.all(np.abs(predicted[bound] - target[bound]) <= self.tol):
                 break
-        return RateLimitResult(tau_arm=tau, active=True)
+        # Where the corrections stall short of the bound (the rates are that nonlinear in τ), the torques are
+        # shrunk towards zero, the first that keeps every rate inside taken, else the least excess seen.
+        best, best_excess = tau, float(np.max(np.abs(predicted) - r))
+        for scale in _SHRINK:
+            if best_excess <= self.tol:
+                break
+            trial = scale * tau
+            excess = float(np.max(np.abs(self.rates_after_hold(x, np.concatenate([thrusts, trial]))) - r))
+            if excess < best_excess:
+                best, best_excess = trial, excess
+        return RateLimitResult(tau_arm=best, active=True)
 
-    def _torques(self, B: np.ndarray, tau0: np.ndarray, dacc: np.ndarray, bound: np.ndarray) -> np.ndarray:
-        """Torques within the limits whose acceleration change ``B Δτ`` is closest to ``dacc`` (n,) rad/s²,
-        the rows of the joints on their bound (``bound``, (n,) bool) weighted ``_PRIORITY`` times the others.
+    def _jacobian(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``∂q̇_T/∂τ`` (n, n) of the end-of-hold joint rates, chained through the integration steps."""
+        step, data = self._step, self._step_data
+        S = np.zeros((x.size - 1, u.size))  # tangent-space sensitivity of the state to u
+        xk = x
+        for _ in range(self.substeps):
+            step.calc(data, xk, u)
+            step.calcDiff(data, xk, u)
+            S = data.Fx @ S + data.Fu
+            xk = data.xnext.copy()
+        return S[-self.n :, self.n_rotors :]
+
+    def _gauss_newton(self, J: np.ndarray, tau0: np.ndarray, miss: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Torques within the limits whose rate change ``J Δτ`` is closest to ``miss`` (n,) rad/s in the
+        norm weighted by ``w`` (n,).
 
         An active set over the torque limits: a torque the solution pushes past its limit is fixed there and
-        the others are solved again (at most n rounds; with none clipped it is ``B⁻¹ dacc``)."""
+        the others are solved again (at most n rounds; with none clipped it is ``J⁻¹ miss``)."""
         lim = self.torque_limit
-        w = np.where(bound, _PRIORITY, 1.0)[:, None]
         fixed = np.zeros(self.n, dtype=bool)
         tau = tau0.copy()
         for _ in range(self.n):
             free = ~fixed
-            rhs = dacc - B[:, fixed] @ (tau[fixed] - tau0[fixed])
-            step = np.linalg.lstsq(w * B[:, free], w[:, 0] * rhs, rcond=None)[0]
-            tau[free] = tau0[free] + step
+            rhs = miss - J[:, fixed] @ (tau[fixed] - tau0[fixed])
+            delta = np.linalg.lstsq(w[:, None] * J[:, free], w * rhs, rcond=None)[0]
+            tau[free] = tau0[free] + delta
             over = free & (np.abs(tau) > lim)
             if not over.any():
                 break
