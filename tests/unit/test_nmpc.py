@@ -162,7 +162,8 @@ def test_closed_loop_record_of_thrust_commands(cfg):
     assert m["iae"]["phi"] is None and m["iae"]["theta"] is None and m["iae"]["psi"] >= 0.0
     assert m["constraint_violations"]["tilt"] is None
     statuses = m["statuses"]["whole_body"]
-    assert sum(statuses.values()) == 40 and set(statuses) <= {"budget", "converged", "rejected"} and m["infeasible"] == 0
+    assert sum(statuses.values()) == 40 and set(statuses) <= {"budget", "converged", "rejected"}
+    assert m["infeasible"] == 0
     assert m["iae"]["q1"] > 0.0
 
 
