@@ -186,8 +186,10 @@ def run_frontier(
         Scenario of every run.
     window_s : float, default WINDOW_S
         Simulated time of each run, s.
-    horizons, iterations : sequence of int
-        nmpc's grid.
+    horizons : sequence of int
+        nmpc's horizons N.
+    iterations : sequence of int
+        nmpc's iterations per step.
     cascades : sequence of str
         Cascades drawn as single points.
     log : callable, optional
