@@ -30,7 +30,7 @@ def test_sentence_lpv_mpc_behind_the_frontier():
     )
     s = fr.where_lpv_mpc_sits(Frontier("paper-s1", 20.0, pts))
     assert "0.60 ms" in s and "task error 2" in s
-    assert "of the 2 completed nmpc runs, 1 step faster and 2 track better, and 1 do both" in s
+    assert "of the 2 completed nmpc runs, 1 steps faster and 2 track better, and 1 does both" in s
     assert "nmpc N=10 x1: 0.50 ms" in s and "behind" in s
 
 

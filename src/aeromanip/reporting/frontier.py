@@ -258,13 +258,15 @@ def where_lpv_mpc_sits(frontier: Frontier) -> str:
     dominating = [p for p in cheaper if p in better]
     head = (
         f"lpv-mpc steps in {lpv.step_median_ms:.2f} ms (median) with task error {lpv.task_error:.3g}; "
-        f"of the {len(nmpc)} completed nmpc runs, {len(cheaper)} step faster and {len(better)} track better"
+        f"of the {len(nmpc)} completed nmpc runs, {len(cheaper)} {_verb(len(cheaper), 'step')} faster and "
+        f"{len(better)} {_verb(len(better), 'track')} better"
     )
     if dominating:
         best = min(dominating, key=lambda p: p.task_error)
         return (
-            f"{head}, and {len(dominating)} do both (e.g. {best.label}: {best.step_median_ms:.2f} ms, task "
-            f"error {best.task_error:.3g}), so lpv-mpc lies behind the NMPC's frontier."
+            f"{head}, and {len(dominating)} {_verb(len(dominating), 'do')} both (e.g. {best.label}: "
+            f"{best.step_median_ms:.2f} ms, task error {best.task_error:.3g}), so lpv-mpc lies behind the "
+            "NMPC's frontier."
         )
     if better:
         cheapest = min(better, key=lambda p: p.step_median_ms)
@@ -274,6 +276,13 @@ def where_lpv_mpc_sits(frontier: Frontier) -> str:
             f"{cheapest.step_median_ms / lpv.step_median_ms:.1f}x its step time."
         )
     return f"{head}; no nmpc run tracks better, so lpv-mpc is on the frontier."
+
+
+def _verb(count: int, verb: str) -> str:
+    """``verb`` agreeing with ``count`` runs ("1 steps", "2 step"; "1 does", "2 do")."""
+    if count != 1:
+        return verb
+    return verb + ("es" if verb == "do" else "s")
 
 
 def draw(frontier: Frontier, path: Path) -> Path:
