@@ -244,8 +244,12 @@ def test_readme_block_is_rewritten_from_the_results(quick, tmp_path):
     text = md.read_text()
     assert text.startswith("# x\nbefore\n") and text.endswith(f"{readme.END}\nafter\n") and "old" not in text
     assert "| x (m·s) |" in text and "Controllers included: `" in text
+    # The study's own figures always; the frontier figure where the study ran nmpc (the quick one does not).
+    shown = [name for name in readme.README_FIGURES if (out / "figures" / name).is_file()]
+    assert set(shown) >= {"paper-s1-path3d.png", "paper-s1-attitude.png"}
     for name in readme.README_FIGURES:
-        assert f"](docs/figures/{name})" in text
+        assert (f"](docs/figures/{name})" in text) == (name in shown), name
+    for name in shown:
         assert (tmp_path / "docs" / "figures" / name).read_bytes()[:8] == PNG_MAGIC
     with pytest.raises(ValueError, match="results:begin"):
         readme.replace_block("no markers", "x")

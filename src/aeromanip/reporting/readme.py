@@ -39,8 +39,9 @@ END = "<!-- results:end -->"
 #: Markers of the campaign summary block (``make campaign`` fills it from the campaign's ``summary.md``).
 CAMPAIGN_BEGIN = "<!-- campaign:begin -->"
 CAMPAIGN_END = "<!-- campaign:end -->"
-#: The two figures the README shows (scenario 1: the 3-D path, Fig. 4, and the attitude, Fig. 6).
-README_FIGURES = ("paper-s1-path3d.png", "paper-s1-attitude.png")
+#: The figures the README shows: scenario 1's 3-D path (Fig. 4) and attitude (Fig. 6), and the NMPC
+#: compute/accuracy frontier (where the study ran nmpc).
+README_FIGURES = ("paper-s1-path3d.png", "paper-s1-attitude.png", "nmpc-frontier.png")
 
 
 def _load_metrics(results: Path, summary: Mapping[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
