@@ -294,6 +294,9 @@ class Record:
         )
 
 
+_STATE_KEYS = ("pos", "vel", "euler", "omega", "q", "dq")
+
+
 def _numeric(a: np.ndarray) -> bool:
     return a.dtype.kind in "fc"
 
@@ -315,6 +318,12 @@ class RecordBuilder:
     run. With a sink they hold one chunk of ``capacity`` samples: :meth:`slot` hands the chunk to the sink
     when it is full and starts the next in the same (reset) buffers, so memory does not grow with the run.
 
+    With ``samples`` the runner writes the true state and the acting wrench as raw plant rows
+    (:attr:`raw`, one :meth:`~aeromanip.plant.Plant.write_sample` per sample) instead of signal by
+    signal; they are decoded into ``state.*`` (all but ``state.euler``) and ``applied.*`` a block at a
+    time, when a chunk is handed on or the record finished. With ``meas_from_state`` as well, the
+    measurement is the true state (no sensor noise) and ``meas.*`` are copied from ``state.*`` then.
+
     Parameters
     ----------
     capacity : int
@@ -325,9 +334,24 @@ class RecordBuilder:
         Number of rotors.
     sink : object or None
         Where full chunks go (``sink.write(buffers, rows)``), or None to keep everything.
+    samples : SampleLayout or None
+        The plant's raw sample layout (:attr:`aeromanip.plant.Plant.sample_layout`), or None to have
+        every signal written directly.
+    meas_from_state : bool
+        Whether ``meas.*`` are copies of ``state.*`` (needs ``samples``).
     """
 
-    def __init__(self, capacity: int, n_joints: int, n_rotors: int = 6, sink: Any = None):
+    def __init__(
+        self,
+        capacity: int,
+        n_joints: int,
+        n_rotors: int = 6,
+        sink: Any = None,
+        samples: Any = None,
+        meas_from_state: bool = False,
+    ):
+        if meas_from_state and samples is None:
+            raise ValueError("meas_from_state needs the raw plant samples")
         self.capacity = capacity
         self.sink = sink
         self.base = 0  # sample index of the first row of the buffers
@@ -340,6 +364,10 @@ class RecordBuilder:
                 self.buf[name] = np.zeros((capacity, *dims), dtype=bool)
             else:
                 self.buf[name] = np.full((capacity, *dims), np.nan)
+        self.samples = samples
+        self.meas_from_state = meas_from_state
+        # NaN until written: a sample cut short (an interrupt) decodes to NaN as unwritten signals are.
+        self.raw = None if samples is None else np.full((capacity, samples.width), np.nan)
 
     def slot(self, k: int) -> int:
         """The buffer row of sample ``k`` (samples come in order); with a sink, flushes a full chunk first.
@@ -360,7 +388,21 @@ class RecordBuilder:
             j = k - self.base
         return j
 
+    def _decode(self, rows: int) -> None:
+        """Fill the signals kept as raw plant rows, for the first ``rows`` rows."""
+        if self.samples is None or rows <= 0:
+            return
+        d, b = self.samples.decode(self.raw[:rows]), self.buf
+        for key in ("pos", "vel", "omega", "q", "dq"):
+            b[f"state.{key}"][:rows] = getattr(d, key)
+        for key in ("thrusts", "f_z", "tau", "tau_arm"):
+            b[f"applied.{key}"][:rows] = getattr(d, key)
+        if self.meas_from_state:
+            for key in _STATE_KEYS:
+                b[f"meas.{key}"][:rows] = b[f"state.{key}"][:rows]
+
     def _flush(self, rows: int) -> None:
+        self._decode(rows)
         self.sink.write(self.buf, rows)
         self.base += rows
         for name, a in self.buf.items():
@@ -370,6 +412,8 @@ class RecordBuilder:
                 a.fill(False)
             else:
                 a.fill(np.nan)
+        if self.raw is not None:
+            self.raw.fill(np.nan)
 
     def finish(self, steps: int, meta: RunMeta) -> Record:
         """The record of the first ``steps`` samples (in memory: no sink).
@@ -388,6 +432,7 @@ class RecordBuilder:
         """
         if self.sink is not None:
             raise ValueError("a streamed record is finished with finish_stream")
+        self._decode(steps)
         return Record(signals={k: v[:steps].copy() for k, v in self.buf.items()}, meta=meta)
 
     def finish_stream(self, steps: int) -> None:

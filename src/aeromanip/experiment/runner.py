@@ -48,6 +48,7 @@ from aeromanip.params import Config, ConfigError
 from aeromanip.plant.allocation import allocation_matrix
 from aeromanip.plant.plant import RotorCommand
 from aeromanip.scenarios import ScenarioReference, ScenarioSpec, get_scenario
+from aeromanip.types import Reference, State
 
 __all__ = [
     "DivergenceLimits",
@@ -148,10 +149,32 @@ def _tilt(euler: np.ndarray) -> float:
     return math.acos(max(-1.0, min(1.0, math.cos(euler[0]) * math.cos(euler[1]))))
 
 
+def _excursion(s: State, ref: Reference) -> tuple[float, float, float]:
+    """Position error |ζ − ζ_r| (m), tilt (rad) and |ω| (rad/s) of the true state: the divergence test.
+
+    On Python floats: a handful of scalar operations instead of half a dozen NumPy calls.
+    """
+    px, py, pz = s.pos.tolist()
+    rx, ry, rz = ref.pos.tolist()
+    phi, theta, _ = s.euler.tolist()
+    p, q, r = s.omega.tolist()
+    dx, dy, dz = px - rx, py - ry, pz - rz
+    c = math.cos(phi) * math.cos(theta)
+    return (
+        math.sqrt(dx * dx + dy * dy + dz * dz),
+        math.acos(max(-1.0, min(1.0, c))),
+        math.sqrt(p * p + q * q + r * r),
+    )
+
+
 _STATE_FIELDS = ("pos", "vel", "euler", "omega", "q", "dq")
 
 
 def _finite(*arrays: np.ndarray) -> bool:
+    # A NaN or an infinity makes a sum non-finite; only a non-finite sum (or a finite overflow) needs the
+    # elementwise test.
+    if math.isfinite(sum(sum(a.tolist()) for a in arrays)):
+        return True
     return bool(np.isfinite(np.concatenate(arrays)).all())
 
 
@@ -237,23 +260,25 @@ def run(
     with contextlib.ExitStack() as stack:
         steps = plan.steps
         n_rotors = cfg.uam.uav.rotors.count
+        # The true state and the acting wrench go in as one raw plant row per sample; without sensor noise
+        # the measurement is the true state and its signals are copied when the rows are decoded.
+        layout = dict(samples=plant.sample_layout, meas_from_state=not plant.noise.active)
         if out is None:
-            rec = RecordBuilder(steps + 1, n, n_rotors)
+            rec = RecordBuilder(steps + 1, n, n_rotors, **layout)
         else:
             tmp = stack.enter_context(atomic_dir(out))
             sink = ParquetSink(tmp / RECORD_FILE, RecordBuilder(1, n, n_rotors).buf)
             stack.callback(sink.close)
-            rec = RecordBuilder(min(chunk, steps + 1), n, n_rotors, sink=sink)
-        b = rec.buf
+            rec = RecordBuilder(min(chunk, steps + 1), n, n_rotors, sink=sink, **layout)
+        b, raw = rec.buf, rec.raw
         cascade.reset()
         meas = plant.reset(x0, seed=int(seed))
         status, message = ExitStatus.COMPLETE, ""
         report_every = max(1, round(0.5 / dt))
-        # Per-step work is a few dozen small array copies; bind the buffers once (no f-string keys per step).
-        state_rows = [(b[f"state.{key}"], b[f"meas.{key}"], key) for key in _STATE_FIELDS]
-        b_t, b_ref = b["t"], [(b[f"ref.{key}"], key) for key in ("pos", "vel", "acc", "yaw", "q", "dq")]
-        b_fz, b_tau, b_tau_arm = b["applied.f_z"], b["applied.tau"], b["applied.tau_arm"]
-        b_thrusts = b["applied.thrusts"]
+        # Per-step work is a few small array copies; bind the buffers once (no f-string keys per step).
+        meas_rows = [] if rec.meas_from_state else [(b[f"meas.{key}"], key) for key in _STATE_FIELDS]
+        b_t, b_euler = b["t"], b["state.euler"]
+        b_ref = [(b[f"ref.{key}"], key) for key in ("pos", "vel", "acc", "yaw", "q", "dq")]
         cmd_rows = _CommandRows(b, cfg)
         h = rates.physics_dt
         delay_setting = cfg.sim.compute_delay
@@ -267,24 +292,20 @@ def run(
         try:
             while True:
                 t = k * dt
+                j = rec.slot(k)  # the buffer row of sample k (a new chunk when streaming)
+                finite = plant.write_sample(raw[j])
                 s = plant.state()
                 ref = reference(t)
-                applied = plant.applied_wrench()
-                j = rec.slot(k)  # the buffer row of sample k (a new chunk when streaming)
                 b_t[j] = t
-                for buf_s, buf_m, key in state_rows:
-                    buf_s[j] = getattr(s, key)
-                    buf_m[j] = getattr(meas, key)
+                b_euler[j] = s.euler
+                for buf, key in meas_rows:
+                    buf[j] = getattr(meas, key)
                 for buf, key in b_ref:
                     buf[j] = getattr(ref, key)
-                b_fz[j], b_tau[j], b_tau_arm[j] = applied.f_z, applied.tau, applied.tau_arm
-                b_thrusts[j] = plant.rotor_thrusts()
-                if not plant.finite():
+                if not finite:
                     status, message = ExitStatus.NAN, f"non-finite true state at t = {t:.3f} s"
                     break
-                d = s.pos - ref.pos
-                err = math.sqrt(d @ d)  # = np.linalg.norm(d), which computes sqrt(d . d) for a vector
-                tilt, rate = _tilt(s.euler), math.sqrt(s.omega @ s.omega)
+                err, tilt, rate = _excursion(s, ref)
                 if err > pos_limit or tilt > tilt_limit or rate > rate_limit:
                     status = ExitStatus.DIVERGED
                     message = (

@@ -147,7 +147,8 @@ class Allocator:
         w[1:] = tau
         thrusts = self.P @ w
         lo, hi = self.t_min, self.t_max
-        if thrusts.min() >= lo and thrusts.max() <= hi:
+        # On Python floats: no NumPy reductions per call; a NaN fails the test (as NaN min/max would).
+        if all(lo <= v <= hi for v in thrusts.tolist()):
             return thrusts, _EXACT
         return self._saturate(w)
 

@@ -18,6 +18,7 @@ from aeromanip.plant.disturbances import GustModel, combine_payload
 from aeromanip.plant.mjcf import build_mjcf
 from aeromanip.plant.options import PayloadOptions, PlantOptions, RotorFailure
 from aeromanip.plant.render import OffscreenRenderer
+from aeromanip.plant.samples import SAMPLE_STATE, SampleLayout
 from aeromanip.plant.sensors import SensorNoise
 from aeromanip.plant.state_io import read_accelerations, read_state, write_state
 from aeromanip.types import Accelerations, Inputs, State
@@ -126,7 +127,21 @@ class Plant:
             for name in ("body_mass", "body_ipos", "body_iquat", "body_inertia", "actuator_gear", "geom_rgba")
         }
         self._thrust_scale = np.ones(self.n_rotors)
+        self._scaled = False  # whether a rotor failure scales the thrusts (write_sample's extra work)
         self._model_changed = False
+        m = self.model
+        self.sample_layout = SampleLayout(
+            n_joints=n,
+            n_rotors=self.n_rotors,
+            nq=m.nq,
+            nv=m.nv,
+            na=m.na,
+            nu=m.nu,
+            wrench_mode=self.mode != "rotors",
+            allocation=self.allocator.A,
+        )
+        self._thrust_cols = self.sample_layout.thrust_slice
+        self._qv_cols = slice(0, m.nq + m.nv)
         self.noise = SensorNoise(cfg.sim)
         self._gust: GustModel | None = None
         self._gust_every = 0
@@ -176,6 +191,7 @@ class Plant:
             mujoco.mj_setConst(m, self._scratch)
             self._model_changed = False
         self._thrust_scale[:] = 1.0
+        self._scaled = False
         write_state(d.qpos, d.qvel, state)
         hover = self.options.initial_thrust == "hover"
         if self.mode == "rotors":
@@ -283,6 +299,26 @@ class Plant:
         # A NaN or an infinity anywhere makes the sum non-finite (inf - inf is NaN).
         return math.isfinite(float(self.data.qpos.sum()) + float(self.data.qvel.sum()))
 
+    def write_sample(self, row: np.ndarray) -> bool:
+        """Copy the physics state and the actuation now into ``row`` (layout: :attr:`sample_layout`,
+        decoded by :meth:`~aeromanip.plant.samples.SampleLayout.decode`) and say whether it is finite.
+
+        Parameters
+        ----------
+        row : numpy.ndarray
+            (sample_layout.width,) contiguous float64 row, overwritten.
+
+        Returns
+        -------
+        bool
+            Whether positions and velocities are finite (as :meth:`finite`).
+        """
+        mujoco.mj_getState(self.model, self.data, row, SAMPLE_STATE)
+        if self._scaled:
+            row[self._thrust_cols] *= self._thrust_scale
+        # A NaN or an infinity anywhere makes the sum non-finite (inf - inf is NaN).
+        return math.isfinite(row[self._qv_cols].sum())
+
     def measure(self) -> State:
         """The measured state now: the true state plus seeded Gaussian noise (``cfg.sim.noise_*``).
 
@@ -379,6 +415,7 @@ class Plant:
         i = failure.rotor
         self._model_changed = True
         self._thrust_scale[i] *= 1.0 - failure.fraction
+        self._scaled = True
         self.model.actuator_gear[self.n_joints + i] = (
             self._pristine["actuator_gear"][self.n_joints + i] * (self._thrust_scale[i])
         )

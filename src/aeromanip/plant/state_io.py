@@ -62,7 +62,11 @@ def read_state(qpos: np.ndarray, qvel: np.ndarray) -> State:
     """
     quat = qpos[3:7]
     # mj_step keeps the quaternion normalised; renormalise anyway so a hand-written qpos reads right.
-    euler = _quat_to_euler((quat / np.sqrt(quat @ quat)).tolist())
+    # The norm is NumPy's dot product (its summation order), the division on Python floats: the same
+    # correctly rounded quotients as dividing the array, without two array temporaries.
+    norm = math.sqrt(quat @ quat)
+    w, x, y, z = quat.tolist()
+    euler = _quat_to_euler([w / norm, x / norm, y / norm, z / norm])
     return State.from_arrays(qpos, qvel, euler)
 
 
