@@ -86,7 +86,9 @@ def test_model_options_leave_only_rigid_body_physics():
     plant = Plant(cfg)
     m = plant.model
     # The config's integrator (sim.integrator) unless PlantOptions names one; the MJCF default is RK4.
-    assert m.opt.integrator == getattr(mujoco.mjtIntegrator, f"mjINT_{cfg.sim.integrator.upper()}")
+    # implicitfast compiles to Euler here (no velocity derivative: the same step, test_plant_stepping.py).
+    assert cfg.sim.integrator == "implicitfast" and f'integrator="{cfg.sim.integrator}"' in plant.xml
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
     rk4 = Plant(cfg, PlantOptions(integrator="RK4")).model
     assert rk4.opt.integrator == getattr(mujoco.mjtIntegrator, f"mjINT_{INTEGRATOR.upper()}")
     assert m.opt.timestep == cfg.sim.physics_dt
@@ -94,7 +96,10 @@ def test_model_options_leave_only_rigid_body_physics():
     for flag in ("CONTACT", "CONSTRAINT", "LIMIT", "DAMPER", "SPRING", "FRICTIONLOSS"):
         assert m.opt.disableflags & getattr(mujoco.mjtDisableBit, f"mjDSBL_{flag}")
     assert np.all(m.dof_damping == 0) and np.all(m.dof_armature == 0) and np.all(m.dof_frictionloss == 0)
-    assert np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)
+    assert m.ngeom == 0 and m.ncam == 0  # visual elements only in the rendering model (plant.xml)
+    view = mujoco.MjModel.from_xml_string(plant.xml)
+    assert view.ngeom > 0 and np.all(view.geom_contype == 0) and np.all(view.geom_conaffinity == 0)
+    assert view.nbody == m.nbody and view.nsite == m.nsite
     uav = m.body("uav")
     assert uav.mass[0] == cfg.uam.uav.mass
     np.testing.assert_array_equal(uav.inertia, cfg.uam.uav.inertia)

@@ -22,6 +22,8 @@ Layout of the generated model (names are part of the plant's contract with :mod:
 Only rigid-body physics is left on: contacts and every constraint are disabled, joints have no damping,
 armature, friction or limits, geoms are visual only (``contype = conaffinity = 0``) and carry no mass
 (``inertiafromgeom="false"``), so the model is exactly the floating-base rigid-body model of the UAM.
+``visual=False`` drops the geoms, cameras, light and floor altogether: the plant simulates that model and
+renders the full one.
 """
 
 from __future__ import annotations
@@ -157,7 +159,13 @@ def _link_geom(tip: np.ndarray, radius: float, rgba: str) -> str:
     return f'<geom type="capsule" fromto="0 0 0 {_v(tip)}" size="{radius}" rgba="{rgba}"/>'
 
 
-def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors", integrator: str = INTEGRATOR) -> str:
+def build_mjcf(
+    uam: UAMParams,
+    physics_dt: float,
+    mode: str = "rotors",
+    integrator: str = INTEGRATOR,
+    visual: bool = True,
+) -> str:
     """MJCF text of the UAM.
 
     Parameters
@@ -168,6 +176,9 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors", integrat
         wrench (f_z, tau) applied exactly at the body origin, unlimited, no lag).
     integrator : ``"RK4"`` (default here) or ``"implicitfast"``. The motor lag is the exact discretisation
         under both: ``filter`` with :func:`rk4_lag_time_constant` under RK4, ``filterexact`` otherwise.
+    visual : with the geoms, cameras, light and floor (default); False leaves them out: the same bodies,
+        joints, sites and actuators, so the same dynamics bit for bit, without MuJoCo placing eighteen
+        massless geoms and three cameras at every physics step (the plant's simulation model).
 
     Returns
     -------
@@ -201,10 +212,12 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors", integrat
             f'<body name="link{i}" pos="{_v(lk.joint_pos)}">',
             f'<joint name="q{i}" type="hinge" pos="0 0 0" axis="{_v(lk.joint_axis)}"/>',
             f'<inertial pos="{_v(lk.com)}" mass="{lk.mass!r}" diaginertia="{_v(lk.inertia)}"/>',
-            _link_geom(lk.tip, 0.012, "0.9 0.75 0.2 1"),
         ]
+        if visual:
+            inner.append(_link_geom(lk.tip, 0.012, "0.9 0.75 0.2 1"))
         if i == n:
             inner.append(f'<site name="ee" pos="{_v(lk.tip)}" size="0.015"/>')
+        if i == n and visual:
             # Shown (alpha set to 1) once a payload is grasped; visual only, massless like every geom.
             inner.append(
                 f'<geom name="payload" type="sphere" pos="{_v(lk.tip)}" size="0.04" rgba="0.2 0.8 0.3 0"/>'
@@ -236,6 +249,20 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors", integrat
     ]
 
     nl = "\n    "
+    cameras = camera_xml(uam)
+    world = [
+        '<light name="sun" pos="0 0 6" dir="0 0 -1" directional="true"/>',
+        '<geom name="floor" type="plane" size="0 0 1" material="grid"/>',
+        '<camera name="overview" pos="4 -4 3" xyaxes="0.707 0.707 0 -0.4 0.4 0.825"/>',
+    ]
+    assets = [
+        '<texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.3 0.35" rgb2="0.35 0.4 0.45" '
+        'width="512" height="512"/>',
+        '<material name="grid" texture="grid" texrepeat="1 1" texuniform="true"/>',
+    ]
+    if not visual:
+        cameras, world, assets = [], [], []
+        uav_geoms = [g for g in uav_geoms if g.startswith("<site")]
     return f"""<mujoco model="uam">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true" boundmass="0" boundinertia="0"
             balanceinertia="false" alignfree="false"/>
@@ -253,19 +280,15 @@ def build_mjcf(uam: UAMParams, physics_dt: float, mode: str = "rotors", integrat
     <joint damping="0" armature="0" frictionloss="0" stiffness="0" limited="false"/>
   </default>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.3 0.35" rgb2="0.35 0.4 0.45" width="512"
-             height="512"/>
-    <material name="grid" texture="grid" texrepeat="1 1" texuniform="true"/>
+    {nl.join(assets)}
   </asset>
   <worldbody>
-    <light name="sun" pos="0 0 6" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 1" material="grid"/>
-    <camera name="overview" pos="4 -4 3" xyaxes="0.707 0.707 0 -0.4 0.4 0.825"/>
+    {nl.join(world)}
     <body name="uav" pos="0 0 0">
       <freejoint name="root"/>
       <inertial pos="0 0 0" mass="{uam.uav.mass!r}" diaginertia="{_v(uam.uav.inertia)}"/>
       <site name="origin" pos="0 0 0" size="0.01"/>
-      {nl.join(camera_xml(uam))}
+      {nl.join(cameras)}
       {nl.join(uav_geoms)}
       {nl.join(arm_open)}
       {"".join(arm_close)}

@@ -23,7 +23,7 @@ from aeromanip.plant.sensors import SensorNoise
 from aeromanip.plant.state_io import read_accelerations, read_state, write_state
 from aeromanip.types import Accelerations, Inputs, State
 
-__all__ = ["Plant", "RotorCommand"]
+__all__ = ["Plant", "RotorCommand", "velocity_derivative_is_zero"]
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,38 @@ class RotorCommand:
             a = np.array(getattr(self, name), dtype=float).reshape(-1)
             a.setflags(write=False)
             object.__setattr__(self, name, a)
+
+
+def velocity_derivative_is_zero(model: mujoco.MjModel) -> bool:
+    """Whether the velocity derivative that MuJoCo's ``implicitfast`` adds to the mass matrix is
+    identically zero for ``model``: no joint or tendon damping (or the damper disabled), no fluid forces, and
+    no actuator force that depends on velocity (fixed or affine gains and biases without a velocity term).
+
+    ``implicitfast`` leaves out the Coriolis and centrifugal terms, so for such a model its step is the
+    semi-implicit Euler step.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The compiled model.
+
+    Returns
+    -------
+    bool
+        True when the derivative is zero for every state.
+    """
+    damper_off = bool(model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_DAMPER)
+    damping = model.dof_damping.any() or (model.ntendon > 0 and model.tendon_damping.any())
+    fluid = model.opt.density != 0.0 or model.opt.viscosity != 0.0
+    fixed, affine = mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtGain.mjGAIN_AFFINE
+    no_bias, affine_bias = mujoco.mjtBias.mjBIAS_NONE, mujoco.mjtBias.mjBIAS_AFFINE
+    for i in range(model.nu):
+        gain, bias = model.actuator_gaintype[i], model.actuator_biastype[i]
+        if not (gain == fixed or (gain == affine and model.actuator_gainprm[i, 2] == 0.0)):
+            return False
+        if not (bias == no_bias or (bias == affine_bias and model.actuator_biasprm[i, 2] == 0.0)):
+            return False
+    return (damper_off or not damping) and not fluid
 
 
 class _EventQueue:
@@ -90,6 +122,8 @@ class Plant:
 
     Notes
     -----
+    Under ``"implicitfast"`` the compiled model steps with MuJoCo's Euler integrator when
+    :func:`velocity_derivative_is_zero` (the generated model always): the same step, bit for bit.
     Commands are held (zero-order hold) over :meth:`step`. Joint torques are clipped to ±torque_limit in
     both modes. Events (grasp, rotor failure, gust samples) take effect at physics-step boundaries.
     """
@@ -103,7 +137,16 @@ class Plant:
         self.n_joints = uam.n_joints
         self.integrator = self.options.integrator or cfg.sim.integrator
         self.xml = build_mjcf(uam, self.dt, self.mode, self.integrator)
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        # The simulation model leaves out the visual-only elements (same dynamics); render() builds the
+        # full model from ``xml`` when first asked for an image.
+        self.model = mujoco.MjModel.from_xml_string(
+            build_mjcf(uam, self.dt, self.mode, self.integrator, visual=False)
+        )
+        if self.integrator == "implicitfast" and velocity_derivative_is_zero(self.model):
+            # implicitfast solves (M - h D) qacc = f with D the velocity derivative of the smooth forces;
+            # with D = 0 that is Euler's M qacc = f: the same step, bit for bit (tested), without building
+            # D and factorising M a second time (~11 % of a physics step).
+            self.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
         self.data = mujoco.MjData(self.model)
         self._scratch = mujoco.MjData(self.model)  # for forward_dynamics and mj_setConst
         n = self.n_joints
@@ -119,13 +162,13 @@ class Plant:
                 raise ValueError(f"rotor_failure.rotor: expected an index < {self.n_rotors}, got {f.rotor}")
         self._uav = self.model.body("uav").id
         self._last_link = self.model.body(f"link{n}").id
-        self._payload_geom = self.model.geom("payload").id
         self._tip = np.array(uam.arm.links[-1].tip)
         self._hover = np.array([uam.m_total * uam.gravity, 0.0, 0.0, 0.0])
         self._pristine = {
             name: getattr(self.model, name).copy()
-            for name in ("body_mass", "body_ipos", "body_iquat", "body_inertia", "actuator_gear", "geom_rgba")
+            for name in ("body_mass", "body_ipos", "body_iquat", "body_inertia", "actuator_gear")
         }
+        self._payload_shown = False  # the grasped payload's sphere, drawn by render()
         self._thrust_scale = np.ones(self.n_rotors)
         self._scaled = False  # whether a rotor failure scales the thrusts (write_sample's extra work)
         self._model_changed = False
@@ -150,6 +193,7 @@ class Plant:
             self._gust = GustModel(self.options.wind, self._gust_every * self.dt)
         self._events = _EventQueue()
         self._renderer: OffscreenRenderer | None = None
+        self._view: tuple[mujoco.MjModel, mujoco.MjData] | None = None  # render()'s full model
         self._k = 0
         self._meas: State | None = None
         self._state: State | None = None  # the true state of the current physics time, read once
@@ -190,6 +234,7 @@ class Plant:
                 getattr(m, name)[:] = value
             mujoco.mj_setConst(m, self._scratch)
             self._model_changed = False
+        self._payload_shown = False
         self._thrust_scale[:] = 1.0
         self._scaled = False
         write_state(d.qpos, d.qvel, state)
@@ -406,7 +451,7 @@ class Plant:
         m.body_inertia[b] = inertia
         # Derived constants (subtree masses, ...) follow; the scratch data keeps the live state untouched.
         mujoco.mj_setConst(m, self._scratch)
-        m.geom_rgba[self._payload_geom, 3] = 1.0
+        self._payload_shown = True
         self._model_changed = True
 
     def _fail_rotor(self, failure: RotorFailure) -> None:
@@ -445,9 +490,23 @@ class Plant:
         RenderingUnavailable
             No OpenGL backend; the message says to set ``MUJOCO_GL=egl`` or ``osmesa``.
         """
+        if self._view is None:
+            view = mujoco.MjModel.from_xml_string(self.xml)
+            self._view = (view, mujoco.MjData(view))
+        view, vd = self._view
         if self._renderer is None:
-            self._renderer = OffscreenRenderer(self.model)
-        return self._renderer.render(self.data, camera, width, height)
+            self._renderer = OffscreenRenderer(view)
+        # The full model mirrors the simulation: mass properties (a grasp moves the CoM the chase
+        # cameras track), the payload's visibility, then the state, placed by the position stage.
+        for name in ("body_mass", "body_ipos", "body_iquat", "body_inertia"):
+            getattr(view, name)[:] = getattr(self.model, name)
+        mujoco.mj_setConst(view, vd)
+        view.geom_rgba[view.geom("payload").id, 3] = 1.0 if self._payload_shown else 0.0
+        vd.qpos[:], vd.qvel[:], vd.time = self.data.qpos, self.data.qvel, self.data.time
+        if self.model.na:
+            vd.act[:] = self.data.act
+        mujoco.mj_fwdPosition(view, vd)
+        return self._renderer.render(vd, camera, width, height)
 
     def close(self) -> None:
         """Free rendering resources."""
