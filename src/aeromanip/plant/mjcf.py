@@ -257,7 +257,7 @@ def build_mjcf(
     ]
     assets = [
         '<texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.3 0.35" rgb2="0.35 0.4 0.45" '
-        'width="512" height="512"/>',
+        'width="512"\n             height="512"/>',
         '<material name="grid" texture="grid" texrepeat="1 1" texuniform="true"/>',
     ]
     if not visual:
