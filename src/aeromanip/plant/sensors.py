@@ -25,6 +25,15 @@ class SensorNoise:
     def __init__(self, sim: SimParams):
         self.std = {f: getattr(sim, f"noise_{f}") for f in self.FIELDS}
         self.active = any(s > 0.0 for s in self.std.values())
+        self._n_joints = -1  # the layout below is built for the first state seen
+        self._std_flat = np.empty(0)
+
+    def _layout(self, n_joints: int) -> None:
+        sizes = (3, 3, 3, 3, n_joints, n_joints)
+        self._std_flat = np.repeat([self.std[f] for f in self.FIELDS], sizes)
+        ends = np.cumsum(sizes).tolist()
+        self._slices = [(f, slice(e - n, e)) for f, n, e in zip(self.FIELDS, sizes, ends, strict=True)]
+        self._n_joints = n_joints
 
     def apply(self, state: State, rng: np.random.Generator) -> State:
         """A noisy copy of ``state``; without noise, ``state`` itself (and no draw from ``rng``).
@@ -34,7 +43,8 @@ class SensorNoise:
         state : State
             The true state.
         rng : numpy.random.Generator
-            Source of the noise; one draw per entry of every field, zero-std fields included.
+            Source of the noise; one draw per entry of every field, zero-std fields included, in the
+            order of :attr:`FIELDS`.
 
         Returns
         -------
@@ -43,9 +53,12 @@ class SensorNoise:
         """
         if not self.active:
             return state
-        # Draw every field (even zero-std ones) so the stream does not depend on which stds are zero.
-        noisy = {}
-        for f in self.FIELDS:
-            x = getattr(state, f)
-            noisy[f] = x + self.std[f] * rng.standard_normal(x.shape[0])
-        return State(**noisy)
+        n = state.n_joints
+        if n != self._n_joints:
+            self._layout(n)
+        # One draw for all fields: the generator yields the same numbers as one draw per field in turn, and
+        # x + std * z is the same elementwise arithmetic on the concatenation.
+        z = rng.standard_normal(self._std_flat.shape[0])
+        x = np.concatenate([getattr(state, f) for f in self.FIELDS])
+        noisy = x + self._std_flat * z
+        return State(**{f: noisy[sl] for f, sl in self._slices})

@@ -1,0 +1,128 @@
+"""How the runner records: raw plant rows decoded a chunk at a time, the measurement copied from the true
+state without sensor noise, and what a run cut short keeps (expected values: the plant's own read-outs
+on the same run, and closed-form properties of the noise)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from aeromanip import Inputs, State, load_config
+from aeromanip.experiment import ExitStatus, run
+from aeromanip.experiment.records import RecordBuilder
+from aeromanip.plant import Plant
+
+CFG = load_config("paper")
+STATE_KEYS = ("pos", "vel", "euler", "omega", "q", "dq")
+
+
+class _ListSink:
+    """Keeps a copy of every chunk handed on."""
+
+    def __init__(self):
+        self.chunks: list[dict[str, np.ndarray]] = []
+
+    def write(self, buffers, rows):
+        self.chunks.append({k: v[:rows].copy() for k, v in buffers.items()})
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("streamed", [False, True])
+def test_raw_rows_decode_into_the_signals_chunk_by_chunk(streamed):
+    """Seven samples in chunks of three (or all at once): every state.* and applied.* row equals what the
+    plant read out at that sample, bit for bit; meas.* are copies of state.*; rows of a chunk are NaN
+    again after it was handed on (a sample cut short reads NaN, not the previous chunk's values)."""
+    plant = Plant(CFG)
+    plant.reset(State.hover(3, pos=np.array([0.0, 0.0, 1.0])), seed=0)
+    sink = _ListSink() if streamed else None
+    rec = RecordBuilder(
+        3 if streamed else 7, 3, 6, sink=sink, samples=plant.sample_layout, meas_from_state=True
+    )
+    u = Inputs(55.0, np.array([0.01, -0.02, 0.003]), np.array([0.4, -0.3, 0.2]))
+    seen = []
+    for k in range(7):
+        j = rec.slot(k)
+        if streamed and k == 3:
+            assert np.isnan(rec.raw).all() and np.isnan(rec.buf["state.pos"]).all()
+        assert plant.write_sample(rec.raw[j])
+        s, w = plant.state(), plant.applied_wrench()
+        rec.buf["state.euler"][j] = s.euler
+        seen.append((s, w, plant.rotor_thrusts().copy()))
+        plant.step(u, 0.025)
+    if streamed:
+        rec.finish_stream(7)
+        sig = {k: np.concatenate([c[k] for c in sink.chunks]) for k in sink.chunks[0]}
+        assert [len(c["t"]) for c in sink.chunks] == [3, 3, 1]
+    else:
+        sig = rec.finish(7, meta=None).signals
+    for k, (s, w, thrusts) in enumerate(seen):
+        for key in STATE_KEYS:
+            assert np.array_equal(sig[f"state.{key}"][k], getattr(s, key)), (k, key)
+            assert np.array_equal(sig[f"meas.{key}"][k], getattr(s, key)), (k, key)
+        assert sig["applied.f_z"][k] == w.f_z and np.array_equal(sig["applied.tau"][k], w.tau)
+        assert np.array_equal(sig["applied.tau_arm"][k], w.tau_arm)
+        assert np.array_equal(sig["applied.thrusts"][k], thrusts)
+
+
+def test_meas_from_state_needs_the_raw_samples():
+    with pytest.raises(ValueError, match="raw plant samples"):
+        RecordBuilder(2, 3, 6, meas_from_state=True)
+
+
+def test_measurement_is_the_true_state_without_noise_and_noisy_with_it():
+    """Without noise meas.* equal state.* exactly; with noise_pos = 0.05 m only meas.pos differs: its
+    error has zero-std siblings exactly equal, and |mean| < 4 std/sqrt(K) with a sample std within 35 % of
+    0.05 m over K = 3 x 81 entries (closed form: the noise is N(0, 0.05^2) per entry)."""
+    clean = run("hover", "geometric", CFG, duration=2.0)
+    for key in STATE_KEYS:
+        assert np.array_equal(clean[f"meas.{key}"], clean[f"state.{key}"]), key
+    noisy_cfg = load_config("paper", overrides={"sim": {"noise_pos": 0.05}})
+    noisy = run("hover", "geometric", noisy_cfg, duration=2.0)
+    for key in ("vel", "euler", "omega", "q", "dq"):
+        assert np.array_equal(noisy[f"meas.{key}"], noisy[f"state.{key}"]), key
+    err = (noisy["meas.pos"] - noisy["state.pos"]).ravel()
+    assert abs(err.mean()) < 4 * 0.05 / np.sqrt(err.size)
+    assert 0.65 * 0.05 < err.std() < 1.35 * 0.05
+
+
+@dataclass(frozen=True)
+class _Info:
+    step_time_s: float = 0.0
+
+
+class _Interrupting:
+    """Hover command until sample ``stop``, where it raises KeyboardInterrupt (as Ctrl-C would)."""
+
+    name = "interrupting"
+
+    def __init__(self, stop: int):
+        self.dt, self.stop, self.k = 0.025, stop, 0
+        self.u = Inputs(CFG.uam.m_total * CFG.uam.gravity, np.zeros(3), np.zeros(3))
+
+    def reset(self):
+        self.k = 0
+
+    def __call__(self, t, meas, ref, preview=None):
+        if self.k == self.stop:
+            raise KeyboardInterrupt("SIGTERM")
+        self.k += 1
+        return self.u, _Info()
+
+
+@pytest.mark.parametrize("out", [False, True])
+def test_an_interrupted_run_keeps_the_sample_it_stopped_at(out, tmp_path):
+    """Interrupted in the controller call of sample 5: 6 samples, the last with its true state and
+    acting wrench recorded (finite) and no command (NaN), in memory and streamed in chunks of 4."""
+    from aeromanip.experiment.records import load_record
+
+    kw = {"out": tmp_path / "run", "chunk": 4} if out else {}
+    res = run("hover", _Interrupting(5), CFG, duration=1.0, **kw)
+    rec = load_record(tmp_path / "run") if out else res
+    assert res.status is ExitStatus.INTERRUPTED and rec["t"].shape == (6,)
+    assert np.isfinite(rec["state.pos"]).all() and np.isfinite(rec["applied.f_z"]).all()
+    assert np.isnan(rec["cmd.f_z"][5]) and np.isfinite(rec["cmd.f_z"][:5]).all()
+    assert np.array_equal(rec["meas.q"], rec["state.q"])
