@@ -18,6 +18,8 @@ Prints JSON. Sections (``--sections``, comma-separated; default all):
   that replays the commands and infos a geometric run produced (so the plant visits the states of a real
   run and every info is recorded as in one), ``--repeats`` runs. Per simulated second, µs:
   runner_us_per_sim_s      {median, runs}: wall time of ``run`` / duration, replay included
+  runner_cpu_us_per_sim_s  {median, runs}: the process's CPU time over the whole ``run`` call / duration
+                           (set-up and record included; a loaded machine's preemption left out)
   replay_us_per_sim_s      the replay controller's own calls (subtracted below)
   physics_us_per_sim_s     MuJoCo's ``mj_step`` alone over the same commands (25 steps per period)
   glue_us_per_sim_s        runner - replay - physics: the Python work around the physics
@@ -196,10 +198,12 @@ def runner_section(duration: float, repeats: int) -> dict[str, object]:
     run("paper-s1", capture, cfg, duration=duration)
     replay = _Replay(capture)
     run("paper-s1", replay, cfg, duration=1.0)  # imports and first calls outside the measurement
-    totals, replays = [], []
+    totals, replays, cpu = [], [], []
     for _ in range(repeats):
         replay.spent = 0.0
+        c0 = time.process_time()
         rec = run("paper-s1", replay, cfg, duration=duration)
+        cpu.append((time.process_time() - c0) / duration * 1e6)
         if rec.meta.status != "COMPLETE":
             raise RuntimeError(f"the replayed run ended {rec.meta.status}: {rec.meta.message}")
         totals.append(rec.meta.wall_time_s / duration * 1e6)
@@ -214,6 +218,8 @@ def runner_section(duration: float, repeats: int) -> dict[str, object]:
     stages["rest"] = glue_period - covered
     return {
         "runner_us_per_sim_s": {"median": total, "runs": [round(x, 1) for x in totals]},
+        # CPU time of the whole run() call (set-up and record included): insensitive to preemption
+        "runner_cpu_us_per_sim_s": {"median": float(np.median(cpu)), "runs": [round(x, 1) for x in cpu]},
         "replay_us_per_sim_s": spent,
         "physics_us_per_sim_s": physics,
         "glue_us_per_sim_s": total - spent - physics,
@@ -289,7 +295,9 @@ def _against(args: argparse.Namespace) -> dict[str, object]:
     out: dict[str, object] = {"trees": trees, "rounds": args.rounds}
     keys = []
     if "runner" in sections:
-        keys += [("runner", k) for k in ("runner_us_per_sim_s", "glue_us_per_sim_s", "physics_us_per_sim_s")]
+        names = ("runner_us_per_sim_s", "runner_cpu_us_per_sim_s", "glue_us_per_sim_s")
+        names += ("physics_us_per_sim_s",)
+        keys += [("runner", k) for k in names]
     if "rtf" in sections:
         keys += [("rtf", c) for c in args.controllers.split(",")]
     for sec, key in keys:

@@ -4,12 +4,19 @@ Prints JSON:
   physics_step_us            one 1 kHz physics step in rotor mode (6 rotors with motor lag, 3 joint
                              motors), stepped inside MuJoCo (how Plant.step runs a control period)
   physics_step_wrench_us     the same in wrench mode (no rotors, no lag)
-  physics_step_implicitfast_us  rotor mode with PlantOptions(integrator="implicitfast")
+  physics_step_implicitfast_us  rotor mode with PlantOptions(integrator="implicitfast") (which the plant
+                             steps as Euler, the same step)
   control_period_us          one 25-step (40 Hz) control period: command write (allocation), 25 physics
                              steps, measurement read (State), as a closed loop calls it
   control_period_per_step_us control_period_us / 25
   python_step_1ms_us         Plant.step(command, 1 ms) called once per physics step (Python per step)
-Each figure is the median of ``--repeats`` repeats. Usage: python benchmarks/bench_plant.py [--repeats 7]
+  simulation_model           one implicitfast physics step of the model as written (geoms, cameras, light,
+                             MuJoCo's implicitfast) against the plant's simulation model (no visual
+                             elements, stepped as Euler, the same step bit for bit), each variant alone:
+                             {full_implicitfast_us, full_euler_us, bare_implicitfast_us, plant_us,
+                             plant_over_full}, medians of 200 interleaved bursts of 100 steps
+Each other figure is the median of ``--repeats`` repeats.
+Usage: python benchmarks/bench_plant.py [--repeats 7]
 """
 
 from __future__ import annotations
@@ -34,6 +41,42 @@ def _median_us(fn, n_inner: int, repeats: int, per: int = 1) -> float:
         fn(n_inner)
         samples.append((time.perf_counter() - t0) / (n_inner * per) * 1e6)
     return statistics.median(samples)
+
+
+def _simulation_model(cfg) -> dict[str, float]:
+    """µs per physics step of the model as written and of the plant's simulation model, interleaved."""
+    from aeromanip.plant.mjcf import build_mjcf
+
+    def model(visual: bool, integrator: int) -> mujoco.MjModel:
+        m = mujoco.MjModel.from_xml_string(
+            build_mjcf(cfg.uam, cfg.sim.physics_dt, "rotors", "implicitfast", visual)
+        )
+        m.opt.integrator = integrator
+        return m
+
+    euler, implicit = mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    variants = {
+        "full_implicitfast_us": model(True, implicit),
+        "full_euler_us": model(True, euler),
+        "bare_implicitfast_us": model(False, implicit),
+        "plant_us": Plant(cfg).model,
+    }
+    datas = {}
+    for key, m in variants.items():
+        d = mujoco.MjData(m)
+        d.qpos[2] = 1.0
+        d.ctrl[cfg.uam.n_joints :] = d.act[:] = cfg.uam.m_total * cfg.uam.gravity / cfg.uam.uav.rotors.count
+        datas[key] = d
+    samples: dict[str, list[float]] = {k: [] for k in variants}
+    for _ in range(200):
+        for key, m in variants.items():
+            t0 = time.perf_counter()
+            mujoco.mj_step(m, datas[key], 100)
+            samples[key].append((time.perf_counter() - t0) / 100 * 1e6)
+    out = {k: statistics.median(v) for k, v in samples.items()}
+    full = np.asarray(samples["full_implicitfast_us"])
+    out["plant_over_full"] = float(np.median(np.asarray(samples["plant_us"]) / full))
+    return out
 
 
 def main() -> None:
@@ -73,13 +116,24 @@ def main() -> None:
 
     plant.reset(s0, seed=0)
     out["python_step_1ms_us"] = _median_us(single_steps, 1000, args.repeats)
+    out["simulation_model"] = _simulation_model(cfg)
     out["target_physics_step_us"] = 10.0
     out["integrator"] = "RK4"
     out["physics_dt_s"] = cfg.sim.physics_dt
     out["repeats"] = args.repeats
     out["mujoco"] = mujoco.__version__
     out["machine"] = platform.processor() or platform.machine()
-    print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}, indent=2))
+
+    def _round(v):
+        return (
+            {k: _round(x) for k, x in v.items()}
+            if isinstance(v, dict)
+            else round(v, 3)
+            if isinstance(v, float)
+            else v
+        )
+
+    print(json.dumps({k: _round(v) for k, v in out.items()}, indent=2))
 
 
 if __name__ == "__main__":
