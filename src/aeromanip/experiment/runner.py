@@ -282,6 +282,8 @@ def run(
         cmd_rows = _CommandRows(b, cfg)
         h = rates.physics_dt
         delay_setting = cfg.sim.compute_delay
+        # A fixed setting gives the same delay every period: only "measured" depends on the call's time.
+        fixed_delay = None if delay_setting == "measured" else _delay_steps(delay_setting, 0.0, h, rates.base)
         period_steps = rates.base
         wrench_plant = plant.mode == "wrench"
         held = None  # the command on the plant (None before the first)
@@ -332,7 +334,12 @@ def run(
                 if wrench_plant and isinstance(u, RotorCommand):
                     u = cmd_rows.wrench_of(j, u)
                 try:
-                    delay = 0 if held is None else _delay_steps(delay_setting, call_s, h, period_steps)
+                    if held is None:
+                        delay = 0
+                    elif fixed_delay is None:
+                        delay = _delay_steps(delay_setting, call_s, h, period_steps)
+                    else:
+                        delay = fixed_delay
                     if delay:
                         plant.step(held, delay * h)
                     meas = plant.step(u, (period_steps - delay) * h)
