@@ -433,6 +433,7 @@ class RecordBuilder:
         if self.sink is not None:
             raise ValueError("a streamed record is finished with finish_stream")
         self._decode(steps)
+        self.raw = None  # decoded: freed before the signals are copied (peak memory as without raw rows)
         return Record(signals={k: v[:steps].copy() for k, v in self.buf.items()}, meta=meta)
 
     def finish_stream(self, steps: int) -> None:

@@ -356,6 +356,7 @@ def run(
         finally:
             restore_signals()
         wall = time.perf_counter() - wall0
+        raw = None  # the builder frees its raw rows once decoded: the record's copy does not add to them
         plant.close()
         sim_time = k * dt
         meta = RunMeta(
