@@ -16,18 +16,21 @@ Prints JSON. Sections (``--sections``, comma-separated; default all):
 ``runner``
   The runner's own cost, everything of a closed loop but the controller: paper-s1 run with a controller
   that replays the commands and infos a geometric run produced (so the plant visits the states of a real
-  run and every info is recorded as in one), ``--repeats`` runs. Per simulated second, µs:
-  runner_us_per_sim_s      {median, runs}: wall time of ``run`` / duration, replay included
-  runner_cpu_us_per_sim_s  {median, runs}: the process's CPU time over the whole ``run`` call / duration
-                           (set-up and record included; a loaded machine's preemption left out)
+  run and every info is recorded as in one), ``--repeats`` times. CPU time of the process (a shared
+  machine's preemption left out), per simulated second, µs:
+  runner_us_per_sim_s      {median, runs}: a ``--duration`` run minus a 1 s run (set-up cancels) over
+                           duration - 1 s, replay included
+  runner_wall_us_per_sim_s {median, runs}: the record's wall time of the loop / duration (load-sensitive)
   replay_us_per_sim_s      the replay controller's own calls (subtracted below)
   physics_us_per_sim_s     MuJoCo's ``mj_step`` alone over the same commands (25 steps per period)
   glue_us_per_sim_s        runner - replay - physics: the Python work around the physics
   stages_us_per_period     one control period's pieces, each timed alone over the run's states: the plant's
                            read-out (State, Euler angles), the command write (allocation, joint clip),
-                           the raw state/actuation sample, the reference, the sensor model with the
-                           paper's noise settings, the record of a command and its info; ``rest`` is the
-                           glue none of them covers (signal writes, checks, bookkeeping)
+                           the raw state/actuation sample, the reference, the record of a command and its
+                           info, the command's finiteness test; ``rest`` is the glue none of them covers
+                           (signal writes, checks, bookkeeping); ``sensor_noise_when_on`` (not in the
+                           paper config, so not in the sum) the sensor model with position, rate and
+                           joint-rate noise
 ``rtf``
   rtf                      {controller: {median, runs}}: real-time factor of ``--controllers`` on paper-s1
                            for ``--duration`` s (the record's own figure, each after a 1 s warm-up run)
@@ -117,19 +120,22 @@ class _Replay:
         return out
 
 
+_CLOCK = time.process_time  # CPU time: on a shared machine, time spent descheduled is left out
+
+
 def _per_call_us(fn, args_list: list, repeats: int = 5) -> float:
-    """Median over ``repeats`` of the mean wall time of ``fn(*args)`` over ``args_list``, µs."""
+    """Median over ``repeats`` of the mean CPU time of ``fn(*args)`` over ``args_list``, µs."""
     samples = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = _CLOCK()
         for a in args_list:
             fn(*a)
-        samples.append((time.perf_counter() - t0) / len(args_list) * 1e6)
+        samples.append((_CLOCK() - t0) / len(args_list) * 1e6)
     return float(np.median(samples))
 
 
-def _physics_us(cfg, capture: _Capture, reference, spec) -> float:
-    """Wall time of MuJoCo's steps alone (µs per control period) under the captured commands."""
+def _physics_us(cfg, capture: _Capture, spec) -> float:
+    """CPU time of MuJoCo's steps alone (µs per control period) under the captured commands."""
     from aeromanip.plant import Plant
 
     plant = Plant(cfg, spec.disturbances.plant_options(cfg.sim.integrator))
@@ -142,17 +148,15 @@ def _physics_us(cfg, capture: _Capture, reference, spec) -> float:
         ctrls.append(plant.data.ctrl.copy())
     plant.reset(x0, seed=0)
     m, d, nstep = plant.model, plant.data, round(capture.dt / cfg.sim.physics_dt)
-    spent = 0.0
+    t0 = _CLOCK()
     for c in ctrls:
         d.ctrl[:] = c
-        t0 = time.perf_counter()
         mujoco.mj_step(m, d, nstep)
-        spent += time.perf_counter() - t0
-    return spent / len(ctrls) * 1e6
+    return (_CLOCK() - t0) / len(ctrls) * 1e6
 
 
 def _stages(cfg, capture: _Capture, reference, spec, dt: float) -> dict[str, float]:
-    """µs per control period of each piece of the loop, timed alone over the run's states."""
+    """CPU µs per control period of each piece of the loop, timed alone over the run's states."""
     from aeromanip.experiment import runner as runner_mod
     from aeromanip.experiment.records import RecordBuilder
     from aeromanip.plant import Plant
@@ -168,16 +172,13 @@ def _stages(cfg, capture: _Capture, reference, spec, dt: float) -> dict[str, flo
         plant.step(u, nstep * cfg.sim.physics_dt)
     states = [read_state(qp, qv) for qp, qv in qs]
     cmds = [(u, 0.0) for u, _ in capture.calls]
+    read_out = _per_call_us(read_state, qs)
     out = {
-        "read_out": _per_call_us(read_state, qs),
+        "read_out": read_out,
         # step(u, 0): the command write and the read-out after it (no physics step)
-        "command_write": _per_call_us(plant.step, cmds) - _per_call_us(read_state, qs),
+        "command_write": _per_call_us(plant.step, cmds) - read_out,
         "reference": _per_call_us(reference, [(k * dt,) for k in range(len(cmds))]),
     }
-    noise_std = {"noise_pos": 0.01, "noise_omega": 0.01, "noise_dq": 0.01}
-    noisy = load_config("paper", overrides={"sim": noise_std})
-    noise, rng = Plant(noisy).noise, np.random.default_rng(0)
-    out["sensor_noise"] = _per_call_us(noise.apply, [(s, rng) for s in states])
     if hasattr(plant, "write_sample"):
         row = np.empty(plant.sample_layout.width)
         out["sample"] = _per_call_us(plant.write_sample, [(row,)] * len(cmds))
@@ -185,6 +186,10 @@ def _stages(cfg, capture: _Capture, reference, spec, dt: float) -> dict[str, flo
     rows = runner_mod._CommandRows(rec.buf, cfg)
     out["command_record"] = _per_call_us(rows.record, [(k, u, i) for k, (u, i) in enumerate(capture.calls)])
     out["command_finite"] = _per_call_us(rows.finite, [(u,) for u, _ in capture.calls])
+    noise_std = {"noise_pos": 0.01, "noise_omega": 0.01, "noise_dq": 0.01}
+    noisy = load_config("paper", overrides={"sim": noise_std})
+    noise, rng = Plant(noisy).noise, np.random.default_rng(0)
+    out["sensor_noise_when_on"] = _per_call_us(noise.apply, [(s, rng) for s in states])
     return out
 
 
@@ -198,31 +203,35 @@ def runner_section(duration: float, repeats: int) -> dict[str, object]:
     run("paper-s1", capture, cfg, duration=duration)
     replay = _Replay(capture)
     run("paper-s1", replay, cfg, duration=1.0)  # imports and first calls outside the measurement
-    totals, replays, cpu = [], [], []
+    walls, cpus, replays = [], [], []
     for _ in range(repeats):
+        # CPU time of a run of `duration` minus that of a 1 s run: the set-up (plant, buffers, metadata)
+        # cancels, leaving the per-period work of duration - 1 simulated seconds.
+        c0 = _CLOCK()
+        run("paper-s1", replay, cfg, duration=1.0)
+        c1 = _CLOCK()
         replay.spent = 0.0
-        c0 = time.process_time()
         rec = run("paper-s1", replay, cfg, duration=duration)
-        cpu.append((time.process_time() - c0) / duration * 1e6)
+        c2 = _CLOCK()
         if rec.meta.status != "COMPLETE":
             raise RuntimeError(f"the replayed run ended {rec.meta.status}: {rec.meta.message}")
-        totals.append(rec.meta.wall_time_s / duration * 1e6)
+        cpus.append(((c2 - c1) - (c1 - c0)) / (duration - 1.0) * 1e6)
+        walls.append(rec.meta.wall_time_s / duration * 1e6)
         replays.append(replay.spent / duration * 1e6)
     reference = ScenarioReference(spec, cfg.uam.n_joints)
     per_s = 1.0 / replay.dt  # control periods per simulated second
-    physics = float(np.median([_physics_us(cfg, capture, reference, spec) for _ in range(3)])) * per_s
-    total, spent = float(np.median(totals)), float(np.median(replays))
+    physics = float(np.median([_physics_us(cfg, capture, spec) for _ in range(3)])) * per_s
+    cpu, spent = float(np.median(cpus)), float(np.median(replays))
     stages = _stages(cfg, capture, reference, spec, replay.dt)
-    glue_period = (total - spent - physics) / per_s
-    covered = sum(v for k, v in stages.items() if k != "sensor_noise")
+    glue_period = (cpu - spent - physics) / per_s
+    covered = sum(v for k, v in stages.items() if k != "sensor_noise_when_on")
     stages["rest"] = glue_period - covered
     return {
-        "runner_us_per_sim_s": {"median": total, "runs": [round(x, 1) for x in totals]},
-        # CPU time of the whole run() call (set-up and record included): insensitive to preemption
-        "runner_cpu_us_per_sim_s": {"median": float(np.median(cpu)), "runs": [round(x, 1) for x in cpu]},
+        "runner_us_per_sim_s": {"median": cpu, "runs": [round(x, 1) for x in cpus]},
+        "runner_wall_us_per_sim_s": {"median": float(np.median(walls)), "runs": [round(x, 1) for x in walls]},
         "replay_us_per_sim_s": spent,
         "physics_us_per_sim_s": physics,
-        "glue_us_per_sim_s": total - spent - physics,
+        "glue_us_per_sim_s": cpu - spent - physics,
         "glue_us_per_period": glue_period,
         "stages_us_per_period": stages,
         "periods_per_sim_s": per_s,
@@ -295,7 +304,7 @@ def _against(args: argparse.Namespace) -> dict[str, object]:
     out: dict[str, object] = {"trees": trees, "rounds": args.rounds}
     keys = []
     if "runner" in sections:
-        names = ("runner_us_per_sim_s", "runner_cpu_us_per_sim_s", "glue_us_per_sim_s")
+        names = ("runner_us_per_sim_s", "runner_wall_us_per_sim_s", "glue_us_per_sim_s")
         names += ("physics_us_per_sim_s",)
         keys += [("runner", k) for k in names]
     if "rtf" in sections:

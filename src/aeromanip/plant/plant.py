@@ -361,8 +361,9 @@ class Plant:
         mujoco.mj_getState(self.model, self.data, row, SAMPLE_STATE)
         if self._scaled:
             row[self._thrust_cols] *= self._thrust_scale
-        # A NaN or an infinity anywhere makes the sum non-finite (inf - inf is NaN).
-        return math.isfinite(row[self._qv_cols].sum())
+        # A NaN or an infinity anywhere makes the sum non-finite (inf - inf is NaN); a builtin sum of the
+        # 19 floats costs less than a NumPy reduction.
+        return math.isfinite(sum(row[self._qv_cols].tolist()))
 
     def measure(self) -> State:
         """The measured state now: the true state plus seeded Gaussian noise (``cfg.sim.noise_*``).
