@@ -32,8 +32,10 @@ Prints JSON. Sections (``--sections``, comma-separated; default all):
                            paper config, so not in the sum) the sensor model with position, rate and
                            joint-rate noise
 ``rtf``
-  rtf                      {controller: {median, runs}}: real-time factor of ``--controllers`` on paper-s1
-                           for ``--duration`` s (the record's own figure, each after a 1 s warm-up run)
+  rtf                      {controller: {median, runs, cpu_median, cpu_runs}}: real-time factor of
+                           ``--controllers`` on paper-s1 for ``--duration`` s, after a 1 s warm-up run: the
+                           record's own figure (wall time of the loop) and simulated over CPU time (a run
+                           minus a 1 s run, so the set-up cancels)
 
 With ``--against SRC`` the ``runner`` and ``rtf`` sections run ``--rounds`` times in child processes,
 alternating the source tree SRC (e.g. an exported older commit's ``src``) and this one, and the output is
@@ -240,16 +242,27 @@ def runner_section(duration: float, repeats: int) -> dict[str, object]:
 
 
 def rtf_section(controllers: list[str], duration: float, repeats: int) -> dict[str, object]:
-    """Real-time factor of each controller on paper-s1 (median of ``repeats`` runs)."""
+    """Real-time factor of each controller on paper-s1 (median of ``repeats`` runs): the record's own
+    (wall time of the loop) and one from CPU time, (duration - 1 s) / (CPU of a ``duration`` run minus
+    CPU of a 1 s run)."""
     cfg = load_config("paper")
     out = {}
     for name in controllers:
         cascade = make_controller(name, cfg)
         run("paper-s1", cascade, cfg, duration=1.0)  # first calls outside the measurement
-        runs = [run("paper-s1", cascade, cfg, duration=duration) for _ in range(repeats)]
+        runs, cpu_rtf = [], []
+        for _ in range(repeats):
+            c0 = _CLOCK()
+            run("paper-s1", cascade, cfg, duration=1.0)
+            c1 = _CLOCK()
+            runs.append(run("paper-s1", cascade, cfg, duration=duration))
+            c2 = _CLOCK()
+            cpu_rtf.append((duration - 1.0) / ((c2 - c1) - (c1 - c0)))
         out[name] = {
             "median": float(np.median([r.meta.real_time_factor for r in runs])),
             "runs": [round(r.meta.real_time_factor, 1) for r in runs],
+            "cpu_median": float(np.median(cpu_rtf)),
+            "cpu_runs": [round(x, 1) for x in cpu_rtf],
             "status": sorted({r.meta.status for r in runs}),
         }
     return out
@@ -309,16 +322,18 @@ def _against(args: argparse.Namespace) -> dict[str, object]:
         keys += [("runner", k) for k in names]
     if "rtf" in sections:
         keys += [("rtf", c) for c in args.controllers.split(",")]
-    for sec, key in keys:
+    if "rtf" in sections:
+        keys += [("rtf", c, "cpu_median") for c in args.controllers.split(",")]
+    for sec, key, *field in keys:
         row = {}
         for tag in trees:
             vals = []
             for r in results[tag]:
                 v = r[sec][key]
-                vals.append(v["median"] if isinstance(v, dict) else v)
+                vals.append(v[field[0] if field else "median"] if isinstance(v, dict) else v)
             row[tag] = {"median": float(np.median(vals)), "rounds": [round(v, 1) for v in vals]}
         row["new_over_old"] = row["new"]["median"] / row["old"]["median"]
-        out[f"{sec}.{key}"] = row
+        out[".".join([sec, key, *field])] = row
     if "runner" in sections:
         stages = {tag: [r["runner"]["stages_us_per_period"] for r in results[tag]] for tag in trees}
         out["runner.stages_us_per_period"] = {
