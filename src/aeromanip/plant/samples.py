@@ -41,12 +41,16 @@ class PlantSamples:
 
     Attributes
     ----------
-    pos, vel : numpy.ndarray
-        (K, 3) inertial position (m) and velocity (m/s).
+    pos : numpy.ndarray
+        (K, 3) inertial position, m.
+    vel : numpy.ndarray
+        (K, 3) inertial velocity, m/s.
     omega : numpy.ndarray
         (K, 3) body rates, rad/s.
-    q, dq : numpy.ndarray
-        (K, n_l) joint angles (rad) and rates (rad/s).
+    q : numpy.ndarray
+        (K, n_l) joint angles, rad.
+    dq : numpy.ndarray
+        (K, n_l) joint rates, rad/s.
     thrusts : numpy.ndarray
         (K, N_rotors) rotor thrusts acting, N (zeros in wrench mode).
     f_z : numpy.ndarray
@@ -78,8 +82,14 @@ class SampleLayout:
         Number of arm joints n_l.
     n_rotors : int
         Number of rotors N.
-    nq, nv, na, nu : int
-        MuJoCo's position, velocity, activation and control sizes.
+    nq : int
+        MuJoCo's number of generalized positions (7 + n_l).
+    nv : int
+        MuJoCo's number of generalized velocities (6 + n_l).
+    na : int
+        MuJoCo's number of activations (the lagged rotor thrusts; 0 without lag or in wrench mode).
+    nu : int
+        MuJoCo's number of controls (n_l joint torques, then N rotor thrusts or the 4 wrench entries).
     wrench_mode : bool
         Whether the controls after the joint torques are the body wrench (else rotor thrusts).
     allocation : numpy.ndarray
