@@ -39,7 +39,8 @@ Prints JSON. Sections (``--sections``, comma-separated; default all):
 
 With ``--against SRC`` the ``runner`` and ``rtf`` sections run ``--rounds`` times in child processes,
 alternating the source tree SRC (e.g. an exported older commit's ``src``) and this one, and the output is
-each tree's medians over the rounds and new/old ratios.
+each tree's medians over the rounds, its best round (least disturbed by other work on the machine) and
+the new/old ratio of the medians.
 
 Usage: python benchmarks/bench_loop.py [--duration 40] [--repeats 3] [--sections runner,rtf]
        [--controllers geometric,lpv-mpc] [--against OLD/src --rounds 5]
@@ -331,7 +332,9 @@ def _against(args: argparse.Namespace) -> dict[str, object]:
             for r in results[tag]:
                 v = r[sec][key]
                 vals.append(v[field[0] if field else "median"] if isinstance(v, dict) else v)
-            row[tag] = {"median": float(np.median(vals)), "rounds": [round(v, 1) for v in vals]}
+            # best: the least disturbed round (largest real-time factor, smallest cost)
+            best = max(vals) if sec == "rtf" else min(vals)
+            row[tag] = {"median": float(np.median(vals)), "best": best, "rounds": [round(v, 1) for v in vals]}
         row["new_over_old"] = row["new"]["median"] / row["old"]["median"]
         out[".".join([sec, key, *field])] = row
     if "runner" in sections:
