@@ -144,11 +144,6 @@ def config_digest(cfg: Config) -> str:
     return hashlib.sha256(doc.encode()).hexdigest()[:16]
 
 
-def _tilt(euler: np.ndarray) -> float:
-    # Angle between body z and inertial z: cos(tilt) = R[2, 2] = cos(phi) cos(theta).
-    return math.acos(max(-1.0, min(1.0, math.cos(euler[0]) * math.cos(euler[1]))))
-
-
 def _excursion(s: State, ref: Reference) -> tuple[float, float, float]:
     """Position error |ζ − ζ_r| (m), tilt (rad) and |ω| (rad/s) of the true state: the divergence test.
 
@@ -159,7 +154,7 @@ def _excursion(s: State, ref: Reference) -> tuple[float, float, float]:
     phi, theta, _ = s.euler.tolist()
     p, q, r = s.omega.tolist()
     dx, dy, dz = px - rx, py - ry, pz - rz
-    c = math.cos(phi) * math.cos(theta)
+    c = math.cos(phi) * math.cos(theta)  # cos(tilt) = R[2, 2]: the angle between body z and inertial z
     return (
         math.sqrt(dx * dx + dy * dy + dz * dz),
         math.acos(max(-1.0, min(1.0, c))),
