@@ -122,6 +122,8 @@ class Plant:
 
     Notes
     -----
+    ``model`` and ``data`` are the simulation: the generated model without its visual elements (the same
+    dynamics); ``xml`` is the full document, with geoms, cameras and light, which :meth:`render` compiles.
     Under ``"implicitfast"`` the compiled model steps with MuJoCo's Euler integrator when
     :func:`velocity_derivative_is_zero` (the generated model always): the same step, bit for bit.
     Commands are held (zero-order hold) over :meth:`step`. Joint torques are clipped to ±torque_limit in
