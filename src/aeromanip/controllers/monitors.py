@@ -38,6 +38,7 @@ class RateMonitor:
     def reset(self) -> None:
         """Forget the previous θ and zero the counts."""
         self._prev: np.ndarray | None = None
+        self._recorded = False  # a first verdict came through record()
         self.exceeded = 0
         self.steps = 0
 
@@ -61,6 +62,25 @@ class RateMonitor:
             self.exceeded += out
         self._prev = theta
         return out
+
+    def record(self, exceeded: bool) -> bool:
+        """Count a check made elsewhere (the loops' compiled first halves compare θ themselves).
+
+        Parameters
+        ----------
+        exceeded : bool
+            That check's verdict; False on the first call after :meth:`reset`, which is not counted.
+
+        Returns
+        -------
+        bool
+            ``exceeded``.
+        """
+        if self._recorded:
+            self.steps += 1
+            self.exceeded += exceeded
+        self._recorded = True
+        return exceeded
 
 
 class OffsetMonitor:

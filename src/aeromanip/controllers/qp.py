@@ -323,6 +323,36 @@ class DenseQP:
         self._data_ok = flag >= 0
         return self._data_ok
 
+    def send(self) -> bool:
+        """Hand H, f, A and every bound to the solver as they stand in the buffers (already within
+        ±1e30: nothing is copied or clipped), as ``update`` with every ``*_changed`` flag does.
+
+        Returns
+        -------
+        bool
+            True when the solver accepted the data (see :meth:`update`).
+        """
+        if not self._data_ok:
+            self._data_ok = self._setup()
+            return self._data_ok
+        try:
+            flag = self._model.update(H=self._H, f=self._f, A=self._A, bupper=self._bu, blower=self._bl)
+        except Exception:  # noqa: BLE001
+            flag = -1
+        self._data_ok = flag >= 0
+        return self._data_ok
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The whole upper and lower bound vectors as DAQP takes them, (n_bounds + m,) each: the simple
+        bounds first (:attr:`ub`, :attr:`lb` are views of them), then :attr:`bupper`, :attr:`blower`."""
+        return self._bu, self._bl
+
+    @property
+    def x_address(self) -> int:
+        """Address of the solution buffer :meth:`solve` writes (for compiled code that reads it)."""
+        return self._x.ctypes.data
+
     def solve(self) -> QPResult:
         """Solve the current problem. Never raises; see :class:`QPStatus`."""
         if not self._data_ok:

@@ -286,6 +286,17 @@ class CompiledFunction:
         self.__name__ = name
         self.__doc__ = meta["doc"]
 
+    @property
+    def address(self) -> int:
+        """Address of the compiled ``void name(const double *in, double *out)``, for compiled callers
+        (valid while this object lives); ``in`` holds the argument groups one after another."""
+        return ctypes.cast(self._fn, ctypes.c_void_p).value
+
+    @property
+    def sizes(self) -> tuple[int, int]:
+        """(doubles in ``in``, doubles in ``out``) of the compiled function."""
+        return self._in.shape[0], self._out.shape[0]
+
     def __call__(self, *groups) -> np.ndarray:
         if len(groups) != len(self._slices):
             raise TypeError(

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -160,6 +161,23 @@ class UAMModel:
         """
         for name in self._fn:
             self._fn[name]
+
+    def generated(self, name: str) -> Callable:
+        """The generated function ``name`` itself (e.g. ``"reaction_torque_terms"``), as the backend built
+        it: a :class:`~aeromanip.modelling.codegen.CompiledFunction` with the C backend, whose address
+        compiled callers take.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`aeromanip.modelling.derivation.FUNCTIONS`.
+
+        Returns
+        -------
+        callable
+            ``f(*groups) -> ndarray``.
+        """
+        return self._fn[name]
 
     def _spec(self, name: str) -> codegen.FunctionSpec:
         if self._derivation is None:  # the recursion runs once, on the first cache miss

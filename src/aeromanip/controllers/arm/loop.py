@@ -14,8 +14,10 @@ import numpy as np
 
 from aeromanip.controllers.actuators import actuator_limits
 from aeromanip.controllers.arm.design import ArmDesign, ArmParameters
+from aeromanip.controllers.arm.kernel import ArmPrepare
 from aeromanip.controllers.contracts import CouplingSignals, LoopInfo, Reference
-from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, tube_sample
+from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
+from aeromanip.controllers.tube.kernel import LOOP_INSIDE, LOOP_RATE, LOOP_SINGULAR, LOOP_TUBE_SHIFT
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
@@ -76,7 +78,18 @@ class ArmTubeMPC:
         n2 = 2 * self.n
         self._x, self._x_ref = np.zeros(n2), np.zeros(n2)
         self.domega_source: Callable[[], np.ndarray] | None = None
+        # Where the model, the kernels and the MPC's fused step are compiled, everything up to the QP solve
+        # is one compiled call (ArmPrepare); the stage-by-stage path is the reference.
+        self._native: ArmPrepare | None = None
+        if ArmPrepare.supported(model, self.mpc):
+            rate_bound = self.design.rate_bound[: 3 * self.n * self.n]
+            self._native = ArmPrepare(model, self.mpc, self.dt, fixed_base, rate_bound, self.tau_max)
         self.reset()
+
+    @property
+    def compiled(self) -> bool:
+        """Whether a step runs as one compiled call before the QP solve (:class:`ArmPrepare`)."""
+        return self._native is not None
 
     def reset(self) -> None:
         """Forget all internal state (as after construction): the MPC's warm start, the monitors, the plan."""
@@ -84,6 +97,8 @@ class ArmTubeMPC:
         self.monitor.reset()
         if self.offsets is not None:
             self.offsets.reset()
+        if self._native is not None:
+            self._native.reset()
         self._prev_step = None
 
     def planned_ddq(self) -> np.ndarray:
@@ -128,6 +143,8 @@ class ArmTubeMPC:
             verdict), ``"lpv_time_s"`` (wall time of the LPV evaluation, s) and, on a floating base,
             ``"offset_exceeded"`` (the offset monitor's verdict).
         """
+        if self._native is not None:
+            return self._compiled_call(state, ref, sig)
         t0 = time.perf_counter()
         domega = sig.domega if self.domega_source is None else self.domega_source()
         details = {}
@@ -158,5 +175,41 @@ class ArmTubeMPC:
                 "lpv_time_s": t_lpv,
                 **details,
             },
+        )
+        return tau, info
+
+    def _compiled_call(
+        self, state: State, ref: Reference, sig: CouplingSignals
+    ) -> tuple[np.ndarray, LoopInfo]:
+        """:meth:`__call__` with everything before the solve in one compiled call (same numbers)."""
+        t0 = time.perf_counter()
+        domega = sig.domega if self.domega_source is None else self.domega_source()
+        details = {}
+        if self.offsets is not None:
+            details["offset_exceeded"] = self.offsets(state.omega)
+            self.offsets.assume(domega)
+        t_python = time.perf_counter() - t0
+        nat = self._native
+        flags = nat(state.q, state.dq, state.omega, domega, sig.f_z, ref.q, ref.dq)
+        if flags & LOOP_SINGULAR:
+            raise np.linalg.LinAlgError("arm LPV: the arm's mass matrix is singular")
+        rate_exceeded = self.monitor.record(bool(flags & LOOP_RATE))
+        prev = self._prev_step
+        sample = None
+        if self.mpc.tube and prev is not None:
+            sample = TubeSample(
+                prev.nominal_x[1], prev.tube_lo[1], prev.tube_hi[1], bool(flags & LOOP_INSIDE)
+            )
+        step = self.mpc.solve_prepared(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
+        self._prev_step = step
+        tau = np.minimum(np.maximum(step.u + nat.T, self._neg_tau_max), self.tau_max)
+        details.update(
+            {"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": t_python}
+        )
+        info = LoopInfo(
+            solve_time_s=time.perf_counter() - t0,
+            status=step.status,
+            fallback=step.status.startswith("fallback"),
+            details=details,
         )
         return tau, info

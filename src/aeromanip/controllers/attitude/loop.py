@@ -22,8 +22,10 @@ from aeromanip.controllers.attitude.design import (
     AttitudeDesign,
     attitude_weights,
 )
+from aeromanip.controllers.attitude.kernel import AttitudePrepare
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo
-from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, tube_sample
+from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
+from aeromanip.controllers.tube.kernel import LOOP_INSIDE, LOOP_RATE, LOOP_SINGULAR, LOOP_TUBE_SHIFT
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
@@ -117,7 +119,25 @@ class AttitudeTubeMPC:
         n_x = self.design.A0.shape[0]
         self._x, self._x_ref = np.zeros(n_x), np.zeros(n_x)
         self.ddq_source: Callable[[], np.ndarray] | None = None
+        # Where the model, the kernels and the MPC's fused step are compiled, everything up to the QP solve
+        # is one compiled call (AttitudePrepare); the rigid design and the exact-allocation rows keep the
+        # stage-by-stage path, which is also the reference.
+        self._native: AttitudePrepare | None = None
+        if not (self.rigid or self._exact) and AttitudePrepare.supported(model, self.mpc):
+            self._native = AttitudePrepare(
+                model,
+                self.mpc,
+                self.dt,
+                None if self.lag is None else self.lag.c,
+                self.design.rate_bound[:18],
+                self.tau_max,
+            )
         self.reset()
+
+    @property
+    def compiled(self) -> bool:
+        """Whether a step runs as one compiled call before the QP solve (:class:`AttitudePrepare`)."""
+        return self._native is not None
 
     def reset(self) -> None:
         """Forget all internal state (as after construction): the MPC's warm start, the monitors, the plan,
@@ -127,7 +147,13 @@ class AttitudeTubeMPC:
         if self.offsets is not None:
             self.offsets.reset()
         self._prev_step = None
-        self._tau_act = np.zeros(3)  # the rotors' torque by the lag model of the allocated commands, N·m
+        # The rotors' torque by the lag model of the allocated commands, N·m (the compiled step reads it).
+        if self._native is not None:
+            self._native.reset()
+            self._tau_act = self._native.tau_act
+            self._tau_act[:] = 0.0
+        else:
+            self._tau_act = np.zeros(3)
         self._tau = np.zeros(3)  # the torque commanded last, N·m
         self._f_z = self._f_z_hover  # the thrust commanded with it, N
         self._offset = np.zeros(3)  # the τ̄ of the last step's input coordinates, N·m
@@ -161,9 +187,13 @@ class AttitudeTubeMPC:
         info : LoopInfo
             What the step did; ``details`` holds ``"tube"`` (the MPC step), ``"tube_now"`` (the tube sample
             of the measured ω, None without the tube), ``"rate_exceeded"`` (the rate monitor's verdict),
-            ``"lpv_time_s"`` (wall time of the LPV evaluation, s), ``"input_offset"`` ((3,) τ̄, N·m) and,
+            ``"lpv_time_s"`` (wall time of the LPV evaluation, s; on the compiled path, which evaluates
+            it inside its one call before the solve, the loop's Python before that call, the call itself
+            being the tube step's ``tighten_time_s``), ``"input_offset"`` ((3,) τ̄, N·m) and,
             for a design that is not rigid, ``"offset_exceeded"`` (the offset monitor's verdict).
         """
+        if self._native is not None:
+            return self._compiled_call(state, target, sig)
         t0 = time.perf_counter()
         if self.rigid:
             r = RIGID_UAV
@@ -183,10 +213,8 @@ class AttitudeTubeMPC:
         theta = self._horizon(r, omegas)  # writes the ω rows of A, B
         x, x_ref = self._x, self._x_ref
         x[:3], x_ref[:3] = state.omega, target.omega
-        if self.lag is not None:  # the torque commanded last has acted for one period (0 at the start)
-            a = self.lag.a
-            given = self._tau - self._allocator.allocate(self._f_z, self._tau)[1].wrench_error[1:]
-            self._tau_act = a * self._tau_act + (1.0 - a) * given
+        if self.lag is not None:
+            self._lag_step()
             x[3:] = self._tau_act + offset
             self._f_z = sig.f_z
         rate_exceeded = self.monitor(theta)
@@ -218,6 +246,54 @@ class AttitudeTubeMPC:
                 "lpv_time_s": t_lpv,
                 "input_offset": offset,
                 **({} if self.rigid else {"offset_exceeded": offset_exceeded}),
+            },
+        )
+        return tau, info
+
+    def _lag_step(self) -> None:
+        """Advance the lag model by the period that ended: the torque commanded last through the allocation
+        (0 at the start) has acted for one period."""
+        a = self.lag.a
+        given = self._tau - self._allocator.allocate(self._f_z, self._tau)[1].wrench_error[1:]
+        self._tau_act[:] = a * self._tau_act + (1.0 - a) * given
+
+    def _compiled_call(
+        self, state: State, target: AttitudeTarget, sig: CouplingSignals
+    ) -> tuple[np.ndarray, LoopInfo]:
+        """:meth:`__call__` with everything before the solve in one compiled call (same numbers)."""
+        t0 = time.perf_counter()
+        offset_exceeded = self.offsets(state.dq)
+        ddq = sig.ddq if self.ddq_source is None else self.ddq_source()
+        self.offsets.assume(ddq)
+        if self.lag is not None:
+            self._lag_step()
+            self._f_z = sig.f_z
+        t_python = time.perf_counter() - t0
+        flags = self._native(state.q, state.dq, ddq, state.omega, sig.f_z, target.omega)
+        if flags & LOOP_SINGULAR:
+            raise np.linalg.LinAlgError("attitude LPV: I_t - M_d is singular")
+        rate_exceeded = self.monitor.record(bool(flags & LOOP_RATE))
+        prev = self._prev_step
+        sample = None
+        if self.mpc.tube and prev is not None:
+            sample = TubeSample(
+                prev.nominal_x[1, :3], prev.tube_lo[1, :3], prev.tube_hi[1, :3], bool(flags & LOOP_INSIDE)
+            )
+        step = self.mpc.solve_prepared(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
+        self._prev_step = step
+        self._offset = offset = self._native.offset.copy()
+        self._tau = tau = step.u - offset
+        info = LoopInfo(
+            solve_time_s=time.perf_counter() - t0,
+            status=step.status,
+            fallback=step.status.startswith("fallback"),
+            details={
+                "tube": step,
+                "tube_now": sample,
+                "rate_exceeded": rate_exceeded,
+                "lpv_time_s": t_python,
+                "input_offset": offset,
+                "offset_exceeded": offset_exceeded,
             },
         )
         return tau, info

@@ -28,7 +28,7 @@ import numpy as np
 
 from aeromanip import native
 
-__all__ = ["TubeKernel"]
+__all__ = ["FusedStep", "TubeKernel", "library"]
 
 
 _P = ctypes.c_void_p
@@ -42,12 +42,33 @@ def _ptr(a: np.ndarray) -> int:
 
 @functools.cache
 def _library() -> ctypes.CDLL | None:
-    """The compiled kernel, once per process; None (and a warning) when it does not compile."""
+    """The compiled kernels, once per process; None (and a warning) when they do not compile."""
     return native.load_or_warn(_load, "the tube MPC's step kernel")
 
 
+def library() -> ctypes.CDLL | None:
+    """The controllers' compiled kernels (``tube.c``, ``tube_step.c``, ``lpv.c``, ``loops.c`` in one
+    library), once per process; None (and a warning) when they do not compile.
+
+    Returns
+    -------
+    ctypes.CDLL or None
+        The library, its functions' argument types set.
+    """
+    return _library()
+
+
 def _load() -> ctypes.CDLL:
-    lib = native.library_for(native.kernel_source("tube.c"), "tube_kernel")
+    # Each later file calls the functions of the earlier ones: one library, compiled in this order.
+    files = ("tube.c", "tube_step.c", "lpv.c", "loops.c")
+    lib = native.library_for("".join(native.kernel_source(f) for f in files), "controller_kernels")
+    for name in ("attitude_prepare", "arm_prepare"):
+        getattr(lib, name).argtypes = (_P, _P)
+        getattr(lib, name).restype = _I
+    lib.tube_prepare.argtypes = (_P,)
+    lib.tube_prepare.restype = _I
+    lib.tube_finish.argtypes = (_P, _P, _I, _I, _I, _P)
+    lib.tube_finish.restype = _I
     lib.tube_predict.argtypes = (_I, _I, _I) + (_P,) * 10
     lib.tube_predict.restype = None
     lib.tube_qp.argtypes = (_I, _I, _I) + (_P,) * 12
@@ -59,6 +80,210 @@ def _load() -> ctypes.CDLL:
     lib.tube_nominal.argtypes = (_I, _I, _I, _I) + (_P,) * 8
     lib.tube_nominal.restype = _I
     return lib
+
+
+#: Flags of the fused step (``tube_step.c``).
+PREPARE_CLAMPED, PREPARE_EMPTY, PREPARE_ASSUMED = 1, 2, 4
+FINISH_TERMINAL_UNMET, FINISH_LEFT_ASSUMED = 1, 2
+#: Flags of the loops' compiled first halves (``loops.c``); the tube MPC's prepare flags follow, shifted.
+LOOP_SINGULAR, LOOP_RATE, LOOP_INSIDE, LOOP_TUBE_SHIFT = 1, 2, 4, 3
+
+
+class _Workspace(ctypes.Structure):
+    """``tube_ws`` of ``tube_step.c``: sizes, flags and the addresses of the buffers one step reads and
+    writes (the field order is the C struct's)."""
+
+    _fields_ = (
+        [(k, _I) for k in ("N", "n", "m", "np_", "tube", "n_term", "n_bounds", "has_prev")]
+        + [
+            (k, _P)
+            for k in (
+                "K absK Q P R x_max x_lim z_lo z_hi w_gain w_offset W_env idx Ff absFf ff ff_tol ff_floor "
+                "ff_floor_tol"
+            ).split()
+        ]
+        + [("term_tol", ctypes.c_double)]
+        + [
+            (k, _P)
+            for k in (
+                "x x_ref A B u_lo u_hi prev_x prev_hull prev_u W z Phi Gam AK G u_margin hull freev QG E "
+                "H f qpA bu bl term_e term_lhs X"
+            ).split()
+        ]
+    )
+
+
+class FusedStep:
+    """The step of a :class:`TubeKernel` as two compiled calls around the QP solve (``tube_step.c``).
+
+    :meth:`prepare` runs, in one call, what :meth:`TubeKernel.disturbance`, :meth:`~TubeKernel.predict`,
+    :meth:`~TubeKernel.qp_data` and :meth:`~TubeKernel.bounds` do and writes the QP's numbers into the
+    solver's buffers; :meth:`finish` checks the terminal set without its rows and, where the plan meets
+    it, does what :meth:`~TubeKernel.nominal` does and keeps the plan as the next step's previous one.
+
+    Parameters
+    ----------
+    kernel : TubeKernel
+        A compiled kernel, set up with :meth:`~TubeKernel.set_disturbance` and
+        :meth:`~TubeKernel.bind_bounds` (its buffers are the step's).
+    H : numpy.ndarray
+        (N m, N m) the solver's Hessian buffer.
+    f : numpy.ndarray
+        (N m,) its linear term.
+    A : numpy.ndarray
+        (r, N m) its constraint matrix; the first (N-1) n rows are the state rows.
+    bu : numpy.ndarray
+        Its whole upper bound vector (N m simple bounds first, then the r rows), written in place.
+    bl : numpy.ndarray
+        Its whole lower bound vector, like ``bu``.
+    tube : bool
+        Tighten by the tube (False: W = 0).
+    W_env : numpy.ndarray
+        (N, n) W(i) over the whole envelope, taken on the first step after a reset.
+    Ff : numpy.ndarray
+        (t, n) the terminal set's rows (t = 0: none).
+    ff : numpy.ndarray
+        (t,) their offsets.
+    ff_floor : numpy.ndarray
+        (t,) the least offset of a tightened terminal row.
+    tol : float
+        Slack of the terminal check.
+    """
+
+    def __init__(
+        self,
+        kernel: TubeKernel,
+        H: np.ndarray,
+        f: np.ndarray,
+        A: np.ndarray,
+        bu: np.ndarray,
+        bl: np.ndarray,
+        *,
+        tube: bool,
+        W_env: np.ndarray,
+        Ff: np.ndarray,
+        ff: np.ndarray,
+        ff_floor: np.ndarray,
+        tol: float,
+    ):
+        if not kernel.compiled:
+            raise ValueError("kernel: the fused step needs the compiled kernel")
+        k, N, n, m = kernel, kernel.N, kernel.n, kernel.m
+        native.check_buffer("H", H, (N * m, N * m))
+        native.check_buffer("f", f, (N * m,))
+        native.check_buffer("bu", bu, bl.shape)
+        if A.shape[1:] != (N * m,) or not A.flags.c_contiguous or A.shape[0] < (N - 1) * n:
+            raise ValueError(f"A: expected a C-contiguous array of at least {(N - 1) * n} rows of {N * m}")
+        t = Ff.shape[0]
+        # Everything the C side reads stays referenced here for the workspace's lifetime.
+        self._keep = consts = {
+            "W_env": np.ascontiguousarray(W_env, dtype=float),
+            "Ff": np.ascontiguousarray(Ff, dtype=float).reshape(t, n),
+            "absFf": np.abs(np.ascontiguousarray(Ff, dtype=float)).reshape(t, n),
+            "ff": np.ascontiguousarray(ff, dtype=float),
+            "ff_tol": np.ascontiguousarray(ff, dtype=float) + tol,
+            "ff_floor": np.ascontiguousarray(ff_floor, dtype=float),
+            "ff_floor_tol": np.ascontiguousarray(ff_floor, dtype=float) + tol,
+            "term_e": np.zeros(n),
+            "term_lhs": np.zeros(max(t, 1)),
+            "A_qp": A,
+            "H": H,
+            "f": f,
+            "bu": bu,
+            "bl": bl,
+        }
+        ws = _Workspace(N=N, n=n, m=m, np_=k._xu_index.shape[0], tube=int(tube), n_term=t)
+        ws.n_bounds, ws.has_prev, ws.term_tol = bu.shape[0], 0, float(tol)
+        arrays = {
+            "K": k.K, "absK": k._absK, "Q": k.Q, "P": k.P, "R": k.R, "x_max": k._x_max, "x_lim": k._x_lim,
+            "z_lo": k._lo, "z_hi": k._hi, "w_gain": k._w_gain, "w_offset": k._w_offset, "idx": k._xu_index,
+            "x": k._x, "x_ref": k._x_ref, "A": k.A, "B": k.B, "u_lo": k._u_lo, "u_hi": k._u_hi,
+            "prev_x": k.prev_x, "prev_hull": k.prev_hull, "prev_u": k.prev_u, "W": k.W, "z": k.xu,
+            "Phi": k.Phi, "Gam": k.Gam, "AK": k.AK, "G": k.G, "u_margin": k.u_margin, "hull": k.hull,
+            "freev": k.free, "QG": k._QG, "E": k._E, "qpA": A, "X": k._X,
+        }  # fmt: skip
+        arrays.update({name: consts[name] for name in ("W_env", "Ff", "absFf", "ff", "ff_tol", "ff_floor")})
+        arrays.update({name: consts[name] for name in ("ff_floor_tol", "term_e", "term_lhs")})
+        arrays.update({"H": H, "f": f, "bu": bu, "bl": bl})
+        for name, a in arrays.items():
+            setattr(ws, name, _ptr(a))
+        self._ws = ws
+        self._ref = self.address = ctypes.addressof(ws)
+        self._kernel = k
+        self._prepare_c, self._finish_c = k._lib.tube_prepare, k._lib.tube_finish
+        #: [X; X − hull; X + hull; U] of the last :meth:`finish`, (3 (N+1) n + N m,).
+        self.out = np.zeros(3 * (N + 1) * n + N * m)
+        self._out_ptr = _ptr(self.out)
+
+    def reset(self) -> None:
+        """Forget the previous plan (the next :meth:`prepare` takes ``W_env``)."""
+        self._ws.has_prev = 0
+
+    def prepare(self, x: np.ndarray, x_ref: np.ndarray, u_lo: np.ndarray, u_hi: np.ndarray) -> int:
+        """Everything before the solve (the model A, B: in the kernel's :attr:`~TubeKernel.A`,
+        :attr:`~TubeKernel.B`).
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            (n,) measured state.
+        x_ref : numpy.ndarray
+            (n,) reference.
+        u_lo : numpy.ndarray
+            (m,) lower corner of the actuator box.
+        u_hi : numpy.ndarray
+            (m,) upper corner of the actuator box.
+
+        Returns
+        -------
+        int
+            :data:`PREPARE_CLAMPED`, :data:`PREPARE_EMPTY` (see :meth:`TubeKernel.bounds`) and
+            :data:`PREPARE_ASSUMED` (W came from the previous plan), or-ed.
+        """
+        k = self._kernel
+        k._x[:] = x
+        k._x_ref[:] = x_ref
+        k._u_lo[:] = u_lo
+        k._u_hi[:] = u_hi
+        return self._prepare_c(self._ref)
+
+    def finish(self, U_address: int, terminal: bool, tight: bool, check: bool) -> int:
+        """Everything after the solve, for the solution at ``U_address``.
+
+        Parameters
+        ----------
+        U_address : int
+            Address of the (N m,) solution (a solver's output buffer).
+        terminal : bool
+            Check x̃(N) ∈ X_f ⊖ R(N) first; when it fails nothing else is done.
+        tight : bool
+            The step tightened by the tube (the terminal offsets are X_f ⊖ R(N)'s, else X_f's).
+        check : bool
+            Check whether the plan and its tube left the bounds W assumed.
+
+        Returns
+        -------
+        int
+            :data:`FINISH_TERMINAL_UNMET` (then call again with the solution that imposes the rows, or
+            with ``terminal=False``), else :data:`FINISH_LEFT_ASSUMED` or 0; the plan is in :attr:`out`.
+        """
+        return self._finish_c(self._ref, U_address, int(terminal), int(tight), int(check), self._out_ptr)
+
+    def keep(self, X: np.ndarray, U: np.ndarray) -> None:
+        """Make (X, U) the previous plan (a fallback's), with this step's hull.
+
+        Parameters
+        ----------
+        X : numpy.ndarray
+            (N+1, n) the plan.
+        U : numpy.ndarray
+            (N, m) its inputs.
+        """
+        k = self._kernel
+        np.copyto(k.prev_x, X)
+        np.copyto(k.prev_u, U)
+        np.copyto(k.prev_hull, k.hull)
+        self._ws.has_prev = 1
 
 
 class TubeKernel:
@@ -151,6 +376,26 @@ class TubeKernel:
             self._qp_mid = tuple(map(_ptr, (self._x, self._x_ref, self.free, self._QG, self._E)))
         else:
             self._init_numpy()
+
+    @property
+    def x(self) -> np.ndarray:
+        """(n,) the measured state of the current step (written by :meth:`qp_data` or the fused step)."""
+        return self._x
+
+    @property
+    def x_ref(self) -> np.ndarray:
+        """(n,) the reference of the current step."""
+        return self._x_ref
+
+    @property
+    def u_lo(self) -> np.ndarray:
+        """(m,) lower corner of the current step's actuator box (after :meth:`bind_bounds`)."""
+        return self._u_lo
+
+    @property
+    def u_hi(self) -> np.ndarray:
+        """(m,) upper corner of the current step's actuator box (after :meth:`bind_bounds`)."""
+        return self._u_hi
 
     # ------------------------------------------------------------------------------------------
     def set_disturbance(

@@ -25,7 +25,15 @@ import numpy as np
 
 from aeromanip.controllers.qp import DenseQP
 from aeromanip.controllers.tube.design import TubeDesign
-from aeromanip.controllers.tube.kernel import TubeKernel
+from aeromanip.controllers.tube.kernel import (
+    FINISH_LEFT_ASSUMED,
+    FINISH_TERMINAL_UNMET,
+    PREPARE_ASSUMED,
+    PREPARE_CLAMPED,
+    PREPARE_EMPTY,
+    FusedStep,
+    TubeKernel,
+)
 from aeromanip.sets import tighten_box
 
 __all__ = ["TubeStep", "TubeLPVMPC", "TERMINAL_CHECK_TOL"]
@@ -160,7 +168,6 @@ class TubeLPVMPC:
         self.qp = make_qp(0)
         self.qp_terminal = make_qp(self._n_term) if self._n_term else None
         self._abs_Ff = np.abs(Ff)
-        self._terminal_ref = np.zeros(n)  # this step's reference, for the terminal rows
         # Work buffers of the terminal check (no allocation per step): F_f (x̃(N) − r), the offsets' lower
         # bound, and whether a row is within it.
         self._terminal_e = np.zeros(n)
@@ -170,6 +177,7 @@ class TubeLPVMPC:
         self._terminal_tight = False
         self._solved_without_terminal = False
         self.kernel.bind_qp(self.qp.H, self.qp.f)
+        self._terminal_ref = self.kernel.x_ref  # this step's reference, for the terminal rows
         steps = np.arange(1, N + 1)[:, None]  # W(i) = (i+1)·w̄(i), i = 0..N-1, affects x̃(i+1)
         self._W_env = steps * design.w1 + design.w_offset
         self._w_zero = np.zeros_like(self._W_env)
@@ -185,7 +193,34 @@ class TubeLPVMPC:
         self.kernel.bind_bounds(self.x_max, qp.lb, qp.ub, qp.blower[:nsr], qp.bupper[:nsr])
         self._ff_floor = 0.1 * ff
         self._ff_tol, self._ff_floor_tol = ff + TERMINAL_CHECK_TOL, self._ff_floor + TERMINAL_CHECK_TOL
+        # With the compiled kernel a step is two native calls around the solve (FusedStep); the
+        # stage-by-stage path below is the reference (and what runs without a compiler).
+        self._fused: FusedStep | None = None
+        if self.kernel.compiled:
+            rows = slice(0, self._n_term)
+            bu, bl = qp.bounds
+            self._fused = FusedStep(
+                self.kernel,
+                qp.H,
+                qp.f,
+                qp.A,
+                bu,
+                bl,
+                tube=tube,
+                W_env=self._W_env,
+                Ff=Ff[rows],
+                ff=ff[rows],
+                ff_floor=self._ff_floor[rows],
+                tol=TERMINAL_CHECK_TOL,
+            )
+            self._solution = qp.x_address
+            self._solution_terminal = self.qp_terminal.x_address if self.qp_terminal is not None else 0
         self.reset()
+
+    @property
+    def fused(self) -> bool:
+        """Whether a step runs as the two compiled calls of :class:`FusedStep` (else stage by stage)."""
+        return self._fused is not None
 
     def reset(self) -> None:
         """Forget the previous solution and the counters."""
@@ -196,6 +231,8 @@ class TubeLPVMPC:
         self.clamped_steps = 0
         self.terminal_solves = 0  # steps whose plan needed the terminal rows imposed (qp_terminal)
         self.fallbacks = {"tube_clamped": 0, "no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
+        if self._fused is not None:
+            self._fused.reset()
 
     @property
     def previous_nominal(self) -> np.ndarray | None:
@@ -239,6 +276,10 @@ class TubeLPVMPC:
         TubeStep
             What the step produced.
         """
+        if self._n_input_rows and (row_lo is None or row_hi is None):
+            raise ValueError("row_lo, row_hi: this MPC has input_rows; pass their bounds every step")
+        if self._fused is not None:
+            return self._fused_step(x, x_ref, A_seq, B_seq, u_lo, u_hi, row_lo, row_hi)
         N, m = self.N, self.m
         t0 = time.perf_counter()
         # Prediction matrices of x̃(1..N) = Φ x + Γ U (eq. 31 stacked), the tube (35) of A_K(i) = A(i) + B(i) K
@@ -260,8 +301,6 @@ class TubeLPVMPC:
         nsr = self._n_state_rows
         qp.A[:nsr] = Gam[:nsr]
         if self._n_input_rows:
-            if row_lo is None or row_hi is None:
-                raise ValueError("row_lo, row_hi: this MPC has input_rows; pass their bounds every step")
             qp.blower[nsr:], qp.bupper[nsr:] = row_lo, row_hi
         self.clamped_steps += clamped
         qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
@@ -271,7 +310,6 @@ class TubeLPVMPC:
         if res is not None and res.status.ok and self._n_term:
             # A plan that meets the terminal rows without them solves the problem with them too (whose
             # feasible set is smaller and contains it); otherwise they are imposed.
-            np.copyto(self._terminal_ref, x_ref)
             if not self._meets_terminal(res.x):
                 self.terminal_solves += 1
                 full = self._terminal_problem()
@@ -308,6 +346,96 @@ class TubeLPVMPC:
             tube_hi=Xn + hull,
             qp_time_s=res.solve_time if res is not None else 0.0,
             tighten_time_s=t_tight,
+            tightened_empty=empty,
+            clamped=clamped,
+        )
+
+    def _fused_step(self, x, x_ref, A_seq, B_seq, u_lo, u_hi, row_lo, row_hi) -> TubeStep:
+        """:meth:`__call__` through :class:`FusedStep`: the same step, two compiled calls around the solve."""
+        t0 = time.perf_counter()
+        kern = self.kernel
+        if A_seq is not kern.A:
+            np.copyto(kern.A, A_seq)
+        if B_seq is not kern.B:
+            np.copyto(kern.B, B_seq)
+        if self._n_input_rows:
+            nsr = self._n_state_rows
+            self.qp.blower[nsr:], self.qp.bupper[nsr:] = row_lo, row_hi
+        flags = self._fused.prepare(x, x_ref, u_lo, u_hi)
+        return self.solve_prepared(flags, time.perf_counter() - t0)
+
+    @property
+    def workspace_address(self) -> int:
+        """Address of the :class:`FusedStep` workspace, for compiled loops that run its prepare half
+        themselves and then call :meth:`solve_prepared` (0 without the fused step)."""
+        return 0 if self._fused is None else self._fused.address
+
+    def solve_prepared(self, flags: int, tighten_time_s: float) -> TubeStep:
+        """The rest of a step whose first half (``tube_prepare``) already ran on this MPC's workspace:
+        the solve, the terminal set, the plan (or the fallback).
+
+        Parameters
+        ----------
+        flags : int
+            What ``tube_prepare`` returned.
+        tighten_time_s : float
+            Wall time of the first half, s (reported as the step's ``tighten_time_s``).
+
+        Returns
+        -------
+        TubeStep
+            What the step produced; x, the reference and the input box are those the first half wrote
+            into the kernel's buffers.
+        """
+        N, n, m, fused, qp, kern = self.N, self.n, self.m, self._fused, self.qp, self.kernel
+        clamped, empty = bool(flags & PREPARE_CLAMPED), bool(flags & PREPARE_EMPTY)
+        self.clamped_steps += clamped
+        qp.send()
+        res = qp.solve() if not empty else None
+        status = "tube_clamped" if clamped else "ok"
+        tight = self._terminal_tight = self.tube and not clamped
+        assumed = bool(flags & PREPARE_ASSUMED)
+        if res is not None and res.status.ok:
+            out = fused.finish(self._solution, bool(self._n_term), tight, assumed and not clamped)
+            if out & FINISH_TERMINAL_UNMET:
+                self.terminal_solves += 1
+                full = self._terminal_problem()
+                full.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
+                res_full = full.solve()
+                solution = self._solution
+                if res_full.status.ok:
+                    res, solution = res_full, self._solution_terminal
+                else:
+                    status = "no_terminal"
+                out = fused.finish(solution, False, tight, assumed and status == "ok")
+            self._solved_without_terminal = status == "no_terminal"
+            self.w_assumption_exceeded += bool(out & FINISH_LEFT_ASSUMED)
+            self._shifted_in_a_row = 0
+            if status != "ok":
+                self.fallbacks[status] += 1
+            plan = fused.out.copy()  # this step's own arrays: the next step rewrites the buffer
+            size = (N + 1) * n
+            Xn = plan[:size].reshape(N + 1, n)
+            lo, hi = plan[size : 2 * size].reshape(N + 1, n), plan[2 * size : 3 * size].reshape(N + 1, n)
+            U = plan[3 * size :].reshape(N, m)
+            u = U[0]
+        else:
+            self._solved_without_terminal = False
+            U, Xn, u, status = self._fallback(kern.x, kern.x_ref, kern.A, kern.B, kern.u_lo, kern.u_hi)
+            self.fallbacks[status] += 1
+            fused.keep(Xn, U)
+            hull = kern.hull
+            lo, hi = Xn - hull, Xn + hull
+        self._prev_x, self._prev_u = Xn, U
+        return TubeStep(
+            u=u,
+            status=status,
+            nominal_x=Xn,
+            nominal_u=U,
+            tube_lo=lo,
+            tube_hi=hi,
+            qp_time_s=res.solve_time if res is not None else 0.0,
+            tighten_time_s=tighten_time_s,
             tightened_empty=empty,
             clamped=clamped,
         )

@@ -1,0 +1,163 @@
+"""The arm loop's work before its QP solve as one compiled call (``arm_prepare`` of
+``aeromanip/kernels/loops.c``).
+
+It evaluates the arm terms M, C, G, Q, T (the model's generated C function, called through its address),
+the symplectic LPV model (41) frozen over the horizon, the rate monitor of φ and the measured state's
+containment in the previous one-step tube, writes the MPC's state, reference and input box, and runs the
+tube MPC's ``tube_prepare``. :class:`~aeromanip.controllers.arm.loop.ArmTubeMPC` uses it where every
+piece is compiled; its stage-by-stage Python is the reference (tests/unit/test_loop_kernels.py).
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from aeromanip.controllers.tube.kernel import library
+from aeromanip.controllers.tube.mpc import TubeLPVMPC
+from aeromanip.modelling import UAMModel
+from aeromanip.modelling.codegen import CompiledFunction
+
+__all__ = ["ArmPrepare"]
+
+_P = ctypes.c_void_p
+
+
+class _Workspace(ctypes.Structure):
+    """``arm_ws`` of ``loops.c`` (the field order is the C struct's)."""
+
+    _fields_ = [(k, ctypes.c_int) for k in ("n_l", "has_phi", "fixed_base")]
+    _fields_ += [(k, ctypes.c_double) for k in ("dt", "s_q", "f_z", "f_rest")]
+    _fields_ += [
+        (k, _P)
+        for k in "terms fn_in fn_out rate_bound tau_max q dq omega domega q_ref dq_ref phi phi_prev T".split()
+    ]
+
+
+class ArmPrepare:
+    """``arm_prepare`` bound to one loop's buffers.
+
+    Parameters
+    ----------
+    model : UAMModel
+        The UAM model; its ``arm_terms`` must be compiled C.
+    mpc : TubeLPVMPC
+        The loop's MPC, with its fused step (:attr:`TubeLPVMPC.fused`).
+    dt : float
+        The loop's period, s.
+    fixed_base : bool
+        Evaluate the fixed-base model (ω = ω̇ = 0, f_z the weight) whatever the signals.
+    rate_bound : numpy.ndarray
+        (3 n²,) per-step bounds of φ's change.
+    tau_max : numpy.ndarray
+        (n,) joint torque limits, N·m.
+
+    Attributes
+    ----------
+    T : numpy.ndarray
+        (n,) the input offset T of the last call, N·m (rewritten by every call).
+    phi : numpy.ndarray
+        (3 n²,) φ of the last call.
+    """
+
+    def __init__(
+        self,
+        model: UAMModel,
+        mpc: TubeLPVMPC,
+        dt: float,
+        fixed_base: bool,
+        rate_bound: np.ndarray,
+        tau_max: np.ndarray,
+    ):
+        if not self.supported(model, mpc):
+            raise ValueError("model, mpc: the compiled arm step needs compiled model functions and kernels")
+        fn, lib = model.generated("arm_terms"), library()
+        n_in, n_out = fn.sizes
+        n, uam = model.n, model.uam
+        self._fn = fn  # keeps the generated library loaded
+        self._buffers = b = {
+            "fn_in": np.zeros(n_in),
+            "fn_out": np.zeros(n_out),
+            "rate_bound": np.ascontiguousarray(rate_bound, dtype=float),
+            "tau_max": np.ascontiguousarray(tau_max, dtype=float),
+            **{k: np.zeros(n) for k in ("q", "dq", "q_ref", "dq_ref", "T")},
+            "omega": np.zeros(3),
+            "domega": np.zeros(3),
+            "phi": np.zeros(3 * n * n),
+            "phi_prev": np.zeros(3 * n * n),
+        }
+        ws = _Workspace(n_l=n, has_phi=0, fixed_base=int(fixed_base), dt=float(dt), s_q=float(dt) ** 2)
+        ws.f_rest = uam.m_total * uam.gravity  # the fixed base's proper acceleration g e3
+        ws.terms = fn.address
+        for name, a in b.items():
+            setattr(ws, name, a.ctypes.data)
+        self._ws = ws
+        self._args = (ctypes.addressof(ws), mpc.workspace_address)
+        self._c = lib.arm_prepare
+        self._in = tuple(b[k] for k in ("q", "dq", "omega", "domega", "q_ref", "dq_ref"))
+        self.T, self.phi = b["T"], b["phi"]
+
+    @staticmethod
+    def supported(model: UAMModel, mpc: TubeLPVMPC) -> bool:
+        """Whether the model's ``arm_terms`` is compiled C, the kernels compile and ``mpc`` has its
+        fused step.
+
+        Parameters
+        ----------
+        model : UAMModel
+            The UAM model.
+        mpc : TubeLPVMPC
+            The loop's MPC.
+
+        Returns
+        -------
+        bool
+            True where this class can be built.
+        """
+        return (
+            isinstance(model.generated("arm_terms"), CompiledFunction) and mpc.fused and library() is not None
+        )
+
+    def reset(self) -> None:
+        """Forget the previous φ (the next call's rate check is skipped)."""
+        self._ws.has_phi = 0
+
+    def __call__(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        omega: np.ndarray,
+        domega: np.ndarray,
+        f_z: float,
+        q_ref: np.ndarray,
+        dq_ref: np.ndarray,
+    ) -> int:
+        """One period's first half.
+
+        Parameters
+        ----------
+        q : numpy.ndarray
+            (n,) joint angles, rad.
+        dq : numpy.ndarray
+            (n,) joint rates, rad/s.
+        omega : numpy.ndarray
+            (3,) body rates, rad/s.
+        domega : numpy.ndarray
+            (3,) the body angular acceleration the terms take, rad/s².
+        f_z : float
+            Collective thrust, N.
+        q_ref : numpy.ndarray
+            (n,) the joint angle reference, rad.
+        dq_ref : numpy.ndarray
+            (n,) the joint rate reference, rad/s.
+
+        Returns
+        -------
+        int
+            As :class:`~aeromanip.controllers.attitude.kernel.AttitudePrepare` returns them.
+        """
+        for buf, v in zip(self._in, (q, dq, omega, domega, q_ref, dq_ref)):
+            buf[:] = v
+        self._ws.f_z = f_z
+        return self._c(*self._args)

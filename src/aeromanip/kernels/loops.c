@@ -1,0 +1,143 @@
+/* The attitude and arm loops' work before the QP solve, one call per period each (loaded by
+   aeromanip/controllers/loop_kernel.py; the loops' stage-by-stage Python is the reference). Compiled after
+   lpv.c, tube.c and tube_step.c, whose functions it calls:
+
+     the model's generated terms (through the pointer of the compiled function: the reaction torque
+     decomposition (10) for the attitude, M, C, G, Q, T of (8)/(39) for the arm), the LPV model along
+     the horizon ((24)-(25), (41)), the rate monitor of the scheduling parameters, the tube's
+     containment of the measured state in the previous step's one-step tube, the MPC's state,
+     reference and input box in its own input coordinates, then tube_prepare.
+
+   Row-major doubles. */
+
+typedef void (*model_fn)(const double *in, double *out);
+
+#define LOOP_SINGULAR 1 /* the LPV model could not be formed (a singular matrix) */
+#define LOOP_RATE 2     /* some |theta - theta_prev| exceeded its bound */
+#define LOOP_INSIDE 4   /* the measured state lies in the previous one-step tube (with tube and a plan) */
+#define LOOP_TUBE_SHIFT 3 /* tube_prepare's flags, shifted left by this */
+
+/* |theta - prev| > bound anywhere (0 on the first call, has_prev = 0); prev <- theta. */
+static int rate_exceeded(int p, const double *theta, double *prev, const double *bound, int *has_prev)
+{
+    int out = 0;
+    if (*has_prev)
+        for (int j = 0; j < p; j++)
+            if (fabs(theta[j] - prev[j]) > bound[j]) { out = 1; break; }
+    for (int j = 0; j < p; j++) prev[j] = theta[j];
+    *has_prev = 1;
+    return out;
+}
+
+/* x (k entries) within [x~(1|k-1) - hull(1), x~(1|k-1) + hull(1)] +- 1e-9 of the previous plan. */
+static int inside_tube(int k, const double *x, const double *prev_x1, const double *prev_hull1)
+{
+    for (int r = 0; r < k; r++) {
+        const double lo = prev_x1[r] - prev_hull1[r], hi = prev_x1[r] + prev_hull1[r];
+        if (!(x[r] >= lo - 1e-9) || !(x[r] <= hi + 1e-9)) return 0;
+    }
+    return 1;
+}
+
+typedef struct {
+    int n_l;       /* joints */
+    int has_theta; /* a previous theta exists (cleared by the caller's reset) */
+    double dt, c_lag, f_z;
+    model_fn terms; /* reaction_torque_terms(q, dq, ddq, f_z) -> M_d, M_c, M_s, M_l (3 x 3 each), tau_bar */
+    double *fn_in, *fn_out;
+    const double *uav, *inertia, *rate_bound, *tau_max; /* (2, 9) the UAV's own M_c, M_s; (3); (18); (3) */
+    const double *q, *dq, *ddq, *omega, *omega_ref, *tau_act; /* this period's signals */
+    double *omegas, *theta, *theta_prev, *offset;            /* (N, 3), (18), (18), (3) tau_bar */
+} attitude_ws;
+
+/* The attitude loop (eqs. 22-38): tau_bar and the model along omega~(i|k) (i = 0 at the measurement,
+   i >= 1 along the previous nominal, omega~(i+1|k-1)), x = [omega; tau_act + tau_bar] with the lag
+   state, the box tau_bar +- tau_max of u = tau + tau_bar; then tube_prepare. */
+int attitude_prepare(attitude_ws *a, tube_ws *t)
+{
+    const int n = a->n_l, N = t->N, nx = t->n;
+    for (int i = 0; i < n; i++) {
+        a->fn_in[i] = a->q[i];
+        a->fn_in[n + i] = a->dq[i];
+        a->fn_in[2 * n + i] = a->ddq[i];
+    }
+    a->fn_in[3 * n] = a->f_z;
+    a->terms(a->fn_in, a->fn_out);
+    const double *tau_bar = a->fn_out + 36;
+    int flags = 0;
+    if (t->tube && t->has_prev && inside_tube(3, a->omega, t->prev_x + nx, t->prev_hull + nx)) flags |= LOOP_INSIDE;
+    for (int r = 0; r < 3; r++) a->omegas[r] = a->omega[r];
+    for (int i = 1; i < N; i++)
+        for (int r = 0; r < 3; r++)
+            a->omegas[3 * i + r] = t->has_prev ? t->prev_x[(i + 1) * nx + r] : a->omega[r];
+    if (attitude_horizon(N, nx, a->dt, a->c_lag, a->fn_out, a->uav, a->inertia, a->omegas,
+                         (double *)t->A, (double *)t->B, a->theta))
+        return LOOP_SINGULAR;
+    if (rate_exceeded(18, a->theta, a->theta_prev, a->rate_bound, &a->has_theta)) flags |= LOOP_RATE;
+    double *x = (double *)t->x, *x_ref = (double *)t->x_ref, *u_lo = (double *)t->u_lo, *u_hi = (double *)t->u_hi;
+    for (int r = 0; r < 3; r++) {
+        a->offset[r] = tau_bar[r];
+        x[r] = a->omega[r];
+        x_ref[r] = a->omega_ref[r];
+        u_lo[r] = tau_bar[r] - a->tau_max[r];
+        u_hi[r] = tau_bar[r] + a->tau_max[r];
+        if (nx == 6) {
+            x[3 + r] = a->tau_act[r] + tau_bar[r];
+            x_ref[3 + r] = 0.0;
+        }
+    }
+    return flags | (tube_prepare(t) << LOOP_TUBE_SHIFT);
+}
+
+typedef struct {
+    int n_l;     /* joints */
+    int has_phi; /* a previous phi exists (cleared by the caller's reset) */
+    int fixed_base;
+    double dt, s_q, f_z, f_rest;
+    model_fn terms; /* arm_terms(q, dq, omega, domega, f_z) -> M, C (n x n), G (n), Q (n x n), T (n) */
+    double *fn_in, *fn_out;
+    const double *rate_bound, *tau_max;                    /* (3 n^2), (n) */
+    const double *q, *dq, *omega, *domega, *q_ref, *dq_ref; /* this period's signals */
+    double *phi, *phi_prev, *T;                             /* (3 n^2), (3 n^2), (n) */
+} arm_ws;
+
+/* The arm loop (eqs. 39-48): the arm terms at the measurement (the fixed-base model: omega = domega = 0,
+   f_z = f_rest), the symplectic LPV model (41) frozen over the horizon, x = [q; dq], the box
+   -tau_max - T .. tau_max - T of u = tau_arm - T; then tube_prepare. */
+int arm_prepare(arm_ws *a, tube_ws *t)
+{
+    const int n = a->n_l, n2 = 2 * n, N = t->N;
+    for (int i = 0; i < n; i++) {
+        a->fn_in[i] = a->q[i];
+        a->fn_in[n + i] = a->dq[i];
+    }
+    for (int r = 0; r < 3; r++) {
+        a->fn_in[2 * n + r] = a->fixed_base ? 0.0 : a->omega[r];
+        a->fn_in[2 * n + 3 + r] = a->fixed_base ? 0.0 : a->domega[r];
+    }
+    a->fn_in[2 * n + 6] = a->fixed_base ? a->f_rest : a->f_z;
+    a->terms(a->fn_in, a->fn_out);
+    const double *M = a->fn_out, *C = M + n * n, *Q = C + n * n + n, *T = Q + n * n;
+    double *x = (double *)t->x, *x_ref = (double *)t->x_ref, *u_lo = (double *)t->u_lo, *u_hi = (double *)t->u_hi;
+    for (int i = 0; i < n; i++) {
+        x[i] = a->q[i];
+        x[n + i] = a->dq[i];
+        x_ref[i] = a->q_ref[i];
+        x_ref[n + i] = a->dq_ref[i];
+    }
+    int flags = 0;
+    if (t->tube && t->has_prev && inside_tube(n2, x, t->prev_x + n2, t->prev_hull + n2)) flags |= LOOP_INSIDE;
+    double *A = (double *)t->A, *B = (double *)t->B;
+    if (arm_lpv(n, a->dt, a->s_q, M, C, Q, A, B, a->phi)) return LOOP_SINGULAR;
+    for (int i = 1; i < N; i++) {
+        for (int k = 0; k < n2 * n2; k++) A[i * n2 * n2 + k] = A[k];
+        for (int k = 0; k < n2 * n; k++) B[i * n2 * n + k] = B[k];
+    }
+    if (rate_exceeded(3 * n * n, a->phi, a->phi_prev, a->rate_bound, &a->has_phi)) flags |= LOOP_RATE;
+    for (int i = 0; i < n; i++) {
+        a->T[i] = T[i];
+        u_lo[i] = -a->tau_max[i] - T[i];
+        u_hi[i] = a->tau_max[i] - T[i];
+    }
+    return flags | (tube_prepare(t) << LOOP_TUBE_SHIFT);
+}
