@@ -21,12 +21,17 @@ design caches, generated modules, imports), then runs ``paper-s1`` for ``--durat
                                   ``model`` (reaction-force terms), ``qp`` (the LMPC's DAQP time) and ``glue``
                                   (the rest of the LMPC and the attitude reference); ``cascade_glue``: the
                                   step minus its loops (the recorded reaction estimate, signal estimates).
+                                  A loop on the compiled path (``code_path`` ``compiled``) has ``prepare``
+                                  (its one compiled call before the solve: model, LPV, tightening, QP data)
+                                  in place of ``model``, ``lpv`` and ``tightening``.
                                   Stage timers add about 0.2 µs per timed call; the headline figures come
                                   from the untimed repeats.
   <controller>.real_time_factor   simulated / wall time of a ``--duration`` run (includes the plant's 1 kHz
                                   physics and the recording): median of the repeats (``..._runs``: each)
-  <controller>.code_path          which implementation ran: ``compiled`` (C kernels) or ``numpy``, per
-                                  kernel, and the model's code-generation backend
+  <controller>.code_path          which implementation ran, per loop (``compiled``: one compiled call
+                                  before the QP solve and one after; ``compiled-mpc``: the tube MPC's two
+                                  calls, the rest stage by stage; ``numpy``; ``python``: no tube kernels),
+                                  and the model's code-generation backend
   <controller>.status             how the runs ended
   targets, met                    lpv-mpc: step mean <= 100 µs, p99 <= 300 µs, outer loop <= 25 µs, each tube
                                   loop <= 35 µs (medians), real-time factor >= 110 at 40 s
@@ -49,6 +54,7 @@ from collections import defaultdict
 import numpy as np
 
 from aeromanip import load_config, native
+from aeromanip.controllers.cascade import code_path
 from aeromanip.controllers.registry import make_controller
 from aeromanip.experiment import run
 
@@ -134,7 +140,9 @@ def _instrument(cascade, stages: _Stages) -> bool:
             cmd, info = call(*args, **kwargs)
             step = info.details.get("tube") if info.details else None
             if step is not None:
-                stages.close(name, info.solve_time_s, tightening=step.tighten_time_s, qp=step.qp_time_s)
+                # On the compiled path the model, the LPV evaluation and the tightening are one call.
+                first = "prepare" if getattr(loop, "compiled", False) else "tightening"
+                stages.close(name, info.solve_time_s, **{first: step.tighten_time_s}, qp=step.qp_time_s)
             else:
                 stages.close(name, info.solve_time_s)
             return cmd, info
@@ -182,23 +190,7 @@ class _Proxy:
 
 
 def _code_path(cascade) -> dict[str, object]:
-    att, arm = getattr(cascade, "attitude", None), getattr(cascade, "arm", None)
-
-    def flag(obj, *path):
-        for p in path:
-            obj = getattr(obj, p, None)
-        return None if obj is None else ("compiled" if obj else "numpy")
-
-    model = getattr(att, "model", None) or getattr(cascade, "model", None)
-    fn = getattr(model, "_fn", None)
-    return {
-        "native_enabled": native.native_enabled(),
-        "attitude_tube_kernel": flag(att, "mpc", "kernel", "compiled"),
-        "attitude_lpv": flag(att, "_horizon", "compiled"),
-        "arm_tube_kernel": flag(arm, "mpc", "kernel", "compiled"),
-        "arm_lpv": flag(arm, "_params", "_lpv", "compiled"),
-        "model_backend": getattr(fn, "backend", None),
-    }
+    return {"native_enabled": native.native_enabled(), **code_path(cascade)}
 
 
 def bench(name: str, duration: float, repeats: int) -> dict[str, object]:

@@ -40,7 +40,7 @@ from aeromanip.controllers.outer import OuterLoop
 from aeromanip.params import Config, ConfigError
 from aeromanip.types import Inputs, State
 
-__all__ = ["Cascade", "CascadeInfo", "LoopRates", "loop_rates"]
+__all__ = ["Cascade", "CascadeInfo", "LoopRates", "code_path", "loop_rates"]
 
 
 @dataclass(frozen=True)
@@ -93,6 +93,34 @@ def _steps(dt: float, physics_dt: float, field_path: str) -> int:
     if n < 1 or abs(n * physics_dt - dt) > 1e-9 * max(1.0, dt):
         raise ConfigError(field_path, f"a whole multiple of sim.physics_dt = {physics_dt} s", dt)
     return int(n)
+
+
+def code_path(controller: object) -> dict[str, str]:
+    """Which implementation each loop of ``controller`` runs, for a record's metadata.
+
+    Parameters
+    ----------
+    controller : object
+        A cascade, or any controller (loops it lacks are left out).
+
+    Returns
+    -------
+    dict of str to str
+        ``"attitude"`` and ``"arm"``: a tube loop's ``code_path`` (``"compiled"``, ``"compiled-mpc"``,
+        ``"numpy"``), ``"python"`` for a loop without tube kernels;
+        ``"model"``: the backend of the model's generated functions (``"c"`` or ``"python"``).
+    """
+    out = {}
+    for name in ("attitude", "arm"):
+        loop = getattr(controller, name, None)
+        loop = getattr(loop, "loop", loop)  # a wrapper's loop (the ERTF's thrust tap)
+        if loop is not None:
+            out[name] = getattr(loop, "code_path", "python")
+    model = getattr(getattr(controller, "attitude", None), "model", None) or getattr(controller, "model", None)
+    backend = getattr(model, "backend", None)
+    if backend is not None:
+        out["model"] = backend
+    return out
 
 
 def loop_rates(cfg: Config) -> LoopRates:

@@ -178,6 +178,8 @@ class RunMeta:
         The plant's configuration as a table when it differs from ``config`` (model mismatch), else None.
     plant_config_digest : str
         Hash of the plant's parsed configuration (equal to ``config_digest`` without mismatch).
+    code_path : Mapping or None
+        Which implementation ran (:func:`aeromanip.controllers.cascade.code_path`), None when unknown.
     """
 
     scenario: str
@@ -204,6 +206,7 @@ class RunMeta:
     config_digest: str = ""
     plant_config: Mapping[str, Any] | None = None
     plant_config_digest: str = ""
+    code_path: Mapping[str, str] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The ``meta.json`` document."""

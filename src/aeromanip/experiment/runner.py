@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from aeromanip.config import load_config
-from aeromanip.controllers.cascade import Cascade, loop_rates
+from aeromanip.controllers.cascade import Cascade, code_path, loop_rates
 from aeromanip.experiment.output import atomic_dir
 from aeromanip.experiment.records import LOOPS, Record, RecordBuilder, RunMeta, write_atomic
 from aeromanip.experiment.status import ExitStatus
@@ -360,6 +360,7 @@ def run(
             config_digest=config_digest(cfg),
             plant_config=None if plant_cfg is cfg else dict(plant_cfg.raw),
             plant_config_digest=config_digest(plant_cfg),
+            code_path=code_path(cascade),
         )
         if out is None:
             return rec.finish(k + 1, meta)

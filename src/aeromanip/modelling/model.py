@@ -150,6 +150,11 @@ class UAMModel:
         self._e3 = np.array([0.0, 0.0, 1.0])
 
     @property
+    def backend(self) -> str:
+        """The backend of the generated functions: ``"c"`` (compiled) or ``"python"``."""
+        return self._fn.backend
+
+    @property
     def cache_key(self) -> str:
         """What this model's numbers depend on: arm structure, coupling, derivation source, backend."""
         return f"{self._key}_{self._fn.backend}"

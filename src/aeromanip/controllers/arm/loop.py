@@ -91,6 +91,12 @@ class ArmTubeMPC:
         """Whether a step runs as one compiled call before the QP solve (:class:`ArmPrepare`)."""
         return self._native is not None
 
+    @property
+    def code_path(self) -> str:
+        """``"compiled"`` (one compiled call before the QP solve, one after), ``"compiled-mpc"`` (the
+        tube MPC's two compiled calls, the model and LPV evaluation stage by stage) or ``"numpy"``."""
+        return "compiled" if self.compiled else ("compiled-mpc" if self.mpc.fused else "numpy")
+
     def reset(self) -> None:
         """Forget all internal state (as after construction): the MPC's warm start, the monitors, the plan."""
         self.mpc.reset()
