@@ -217,3 +217,36 @@ def test_known_disturbance_and_trajectory_reference(cfg):
         if t >= 20.0:
             errs.append(np.max(np.abs(x[0::2] - r_at(t + 0.05)[0::2])))
     assert max(errs) < 5e-3, max(errs)
+
+
+def test_compiled_step_equals_the_numpy_reference():
+    """The compiled ``lmpc.c`` and the NumPy path of TranslationalLMPC, fed the same 30 calls (constant and
+    trajectory references, steps one period apart and not, a changing disturbance): the QP numbers each
+    step hands to DAQP (f and the row bounds) within 1e-12 of their largest magnitude, the command,
+    predictions and inputs within 1e-6 of theirs (the solve multiplies the data's round-off by the
+    problem's conditioning: these random states leave the velocity box, and the softened rows weigh
+    violations by 1/rho_soft = 1e8; measured 7e-9), the same statuses."""
+    from aeromanip import native
+
+    if not native.native_enabled():
+        pytest.skip("no working C compiler")
+    cfg = load_config("paper")
+    a, b = TranslationalLMPC(cfg, compiled=True), TranslationalLMPC(cfg, compiled=False)
+    assert a.compiled and not b.compiled
+    rng = np.random.default_rng(4)
+    N, t, u_last = a.N, 0.0, None
+    for k in range(30):
+        t += a.dt if k % 7 else 0.37 * a.dt  # every 7th call is not one period after the last
+        x = rng.normal(scale=(0.5, 2.0, 0.5, 2.0, 0.5, 2.0))
+        w = rng.normal(scale=0.3, size=3)
+        ref = rng.normal(size=(N, 6)) if k % 2 else rng.normal(size=6)
+        # Both start from the reference's last force (each would otherwise carry its own round-off on).
+        (ua, ia), (ub, ib) = (m(t, x, ref, u_prev=u_last, disturbance=w) for m in (a, b))
+        u_last = ub
+        for what, p, q in (("f", a.qp.f, b.qp.f), ("bupper", a.qp.bupper, b.qp.bupper)):
+            scale = max(1.0, float(np.abs(q).max()))
+            np.testing.assert_allclose(p, q, rtol=0, atol=1e-12 * scale, err_msg=f"{what} at call {k}")
+        np.testing.assert_allclose(a.qp.blower, b.qp.blower, rtol=0, atol=1e-12 * 1e30)
+        assert ia.status == ib.status and ia.fallback_kind == ib.fallback_kind
+        for p, q in ((ua, ub), (ia.predicted, ib.predicted), (ia.inputs, ib.inputs)):
+            np.testing.assert_allclose(p, q, rtol=0, atol=1e-6 * max(1.0, float(np.abs(q).max())))

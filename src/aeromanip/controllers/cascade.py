@@ -106,11 +106,15 @@ def code_path(controller: object) -> dict[str, str]:
     Returns
     -------
     dict of str to str
-        ``"attitude"`` and ``"arm"``: a tube loop's ``code_path`` (``"compiled"``, ``"compiled-mpc"``,
-        ``"numpy"``), ``"python"`` for a loop without tube kernels;
+        ``"outer"``: ``"compiled-lmpc"`` (the LMPC's numbers in C, the attitude reference in Python) or
+        ``"numpy"``; ``"attitude"`` and ``"arm"``: a tube loop's ``code_path`` (``"compiled"``,
+        ``"compiled-mpc"``, ``"numpy"``), ``"python"`` for a loop without tube kernels;
         ``"model"``: the backend of the model's generated functions (``"c"`` or ``"python"``).
     """
     out = {}
+    lmpc = getattr(getattr(controller, "outer", None), "lmpc", None)
+    if lmpc is not None:
+        out["outer"] = "compiled-lmpc" if getattr(lmpc, "compiled", False) else "numpy"
     for name in ("attitude", "arm"):
         loop = getattr(controller, name, None)
         loop = getattr(loop, "loop", loop)  # a wrapper's loop (the ERTF's thrust tap)

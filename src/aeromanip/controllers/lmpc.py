@@ -49,12 +49,15 @@ first block of the unconstrained minimiser ``-H⁻¹ f`` (the finite-horizon LQR
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from aeromanip import native
 from aeromanip.config import load_config
 from aeromanip.controllers.qp import DenseQP, QPStatus
 from aeromanip.params import Config, TranslationMPCParams
@@ -171,6 +174,34 @@ def augment(A: np.ndarray, B: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, n
     return Aa, np.vstack([B, B]), np.vstack([Bd, Bd])
 
 
+@functools.cache
+def _library() -> ctypes.CDLL | None:
+    """The compiled ``lmpc.c``, once per process; None (and a warning) when it does not compile."""
+    return native.load_or_warn(_load, "the translational LMPC's step")
+
+
+def _load() -> ctypes.CDLL:
+    lib = native.library_for(native.kernel_source("lmpc.c"), "lmpc_kernel")
+    lib.lmpc_prepare.argtypes = (ctypes.c_void_p, ctypes.c_int, ctypes.c_int)
+    lib.lmpc_prepare.restype = None
+    lib.lmpc_finish.argtypes = (ctypes.c_void_p, ctypes.c_void_p)
+    lib.lmpc_finish.restype = None
+    return lib
+
+
+class _Workspace(ctypes.Structure):
+    """``lmpc_ws`` of ``lmpc.c`` (the field order is the C struct's)."""
+
+    _fields_ = [(k, ctypes.c_int) for k in ("N", "nf", "nb", "has_w_prev")] + [("g", ctypes.c_double)]
+    _fields_ += [
+        (k, ctypes.c_void_p)
+        for k in (
+            "K B_m Bd_m A_m_inv G_ref bu_const bl_const Py Gy S x w ref u_prev x_prev w_prev z fs xr fref "
+            "tmp6 f bu bl pred inputs"
+        ).split()
+    ]
+
+
 class TranslationalLMPC:
     """Constrained LMPC of the translational dynamics, eqs. (13)-(18).
 
@@ -200,6 +231,10 @@ class TranslationalLMPC:
         DAQP settings; default ``primal_tol = 1e-10`` so that hard constraints hold to 1e-9.
     rho_soft : float, default 1e-8
         DAQP reciprocal weight of softened velocity violations (used only after the hard QP fails).
+    compiled : bool, optional
+        Compute each step's QP numbers and predictions in C (``aeromanip/kernels/lmpc.c``: one call
+        before the solve, one after; default: when :func:`aeromanip.native.native_enabled`); the NumPy
+        path is the reference (same numbers to round-off).
 
     Notes
     -----
@@ -220,6 +255,7 @@ class TranslationalLMPC:
         velocity_from: int = 1,
         qp_settings: dict | None = None,
         rho_soft: float = 1e-8,
+        compiled: bool | None = None,
     ):
         cfg = load_config("paper") if cfg is None else cfg
         p = cfg.controller.translation if params is None else params
@@ -353,15 +389,61 @@ class TranslationalLMPC:
         self._tmp6 = np.zeros(6)
         self._u_out = np.zeros(3)
         self._hover_w = np.zeros(3)
+        self._x_prev, self._u_prev = np.zeros(6), np.zeros(3)
+        self._native: _Workspace | None = None
+        lib = _library() if native.wanted(compiled) else None
+        if lib is not None:
+            self._bind(lib, nb)
         self.reset()
+
+    @property
+    def compiled(self) -> bool:
+        """Whether a step's numbers are computed by the compiled ``lmpc.c`` (else NumPy)."""
+        return self._native is not None
+
+    def _bind(self, lib: ctypes.CDLL, nb: int) -> None:
+        """The compiled step's workspace over this object's buffers."""
+        N, nf = self.N, self._nf
+        self._c_in = {
+            "x": np.zeros(6),
+            "w": np.zeros(3),
+            "ref": np.zeros((N, 6)),
+            "w_prev": np.zeros(3),
+            "pred": np.zeros((N, 6)),
+            "inputs": np.zeros((N, 3)),
+        }
+        self._c_const = {
+            "K": self._K,
+            "B_m": np.ascontiguousarray(self.B_m, dtype=float),
+            "Bd_m": np.ascontiguousarray(self.Bd_m, dtype=float),
+            "A_m_inv": np.ascontiguousarray(self._A_m_inv, dtype=float),
+            "G_ref": np.ascontiguousarray(self._G_ref, dtype=float),
+            "bu_const": self._bu_const,
+            "bl_const": self._bl_const,
+            "Py": self._Py,
+            "Gy": self._Gy,
+            "S": np.ascontiguousarray(self._S, dtype=float),
+        }
+        ws = _Workspace(N=N, nf=nf, nb=nb, has_w_prev=0, g=self.g)
+        bufs = {"u_prev": self._u_prev, "x_prev": self._x_prev, "z": self._z, "fs": self._fs}
+        bufs |= {"xr": self._xr_traj, "fref": self._fref, "tmp6": self._tmp6}
+        bufs |= {"f": self.qp.f, "bu": self.qp.bupper, "bl": self.qp.blower}
+        for name, a in (self._c_in | self._c_const | bufs).items():
+            setattr(ws, name, a.ctypes.data)
+        self._native = ws
+        self._native_ref = ctypes.addressof(ws)
+        self._prepare_c, self._finish_c = lib.lmpc_prepare, lib.lmpc_finish
+        self._du_ptr = self._du.ctypes.data
 
     # ------------------------------------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the past: previous state, force (back to hover), disturbance and plan."""
         self._t_prev: float | None = None
-        self._x_prev = np.zeros(6)
-        self._u_prev = np.array([0.0, 0.0, self.mass * self.g])
+        self._x_prev[:] = 0.0  # buffers, not rebound: the compiled step holds their addresses
+        self._u_prev[:] = (0.0, 0.0, self.mass * self.g)
         self._w_prev: np.ndarray | None = None
+        if self._native is not None:
+            self._native.has_w_prev = 0
         self._plan_age = self.N  # no plan to shift
         self.fallback_count = 0
 
@@ -388,6 +470,52 @@ class TranslationalLMPC:
         u[0] = min(max(u[0], -lim), lim)
         u[1] = min(max(u[1], -lim), lim)
         return u
+
+    def _qp_numbers(
+        self, x: np.ndarray, w: np.ndarray, ref: np.ndarray, traj: bool, incremental: bool
+    ) -> None:
+        """The NumPy reference of ``lmpc_prepare``: z, then f and the row bounds into the QP's buffers."""
+        N, up, z = self.N, self._u_prev, self._z
+        # x_ζ(k) = [Δx_m(k); x_m(k)]: measured increment when the last call was one period ago.
+        if incremental:
+            np.subtract(x, self._x_prev, out=z[:6])
+        else:
+            # x(k-1) = A⁻¹(x(k) - B u(k-1) - B_d (w - g e3))
+            tmp = self._tmp6
+            np.subtract(x, self.B_m @ up, out=tmp)
+            tmp -= self.Bd_m[:, :2] @ w[:2]
+            tmp -= self.Bd_m[:, 2] * (w[2] - self.g)
+            np.dot(self._A_m_inv, tmp, out=self._xprev_model)
+            np.subtract(x, self._xprev_model, out=z[:6])
+        z[6:12] = x
+        # ε(k) = w(k) - w(k-1), held (zero) afterwards.
+        if self._w_prev is None:
+            z[12:15] = 0.0
+            self._w_prev = np.array(w, dtype=float)
+        else:
+            np.subtract(w, self._w_prev, out=z[12:15])
+            self._w_prev[:] = w
+        if traj:
+            z[15:21] = 0.0
+            xr = self._xr_traj
+            xr[:, 6:] = ref
+            np.subtract(ref[1:], ref[:-1], out=xr[1:, :6])
+            xr[0, :6] = xr[1, :6] if N > 1 else 0.0
+            np.dot(self._G_ref, xr.reshape(-1), out=self._fref)
+        else:
+            z[15:21] = ref
+        z[21:24] = up
+
+        fs = self._fs
+        np.dot(self._K, z, out=fs)
+        qp, nf = self.qp, self._nf
+        f = fs[:nf]
+        if traj:
+            f -= self._fref
+        shift = fs[nf:]
+        np.copyto(qp.f, f)
+        np.subtract(self._bu_const, shift, out=qp.bupper)
+        np.subtract(self._bl_const, shift, out=qp.blower)
 
     def __call__(
         self,
@@ -430,58 +558,32 @@ class TranslationalLMPC:
         z = self._z
         w = self._hover_w if disturbance is None else np.asarray(disturbance, dtype=float)
 
-        # x_ζ(k) = [Δx_m(k); x_m(k)]: measured increment when the last call was one period ago.
-        if self._t_prev is not None and abs(t - self._t_prev - self.dt) <= 1e-9 + 1e-6 * self.dt:
-            np.subtract(x, self._x_prev, out=z[:6])
-        else:
-            # x(k-1) = A⁻¹(x(k) - B u(k-1) - B_d (w - g e3))
-            tmp = self._tmp6
-            np.subtract(x, self.B_m @ up, out=tmp)
-            tmp -= self.Bd_m[:, :2] @ w[:2]
-            tmp -= self.Bd_m[:, 2] * (w[2] - self.g)
-            np.dot(self._A_m_inv, tmp, out=self._xprev_model)
-            np.subtract(x, self._xprev_model, out=z[:6])
-        z[6:12] = x
-        # ε(k) = w(k) - w(k-1), held (zero) afterwards.
-        if self._w_prev is None:
-            z[12:15] = 0.0
-            self._w_prev = np.array(w, dtype=float)
-        else:
-            np.subtract(w, self._w_prev, out=z[12:15])
-            self._w_prev[:] = w
         ref = np.asarray(ref, dtype=float)
         traj = ref.ndim == 2
-        if traj:
-            if ref.shape != (N, 6):
-                raise ValueError(f"ref: expected shape (6,) or ({N}, 6), got {ref.shape}")
-            z[15:21] = 0.0
-            xr = self._xr_traj
-            xr[:, 6:] = ref
-            np.subtract(ref[1:], ref[:-1], out=xr[1:, :6])
-            xr[0, :6] = xr[1, :6] if N > 1 else 0.0
-            np.dot(self._G_ref, xr.reshape(-1), out=self._fref)
-        else:
-            if ref.shape != (6,):
-                raise ValueError(f"ref: expected shape (6,) or ({N}, 6), got {ref.shape}")
-            z[15:21] = ref
-        z[21:24] = up
-
-        fs = self._fs
-        np.dot(self._K, z, out=fs)
+        if ref.shape != ((N, 6) if traj else (6,)):
+            raise ValueError(f"ref: expected shape (6,) or ({N}, 6), got {ref.shape}")
+        # x_ζ(k) = [Δx_m(k); x_m(k)]: measured increment when the last call was one period ago.
+        incremental = self._t_prev is not None and abs(t - self._t_prev - self.dt) <= 1e-9 + 1e-6 * self.dt
         qp = self.qp
-        f = fs[:nf]
-        if traj:
-            f -= self._fref
-        shift = fs[nf:]
-        np.copyto(qp.f, f)
-        np.subtract(self._bu_const, shift, out=qp.bupper)
-        np.subtract(self._bl_const, shift, out=qp.blower)
+        if self._native is not None:
+            c = self._c_in
+            c["x"][:] = x
+            c["w"][:] = w
+            if traj:
+                c["ref"][:] = ref
+            else:
+                c["ref"][0] = ref
+            self._prepare_c(self._native_ref, incremental, traj)
+            sent = qp.send(matrices=False)
+        else:
+            self._qp_numbers(x, w, ref, traj, incremental)
+            sent = qp.update(f_changed=True, bounds_changed=True)
 
         kind = "none"
         iterations = 0
         qp_time = 0.0
         status = QPStatus.INVALID_DATA
-        if qp.update(f_changed=True, bounds_changed=True):
+        if sent:
             res = qp.solve()
             status, iterations, qp_time = res.status, res.iterations, res.solve_time
         if not status.ok and status != QPStatus.NONFINITE:
@@ -522,8 +624,12 @@ class TranslationalLMPC:
             du[:3] = u - up
 
         # Predictions for the plan applied.
-        pred = (self._Py @ z[:15] + self._Gy @ du).reshape(N, 6)
-        inputs = (self._S @ du).reshape(N, 3) + up
+        if self._native is not None:
+            self._finish_c(self._native_ref, self._du_ptr)
+            pred, inputs = self._c_in["pred"].copy(), self._c_in["inputs"].copy()
+        else:
+            pred = (self._Py @ z[:15] + self._Gy @ du).reshape(N, 6)
+            inputs = (self._S @ du).reshape(N, 3) + up
 
         # Remember for the next step.
         self._t_prev = float(t)

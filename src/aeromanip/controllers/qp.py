@@ -323,9 +323,14 @@ class DenseQP:
         self._data_ok = flag >= 0
         return self._data_ok
 
-    def send(self) -> bool:
+    def send(self, matrices: bool = True) -> bool:
         """Hand H, f, A and every bound to the solver as they stand in the buffers (already within
         ±1e30: nothing is copied or clipped), as ``update`` with every ``*_changed`` flag does.
+
+        Parameters
+        ----------
+        matrices : bool, default True
+            Send H and A too; False: f and the bounds only.
 
         Returns
         -------
@@ -336,7 +341,10 @@ class DenseQP:
             self._data_ok = self._setup()
             return self._data_ok
         try:
-            flag = self._model.update(H=self._H, f=self._f, A=self._A, bupper=self._bu, blower=self._bl)
+            if matrices:
+                flag = self._model.update(H=self._H, f=self._f, A=self._A, bupper=self._bu, blower=self._bl)
+            else:
+                flag = self._model.update(f=self._f, bupper=self._bu, blower=self._bl)
         except Exception:  # noqa: BLE001
             flag = -1
         self._data_ok = flag >= 0
