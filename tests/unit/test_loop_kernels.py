@@ -16,11 +16,11 @@ The two sum in different orders, so they agree to round-off, not bit for bit:
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 
 from aeromanip import load_config, native
 from aeromanip.controllers.registry import make_controller

@@ -120,7 +120,8 @@ def code_path(controller: object) -> dict[str, str]:
         loop = getattr(loop, "loop", loop)  # a wrapper's loop (the ERTF's thrust tap)
         if loop is not None:
             out[name] = getattr(loop, "code_path", "python")
-    model = getattr(getattr(controller, "attitude", None), "model", None) or getattr(controller, "model", None)
+    attitude = getattr(controller, "attitude", None)
+    model = getattr(attitude, "model", None) or getattr(controller, "model", None)
     backend = getattr(model, "backend", None)
     if backend is not None:
         out["model"] = backend
