@@ -21,17 +21,19 @@ design caches, generated modules, imports), then runs ``paper-s1`` for ``--durat
                                   ``model`` (reaction-force terms), ``qp`` (the LMPC's DAQP time) and ``glue``
                                   (the rest of the LMPC and the attitude reference); ``cascade_glue``: the
                                   step minus its loops (the recorded reaction estimate, signal estimates).
-                                  A loop on the compiled path (``code_path`` ``compiled``) has ``prepare``
-                                  (its one compiled call before the solve: model, LPV, tightening, QP data)
-                                  in place of ``model``, ``lpv`` and ``tightening``.
+                                  A loop on the compiled path (``code_path`` ``compiled``) has ``call``
+                                  (its one compiled call: model, LPV, tightening, QP data, the solve, the
+                                  plan; ``qp`` is DAQP's share of it) in place of ``model``, ``lpv`` and
+                                  ``tightening``.
                                   Stage timers add about 0.2 µs per timed call; the headline figures come
                                   from the untimed repeats.
   <controller>.real_time_factor   simulated / wall time of a ``--duration`` run (includes the plant's 1 kHz
                                   physics and the recording): median of the repeats (``..._runs``: each)
-  <controller>.code_path          which implementation ran, per loop (``compiled``: one compiled call
-                                  before the QP solve and one after; ``compiled-mpc``: the tube MPC's two
-                                  calls, the rest stage by stage; ``numpy``; ``python``: no tube kernels),
-                                  and the model's code-generation backend
+  <controller>.code_path          which implementation ran, per loop (``compiled``: one compiled call per
+                                  step, DAQP's solve included; ``compiled-mpc``: the tube MPC's step one
+                                  call, the model and LPV stage by stage; ``compiled-lmpc``: the outer
+                                  loop's LMPC one call; ``numpy``; ``python``: no tube kernels), and the
+                                  model's code-generation backend
   <controller>.status             how the runs ended
   targets, met                    lpv-mpc: step mean <= 100 µs, p99 <= 300 µs, outer loop <= 25 µs, each tube
                                   loop <= 35 µs (medians), real-time factor >= 110 at 40 s
@@ -140,9 +142,11 @@ def _instrument(cascade, stages: _Stages) -> bool:
             cmd, info = call(*args, **kwargs)
             step = info.details.get("tube") if info.details else None
             if step is not None:
-                # On the compiled path the model, the LPV evaluation and the tightening are one call.
-                first = "prepare" if getattr(loop, "compiled", False) else "tightening"
-                stages.close(name, info.solve_time_s, **{first: step.tighten_time_s}, qp=step.qp_time_s)
+                if getattr(loop, "compiled", False):  # one call: model, LPV, tightening and the solve
+                    call = step.tighten_time_s - step.qp_time_s
+                    stages.close(name, info.solve_time_s, call=call, qp=step.qp_time_s)
+                else:
+                    stages.close(name, info.solve_time_s, tightening=step.tighten_time_s, qp=step.qp_time_s)
             else:
                 stages.close(name, info.solve_time_s)
             return cmd, info

@@ -30,7 +30,7 @@ LAYERS = (
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}
 
 #: Online modules that no design module may import.
-ONLINE = ("loop", "mpc", "kernel", "monitors", "cascade", "outer")
+ONLINE = ("loop", "mpc", "kernel", "kernels", "monitors", "cascade", "outer")
 
 
 def _modules() -> list[tuple[str, Path]]:

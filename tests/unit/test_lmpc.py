@@ -128,9 +128,15 @@ def test_infeasible_velocity_bounds_are_softened_then_fallbacks(cfg):
     assert c(0.0, np.zeros(6), np.zeros(6))[1].fallback_count == 0
 
 
-def test_lqr_fallback_is_the_unconstrained_minimiser(cfg):
+@pytest.mark.parametrize("compiled", [False, True])
+def test_lqr_fallback_is_the_unconstrained_minimiser(cfg, compiled):
     # Expected value: the first block of -H⁻¹ f with f from the same data (closed form).
-    c = TranslationalLMPC(cfg)
+    from aeromanip import native
+    from aeromanip.controllers.kernels import library
+
+    if compiled and not native.native_enabled():
+        pytest.skip("no working C compiler")
+    c = TranslationalLMPC(cfg, compiled=compiled)
     x = np.array([0.01, 0.0, -0.02, 0.0, 0.01, 0.0])
     u_opt, info = c(0.0, x, np.zeros(6))  # inactive constraints: QP = unconstrained
     c.reset()
@@ -138,6 +144,9 @@ def test_lqr_fallback_is_the_unconstrained_minimiser(cfg):
     c.qp._data_ok = False  # force a failure of both QPs ...
     c.qp_soft._data_ok = False
     c.qp._setup = c.qp_soft._setup = lambda: False  # ... that cannot be repaired
+    if compiled:  # the compiled step: its QP numbers, then the solver's refusal (-100: invalid data)
+        lib = library()
+        c._step_c = lambda ws, qp, inc, traj, du: (lib.lmpc_prepare(ws, inc, traj), -100)[1]
     u_fb, info = c(0.0, x, np.zeros(6))
     assert info.fallback_kind == "lqr"
     np.testing.assert_allclose(u_fb, u_opt, rtol=0, atol=1e-9)

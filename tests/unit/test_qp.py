@@ -111,3 +111,47 @@ def test_shape_errors_are_raised_at_construction():
         DenseQP(np.eye(3), np.zeros(2))
     with pytest.raises(ValueError, match="lb and ub"):
         DenseQP(np.eye(2), np.zeros(2), lb=np.zeros(2))
+
+
+def test_compiled_daqp_equals_the_binding():
+    """DAQP's C API from compiled code (CompiledDAQP, kernels/daqp.c) and its Python binding (DenseQP),
+    both warm-started by their previous solves, over 60 problems whose H, A, f and bounds all change
+    (some with active bounds, some infeasible): the same exit status, the same iterations and the same
+    solution, bit for bit (the same solver code on the same numbers)."""
+    from aeromanip import native
+    from aeromanip.controllers.kernels import library
+    from aeromanip.controllers.qp import CompiledDAQP
+
+    if not native.native_enabled():
+        pytest.skip("no working C compiler")
+    rng = np.random.default_rng(11)
+    n, m = 12, 9
+
+    def problem():
+        M = rng.standard_normal((n, n))
+        return M @ M.T + n * np.eye(n), 3 * rng.standard_normal(n), rng.standard_normal((m, n))
+
+    H, f, A = problem()
+    kw = dict(lb=-np.ones(n), ub=np.ones(n), settings={"primal_tol": 1e-10})
+    a, b = (DenseQP(H, f, A, np.ones(m), -np.ones(m), **kw) for _ in range(2))
+    compiled = CompiledDAQP(a, library())
+    statuses = []
+    for k in range(60):
+        H, f, A = problem()
+        lo = -np.ones(m) if k % 10 else np.full(m, 5.0)  # every tenth problem infeasible: rows above 5
+        for q in (a, b):
+            q.H[:], q.f[:], q.A[:], q.blower[:], q.bupper[:] = (
+                H,
+                f,
+                A,
+                lo,
+                np.maximum(lo, 1.0) + (k % 10 == 0),
+            )
+        ra = compiled.solve()
+        b.update(H_changed=True, f_changed=True, A_changed=True, bounds_changed=True)
+        rb = b.solve()
+        assert ra.status == rb.status and ra.iterations == rb.iterations, k
+        if rb.status.ok:
+            assert np.array_equal(ra.x, rb.x), k
+        statuses.append(rb.status)
+    assert QPStatus.OPTIMAL in statuses and QPStatus.INFEASIBLE in statuses

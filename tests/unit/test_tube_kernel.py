@@ -155,7 +155,7 @@ def test_kernel_that_does_not_compile_falls_back_to_numpy(tmp_path, monkeypatch)
     """A compiler that passes the probe but fails on the kernel's source: a RuntimeWarning naming the
     fallback, ``compiled`` False, and the step's arrays equal to the NumPy reference's (exactly: the
     same code path)."""
-    from aeromanip.controllers.tube import kernel as tube_kernel
+    from aeromanip.controllers import kernels
     from aeromanip.modelling import lpv_kernel
     from aeromanip.modelling.lpv_kernel import ArmLPVKernel, AttitudeHorizon
 
@@ -164,11 +164,11 @@ def test_kernel_that_does_not_compile_falls_back_to_numpy(tmp_path, monkeypatch)
 
     monkeypatch.setenv("AEROMANIP_CACHE", str(tmp_path))  # no library compiled before
     monkeypatch.setattr(native, "compile_c", broken)
-    for loader in (tube_kernel._library, lpv_kernel._library):
+    for loader in (kernels.library, lpv_kernel._library):
         loader.cache_clear()
     try:
         A, B, K, W, Q, P, R, x, xr = _instance(4, 3, 3, 7)
-        with pytest.warns(RuntimeWarning, match="step kernel falls back to NumPy"):
+        with pytest.warns(RuntimeWarning, match="compiled kernels falls back to NumPy"):
             k = TubeKernel(4, 3, 3, K, Q, P, R, compiled=True)
         assert not k.compiled
         ref = _run(TubeKernel(4, 3, 3, K, Q, P, R, compiled=False), A, B, W, x, xr)
@@ -180,7 +180,7 @@ def test_kernel_that_does_not_compile_falls_back_to_numpy(tmp_path, monkeypatch)
         horizon = AttitudeHorizon(np.ones(3), np.zeros((3, 3)), np.zeros((3, 3)), 0.025, A.copy(), B.copy())
         assert not horizon.compiled  # the failed load is remembered: no second compile, no second warning
     finally:
-        tube_kernel._library.cache_clear()
+        kernels.library.cache_clear()
         lpv_kernel._library.cache_clear()
 
 

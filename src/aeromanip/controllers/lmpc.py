@@ -50,7 +50,6 @@ first block of the unconstrained minimiser ``-H⁻¹ f`` (the finite-horizon LQR
 from __future__ import annotations
 
 import ctypes
-import functools
 import math
 import time
 from dataclasses import dataclass
@@ -59,7 +58,8 @@ import numpy as np
 
 from aeromanip import native
 from aeromanip.config import load_config
-from aeromanip.controllers.qp import DenseQP, QPStatus
+from aeromanip.controllers.kernels import library as _kernels
+from aeromanip.controllers.qp import CompiledDAQP, DenseQP, QPStatus
 from aeromanip.params import Config, TranslationMPCParams
 
 __all__ = ["TranslationalLMPC", "LMPCInfo", "translational_model", "augment"]
@@ -174,21 +174,6 @@ def augment(A: np.ndarray, B: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, n
     return Aa, np.vstack([B, B]), np.vstack([Bd, Bd])
 
 
-@functools.cache
-def _library() -> ctypes.CDLL | None:
-    """The compiled ``lmpc.c``, once per process; None (and a warning) when it does not compile."""
-    return native.load_or_warn(_load, "the translational LMPC's step")
-
-
-def _load() -> ctypes.CDLL:
-    lib = native.library_for(native.kernel_source("lmpc.c"), "lmpc_kernel")
-    lib.lmpc_prepare.argtypes = (ctypes.c_void_p, ctypes.c_int, ctypes.c_int)
-    lib.lmpc_prepare.restype = None
-    lib.lmpc_finish.argtypes = (ctypes.c_void_p, ctypes.c_void_p)
-    lib.lmpc_finish.restype = None
-    return lib
-
-
 class _Workspace(ctypes.Structure):
     """``lmpc_ws`` of ``lmpc.c`` (the field order is the C struct's)."""
 
@@ -232,9 +217,10 @@ class TranslationalLMPC:
     rho_soft : float, default 1e-8
         DAQP reciprocal weight of softened velocity violations (used only after the hard QP fails).
     compiled : bool, optional
-        Compute each step's QP numbers and predictions in C (``aeromanip/kernels/lmpc.c``: one call
-        before the solve, one after; default: when :func:`aeromanip.native.native_enabled`); the NumPy
-        path is the reference (same numbers to round-off).
+        Run each step as one compiled call (``aeromanip/kernels/lmpc.c``: the QP's numbers, the hard
+        QP's solve through DAQP's C API, the predictions; default: when
+        :func:`aeromanip.native.native_enabled`); the NumPy path is the reference (same numbers to
+        round-off). The fallbacks run in Python on either path.
 
     Notes
     -----
@@ -391,14 +377,14 @@ class TranslationalLMPC:
         self._hover_w = np.zeros(3)
         self._x_prev, self._u_prev = np.zeros(6), np.zeros(3)
         self._native: _Workspace | None = None
-        lib = _library() if native.wanted(compiled) else None
+        lib = _kernels() if native.wanted(compiled) else None
         if lib is not None:
             self._bind(lib, nb)
         self.reset()
 
     @property
     def compiled(self) -> bool:
-        """Whether a step's numbers are computed by the compiled ``lmpc.c`` (else NumPy)."""
+        """Whether a step runs as the compiled ``lmpc_step`` (else NumPy and DAQP's Python binding)."""
         return self._native is not None
 
     def _bind(self, lib: ctypes.CDLL, nb: int) -> None:
@@ -432,7 +418,8 @@ class TranslationalLMPC:
             setattr(ws, name, a.ctypes.data)
         self._native = ws
         self._native_ref = ctypes.addressof(ws)
-        self._prepare_c, self._finish_c = lib.lmpc_prepare, lib.lmpc_finish
+        self._step_c, self._finish_c = lib.lmpc_step, lib.lmpc_finish
+        self._compiled_qp = CompiledDAQP(self.qp, lib)
         self._du_ptr = self._du.ctypes.data
 
     # ------------------------------------------------------------------------------------------------
@@ -573,18 +560,20 @@ class TranslationalLMPC:
                 c["ref"][:] = ref
             else:
                 c["ref"][0] = ref
-            self._prepare_c(self._native_ref, incremental, traj)
-            sent = qp.send(matrices=False)
+            # The QP's numbers, the hard QP's solve and, on a solution, the predictions: one call.
+            flag = self._step_c(self._native_ref, self._compiled_qp.address, incremental, traj, self._du_ptr)
+            res = self._compiled_qp.result(flag)
+            finished = res.status.ok
         else:
             self._qp_numbers(x, w, ref, traj, incremental)
-            sent = qp.update(f_changed=True, bounds_changed=True)
+            res = qp.solve() if qp.update(f_changed=True, bounds_changed=True) else None
+            finished = False
 
         kind = "none"
         iterations = 0
         qp_time = 0.0
         status = QPStatus.INVALID_DATA
-        if sent:
-            res = qp.solve()
+        if res is not None:
             status, iterations, qp_time = res.status, res.iterations, res.solve_time
         if not status.ok and status != QPStatus.NONFINITE:
             # Hard velocity bounds infeasible (or a solver failure): soften them.
@@ -597,7 +586,8 @@ class TranslationalLMPC:
                     status = QPStatus.SOFT_OPTIMAL  # the softened problem was needed
         du = self._du
         if status.ok:
-            np.copyto(du, res.x)
+            if not finished:
+                np.copyto(du, res.x)
             np.copyto(self._plan, du)
             self._plan_age = 0
         else:
@@ -625,7 +615,8 @@ class TranslationalLMPC:
 
         # Predictions for the plan applied.
         if self._native is not None:
-            self._finish_c(self._native_ref, self._du_ptr)
+            if not finished or kind != "none":
+                self._finish_c(self._native_ref, self._du_ptr)
             pred, inputs = self._c_in["pred"].copy(), self._c_in["inputs"].copy()
         else:
             pred = (self._Py @ z[:15] + self._Gy @ du).reshape(N, 6)

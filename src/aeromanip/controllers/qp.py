@@ -19,13 +19,15 @@ output) so that the MPC can fall back to a safe command.
 
 from __future__ import annotations
 
+import ctypes
 import enum
+import weakref
 from dataclasses import dataclass
 
 import daqp
 import numpy as np
 
-__all__ = ["QPStatus", "QPResult", "DenseQP", "SENSE_HARD", "SENSE_SOFT"]
+__all__ = ["QPStatus", "QPResult", "DenseQP", "CompiledDAQP", "SENSE_HARD", "SENSE_SOFT"]
 
 #: DAQP constraint-type flags (``sense``): an ordinary inequality, and a soft one (may be violated
 #: at a quadratic cost of 1/rho_soft per unit² of violation, rho_soft a solver setting).
@@ -397,3 +399,121 @@ class DenseQP:
             Ax = self._A @ x
             v = max(v, float(np.max(Ax - self.bupper)), float(np.max(self.blower - Ax)))
         return max(v, 0.0)
+
+
+_P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+
+
+class _Problem(ctypes.Structure):
+    """DAQP's problem type, as ``daqp_problem`` of ``kernels/daqp.c`` declares it."""
+
+    _fields_ = [("n", _I), ("m", _I), ("ms", _I)] + [(k, _P) for k in ("H", "f", "A", "bupper", "blower")]
+    _fields_ += [("sense", _P), ("break_points", _P), ("nh", _I), ("problem_type", _I)]
+
+
+class _Result(ctypes.Structure):
+    """DAQP's result type, as ``daqp_result`` declares it."""
+
+    _fields_ = [("x", _P), ("lam", _P), ("fval", _D), ("soft_slack", _D)]
+    _fields_ += [("exitflag", _I), ("iter", _I), ("nodes", _I), ("solve_time", _D), ("setup_time", _D)]
+
+
+class _Call(ctypes.Structure):
+    """``qp_call`` of ``kernels/daqp.c``."""
+
+    _fields_ = [("qp", _Problem), ("res", _Result), ("work", _P)]
+    _fields_ += [(k, _I) for k in ("ready", "allocated", "solved", "status")]
+    _fields_ += [("sense0", _P), ("primal_tol", _D)]
+    _fields_ += [
+        (k, _P) for k in ("setup", "update", "solve", "allocate_settings", "free_workspace", "free_ldp")
+    ]
+
+
+#: The solver functions ``kernels/daqp.c`` calls, by the names the daqp extension exports.
+_DAQP_FUNCTIONS = {
+    "setup": "setup_daqp_main",
+    "update": "daqp_update_ldp",
+    "solve": "daqp_solve",
+    "allocate_settings": "allocate_daqp_settings",
+    "free_workspace": "free_daqp_workspace",
+    "free_ldp": "free_daqp_ldp",
+}
+
+
+class CompiledDAQP:
+    """DAQP's C API over a :class:`DenseQP`'s buffers, for compiled code that solves within one call.
+
+    A second DAQP workspace of the same problem, set up here and owned by C (``kernels/daqp.c``), with
+    the functions of the daqp extension module the Python binding uses: compiled loops write the numbers
+    into the DenseQP's buffers and call ``qp_solve`` on :attr:`address` themselves. Only the settings the
+    project sets are carried over (``primal_tol``).
+
+    Parameters
+    ----------
+    qp : DenseQP
+        The problem (its buffers are the ones the solver reads and its solution buffer is written).
+    library : ctypes.CDLL
+        The controllers' compiled kernels (:func:`aeromanip.controllers.kernels.library`).
+
+    Raises
+    ------
+    RuntimeError
+        The solver could not set the problem up.
+    """
+
+    def __init__(self, qp: DenseQP, library: ctypes.CDLL):
+        ext = ctypes.CDLL(daqp.__file__)
+        m = qp.n_bounds + qp.m
+        self._qp, self._lam = qp, np.zeros(max(m, 1))
+        c = _Call()
+        c.qp.n, c.qp.m, c.qp.ms = qp.n, m, qp.n_bounds
+        c.qp.H, c.qp.f = qp._H.ctypes.data, qp._f.ctypes.data
+        c.qp.A = qp._A.ctypes.data if qp.m else None
+        c.qp.bupper, c.qp.blower = qp._bu.ctypes.data, qp._bl.ctypes.data
+        c.sense0 = qp._sense.ctypes.data
+        c.res.x, c.res.lam = qp._x.ctypes.data, self._lam.ctypes.data
+        c.primal_tol = float(qp.settings.get("primal_tol"))
+        for field, name in _DAQP_FUNCTIONS.items():
+            setattr(c, field, ctypes.cast(getattr(ext, name), _P).value)
+        self._c, self._ext = c, ext
+        self.address = ctypes.addressof(c)
+        self._solve = library.qp_solve
+        if not library.qp_open(self.address):
+            library.qp_close(self.address)
+            raise RuntimeError("DAQP could not set up the problem (its C API)")
+        weakref.finalize(self, library.qp_close, self.address)
+        self._keep = c  # the finalizer's address stays valid while this object lives
+
+    def solve(self, matrices: bool = True) -> QPResult:
+        """Hand the buffers' numbers over and solve (as :meth:`DenseQP.send` then :meth:`DenseQP.solve`).
+
+        Parameters
+        ----------
+        matrices : bool, default True
+            H and A changed too; False: f and the bounds only.
+
+        Returns
+        -------
+        QPResult
+            ``x`` is the DenseQP's solution buffer.
+        """
+        flag = self._solve(self.address, 31 if matrices else 12, 1)
+        return self.result(flag)
+
+    def result(self, flag: int | None = None) -> QPResult:
+        """The outcome of the last solve (made here or by compiled code).
+
+        Parameters
+        ----------
+        flag : int, optional
+            What ``qp_solve`` returned (default: the status it kept).
+
+        Returns
+        -------
+        QPResult
+            Status, iterations and DAQP's solve time; ``x`` is the DenseQP's solution buffer.
+        """
+        c = self._c
+        flag = c.status if flag is None else flag
+        status = QPStatus.from_exitflag(flag)
+        return QPResult(self._qp._x, status, int(c.res.iter), float(c.res.solve_time))

@@ -1,5 +1,6 @@
-/* The translational LMPC's per-step numbers as one call before the QP solve and one after (loaded by
-   aeromanip/controllers/lmpc.py, whose NumPy path is the reference). Equation numbers are those of the
+/* The translational LMPC's step as one call, DAQP's solve included (loaded through
+   aeromanip/controllers/kernels.py by aeromanip/controllers/lmpc.py, whose NumPy path is the reference;
+   compiled after daqp.c). Equation numbers are those of the
    paper the controller implements: the velocity form (16)-(17), the condensed cost and constraints (18).
    Row-major doubles. */
 
@@ -96,4 +97,17 @@ void lmpc_finish(lmpc_ws *w, const double *du)
         for (int c = 0; c < nf; c++) s += w->S[r * nf + c] * du[c];
         w->inputs[r] = s + w->u_prev[r % 3];
     }
+}
+
+/* One step where nothing fails: lmpc_prepare, DAQP's solve of the hard QP (f and the bounds changed) and,
+   on a solution, du (nf) = that solution and lmpc_finish. Returns what qp_solve returned; below 1 the
+   caller takes its fallbacks (the softened QP, the shifted plan, the LQR law) and calls lmpc_finish. */
+int lmpc_step(lmpc_ws *w, qp_call *q, int incremental, int traj, double *du)
+{
+    lmpc_prepare(w, incremental, traj);
+    const int status = qp_solve(q, QP_UPDATE_VECTORS, 1);
+    if (status < 1) return status;
+    for (int a = 0; a < w->nf; a++) du[a] = q->res.x[a];
+    lmpc_finish(w, du);
+    return status;
 }

@@ -1,12 +1,14 @@
-/* The attitude and arm loops' work before the QP solve, one call per period each (loaded by
-   aeromanip/controllers/loop_kernel.py; the loops' stage-by-stage Python is the reference). Compiled after
-   lpv.c, tube.c and tube_step.c, whose functions it calls:
+/* The attitude and arm loops' step, one call per period each (loaded through
+   aeromanip/controllers/kernels.py; the loops' stage-by-stage Python is the reference). Compiled after
+   tube.c, tube_step.c, lpv.c and daqp.c, whose functions it calls:
 
      the model's generated terms (through the pointer of the compiled function: the reaction torque
      decomposition (10) for the attitude, M, C, G, Q, T of (8)/(39) for the arm), the LPV model along
      the horizon ((24)-(25), (41)), the rate monitor of the scheduling parameters, the tube's
      containment of the measured state in the previous step's one-step tube, the MPC's state,
-     reference and input box in its own input coordinates, then tube_prepare.
+     reference and input box in its own input coordinates, then tube_prepare, DAQP's solve and
+     tube_finish. What is left to the caller is rare: the terminal rows imposed when the plan without
+     them leaves X_f (-) R(N), and the fallback when the solve fails.
 
    Row-major doubles. */
 
@@ -16,6 +18,31 @@ typedef void (*model_fn)(const double *in, double *out);
 #define LOOP_RATE 2     /* some |theta - theta_prev| exceeded its bound */
 #define LOOP_INSIDE 4   /* the measured state lies in the previous one-step tube (with tube and a plan) */
 #define LOOP_TUBE_SHIFT 3 /* tube_prepare's flags, shifted left by this */
+#define LOOP_SOLVE_SHIFT 6 /* tube_solve's flags, shifted left by this */
+
+#define SOLVE_OK 1             /* the QP was solved (DAQP's exit flag >= 1, a finite solution) */
+#define SOLVE_TERMINAL_UNMET 2 /* the plan leaves X_f (-) R(N): the caller imposes the terminal rows */
+#define SOLVE_LEFT_ASSUMED 4   /* the plan and its tube left the bounds W assumed */
+
+/* After tube_prepare (flags: what it returned): hand the QP to DAQP and, unless the tightened sets are
+   empty, solve it; on a solution check the terminal set and keep the plan (tube_finish). */
+static int tube_solve(tube_ws *t, qp_call *q, int flags)
+{
+    const int clamped = flags & TUBE_CLAMPED, empty = flags & TUBE_EMPTY;
+    const int status = qp_solve(q, QP_UPDATE_ALL, !empty);
+    if (empty || status < 1) return 0;
+    const int tight = t->tube && !clamped, check = (flags & TUBE_ASSUMED) && !clamped;
+    const int done = tube_finish(t, q->res.x, t->n_term > 0, tight, check, t->out);
+    return SOLVE_OK | (done & TUBE_TERMINAL_UNMET ? SOLVE_TERMINAL_UNMET : 0) |
+           (done & TUBE_LEFT_ASSUMED ? SOLVE_LEFT_ASSUMED : 0);
+}
+
+/* One tube MPC step whose model the caller wrote: tube_prepare, then tube_solve. */
+int tube_step(tube_ws *t, qp_call *q)
+{
+    const int flags = tube_prepare(t);
+    return flags | (tube_solve(t, q, flags) << LOOP_TUBE_SHIFT);
+}
 
 /* |theta - prev| > bound anywhere (0 on the first call, has_prev = 0); prev <- theta. */
 static int rate_exceeded(int p, const double *theta, double *prev, const double *bound, int *has_prev)
@@ -89,6 +116,13 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
     return flags | (tube_prepare(t) << LOOP_TUBE_SHIFT);
 }
 
+int attitude_step(attitude_ws *a, tube_ws *t, qp_call *q)
+{
+    const int flags = attitude_prepare(a, t);
+    if (flags & LOOP_SINGULAR) return flags;
+    return flags | (tube_solve(t, q, flags >> LOOP_TUBE_SHIFT) << LOOP_SOLVE_SHIFT);
+}
+
 typedef struct {
     int n_l;     /* joints */
     int has_phi; /* a previous phi exists (cleared by the caller's reset) */
@@ -140,4 +174,11 @@ int arm_prepare(arm_ws *a, tube_ws *t)
         u_hi[i] = a->tau_max[i] - T[i];
     }
     return flags | (tube_prepare(t) << LOOP_TUBE_SHIFT);
+}
+
+int arm_step(arm_ws *a, tube_ws *t, qp_call *q)
+{
+    const int flags = arm_prepare(a, t);
+    if (flags & LOOP_SINGULAR) return flags;
+    return flags | (tube_solve(t, q, flags >> LOOP_TUBE_SHIFT) << LOOP_SOLVE_SHIFT);
 }

@@ -32,8 +32,9 @@ typedef struct {
     double *W, *z, *Phi, *Gam, *AK, *G, *u_margin, *hull, *freev, *QG, *E;
     /* DAQP's buffers: H, f, the constraint matrix, the bound vectors (simple bounds first) */
     double *H, *f, *qpA, *bu, *bl;
-    /* work of the terminal check and the plan of tube_finish */
-    double *term_e, *term_lhs, *X;
+    /* work of the terminal check and the plan of tube_finish, and where tube_finish's callers in C
+       have it write [X; X - hull; X + hull; U] */
+    double *term_e, *term_lhs, *X, *out;
 } tube_ws;
 
 #define TUBE_CLAMPED 1

@@ -1,10 +1,9 @@
-"""The arm loop's work before its QP solve as one compiled call (``arm_prepare`` of
-``aeromanip/kernels/loops.c``).
+"""The arm loop's step as one compiled call (``arm_step`` of ``aeromanip/kernels/loops.c``).
 
 It evaluates the arm terms M, C, G, Q, T (the model's generated C function, called through its address),
 the symplectic LPV model (41) frozen over the horizon, the rate monitor of φ and the measured state's
 containment in the previous one-step tube, writes the MPC's state, reference and input box, and runs the
-tube MPC's ``tube_prepare``. :class:`~aeromanip.controllers.arm.loop.ArmTubeMPC` uses it where every
+tube MPC's ``tube_prepare``, then DAQP's solve (its C API) and ``tube_finish``. :class:`~aeromanip.controllers.arm.loop.ArmTubeMPC` uses it where every
 piece is compiled; its stage-by-stage Python is the reference (tests/unit/test_loop_kernels.py).
 """
 
@@ -14,7 +13,7 @@ import ctypes
 
 import numpy as np
 
-from aeromanip.controllers.tube.kernel import library
+from aeromanip.controllers.kernels import library
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
 from aeromanip.modelling.codegen import CompiledFunction
@@ -36,7 +35,7 @@ class _Workspace(ctypes.Structure):
 
 
 class ArmPrepare:
-    """``arm_prepare`` bound to one loop's buffers.
+    """``arm_step`` bound to one loop's buffers.
 
     Parameters
     ----------
@@ -93,8 +92,8 @@ class ArmPrepare:
         for name, a in b.items():
             setattr(ws, name, a.ctypes.data)
         self._ws = ws
-        self._args = (ctypes.addressof(ws), mpc.workspace_address)
-        self._c = lib.arm_prepare
+        self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
+        self._c = lib.arm_step
         self._in = tuple(b[k] for k in ("q", "dq", "omega", "domega", "q_ref", "dq_ref"))
         self.T, self.phi = b["T"], b["phi"]
 
@@ -133,7 +132,8 @@ class ArmPrepare:
         q_ref: np.ndarray,
         dq_ref: np.ndarray,
     ) -> int:
-        """One period's first half.
+        """One period's step up to the plan (what is left is
+        :meth:`~aeromanip.controllers.tube.TubeLPVMPC.complete`'s).
 
         Parameters
         ----------

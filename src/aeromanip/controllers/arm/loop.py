@@ -78,8 +78,8 @@ class ArmTubeMPC:
         n2 = 2 * self.n
         self._x, self._x_ref = np.zeros(n2), np.zeros(n2)
         self.domega_source: Callable[[], np.ndarray] | None = None
-        # Where the model, the kernels and the MPC's fused step are compiled, everything up to the QP solve
-        # is one compiled call (ArmPrepare); the stage-by-stage path is the reference.
+        # Where the model, the kernels and the MPC's fused step are compiled, the step up to the plan is one
+        # compiled call (ArmPrepare); the stage-by-stage path is the reference.
         self._native: ArmPrepare | None = None
         if ArmPrepare.supported(model, self.mpc):
             rate_bound = self.design.rate_bound[: 3 * self.n * self.n]
@@ -88,13 +88,13 @@ class ArmTubeMPC:
 
     @property
     def compiled(self) -> bool:
-        """Whether a step runs as one compiled call before the QP solve (:class:`ArmPrepare`)."""
+        """Whether a step runs as one compiled call (:class:`ArmPrepare`), the solve included."""
         return self._native is not None
 
     @property
     def code_path(self) -> str:
-        """``"compiled"`` (one compiled call before the QP solve, one after), ``"compiled-mpc"`` (the
-        tube MPC's two compiled calls, the model and LPV evaluation stage by stage) or ``"numpy"``."""
+        """``"compiled"`` (one compiled call per step, the solve included), ``"compiled-mpc"`` (the tube
+        MPC's step one compiled call, the model and LPV evaluation stage by stage) or ``"numpy"``."""
         return "compiled" if self.compiled else ("compiled-mpc" if self.mpc.fused else "numpy")
 
     def reset(self) -> None:
@@ -187,7 +187,7 @@ class ArmTubeMPC:
     def _compiled_call(
         self, state: State, ref: Reference, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
-        """:meth:`__call__` with everything before the solve in one compiled call (same numbers)."""
+        """:meth:`__call__` as one compiled call, the solve included (same numbers)."""
         t0 = time.perf_counter()
         domega = sig.domega if self.domega_source is None else self.domega_source()
         details = {}
@@ -206,7 +206,7 @@ class ArmTubeMPC:
             sample = TubeSample(
                 prev.nominal_x[1], prev.tube_lo[1], prev.tube_hi[1], bool(flags & LOOP_INSIDE)
             )
-        step = self.mpc.solve_prepared(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
+        step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
         self._prev_step = step
         tau = np.minimum(np.maximum(step.u + nat.T, self._neg_tau_max), self.tau_max)
         details.update(

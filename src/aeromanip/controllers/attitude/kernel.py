@@ -1,10 +1,9 @@
-"""The attitude loop's work before its QP solve as one compiled call (``attitude_prepare`` of
-``aeromanip/kernels/loops.c``).
+"""The attitude loop's step as one compiled call (``attitude_step`` of ``aeromanip/kernels/loops.c``).
 
 It evaluates the reaction's torque decomposition (the model's generated C function, called through its
 address), the LPV model along the horizon, the rate monitor of θ and the measured ω's containment in the
 previous one-step tube, writes the MPC's state, reference and input box, and runs the tube MPC's
-``tube_prepare``. :class:`~aeromanip.controllers.attitude.loop.AttitudeTubeMPC` uses it where every
+``tube_prepare``, then DAQP's solve (its C API) and ``tube_finish``. :class:`~aeromanip.controllers.attitude.loop.AttitudeTubeMPC` uses it where every
 piece is compiled; its stage-by-stage Python is the reference (tests/unit/test_loop_kernels.py).
 """
 
@@ -14,7 +13,7 @@ import ctypes
 
 import numpy as np
 
-from aeromanip.controllers.tube.kernel import library
+from aeromanip.controllers.kernels import library
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
 from aeromanip.modelling.codegen import CompiledFunction
@@ -39,7 +38,7 @@ class _Workspace(ctypes.Structure):
 
 
 class AttitudePrepare:
-    """``attitude_prepare`` bound to one loop's buffers.
+    """``attitude_step`` bound to one loop's buffers.
 
     Parameters
     ----------
@@ -104,8 +103,8 @@ class AttitudePrepare:
         for name, a in b.items():
             setattr(ws, name, a.ctypes.data)
         self._ws = ws
-        self._args = (ctypes.addressof(ws), mpc.workspace_address)
-        self._c = lib.attitude_prepare
+        self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
+        self._c = lib.attitude_step
         self._q, self._dq, self._ddq = b["q"], b["dq"], b["ddq"]
         self._omega, self._omega_ref, self.tau_act = b["omega"], b["omega_ref"], b["tau_act"]
         self.offset, self.theta = b["offset"], b["theta"]
@@ -146,7 +145,8 @@ class AttitudePrepare:
         f_z: float,
         omega_ref: np.ndarray,
     ) -> int:
-        """One period's first half; the lag state's torque is read from :attr:`tau_act` (write it first).
+        """One period's step up to the plan; the lag state's torque is read from :attr:`tau_act` (write
+        it first). What is left is :meth:`~aeromanip.controllers.tube.TubeLPVMPC.complete`'s.
 
         Parameters
         ----------
@@ -167,7 +167,8 @@ class AttitudePrepare:
         -------
         int
             :data:`~aeromanip.controllers.tube.kernel.LOOP_SINGULAR`, ``LOOP_RATE``, ``LOOP_INSIDE``,
-            or-ed with the tube MPC's prepare flags shifted by ``LOOP_TUBE_SHIFT``.
+            or-ed with the tube MPC's prepare flags shifted by ``LOOP_TUBE_SHIFT`` and its solve flags
+            (``SOLVE_OK``, ...) shifted by ``LOOP_SOLVE_SHIFT``.
         """
         self._q[:] = q
         self._dq[:] = dq

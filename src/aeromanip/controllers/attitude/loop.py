@@ -119,9 +119,9 @@ class AttitudeTubeMPC:
         n_x = self.design.A0.shape[0]
         self._x, self._x_ref = np.zeros(n_x), np.zeros(n_x)
         self.ddq_source: Callable[[], np.ndarray] | None = None
-        # Where the model, the kernels and the MPC's fused step are compiled, everything up to the QP solve
-        # is one compiled call (AttitudePrepare); the rigid design and the exact-allocation rows keep the
-        # stage-by-stage path, which is also the reference.
+        # Where the model, the kernels and the MPC's fused step are compiled, the step up to the plan is one
+        # compiled call (AttitudePrepare); the rigid design and the exact-allocation rows keep the
+        # stage-by-stage evaluation of the model, which is also the reference.
         self._native: AttitudePrepare | None = None
         if not (self.rigid or self._exact) and AttitudePrepare.supported(model, self.mpc):
             self._native = AttitudePrepare(
@@ -136,13 +136,13 @@ class AttitudeTubeMPC:
 
     @property
     def compiled(self) -> bool:
-        """Whether a step runs as one compiled call before the QP solve (:class:`AttitudePrepare`)."""
+        """Whether a step runs as one compiled call (:class:`AttitudePrepare`), the solve included."""
         return self._native is not None
 
     @property
     def code_path(self) -> str:
-        """``"compiled"`` (one compiled call before the QP solve, one after), ``"compiled-mpc"`` (the
-        tube MPC's two compiled calls, the model and LPV evaluation stage by stage) or ``"numpy"``."""
+        """``"compiled"`` (one compiled call per step, the solve included), ``"compiled-mpc"`` (the tube
+        MPC's step one compiled call, the model and LPV evaluation stage by stage) or ``"numpy"``."""
         return "compiled" if self.compiled else ("compiled-mpc" if self.mpc.fused else "numpy")
 
     def reset(self) -> None:
@@ -266,7 +266,7 @@ class AttitudeTubeMPC:
     def _compiled_call(
         self, state: State, target: AttitudeTarget, sig: CouplingSignals
     ) -> tuple[np.ndarray, LoopInfo]:
-        """:meth:`__call__` with everything before the solve in one compiled call (same numbers)."""
+        """:meth:`__call__` as one compiled call, the solve included (same numbers)."""
         t0 = time.perf_counter()
         offset_exceeded = self.offsets(state.dq)
         ddq = sig.ddq if self.ddq_source is None else self.ddq_source()
@@ -285,7 +285,7 @@ class AttitudeTubeMPC:
             sample = TubeSample(
                 prev.nominal_x[1, :3], prev.tube_lo[1, :3], prev.tube_hi[1, :3], bool(flags & LOOP_INSIDE)
             )
-        step = self.mpc.solve_prepared(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
+        step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
         self._prev_step = step
         self._offset = offset = self._native.offset.copy()
         self._tau = tau = step.u - offset

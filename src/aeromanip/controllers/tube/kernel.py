@@ -22,13 +22,13 @@ The quantities, for x̃(i+1) = A(i) x̃(i) + B(i) ũ(i), i = 0..N-1, and the anc
 from __future__ import annotations
 
 import ctypes
-import functools
 
 import numpy as np
 
 from aeromanip import native
+from aeromanip.controllers.kernels import library as _kernels
 
-__all__ = ["FusedStep", "TubeKernel", "library"]
+__all__ = ["FusedStep", "TubeKernel"]
 
 
 _P = ctypes.c_void_p
@@ -40,53 +40,19 @@ def _ptr(a: np.ndarray) -> int:
     return a.ctypes.data
 
 
-@functools.cache
 def _library() -> ctypes.CDLL | None:
-    """The compiled kernels, once per process; None (and a warning) when they do not compile."""
-    return native.load_or_warn(_load, "the tube MPC's step kernel")
-
-
-def library() -> ctypes.CDLL | None:
-    """The controllers' compiled kernels (``tube.c``, ``tube_step.c``, ``lpv.c``, ``loops.c`` in one
-    library), once per process; None (and a warning) when they do not compile.
-
-    Returns
-    -------
-    ctypes.CDLL or None
-        The library, its functions' argument types set.
-    """
-    return _library()
-
-
-def _load() -> ctypes.CDLL:
-    # Each later file calls the functions of the earlier ones: one library, compiled in this order.
-    files = ("tube.c", "tube_step.c", "lpv.c", "loops.c")
-    lib = native.library_for("".join(native.kernel_source(f) for f in files), "controller_kernels")
-    for name in ("attitude_prepare", "arm_prepare"):
-        getattr(lib, name).argtypes = (_P, _P)
-        getattr(lib, name).restype = _I
-    lib.tube_prepare.argtypes = (_P,)
-    lib.tube_prepare.restype = _I
-    lib.tube_finish.argtypes = (_P, _P, _I, _I, _I, _P)
-    lib.tube_finish.restype = _I
-    lib.tube_predict.argtypes = (_I, _I, _I) + (_P,) * 10
-    lib.tube_predict.restype = None
-    lib.tube_qp.argtypes = (_I, _I, _I) + (_P,) * 12
-    lib.tube_qp.restype = None
-    lib.tube_disturbance.argtypes = (_I, _I, _I, _I) + (_P,) * 11
-    lib.tube_disturbance.restype = None
-    lib.tube_bounds.argtypes = (_I, _I, _I, _I) + (_P,) * 11
-    lib.tube_bounds.restype = _I
-    lib.tube_nominal.argtypes = (_I, _I, _I, _I) + (_P,) * 8
-    lib.tube_nominal.restype = _I
-    return lib
+    """The controllers' compiled kernels (:func:`aeromanip.controllers.kernels.library`)."""
+    return _kernels()
 
 
 #: Flags of the fused step (``tube_step.c``).
 PREPARE_CLAMPED, PREPARE_EMPTY, PREPARE_ASSUMED = 1, 2, 4
 FINISH_TERMINAL_UNMET, FINISH_LEFT_ASSUMED = 1, 2
-#: Flags of the loops' compiled first halves (``loops.c``); the tube MPC's prepare flags follow, shifted.
-LOOP_SINGULAR, LOOP_RATE, LOOP_INSIDE, LOOP_TUBE_SHIFT = 1, 2, 4, 3
+#: Flags of the compiled solve (``loops.c``: ``tube_solve``).
+SOLVE_OK, SOLVE_TERMINAL_UNMET, SOLVE_LEFT_ASSUMED = 1, 2, 4
+#: Flags of the loops' compiled steps (``loops.c``); the tube MPC's prepare flags follow, shifted by
+#: LOOP_TUBE_SHIFT, then its solve flags, shifted by LOOP_SOLVE_SHIFT.
+LOOP_SINGULAR, LOOP_RATE, LOOP_INSIDE, LOOP_TUBE_SHIFT, LOOP_SOLVE_SHIFT = 1, 2, 4, 3, 6
 
 
 class _Workspace(ctypes.Structure):
@@ -107,19 +73,20 @@ class _Workspace(ctypes.Structure):
             (k, _P)
             for k in (
                 "x x_ref A B u_lo u_hi prev_x prev_hull prev_u W z Phi Gam AK G u_margin hull freev QG E "
-                "H f qpA bu bl term_e term_lhs X"
+                "H f qpA bu bl term_e term_lhs X out"
             ).split()
         ]
     )
 
 
 class FusedStep:
-    """The step of a :class:`TubeKernel` as two compiled calls around the QP solve (``tube_step.c``).
+    """The step of a :class:`TubeKernel` as one compiled call (``tube_step.c``, ``loops.c``).
 
-    :meth:`prepare` runs, in one call, what :meth:`TubeKernel.disturbance`, :meth:`~TubeKernel.predict`,
-    :meth:`~TubeKernel.qp_data` and :meth:`~TubeKernel.bounds` do and writes the QP's numbers into the
-    solver's buffers; :meth:`finish` checks the terminal set without its rows and, where the plan meets
-    it, does what :meth:`~TubeKernel.nominal` does and keeps the plan as the next step's previous one.
+    :meth:`step` runs what :meth:`TubeKernel.disturbance`, :meth:`~TubeKernel.predict`,
+    :meth:`~TubeKernel.qp_data` and :meth:`~TubeKernel.bounds` do, writes the QP's numbers into the
+    solver's buffers, solves through DAQP's C API, checks the terminal set without its rows and, where
+    the plan meets it, does what :meth:`~TubeKernel.nominal` does and keeps the plan as the next step's
+    previous one. :meth:`finish` is that last part alone, for a plan solved with the terminal rows.
 
     Parameters
     ----------
@@ -210,18 +177,20 @@ class FusedStep:
         self._ws = ws
         self._ref = self.address = ctypes.addressof(ws)
         self._kernel = k
-        self._prepare_c, self._finish_c = k._lib.tube_prepare, k._lib.tube_finish
+        self._step_c, self._finish_c = k._lib.tube_step, k._lib.tube_finish
         #: [X; X − hull; X + hull; U] of the last :meth:`finish`, (3 (N+1) n + N m,).
         self.out = np.zeros(3 * (N + 1) * n + N * m)
-        self._out_ptr = _ptr(self.out)
+        self._out_ptr = ws.out = _ptr(self.out)
 
     def reset(self) -> None:
         """Forget the previous plan (the next :meth:`prepare` takes ``W_env``)."""
         self._ws.has_prev = 0
 
-    def prepare(self, x: np.ndarray, x_ref: np.ndarray, u_lo: np.ndarray, u_hi: np.ndarray) -> int:
-        """Everything before the solve (the model A, B: in the kernel's :attr:`~TubeKernel.A`,
-        :attr:`~TubeKernel.B`).
+    def step(
+        self, x: np.ndarray, x_ref: np.ndarray, u_lo: np.ndarray, u_hi: np.ndarray, qp_address: int
+    ) -> int:
+        """The whole step in one compiled call (the model A, B: in the kernel's :attr:`~TubeKernel.A`,
+        :attr:`~TubeKernel.B`): prepare, DAQP's solve, the terminal check and the plan (``tube_step``).
 
         Parameters
         ----------
@@ -233,19 +202,22 @@ class FusedStep:
             (m,) lower corner of the actuator box.
         u_hi : numpy.ndarray
             (m,) upper corner of the actuator box.
+        qp_address : int
+            The :class:`~aeromanip.controllers.qp.CompiledDAQP` of the QP whose buffers the step writes.
 
         Returns
         -------
         int
-            :data:`PREPARE_CLAMPED`, :data:`PREPARE_EMPTY` (see :meth:`TubeKernel.bounds`) and
-            :data:`PREPARE_ASSUMED` (W came from the previous plan), or-ed.
+            The prepare flags (:data:`PREPARE_CLAMPED`, :data:`PREPARE_EMPTY`, :data:`PREPARE_ASSUMED`)
+            or-ed with the solve flags (:data:`SOLVE_OK`, :data:`SOLVE_TERMINAL_UNMET`,
+            :data:`SOLVE_LEFT_ASSUMED`) shifted by :data:`LOOP_TUBE_SHIFT`; the plan is in :attr:`out`.
         """
         k = self._kernel
         k._x[:] = x
         k._x_ref[:] = x_ref
         k._u_lo[:] = u_lo
         k._u_hi[:] = u_hi
-        return self._prepare_c(self._ref)
+        return self._step_c(self._ref, qp_address)
 
     def finish(self, U_address: int, terminal: bool, tight: bool, check: bool) -> int:
         """Everything after the solve, for the solution at ``U_address``.

@@ -23,14 +23,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aeromanip.controllers.qp import DenseQP
+from aeromanip.controllers.qp import CompiledDAQP, DenseQP
 from aeromanip.controllers.tube.design import TubeDesign
 from aeromanip.controllers.tube.kernel import (
     FINISH_LEFT_ASSUMED,
-    FINISH_TERMINAL_UNMET,
+    LOOP_TUBE_SHIFT,
     PREPARE_ASSUMED,
     PREPARE_CLAMPED,
     PREPARE_EMPTY,
+    SOLVE_LEFT_ASSUMED,
+    SOLVE_OK,
+    SOLVE_TERMINAL_UNMET,
     FusedStep,
     TubeKernel,
 )
@@ -193,7 +196,7 @@ class TubeLPVMPC:
         self.kernel.bind_bounds(self.x_max, qp.lb, qp.ub, qp.blower[:nsr], qp.bupper[:nsr])
         self._ff_floor = 0.1 * ff
         self._ff_tol, self._ff_floor_tol = ff + TERMINAL_CHECK_TOL, self._ff_floor + TERMINAL_CHECK_TOL
-        # With the compiled kernel a step is two native calls around the solve (FusedStep); the
+        # With the compiled kernel a step is one native call, the solve included (FusedStep); the
         # stage-by-stage path below is the reference (and what runs without a compiler).
         self._fused: FusedStep | None = None
         if self.kernel.compiled:
@@ -213,13 +216,16 @@ class TubeLPVMPC:
                 ff_floor=self._ff_floor[rows],
                 tol=TERMINAL_CHECK_TOL,
             )
+            # The QP solved within the compiled call: DAQP's C API on a workspace of its own.
+            self._compiled_qp = CompiledDAQP(qp, self.kernel._lib)
+            self.qp_address = self._compiled_qp.address
             self._solution = qp.x_address
             self._solution_terminal = self.qp_terminal.x_address if self.qp_terminal is not None else 0
         self.reset()
 
     @property
     def fused(self) -> bool:
-        """Whether a step runs as the two compiled calls of :class:`FusedStep` (else stage by stage)."""
+        """Whether a step runs as the one compiled call of :class:`FusedStep` (else stage by stage)."""
         return self._fused is not None
 
     def reset(self) -> None:
@@ -351,7 +357,7 @@ class TubeLPVMPC:
         )
 
     def _fused_step(self, x, x_ref, A_seq, B_seq, u_lo, u_hi, row_lo, row_hi) -> TubeStep:
-        """:meth:`__call__` through :class:`FusedStep`: the same step, two compiled calls around the solve."""
+        """:meth:`__call__` through :class:`FusedStep`: the same step in one compiled call."""
         t0 = time.perf_counter()
         kern = self.kernel
         if A_seq is not kern.A:
@@ -361,43 +367,43 @@ class TubeLPVMPC:
         if self._n_input_rows:
             nsr = self._n_state_rows
             self.qp.blower[nsr:], self.qp.bupper[nsr:] = row_lo, row_hi
-        flags = self._fused.prepare(x, x_ref, u_lo, u_hi)
-        return self.solve_prepared(flags, time.perf_counter() - t0)
+        flags = self._fused.step(x, x_ref, u_lo, u_hi, self.qp_address)
+        return self.complete(flags, time.perf_counter() - t0)
 
     @property
     def workspace_address(self) -> int:
-        """Address of the :class:`FusedStep` workspace, for compiled loops that run its prepare half
-        themselves and then call :meth:`solve_prepared` (0 without the fused step)."""
+        """Address of the :class:`FusedStep` workspace, for compiled loops that run the step themselves
+        and then call :meth:`complete` (0 without the fused step)."""
         return 0 if self._fused is None else self._fused.address
 
-    def solve_prepared(self, flags: int, tighten_time_s: float) -> TubeStep:
-        """The rest of a step whose first half (``tube_prepare``) already ran on this MPC's workspace:
-        the solve, the terminal set, the plan (or the fallback).
+    def complete(self, flags: int, call_time_s: float) -> TubeStep:
+        """The step's result after its compiled call (``tube_step``, or a loop's step that ran it): the
+        rare paths, the terminal rows imposed and the fallback, and the :class:`TubeStep`.
 
         Parameters
         ----------
         flags : int
-            What ``tube_prepare`` returned.
-        tighten_time_s : float
-            Wall time of the first half, s (reported as the step's ``tighten_time_s``).
+            The prepare flags or-ed with the solve flags shifted by ``LOOP_TUBE_SHIFT``.
+        call_time_s : float
+            Wall time of the compiled call, s (reported as the step's ``tighten_time_s``; its
+            ``qp_time_s`` is DAQP's own).
 
         Returns
         -------
         TubeStep
-            What the step produced; x, the reference and the input box are those the first half wrote
-            into the kernel's buffers.
+            What the step produced; x, the reference and the input box are those the call wrote into
+            the kernel's buffers.
         """
-        N, n, m, fused, qp, kern = self.N, self.n, self.m, self._fused, self.qp, self.kernel
+        N, n, m, fused, kern = self.N, self.n, self.m, self._fused, self.kernel
+        solved = flags >> LOOP_TUBE_SHIFT
         clamped, empty = bool(flags & PREPARE_CLAMPED), bool(flags & PREPARE_EMPTY)
         self.clamped_steps += clamped
-        qp.send()
-        res = qp.solve() if not empty else None
+        res = None if empty else self._compiled_qp.result()
         status = "tube_clamped" if clamped else "ok"
         tight = self._terminal_tight = self.tube and not clamped
-        assumed = bool(flags & PREPARE_ASSUMED)
-        if res is not None and res.status.ok:
-            out = fused.finish(self._solution, bool(self._n_term), tight, assumed and not clamped)
-            if out & FINISH_TERMINAL_UNMET:
+        if solved & SOLVE_OK:
+            left = bool(solved & SOLVE_LEFT_ASSUMED)
+            if solved & SOLVE_TERMINAL_UNMET:
                 self.terminal_solves += 1
                 full = self._terminal_problem()
                 full.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
@@ -407,9 +413,10 @@ class TubeLPVMPC:
                     res, solution = res_full, self._solution_terminal
                 else:
                     status = "no_terminal"
-                out = fused.finish(solution, False, tight, assumed and status == "ok")
+                check = bool(flags & PREPARE_ASSUMED) and status == "ok"
+                left = bool(fused.finish(solution, False, tight, check) & FINISH_LEFT_ASSUMED)
             self._solved_without_terminal = status == "no_terminal"
-            self.w_assumption_exceeded += bool(out & FINISH_LEFT_ASSUMED)
+            self.w_assumption_exceeded += left
             self._shifted_in_a_row = 0
             if status != "ok":
                 self.fallbacks[status] += 1
@@ -435,7 +442,7 @@ class TubeLPVMPC:
             tube_lo=lo,
             tube_hi=hi,
             qp_time_s=res.solve_time if res is not None else 0.0,
-            tighten_time_s=tighten_time_s,
+            tighten_time_s=call_time_s,
             tightened_empty=empty,
             clamped=clamped,
         )

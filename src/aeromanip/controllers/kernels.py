@@ -1,0 +1,62 @@
+"""The controllers' compiled kernels, one library: ``tube.c`` (the tube MPC's stages), ``tube_step.c``
+(its step around the solve), ``lpv.c`` (the LPV evaluations), ``daqp.c`` (DAQP's C API), ``loops.c``
+(the attitude and arm loops' step) and ``lmpc.c`` (the translational LMPC's numbers), compiled in this
+order on first use (each file calls the functions of the earlier ones; see :mod:`aeromanip.native`).
+
+Every kernel has a NumPy/Python reference in the module that uses it, which is also what runs without a
+compiler.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+
+from aeromanip import native
+
+__all__ = ["FILES", "library"]
+
+#: The sources, in the order they are compiled into one library.
+FILES = ("tube.c", "tube_step.c", "lpv.c", "daqp.c", "loops.c", "lmpc.c")
+
+_P, _I = ctypes.c_void_p, ctypes.c_int
+
+#: (argument types, result type) of the functions the Python side calls.
+_SIGNATURES = {
+    "tube_predict": ((_I, _I, _I) + (_P,) * 10, None),
+    "tube_qp": ((_I, _I, _I) + (_P,) * 12, None),
+    "tube_disturbance": ((_I, _I, _I, _I) + (_P,) * 11, None),
+    "tube_bounds": ((_I, _I, _I, _I) + (_P,) * 11, _I),
+    "tube_nominal": ((_I, _I, _I, _I) + (_P,) * 8, _I),
+    "tube_prepare": ((_P,), _I),
+    "tube_finish": ((_P, _P, _I, _I, _I, _P), _I),
+    "tube_step": ((_P, _P), _I),
+    "attitude_step": ((_P, _P, _P), _I),
+    "arm_step": ((_P, _P, _P), _I),
+    "qp_open": ((_P,), _I),
+    "qp_close": ((_P,), None),
+    "qp_solve": ((_P, _I, _I), _I),
+    "lmpc_prepare": ((_P, _I, _I), None),
+    "lmpc_finish": ((_P, _P), None),
+    "lmpc_step": ((_P, _P, _I, _I, _P), _I),
+}
+
+
+@functools.cache
+def library() -> ctypes.CDLL | None:
+    """The compiled library, once per process; None (and a RuntimeWarning) when it does not compile.
+
+    Returns
+    -------
+    ctypes.CDLL or None
+        The library, its functions' argument and result types set.
+    """
+    return native.load_or_warn(_load, "each of the controllers' compiled kernels")
+
+
+def _load() -> ctypes.CDLL:
+    lib = native.library_for("".join(native.kernel_source(f) for f in FILES), "controller_kernels")
+    for name, (args, result) in _SIGNATURES.items():
+        fn = getattr(lib, name)
+        fn.argtypes, fn.restype = args, result
+    return lib
