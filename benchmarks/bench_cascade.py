@@ -143,8 +143,8 @@ def _instrument(cascade, stages: _Stages) -> bool:
             step = info.details.get("tube") if info.details else None
             if step is not None:
                 if getattr(loop, "compiled", False):  # one call: model, LPV, tightening and the solve
-                    call = step.tighten_time_s - step.qp_time_s
-                    stages.close(name, info.solve_time_s, call=call, qp=step.qp_time_s)
+                    native_s = step.tighten_time_s - step.qp_time_s
+                    stages.close(name, info.solve_time_s, call=native_s, qp=step.qp_time_s)
                 else:
                     stages.close(name, info.solve_time_s, tightening=step.tighten_time_s, qp=step.qp_time_s)
             else:
