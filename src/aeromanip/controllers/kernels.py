@@ -33,6 +33,7 @@ _SIGNATURES = {
     "tube_step": ((_P, _P), _I),
     "attitude_step": ((_P, _P, _P), _I),
     "arm_step": ((_P, _P, _P), _I),
+    "attitude_settle": ((_P, _P, ctypes.c_double, _P), None),
     "qp_open": ((_P,), _I),
     "qp_close": ((_P,), None),
     "qp_solve": ((_P, _I, _I), _I),

@@ -75,6 +75,7 @@ typedef struct {
     const double *uav, *inertia, *rate_bound, *tau_max; /* (2, 9) the UAV's own M_c, M_s; (3); (18); (3) */
     const double *q, *dq, *ddq, *omega, *omega_ref, *tau_act; /* this period's signals */
     double *omegas, *theta, *theta_prev, *offset;            /* (N, 3), (18), (18), (3) tau_bar */
+    double *settled;                                         /* (3) the torque of attitude_settle */
 } attitude_ws;
 
 /* The attitude loop (eqs. 22-38): tau_bar and the model along omega~(i|k) (i = 0 at the measurement,
@@ -121,6 +122,22 @@ int attitude_step(attitude_ws *a, tube_ws *t, qp_call *q)
     const int flags = attitude_prepare(a, t);
     if (flags & LOOP_SINGULAR) return flags;
     return flags | (tube_solve(t, q, flags >> LOOP_TUBE_SHIFT) << LOOP_SOLVE_SHIFT);
+}
+
+/* The period's torque with tau_bar at the arm's plan ddq (the settle step, after this period's
+   attitude_step wrote q, dq and f_z): tau + gain (tau_bar_old - tau_bar_new) (gain = 1 / (1 - c)),
+   clipped to +-tau_max, into a->settled. */
+void attitude_settle(attitude_ws *a, const double *ddq, double gain, const double *tau)
+{
+    const int n = a->n_l;
+    for (int i = 0; i < n; i++) a->fn_in[2 * n + i] = ddq[i];
+    a->terms(a->fn_in, a->fn_out);
+    const double *tau_bar = a->fn_out + 36;
+    for (int r = 0; r < 3; r++) {
+        double v = tau[r] + (-gain) * (tau_bar[r] - a->offset[r]);
+        v = v > -a->tau_max[r] ? v : -a->tau_max[r];
+        a->settled[r] = v < a->tau_max[r] ? v : a->tau_max[r];
+    }
 }
 
 typedef struct {

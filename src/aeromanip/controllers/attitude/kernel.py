@@ -32,7 +32,7 @@ class _Workspace(ctypes.Structure):
         (k, _P)
         for k in (
             "terms fn_in fn_out uav inertia rate_bound tau_max q dq ddq omega omega_ref tau_act omegas "
-            "theta theta_prev offset"
+            "theta theta_prev offset settled"
         ).split()
     ]
 
@@ -97,6 +97,7 @@ class AttitudePrepare:
             "theta": np.zeros(18),
             "theta_prev": np.zeros(18),
             "offset": np.zeros(3),
+            "settled": np.zeros(3),
         }
         ws = _Workspace(n_l=n_l, has_theta=0, dt=float(dt), c_lag=0.0 if lag_c is None else float(lag_c))
         ws.terms = fn.address
@@ -105,9 +106,11 @@ class AttitudePrepare:
         self._ws = ws
         self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
         self._c = lib.attitude_step
+        self._settle_c, self._ws_ref = lib.attitude_settle, ctypes.addressof(ws)
         self._q, self._dq, self._ddq = b["q"], b["dq"], b["ddq"]
         self._omega, self._omega_ref, self.tau_act = b["omega"], b["omega_ref"], b["tau_act"]
-        self.offset, self.theta = b["offset"], b["theta"]
+        self.offset, self.theta, self._settled = b["offset"], b["theta"], b["settled"]
+        self._tau_in = np.zeros(3)
 
     @staticmethod
     def supported(model: UAMModel, mpc: TubeLPVMPC) -> bool:
@@ -177,3 +180,26 @@ class AttitudePrepare:
         self._omega_ref[:] = omega_ref
         self._ws.f_z = f_z
         return self._c(*self._args)
+
+    def settle(self, ddq: np.ndarray, gain: float, tau: np.ndarray) -> np.ndarray:
+        """The settle step's torque (after this period's call): ``tau + gain (τ̄_old − τ̄(ddq))``, clipped
+        to the torque box.
+
+        Parameters
+        ----------
+        ddq : numpy.ndarray
+            (n_l,) the arm's planned joint acceleration for the period, rad/s².
+        gain : float
+            1 / (1 − c) of the lag (1 without it).
+        tau : numpy.ndarray
+            (3,) the torque of this period's call, N·m.
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) the settled torque, N·m (a new array).
+        """
+        self._ddq[:] = ddq
+        self._tau_in[:] = tau
+        self._settle_c(self._ws_ref, self._ddq.ctypes.data, gain, self._tau_in.ctypes.data)
+        return self._settled.copy()

@@ -330,6 +330,10 @@ class AttitudeTubeMPC:
         """
         if self.rigid or self._prev_step is None:
             return self._tau
+        if self._native is not None:  # the same numbers, in the compiled step's workspace
+            self.offsets.assume(ddq)
+            self._tau = tau = self._native.settle(ddq, self._settle_gain, self._tau)
+            return tau
         new = self.model.reaction_tau_bar(state, ddq, sig.f_z)
         self.offsets.assume(ddq)
         shift = -self._settle_gain * (new - self._offset)
