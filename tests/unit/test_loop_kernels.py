@@ -172,3 +172,16 @@ def test_closed_loop_records_equal_the_reference(monkeypatch, config, scenario):
         compared += 1
     assert compared > 30
     assert set(np.asarray(a.signals["status.attitude"]).tolist()) >= {"ok"}
+
+
+def test_another_daqp_release_runs_the_reference_path(monkeypatch):
+    """The compiled loops call the C API of one daqp release: with another one installed they take the
+    reference path (C stages, DAQP through its binding), with one RuntimeWarning naming the fix."""
+    from aeromanip.controllers import qp
+
+    monkeypatch.setattr(qp, "_daqp_version", lambda: "0.10.2")
+    monkeypatch.setattr(qp, "_warned_daqp", [])
+    with pytest.warns(RuntimeWarning, match=r"pip install daqp==0\.11\.0"):
+        cascade = make_controller("lpv-mpc", load_config("paper"))
+    assert cascade.attitude.code_path == cascade.arm.code_path == "stages-c"
+    assert not cascade.outer.lmpc.compiled

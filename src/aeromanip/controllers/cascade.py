@@ -108,7 +108,7 @@ def code_path(controller: object) -> dict[str, str]:
     dict of str to str
         ``"outer"``: ``"compiled-lmpc"`` (the LMPC's numbers in C, the attitude reference in Python) or
         ``"numpy"``; ``"attitude"`` and ``"arm"``: a tube loop's ``code_path`` (``"compiled"``,
-        ``"compiled-mpc"``, ``"numpy"``), ``"python"`` for a loop without tube kernels;
+        ``"compiled-mpc"``, ``"stages-c"``, ``"numpy"``), ``"python"`` for a loop without tube kernels;
         ``"model"``: the backend of the model's generated functions (``"c"`` or ``"python"``).
     """
     out = {}

@@ -59,7 +59,7 @@ import numpy as np
 from aeromanip import native
 from aeromanip.config import load_config
 from aeromanip.controllers.kernels import library as _kernels
-from aeromanip.controllers.qp import CompiledDAQP, DenseQP, QPStatus
+from aeromanip.controllers.qp import CompiledDAQP, DenseQP, QPStatus, compiled_daqp_supported
 from aeromanip.params import Config, TranslationMPCParams
 
 __all__ = ["TranslationalLMPC", "LMPCInfo", "translational_model", "augment"]
@@ -377,7 +377,7 @@ class TranslationalLMPC:
         self._hover_w = np.zeros(3)
         self._x_prev, self._u_prev = np.zeros(6), np.zeros(3)
         self._native: _Workspace | None = None
-        lib = _kernels() if native.wanted(compiled) else None
+        lib = _kernels() if native.wanted(compiled) and compiled_daqp_supported() else None
         if lib is not None:
             self._bind(lib, nb)
         self.reset()

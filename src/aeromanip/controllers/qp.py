@@ -27,7 +27,16 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 
-__all__ = ["QPStatus", "QPResult", "DenseQP", "CompiledDAQP", "SENSE_HARD", "SENSE_SOFT"]
+__all__ = [
+    "QPStatus",
+    "QPResult",
+    "DenseQP",
+    "CompiledDAQP",
+    "DAQP_C_API",
+    "SENSE_HARD",
+    "SENSE_SOFT",
+    "compiled_daqp_supported",
+]
 
 #: DAQP constraint-type flags (``sense``): an ordinary inequality, and a soft one (may be violated
 #: at a quadratic cost of 1/rho_soft per unit² of violation, rho_soft a solver setting).
@@ -438,6 +447,48 @@ _DAQP_FUNCTIONS = {
     "free_workspace": "free_daqp_workspace",
     "free_ldp": "free_daqp_ldp",
 }
+
+
+#: The daqp release whose C API types ``kernels/daqp.c`` declares.
+DAQP_C_API = "0.11.0"
+
+
+def _daqp_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("daqp")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+_warned_daqp: list[str] = []
+
+
+def compiled_daqp_supported() -> bool:
+    """Whether the installed daqp is the release ``kernels/daqp.c`` was written for (else, once per
+    process, a RuntimeWarning says that the compiled loops fall back to their NumPy path and how to fix
+    it).
+
+    Returns
+    -------
+    bool
+        True for daqp :data:`DAQP_C_API`.
+    """
+    found = _daqp_version()
+    if found == DAQP_C_API:
+        return True
+    if not _warned_daqp:
+        _warned_daqp.append(found)
+        import warnings
+
+        warnings.warn(
+            f"daqp {found} is installed; the compiled control loops call daqp {DAQP_C_API}'s C API and fall "
+            f"back to their NumPy path (same results, slower): pip install daqp=={DAQP_C_API}",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    return False
 
 
 class CompiledDAQP:

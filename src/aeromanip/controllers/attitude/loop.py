@@ -142,8 +142,13 @@ class AttitudeTubeMPC:
     @property
     def code_path(self) -> str:
         """``"compiled"`` (one compiled call per step, the solve included), ``"compiled-mpc"`` (the tube
-        MPC's step one compiled call, the model and LPV evaluation stage by stage) or ``"numpy"``."""
-        return "compiled" if self.compiled else ("compiled-mpc" if self.mpc.fused else "numpy")
+        MPC's step one compiled call, the model and LPV evaluation stage by stage), ``"stages-c"`` (stage
+        by stage, each stage's arithmetic in C, DAQP through its Python binding) or ``"numpy"``."""
+        if self.compiled:
+            return "compiled"
+        if self.mpc.fused:
+            return "compiled-mpc"
+        return "stages-c" if self.mpc.kernel.compiled else "numpy"
 
     def reset(self) -> None:
         """Forget all internal state (as after construction): the MPC's warm start, the monitors, the plan,

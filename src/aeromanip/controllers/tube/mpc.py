@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aeromanip.controllers.qp import CompiledDAQP, DenseQP
+from aeromanip.controllers.qp import CompiledDAQP, DenseQP, compiled_daqp_supported
 from aeromanip.controllers.tube.design import TubeDesign
 from aeromanip.controllers.tube.kernel import (
     FINISH_LEFT_ASSUMED,
@@ -199,7 +199,7 @@ class TubeLPVMPC:
         # With the compiled kernel a step is one native call, the solve included (FusedStep); the
         # stage-by-stage path below is the reference (and what runs without a compiler).
         self._fused: FusedStep | None = None
-        if self.kernel.compiled:
+        if self.kernel.compiled and compiled_daqp_supported():
             rows = slice(0, self._n_term)
             bu, bl = qp.bounds
             self._fused = FusedStep(
