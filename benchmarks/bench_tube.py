@@ -3,12 +3,14 @@
 Prints JSON:
   step_us        {attitude, arm}: {lpv, tighten, qp, total}: {median, p99, max} µs over every step of a
                  closed-loop ``lpv-mpc`` run on ``paper-s1`` (MuJoCo plant, ``--duration`` s, 40 Hz loops:
-                 1200 steps each at the default 30 s). ``lpv``: evaluating the LPV model at the measured
-                 scheduling signals (``LoopInfo.details['lpv_time_s']``); ``tighten``: prediction matrices, W,
-                 reachable sets, the QP's H and f, and the tightened bounds (``TubeStep.tighten_time_s``;
-                 the compiled kernel of controllers/tube_kernel.py unless ``AEROMANIP_NATIVE=0``);
-                 ``qp``: DAQP's reported solve time (``TubeStep.qp_time_s``); ``total``: the whole loop
-                 call (``LoopInfo.solve_time_s``: also the terminal rows, DAQP's update, the bookkeeping).
+                 1200 steps each at the default 30 s). On the stage-by-stage path (``AEROMANIP_NATIVE=0``):
+                 ``lpv``: evaluating the LPV model at the measured scheduling signals
+                 (``LoopInfo.details['lpv_time_s']``); ``tighten``: prediction matrices, W, reachable sets,
+                 the QP's H and f, and the tightened bounds (``TubeStep.tighten_time_s``). On the compiled
+                 path (one call per period, ``code_path`` in the output): ``lpv`` is the loop's Python
+                 before that call and ``tighten`` the call itself, the solve included. ``qp``: DAQP's
+                 reported solve time (``TubeStep.qp_time_s``); ``total``: the whole loop call
+                 (``LoopInfo.solve_time_s``: also the terminal rows, DAQP's update, the bookkeeping).
                  ``steps``: count. ``terminal_solves``: steps whose plan needed the terminal rows imposed
                  (``TubeLPVMPC.terminal_solves``; the others' plan met them without).
   design_s       in a fresh process with an empty temporary ``AEROMANIP_CACHE``: ``model_cold``: building
@@ -86,6 +88,7 @@ def step_latency(duration: float) -> tuple[dict, dict, str]:
         out[name] = {part: _stats(rows[:, i]) for i, part in enumerate(("lpv", "tighten", "qp", "total"))}
         out[name]["steps"] = int(rows.shape[0])
         out[name]["terminal_solves"] = int(loop.mpc.terminal_solves)
+        out[name]["code_path"] = loop.code_path
         statuses[name] = dict(loop.statuses)
     return out, statuses, record.meta.status
 
