@@ -449,6 +449,10 @@ _DAQP_FUNCTIONS = {
 }
 
 
+def _close(library: ctypes.CDLL, call: _Call) -> None:
+    library.qp_close(ctypes.addressof(call))
+
+
 #: The daqp release whose C API types ``kernels/daqp.c`` declares.
 DAQP_C_API = "0.11.0"
 
@@ -532,8 +536,7 @@ class CompiledDAQP:
         if not library.qp_open(self.address):
             library.qp_close(self.address)
             raise RuntimeError("DAQP could not set up the problem (its C API)")
-        weakref.finalize(self, library.qp_close, self.address)
-        self._keep = c  # the finalizer's address stays valid while this object lives
+        weakref.finalize(self, _close, library, c)  # the finalizer keeps the workspace's struct alive
 
     def solve(self, matrices: bool = True) -> QPResult:
         """Hand the buffers' numbers over and solve (as :meth:`DenseQP.send` then :meth:`DenseQP.solve`).
