@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,6 +150,11 @@ class UAMModel:
         self._e3 = np.array([0.0, 0.0, 1.0])
 
     @property
+    def backend(self) -> str:
+        """The backend of the generated functions: ``"c"`` (compiled) or ``"python"``."""
+        return self._fn.backend
+
+    @property
     def cache_key(self) -> str:
         """What this model's numbers depend on: arm structure, coupling, derivation source, backend."""
         return f"{self._key}_{self._fn.backend}"
@@ -160,6 +166,23 @@ class UAMModel:
         """
         for name in self._fn:
             self._fn[name]
+
+    def generated(self, name: str) -> Callable:
+        """The generated function ``name`` itself (e.g. ``"reaction_torque_terms"``), as the backend built
+        it: a :class:`~aeromanip.modelling.codegen.CompiledFunction` with the C backend, whose address
+        compiled callers take.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`aeromanip.modelling.derivation.FUNCTIONS`.
+
+        Returns
+        -------
+        callable
+            ``f(*groups) -> ndarray``.
+        """
+        return self._fn[name]
 
     def _spec(self, name: str) -> codegen.FunctionSpec:
         if self._derivation is None:  # the recursion runs once, on the first cache miss

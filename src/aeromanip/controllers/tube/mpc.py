@@ -23,9 +23,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aeromanip.controllers.qp import DenseQP
+from aeromanip.controllers.qp import CompiledDAQP, DenseQP, compiled_daqp_supported
 from aeromanip.controllers.tube.design import TubeDesign
-from aeromanip.controllers.tube.kernel import TubeKernel
+from aeromanip.controllers.tube.kernel import (
+    FINISH_LEFT_ASSUMED,
+    LOOP_TUBE_SHIFT,
+    PREPARE_ASSUMED,
+    PREPARE_CLAMPED,
+    PREPARE_EMPTY,
+    SOLVE_LEFT_ASSUMED,
+    SOLVE_OK,
+    SOLVE_TERMINAL_UNMET,
+    FusedStep,
+    TubeKernel,
+)
 from aeromanip.sets import tighten_box
 
 __all__ = ["TubeStep", "TubeLPVMPC", "TERMINAL_CHECK_TOL"]
@@ -160,7 +171,6 @@ class TubeLPVMPC:
         self.qp = make_qp(0)
         self.qp_terminal = make_qp(self._n_term) if self._n_term else None
         self._abs_Ff = np.abs(Ff)
-        self._terminal_ref = np.zeros(n)  # this step's reference, for the terminal rows
         # Work buffers of the terminal check (no allocation per step): F_f (x̃(N) − r), the offsets' lower
         # bound, and whether a row is within it.
         self._terminal_e = np.zeros(n)
@@ -170,6 +180,7 @@ class TubeLPVMPC:
         self._terminal_tight = False
         self._solved_without_terminal = False
         self.kernel.bind_qp(self.qp.H, self.qp.f)
+        self._terminal_ref = self.kernel.x_ref  # this step's reference, for the terminal rows
         steps = np.arange(1, N + 1)[:, None]  # W(i) = (i+1)·w̄(i), i = 0..N-1, affects x̃(i+1)
         self._W_env = steps * design.w1 + design.w_offset
         self._w_zero = np.zeros_like(self._W_env)
@@ -185,7 +196,37 @@ class TubeLPVMPC:
         self.kernel.bind_bounds(self.x_max, qp.lb, qp.ub, qp.blower[:nsr], qp.bupper[:nsr])
         self._ff_floor = 0.1 * ff
         self._ff_tol, self._ff_floor_tol = ff + TERMINAL_CHECK_TOL, self._ff_floor + TERMINAL_CHECK_TOL
+        # With the compiled kernel a step is one native call, the solve included (FusedStep); the
+        # stage-by-stage path below is the reference (and what runs without a compiler).
+        self._fused: FusedStep | None = None
+        if self.kernel.compiled and compiled_daqp_supported():
+            rows = slice(0, self._n_term)
+            bu, bl = qp.bounds
+            self._fused = FusedStep(
+                self.kernel,
+                qp.H,
+                qp.f,
+                qp.A,
+                bu,
+                bl,
+                tube=tube,
+                W_env=self._W_env,
+                Ff=Ff[rows],
+                ff=ff[rows],
+                ff_floor=self._ff_floor[rows],
+                tol=TERMINAL_CHECK_TOL,
+            )
+            # The QP solved within the compiled call: DAQP's C API on a workspace of its own.
+            self._compiled_qp = CompiledDAQP(qp, self.kernel._lib)
+            self.qp_address = self._compiled_qp.address
+            self._solution = qp.x_address
+            self._solution_terminal = self.qp_terminal.x_address if self.qp_terminal is not None else 0
         self.reset()
+
+    @property
+    def fused(self) -> bool:
+        """Whether a step runs as the one compiled call of :class:`FusedStep` (else stage by stage)."""
+        return self._fused is not None
 
     def reset(self) -> None:
         """Forget the previous solution and the counters."""
@@ -196,6 +237,8 @@ class TubeLPVMPC:
         self.clamped_steps = 0
         self.terminal_solves = 0  # steps whose plan needed the terminal rows imposed (qp_terminal)
         self.fallbacks = {"tube_clamped": 0, "no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
+        if self._fused is not None:
+            self._fused.reset()
 
     @property
     def previous_nominal(self) -> np.ndarray | None:
@@ -239,6 +282,10 @@ class TubeLPVMPC:
         TubeStep
             What the step produced.
         """
+        if self._n_input_rows and (row_lo is None or row_hi is None):
+            raise ValueError("row_lo, row_hi: this MPC has input_rows; pass their bounds every step")
+        if self._fused is not None:
+            return self._fused_step(x, x_ref, A_seq, B_seq, u_lo, u_hi, row_lo, row_hi)
         N, m = self.N, self.m
         t0 = time.perf_counter()
         # Prediction matrices of x̃(1..N) = Φ x + Γ U (eq. 31 stacked), the tube (35) of A_K(i) = A(i) + B(i) K
@@ -260,8 +307,6 @@ class TubeLPVMPC:
         nsr = self._n_state_rows
         qp.A[:nsr] = Gam[:nsr]
         if self._n_input_rows:
-            if row_lo is None or row_hi is None:
-                raise ValueError("row_lo, row_hi: this MPC has input_rows; pass their bounds every step")
             qp.blower[nsr:], qp.bupper[nsr:] = row_lo, row_hi
         self.clamped_steps += clamped
         qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
@@ -271,7 +316,6 @@ class TubeLPVMPC:
         if res is not None and res.status.ok and self._n_term:
             # A plan that meets the terminal rows without them solves the problem with them too (whose
             # feasible set is smaller and contains it); otherwise they are imposed.
-            np.copyto(self._terminal_ref, x_ref)
             if not self._meets_terminal(res.x):
                 self.terminal_solves += 1
                 full = self._terminal_problem()
@@ -308,6 +352,97 @@ class TubeLPVMPC:
             tube_hi=Xn + hull,
             qp_time_s=res.solve_time if res is not None else 0.0,
             tighten_time_s=t_tight,
+            tightened_empty=empty,
+            clamped=clamped,
+        )
+
+    def _fused_step(self, x, x_ref, A_seq, B_seq, u_lo, u_hi, row_lo, row_hi) -> TubeStep:
+        """:meth:`__call__` through :class:`FusedStep`: the same step in one compiled call."""
+        t0 = time.perf_counter()
+        kern = self.kernel
+        if A_seq is not kern.A:
+            np.copyto(kern.A, A_seq)
+        if B_seq is not kern.B:
+            np.copyto(kern.B, B_seq)
+        if self._n_input_rows:
+            nsr = self._n_state_rows
+            self.qp.blower[nsr:], self.qp.bupper[nsr:] = row_lo, row_hi
+        flags = self._fused.step(x, x_ref, u_lo, u_hi, self.qp_address)
+        return self.complete(flags, time.perf_counter() - t0)
+
+    @property
+    def workspace_address(self) -> int:
+        """Address of the :class:`FusedStep` workspace, for compiled loops that run the step themselves
+        and then call :meth:`complete` (0 without the fused step)."""
+        return 0 if self._fused is None else self._fused.address
+
+    def complete(self, flags: int, call_time_s: float) -> TubeStep:
+        """The step's result after its compiled call (``tube_step``, or a loop's step that ran it): the
+        rare paths, the terminal rows imposed and the fallback, and the :class:`TubeStep`.
+
+        Parameters
+        ----------
+        flags : int
+            The prepare flags or-ed with the solve flags shifted by ``LOOP_TUBE_SHIFT``.
+        call_time_s : float
+            Wall time of the compiled call, s (reported as the step's ``tighten_time_s``; its
+            ``qp_time_s`` is DAQP's own).
+
+        Returns
+        -------
+        TubeStep
+            What the step produced; x, the reference and the input box are those the call wrote into
+            the kernel's buffers.
+        """
+        N, n, m, fused, kern = self.N, self.n, self.m, self._fused, self.kernel
+        solved = flags >> LOOP_TUBE_SHIFT
+        clamped, empty = bool(flags & PREPARE_CLAMPED), bool(flags & PREPARE_EMPTY)
+        self.clamped_steps += clamped
+        res = None if empty else self._compiled_qp.result()
+        status = "tube_clamped" if clamped else "ok"
+        tight = self._terminal_tight = self.tube and not clamped
+        if solved & SOLVE_OK:
+            left = bool(solved & SOLVE_LEFT_ASSUMED)
+            if solved & SOLVE_TERMINAL_UNMET:
+                self.terminal_solves += 1
+                full = self._terminal_problem()
+                full.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
+                res_full = full.solve()
+                solution = self._solution
+                if res_full.status.ok:
+                    res, solution = res_full, self._solution_terminal
+                else:
+                    status = "no_terminal"
+                check = bool(flags & PREPARE_ASSUMED) and status == "ok"
+                left = bool(fused.finish(solution, False, tight, check) & FINISH_LEFT_ASSUMED)
+            self._solved_without_terminal = status == "no_terminal"
+            self.w_assumption_exceeded += left
+            self._shifted_in_a_row = 0
+            if status != "ok":
+                self.fallbacks[status] += 1
+            plan = fused.out.copy()  # this step's own arrays: the next step rewrites the buffer
+            size = (N + 1) * n
+            Xn = plan[:size].reshape(N + 1, n)
+            lo, hi = plan[size : 2 * size].reshape(N + 1, n), plan[2 * size : 3 * size].reshape(N + 1, n)
+            U = plan[3 * size :].reshape(N, m)
+            u = U[0]
+        else:
+            self._solved_without_terminal = False
+            U, Xn, u, status = self._fallback(kern.x, kern.x_ref, kern.A, kern.B, kern.u_lo, kern.u_hi)
+            self.fallbacks[status] += 1
+            fused.keep(Xn, U)
+            hull = kern.hull
+            lo, hi = Xn - hull, Xn + hull
+        self._prev_x, self._prev_u = Xn, U
+        return TubeStep(
+            u=u,
+            status=status,
+            nominal_x=Xn,
+            nominal_u=U,
+            tube_lo=lo,
+            tube_hi=hi,
+            qp_time_s=res.solve_time if res is not None else 0.0,
+            tighten_time_s=call_time_s,
             tightened_empty=empty,
             clamped=clamped,
         )
