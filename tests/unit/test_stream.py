@@ -13,7 +13,7 @@ import pytest
 
 from aeromanip.config import load_config
 from aeromanip.experiment import Record, RecordFile, load_record, run
-from aeromanip.experiment.stream import META_FILE, RECORD_FILE, ParquetSink
+from aeromanip.experiment.stream import COMPRESSION, META_FILE, RECORD_FILE, ParquetSink, encode_record
 from aeromanip.metrics import compute_metrics
 from aeromanip.params import ConfigError
 from aeromanip.validation import check_record_fits, estimate_record, validate_run
@@ -73,6 +73,36 @@ def test_values_round_trip_bit_for_bit(in_memory, tmp_path):
             assert np.array_equal(v.view(np.uint64), back[k].view(np.uint64)), k  # bits, NaN and -0.0 too
         else:
             assert np.array_equal(v, back[k]), k
+
+
+def test_an_encoded_record_reads_back_bit_for_bit(in_memory, tmp_path):
+    """:func:`encode_record`'s bytes as ``record.parquet`` next to ``meta.json``: :func:`load_record` gives
+    every signal (wall times included) with its dtype and shape and, for floats, its bits (NaN, -0.0,
+    subnormals); one row group, the signal columns compressed with :data:`COMPRESSION`."""
+    signals = {k: np.array(v) for k, v in in_memory.signals.items()}
+    signals["state.pos"][:2] = [[np.nan, -0.0, 5e-324], [np.inf, -np.inf, 1.7976931348623157e308]]
+    signals["status.attitude"][:2] = ["no_terminal", ""]
+    folder = tmp_path / "r"
+    folder.mkdir()
+    (folder / RECORD_FILE).write_bytes(encode_record(signals))
+    (folder / META_FILE).write_text(json.dumps(in_memory.meta.to_json()))
+    back = load_record(folder)
+    assert sorted(back.signals) == sorted(signals)
+    for k, v in signals.items():
+        assert back[k].dtype == v.dtype and back[k].shape == v.shape, k
+        bits = (lambda a: a.view(np.uint64)) if v.dtype.kind == "f" else (lambda a: a)
+        assert np.array_equal(bits(v), bits(back[k])), k
+    meta = pq.ParquetFile(folder / RECORD_FILE).metadata
+    assert meta.num_row_groups == 1 and meta.num_rows == in_memory.t.size
+    codecs = {meta.row_group(0).column(i).compression for i in range(meta.num_columns)}
+    assert codecs == {COMPRESSION.upper()}
+
+
+def test_encode_record_refuses_ragged_signals(in_memory):
+    signals = dict(in_memory.signals)
+    signals["t"] = signals["t"][:-1]
+    with pytest.raises(ValueError, match="same number of samples"):
+        encode_record(signals)
 
 
 def _scrambled(record: Record, seed: int) -> Record:

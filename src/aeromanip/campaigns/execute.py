@@ -1,15 +1,16 @@
 """Running a campaign: one Dask task per run, each run's files written atomically under ``DIR/runs/<id>/``.
 
 The client expands the grid, writes the refused runs itself, builds the designs once
-(:func:`~aeromanip.campaigns.designs.prepare_designs`), scatters the bundle to every worker and submits the
-runs that ``DIR/runs/`` does not hold yet. A worker returns the run's files as bytes; the client writes
-them into ``DIR/runs/.tmp-<id>-*`` and renames the folder to ``DIR/runs/<id>``, so a run folder is complete
-or absent whenever the campaign is killed, and a resumed campaign runs exactly the missing ones.
+(:func:`~aeromanip.campaigns.designs.prepare_designs`), scatters the bundle to every worker, has each
+worker do its one-off work (:func:`warm_up`: install the bundle, import and build each controller once) and
+submits the runs that ``DIR/runs/`` does not hold yet, the longest first. A worker returns the run's files
+as bytes; the client writes them into ``DIR/runs/.tmp-<id>-*`` and renames the folder to ``DIR/runs/<id>``,
+so a run folder is complete or absent whenever the campaign is killed, and a resumed campaign runs exactly
+the missing ones.
 """
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
@@ -21,13 +22,12 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from aeromanip.campaigns.designs import DesignBundle, WorkerRefused, built_locally, code_path, install_bundle
 from aeromanip.campaigns.grid import RunSpec, expand
 from aeromanip.campaigns.spec import CampaignSpec, load_campaign
 from aeromanip.experiment.output import TEMP_MARKER, atomic_dir
 from aeromanip.experiment.records import write_atomic
+from aeromanip.experiment.stream import META_FILE, RECORD_FILE, encode_record
 from aeromanip.params import Config, ConfigError
 from aeromanip.scenarios import ScenarioSpec, scenario_from_dict
 from aeromanip.validation import check_config, check_scenario
@@ -39,6 +39,7 @@ __all__ = [
     "CampaignResult",
     "run_campaign",
     "execute_run",
+    "warm_up",
     "completed_runs",
     "estimate_wall_s",
     "rerun_command",
@@ -123,6 +124,11 @@ class CampaignResult:
         From the first submission to the last run written, s.
     worker_peak_rss_mb : tuple of float
         Peak resident memory of each worker process, MiB (empty without a cluster).
+    worker_warm_up_s : tuple of float
+        Each worker's one-off work before its first run (:func:`warm_up`), s, sorted (empty without a
+        cluster; a worker whose warm-up failed is left out).
+    write_s : float
+        The client's writing of the runs' folders (files, fsync, rename), s in all.
     """
 
     total: int
@@ -138,6 +144,8 @@ class CampaignResult:
     cluster_s: float = 0.0
     execute_s: float = 0.0
     worker_peak_rss_mb: tuple[float, ...] = ()
+    worker_warm_up_s: tuple[float, ...] = ()
+    write_s: float = 0.0
 
 
 def _refusal(cfg: Config, spec: ScenarioSpec) -> str | None:
@@ -184,6 +192,42 @@ def _cascade(name: str, cfg: Config) -> Any:
     from aeromanip.controllers.registry import make_controller
 
     return make_controller(name, cfg)
+
+
+def warm_up(bundle: DesignBundle, jobs: Sequence[tuple[str, Mapping[str, Any]]]) -> float:
+    """A worker's one-off work before its runs: install ``bundle``, build one cascade of each controller
+    of ``jobs`` (imports its modules, loads its compiled code) and drop it, and encode a two-sample record
+    (pyarrow loads its Parquet writer and codec on first use, about 0.15 s).
+
+    Parameters
+    ----------
+    bundle : DesignBundle
+        Designs built by the client.
+    jobs : sequence of (str, Mapping)
+        ``(controller name, controller config table)`` pairs; the first pair of each name is built.
+
+    Returns
+    -------
+    float
+        Wall time of the warm-up, s.
+
+    Raises
+    ------
+    WorkerRefused : this process runs another code path or code version than the bundle's builder.
+    """
+    from aeromanip.metrics import compute_metrics  # noqa: F401 - imported for the runs
+
+    t0 = time.perf_counter()
+    install_bundle(bundle)
+    first: dict[str, Mapping[str, Any]] = {}
+    for name, table in jobs:
+        first.setdefault(name, table)
+    for name, table in first.items():
+        _cascade(name, Config.from_dict(table))
+    from aeromanip.experiment.records import RecordBuilder
+
+    encode_record({k: v[:2] for k, v in RecordBuilder(2, 3).buf.items()})
+    return time.perf_counter() - t0
 
 
 def _json(doc: Any) -> bytes:
@@ -233,7 +277,7 @@ def _run_doc(run: RunSpec, status: str, message: str, **extra: Any) -> dict[str,
 
 def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> dict[str, bytes]:
     """Run one campaign run (on a worker or here) and return its files: ``run.json`` always,
-    ``metrics.json``, ``meta.json`` and ``record.npz`` when the closed loop ran.
+    ``metrics.json``, ``meta.json`` and ``record.parquet`` when the closed loop ran.
 
     Parameters
     ----------
@@ -260,7 +304,13 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
     t0 = time.perf_counter()
     folder = install_bundle(bundle) if bundle is not None else None
     files: dict[str, bytes] = {}
-    extra: dict[str, Any] = {"rerun": rerun, "code_path": asdict(code_path()), "host": os.uname().nodename}
+    extra: dict[str, Any] = {
+        "rerun": rerun,
+        "code_path": asdict(code_path()),
+        "host": os.uname().nodename,
+        "pid": os.getpid(),
+        "started_unix_s": time.time(),
+    }
     try:
         cfg = Config.from_dict(run.controller_config)
         plant_cfg = Config.from_dict(run.plant_config)
@@ -279,16 +329,15 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
         )
         metrics = compute_metrics(record, cfg).to_json()
         t_done = time.perf_counter()
-        bio = io.BytesIO()
-        np.savez_compressed(bio, **dict(record.signals))
-        files["record.npz"] = bio.getvalue()
-        files["meta.json"] = _json(record.meta.to_json())
+        files[RECORD_FILE] = encode_record(record.signals)
+        files[META_FILE] = _json(record.meta.to_json())
         files["metrics.json"] = _json(metrics)
         status, message = record.meta.status, record.meta.message
         extra |= {
             "build_s": t_loop - t_build,
             "loop_s": record.meta.wall_time_s,
             "run_s": t_done - t_loop,
+            "encode_s": time.perf_counter() - t_done,
             "config_digest": record.meta.config_digest,
             "plant_config_digest": record.meta.plant_config_digest,
         }
@@ -299,6 +348,7 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
         extra["worker_built"] = built_locally(bundle, folder)
         extra["worker_cache"] = str(folder)
     extra["task_s"] = time.perf_counter() - t0
+    extra["finished_unix_s"] = time.time()
     files["run.json"] = _json(_run_doc(run, status, message, **extra))
     return files
 
@@ -409,6 +459,22 @@ def _check_workers(client: Any, bundle: DesignBundle) -> None:
         )
 
 
+def _warm_workers(
+    client: Any, shipped: Any, jobs: Sequence[tuple[str, Mapping[str, Any]]]
+) -> tuple[float, ...]:
+    """Each current worker's :func:`warm_up`, one task pinned to it; its wall times, s, sorted. A warm-up
+    that fails is left out: that worker's runs meet the same failure and report it."""
+    from distributed import wait
+
+    unique = list({json.dumps([c, dict(d)], sort_keys=True): (c, dict(d)) for c, d in jobs}.values())
+    futures = [
+        client.submit(warm_up, shipped, unique, workers=[w], allow_other_workers=False, pure=False)
+        for w in client.scheduler_info()["workers"]
+    ]
+    wait(futures)
+    return tuple(sorted(f.result() for f in futures if f.status == "finished"))
+
+
 def _write_campaign_doc(out: Path, spec: CampaignSpec, runs: Sequence[RunSpec]) -> None:
     doc = {
         "name": spec.name,
@@ -479,6 +545,8 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
     failed = not_run = 0
     prepare_s = cluster_s = execute_s = 0.0
     peak: tuple[float, ...] = ()
+    warm: tuple[float, ...] = ()
+    write_s = 0.0
     rerun = {r.run_id: rerun_command(opts.campaign, out, r.run_id) for r in to_submit}
     if opts.only:
         for r in to_submit:
@@ -499,11 +567,21 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
         client, cluster = _client(opts)
         try:
             _check_workers(client, bundle)
-            t_exec = time.perf_counter()
-            cluster_s = t_exec - t_cluster
+            cluster_s = time.perf_counter() - t_cluster
             shipped = client.scatter(bundle, broadcast=True)
+            warm = _warm_workers(client, shipped, [(r.controller, r.controller_config) for r in to_submit])
+            t_exec = time.perf_counter()
+            # Longest first, so the last runs to finish are short ones and no worker idles long at the end.
             futures = {
-                client.submit(execute_run, r, shipped, rerun[r.run_id], key=f"run-{r.run_id}", pure=False): r
+                client.submit(
+                    execute_run,
+                    r,
+                    shipped,
+                    rerun[r.run_id],
+                    key=f"run-{r.run_id}",
+                    pure=False,
+                    priority=round(1e3 * estimate_wall_s([r], 1)),
+                ): r
                 for r in to_submit
             }
             for fut in as_completed(futures):
@@ -517,7 +595,9 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
                     continue
                 except Exception as exc:  # the worker died (KilledWorker) or the task could not run
                     files = {"run.json": _json(_run_doc(r, ERROR, f"{type(exc).__name__}: {exc}"))}
+                t_write = time.perf_counter()
                 _write_run(out, r.run_id, files)
+                write_s += time.perf_counter() - t_write
                 ok = json.loads(files["run.json"])["status"] == "COMPLETE"
                 failed += 0 if ok else 1
                 progress.step(ok)
@@ -543,4 +623,6 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
         cluster_s=cluster_s,
         execute_s=execute_s,
         worker_peak_rss_mb=peak,
+        worker_warm_up_s=warm,
+        write_s=write_s,
     )

@@ -7,7 +7,9 @@ one row per sample, one row group per chunk the runner flushed) and ``meta.json`
 ``fixed_size_list<float64>[w]`` column. Values round-trip bit for bit (NaN included).
 
 Writing: :class:`ParquetSink` appends one row group per :meth:`~ParquetSink.write`; the runner keeps one
-chunk of buffers, so its memory does not grow with the run's length. Reading: :class:`RecordFile` gives
+chunk of buffers, so its memory does not grow with the run's length. :func:`encode_record` gives a whole
+in-memory record as the bytes of one such file (one row group), for a process that ships records
+elsewhere (a campaign worker). Reading: :class:`RecordFile` gives
 the chunks one at a time (:meth:`~RecordFile.chunks`), one column (:meth:`~RecordFile.column`) or the
 whole :class:`~aeromanip.experiment.records.Record` (:meth:`~RecordFile.load`).
 """
@@ -26,12 +28,24 @@ import pyarrow.parquet as pq
 from aeromanip.experiment.records import Record, RunMeta
 from aeromanip.experiment.status import ExitStatus
 
-__all__ = ["RECORD_FILE", "META_FILE", "COMPRESSION", "ParquetSink", "RecordFile", "is_streamed"]
+__all__ = [
+    "RECORD_FILE",
+    "META_FILE",
+    "COMPRESSION",
+    "COMPRESSION_LEVEL",
+    "ParquetSink",
+    "RecordFile",
+    "encode_record",
+    "is_streamed",
+]
 
 #: File names inside a run folder.
 RECORD_FILE, META_FILE = "record.parquet", "meta.json"
-#: Parquet compression codec of the signal columns (see docs/decisions/0025-streamed-records.md).
-COMPRESSION = "zstd"
+#: Parquet compression codec of the signal columns and its level (see docs/decisions/0025-streamed-records.md
+#: and 0028-campaign-overhead.md: zstd level 1 is as small as the default level 3 and faster).
+COMPRESSION, COMPRESSION_LEVEL = "zstd", 1
+#: Codecs that take a level.
+_LEVELLED = frozenset({"zstd", "gzip", "brotli"})
 _FORMAT_KEY, _FORMAT_VERSION = b"aeromanip.record", b"1"
 _STATUS_DTYPE = "<U32"
 
@@ -59,6 +73,29 @@ def _column(a: np.ndarray, kind: pa.DataType) -> pa.Array:
     return pa.array(a)
 
 
+def _schema(template: Mapping[str, np.ndarray]) -> pa.Schema:
+    fields = [pa.field(k, _arrow_type(a), nullable=False) for k, a in template.items()]
+    return pa.schema(fields, metadata={_FORMAT_KEY: _FORMAT_VERSION})
+
+
+def _writer_options(schema: pa.Schema, compression: str) -> dict:
+    """Keyword arguments of :class:`pyarrow.parquet.ParquetWriter` for ``schema`` with ``compression``."""
+    return {
+        "compression": compression,
+        "compression_level": COMPRESSION_LEVEL if compression in _LEVELLED else None,
+        # Dictionary encoding for the status strings only: on float columns it costs 5x the write time.
+        "use_dictionary": [f.name for f in schema if pa.types.is_dictionary(f.type)],
+        # Nothing reads the min / max statistics (no predicate push-down on records); they cost 15 %
+        # of a record's write time.
+        "write_statistics": False,
+    }
+
+
+def _table(buffers: Mapping[str, np.ndarray], schema: pa.Schema, rows: int) -> pa.Table:
+    cols = [_column(buffers[f.name][:rows], f.type) for f in schema]
+    return pa.Table.from_arrays(cols, schema=schema)
+
+
 class ParquetSink:
     """Append chunks of samples to ``path`` as Parquet row groups.
 
@@ -73,12 +110,9 @@ class ParquetSink:
     def __init__(self, path: str | Path, template: Mapping[str, np.ndarray], compression: str = COMPRESSION):
         self.path = Path(path)
         self.names = list(template)
-        fields = [pa.field(k, _arrow_type(a), nullable=False) for k, a in template.items()]
-        self.schema = pa.schema(fields, metadata={_FORMAT_KEY: _FORMAT_VERSION})
-        # Dictionary encoding for the status strings only: on float columns it costs 5x the write time.
-        statuses = [f.name for f in fields if pa.types.is_dictionary(f.type)]
+        self.schema = _schema(template)
         self._writer: pq.ParquetWriter | None = pq.ParquetWriter(
-            str(self.path), self.schema, compression=compression, use_dictionary=statuses
+            str(self.path), self.schema, **_writer_options(self.schema, compression)
         )
         self.rows = 0
 
@@ -94,8 +128,7 @@ class ParquetSink:
             raise ValueError(f"{self.path}: the sink is closed")
         if rows <= 0:
             return
-        cols = [_column(buffers[k][:rows], f.type) for k, f in zip(self.names, self.schema, strict=True)]
-        self._writer.write_table(pa.Table.from_arrays(cols, schema=self.schema), row_group_size=rows)
+        self._writer.write_table(_table(buffers, self.schema, rows), row_group_size=rows)
         self.rows += rows
 
     def close(self) -> None:
@@ -103,6 +136,38 @@ class ParquetSink:
         if self._writer is not None:
             self._writer.close()
             self._writer = None
+
+
+def encode_record(signals: Mapping[str, np.ndarray], compression: str = COMPRESSION) -> bytes:
+    """A whole record as the bytes of a ``record.parquet`` (one row group), as :class:`ParquetSink` writes.
+
+    Written next to the run's ``meta.json``, the bytes read back with
+    :func:`~aeromanip.experiment.records.load_record` bit for bit.
+
+    Parameters
+    ----------
+    signals : name -> (K, ...) array, every signal of the record (time first, K samples each).
+    compression : Parquet codec (default :data:`COMPRESSION`).
+
+    Returns
+    -------
+    bytes
+        The Parquet file.
+
+    Raises
+    ------
+    ValueError : the signals do not all have the same number of samples, or one has more than one axis
+        after time.
+    """
+    rows = {len(a) for a in signals.values()}
+    if len(rows) > 1:
+        raise ValueError(f"every signal needs the same number of samples, got {sorted(rows)}")
+    schema = _schema(signals)
+    sink = pa.BufferOutputStream()
+    with pq.ParquetWriter(sink, schema, **_writer_options(schema, compression)) as writer:
+        n = rows.pop() if rows else 0
+        writer.write_table(_table(signals, schema, n), row_group_size=max(n, 1))
+    return sink.getvalue().to_pybytes()
 
 
 def is_streamed(out_dir: str | Path) -> bool:
