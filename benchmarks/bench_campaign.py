@@ -97,6 +97,8 @@ def measure(workers: int, campaign: Path | None, duration: float, seeds: int) ->
         "per_run_ms": {
             "own_median": median_ms("run_s"),
             "in_task": 1e3 * in_task / len(runs),
+            "in_task_median": 1e3 * statistics.median(x["task_s"] - x["run_s"] for x in runs),
+            "setup_median": median_ms("setup_s"),
             "build_median": median_ms("build_s"),
             "encode_median": median_ms("encode_s"),
             "outside_task": 1e3 * (busy - own - in_task) / len(runs),

@@ -7,11 +7,11 @@ Each run is a fresh subprocess (``run(..., out=DIR)`` then the metrics from the 
     PYTHONPATH=src python benchmarks/bench_record.py                       # 60 s against 3 h
     PYTHONPATH=src python benchmarks/bench_record.py --durations 60 600    # quicker
     PYTHONPATH=src python benchmarks/bench_record.py --in-memory           # the in-memory record too
-    PYTHONPATH=src python benchmarks/bench_record.py --codecs 120          # size, write time per codec
+    PYTHONPATH=src python benchmarks/bench_record.py --codecs 20           # size, write time per codec
 
-``--codecs D``: one D-second run's record written in the runner's chunks with each Parquet codec
-(``none``, ``snappy``, ``zstd``) and as ``record.npz`` (compressed), with the bytes per sample and the
-write time per chunk.
+``--codecs D``: one D-second run's record written with each Parquet codec and level (zstd 1 / 3 / 6 / 9,
+lz4, snappy, none; zstd 1 with column statistics too), whole (one row group, as a campaign worker ships
+it) and in the runner's chunks, and as ``record.npz`` (deflate and stored): bytes and median write time.
 """
 
 from __future__ import annotations
@@ -85,42 +85,95 @@ def measure(scenario: str, controller: str, duration: float, streamed: bool) -> 
     return {"duration_s": duration, "streamed": streamed, **doc}
 
 
-def codecs(scenario: str, controller: str, duration: float) -> dict:
-    """Size and write time of one record in each format (the runner's chunk size)."""
+#: (label, Parquet codec, level, column statistics) compared by ``--codecs``; the first is the one
+#: :mod:`aeromanip.experiment.stream` writes.
+CODECS = (
+    ("zstd-1", "zstd", 1, False),
+    ("zstd-1+stats", "zstd", 1, True),
+    ("zstd-3", "zstd", 3, False),
+    ("zstd-6", "zstd", 6, False),
+    ("zstd-9", "zstd", 9, False),
+    ("lz4", "lz4", None, False),
+    ("snappy", "snappy", None, False),
+    ("none", "none", None, False),
+)
+
+
+def codecs(scenario: str, controller: str, duration: float, repeats: int) -> dict:
+    """Size and write time of one record with each Parquet codec of :data:`CODECS`, written whole (one
+    row group, as a campaign worker does) and in the runner's chunks, and as ``record.npz`` (deflate and
+    stored); the codecs alternate within each of ``repeats`` rounds and the medians are reported."""
+    import io
+    import statistics
     import time
 
-    from aeromanip.experiment import run, save_record
-    from aeromanip.experiment.runner import CHUNK_SAMPLES
-    from aeromanip.experiment.stream import ParquetSink
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
+    from aeromanip.experiment import run
+    from aeromanip.experiment import stream as st
+    from aeromanip.experiment.runner import CHUNK_SAMPLES
+
+    assert (st.COMPRESSION, st.COMPRESSION_LEVEL) == CODECS[0][1:3], "CODECS[0] is the shipped codec"
     rec = run(scenario, controller, duration=duration, seed=0)
+    signals = dict(rec.signals)
     K = rec.t.size
-    out = {"samples": K, "chunk": CHUNK_SAMPLES}
-    with tempfile.TemporaryDirectory(prefix="bench-record-") as tmp:
-        warm = ParquetSink(Path(tmp) / "warm.parquet", rec.signals)  # pyarrow's first use loads its kernels
-        warm.write(rec.signals, min(K, CHUNK_SAMPLES))
-        warm.close()
-        for codec in ("none", "snappy", "zstd"):
-            path = Path(tmp) / f"{codec}.parquet"
-            t0 = time.perf_counter()
-            sink = ParquetSink(path, rec.signals, compression=codec)
-            for a in range(0, K, CHUNK_SAMPLES):
-                rows = min(CHUNK_SAMPLES, K - a)
-                sink.write({k: v[a : a + rows] for k, v in rec.signals.items()}, rows)
-            sink.close()
-            wall = time.perf_counter() - t0
-            out[f"parquet_{codec}"] = {
-                "bytes_per_sample": path.stat().st_size / K,
-                "write_us_per_sample": 1e6 * wall / K,
-            }
-        t0 = time.perf_counter()
-        save_record(rec, Path(tmp) / "npz")
-        wall = time.perf_counter() - t0
-        out["npz_compressed_whole_run"] = {
-            "bytes_per_sample": (Path(tmp) / "npz" / "record.npz").stat().st_size / K,
-            "write_us_per_sample": 1e6 * wall / K,
+    schema = st._schema(signals)
+
+    def parquet(codec: str, level: int | None, stats: bool, chunk: int) -> bytes:
+        opts = st._writer_options(schema, "none") | {
+            "compression": codec,
+            "compression_level": level,
+            "write_statistics": stats,
         }
-    return out
+        sink = pa.BufferOutputStream()
+        with pq.ParquetWriter(sink, schema, **opts) as writer:
+            for a in range(0, K, chunk):
+                rows = min(chunk, K - a)
+                part = {k: v[a : a + rows] for k, v in signals.items()}
+                writer.write_table(st._table(part, schema, rows), row_group_size=rows)
+        return sink.getvalue().to_pybytes()
+
+    def npz(compressed: bool) -> bytes:
+        bio = io.BytesIO()
+        (np.savez_compressed if compressed else np.savez)(bio, **signals)
+        return bio.getvalue()
+
+    cases = {}
+    for label, codec, level, stats in CODECS:
+        cases[f"parquet_{label}_whole"] = lambda c=codec, lv=level, s=stats: parquet(c, lv, s, K)
+        cases[f"parquet_{label}_chunked"] = lambda c=codec, lv=level, s=stats: parquet(
+            c, lv, s, CHUNK_SAMPLES
+        )
+    cases["npz_deflate"] = lambda: npz(True)
+    cases["npz_stored"] = lambda: npz(False)
+    st.encode_record(signals)  # pyarrow's first use loads its writer and codecs
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    sizes: dict[str, int] = {}
+    for _ in range(repeats):
+        for name, fn in cases.items():
+            t0 = time.perf_counter()
+            data = fn()
+            times[name].append(time.perf_counter() - t0)
+            sizes[name] = len(data)
+    back = pq.read_table(pa.BufferReader(st.encode_record(signals)))
+    assert back.num_rows == K  # the shipped writer's file reads back
+    return {
+        "samples": K,
+        "chunk": CHUNK_SAMPLES,
+        "repeats": repeats,
+        "raw_bytes": int(sum(v.nbytes for v in signals.values())),
+        "formats": {
+            k: {
+                "bytes": sizes[k],
+                "bytes_per_sample": sizes[k] / K,
+                "write_ms_median": 1e3 * statistics.median(times[k]),
+                "write_us_per_sample": 1e6 * statistics.median(times[k]) / K,
+            }
+            for k in cases
+        },
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,9 +185,10 @@ def main(argv: list[str] | None = None) -> int:
         "--in-memory", action="store_true", help="also measure the in-memory record (both lengths)"
     )
     ap.add_argument("--codecs", type=float, metavar="D", help="compare file formats on one D-second run")
+    ap.add_argument("--repeats", type=int, default=9, help="rounds of --codecs (medians reported)")
     args = ap.parse_args(argv)
     if args.codecs:
-        doc = codecs(args.scenario, args.controller, args.codecs)
+        doc = codecs(args.scenario, args.controller, args.codecs, args.repeats)
         print(json.dumps({"benchmark": "record-codecs", **doc}, indent=2))
         return 0
     short, long = args.durations

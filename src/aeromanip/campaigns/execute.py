@@ -334,6 +334,7 @@ def execute_run(run: RunSpec, bundle: DesignBundle | None, rerun: str = "") -> d
         files["metrics.json"] = _json(metrics)
         status, message = record.meta.status, record.meta.message
         extra |= {
+            "setup_s": t_build - t0,
             "build_s": t_loop - t_build,
             "loop_s": record.meta.wall_time_s,
             "run_s": t_done - t_loop,
