@@ -13,7 +13,8 @@ against the sum of the runs' own time:
   trip, the transfer, the client's atomic write and the workers idle at the start and the end
   (``outside_task``; ``between_tasks`` is the part between one task's end and the same worker's next).
 - ``overhead_share_with_one_off``: the same plus what each worker does once before its first run (the
-  warm-up: installing the designs, importing and building each controller, ``warm_up_s``).
+  warm-up: the code-path check, installing the designs, importing and building each controller,
+  pyarrow's first write; ``warm_up_s``).
 
 Design preparation on the client and the cluster's start-up (worker processes, Dask itself) are reported
 apart (``prepare_s``, ``cluster_s``), as is the whole wall time. The load average is printed: the numbers

@@ -46,6 +46,7 @@ def two_workers(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("smoke2")
     r = run_campaign(CampaignOptions(campaign=SMOKE, out=out, workers=2, progress=None))
     assert (r.total, r.ran, r.failed, r.refused) == (N_RUNS, N_RUNS, 0, 0)
+    assert len(r.worker_warm_up_s) == 2 and min(r.worker_warm_up_s) > 0.0  # each worker warmed up once
     return out
 
 
@@ -162,6 +163,37 @@ def test_real_scheduler_and_two_worker_processes(two_workers, tmp_path):
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+def test_a_run_record_equals_the_same_run_made_directly(two_workers):
+    """Expected value: the run's closed loop made here with :func:`aeromanip.experiment.run` from the
+    run's own documents (bit-identical signals, wall times aside; same dtypes); the worker's
+    ``record.parquet`` reads back with :func:`load_record`, and each worker reports its one-off warm-up."""
+    from aeromanip.experiment import load_record, run
+    from aeromanip.params import Config
+    from aeromanip.scenarios import scenario_from_dict
+
+    folder = sorted(p for p in (two_workers / "runs").iterdir())[0]
+    doc = json.loads((folder / "run.json").read_text())
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "meta.json",
+        "metrics.json",
+        "record.parquet",
+        "run.json",
+    ]
+    cfg = Config.from_dict(doc["controller_config"])
+    direct = run(
+        scenario_from_dict(doc["scenario_doc"], source=doc["scenario"]),
+        doc["controller"],
+        cfg,
+        duration=doc["duration_s"],
+        seed=doc["seed"],
+        plant_cfg=Config.from_dict(doc["plant_config"]),
+    )
+    back = load_record(folder)
+    assert back.equal_signals(direct)
+    assert all(back[k].dtype == direct[k].dtype for k in direct.signals)
+    assert doc["encode_s"] > 0.0 and doc["task_s"] >= doc["run_s"] + doc["build_s"] + doc["encode_s"]
 
 
 def test_only_reruns_one_run_alone(two_workers, tmp_path):

@@ -125,8 +125,8 @@ class CampaignResult:
     worker_peak_rss_mb : tuple of float
         Peak resident memory of each worker process, MiB (empty without a cluster).
     worker_warm_up_s : tuple of float
-        Each worker's one-off work before its first run (:func:`warm_up`), s, sorted (empty without a
-        cluster; a worker whose warm-up failed is left out).
+        Each worker's one-off work before its first run (the code-path check and :func:`warm_up`), s,
+        sorted (empty without a cluster; a worker whose warm-up failed is left out).
     write_s : float
         The client's writing of the runs' folders (files, fsync, rename), s in all.
     """
@@ -448,8 +448,17 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
 
-def _check_workers(client: Any, bundle: DesignBundle) -> None:
-    paths = client.run(lambda: asdict(code_path()))
+def _timed_code_path() -> dict[str, Any]:
+    """This process's code path and the seconds it took (its first call imports the model's code)."""
+    t0 = time.perf_counter()
+    path = asdict(code_path())
+    return {"path": path, "s": time.perf_counter() - t0}
+
+
+def _check_workers(client: Any, bundle: DesignBundle) -> dict[str, float]:
+    """Refuse workers on another code path than ``bundle``'s; each worker's seconds for the check."""
+    got = client.run(_timed_code_path)
+    paths = {w: g["path"] for w, g in got.items()}
     bad = {w: p for w, p in paths.items() if p != asdict(bundle.path)}
     if bad:
         w, p = next(iter(bad.items()))
@@ -458,22 +467,23 @@ def _check_workers(client: Any, bundle: DesignBundle) -> None:
             f"workers with the client's code path {asdict(bundle.path)}; {len(bad)} differ, e.g. {w}: {p}",
             show_got=False,
         )
+    return {w: g["s"] for w, g in got.items()}
 
 
 def _warm_workers(
     client: Any, shipped: Any, jobs: Sequence[tuple[str, Mapping[str, Any]]]
 ) -> tuple[float, ...]:
-    """Each current worker's :func:`warm_up`, one task pinned to it; its wall times, s, sorted. A warm-up
-    that fails is left out: that worker's runs meet the same failure and report it."""
+    """Each current worker's :func:`warm_up`, one task pinned to it; worker address -> wall time, s. A
+    warm-up that fails is left out: that worker's runs meet the same failure and report it."""
     from distributed import wait
 
     unique = list({json.dumps([c, dict(d)], sort_keys=True): (c, dict(d)) for c, d in jobs}.values())
-    futures = [
-        client.submit(warm_up, shipped, unique, workers=[w], allow_other_workers=False, pure=False)
+    futures = {
+        w: client.submit(warm_up, shipped, unique, workers=[w], allow_other_workers=False, pure=False)
         for w in client.scheduler_info()["workers"]
-    ]
-    wait(futures)
-    return tuple(sorted(f.result() for f in futures if f.status == "finished"))
+    }
+    wait(list(futures.values()))
+    return {w: f.result() for w, f in futures.items() if f.status == "finished"}
 
 
 def _write_campaign_doc(out: Path, spec: CampaignSpec, runs: Sequence[RunSpec]) -> None:
@@ -567,10 +577,12 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
         prepare_s = t_cluster - t_prep
         client, cluster = _client(opts)
         try:
-            _check_workers(client, bundle)
+            check = _check_workers(client, bundle)
             cluster_s = time.perf_counter() - t_cluster
             shipped = client.scatter(bundle, broadcast=True)
-            warm = _warm_workers(client, shipped, [(r.controller, r.controller_config) for r in to_submit])
+            jobs = [(r.controller, r.controller_config) for r in to_submit]
+            warmed = _warm_workers(client, shipped, jobs)
+            warm = tuple(sorted(s + check.get(w, 0.0) for w, s in warmed.items()))
             t_exec = time.perf_counter()
             # Longest first, so the last runs to finish are short ones and no worker idles long at the end.
             futures = {
