@@ -472,7 +472,7 @@ def _check_workers(client: Any, bundle: DesignBundle) -> dict[str, float]:
 
 def _warm_workers(
     client: Any, shipped: Any, jobs: Sequence[tuple[str, Mapping[str, Any]]]
-) -> tuple[float, ...]:
+) -> dict[str, float]:
     """Each current worker's :func:`warm_up`, one task pinned to it; worker address -> wall time, s. A
     warm-up that fails is left out: that worker's runs meet the same failure and report it."""
     from distributed import wait

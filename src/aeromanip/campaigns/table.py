@@ -3,9 +3,10 @@
 Columns: ``run_id, controller, scenario, point, seed, random, mismatch, status, message``, then one column
 per axis (``axis:<key>``; a ``uniform`` axis over ``*`` gives ``axis:<key>.<i>`` per element; a list value
 of a grid axis is its JSON text), then the metrics with dotted names (``iae.x``, ``timing.control_step_ms.
-median``, ...) and the task's timings (``time:build_s``, ``time:loop_s``, ``time:task_s``). A metric added
-to ``metrics.json`` later appears as a column without a change here. Written as ``results.parquet``
-(pyarrow) and ``results.csv``, atomically, rows in the campaign's run order.
+median``, ...) and the task's timings (``time:setup_s``, ``time:build_s``, ``time:loop_s``, ``time:run_s``,
+``time:encode_s``, ``time:task_s``). A metric added to ``metrics.json`` later appears as a column without
+a change here. Written as ``results.parquet`` (pyarrow) and ``results.csv``, atomically, rows in the
+campaign's run order.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def run_row(folder: Path) -> dict[str, Any]:
     if metrics.is_file():
         m = json.loads(metrics.read_text())
         row |= flatten({k: v for k, v in m.items() if k not in METRIC_SKIP})
-    for k in ("build_s", "loop_s", "run_s", "task_s"):
+    for k in ("setup_s", "build_s", "loop_s", "run_s", "encode_s", "task_s"):
         if k in run:
             row[f"time:{k}"] = run[k]
     return row
