@@ -597,8 +597,8 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
                 ): r
                 for r in to_submit
             }
-            for fut in as_completed(futures):
-                r = futures[fut]
+            for fut in as_completed(list(futures)):
+                r = futures.pop(fut)
                 try:
                     files = fut.result()
                 except WorkerRefused as exc:
@@ -608,6 +608,9 @@ def run_campaign(opts: CampaignOptions) -> CampaignResult:
                     continue
                 except Exception as exc:  # the worker died (KilledWorker) or the task could not run
                     files = {"run.json": _json(_run_doc(r, ERROR, f"{type(exc).__name__}: {exc}"))}
+                finally:
+                    # Held futures keep their results in the workers' memory: drop each once it is here.
+                    fut.release()
                 t_write = time.perf_counter()
                 _write_run(out, r.run_id, files)
                 write_s += time.perf_counter() - t_write
