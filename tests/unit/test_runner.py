@@ -184,3 +184,27 @@ def test_seed_none_is_drawn_and_recorded(cfg):
     a = run("hover", "geometric", c, duration=0.2, seed=None)
     b = run("hover", "geometric", c, duration=0.2, seed=a.meta.seed)
     assert a.equal_signals(b)
+
+
+@pytest.mark.parametrize("streamed", [False, True])
+def test_a_stop_inside_a_sample_leaves_it_out(monkeypatch, tmp_path, streamed):
+    """A stop signal (KeyboardInterrupt) that lands while sample k is being written, here in the
+    reference's evaluation at t = 0.5 s (k = 20), ends the run with samples 0..19 only, every one complete:
+    finite times, ``steps`` the sample count (a row half written would carry a NaN time)."""
+    from aeromanip.experiment.records import load_record
+    from aeromanip.scenarios.references import ScenarioReference
+
+    call = ScenarioReference.__call__
+
+    def stop_at_half_a_second(self, t):
+        if t >= 0.5:
+            raise KeyboardInterrupt("SIGTERM")
+        return call(self, t)
+
+    monkeypatch.setattr(ScenarioReference, "__call__", stop_at_half_a_second)
+    out = tmp_path / "run" if streamed else None
+    rec = run("hover", "geometric", load_config("paper"), duration=2.0, out=out)
+    rec = load_record(out) if streamed else rec
+    assert rec.meta.status == ExitStatus.INTERRUPTED.value
+    assert rec.t.size == rec.meta.steps == 20
+    assert np.all(np.isfinite(rec.t)) and rec.t[-1] == pytest.approx(19 * 0.025, abs=1e-12)

@@ -284,6 +284,7 @@ def run(
         held = None  # the command on the plant (None before the first)
         pos_limit, tilt_limit, rate_limit = limits.position_error, limits.tilt, limits.body_rate
         k = 0
+        rows = 0  # samples whose state and reference are written: what the record keeps, however it ends
         wall0 = time.perf_counter()
         restore_signals = catch_stop_signals()
         try:
@@ -299,6 +300,7 @@ def run(
                     buf[j] = getattr(meas, key)
                 for buf, key in b_ref:
                     buf[j] = getattr(ref, key)
+                rows = k + 1  # a stop signal before this line leaves sample k out (its row is incomplete)
                 if not finite:
                     status, message = ExitStatus.NAN, f"non-finite true state at t = {t:.3f} s"
                     break
@@ -372,7 +374,7 @@ def run(
             },
             status=status.value,
             message=message,
-            steps=k + 1,
+            steps=rows,
             wall_time_s=wall,
             real_time_factor=sim_time / wall if wall > 0 else float("inf"),
             config=dict(cfg.raw),
@@ -387,8 +389,8 @@ def run(
             code_path=code_path(cascade),
         )
         if out is None:
-            return rec.finish(k + 1, meta)
-        rec.finish_stream(k + 1)
+            return rec.finish(rows, meta)
+        rec.finish_stream(rows)
         write_atomic(tmp / META_FILE, (json.dumps(meta.to_json(), indent=2, allow_nan=True) + "\n").encode())
     return RecordFile(path=Path(out), meta=meta)
 
