@@ -155,3 +155,50 @@ def test_compiled_daqp_equals_the_binding():
             assert np.array_equal(ra.x, rb.x), k
         statuses.append(rb.status)
     assert QPStatus.OPTIMAL in statuses and QPStatus.INFEASIBLE in statuses
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_reset_forgets_the_working_set(compiled):
+    """After ``reset`` a solve is the one of a new solver, bit for bit and iteration for iteration; without
+    it the same solve is warm-started by the previous one's working set (measured: 10 iterations against a
+    new solver's 6), which is what makes a reset controller differ from a new one."""
+    from aeromanip import native
+    from aeromanip.controllers.kernels import library
+    from aeromanip.controllers.qp import CompiledDAQP
+
+    if compiled and not native.native_enabled():
+        pytest.skip("no working C compiler")
+    rng = np.random.default_rng(5)
+    n, m = 10, 6
+    M = rng.standard_normal((n, n))
+    H, A = M @ M.T + n * np.eye(n), rng.standard_normal((m, n))
+    f1, f2 = 20 * rng.standard_normal(n), 20 * rng.standard_normal(n)  # large: many active bounds
+
+    def solver():
+        q = DenseQP(
+            H, f1, A, np.ones(m), -np.ones(m), lb=-np.ones(n), ub=np.ones(n), settings={"primal_tol": 1e-10}
+        )
+        c = CompiledDAQP(q, library()) if compiled else None
+
+        def solve(f):
+            q.f[:] = f
+            if c is not None:
+                return c.solve(matrices=False)
+            q.update(f_changed=True)
+            return q.solve()
+
+        return q, c, solve
+
+    def result(r):
+        return r.x.copy(), r.iterations
+
+    _, _, fresh = solver()
+    x_new, it_new = result(fresh(f2))
+    q, c, solve = solver()
+    solve(f1)
+    x_warm, it_warm = result(solve(f2))
+    (c or q).reset()
+    x_reset, it_reset = result(solve(f2))
+    assert np.array_equal(x_reset, x_new) and it_reset == it_new
+    assert it_warm != it_new  # the warm start the reset removes
+    np.testing.assert_allclose(x_warm, x_new, rtol=0, atol=1e-9)  # the same optimum either way

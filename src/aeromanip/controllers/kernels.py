@@ -36,6 +36,7 @@ _SIGNATURES = {
     "attitude_settle": ((_P, _P, ctypes.c_double, _P), None),
     "qp_open": ((_P,), _I),
     "qp_close": ((_P,), None),
+    "qp_reset": ((_P,), _I),
     "qp_solve": ((_P, _I, _I), _I),
     "lmpc_prepare": ((_P, _I, _I), None),
     "lmpc_finish": ((_P, _P), None),

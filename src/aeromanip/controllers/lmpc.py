@@ -433,6 +433,11 @@ class TranslationalLMPC:
             self._native.has_w_prev = 0
         self._plan_age = self.N  # no plan to shift
         self.fallback_count = 0
+        # The solvers forget their working sets too: a reset LMPC gives the numbers of a new one.
+        self.qp.reset()
+        self.qp_soft.reset()
+        if self._native is not None:
+            self._compiled_qp.reset()
 
     @property
     def u_prev(self) -> np.ndarray:

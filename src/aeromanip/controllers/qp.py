@@ -334,6 +334,12 @@ class DenseQP:
         self._data_ok = flag >= 0
         return self._data_ok
 
+    def reset(self) -> None:
+        """Set the solver up again from the buffers: the next solve starts from the constraint states of
+        the setup, not from the last solve's working set, as after construction (so that a controller
+        reset between runs gives the numbers of a new one)."""
+        self._data_ok = self._setup()
+
     def send(self, matrices: bool = True) -> bool:
         """Hand H, f, A and every bound to the solver as they stand in the buffers (already within
         ±1e30: nothing is copied or clipped), as ``update`` with every ``*_changed`` flag does.
@@ -532,11 +538,15 @@ class CompiledDAQP:
             setattr(c, field, ctypes.cast(getattr(ext, name), _P).value)
         self._c, self._ext = c, ext
         self.address = ctypes.addressof(c)
-        self._solve = library.qp_solve
+        self._solve, self._reset = library.qp_solve, library.qp_reset
         if not library.qp_open(self.address):
             library.qp_close(self.address)
             raise RuntimeError("DAQP could not set up the problem (its C API)")
         weakref.finalize(self, _close, library, c)  # the finalizer keeps the workspace's struct alive
+
+    def reset(self) -> None:
+        """Set the problem up again (as :meth:`DenseQP.reset`: the next solve is not warm-started)."""
+        self._reset(self.address)
 
     def solve(self, matrices: bool = True) -> QPResult:
         """Hand the buffers' numbers over and solve (as :meth:`DenseQP.send` then :meth:`DenseQP.solve`).

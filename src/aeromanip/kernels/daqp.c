@@ -105,6 +105,18 @@ int qp_open(qp_call *q)
     return qp_setup(q);
 }
 
+/* Set the problem up again, as qp_open did: the next solve starts from the constraint states the problem
+   was set up with, not from the last solve's working set (a controller's reset). Returns 1 on success. */
+int qp_reset(qp_call *q)
+{
+    if (q->allocated) {
+        q->free_workspace(q->work);
+        q->free_ldp(q->work);
+        q->allocated = 0;
+    }
+    return qp_setup(q);
+}
+
 void qp_close(qp_call *q)
 {
     if (!q->work) return;

@@ -237,8 +237,13 @@ class TubeLPVMPC:
         self.clamped_steps = 0
         self.terminal_solves = 0  # steps whose plan needed the terminal rows imposed (qp_terminal)
         self.fallbacks = {"tube_clamped": 0, "no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
+        # The solvers forget their working sets too: a reset MPC gives the numbers of a new one.
+        for qp in (self.qp, self.qp_terminal):
+            if qp is not None:
+                qp.reset()
         if self._fused is not None:
             self._fused.reset()
+            self._compiled_qp.reset()
 
     @property
     def previous_nominal(self) -> np.ndarray | None:
