@@ -17,6 +17,7 @@ import os
 import shutil
 import sys
 import time
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -185,13 +186,28 @@ def estimate_wall_s(runs: Sequence[RunSpec], workers: int) -> float:
 # ------------------------------------------------------------------------------------------------
 # Worker side
 # ------------------------------------------------------------------------------------------------
-def _cascade(name: str, cfg: Config) -> Any:
-    """A new cascade for each run. Reusing one across runs (reset between them) changes the last digits of
-    later runs' metrics with the runs that came before, so results would depend on how the scheduler
-    spread the runs over the workers; built per run from the designs already loaded, it costs about 10 ms."""
-    from aeromanip.controllers.registry import make_controller
+#: The cascades this worker built, by controller and configuration, most recently used last.
+_CASCADES: OrderedDict[tuple[str, str], Any] = OrderedDict()
+#: How many cascades a worker keeps (a grid over controller settings builds one per grid point).
+CASCADES_KEPT = 8
 
-    return make_controller(name, cfg)
+
+def _cascade(name: str, cfg: Config) -> Any:
+    """The cascade of ``name`` under ``cfg``, reused across this worker's runs: the runner resets it
+    before each run, and a reset cascade gives the numbers of a new one bit for bit (its QP solvers'
+    working sets included), so a run's result does not depend on which runs came before it on its
+    worker. Building one from the installed designs costs 10-15 ms."""
+    from aeromanip.controllers.registry import make_controller
+    from aeromanip.experiment.runner import config_digest
+
+    key = (name, config_digest(cfg))
+    cascade = _CASCADES.pop(key, None)
+    if cascade is None:
+        cascade = make_controller(name, cfg)
+    _CASCADES[key] = cascade
+    while len(_CASCADES) > CASCADES_KEPT:
+        _CASCADES.popitem(last=False)
+    return cascade
 
 
 def warm_up(bundle: DesignBundle, jobs: Sequence[tuple[str, Mapping[str, Any]]]) -> float:
