@@ -14,7 +14,7 @@ import functools
 
 from aeromanip import native
 
-__all__ = ["FILES", "library"]
+__all__ = ["FILES", "library", "loop_step_supported"]
 
 #: The sources, in the order they are compiled into one library.
 FILES = ("tube.c", "tube_step.c", "lpv.c", "daqp.c", "loops.c", "lmpc.c")
@@ -62,3 +62,26 @@ def _load() -> ctypes.CDLL:
         fn = getattr(lib, name)
         fn.argtypes, fn.restype = args, result
     return lib
+
+
+def loop_step_supported(model: object, function: str, mpc: object) -> bool:
+    """Whether a tube loop's period can be one compiled call: the model's generated ``function`` is
+    compiled C, this library compiles and ``mpc`` has its fused step.
+
+    Parameters
+    ----------
+    model : UAMModel
+        The UAM model.
+    function : str
+        The generated function the loop's step calls (e.g. ``"arm_terms"``).
+    mpc : TubeLPVMPC
+        The loop's MPC.
+
+    Returns
+    -------
+    bool
+        True where the loop's compiled step can be built.
+    """
+    from aeromanip.modelling.codegen import CompiledFunction
+
+    return isinstance(model.generated(function), CompiledFunction) and mpc.fused and library() is not None

@@ -13,10 +13,9 @@ import ctypes
 
 import numpy as np
 
-from aeromanip.controllers.kernels import library
+from aeromanip.controllers.kernels import library, loop_step_supported
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
-from aeromanip.modelling.codegen import CompiledFunction
 
 __all__ = ["ArmPrepare"]
 
@@ -99,8 +98,8 @@ class ArmPrepare:
 
     @staticmethod
     def supported(model: UAMModel, mpc: TubeLPVMPC) -> bool:
-        """Whether the model's ``arm_terms`` is compiled C, the kernels compile and ``mpc`` has its
-        fused step.
+        """Whether this class can be built (:func:`~aeromanip.controllers.kernels.loop_step_supported`
+        with the model's ``arm_terms``).
 
         Parameters
         ----------
@@ -112,11 +111,9 @@ class ArmPrepare:
         Returns
         -------
         bool
-            True where this class can be built.
+            True where the compiled step can be built.
         """
-        return (
-            isinstance(model.generated("arm_terms"), CompiledFunction) and mpc.fused and library() is not None
-        )
+        return loop_step_supported(model, "arm_terms", mpc)
 
     def reset(self) -> None:
         """Forget the previous φ (the next call's rate check is skipped)."""

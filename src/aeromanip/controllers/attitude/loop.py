@@ -26,7 +26,7 @@ from aeromanip.controllers.attitude.kernel import AttitudePrepare
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo
 from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
 from aeromanip.controllers.tube.kernel import LOOP_INSIDE, LOOP_RATE, LOOP_SINGULAR, LOOP_TUBE_SHIFT
-from aeromanip.controllers.tube.mpc import TubeLPVMPC
+from aeromanip.controllers.tube.mpc import TubeLPVMPC, loop_code_path
 from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
 from aeromanip.params import Config
@@ -141,14 +141,8 @@ class AttitudeTubeMPC:
 
     @property
     def code_path(self) -> str:
-        """``"compiled"`` (one compiled call per step, the solve included), ``"compiled-mpc"`` (the tube
-        MPC's step one compiled call, the model and LPV evaluation stage by stage), ``"stages-c"`` (stage
-        by stage, each stage's arithmetic in C, DAQP through its Python binding) or ``"numpy"``."""
-        if self.compiled:
-            return "compiled"
-        if self.mpc.fused:
-            return "compiled-mpc"
-        return "stages-c" if self.mpc.kernel.compiled else "numpy"
+        """Which implementation runs (:func:`~aeromanip.controllers.tube.mpc.loop_code_path`)."""
+        return loop_code_path(self.compiled, self.mpc)
 
     def reset(self) -> None:
         """Forget all internal state (as after construction): the MPC's warm start, the monitors, the plan,

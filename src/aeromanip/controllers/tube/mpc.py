@@ -39,7 +39,7 @@ from aeromanip.controllers.tube.kernel import (
 )
 from aeromanip.sets import tighten_box
 
-__all__ = ["TubeStep", "TubeLPVMPC", "TERMINAL_CHECK_TOL"]
+__all__ = ["TubeStep", "TubeLPVMPC", "TERMINAL_CHECK_TOL", "loop_code_path"]
 
 
 #: How far (a distance: the rows of X_f are unit-norm) the plan without the terminal rows may end beyond
@@ -549,3 +549,27 @@ class TubeLPVMPC:
         for i in range(N):
             Xn[i + 1] = A_seq[i] @ Xn[i] + B_seq[i] @ U[i]
         return U, Xn, u, status
+
+
+def loop_code_path(compiled: bool, mpc: TubeLPVMPC) -> str:
+    """Which implementation a tube loop runs, for records and benchmarks.
+
+    Parameters
+    ----------
+    compiled : bool
+        The loop's period is one compiled call (its model and LPV evaluation included).
+    mpc : TubeLPVMPC
+        The loop's MPC.
+
+    Returns
+    -------
+    str
+        ``"compiled"`` (one compiled call per step, the solve included), ``"compiled-mpc"`` (the tube MPC's
+        step one compiled call, the model and LPV evaluation stage by stage), ``"stages-c"`` (stage by
+        stage, each stage's arithmetic in C, DAQP through its Python binding) or ``"numpy"``.
+    """
+    if compiled:
+        return "compiled"
+    if mpc.fused:
+        return "compiled-mpc"
+    return "stages-c" if mpc.kernel.compiled else "numpy"
