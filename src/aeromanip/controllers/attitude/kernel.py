@@ -60,6 +60,8 @@ class AttitudePrepare:
         (3,) τ̄ of the last call, N·m (rewritten by every call).
     theta : numpy.ndarray
         (18,) θ of the last call.
+    tau_act : numpy.ndarray
+        (3,) the lag model's torque the call reads (the loop advances it before each call), N·m.
     """
 
     def __init__(
@@ -105,7 +107,7 @@ class AttitudePrepare:
         self._ws = ws
         self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
         self._c = lib.attitude_step
-        self._settle_c, self._ws_ref = lib.attitude_settle, ctypes.addressof(ws)
+        self._settle_c = lib.attitude_settle
         self._q, self._dq, self._ddq = b["q"], b["dq"], b["ddq"]
         self._omega, self._omega_ref, self.tau_act = b["omega"], b["omega_ref"], b["tau_act"]
         self.offset, self.theta, self._settled = b["offset"], b["theta"], b["settled"]
@@ -196,5 +198,5 @@ class AttitudePrepare:
         """
         self._ddq[:] = ddq
         self._tau_in[:] = tau
-        self._settle_c(self._ws_ref, self._ddq.ctypes.data, gain, self._tau_in.ctypes.data)
+        self._settle_c(self._args[0], self._ddq.ctypes.data, gain, self._tau_in.ctypes.data)
         return self._settled.copy()

@@ -4,9 +4,11 @@
 few rows (attitude: N = 4, n = m = 3; arm: N = 5, n = 6, m = 3). In NumPy each product costs its ~1 µs
 of dispatch, not its arithmetic, and inside the closed loop (cold caches) two to three times that. This
 module does the same arithmetic in one C function per stage (``aeromanip/kernels/tube.c``, compiled on
-first use, see :mod:`aeromanip.native`), with the NumPy implementation kept as the reference and as the
-fallback without a compiler (``AEROMANIP_NATIVE=0``). The two agree to round-off
-(tests/unit/test_tube_kernel.py); they sum in different orders, so not bit for bit.
+first use, see :mod:`aeromanip.controllers.kernels`), with the NumPy implementation kept as the reference
+and as the fallback without a compiler (``AEROMANIP_NATIVE=0``). The two agree to round-off
+(tests/unit/test_tube_kernel.py); they sum in different orders, so not bit for bit. :class:`FusedStep`
+runs the stages, DAQP's solve and the plan of one step as a single compiled call (``tube_step.c``,
+``loops.c``), which is what the MPC uses where everything compiles.
 
 The quantities, for x̃(i+1) = A(i) x̃(i) + B(i) ũ(i), i = 0..N-1, and the ancillary gain K:
 
@@ -38,11 +40,6 @@ _I = ctypes.c_int
 def _ptr(a: np.ndarray) -> int:
     """The address of ``a``'s data, as the C functions take it."""
     return a.ctypes.data
-
-
-def _library() -> ctypes.CDLL | None:
-    """The controllers' compiled kernels (:func:`aeromanip.controllers.kernels.library`)."""
-    return _kernels()
 
 
 #: Flags of the fused step (``tube_step.c``).
@@ -335,7 +332,7 @@ class TubeKernel:
         self.free = np.zeros(N * n)
         self._x, self._x_ref = np.zeros(n), np.zeros(n)
         self._QG, self._E = np.zeros((N * n, N * m)), np.zeros(N * n)
-        lib = _library() if native.wanted(compiled) else None
+        lib = _kernels() if native.wanted(compiled) else None
         self.compiled = lib is not None
         if self.compiled:
             self._lib = lib  # keeps the library loaded
