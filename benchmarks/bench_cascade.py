@@ -21,10 +21,11 @@ design caches, generated modules, imports), then runs ``paper-s1`` for ``--durat
                                   ``model`` (reaction-force terms), ``qp`` (the LMPC's DAQP time) and ``glue``
                                   (the rest of the LMPC and the attitude reference); ``cascade_glue``: the
                                   step minus its loops (the recorded reaction estimate, signal estimates).
-                                  A loop on the compiled path (``code_path`` ``compiled``) has ``call``
-                                  (its one compiled call: model, LPV, tightening, QP data, the solve, the
-                                  plan; ``qp`` is DAQP's share of it) in place of ``model``, ``lpv`` and
-                                  ``tightening``.
+                                  A loop on the compiled path (``code_path`` ``compiled``) times the same
+                                  stages inside its one call (``TubeLPVMPC.stage_s``): ``model``, ``lpv``
+                                  (with the monitors), ``tightening`` (with the QP data), ``qp`` (DAQP's
+                                  update and solve, not only its reported solve time) and ``plan`` (the
+                                  terminal check and the plan); ``glue`` is the Python around the call.
                                   Stage timers add about 0.2 µs per timed call; the headline figures come
                                   from the untimed repeats.
   <controller>.real_time_factor   simulated / wall time of a ``--duration`` run (includes the plant's 1 kHz
@@ -142,9 +143,17 @@ def _instrument(cascade, stages: _Stages) -> bool:
             cmd, info = call(*args, **kwargs)
             step = info.details.get("tube") if info.details else None
             if step is not None:
-                if getattr(loop, "compiled", False):  # one call: model, LPV, tightening and the solve
-                    native_s = step.tighten_time_s - step.qp_time_s
-                    stages.close(name, info.solve_time_s, call=native_s, qp=step.qp_time_s)
+                if getattr(loop, "compiled", False):  # one call: its stages timed inside it
+                    model, lpv, tightening, daqp, plan = loop.mpc.stage_s
+                    stages.close(
+                        name,
+                        info.solve_time_s,
+                        model=model,
+                        lpv=lpv,
+                        tightening=tightening,
+                        qp=daqp,
+                        plan=plan,
+                    )
                 else:
                     stages.close(name, info.solve_time_s, tightening=step.tighten_time_s, qp=step.qp_time_s)
             else:

@@ -29,10 +29,15 @@ typedef void (*model_fn)(const double *in, double *out);
 static int tube_solve(tube_ws *t, qp_call *q, int flags)
 {
     const int clamped = flags & TUBE_CLAMPED, empty = flags & TUBE_EMPTY;
+    const double c0 = tube_clock();
     const int status = qp_solve(q, QP_UPDATE_ALL, !empty);
+    const double c1 = tube_clock();
+    t->stage_s[3] = c1 - c0;
+    t->stage_s[4] = 0.0;
     if (empty || status < 1) return 0;
     const int tight = t->tube && !clamped, check = (flags & TUBE_ASSUMED) && !clamped;
     const int done = tube_finish(t, q->res.x, t->n_term > 0, tight, check, t->out);
+    t->stage_s[4] = tube_clock() - c1;
     return SOLVE_OK | (done & TUBE_TERMINAL_UNMET ? SOLVE_TERMINAL_UNMET : 0) |
            (done & TUBE_LEFT_ASSUMED ? SOLVE_LEFT_ASSUMED : 0);
 }
@@ -40,7 +45,10 @@ static int tube_solve(tube_ws *t, qp_call *q, int flags)
 /* One tube MPC step whose model the caller wrote: tube_prepare, then tube_solve. */
 int tube_step(tube_ws *t, qp_call *q)
 {
+    const double c0 = tube_clock();
     const int flags = tube_prepare(t);
+    t->stage_s[0] = t->stage_s[1] = 0.0;
+    t->stage_s[2] = tube_clock() - c0;
     return flags | (tube_solve(t, q, flags) << LOOP_TUBE_SHIFT);
 }
 
@@ -90,7 +98,9 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
         a->fn_in[2 * n + i] = a->ddq[i];
     }
     a->fn_in[3 * n] = a->f_z;
+    const double c0 = tube_clock();
     a->terms(a->fn_in, a->fn_out);
+    const double c1 = tube_clock();
     const double *tau_bar = a->fn_out + 36;
     int flags = 0;
     if (t->tube && t->has_prev && inside_tube(3, a->omega, t->prev_x + nx, t->prev_hull + nx)) flags |= LOOP_INSIDE;
@@ -114,7 +124,12 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
             x_ref[3 + r] = 0.0;
         }
     }
-    return flags | (tube_prepare(t) << LOOP_TUBE_SHIFT);
+    const double c2 = tube_clock();
+    flags |= tube_prepare(t) << LOOP_TUBE_SHIFT;
+    t->stage_s[0] = c1 - c0;
+    t->stage_s[1] = c2 - c1;
+    t->stage_s[2] = tube_clock() - c2;
+    return flags;
 }
 
 int attitude_step(attitude_ws *a, tube_ws *t, qp_call *q)
@@ -167,7 +182,9 @@ int arm_prepare(arm_ws *a, tube_ws *t)
         a->fn_in[2 * n + 3 + r] = a->fixed_base ? 0.0 : a->domega[r];
     }
     a->fn_in[2 * n + 6] = a->fixed_base ? a->f_rest : a->f_z;
+    const double c0 = tube_clock();
     a->terms(a->fn_in, a->fn_out);
+    const double c1 = tube_clock();
     const double *M = a->fn_out, *C = M + n * n, *Q = C + n * n + n, *T = Q + n * n;
     double *x = (double *)t->x, *x_ref = (double *)t->x_ref, *u_lo = (double *)t->u_lo, *u_hi = (double *)t->u_hi;
     for (int i = 0; i < n; i++) {
@@ -190,7 +207,12 @@ int arm_prepare(arm_ws *a, tube_ws *t)
         u_lo[i] = -a->tau_max[i] - T[i];
         u_hi[i] = a->tau_max[i] - T[i];
     }
-    return flags | (tube_prepare(t) << LOOP_TUBE_SHIFT);
+    const double c2 = tube_clock();
+    flags |= tube_prepare(t) << LOOP_TUBE_SHIFT;
+    t->stage_s[0] = c1 - c0;
+    t->stage_s[1] = c2 - c1;
+    t->stage_s[2] = tube_clock() - c2;
+    return flags;
 }
 
 int arm_step(arm_ws *a, tube_ws *t, qp_call *q)

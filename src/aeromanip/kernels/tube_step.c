@@ -11,6 +11,7 @@
                    next step's previous plan.
 
    Every array is row-major double; the workspace holds pointers into buffers the Python side owns. */
+#include <time.h>
 
 typedef struct {
     int N, n, m, np_;  /* horizon, states, inputs, entries of the disturbance map */
@@ -35,7 +36,18 @@ typedef struct {
     /* work of the terminal check and the plan of tube_finish, and where tube_finish's callers in C
        have it write [X; X - hull; X + hull; U] */
     double *term_e, *term_lhs, *X, *out;
+    /* wall time of the last compiled step's stages, s: the model's terms, the LPV model and monitors,
+       tube_prepare, DAQP (update and solve), tube_finish (the first two 0 for tube_step) */
+    double *stage_s;
 } tube_ws;
+
+/* A monotonic clock, s, for stage_s. */
+static double tube_clock(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
 
 #define TUBE_CLAMPED 1
 #define TUBE_EMPTY 2

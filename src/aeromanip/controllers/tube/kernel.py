@@ -70,7 +70,7 @@ class _Workspace(ctypes.Structure):
             (k, _P)
             for k in (
                 "x x_ref A B u_lo u_hi prev_x prev_hull prev_u W z Phi Gam AK G u_margin hull freev QG E "
-                "H f qpA bu bl term_e term_lhs X out"
+                "H f qpA bu bl term_e term_lhs X out stage_s"
             ).split()
         ]
     )
@@ -178,6 +178,11 @@ class FusedStep:
         #: [X; X − hull; X + hull; U] of the last :meth:`finish`, (3 (N+1) n + N m,).
         self.out = np.zeros(3 * (N + 1) * n + N * m)
         self._out_ptr = ws.out = _ptr(self.out)
+        #: Wall time of the last compiled step's stages, s: the model's terms, the LPV model and the
+        #: monitors, the tube and QP data (``tube_prepare``), DAQP's update and solve, the terminal check
+        #: and the plan (``tube_finish``); the first two are 0 for a step whose model the caller wrote.
+        self.stage_s = np.zeros(5)
+        ws.stage_s = _ptr(self.stage_s)
 
     def reset(self) -> None:
         """Forget the previous plan (the next :meth:`prepare` takes ``W_env``)."""

@@ -376,6 +376,13 @@ class TubeLPVMPC:
         return self.complete(flags, time.perf_counter() - t0)
 
     @property
+    def stage_s(self) -> np.ndarray | None:
+        """(5,) wall time of the last compiled step's stages, s (:attr:`FusedStep.stage_s`: model terms,
+        LPV model and monitors, tube and QP data, DAQP's update and solve, terminal check and plan); None
+        without the fused step. Rewritten by every step."""
+        return None if self._fused is None else self._fused.stage_s
+
+    @property
     def workspace_address(self) -> int:
         """Address of the :class:`FusedStep` workspace, for compiled loops that run the step themselves
         and then call :meth:`complete` (0 without the fused step)."""
