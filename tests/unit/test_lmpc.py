@@ -232,9 +232,9 @@ def test_compiled_step_equals_the_numpy_reference():
     """The compiled ``lmpc.c`` and the NumPy path of TranslationalLMPC, fed the same 30 calls (constant and
     trajectory references, steps one period apart and not, a changing disturbance): the QP numbers each
     step hands to DAQP (f and the row bounds) within 1e-12 of their largest magnitude, the command,
-    predictions and inputs within 1e-6 of theirs (the solve multiplies the data's round-off by the
+    predictions and inputs within 1e-8 of theirs (the solve multiplies the data's round-off by the
     problem's conditioning: these random states leave the velocity box, and the softened rows weigh
-    violations by 1/rho_soft = 1e8; measured 7e-9), the same statuses."""
+    violations by 1/rho_soft = 1e8; measured 4.7e-9), the same statuses."""
     from aeromanip import native
 
     if not native.native_enabled():
@@ -258,4 +258,4 @@ def test_compiled_step_equals_the_numpy_reference():
         np.testing.assert_allclose(a.qp.blower, b.qp.blower, rtol=0, atol=1e-12 * 1e30)
         assert ia.status == ib.status and ia.fallback_kind == ib.fallback_kind
         for p, q in ((ua, ub), (ia.predicted, ib.predicted), (ia.inputs, ib.inputs)):
-            np.testing.assert_allclose(p, q, rtol=0, atol=1e-6 * max(1.0, float(np.abs(q).max())))
+            np.testing.assert_allclose(p, q, rtol=0, atol=1e-8 * max(1.0, float(np.abs(q).max())))

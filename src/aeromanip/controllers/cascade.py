@@ -117,7 +117,6 @@ def code_path(controller: object) -> dict[str, str]:
         out["outer"] = "compiled-lmpc" if getattr(lmpc, "compiled", False) else "numpy"
     for name in ("attitude", "arm"):
         loop = getattr(controller, name, None)
-        loop = getattr(loop, "loop", loop)  # a wrapper's loop (the ERTF's thrust tap)
         if loop is not None:
             out[name] = getattr(loop, "code_path", "python")
     attitude = getattr(controller, "attitude", None)

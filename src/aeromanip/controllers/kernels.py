@@ -14,7 +14,7 @@ import functools
 
 from aeromanip import native
 
-__all__ = ["FILES", "library", "loop_step_supported"]
+__all__ = ["FILES", "bind", "library", "loop_step_supported"]
 
 #: The sources, in the order they are compiled into one library.
 FILES = ("tube.c", "tube_step.c", "lpv.c", "daqp.c", "loops.c", "lmpc.c")
@@ -28,7 +28,6 @@ _SIGNATURES = {
     "tube_disturbance": ((_I, _I, _I, _I) + (_P,) * 11, None),
     "tube_bounds": ((_I, _I, _I, _I) + (_P,) * 11, _I),
     "tube_nominal": ((_I, _I, _I, _I) + (_P,) * 8, _I),
-    "tube_prepare": ((_P,), _I),
     "tube_finish": ((_P, _P, _I, _I, _I, _P), _I),
     "tube_step": ((_P, _P), _I),
     "attitude_step": ((_P, _P, _P), _I),
@@ -62,6 +61,20 @@ def _load() -> ctypes.CDLL:
         fn = getattr(lib, name)
         fn.argtypes, fn.restype = args, result
     return lib
+
+
+def bind(workspace: ctypes.Structure, arrays: dict) -> None:
+    """Point each field of ``workspace`` at the data of the array of the same name.
+
+    Parameters
+    ----------
+    workspace : ctypes.Structure
+        A kernel's workspace, with a pointer field per name of ``arrays``.
+    arrays : dict of str to numpy.ndarray
+        The buffers; the caller keeps them alive as long as the workspace is used.
+    """
+    for name, a in arrays.items():
+        setattr(workspace, name, a.ctypes.data)
 
 
 def loop_step_supported(model: object, function: str, mpc: object) -> bool:

@@ -58,6 +58,7 @@ import numpy as np
 
 from aeromanip import native
 from aeromanip.config import load_config
+from aeromanip.controllers.kernels import bind
 from aeromanip.controllers.kernels import library as _kernels
 from aeromanip.controllers.qp import CompiledDAQP, DenseQP, QPStatus, compiled_daqp_supported
 from aeromanip.params import Config, TranslationMPCParams
@@ -414,8 +415,7 @@ class TranslationalLMPC:
         bufs = {"u_prev": self._u_prev, "x_prev": self._x_prev, "z": self._z, "fs": self._fs}
         bufs |= {"xr": self._xr_traj, "fref": self._fref, "tmp6": self._tmp6}
         bufs |= {"f": self.qp.f, "bu": self.qp.bupper, "bl": self.qp.blower}
-        for name, a in (self._c_in | self._c_const | bufs).items():
-            setattr(ws, name, a.ctypes.data)
+        bind(ws, self._c_in | self._c_const | bufs)
         self._native = ws
         self._native_ref = ctypes.addressof(ws)
         self._step_c, self._finish_c = lib.lmpc_step, lib.lmpc_finish

@@ -340,33 +340,6 @@ class DenseQP:
         reset between runs gives the numbers of a new one)."""
         self._data_ok = self._setup()
 
-    def send(self, matrices: bool = True) -> bool:
-        """Hand H, f, A and every bound to the solver as they stand in the buffers (already within
-        ±1e30: nothing is copied or clipped), as ``update`` with every ``*_changed`` flag does.
-
-        Parameters
-        ----------
-        matrices : bool, default True
-            Send H and A too; False: f and the bounds only.
-
-        Returns
-        -------
-        bool
-            True when the solver accepted the data (see :meth:`update`).
-        """
-        if not self._data_ok:
-            self._data_ok = self._setup()
-            return self._data_ok
-        try:
-            if matrices:
-                flag = self._model.update(H=self._H, f=self._f, A=self._A, bupper=self._bu, blower=self._bl)
-            else:
-                flag = self._model.update(f=self._f, bupper=self._bu, blower=self._bl)
-        except Exception:  # noqa: BLE001
-            flag = -1
-        self._data_ok = flag >= 0
-        return self._data_ok
-
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The whole upper and lower bound vectors as DAQP takes them, (n_bounds + m,) each: the simple
@@ -563,6 +536,11 @@ class CompiledDAQP:
         """
         flag = self._solve(self.address, 31 if matrices else 12, 1)
         return self.result(flag)
+
+    @property
+    def solve_time(self) -> float:
+        """DAQP's reported time of the last solve, s (made here or by compiled code)."""
+        return float(self._c.res.solve_time)
 
     def result(self, flag: int | None = None) -> QPResult:
         """The outcome of the last solve (made here or by compiled code).

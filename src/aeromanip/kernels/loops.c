@@ -74,6 +74,25 @@ static int inside_tube(int k, const double *x, const double *prev_x1, const doub
     return 1;
 }
 
+/* The end of a loop's prepare: tube_prepare, and the stage times (c0: before the model's terms, c1: after
+   them). Returns the loop's flags with tube_prepare's, shifted. */
+static int loop_tube_prepare(tube_ws *t, int flags, double c0, double c1)
+{
+    const double c2 = tube_clock();
+    flags |= tube_prepare(t) << LOOP_TUBE_SHIFT;
+    t->stage_s[0] = c1 - c0;
+    t->stage_s[1] = c2 - c1;
+    t->stage_s[2] = tube_clock() - c2;
+    return flags;
+}
+
+/* After a loop's prepare (flags: what it returned): the solve and the plan, unless the model was singular. */
+static int loop_solve(int flags, tube_ws *t, qp_call *q)
+{
+    if (flags & LOOP_SINGULAR) return flags;
+    return flags | (tube_solve(t, q, flags >> LOOP_TUBE_SHIFT) << LOOP_SOLVE_SHIFT);
+}
+
 typedef struct {
     int n_l;       /* joints */
     int has_theta; /* a previous theta exists (cleared by the caller's reset) */
@@ -124,19 +143,12 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
             x_ref[3 + r] = 0.0;
         }
     }
-    const double c2 = tube_clock();
-    flags |= tube_prepare(t) << LOOP_TUBE_SHIFT;
-    t->stage_s[0] = c1 - c0;
-    t->stage_s[1] = c2 - c1;
-    t->stage_s[2] = tube_clock() - c2;
-    return flags;
+    return loop_tube_prepare(t, flags, c0, c1);
 }
 
 int attitude_step(attitude_ws *a, tube_ws *t, qp_call *q)
 {
-    const int flags = attitude_prepare(a, t);
-    if (flags & LOOP_SINGULAR) return flags;
-    return flags | (tube_solve(t, q, flags >> LOOP_TUBE_SHIFT) << LOOP_SOLVE_SHIFT);
+    return loop_solve(attitude_prepare(a, t), t, q);
 }
 
 /* The period's torque with tau_bar at the arm's plan ddq (the settle step, after this period's
@@ -207,17 +219,10 @@ int arm_prepare(arm_ws *a, tube_ws *t)
         u_lo[i] = -a->tau_max[i] - T[i];
         u_hi[i] = a->tau_max[i] - T[i];
     }
-    const double c2 = tube_clock();
-    flags |= tube_prepare(t) << LOOP_TUBE_SHIFT;
-    t->stage_s[0] = c1 - c0;
-    t->stage_s[1] = c2 - c1;
-    t->stage_s[2] = tube_clock() - c2;
-    return flags;
+    return loop_tube_prepare(t, flags, c0, c1);
 }
 
 int arm_step(arm_ws *a, tube_ws *t, qp_call *q)
 {
-    const int flags = arm_prepare(a, t);
-    if (flags & LOOP_SINGULAR) return flags;
-    return flags | (tube_solve(t, q, flags >> LOOP_TUBE_SHIFT) << LOOP_SOLVE_SHIFT);
+    return loop_solve(arm_prepare(a, t), t, q);
 }

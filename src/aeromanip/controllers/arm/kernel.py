@@ -13,7 +13,7 @@ import ctypes
 
 import numpy as np
 
-from aeromanip.controllers.kernels import library, loop_step_supported
+from aeromanip.controllers.kernels import bind, library, loop_step_supported
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
 
@@ -88,8 +88,7 @@ class ArmPrepare:
         ws = _Workspace(n_l=n, has_phi=0, fixed_base=int(fixed_base), dt=float(dt), s_q=float(dt) ** 2)
         ws.f_rest = uam.m_total * uam.gravity  # the fixed base's proper acceleration g e3
         ws.terms = fn.address
-        for name, a in b.items():
-            setattr(ws, name, a.ctypes.data)
+        bind(ws, b)
         self._ws = ws
         self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
         self._c = lib.arm_step

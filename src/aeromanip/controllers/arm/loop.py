@@ -18,7 +18,7 @@ from aeromanip.controllers.arm.kernel import ArmPrepare
 from aeromanip.controllers.contracts import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
 from aeromanip.controllers.tube.kernel import LOOP_INSIDE, LOOP_RATE, LOOP_SINGULAR, LOOP_TUBE_SHIFT
-from aeromanip.controllers.tube.mpc import TubeLPVMPC, loop_code_path
+from aeromanip.controllers.tube.mpc import TubeLPVMPC, loop_code_path, loop_info
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
 from aeromanip.types import State
@@ -169,19 +169,7 @@ class ArmTubeMPC:
         self._prev_step = step
         # np.clip(v, -τ_max, τ_max): its values (max, then min) without its Python dispatch.
         tau = np.minimum(np.maximum(step.u + lpv.T, self._neg_tau_max), self.tau_max)
-        info = LoopInfo(
-            solve_time_s=time.perf_counter() - t0,
-            status=step.status,
-            fallback=step.status.startswith("fallback"),
-            details={
-                "tube": step,
-                "tube_now": sample,
-                "rate_exceeded": rate_exceeded,
-                "lpv_time_s": t_lpv,
-                **details,
-            },
-        )
-        return tau, info
+        return tau, loop_info(t0, step, sample, rate_exceeded, t_lpv, **details)
 
     def _compiled_call(
         self, state: State, ref: Reference, sig: CouplingSignals
@@ -208,13 +196,4 @@ class ArmTubeMPC:
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
         self._prev_step = step
         tau = np.minimum(np.maximum(step.u + nat.T, self._neg_tau_max), self.tau_max)
-        details.update(
-            {"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": t_python}
-        )
-        info = LoopInfo(
-            solve_time_s=time.perf_counter() - t0,
-            status=step.status,
-            fallback=step.status.startswith("fallback"),
-            details=details,
-        )
-        return tau, info
+        return tau, loop_info(t0, step, sample, rate_exceeded, t_python, **details)

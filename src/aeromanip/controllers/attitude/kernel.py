@@ -13,7 +13,7 @@ import ctypes
 
 import numpy as np
 
-from aeromanip.controllers.kernels import library, loop_step_supported
+from aeromanip.controllers.kernels import bind, library, loop_step_supported
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
 
@@ -102,8 +102,7 @@ class AttitudePrepare:
         }
         ws = _Workspace(n_l=n_l, has_theta=0, dt=float(dt), c_lag=0.0 if lag_c is None else float(lag_c))
         ws.terms = fn.address
-        for name, a in b.items():
-            setattr(ws, name, a.ctypes.data)
+        bind(ws, b)
         self._ws = ws
         self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
         self._c = lib.attitude_step

@@ -26,7 +26,7 @@ from aeromanip.controllers.attitude.kernel import AttitudePrepare
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo
 from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
 from aeromanip.controllers.tube.kernel import LOOP_INSIDE, LOOP_RATE, LOOP_SINGULAR, LOOP_TUBE_SHIFT
-from aeromanip.controllers.tube.mpc import TubeLPVMPC, loop_code_path
+from aeromanip.controllers.tube.mpc import TubeLPVMPC, loop_code_path, loop_info
 from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
 from aeromanip.params import Config
@@ -240,20 +240,8 @@ class AttitudeTubeMPC:
         self._prev_step = step
         self._tau = tau = step.u - offset
         self._offset = offset
-        info = LoopInfo(
-            solve_time_s=time.perf_counter() - t0,
-            status=step.status,
-            fallback=step.status.startswith("fallback"),
-            details={
-                "tube": step,
-                "tube_now": sample,
-                "rate_exceeded": rate_exceeded,
-                "lpv_time_s": t_lpv,
-                "input_offset": offset,
-                **({} if self.rigid else {"offset_exceeded": offset_exceeded}),
-            },
-        )
-        return tau, info
+        extra = {} if self.rigid else {"offset_exceeded": offset_exceeded}
+        return tau, loop_info(t0, step, sample, rate_exceeded, t_lpv, input_offset=offset, **extra)
 
     def _lag_step(self) -> None:
         """Advance the lag model by the period that ended: the torque commanded last through the allocation
@@ -288,18 +276,8 @@ class AttitudeTubeMPC:
         self._prev_step = step
         self._offset = offset = self._native.offset.copy()
         self._tau = tau = step.u - offset
-        info = LoopInfo(
-            solve_time_s=time.perf_counter() - t0,
-            status=step.status,
-            fallback=step.status.startswith("fallback"),
-            details={
-                "tube": step,
-                "tube_now": sample,
-                "rate_exceeded": rate_exceeded,
-                "lpv_time_s": t_python,
-                "input_offset": offset,
-                "offset_exceeded": offset_exceeded,
-            },
+        info = loop_info(
+            t0, step, sample, rate_exceeded, t_python, input_offset=offset, offset_exceeded=offset_exceeded
         )
         return tau, info
 

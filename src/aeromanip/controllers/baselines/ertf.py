@@ -116,6 +116,11 @@ class _ThrustTap:
     def __init__(self, loop: AttitudeTubeMPC, force: RNEReactionForce):
         self.loop, self.force, self.dt = loop, force, loop.dt
 
+    @property
+    def code_path(self) -> str:
+        """The wrapped loop's (:attr:`AttitudeTubeMPC.code_path`)."""
+        return self.loop.code_path
+
     def reset(self) -> None:
         self.loop.reset()
         self.force.reset()

@@ -28,6 +28,7 @@ import ctypes
 import numpy as np
 
 from aeromanip import native
+from aeromanip.controllers.kernels import bind
 from aeromanip.controllers.kernels import library as _kernels
 
 __all__ = ["FusedStep", "TubeKernel"]
@@ -169,8 +170,7 @@ class FusedStep:
         arrays.update({name: consts[name] for name in ("W_env", "Ff", "absFf", "ff", "ff_tol", "ff_floor")})
         arrays.update({name: consts[name] for name in ("ff_floor_tol", "term_e", "term_lhs")})
         arrays.update({"H": H, "f": f, "bu": bu, "bl": bl})
-        for name, a in arrays.items():
-            setattr(ws, name, _ptr(a))
+        bind(ws, arrays)
         self._ws = ws
         self._ref = self.address = ctypes.addressof(ws)
         self._kernel = k

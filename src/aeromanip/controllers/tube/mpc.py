@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aeromanip.controllers.contracts import LoopInfo
 from aeromanip.controllers.qp import CompiledDAQP, DenseQP, compiled_daqp_supported
 from aeromanip.controllers.tube.design import TubeDesign
 from aeromanip.controllers.tube.kernel import (
@@ -39,7 +40,7 @@ from aeromanip.controllers.tube.kernel import (
 )
 from aeromanip.sets import tighten_box
 
-__all__ = ["TubeStep", "TubeLPVMPC", "TERMINAL_CHECK_TOL", "loop_code_path"]
+__all__ = ["TubeStep", "TubeLPVMPC", "TERMINAL_CHECK_TOL", "loop_code_path", "loop_info"]
 
 
 #: How far (a distance: the rows of X_f are unit-norm) the plan without the terminal rows may end beyond
@@ -410,7 +411,7 @@ class TubeLPVMPC:
         solved = flags >> LOOP_TUBE_SHIFT
         clamped, empty = bool(flags & PREPARE_CLAMPED), bool(flags & PREPARE_EMPTY)
         self.clamped_steps += clamped
-        res = None if empty else self._compiled_qp.result()
+        qp_time = 0.0 if empty else self._compiled_qp.solve_time
         status = "tube_clamped" if clamped else "ok"
         tight = self._terminal_tight = self.tube and not clamped
         if solved & SOLVE_OK:
@@ -422,7 +423,7 @@ class TubeLPVMPC:
                 res_full = full.solve()
                 solution = self._solution
                 if res_full.status.ok:
-                    res, solution = res_full, self._solution_terminal
+                    qp_time, solution = res_full.solve_time, self._solution_terminal
                 else:
                     status = "no_terminal"
                 check = bool(flags & PREPARE_ASSUMED) and status == "ok"
@@ -453,7 +454,7 @@ class TubeLPVMPC:
             nominal_u=U,
             tube_lo=lo,
             tube_hi=hi,
-            qp_time_s=res.solve_time if res is not None else 0.0,
+            qp_time_s=qp_time,
             tighten_time_s=call_time_s,
             tightened_empty=empty,
             clamped=clamped,
@@ -580,3 +581,37 @@ def loop_code_path(compiled: bool, mpc: TubeLPVMPC) -> str:
     if mpc.fused:
         return "compiled-mpc"
     return "stages-c" if mpc.kernel.compiled else "numpy"
+
+
+def loop_info(
+    t0: float, step: TubeStep, sample: object, rate_exceeded: bool, lpv_time_s: float, **details: object
+) -> LoopInfo:
+    """A tube loop's :class:`~aeromanip.controllers.contracts.LoopInfo` for its step ``step``.
+
+    Parameters
+    ----------
+    t0 : float
+        ``time.perf_counter()`` at the loop call's start, s.
+    step : TubeStep
+        The MPC's step.
+    sample : TubeSample or None
+        The tube's cross-section at the measured state (``details["tube_now"]``).
+    rate_exceeded : bool
+        The rate monitor's verdict.
+    lpv_time_s : float
+        ``details["lpv_time_s"]``, s.
+    **details : object
+        The loop's further details.
+
+    Returns
+    -------
+    LoopInfo
+        Status and fallback from the step, the wall time since ``t0``.
+    """
+    return LoopInfo(
+        solve_time_s=time.perf_counter() - t0,
+        status=step.status,
+        fallback=step.status.startswith("fallback"),
+        details={"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": lpv_time_s}
+        | details,
+    )
