@@ -1134,7 +1134,9 @@ class ControllerParams:
         False, flag, "include η̇_r (backward difference of successive attitude references) in ω_r"
     )
     actuator_lag: bool = setting(
-        False, flag, "the attitude MPCs of lpv-mpc model the rotors' first-order lag as a state"
+        False,
+        flag,
+        "model the rotors' first-order lag: a state of the attitude MPCs, the period means of nmpc's thrusts",
     )
     exact_allocation: bool = setting(
         False, flag, "the attitude MPCs constrain their first torque to what the allocation gives exactly"

@@ -17,6 +17,7 @@ from aeromanip.controllers.attitude import (
     AttitudeTubeMPC,
     attitude_design,
     attitude_lag,
+    lag_theta,
 )
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals
 from aeromanip.modelling import UAMModel
@@ -70,7 +71,7 @@ def test_lagged_attitude_model_is_the_exact_one_step_response(cfg, model):
     s = State.hover(n)
     theta = AttitudeParameters(model).theta(s, np.zeros(n), np.zeros(3), f_hover)
     np.testing.assert_allclose(theta[:9], 0.0, atol=1e-12)  # P1 = 0 at rest: the ODE is exact
-    A, B = design.matrices(lag.theta(theta))
+    A, B = design.matrices(lag_theta(theta))
     P2 = theta[9:].reshape(3, 3)
     rng = np.random.default_rng(0)
     for _ in range(5):

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 pytest.importorskip("crocoddyl")
 
 from aeromanip import State, load_config  # noqa: E402
+from aeromanip.controllers.actuators import rotor_lag  # noqa: E402
 from aeromanip.controllers.contracts import Reference  # noqa: E402
 from aeromanip.controllers.nmpc import NMPCParams, WholeBodyNMPC  # noqa: E402
 from aeromanip.controllers.nmpc.model import hover_controls  # noqa: E402
@@ -93,7 +95,10 @@ def test_failure_falls_back_to_the_shifted_plan(cfg):
     ctrl.solver.solve = broken
     cmd, info = ctrl(ctrl.dt, s, _hover_ref(n))
     assert info.whole_body.status == "fallback_shifted" and info.whole_body.fallback
-    np.testing.assert_array_equal(np.concatenate([cmd.thrusts, cmd.tau_arm]), plan[1])
+    # The shifted plan's next control, kept inside the first node's box (the means the lagged rotors reach).
+    first = ctrl.problem.runningModels[0]
+    np.testing.assert_array_equal(ctrl.planned, np.clip(plan[1], first.u_lb, first.u_ub))
+    np.testing.assert_array_equal(cmd.tau_arm, plan[1][ctrl.n_rotors :])  # the torques act directly
 
 
 def test_first_solve_after_reset_iterates_to_tolerance(cfg):
@@ -111,7 +116,7 @@ def test_first_solve_after_reset_iterates_to_tolerance(cfg):
 
 def test_a_rejected_step_keeps_the_shifted_plan(cfg):
     # A solve whose line search accepts no step length leaves the warm start (the plan shifted by one
-    # node) as the solution: status "rejected", not a fallback, and the command is that plan's next control.
+    # node) as the solution: status "rejected", not a fallback, and the plan's next control is applied.
     n = cfg.uam.n_joints
     ctrl = WholeBodyNMPC(cfg)
     s = State.hover(n, pos=np.array([0.2, 0.0, 1.0]))
@@ -132,7 +137,9 @@ def test_a_rejected_step_keeps_the_shifted_plan(cfg):
     ctrl.solver = NoStep(ctrl.solver)
     cmd, info = ctrl(ctrl.dt, s, _hover_ref(n))
     assert info.whole_body.status == "rejected" and not info.whole_body.fallback
-    np.testing.assert_array_equal(np.concatenate([cmd.thrusts, cmd.tau_arm]), plan[1])
+    first = ctrl.problem.runningModels[0]  # the plan's next control, inside the first node's box
+    np.testing.assert_array_equal(ctrl.planned, np.clip(plan[1], first.u_lb, first.u_ub))
+    np.testing.assert_array_equal(cmd.tau_arm, plan[1][ctrl.n_rotors :])
 
 
 def test_reset_forgets_the_plan(cfg):
@@ -183,3 +190,60 @@ def test_horizon_reference_equals_the_scenario(scenario):
         np.testing.assert_allclose(vel[k], r.vel, rtol=0, atol=1e-12)
         np.testing.assert_allclose(q[k], r.q, rtol=0, atol=1e-12)
     assert np.ptp(q[:, 0]) > 0.5  # the joint steps are inside the window
+
+
+def _lag_response(
+    acting: np.ndarray, command: np.ndarray, tc: float, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mean over ``dt`` and end value of dT/dt = (command − T)/tc from ``acting``: scipy's ODE solver."""
+    n = acting.size
+
+    def f(_t, y):
+        return np.concatenate([(command - y[:n]) / tc, y[:n]])  # the thrust and its integral
+
+    sol = solve_ivp(f, (0.0, dt), np.concatenate([acting, np.zeros(n)]), rtol=1e-12, atol=1e-12)
+    return sol.y[n:, -1] / dt, sol.y[:n, -1]
+
+
+def test_lagged_commands_give_the_planned_mean_thrust(cfg):
+    """With the rotor lag modelled, each held command gives, over its period, the plan's first thrusts as
+    the mean of the exact first-order response (scipy ODE, 1e-9 N), from the acting thrust the controller
+    tracks; that acting thrust is the response's end value (1e-9 N); the plan stays in the first node's box
+    of reachable means (a set property, 1e-9 N)."""
+    n = cfg.uam.n_joints
+    rot = cfg.uam.uav.rotors
+    ctrl = WholeBodyNMPC(cfg)
+    lag = rotor_lag(cfg, ctrl.params.period)
+    assert ctrl.lag == lag and lag is not None
+    s = State.hover(n, pos=np.array([0.0, 0.0, 1.0]))
+    ref = _hover_ref(n, pos=(0.3, 0.0, 1.4))  # a step: the thrusts move away from hover
+    moved = 0.0
+    for k in range(6):
+        acting = ctrl._acting.copy()
+        cmd, _ = ctrl(k * ctrl.dt, s, ref)
+        mean, end = _lag_response(acting, cmd.thrusts, rot.time_constant, ctrl.params.period)
+        lo = lag.c * acting + (1 - lag.c) * rot.thrust_min
+        hi = lag.c * acting + (1 - lag.c) * rot.thrust_max
+        planned = ctrl.planned[: ctrl.n_rotors]
+        assert np.all(planned >= lo - 1e-9) and np.all(planned <= hi + 1e-9)
+        np.testing.assert_allclose(mean, planned, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(ctrl._acting, end, rtol=0, atol=1e-9)
+        moved = max(moved, float(np.abs(cmd.thrusts - planned).max()))
+    assert moved > 0.1  # the command differs from the plan (N): the lag was acting
+
+
+def test_no_lag_commands_the_plan(cfg):
+    """Without the lag model (controller.actuator_lag = false) the command is the plan's first thrusts."""
+    n = cfg.uam.n_joints
+    ctrl = WholeBodyNMPC(load_config("paper", overrides={"controller": {"actuator_lag": False}}))
+    assert ctrl.lag is None
+    cmd, _ = ctrl(0.0, State.hover(n, pos=np.array([0.0, 0.0, 1.0])), _hover_ref(n, pos=(0.3, 0.0, 1.4)))
+    np.testing.assert_array_equal(cmd.thrusts, ctrl.planned[: ctrl.n_rotors])
+
+
+def test_modelling_the_lag_halves_the_height_error(cfg):
+    """On the plant's lagged rotors, all 40 s of paper-s1: the lag model at least halves nmpc's z IAE
+    (measured 0.0301 against 0.0687 m·s; the factor 0.5 is the claim, not a tolerance on the numbers)."""
+    no_lag = load_config("paper", overrides={"controller": {"actuator_lag": False}})
+    iae = [compute_metrics(run("paper-s1", "nmpc", c), c).iae["z"] for c in (cfg, no_lag)]
+    assert iae[0] <= 0.5 * iae[1]

@@ -13,17 +13,28 @@ the rotors and the arm of a configuration, the one set of limits every registere
 
 :func:`midrange_torque_box` — what the rotors reach from the middle of their thrust range, with no thrust
 left for anything else — is the rotors' full authority; the report states each box against it.
+
+:class:`ActuatorLag` is the rotors' first-order lag over a held period, which the controllers that model it
+(:func:`rotor_lag`) run on their own commands: the acting thrust is not measured.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from aeromanip.params import Config, RotorParams
 
-__all__ = ["ActuatorLimits", "actuator_limits", "hover_torque_box", "midrange_torque_box"]
+__all__ = [
+    "ActuatorLag",
+    "ActuatorLimits",
+    "actuator_limits",
+    "hover_torque_box",
+    "midrange_torque_box",
+    "rotor_lag",
+]
 
 #: Share of the hover torque box kept (the rest is headroom for thrust changes within a period).
 TORQUE_FRACTION = 0.8
@@ -131,3 +142,99 @@ def actuator_limits(cfg: Config) -> ActuatorLimits:
         rotor_thrust=(rotors.thrust_min, rotors.thrust_max),
         tau_authority=midrange_torque_box(rotors),
     )
+
+
+@dataclass(frozen=True)
+class ActuatorLag:
+    """A first-order lag over one period of a held command, exactly.
+
+    With τ_a the actual and τ_c the commanded value (a rotor's thrust, or the torque they give), after
+    dt: τ_a⁺ = a τ_a + (1 − a) τ_c, and the mean over the period is c τ_a + (1 − c) τ_c.
+
+    Attributes
+    ----------
+    a : float
+        exp(−dt/T), the share of τ_a left after one period.
+    c : float
+        (T/dt)(1 − a), the share of the period's mean carried by τ_a.
+    """
+
+    a: float
+    c: float
+
+    @classmethod
+    def of(cls, time_constant: float, dt: float) -> ActuatorLag | None:
+        """The lag of time constant ``time_constant`` over ``dt``.
+
+        Parameters
+        ----------
+        time_constant : float
+            The lag's time constant T, s; 0 (or less) for no lag.
+        dt : float
+            The period, s.
+
+        Returns
+        -------
+        ActuatorLag or None
+            The lag; None for no lag.
+        """
+        if time_constant <= 0.0:
+            return None
+        a = math.exp(-dt / time_constant)
+        return cls(a=a, c=time_constant / dt * (1.0 - a))
+
+    def command_for_mean(self, mean: np.ndarray, actual: np.ndarray) -> np.ndarray:
+        """The command whose period mean is ``mean`` from ``actual``: (mean − c τ_a) / (1 − c).
+
+        Parameters
+        ----------
+        mean : numpy.ndarray
+            The wanted mean over the period, any shape.
+        actual : numpy.ndarray
+            τ_a at the start of the period, the same shape.
+
+        Returns
+        -------
+        numpy.ndarray
+            τ_c, the same shape.
+        """
+        return (mean - self.c * actual) / (1.0 - self.c)
+
+    def step(self, actual: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """τ_a after one period of ``command`` held from ``actual``: a τ_a + (1 − a) τ_c.
+
+        Parameters
+        ----------
+        actual, command : numpy.ndarray
+            τ_a at the start of the period and τ_c, the same shape.
+
+        Returns
+        -------
+        numpy.ndarray
+            τ_a⁺, the same shape.
+        """
+        return self.a * actual + (1.0 - self.a) * command
+
+
+def rotor_lag(cfg: Config, dt: float, enabled: bool | None = None) -> ActuatorLag | None:
+    """The rotors' lag over a held period ``dt`` that a controller models, None for none.
+
+    None as well for a plant without rotors (``sim.mode = "wrench"``: the wrench is applied exactly).
+
+    Parameters
+    ----------
+    cfg : Config
+        Configuration: the rotors' time constant, ``sim.mode`` and ``controller.actuator_lag``.
+    dt : float
+        The period a command is held, s.
+    enabled : bool, optional
+        Whether to model the lag; None: ``controller.actuator_lag``.
+
+    Returns
+    -------
+    ActuatorLag or None
+        The lag, or None.
+    """
+    if not (cfg.controller.actuator_lag if enabled is None else enabled) or cfg.sim.mode == "wrench":
+        return None
+    return ActuatorLag.of(cfg.uam.uav.rotors.time_constant, dt)

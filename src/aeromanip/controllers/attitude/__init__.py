@@ -15,6 +15,7 @@ from aeromanip.controllers.attitude.design import (
     attitude_lag,
     attitude_structure,
     attitude_weights,
+    lag_theta,
 )
 from aeromanip.controllers.attitude.loop import AttitudeTubeMPC
 
@@ -29,5 +30,6 @@ __all__ = [
     "attitude_lag",
     "attitude_structure",
     "attitude_weights",
+    "lag_theta",
     "AttitudeTubeMPC",
 ]

@@ -20,12 +20,11 @@ acting carries). The state is then x_η = (ω, z) (6) and P2 enters twice (θ = 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from aeromanip.controllers.actuators import hover_torque_box
+from aeromanip.controllers.actuators import ActuatorLag, hover_torque_box, rotor_lag
 from aeromanip.controllers.design_cache import cached_design, design_key
 from aeromanip.controllers.envelope import envelope_state
 from aeromanip.controllers.tube.design import TubeDesign, design_tube, rate_bound
@@ -45,6 +44,7 @@ __all__ = [
     "attitude_weights",
     "attitude_lag",
     "attitude_entry_map",
+    "lag_theta",
 ]
 
 
@@ -67,59 +67,10 @@ class AttitudeDesign:
     rigid: bool
 
 
-@dataclass(frozen=True)
-class ActuatorLag:
-    """A first-order lag over one period of a held command, exactly.
-
-    With τ_a the actual and τ_c the commanded torque, after dt: τ_a⁺ = a τ_a + (1 − a) τ_c, and the mean
-    over the period is c τ_a + (1 − c) τ_c.
-
-    Attributes
-    ----------
-    a : float
-        exp(−dt/T), the share of τ_a left after one period.
-    c : float
-        (T/dt)(1 − a), the share of the period's mean carried by τ_a.
-    """
-
-    a: float
-    c: float
-
-    @classmethod
-    def of(cls, time_constant: float, dt: float) -> ActuatorLag | None:
-        """The lag of time constant ``time_constant`` over ``dt``.
-
-        Parameters
-        ----------
-        time_constant : float
-            The lag's time constant T, s; 0 (or less) for no lag.
-        dt : float
-            The period, s.
-
-        Returns
-        -------
-        ActuatorLag or None
-            The lag; None for no lag.
-        """
-        if time_constant <= 0.0:
-            return None
-        a = math.exp(-dt / time_constant)
-        return cls(a=a, c=time_constant / dt * (1.0 - a))
-
-    def theta(self, theta: np.ndarray) -> np.ndarray:
-        """[vec P1, vec P2] -> [vec P1, vec P2, vec P2] (the parameters of :func:`attitude_entry_map`).
-
-        Parameters
-        ----------
-        theta : numpy.ndarray
-            (..., 18) [vec P1, vec P2].
-
-        Returns
-        -------
-        numpy.ndarray
-            (..., 27) [vec P1, vec P2, vec P2].
-        """
-        return np.concatenate([theta, theta[..., 9:]], axis=-1)
+def lag_theta(theta: np.ndarray) -> np.ndarray:
+    """[vec P1, vec P2] (..., 18) -> [vec P1, vec P2, vec P2] (..., 27): the parameters of the lag model
+    (:func:`attitude_entry_map`), where P2 acts on both the acting and the commanded torque."""
+    return np.concatenate([theta, theta[..., 9:]], axis=-1)
 
 
 def attitude_lag(cfg: Config, enabled: bool | None = None) -> ActuatorLag | None:
@@ -140,9 +91,7 @@ def attitude_lag(cfg: Config, enabled: bool | None = None) -> ActuatorLag | None
     ActuatorLag or None
         The lag, or None.
     """
-    if not (cfg.controller.actuator_lag if enabled is None else enabled) or cfg.sim.mode == "wrench":
-        return None
-    return ActuatorLag.of(cfg.uam.uav.rotors.time_constant, float(cfg.controller.attitude.dt))
+    return rotor_lag(cfg, float(cfg.controller.attitude.dt), enabled)
 
 
 def attitude_entry_map(dt: float, lag: ActuatorLag | None = None) -> EntryMap:
@@ -399,8 +348,8 @@ def _attitude_design(cfg: Config, model: UAMModel, rigid: bool, lag: ActuatorLag
     entry_map, A0, B0 = attitude_structure(c.dt, lag)
     Q, R, P = attitude_weights(c, lag)
     if lag is not None:
-        thetas, nominal, rate = lag.theta(thetas), lag.theta(nominal), lag.theta(rate)
-        thetas_check = lag.theta(thetas_check)
+        thetas, nominal, rate = lag_theta(thetas), lag_theta(nominal), lag_theta(rate)
+        thetas_check = lag_theta(thetas_check)
         x_env = np.r_[x_env, u_env]
         offset = np.concatenate([offset, np.zeros_like(offset)], axis=1)  # no error on the lag state
     return design_tube(

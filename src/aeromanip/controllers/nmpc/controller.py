@@ -13,7 +13,8 @@ Each solve (every ``period``):
    angles and rates inside the UAM's limits and roll and pitch within ``controller.translation.tilt_max``
    (the bound the cascades' LMPC puts on the tilt of its force), weighted ``w_limits``;
 4. the first control of the plan, ``u = [T_1..T_N, tau_arm]``, is commanded as rotor thrusts and joint
-   torques, its joint torques first passed through the joint-rate bound
+   torques (the thrusts through the rotor lag, below), its joint torques first passed through the joint-rate
+   bound
    (:class:`~aeromanip.controllers.nmpc.rate_limit.JointRateLimit`: the rates predicted at the end of the
    hold stay within ``dq_max`` less ``controller.arm_rate_margin``, the arm MPCs' rate box). A solve that
    fails (non-finite result, a solver exception, or the regularisation at its maximum) falls back to the
@@ -25,7 +26,16 @@ The line search of ``nmpc`` tries ``line_search_steps`` step lengths (1, 1/2, ..
 Statuses: ``converged`` (stopping criterion below the tolerance), ``budget`` (the iteration budget was
 spent first), ``rejected`` (the line search accepted no step length: the plan is the warm start, the
 previous plan shifted, and its first control is applied; the solve itself did not fail),
-``fallback_shifted``. The rotors' first-order lag is not in the model.
+``fallback_shifted``.
+
+Rotor lag (``controller.actuator_lag``, as for the cascades): the rotors follow their commands through a
+first-order lag, and the acting thrust is not measured, so the controller runs the lag on its own commands
+(:class:`~aeromanip.controllers.actuators.ActuatorLag`, from hover at reset, as the plant starts). The plan's
+thrusts are then the means over each period: the first node's box is what a held command can give from the
+acting thrust a, ``c a + (1 − c) [T_min, T_max]`` (exact), and the command sent is the one whose mean is the
+plan's, ``(T − c a) / (1 − c)``. The later nodes keep the box ``[T_min, T_max]``, which contains every mean a
+command can give: the lag's dynamics are exact over the first period and relaxed beyond it. Without the lag
+(``controller.actuator_lag = false`` or ``sim.mode = "wrench"``) the plan's thrusts are commanded as they are.
 """
 
 from __future__ import annotations
@@ -37,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from aeromanip.controllers.actuators import actuator_limits
+from aeromanip.controllers.actuators import actuator_limits, rotor_lag
 from aeromanip.controllers.cascade import loop_rates
 from aeromanip.controllers.contracts import LoopInfo, Reference
 from aeromanip.controllers.nmpc.model import WholeBodyModel, crocoddyl, hover_controls, state_to_x
@@ -170,7 +180,11 @@ class WholeBodyNMPC:
         self._A = allocation_matrix(cfg.uam.uav.rotors)
         self._u_hover = hover_controls(cfg.uam)
         self._lo, self._hi = np.array(m.bounds.lower), np.array(m.bounds.upper)
+        # The rotors' lag over a held period (controller.actuator_lag, as the cascades): the plan's thrusts
+        # are the period means, and the command that gives that mean is sent (module docstring).
+        self.lag = rotor_lag(cfg, p.period)
         self._build_problem()
+        self._first = self.problem.runningModels[0]  # the node whose thrust box follows the acting thrust
         links = cfg.uam.arm.links
         self.rate_limit = JointRateLimit(
             m,
@@ -274,6 +288,12 @@ class WholeBodyNMPC:
         self._node_times = np.arange(p.horizon + 1) * p.node_dt
         self._X = np.zeros((p.horizon + 1, self.model.state.nx))  # node references, rows of x
 
+    @property
+    def planned(self) -> np.ndarray:
+        """The plan's first control ``[T_1..T_N, tau_arm]`` of the latest solve, after the joint-rate bound:
+        the thrusts (N) are period means, which the commanded thrusts give through the rotor lag; (nu,)."""
+        return self._u
+
     # ------------------------------------------------------------------------------------------
     # Controller contract
     # ------------------------------------------------------------------------------------------
@@ -283,6 +303,9 @@ class WholeBodyNMPC:
         self._us: list[np.ndarray] | None = None
         self._k = 0
         self._u = self._u_hover.copy()
+        self._cmd = self._u_hover.copy()
+        # The acting thrusts the lag model starts from: hover, as the plant starts (and the cascades assume).
+        self._acting = self._u_hover[: self.n_rotors].copy()
         self._fallbacks = 0
 
     def _references(self, t: float, ref: Reference, preview: Any) -> None:
@@ -318,7 +341,14 @@ class WholeBodyNMPC:
         x0 = state_to_x(s)
         self._references(t, ref, preview)
         self.problem.x0 = x0
-        N = self.params.horizon
+        N, nr = self.params.horizon, self.n_rotors
+        lag, lo, hi = self.lag, self._lo, self._hi
+        if lag is not None:
+            # The mean thrust a held command can give from the acting thrust: c a + (1 − c) [T_min, T_max].
+            lo, hi = self._lo.copy(), self._hi.copy()
+            lo[:nr] = lag.c * self._acting + (1.0 - lag.c) * self._lo[:nr]
+            hi[:nr] = lag.c * self._acting + (1.0 - lag.c) * self._hi[:nr]
+            self._first.u_lb, self._first.u_ub = lo, hi
         if self._xs is None:
             xs = [x0] * (N + 1)
             us = [self._u_hover] * N
@@ -339,7 +369,9 @@ class WholeBodyNMPC:
         if ok:
             # One copy each (the solver's arrays alias its own storage, which the next solve overwrites).
             self._xs, self._us = np.array(self.solver.xs), np.array(self.solver.us)
-            self._u = np.minimum(np.maximum(self._us[0], self._lo), self._hi)
+            # Box-FDDP clamps the steps it takes; a warm start it keeps (no step length accepted) may still
+            # leave the first node's box, which moves with the acting thrust.
+            self._u = np.minimum(np.maximum(self._us[0], lo), hi)
             if converged:
                 status = "converged"
             elif np.array_equal(self._us, us):  # no step length accepted: the warm start kept
@@ -353,13 +385,18 @@ class WholeBodyNMPC:
             if self._us is not None:
                 self._us = np.vstack([self._us[1:], self._us[-1:]])
                 self._xs = np.vstack([self._xs[1:], self._xs[-1:]])
-                self._u = self._us[0].copy()
+                self._u = np.minimum(np.maximum(self._us[0], lo), hi)
             else:
                 self._u = self._u_hover.copy()
         limit = self.rate_limit(x0, self._u)
         if limit.active:
             limited = True
-            self._u = np.concatenate([self._u[: self.n_rotors], limit.tau_arm])
+            self._u = np.concatenate([self._u[:nr], limit.tau_arm])
+        self._cmd = self._u.copy()
+        if lag is not None:
+            thrust = lag.command_for_mean(self._u[:nr], self._acting)
+            self._cmd[:nr] = np.minimum(np.maximum(thrust, self._lo[:nr]), self._hi[:nr])
+            self._acting = lag.step(self._acting, self._cmd[:nr])
         extra = {
             "rate_limited": limited,
             "iterations": int(self.solver.iter) if ok else 0,
@@ -399,7 +436,7 @@ class WholeBodyNMPC:
         if self._k % self._every == 0:
             info = self._solve(t, measurement, ref, preview)
         self._k += 1
-        u = self._u
+        u = self._cmd
         thrusts, tau_arm = u[: self.n_rotors], u[self.n_rotors :]
         cmd = RotorCommand(thrusts=thrusts, tau_arm=tau_arm)
         return cmd, WholeBodyInfo(

@@ -8,7 +8,8 @@ link with its mass, CoM and principal inertia in its link frame. Gravity is ``-g
 Actuation (Crocoddyl's ``ActuationModelFloatingBaseThrusters``): one thruster per rotor at its hub, thrust
 along body z, drag torque ``s_i k_m T_i`` about body z (spin ``s_i``), thrust limits ``[thrust_min,
 thrust_max]``; the joint motors act directly. The control vector is ``u = [T_1..T_N, tau_arm_1..tau_arm_n]``
-(N and N·m). The rotors' first-order lag is not modelled (the command is taken as the acting thrust).
+(N and N·m). The rotors' first-order lag is not part of these dynamics: the controller takes the thrusts as
+period means and handles the lag around them (:mod:`aeromanip.controllers.nmpc.controller`).
 
 State conversion: Crocoddyl's state is Pinocchio's ``x = [q, v]``, ``q = [ζ, quaternion (x, y, z, w), q_arm]``
 and ``v = [Rᵀ ζ̇, ω, q̇_arm]`` (base velocities in the body frame); :func:`state_to_x` and :func:`x_to_state`
