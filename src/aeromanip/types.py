@@ -56,10 +56,10 @@ class State:
 
     @classmethod
     def from_arrays(cls, qpos_like: np.ndarray, qvel_like: np.ndarray, euler: np.ndarray) -> State:
-        """A State over private read-only copies of the positions, the rates and the Euler angles.
+        """A State over one private read-only copy of the positions, the rates and the Euler angles.
 
-        For the plant's read-out (MuJoCo's qpos/qvel layout): two copies instead of six validated
-        conversions. The caller guarantees the layout; nothing is checked but the lengths.
+        For MuJoCo's qpos/qvel layout: one copy instead of six validated conversions. The caller
+        guarantees the layout; nothing is checked but the lengths.
 
         Parameters
         ----------
@@ -73,32 +73,56 @@ class State:
         Returns
         -------
         State
-            The state; its arrays are views of the read-only copies.
+            The state; its arrays are views of the read-only copy.
 
         Raises
         ------
         ValueError
             Where the lengths do not fit one another.
         """
-        qp = np.array(qpos_like, dtype=float)
-        qv = np.array(qvel_like, dtype=float)
-        e = np.array(euler, dtype=float)
-        if qp.shape[0] - 7 != qv.shape[0] - 6 or e.shape != (3,):
+        qp = np.asarray(qpos_like, dtype=float)
+        qv = np.asarray(qvel_like, dtype=float)
+        e = np.asarray(euler, dtype=float)
+        if qp.ndim != 1 or qv.ndim != 1 or qp.shape[0] - 7 != qv.shape[0] - 6 or e.shape != (3,):
             raise ValueError(
                 f"from_arrays: positions {qp.shape}, rates {qv.shape}, euler {e.shape} do not fit"
             )
-        for a in (qp, qv, e):
-            a.setflags(write=False)
+        buf = np.concatenate((qp, qv, e))
+        buf.setflags(write=False)
+        return cls._over_buffer(buf, qp.shape[0])
+
+    @classmethod
+    def _over_buffer(cls, buf: np.ndarray, nq: int) -> State:
+        """A State whose arrays are views of ``buf = [qpos (nq), qvel (nq - 1), euler (3)]``.
+
+        One read-only float64 buffer that the caller owns and keeps private (nothing is copied or
+        checked): the plant's read-out builds it with one allocation, and six views cost less than six
+        arrays.
+
+        Parameters
+        ----------
+        buf : numpy.ndarray
+            (2 nq + 2,) read-only float64 buffer: ``[pos, quaternion, q, vel, omega, dq, euler]``.
+        nq : int
+            Length of the positions block, 7 + n_l.
+
+        Returns
+        -------
+        State
+            The state.
+        """
         s = object.__new__(cls)
-        for name, value in (
-            ("pos", qp[0:3]),
-            ("vel", qv[0:3]),
-            ("euler", e),
-            ("omega", qv[3:6]),
-            ("q", qp[7:]),
-            ("dq", qv[6:]),
-        ):
-            object.__setattr__(s, name, value)
+        e = 2 * nq - 1  # where the Euler angles start
+        # The instance dict directly: a frozen dataclass's __setattr__ refuses, and one update costs less
+        # than six object.__setattr__ calls.
+        s.__dict__.update(
+            pos=buf[0:3],
+            vel=buf[nq : nq + 3],
+            euler=buf[e:],
+            omega=buf[nq + 3 : nq + 6],
+            q=buf[7:nq],
+            dq=buf[nq + 6 : e],
+        )
         return s
 
     @classmethod

@@ -22,7 +22,7 @@ import io
 import json
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -327,6 +327,11 @@ class RecordBuilder:
     time, when a chunk is handed on or the record finished. With ``meas_from_state`` as well, the
     measurement is the true state (no sensor noise) and ``meas.*`` are copied from ``state.*`` then.
 
+    With ``packs`` the signals of each named pack share one float row per sample (:attr:`packs`, the
+    signals' flattened values side by side in the order given, NaN until written), so a sample's values
+    go in with one row write; they are decoded with the raw plant rows. A packed ``status.*`` signal holds
+    the code of its string (:meth:`status_code`), a packed ``fallback.*`` signal 0 or 1.
+
     Parameters
     ----------
     capacity : int
@@ -342,6 +347,8 @@ class RecordBuilder:
         every signal written directly.
     meas_from_state : bool
         Whether ``meas.*`` are copies of ``state.*`` (needs ``samples``).
+    packs : Mapping of str to sequence of str, optional
+        Pack name -> the signals it holds (each in at most one pack, none of the raw plant rows').
     """
 
     def __init__(
@@ -352,6 +359,7 @@ class RecordBuilder:
         sink: Any = None,
         samples: Any = None,
         meas_from_state: bool = False,
+        packs: Mapping[str, Sequence[str]] | None = None,
     ):
         if meas_from_state and samples is None:
             raise ValueError("meas_from_state needs the raw plant samples")
@@ -371,6 +379,57 @@ class RecordBuilder:
         self.meas_from_state = meas_from_state
         # NaN until written: a sample cut short (an interrupt) decodes to NaN as unwritten signals are.
         self.raw = None if samples is None else np.full((capacity, samples.width), np.nan)
+        #: pack name -> (capacity, width) float rows; :meth:`columns` says where each signal sits.
+        self.packs: dict[str, np.ndarray] = {}
+        self._columns: dict[str, dict[str, slice]] = {}
+        seen: set[str] = set()
+        for pack, names in (packs or {}).items():
+            cols, start = {}, 0
+            for name in names:
+                if name in seen or name not in self.buf:
+                    raise ValueError(f"packs: {name!r} is not a signal or is in two packs")
+                seen.add(name)
+                width = int(np.prod(self.buf[name].shape[1:], dtype=int))
+                cols[name] = slice(start, start + width)
+                start += width
+            self.packs[pack] = np.full((capacity, start), np.nan)
+            self._columns[pack] = cols
+        self._statuses: list[str] = []  # packed status strings by code
+        self._status_codes: dict[str, int] = {}
+
+    def columns(self, pack: str) -> dict[str, slice]:
+        """Where each signal of ``pack`` sits in its rows (signal name -> column slice).
+
+        Parameters
+        ----------
+        pack : str
+            A pack name given to the constructor.
+
+        Returns
+        -------
+        dict of str to slice
+            The columns of each signal, in the pack's order.
+        """
+        return dict(self._columns[pack])
+
+    def status_code(self, status: str) -> int:
+        """The code a packed ``status.*`` signal stores for ``status`` (a new code for a new string).
+
+        Parameters
+        ----------
+        status : str
+            A loop status.
+
+        Returns
+        -------
+        int
+            Its code, 0, 1, ... in order of first appearance.
+        """
+        code = self._status_codes.get(status)
+        if code is None:
+            code = self._status_codes[status] = len(self._statuses)
+            self._statuses.append(status)
+        return code
 
     def slot(self, k: int) -> int:
         """The buffer row of sample ``k`` (samples come in order); with a sink, flushes a full chunk first.
@@ -392,8 +451,11 @@ class RecordBuilder:
         return j
 
     def _decode(self, rows: int) -> None:
-        """Fill the signals kept as raw plant rows, for the first ``rows`` rows."""
-        if self.samples is None or rows <= 0:
+        """Fill the signals kept as raw plant rows or packed, for the first ``rows`` rows."""
+        if rows <= 0:
+            return
+        self._unpack(rows)
+        if self.samples is None:
             return
         d, b = self.samples.decode(self.raw[:rows]), self.buf
         for key in ("pos", "vel", "omega", "q", "dq"):
@@ -403,6 +465,23 @@ class RecordBuilder:
         if self.meas_from_state:
             for key in _STATE_KEYS:
                 b[f"meas.{key}"][:rows] = b[f"state.{key}"][:rows]
+
+    def _unpack(self, rows: int) -> None:
+        """Copy the packed signals of the first ``rows`` rows into their buffers."""
+        for pack, cols in self._columns.items():
+            block = self.packs[pack][:rows]
+            for name, sl in cols.items():
+                dst = self.buf[name]
+                part = block[:, sl].reshape((rows, *dst.shape[1:]))
+                if dst.dtype.kind == "U":
+                    # Codes index the strings; a row not written (NaN) is the empty status.
+                    table = np.array([*self._statuses, ""], dtype=dst.dtype)
+                    codes = np.where(np.isnan(part), len(self._statuses), part).astype(np.intp)
+                    dst[:rows] = table[codes]
+                elif dst.dtype.kind == "b":
+                    dst[:rows] = np.nan_to_num(part, nan=0.0) != 0.0
+                else:
+                    dst[:rows] = part
 
     def _flush(self, rows: int) -> None:
         self._decode(rows)
@@ -417,6 +496,8 @@ class RecordBuilder:
                 a.fill(np.nan)
         if self.raw is not None:
             self.raw.fill(np.nan)
+        for block in self.packs.values():
+            block.fill(np.nan)
 
     def finish(self, steps: int, meta: RunMeta) -> Record:
         """The record of the first ``steps`` samples (in memory: no sink).
@@ -437,6 +518,7 @@ class RecordBuilder:
             raise ValueError("a streamed record is finished with finish_stream")
         self._decode(steps)
         self.raw = None  # decoded: freed before the signals are copied (peak memory as without raw rows)
+        self.packs = {}
         return Record(signals={k: v[:steps].copy() for k, v in self.buf.items()}, meta=meta)
 
     def finish_stream(self, steps: int) -> None:

@@ -164,6 +164,12 @@ def _excursion(s: State, ref: Reference) -> tuple[float, float, float]:
 
 _STATE_FIELDS = ("pos", "vel", "euler", "omega", "q", "dq")
 
+#: The signals of a sample known before the controller runs, packed into one row per sample.
+_SAMPLE_SIGNALS = ("t", "ref.pos", "ref.vel", "ref.acc", "ref.yaw", "ref.q", "ref.dq")
+
+#: Samples whose reference is evaluated in one batch (1.6 s at 40 Hz).
+_REF_AHEAD = 64
+
 
 def _finite(*arrays: np.ndarray) -> bool:
     # A NaN or an infinity makes a sum non-finite; only a non-finite sum (or a finite overflow) needs the
@@ -257,7 +263,11 @@ def run(
         n_rotors = cfg.uam.uav.rotors.count
         # The true state and the acting wrench go in as one raw plant row per sample; without sensor noise
         # the measurement is the true state and its signals are copied when the rows are decoded.
-        layout = dict(samples=plant.sample_layout, meas_from_state=not plant.noise.active)
+        layout = dict(
+            samples=plant.sample_layout,
+            meas_from_state=not plant.noise.active,
+            packs={"sample": _SAMPLE_SIGNALS},
+        )
         if out is None:
             rec = RecordBuilder(steps + 1, n, n_rotors, **layout)
         else:
@@ -272,8 +282,13 @@ def run(
         report_every = max(1, round(0.5 / dt))
         # Per-step work is a few small array copies; bind the buffers once (no f-string keys per step).
         meas_rows = [] if rec.meas_from_state else [(b[f"meas.{key}"], key) for key in _STATE_FIELDS]
-        b_t, b_euler = b["t"], b["state.euler"]
-        b_ref = [(b[f"ref.{key}"], key) for key in ("pos", "vel", "acc", "yaw", "q", "dq")]
+        b_euler = b["state.euler"]
+        # The reference is a pure function of t: it is evaluated a batch of samples ahead, straight into
+        # the record's rows of t and ref.* (a batch never crosses a streamed chunk: the chunk's rows are
+        # reset when it is handed on). Rows past the sample that ends a run are not part of the record.
+        ref_rows = rec.packs["sample"]
+        refs: list[Reference] = []
+        ahead0 = ahead_end = 0
         cmd_rows = _CommandRows(b, cfg)
         h = rates.physics_dt
         delay_setting = cfg.sim.compute_delay
@@ -291,15 +306,19 @@ def run(
             while True:
                 t = k * dt
                 j = rec.slot(k)  # the buffer row of sample k (a new chunk when streaming)
+                if k >= ahead_end:
+                    ahead = min(_REF_AHEAD, rec.capacity - j, steps + 1 - k)
+                    times = [(k + i) * dt for i in range(ahead)]
+                    block = ref_rows[j : j + ahead]
+                    block[:, 0] = times
+                    refs = reference.evaluate(times, block[:, 1:])
+                    ahead0, ahead_end = k, k + ahead
+                ref = refs[k - ahead0]
                 finite = plant.write_sample(raw[j])
                 s = plant.state()
-                ref = reference(t)
-                b_t[j] = t
                 b_euler[j] = s.euler
                 for buf, key in meas_rows:
                     buf[j] = getattr(meas, key)
-                for buf, key in b_ref:
-                    buf[j] = getattr(ref, key)
                 rows = k + 1  # a stop signal before this line leaves sample k out (its row is incomplete)
                 if not finite:
                     status, message = ExitStatus.NAN, f"non-finite true state at t = {t:.3f} s"

@@ -58,16 +58,26 @@ def read_state(qpos: np.ndarray, qvel: np.ndarray) -> State:
     Returns
     -------
     State
-        The state, over private copies.
+        The state, over one private read-only copy.
     """
+    nq, nv = qpos.shape[0], qvel.shape[0]
     quat = qpos[3:7]
     # mj_step keeps the quaternion normalised; renormalise anyway so a hand-written qpos reads right.
-    # The norm is NumPy's dot product (its summation order), the division on Python floats: the same
-    # correctly rounded quotients as dividing the array, without two array temporaries.
-    norm = math.sqrt(quat @ quat)
+    # The norm is NumPy's dot product (its summation order; ``dot`` dispatches in half the time of
+    # ``@`` to the same BLAS kernel), the division on Python floats: the same correctly rounded quotients
+    # as dividing the array, without two array temporaries.
+    norm = math.sqrt(quat.dot(quat))
     w, x, y, z = quat.tolist()
     euler = _quat_to_euler([w / norm, x / norm, y / norm, z / norm])
-    return State.from_arrays(qpos, qvel, euler)
+    if nq - 7 != nv - 6:
+        raise ValueError(f"read_state: positions ({nq},) and rates ({nv},) do not fit")
+    # One buffer [qpos, qvel, euler], read-only, the State's arrays views of it: one allocation.
+    buf = np.empty(nq + nv + 3)
+    buf[:nq] = qpos
+    buf[nq : nq + nv] = qvel
+    buf[nq + nv :] = euler
+    buf.setflags(write=False)
+    return State._over_buffer(buf, nq)
 
 
 def _quat_to_euler(quat: list[float]) -> list[float]:

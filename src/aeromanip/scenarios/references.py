@@ -9,6 +9,7 @@ controller must follow).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -16,6 +17,8 @@ from aeromanip.scenarios.spec import ScenarioSpec
 from aeromanip.types import Reference
 
 __all__ = ["ScenarioReference", "square_wave"]
+
+_new = object.__new__
 
 
 def square_wave(t: float, start: float, period: float) -> float:
@@ -78,6 +81,26 @@ class ScenarioReference:
         self._axes = [
             tuple(float(a[i]) for a in (self.A, self.w, self.phi, self.c, self.t0, self.v)) for i in range(3)
         ]
+        # The joint reference takes three values (square_wave is 0, +1 or -1): each computed once, as
+        # joints() computes it, and shared read-only.
+        self._q_levels = {}
+        for level in (0.0, 1.0, -1.0):
+            q = self.signs * (self.q_amp * level)
+            q.setflags(write=False)
+            self._q_levels[level] = q
+        #: Entries of one row of :meth:`evaluate`'s ``out``: [pos (3), vel (3), acc (3), yaw, q, dq].
+        self.row_width = 10 + 2 * n_joints
+
+    def _uav_row(self, t: float) -> list[float]:
+        """[pos (3), vel (3), acc (3)] of the UAV at t, on Python floats (the module docstring's formulas)."""
+        pos, vel, acc = [], [], []
+        for A, w, phi, c, t0, v in self._axes:
+            arg = w * t + phi
+            s = math.sin(arg)
+            pos.append(c + A * s + v * max(0.0, t - t0))
+            vel.append(A * w * math.cos(arg) + (v if t >= t0 else 0.0))
+            acc.append(-A * w * w * s)
+        return pos + vel + acc
 
     def uav(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The UAV's reference at t.
@@ -96,14 +119,8 @@ class ScenarioReference:
         acc : numpy.ndarray
             (3,) acceleration, m/s².
         """
-        pos, vel, acc = [], [], []
-        for A, w, phi, c, t0, v in self._axes:
-            arg = w * t + phi
-            s = math.sin(arg)
-            pos.append(c + A * s + v * max(0.0, t - t0))
-            vel.append(A * w * math.cos(arg) + (v if t >= t0 else 0.0))
-            acc.append(-A * w * w * s)
-        return np.array(pos), np.array(vel), np.array(acc)
+        row = np.array(self._uav_row(t))
+        return row[0:3], row[3:6], row[6:9]
 
     def joints(self, t: float) -> np.ndarray:
         """The joint reference at t.
@@ -116,9 +133,9 @@ class ScenarioReference:
         Returns
         -------
         numpy.ndarray
-            (n_l,) joint angles, rad.
+            (n_l,) joint angles, rad (read-only, shared between calls).
         """
-        return self.signs * (self.q_amp * square_wave(t, self.q_start, self.q_period))
+        return self._q_levels[square_wave(t, self.q_start, self.q_period)]
 
     def __call__(self, t: float) -> Reference:
         """The reference at t.
@@ -134,9 +151,46 @@ class ScenarioReference:
             The UAV's position, velocity and acceleration, the yaw, the joint angles, and zero joint rates
             and accelerations.
         """
-        pos, vel, acc = self.uav(t)
-        z = self._zeros_q
-        return Reference(pos=pos, vel=vel, acc=acc, yaw=self.yaw, q=self.joints(t), dq=z, ddq=z)
+        uav = np.array(self._uav_row(t))
+        q, z = self.joints(t), self._zeros_q
+        return Reference(pos=uav[0:3], vel=uav[3:6], acc=uav[6:9], yaw=self.yaw, q=q, dq=z, ddq=z)
+
+    def evaluate(self, times: Sequence[float], out: np.ndarray | None = None) -> list[Reference]:
+        """The reference at each of ``times``, as :meth:`__call__` gives it (the same numbers), in one pass.
+
+        Parameters
+        ----------
+        times : sequence of float
+            (k,) times, s.
+        out : numpy.ndarray, optional
+            (k, :attr:`row_width`) float array that receives each time's ``[pos, vel, acc, yaw, q, dq]``
+            (m, m/s, m/s², rad, rad, rad/s), one row per time.
+
+        Returns
+        -------
+        list of Reference
+            The k references. Their ``pos``, ``vel`` and ``acc`` are views of one new (k, 9) array; ``q``,
+            ``dq`` and ``ddq`` are read-only arrays shared between references.
+        """
+        rows = [self._uav_row(t) for t in times]
+        uav = np.array(rows, dtype=float).reshape(len(rows), 9)
+        start, period, levels = self.q_start, self.q_period, self._q_levels
+        qs = [levels[square_wave(t, start, period)] for t in times]
+        z, yaw = self._zeros_q, self.yaw
+        refs = []
+        for (pos, vel, acc), q in zip(uav.reshape(-1, 3, 3), qs, strict=True):
+            # Reference's fields set as its generated __init__ sets them (it has no __post_init__), in
+            # half the time.
+            ref = _new(Reference)
+            ref.__dict__.update(pos=pos, vel=vel, acc=acc, yaw=yaw, q=q, dq=z, ddq=z)
+            refs.append(ref)
+        if out is not None:
+            n = self.n_joints
+            out[:, 0:9] = uav
+            out[:, 9] = yaw
+            out[:, 10 : 10 + n] = qs if qs else np.empty((0, n))
+            out[:, 10 + n :] = 0.0
+        return refs
 
     def translational(self, times: np.ndarray) -> np.ndarray:
         """The translational reference at each of ``times``.
