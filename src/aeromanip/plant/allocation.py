@@ -145,7 +145,9 @@ class Allocator:
         w = self._w
         w[0] = f_z
         w[1:] = tau
-        thrusts = self.P @ w
+        # ndarray.dot reaches the same BLAS matrix-vector kernel as ``P @ w`` (the same sums, bit for bit;
+        # tested) with half of matmul's dispatch cost.
+        thrusts = self.P.dot(w)
         lo, hi = self.t_min, self.t_max
         # On Python floats: no NumPy reductions per call; a NaN fails the test (as NaN min/max would).
         if all(lo <= v <= hi for v in thrusts.tolist()):

@@ -150,6 +150,8 @@ class Plant:
             # D and factorising M a second time (~11 % of a physics step).
             self.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
         self.data = mujoco.MjData(self.model)
+        self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._rotor_mode = self.mode == "rotors"
         self._scratch = mujoco.MjData(self.model)  # for forward_dynamics and mj_setConst
         n = self.n_joints
         # Actuators: n joint motors, then 6 rotors or 4 wrench actuators (see mjcf.py).
@@ -188,6 +190,7 @@ class Plant:
         self._thrust_cols = self.sample_layout.thrust_slice
         self._qv_cols = slice(0, m.nq + m.nv)
         self.noise = SensorNoise(cfg.sim)
+        self._noisy = self.noise.active
         self._gust: GustModel | None = None
         self._gust_every = 0
         if self.options.wind is not None:
@@ -289,9 +292,11 @@ class Plant:
             The measurement at the end (as :meth:`measure`).
         """
         self._write_command(command, self._ctrl_thr, self._ctrl_arm)
-        n = 1 if duration is None else round(duration / self.dt)
-        self._advance(n)
-        return self.measure()
+        self._advance(1 if duration is None else round(duration / self.dt))
+        # measure(), without its two calls: every step is read out (the runner records each state)
+        state = self._state = read_state(self._qpos, self._qvel)
+        self._meas = self.noise.apply(state, self._noise_rng) if self._noisy else state
+        return self._meas
 
     def _advance(self, n: int) -> None:
         m, d, ev = self.model, self.data, self._events
@@ -308,7 +313,7 @@ class Plant:
         self, command: Inputs | RotorCommand, ctrl_thr: np.ndarray, ctrl_arm: np.ndarray
     ) -> None:
         if isinstance(command, Inputs):
-            if self.mode == "rotors":
+            if self._rotor_mode:
                 thrusts, self.last_allocation = self.allocator.allocate(command.f_z, command.tau)
                 ctrl_thr[:] = thrusts
             else:
