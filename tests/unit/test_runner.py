@@ -188,20 +188,21 @@ def test_seed_none_is_drawn_and_recorded(cfg):
 
 @pytest.mark.parametrize("streamed", [False, True])
 def test_a_stop_inside_a_sample_leaves_it_out(monkeypatch, tmp_path, streamed):
-    """A stop signal (KeyboardInterrupt) that lands while sample k is being written, here in the
-    reference's evaluation at t = 0.5 s (k = 20), ends the run with samples 0..19 only, every one complete:
-    finite times, ``steps`` the sample count (a row half written would carry a NaN time)."""
+    """A stop signal (KeyboardInterrupt) that lands while sample k is being written, here in the plant's
+    raw sample at t = 0.5 s (k = 20, after the reference of samples 0..63 is already in the buffers), ends
+    the run with samples 0..19 only, every one complete: finite times, ``steps`` the sample count (a row
+    half written would carry a NaN time), the reference rows evaluated ahead left out."""
     from aeromanip.experiment.records import load_record
-    from aeromanip.scenarios.references import ScenarioReference
+    from aeromanip.plant import Plant
 
-    call = ScenarioReference.__call__
+    write = Plant.write_sample
 
-    def stop_at_half_a_second(self, t):
-        if t >= 0.5:
+    def stop_at_half_a_second(self, row):
+        if self.time >= 0.5 - 1e-12:
             raise KeyboardInterrupt("SIGTERM")
-        return call(self, t)
+        return write(self, row)
 
-    monkeypatch.setattr(ScenarioReference, "__call__", stop_at_half_a_second)
+    monkeypatch.setattr(Plant, "write_sample", stop_at_half_a_second)
     out = tmp_path / "run" if streamed else None
     rec = run("hover", "geometric", load_config("paper"), duration=2.0, out=out)
     rec = load_record(out) if streamed else rec

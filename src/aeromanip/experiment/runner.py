@@ -172,10 +172,7 @@ _REF_AHEAD = 64
 
 
 def _finite(*arrays: np.ndarray) -> bool:
-    # A NaN or an infinity makes a sum non-finite; only a non-finite sum (or a finite overflow) needs the
-    # elementwise test.
-    if math.isfinite(sum(sum(a.tolist()) for a in arrays)):
-        return True
+    """Whether every entry of ``arrays`` is finite (elementwise)."""
     return bool(np.isfinite(np.concatenate(arrays)).all())
 
 
@@ -289,6 +286,7 @@ def run(
         ref_rows = rec.packs["sample"]
         refs: list[Reference] = []
         ahead0 = ahead_end = 0
+        capacity = rec.capacity
         cmd_rows = _CommandRows(b, cfg)
         h = rates.physics_dt
         delay_setting = cfg.sim.compute_delay
@@ -305,9 +303,11 @@ def run(
         try:
             while True:
                 t = k * dt
-                j = rec.slot(k)  # the buffer row of sample k (a new chunk when streaming)
+                j = k - rec.base  # the buffer row of sample k; past the chunk, slot() starts a new one
+                if j >= capacity:
+                    j = rec.slot(k)
                 if k >= ahead_end:
-                    ahead = min(_REF_AHEAD, rec.capacity - j, steps + 1 - k)
+                    ahead = min(_REF_AHEAD, capacity - j, steps + 1 - k)
                     times = [(k + i) * dt for i in range(ahead)]
                     block = ref_rows[j : j + ahead]
                     block[:, 0] = times
@@ -336,9 +336,12 @@ def run(
                 if k >= steps:
                     break
                 try:
-                    call0 = time.perf_counter()
-                    u, info = cascade(t, meas, ref, preview=reference)
-                    call_s = time.perf_counter() - call0
+                    if fixed_delay is None:  # the call's own wall time sets the delay
+                        call0 = time.perf_counter()
+                        u, info = cascade(t, meas, ref, preview=reference)
+                        call_s = time.perf_counter() - call0
+                    else:
+                        u, info = cascade(t, meas, ref, preview=reference)
                 except Exception as exc:  # the record up to here is the useful output of a failing controller
                     status = ExitStatus.CONTROLLER_ERROR
                     message = f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
@@ -521,8 +524,14 @@ class _CommandRows:
 
     def finite(self, u) -> bool:
         """Whether every entry of the command is finite."""
+        # A NaN or an infinity makes a sum non-finite; only a non-finite sum (or a finite overflow) needs the
+        # elementwise test.
         if isinstance(u, RotorCommand):
+            if math.isfinite(sum(u.thrusts.tolist()) + sum(u.tau_arm.tolist())):
+                return True
             return _finite(u.thrusts, u.tau_arm)
+        if math.isfinite(u.f_z + sum(u.tau.tolist()) + sum(u.tau_arm.tolist())):
+            return True
         return math.isfinite(u.f_z) and _finite(u.tau, u.tau_arm)
 
     def wrench_of(self, k: int, u: RotorCommand):

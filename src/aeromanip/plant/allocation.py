@@ -142,17 +142,39 @@ class Allocator:
         report : AllocationReport
             What was clipped.
         """
+        thrusts = np.empty(self.P.shape[0])
+        return thrusts, self.allocate_into(f_z, tau, thrusts)
+
+    def allocate_into(self, f_z: float, tau: np.ndarray, out: np.ndarray) -> AllocationReport:
+        """:meth:`allocate` writing the thrusts into ``out`` (the same numbers).
+
+        Parameters
+        ----------
+        f_z : float
+            Collective thrust along body z, N.
+        tau : numpy.ndarray
+            (3,) body torque, N·m.
+        out : numpy.ndarray
+            (N,) C-contiguous float64 array, overwritten with the rotor thrusts, N.
+
+        Returns
+        -------
+        AllocationReport
+            What was clipped.
+        """
         w = self._w
         w[0] = f_z
         w[1:] = tau
         # ndarray.dot reaches the same BLAS matrix-vector kernel as ``P @ w`` (the same sums, bit for bit;
-        # tested) with half of matmul's dispatch cost.
-        thrusts = self.P.dot(w)
+        # tested) with half of matmul's dispatch cost, and writes in place.
+        self.P.dot(w, out=out)
         lo, hi = self.t_min, self.t_max
         # On Python floats: no NumPy reductions per call; a NaN fails the test (as NaN min/max would).
-        if all(lo <= v <= hi for v in thrusts.tolist()):
-            return thrusts, _EXACT
-        return self._saturate(w)
+        if all(lo <= v <= hi for v in out.tolist()):
+            return _EXACT
+        thrusts, report = self._saturate(w)
+        out[:] = thrusts
+        return report
 
     def _saturate(self, w: np.ndarray) -> tuple[np.ndarray, AllocationReport]:
         lo, hi, u = self.t_min, self.t_max, self._u

@@ -314,8 +314,7 @@ class Plant:
     ) -> None:
         if isinstance(command, Inputs):
             if self._rotor_mode:
-                thrusts, self.last_allocation = self.allocator.allocate(command.f_z, command.tau)
-                ctrl_thr[:] = thrusts
+                self.last_allocation = self.allocator.allocate_into(command.f_z, command.tau, ctrl_thr)
             else:
                 ctrl_thr[0] = command.f_z
                 ctrl_thr[1:4] = command.tau

@@ -93,14 +93,22 @@ class ScenarioReference:
 
     def _uav_row(self, t: float) -> list[float]:
         """[pos (3), vel (3), acc (3)] of the UAV at t, on Python floats (the module docstring's formulas)."""
-        pos, vel, acc = [], [], []
-        for A, w, phi, c, t0, v in self._axes:
-            arg = w * t + phi
-            s = math.sin(arg)
-            pos.append(c + A * s + v * max(0.0, t - t0))
-            vel.append(A * w * math.cos(arg) + (v if t >= t0 else 0.0))
-            acc.append(-A * w * w * s)
-        return pos + vel + acc
+        (A0, w0, f0, c0, s0, v0), (A1, w1, f1, c1, s1, v1), (A2, w2, f2, c2, s2, v2) = self._axes
+        # The three axes written out (a loop with appends costs a third more); per axis the expressions of
+        # translational().
+        a0, a1, a2 = w0 * t + f0, w1 * t + f1, w2 * t + f2
+        n0, n1, n2 = math.sin(a0), math.sin(a1), math.sin(a2)
+        return [
+            c0 + A0 * n0 + v0 * max(0.0, t - s0),
+            c1 + A1 * n1 + v1 * max(0.0, t - s1),
+            c2 + A2 * n2 + v2 * max(0.0, t - s2),
+            A0 * w0 * math.cos(a0) + (v0 if t >= s0 else 0.0),
+            A1 * w1 * math.cos(a1) + (v1 if t >= s1 else 0.0),
+            A2 * w2 * math.cos(a2) + (v2 if t >= s2 else 0.0),
+            -A0 * w0 * w0 * n0,
+            -A1 * w1 * w1 * n1,
+            -A2 * w2 * w2 * n2,
+        ]
 
     def uav(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The UAV's reference at t.
