@@ -26,7 +26,8 @@ Prints JSON. Sections (``--sections``, comma-separated; default all):
   glue_us_per_sim_s        runner - replay - physics: the Python work around the physics
   stages_us_per_period     one control period's pieces, each timed alone over the run's states: the plant's
                            read-out (State, Euler angles), the command write (allocation, joint clip),
-                           the raw state/actuation sample, the reference, the record of a command and its
+                           the raw state/actuation sample, the reference (in the runner's batches of 64
+                           samples where the tree evaluates it ahead), the record of a command and its
                            info, the command's finiteness test; ``rest`` is the glue none of them covers
                            (signal writes, checks, bookkeeping); ``sensor_noise_when_on`` (not in the
                            paper config, so not in the sum) the sensor model with position, rate and
@@ -158,6 +159,22 @@ def _physics_us(cfg, capture: _Capture, spec) -> float:
     return (_CLOCK() - t0) / len(ctrls) * 1e6
 
 
+def _reference_us(reference, periods: int, dt: float) -> float:
+    """CPU µs per control period of the reference as the runner evaluates it: in batches of 64 samples
+    written into record rows where the tree has ``evaluate``, else one call per sample."""
+    if not hasattr(reference, "evaluate"):
+        return _per_call_us(reference, [(k * dt,) for k in range(periods)])
+    rows = np.empty((64, 1 + reference.row_width))
+    batches = [([(k + i) * dt for i in range(min(64, periods - k))],) for k in range(0, periods, 64)]
+
+    def batch(times: list[float]) -> None:
+        block = rows[: len(times)]
+        block[:, 0] = times
+        reference.evaluate(times, block[:, 1:])
+
+    return _per_call_us(batch, batches) * len(batches) / periods
+
+
 def _stages(cfg, capture: _Capture, reference, spec, dt: float) -> dict[str, float]:
     """CPU µs per control period of each piece of the loop, timed alone over the run's states."""
     from aeromanip.experiment import runner as runner_mod
@@ -180,13 +197,18 @@ def _stages(cfg, capture: _Capture, reference, spec, dt: float) -> dict[str, flo
         "read_out": read_out,
         # step(u, 0): the command write and the read-out after it (no physics step)
         "command_write": _per_call_us(plant.step, cmds) - read_out,
-        "reference": _per_call_us(reference, [(k * dt,) for k in range(len(cmds))]),
+        "reference": _reference_us(reference, len(cmds), dt),
     }
     if hasattr(plant, "write_sample"):
         row = np.empty(plant.sample_layout.width)
         out["sample"] = _per_call_us(plant.write_sample, [(row,)] * len(cmds))
-    rec = RecordBuilder(len(cmds), cfg.uam.n_joints, cfg.uam.uav.rotors.count)
-    rows = runner_mod._CommandRows(rec.buf, cfg)
+    if hasattr(runner_mod, "_SAMPLE_SIGNALS"):  # statuses as codes in a pack
+        packs = {"status": tuple(f"status.{lp}" for lp in runner_mod.LOOPS)}
+        rec = RecordBuilder(len(cmds), cfg.uam.n_joints, cfg.uam.uav.rotors.count, packs=packs)
+        rows = runner_mod._CommandRows(rec, cfg)
+    else:
+        rec = RecordBuilder(len(cmds), cfg.uam.n_joints, cfg.uam.uav.rotors.count)
+        rows = runner_mod._CommandRows(rec.buf, cfg)
     out["command_record"] = _per_call_us(rows.record, [(k, u, i) for k, (u, i) in enumerate(capture.calls)])
     out["command_finite"] = _per_call_us(rows.finite, [(u,) for u, _ in capture.calls])
     noise_std = {"noise_pos": 0.01, "noise_omega": 0.01, "noise_dq": 0.01}

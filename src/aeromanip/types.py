@@ -113,16 +113,15 @@ class State:
         """
         s = object.__new__(cls)
         e = 2 * nq - 1  # where the Euler angles start
-        # The instance dict directly: a frozen dataclass's __setattr__ refuses, and one update costs less
-        # than six object.__setattr__ calls.
-        s.__dict__.update(
-            pos=buf[0:3],
-            vel=buf[nq : nq + 3],
-            euler=buf[e:],
-            omega=buf[nq + 3 : nq + 6],
-            q=buf[7:nq],
-            dq=buf[nq + 6 : e],
-        )
+        # Into the instance dict: a frozen dataclass's __setattr__ refuses, and six item assignments cost
+        # less than six object.__setattr__ calls.
+        d = s.__dict__
+        d["pos"] = buf[0:3]
+        d["vel"] = buf[nq : nq + 3]
+        d["euler"] = buf[e:]
+        d["omega"] = buf[nq + 3 : nq + 6]
+        d["q"] = buf[7:nq]
+        d["dq"] = buf[nq + 6 : e]
         return s
 
     @classmethod

@@ -132,3 +132,27 @@ def test_exact_torques_are_the_ones_reproduced():
                 outside += 1
                 assert error > 1e-9, (f_z, tau, excess)
     assert inside > 100 and outside > 100, (inside, outside)
+
+
+def test_allocate_into_writes_what_allocate_returns():
+    """``allocate_into`` writes into ``out`` the thrusts ``allocate`` returns and gives the same report,
+    bit for bit, for 600 commands, exact and saturated alike; on the exact path they are ``P @ w`` bit for
+    bit (the matrix product the allocation is defined by)."""
+    rng = np.random.default_rng(11)
+    out = np.empty(ROT.count)
+    exact = 0
+    for scale in (0.2, 1.0, 3.0):
+        for f_z, tau in random_commands(rng, 200, scale):
+            thrusts, rep = ALLOC.allocate(f_z, tau)
+            got = ALLOC.allocate_into(f_z, tau, out)
+            assert np.array_equal(out, thrusts) and got.saturated == rep.saturated
+            assert (got.rollpitch_scale, got.yaw_scale, got.thrust_clip) == (
+                rep.rollpitch_scale,
+                rep.yaw_scale,
+                rep.thrust_clip,
+            )
+            assert np.array_equal(got.wrench_error, rep.wrench_error)
+            if not rep.saturated:
+                exact += 1
+                assert np.array_equal(thrusts, ALLOC.P @ np.array([f_z, *tau]))
+    assert 50 < exact < 600  # both paths taken

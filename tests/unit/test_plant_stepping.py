@@ -129,3 +129,36 @@ def test_raw_samples_decode_to_the_plant_read_outs(mode, options, lag):
         assert np.array_equal(d.thrusts, np.zeros((20, cfg.uam.uav.rotors.count)))
     plant.data.qvel[7] = np.nan
     assert plant.write_sample(raw[0]) is False and not plant.finite()
+
+
+def test_read_state_is_the_validated_state_of_the_coordinates():
+    """The plant's read-out equals, field by field and bit for bit, the State the validating constructor
+    makes of the same coordinates (Euler angles from the normalised quaternion by
+    ``matrix_to_euler(quat_to_matrix(.))`` to 1e-14 rad, a few ulps of angles up to pi: the read-out
+    computes the same five matrix entries on Python floats); its arrays are read-only and private (writing qpos afterwards changes
+    nothing), and ``from_arrays`` builds the same State."""
+    from aeromanip.plant.state_io import read_state
+    from aeromanip.rotations import matrix_to_euler, quat_to_matrix
+
+    rng = np.random.default_rng(5)
+    for i in range(200):
+        qpos, qvel = rng.normal(size=10), rng.normal(size=9)
+        if i % 2:
+            qpos[3:7] /= np.linalg.norm(qpos[3:7])
+        s = read_state(qpos, qvel)
+        quat = qpos[3:7] / np.linalg.norm(qpos[3:7])
+        np.testing.assert_allclose(s.euler, matrix_to_euler(quat_to_matrix(quat)), atol=1e-14, rtol=0)
+        ref = State(pos=qpos[0:3], vel=qvel[0:3], euler=s.euler, omega=qvel[3:6], q=qpos[7:], dq=qvel[6:])
+        made = State.from_arrays(qpos, qvel, s.euler)
+        for key in ("pos", "vel", "euler", "omega", "q", "dq"):
+            a = getattr(s, key)
+            assert a.dtype == np.float64 and a.shape == getattr(ref, key).shape
+            assert np.array_equal(a, getattr(ref, key)) and np.array_equal(getattr(made, key), a), key
+            assert not a.flags.writeable and not getattr(made, key).flags.writeable
+        before = [getattr(s, key).copy() for key in ("pos", "q", "vel", "dq")]
+        qpos[:], qvel[:] = 7.0, 7.0
+        assert all(np.array_equal(b, getattr(s, k)) for b, k in zip(before, ("pos", "q", "vel", "dq")))
+    with pytest.raises(ValueError, match="do not fit"):
+        State.from_arrays(np.zeros(10), np.zeros(8), np.zeros(3))
+    with pytest.raises(ValueError, match="do not fit"):
+        read_state(np.array([0.0, 0, 0, 1, 0, 0, 0, 0, 0, 0]), np.zeros(8))

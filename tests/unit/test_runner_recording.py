@@ -126,3 +126,72 @@ def test_an_interrupted_run_keeps_the_sample_it_stopped_at(out, tmp_path):
     assert np.isfinite(rec["state.pos"]).all() and np.isfinite(rec["applied.f_z"]).all()
     assert np.isnan(rec["cmd.f_z"][5]) and np.isfinite(rec["cmd.f_z"][:5]).all()
     assert np.array_equal(rec["meas.q"], rec["state.q"])
+
+
+@pytest.mark.parametrize("streamed", [False, True])
+def test_packed_signals_decode_into_their_buffers_chunk_by_chunk(streamed):
+    """Seven samples written as packed rows (t, ref.pos, status.outer as a code, fallback.arm as 0/1), in
+    chunks of three or all at once: every decoded signal equals what was written, bit for bit; a row
+    left unwritten decodes as the buffers' defaults (NaN, '' and False); a chunk's rows are NaN again
+    after it is handed on."""
+    sink = _ListSink() if streamed else None
+    names = ("t", "ref.pos", "status.outer", "fallback.arm")
+    rec = RecordBuilder(3 if streamed else 7, 3, 6, sink=sink, packs={"p": names})
+    cols = rec.columns("p")
+    assert list(cols) == list(names) and cols["ref.pos"] == slice(1, 4) and rec.packs["p"].shape[1] == 6
+    statuses = ["solved", "", "max_iter", "solved", None, "a" * 40, "solved"]
+    for k in range(7):
+        j = rec.slot(k)
+        if streamed and k == 3:
+            assert np.isnan(rec.packs["p"]).all()
+        if k == 4:
+            continue  # an unwritten row
+        row = rec.packs["p"][j]
+        row[cols["t"]] = 0.025 * k
+        row[cols["ref.pos"]] = [k, -0.0, 1e-300 * k]
+        row[cols["status.outer"]] = rec.status_code(statuses[k])
+        row[cols["fallback.arm"]] = k % 2
+    if streamed:
+        rec.finish_stream(7)
+        sig = {k: np.concatenate([c[k] for c in sink.chunks]) for k in sink.chunks[0]}
+    else:
+        sig = rec.finish(7, meta=None).signals
+    assert rec.status_code("solved") == 0 and rec.status_code("max_iter") == 2
+    for k in range(7):
+        if k == 4:
+            assert np.isnan(sig["t"][k]) and np.isnan(sig["ref.pos"][k]).all()
+            assert sig["status.outer"][k] == "" and not sig["fallback.arm"][k]
+            continue
+        assert sig["t"][k] == 0.025 * k
+        assert np.array_equal(sig["ref.pos"][k], [k, -0.0, 1e-300 * k])
+        assert np.signbit(sig["ref.pos"][k, 1])
+        assert sig["status.outer"][k] == np.array(statuses[k], dtype="<U32")  # as a direct write truncates
+        assert sig["fallback.arm"][k] == bool(k % 2)
+    assert sig["status.outer"].dtype == np.dtype("<U32") and sig["fallback.arm"].dtype == bool
+    with pytest.raises(ValueError, match="two packs"):
+        RecordBuilder(3, 3, 6, packs={"a": ("t",), "b": ("t",)})
+    with pytest.raises(ValueError, match="not a signal"):
+        RecordBuilder(3, 3, 6, packs={"a": ("ref.banana",)})
+
+
+@pytest.mark.parametrize("chunk", [5, 64, 4096])
+def test_a_run_stopping_early_keeps_the_reference_up_to_its_last_sample(tmp_path, chunk):
+    """The reference is evaluated ahead in batches (cut at chunk ends): a run that diverges keeps t and
+    ref.* up to the sample that stopped it and no further, equal to the scenario's reference at those
+    times bit for bit; streamed in chunks of 5, 64 or 4096 samples it records what the in-memory run
+    does."""
+    from aeromanip.experiment import DivergenceLimits, load_record
+    from aeromanip.scenarios import ScenarioReference, get_scenario
+
+    limits = DivergenceLimits(position_error=0.02)  # starts at rest on a moving reference: falls behind
+    rec = run("paper-s1", "geometric", CFG, duration=5.0, limits=limits)
+    assert rec.status is ExitStatus.DIVERGED and 1 <= rec.meta.steps < 200
+    ref = ScenarioReference(get_scenario("paper-s1"), 3)
+    assert np.array_equal(rec.t, np.arange(rec.meta.steps) * 0.025)
+    for k, t in enumerate(rec.t.tolist()):
+        r = ref(t)
+        for key in ("pos", "vel", "acc", "q", "dq"):
+            assert np.array_equal(rec[f"ref.{key}"][k], getattr(r, key)), (k, key)
+        assert rec["ref.yaw"][k] == r.yaw
+    streamed = run("paper-s1", "geometric", CFG, duration=5.0, limits=limits, out=tmp_path / "r", chunk=chunk)
+    assert load_record(streamed.path).equal_signals(rec)

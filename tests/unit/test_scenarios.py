@@ -196,3 +196,46 @@ def test_arm_mismatch_and_unknown_names(tmp_path):
         get_scenario("paper-s3")
     with pytest.raises(ConfigError):
         load_scenario_file(tmp_path / "missing.toml")
+
+
+@pytest.mark.parametrize("name", ["paper-s1", "paper-s2", "hover"])
+def test_evaluate_is_the_pointwise_reference_in_one_pass(name):
+    """``evaluate(times, out)`` gives, at every time, the Reference that ``ref(t)`` gives, bit for bit (the
+    same scalar expressions), and the LMPC preview's rows exactly; ``out`` holds [pos, vel, acc, yaw, q,
+    dq] per row. Times include 0, the ramp start (5 s) and square-wave edges (2.5 s steps)."""
+    ref = ScenarioReference(get_scenario(name), 3)
+    times = [k * 0.025 for k in range(0, 1601, 7)] + [5.0, 7.5, 10.0, 12.5]
+    out = np.full((len(times), ref.row_width), np.nan)
+    refs = ref.evaluate(times, out)
+    prev = ref.translational(np.array(times))
+    assert len(refs) == len(times) and ref.row_width == 16
+    for i, (t, r) in enumerate(zip(times, refs, strict=True)):
+        p = ref(t)
+        for key in ("pos", "vel", "acc", "q", "dq", "ddq"):
+            assert np.array_equal(getattr(r, key), getattr(p, key)), (t, key)
+        assert r.yaw == p.yaw
+        assert np.array_equal(prev[i, 0::2], r.pos) and np.array_equal(prev[i, 1::2], r.vel), t
+        expected_row = np.concatenate([p.pos, p.vel, p.acc, [p.yaw], p.q, p.dq])
+        assert np.array_equal(out[i], expected_row), t
+        assert not r.q.flags.writeable and not r.dq.flags.writeable
+
+
+def test_evaluate_matches_the_documented_formulas():
+    """paper-s1 through ``evaluate``: position and joint angles equal the design formulas (an independent
+    implementation) to 1e-12 (round-off of a few operations on values of order 1)."""
+    ref = ScenarioReference(get_scenario("paper-s1"), 3)
+    times = [k * 0.025 for k in range(0, 1601, 13)]
+    for t, r in zip(times, ref.evaluate(times), strict=True):
+        pos, q = _design_s1(t)
+        np.testing.assert_allclose(r.pos, pos, atol=1e-12, rtol=0)
+        np.testing.assert_allclose(r.q, q, atol=1e-12, rtol=0)
+
+
+def test_references_of_a_batch_do_not_share_their_uav_arrays():
+    """Each Reference of a batch owns its pos, vel and acc: writing one leaves the others as computed."""
+    ref = ScenarioReference(get_scenario("paper-s1"), 3)
+    a, b = ref.evaluate([1.0, 2.0])
+    before = (b.pos.copy(), b.vel.copy(), a.vel.copy(), a.acc.copy())
+    a.pos[:] = 99.0
+    assert np.array_equal(b.pos, before[0]) and np.array_equal(b.vel, before[1])
+    assert np.array_equal(a.vel, before[2]) and np.array_equal(a.acc, before[3])

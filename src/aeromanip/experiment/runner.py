@@ -263,7 +263,7 @@ def run(
         layout = dict(
             samples=plant.sample_layout,
             meas_from_state=not plant.noise.active,
-            packs={"sample": _SAMPLE_SIGNALS},
+            packs={"sample": _SAMPLE_SIGNALS, "status": tuple(f"status.{lp}" for lp in LOOPS)},
         )
         if out is None:
             rec = RecordBuilder(steps + 1, n, n_rotors, **layout)
@@ -279,6 +279,7 @@ def run(
         report_every = max(1, round(0.5 / dt))
         # Per-step work is a few small array copies; bind the buffers once (no f-string keys per step).
         meas_rows = [] if rec.meas_from_state else [(b[f"meas.{key}"], key) for key in _STATE_FIELDS]
+        meas_is_state = rec.meas_from_state  # without noise the plant's measurement is its true State
         b_euler = b["state.euler"]
         # The reference is a pure function of t: it is evaluated a batch of samples ahead, straight into
         # the record's rows of t and ref.* (a batch never crosses a streamed chunk: the chunk's rows are
@@ -287,7 +288,7 @@ def run(
         refs: list[Reference] = []
         ahead0 = ahead_end = 0
         capacity = rec.capacity
-        cmd_rows = _CommandRows(b, cfg)
+        cmd_rows = _CommandRows(rec, cfg)
         h = rates.physics_dt
         delay_setting = cfg.sim.compute_delay
         # A fixed setting gives the same delay every period: only "measured" depends on the call's time.
@@ -315,7 +316,7 @@ def run(
                     ahead0, ahead_end = k, k + ahead
                 ref = refs[k - ahead0]
                 finite = plant.write_sample(raw[j])
-                s = plant.state()
+                s = meas if meas_is_state else plant.state()
                 b_euler[j] = s.euler
                 for buf, key in meas_rows:
                     buf[j] = getattr(meas, key)
@@ -458,7 +459,8 @@ def _delay_steps(setting: str | float, call_s: float, h: float, period_steps: in
 class _CommandRows:
     """The command, target, reaction and loop signals of one sample, written into the record buffers."""
 
-    def __init__(self, b: dict[str, np.ndarray], cfg: Config):
+    def __init__(self, rec: RecordBuilder, cfg: Config):
+        b = rec.buf
         self.fz, self.tau, self.tau_arm, self.u_star = (
             b["cmd.f_z"],
             b["cmd.tau"],
@@ -472,7 +474,12 @@ class _CommandRows:
         self.euler, self.omega = b["target.euler"], b["target.omega"]
         self.force, self.torque = b["reaction.force"], b["reaction.torque"]
         self.domega, self.ddq, self.step = b["signals.domega"], b["signals.ddq"], b["time.step"]
-        self.loops = [(lp, b[f"time.{lp}"], b[f"status.{lp}"], b[f"fallback.{lp}"]) for lp in LOOPS]
+        # The statuses go in as codes (a float write costs less than a string's); the builder decodes them.
+        self._status_rows, status_cols = rec.packs["status"], rec.columns("status")
+        self._status_code, self._codes = rec.status_code, {}
+        self.loops = [
+            (lp, b[f"time.{lp}"], status_cols[f"status.{lp}"].start, b[f"fallback.{lp}"]) for lp in LOOPS
+        ]
         self.tubes = [
             (
                 lp,
@@ -504,11 +511,15 @@ class _CommandRows:
         if (sig := getattr(info, "signals", None)) is not None:
             self.domega[k], self.ddq[k] = sig.domega, sig.ddq
         self.step[k] = info.step_time_s
-        for lp, b_time, b_status, b_fallback in self.loops:
+        status_row, codes = self._status_rows[k], self._codes
+        for lp, b_time, c_status, b_fallback in self.loops:
             li = getattr(info, lp, None)
             if li is not None:
                 b_time[k] = li.solve_time_s
-                b_status[k] = li.status
+                code = codes.get(li.status)
+                if code is None:
+                    code = codes[li.status] = self._status_code(li.status)
+                status_row[c_status] = code
                 b_fallback[k] = li.fallback
         for lp, nominal, lo, hi, inside, exceeded, offset_exceeded in self.tubes:
             li = getattr(info, lp, None)

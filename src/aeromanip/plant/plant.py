@@ -20,7 +20,7 @@ from aeromanip.plant.options import PayloadOptions, PlantOptions, RotorFailure
 from aeromanip.plant.render import OffscreenRenderer
 from aeromanip.plant.samples import SAMPLE_STATE, SampleLayout
 from aeromanip.plant.sensors import SensorNoise
-from aeromanip.plant.state_io import read_accelerations, read_state, write_state
+from aeromanip.plant.state_io import read_accelerations, read_state, read_state_of, write_state
 from aeromanip.types import Accelerations, Inputs, State
 
 __all__ = ["Plant", "RotorCommand", "velocity_derivative_is_zero"]
@@ -151,6 +151,7 @@ class Plant:
             self.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
         self.data = mujoco.MjData(self.model)
         self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._quat, self._nq, self._nv = self._qpos[3:7], self.model.nq, self.model.nv
         self._rotor_mode = self.mode == "rotors"
         self._scratch = mujoco.MjData(self.model)  # for forward_dynamics and mj_setConst
         n = self.n_joints
@@ -294,7 +295,7 @@ class Plant:
         self._write_command(command, self._ctrl_thr, self._ctrl_arm)
         self._advance(1 if duration is None else round(duration / self.dt))
         # measure(), without its two calls: every step is read out (the runner records each state)
-        state = self._state = read_state(self._qpos, self._qvel)
+        state = self._state = read_state_of(self._qpos, self._qvel, self._quat, self._nq, self._nv)
         self._meas = self.noise.apply(state, self._noise_rng) if self._noisy else state
         return self._meas
 

@@ -14,7 +14,7 @@ import numpy as np
 from aeromanip.rotations import euler_to_matrix, matrix_to_quat
 from aeromanip.types import Accelerations, State
 
-__all__ = ["write_state", "read_state", "read_accelerations"]
+__all__ = ["write_state", "read_state", "read_state_of", "read_accelerations"]
 
 
 def write_state(qpos: np.ndarray, qvel: np.ndarray, state: State) -> None:
@@ -61,7 +61,30 @@ def read_state(qpos: np.ndarray, qvel: np.ndarray) -> State:
         The state, over one private read-only copy.
     """
     nq, nv = qpos.shape[0], qvel.shape[0]
-    quat = qpos[3:7]
+    if nq - 7 != nv - 6:
+        raise ValueError(f"read_state: positions ({nq},) and rates ({nv},) do not fit")
+    return read_state_of(qpos, qvel, qpos[3:7], nq, nv)
+
+
+def read_state_of(qpos: np.ndarray, qvel: np.ndarray, quat: np.ndarray, nq: int, nv: int) -> State:
+    """:func:`read_state` for a caller that keeps the quaternion's view and the sizes (nothing checked).
+
+    Parameters
+    ----------
+    qpos : numpy.ndarray
+        (nq,) generalized positions, nq = 7 + n.
+    qvel : numpy.ndarray
+        (nv,) generalized velocities, nv = 6 + n.
+    quat : numpy.ndarray
+        (4,) the view ``qpos[3:7]``.
+    nq, nv : int
+        The two lengths.
+
+    Returns
+    -------
+    State
+        The state, over one private read-only copy.
+    """
     # mj_step keeps the quaternion normalised; renormalise anyway so a hand-written qpos reads right.
     # The norm is NumPy's dot product (its summation order; ``dot`` dispatches in half the time of
     # ``@`` to the same BLAS kernel), the division on Python floats: the same correctly rounded quotients
@@ -69,8 +92,6 @@ def read_state(qpos: np.ndarray, qvel: np.ndarray) -> State:
     norm = math.sqrt(quat.dot(quat))
     w, x, y, z = quat.tolist()
     euler = _quat_to_euler([w / norm, x / norm, y / norm, z / norm])
-    if nq - 7 != nv - 6:
-        raise ValueError(f"read_state: positions ({nq},) and rates ({nv},) do not fit")
     # One buffer [qpos, qvel, euler], read-only, the State's arrays views of it: one allocation.
     buf = np.empty(nq + nv + 3)
     buf[:nq] = qpos

@@ -186,11 +186,14 @@ class ScenarioReference:
         qs = [levels[square_wave(t, start, period)] for t in times]
         z, yaw = self._zeros_q, self.yaw
         refs = []
-        for (pos, vel, acc), q in zip(uav.reshape(-1, 3, 3), qs, strict=True):
+        rows3 = iter(uav.reshape(-1, 3))  # pos, vel, acc of each time in turn
+        for q in qs:
             # Reference's fields set as its generated __init__ sets them (it has no __post_init__), in
             # half the time.
             ref = _new(Reference)
-            ref.__dict__.update(pos=pos, vel=vel, acc=acc, yaw=yaw, q=q, dq=z, ddq=z)
+            d = ref.__dict__
+            d["pos"], d["vel"], d["acc"] = next(rows3), next(rows3), next(rows3)
+            d["yaw"], d["q"], d["dq"], d["ddq"] = yaw, q, z, z
             refs.append(ref)
         if out is not None:
             n = self.n_joints
