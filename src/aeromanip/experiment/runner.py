@@ -477,12 +477,8 @@ class _CommandRows:
         # The statuses go in as codes (a float write costs less than a string's); the builder decodes them.
         self._status_rows, status_cols = rec.packs["status"], rec.columns("status")
         self._status_code, self._codes = rec.status_code, {}
-        self.loops = [
-            (lp, b[f"time.{lp}"], status_cols[f"status.{lp}"].start, b[f"fallback.{lp}"]) for lp in LOOPS
-        ]
-        self.tubes = [
-            (
-                lp,
+        tubes = {
+            lp: (
                 b[f"tube.{lp}.nominal"],
                 b[f"tube.{lp}.lo"],
                 b[f"tube.{lp}.hi"],
@@ -491,6 +487,11 @@ class _CommandRows:
                 b[f"offset.{lp}.exceeded"],
             )
             for lp in ("attitude", "arm")
+        }
+        # Per loop its time, status column, fallback and (the tube loops) tube buffers: one pass per info.
+        self.loops = [
+            (lp, b[f"time.{lp}"], status_cols[f"status.{lp}"].start, b[f"fallback.{lp}"], tubes.get(lp))
+            for lp in LOOPS
         ]
 
     def record(self, k: int, u, info) -> None:
@@ -512,26 +513,26 @@ class _CommandRows:
             self.domega[k], self.ddq[k] = sig.domega, sig.ddq
         self.step[k] = info.step_time_s
         status_row, codes = self._status_rows[k], self._codes
-        for lp, b_time, c_status, b_fallback in self.loops:
+        for lp, b_time, c_status, b_fallback, tube in self.loops:
             li = getattr(info, lp, None)
-            if li is not None:
-                b_time[k] = li.solve_time_s
-                code = codes.get(li.status)
-                if code is None:
-                    code = codes[li.status] = self._status_code(li.status)
-                status_row[c_status] = code
-                b_fallback[k] = li.fallback
-        for lp, nominal, lo, hi, inside, exceeded, offset_exceeded in self.tubes:
-            li = getattr(info, lp, None)
-            if li is None or not li.details:
+            if li is None:
                 continue
-            sample = li.details.get("tube_now")
+            b_time[k] = li.solve_time_s
+            code = codes.get(li.status)
+            if code is None:
+                code = codes[li.status] = self._status_code(li.status)
+            status_row[c_status] = code
+            b_fallback[k] = li.fallback
+            if tube is None or not (details := li.details):
+                continue
+            nominal, lo, hi, inside, exceeded, offset_exceeded = tube
+            sample = details.get("tube_now")
             if sample is not None:
                 nominal[k], lo[k], hi[k], inside[k] = sample.nominal, sample.lo, sample.hi, sample.inside
-            if "rate_exceeded" in li.details:
-                exceeded[k] = li.details["rate_exceeded"]
-            if "offset_exceeded" in li.details:
-                offset_exceeded[k] = li.details["offset_exceeded"]
+            if "rate_exceeded" in details:
+                exceeded[k] = details["rate_exceeded"]
+            if "offset_exceeded" in details:
+                offset_exceeded[k] = details["offset_exceeded"]
 
     def finite(self, u) -> bool:
         """Whether every entry of the command is finite."""

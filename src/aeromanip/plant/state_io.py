@@ -91,7 +91,16 @@ def read_state_of(qpos: np.ndarray, qvel: np.ndarray, quat: np.ndarray, nq: int,
     # as dividing the array, without two array temporaries.
     norm = math.sqrt(quat.dot(quat))
     w, x, y, z = quat.tolist()
-    euler = _quat_to_euler([w / norm, x / norm, y / norm, z / norm])
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    # matrix_to_euler(quat_to_matrix(quat)) on Python floats, computing only the five matrix entries the
+    # angles need: the same expressions as rotations.quat_to_matrix, so the same numbers, without two 3x3
+    # arrays and NumPy scalar arithmetic.
+    r00 = 1 - 2 * (y * y + z * z)
+    r10 = 2 * (x * y + w * z)
+    r20 = 2 * (x * z - w * y)
+    r21 = 2 * (y * z + w * x)
+    r22 = 1 - 2 * (x * x + y * y)
+    euler = [math.atan2(r21, r22), -math.asin(max(-1.0, min(1.0, r20))), math.atan2(r10, r00)]
     # One buffer [qpos, qvel, euler], read-only, the State's arrays views of it: one allocation.
     buf = np.empty(nq + nv + 3)
     buf[:nq] = qpos
@@ -99,20 +108,6 @@ def read_state_of(qpos: np.ndarray, qvel: np.ndarray, quat: np.ndarray, nq: int,
     buf[nq + nv :] = euler
     buf.setflags(write=False)
     return State._over_buffer(buf, nq)
-
-
-def _quat_to_euler(quat: list[float]) -> list[float]:
-    """``matrix_to_euler(quat_to_matrix(quat))`` on Python floats, computing only the five matrix entries the
-    angles need (the same expressions as :func:`~aeromanip.rotations.quat_to_matrix`, so the same numbers,
-    without two 3x3 arrays and numpy scalar arithmetic: ~1 µs instead of ~6 µs)."""
-    w, x, y, z = quat
-    r00 = 1 - 2 * (y * y + z * z)
-    r10 = 2 * (x * y + w * z)
-    r20 = 2 * (x * z - w * y)
-    r21 = 2 * (y * z + w * x)
-    r22 = 1 - 2 * (x * x + y * y)
-    theta = -math.asin(max(-1.0, min(1.0, r20)))
-    return [math.atan2(r21, r22), theta, math.atan2(r10, r00)]
 
 
 def read_accelerations(qacc: np.ndarray) -> Accelerations:
