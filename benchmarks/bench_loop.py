@@ -28,7 +28,8 @@ Prints JSON. Sections (``--sections``, comma-separated; default all):
                            read-out (State, Euler angles), the command write (allocation, joint clip),
                            the raw state/actuation sample, the reference (in the runner's batches of 64
                            samples where the tree evaluates it ahead), the record of a command and its
-                           info, the command's finiteness test; ``rest`` is the glue none of them covers
+                           info (and its finiteness test, a stage apart in trees that time it apart);
+                           ``rest`` is the glue none of them covers
                            (signal writes, checks, bookkeeping); ``sensor_noise_when_on`` (not in the
                            paper config, so not in the sum) the sensor model with position, rate and
                            joint-rate noise
@@ -210,7 +211,8 @@ def _stages(cfg, capture: _Capture, reference, spec, dt: float) -> dict[str, flo
         rec = RecordBuilder(len(cmds), cfg.uam.n_joints, cfg.uam.uav.rotors.count)
         rows = runner_mod._CommandRows(rec.buf, cfg)
     out["command_record"] = _per_call_us(rows.record, [(k, u, i) for k, (u, i) in enumerate(capture.calls)])
-    out["command_finite"] = _per_call_us(rows.finite, [(u,) for u, _ in capture.calls])
+    if hasattr(rows, "finite"):  # a tree whose record does not test the command itself
+        out["command_finite"] = _per_call_us(rows.finite, [(u,) for u, _ in capture.calls])
     noise_std = {"noise_pos": 0.01, "noise_omega": 0.01, "noise_dq": 0.01}
     noisy = load_config("paper", overrides={"sim": noise_std})
     noise, rng = Plant(noisy).noise, np.random.default_rng(0)

@@ -171,8 +171,14 @@ _SAMPLE_SIGNALS = ("t", "ref.pos", "ref.vel", "ref.acc", "ref.yaw", "ref.q", "re
 _REF_AHEAD = 64
 
 
+def _finite_sum(x: float, a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether ``x`` plus the sums of ``a`` and ``b`` is finite: true when every entry is finite, and then
+    all are unless the finite entries overflow (a NaN or an infinity makes the sum non-finite)."""
+    return math.isfinite(x + sum(a.tolist()) + sum(b.tolist()))
+
+
 def _finite(*arrays: np.ndarray) -> bool:
-    """Whether every entry of ``arrays`` is finite (elementwise)."""
+    """Whether every entry of ``arrays`` is finite (elementwise: the test where the sum is not)."""
     return bool(np.isfinite(np.concatenate(arrays)).all())
 
 
@@ -347,8 +353,7 @@ def run(
                     status = ExitStatus.CONTROLLER_ERROR
                     message = f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
                     break
-                cmd_rows.record(j, u, info)
-                if not cmd_rows.finite(u):
+                if not cmd_rows.record(j, u, info):  # the command is written, then checked
                     status, message = ExitStatus.CONTROLLER_ERROR, f"non-finite command at t = {t:.3f} s"
                     break
                 if wrench_plant and isinstance(u, RotorCommand):
@@ -494,13 +499,18 @@ class _CommandRows:
             for lp in LOOPS
         ]
 
-    def record(self, k: int, u, info) -> None:
+    def record(self, k: int, u, info) -> bool:
+        """Write row ``k`` of command ``u`` and its info; return whether every entry of ``u`` is finite."""
         if isinstance(u, RotorCommand):
+            finite = _finite_sum(0.0, u.thrusts, u.tau_arm) or _finite(u.thrusts, u.tau_arm)
             thrusts = np.clip(u.thrusts, self._t_min, self._t_max)
             w = self._A @ thrusts  # the wrench the (clipped) thrusts produce
             self.thrusts[k] = thrusts
             self.fz[k], self.tau[k] = w[0], w[1:]
         else:
+            finite = _finite_sum(u.f_z, u.tau, u.tau_arm) or (
+                math.isfinite(u.f_z) and _finite(u.tau, u.tau_arm)
+            )
             self.fz[k], self.tau[k] = u.f_z, u.tau
         self.tau_arm[k] = u.tau_arm
         if (u_star := getattr(info, "u_star", None)) is not None:
@@ -533,18 +543,7 @@ class _CommandRows:
                 exceeded[k] = details["rate_exceeded"]
             if "offset_exceeded" in details:
                 offset_exceeded[k] = details["offset_exceeded"]
-
-    def finite(self, u) -> bool:
-        """Whether every entry of the command is finite."""
-        # A NaN or an infinity makes a sum non-finite; only a non-finite sum (or a finite overflow) needs the
-        # elementwise test.
-        if isinstance(u, RotorCommand):
-            if math.isfinite(sum(u.thrusts.tolist()) + sum(u.tau_arm.tolist())):
-                return True
-            return _finite(u.thrusts, u.tau_arm)
-        if math.isfinite(u.f_z + sum(u.tau.tolist()) + sum(u.tau_arm.tolist())):
-            return True
-        return math.isfinite(u.f_z) and _finite(u.tau, u.tau_arm)
+        return finite
 
     def wrench_of(self, k: int, u: RotorCommand):
         """The body-wrench command of row ``k`` (the wrench ``u``'s thrusts produce), for a wrench plant."""
