@@ -135,8 +135,8 @@ def test_read_state_is_the_validated_state_of_the_coordinates():
     """The plant's read-out equals, field by field and bit for bit, the State the validating constructor
     makes of the same coordinates (Euler angles from the normalised quaternion by
     ``matrix_to_euler(quat_to_matrix(.))`` to 1e-14 rad, a few ulps of angles up to pi: the read-out
-    computes the same five matrix entries on Python floats); its arrays are read-only and private (writing qpos afterwards changes
-    nothing), and ``from_arrays`` builds the same State."""
+    computes the same five matrix entries on Python floats); its arrays are read-only and private
+    (writing qpos afterwards changes nothing), and ``from_arrays`` builds the same State."""
     from aeromanip.plant.state_io import read_state
     from aeromanip.rotations import matrix_to_euler, quat_to_matrix
 

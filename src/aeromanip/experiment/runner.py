@@ -353,7 +353,7 @@ def run(
                     status = ExitStatus.CONTROLLER_ERROR
                     message = f"{type(exc).__name__} at t = {t:.3f} s: {exc}"
                     break
-                if not cmd_rows.record(j, u, info):  # the command is written, then checked
+                if not cmd_rows.record(j, u, info):  # written, and whether it is finite
                     status, message = ExitStatus.CONTROLLER_ERROR, f"non-finite command at t = {t:.3f} s"
                     break
                 if wrench_plant and isinstance(u, RotorCommand):
