@@ -77,8 +77,10 @@ def read_state_of(qpos: np.ndarray, qvel: np.ndarray, quat: np.ndarray, nq: int,
         (nv,) generalized velocities, nv = 6 + n.
     quat : numpy.ndarray
         (4,) the view ``qpos[3:7]``.
-    nq, nv : int
-        The two lengths.
+    nq : int
+        Length of ``qpos``.
+    nv : int
+        Length of ``qvel``.
 
     Returns
     -------
