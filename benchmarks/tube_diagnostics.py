@@ -58,7 +58,7 @@ from aeromanip import load_config
 from aeromanip.controllers.actuators import hover_torque_box
 from aeromanip.controllers.arm import ArmParameters, arm_design, symplectic_parameters
 from aeromanip.controllers.arm import design as arm_design_module
-from aeromanip.controllers.attitude import AttitudeParameters, attitude_design, attitude_lag
+from aeromanip.controllers.attitude import AttitudeParameters, attitude_design, attitude_lag, lag_theta
 from aeromanip.controllers.envelope import envelope_signals, envelope_state
 from aeromanip.controllers.lpv_mpc import make_lpv_mpc
 from aeromanip.controllers.tube import design as tube_module
@@ -399,7 +399,7 @@ def _terminal_designs(cfg, model) -> dict:
         "attitude": (attitude_design(cfg, model).tube, attitude_theta, tau_max),
         "attitude_lag": (
             attitude_design(cfg, model, lag=lag).tube,
-            lambda rng, corner=False: lag.theta(attitude_theta(rng, corner)),
+            lambda rng, corner=False: lag_theta(attitude_theta(rng, corner)),
             tau_max,
         ),
         "arm": (arm_design(cfg, model).tube, arm_theta, np.asarray(model.uam.arm.torque_limits, float)),

@@ -17,7 +17,13 @@ from scipy.spatial import HalfspaceIntersection
 from aeromanip import load_config
 from aeromanip.controllers.actuators import hover_torque_box
 from aeromanip.controllers.arm import ArmParameters, arm_design, symplectic_parameters
-from aeromanip.controllers.attitude import AttitudeParameters, attitude_design, attitude_lag, attitude_weights
+from aeromanip.controllers.attitude import (
+    AttitudeParameters,
+    attitude_design,
+    attitude_lag,
+    attitude_weights,
+    lag_theta,
+)
 from aeromanip.controllers.envelope import envelope_signals, envelope_state
 from aeromanip.controllers.tube import design as tube_module
 from aeromanip.modelling import UAMModel
@@ -131,8 +137,8 @@ def designs(cfg, model):
             "Q": Q_lag,
             "R": R_lag,
             "u_max": hover_torque_box(uam.uav.rotors, f_hover),
-            "thetas": lambda seed, count, corners=False: lag.theta(attitude_thetas(seed, count, corners)),
-            "check_thetas": lambda: lag.theta(attitude_check_thetas()),
+            "thetas": lambda seed, count, corners=False: lag_theta(attitude_thetas(seed, count, corners)),
+            "check_thetas": lambda: lag_theta(attitude_check_thetas()),
             "seed": ATTITUDE_DESIGN_SEED,
             "fresh_seed": 1,
         },

@@ -167,6 +167,25 @@ class OffsetMonitor:
         self._has_velocity, self._has_assumed = True, False
         return out
 
+    def record(self, checked: bool, exceeded: bool) -> bool:
+        """Count a check made elsewhere (the loops' compiled steps run this monitor's arithmetic).
+
+        Parameters
+        ----------
+        checked : bool
+            A period was checked.
+        exceeded : bool
+            Its verdict.
+
+        Returns
+        -------
+        bool
+            ``exceeded``.
+        """
+        self.steps += checked
+        self.exceeded += exceeded
+        return exceeded
+
 
 @dataclass(frozen=True)
 class TubeSample:

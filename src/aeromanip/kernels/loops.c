@@ -19,6 +19,47 @@ typedef void (*model_fn)(const double *in, double *out);
 #define LOOP_INSIDE 4   /* the measured state lies in the previous one-step tube (with tube and a plan) */
 #define LOOP_TUBE_SHIFT 3 /* tube_prepare's flags, shifted left by this */
 #define LOOP_SOLVE_SHIFT 6 /* tube_solve's flags, shifted left by this */
+#define LOOP_OFFSET_CHECKED 512 /* the offset monitor checked the period that ended */
+#define LOOP_OFFSET 1024        /* ... and its mean acceleration was off the assumed one by more than the bound */
+#define LOOP_LAG_DEFERRED 2048  /* nothing done: the lag model's allocation is near a thrust limit (the caller
+                                   advances the lag model and calls again with lag_done set) */
+
+/* Thrusts this close to a limit (N) leave the allocation's exactness to the caller's reference: C and the
+   caller's matrix product round differently, and only well inside the limits do both tests agree. */
+#define ALLOCATION_MARGIN 1e-9
+
+/* The offset monitor of a tube loop (controllers/monitors.py OffsetMonitor, same arithmetic): the mean
+   acceleration of the period that ended, (v - v_prev)/dt, against the one its input offset assumed. */
+typedef struct {
+    int k;            /* entries of the velocity */
+    int active;       /* 0: no monitor (the loop's design assumes nothing) */
+    int has_velocity; /* a previous velocity exists (cleared by the caller's reset) */
+    int has_assumed;  /* an assumed acceleration exists for the period that ended */
+    double dt, bound; /* the period, s; the bound, rad/s^2 */
+    double *velocity, *assumed; /* (k) each */
+} offset_monitor;
+
+/* Check the period that just ended against the velocity v, then start the next one at v assuming a. */
+static int offset_check(offset_monitor *m, const double *v, const double *a)
+{
+    if (!m->active) return 0;
+    int flags = 0;
+    if (m->has_assumed && m->has_velocity) {
+        int over = 0, nan = 0; /* NumPy's max: NaN when any entry is, and NaN > bound is false */
+        for (int r = 0; r < m->k; r++) {
+            const double d = fabs((v[r] - m->velocity[r]) / m->dt - m->assumed[r]);
+            if (d != d) nan = 1;
+            else if (d > m->bound) over = 1;
+        }
+        flags = LOOP_OFFSET_CHECKED | (over && !nan ? LOOP_OFFSET : 0);
+    }
+    for (int r = 0; r < m->k; r++) {
+        m->velocity[r] = v[r];
+        m->assumed[r] = a[r];
+    }
+    m->has_velocity = m->has_assumed = 1;
+    return flags;
+}
 
 #define SOLVE_OK 1             /* the QP was solved (DAQP's exit flag >= 1, a finite solution) */
 #define SOLVE_TERMINAL_UNMET 2 /* the plan leaves X_f (-) R(N): the caller imposes the terminal rows */
@@ -100,10 +141,34 @@ typedef struct {
     model_fn terms; /* reaction_torque_terms(q, dq, ddq, f_z) -> M_d, M_c, M_s, M_l (3 x 3 each), tau_bar */
     double *fn_in, *fn_out;
     const double *uav, *inertia, *rate_bound, *tau_max; /* (2, 9) the UAV's own M_c, M_s; (3); (18); (3) */
-    const double *q, *dq, *ddq, *omega, *omega_ref, *tau_act; /* this period's signals */
-    double *omegas, *theta, *theta_prev, *offset;            /* (N, 3), (18), (18), (3) tau_bar */
-    double *settled;                                         /* (3) the torque of attitude_settle */
+    const double *q, *dq, *ddq, *omega, *omega_ref;      /* this period's signals */
+    double *tau_act;                                     /* (3) the lag model's torque */
+    double *omegas, *theta, *theta_prev, *offset;        /* (N, 3), (18), (18), (3) tau_bar */
+    double *settled;                                     /* (3) the torque of attitude_settle */
+    /* The lag model's step (controllers/attitude/loop.py _lag_step): the torque commanded last, through
+       the plant's allocation, acts for the period that ended. */
+    int lag_mode;          /* 1: advance tau_act here; 0: no lag state, or the caller advances it */
+    int lag_done;          /* 1: the caller advanced it for this call (after LOOP_LAG_DEFERRED) */
+    int n_rot;             /* rotors */
+    double lag_a;          /* exp(-dt / T) */
+    double f_z_cmd;        /* the thrust commanded with tau_cmd, N */
+    double t_min, t_max;   /* the rotors' thrust limits, N */
+    const double *alloc_P; /* (n_rot, 4) the allocation's pseudo-inverse */
+    const double *tau_cmd; /* (3) the torque commanded last, N m */
+    offset_monitor offsets; /* velocity dq, assumed acceleration ddq */
 } attitude_ws;
+
+/* The pseudo-inverse allocation of (f_z_cmd, tau_cmd) lies inside the thrust limits by ALLOCATION_MARGIN:
+   the allocation is exact and the rotors give tau_cmd. */
+static int allocation_exact(const attitude_ws *a)
+{
+    for (int i = 0; i < a->n_rot; i++) {
+        const double *P = a->alloc_P + 4 * i;
+        const double t = ((P[0] * a->f_z_cmd + P[1] * a->tau_cmd[0]) + P[2] * a->tau_cmd[1]) + P[3] * a->tau_cmd[2];
+        if (!(t >= a->t_min + ALLOCATION_MARGIN && t <= a->t_max - ALLOCATION_MARGIN)) return 0;
+    }
+    return 1;
+}
 
 /* The attitude loop (eqs. 22-38): tau_bar and the model along omega~(i|k) (i = 0 at the measurement,
    i >= 1 along the previous nominal, omega~(i+1|k-1)), x = [omega; tau_act + tau_bar] with the lag
@@ -111,6 +176,11 @@ typedef struct {
 int attitude_prepare(attitude_ws *a, tube_ws *t)
 {
     const int n = a->n_l, N = t->N, nx = t->n;
+    if (a->lag_mode && !a->lag_done) {
+        if (!allocation_exact(a)) return LOOP_LAG_DEFERRED;
+        for (int r = 0; r < 3; r++) a->tau_act[r] = a->lag_a * a->tau_act[r] + (1.0 - a->lag_a) * a->tau_cmd[r];
+    }
+    const int monitored = offset_check(&a->offsets, a->dq, a->ddq);
     for (int i = 0; i < n; i++) {
         a->fn_in[i] = a->q[i];
         a->fn_in[n + i] = a->dq[i];
@@ -121,7 +191,7 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
     a->terms(a->fn_in, a->fn_out);
     const double c1 = tube_clock();
     const double *tau_bar = a->fn_out + 36;
-    int flags = 0;
+    int flags = monitored;
     if (t->tube && t->has_prev && inside_tube(3, a->omega, t->prev_x + nx, t->prev_hull + nx)) flags |= LOOP_INSIDE;
     for (int r = 0; r < 3; r++) a->omegas[r] = a->omega[r];
     for (int i = 1; i < N; i++)
@@ -129,7 +199,7 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
             a->omegas[3 * i + r] = t->has_prev ? t->prev_x[(i + 1) * nx + r] : a->omega[r];
     if (attitude_horizon(N, nx, a->dt, a->c_lag, a->fn_out, a->uav, a->inertia, a->omegas,
                          (double *)t->A, (double *)t->B, a->theta))
-        return LOOP_SINGULAR;
+        return LOOP_SINGULAR | monitored;
     if (rate_exceeded(18, a->theta, a->theta_prev, a->rate_bound, &a->has_theta)) flags |= LOOP_RATE;
     double *x = (double *)t->x, *x_ref = (double *)t->x_ref, *u_lo = (double *)t->u_lo, *u_hi = (double *)t->u_hi;
     for (int r = 0; r < 3; r++) {
@@ -153,11 +223,15 @@ int attitude_step(attitude_ws *a, tube_ws *t, qp_call *q)
 
 /* The period's torque with tau_bar at the arm's plan ddq (the settle step, after this period's
    attitude_step wrote q, dq and f_z): tau + gain (tau_bar_old - tau_bar_new) (gain = 1 / (1 - c)),
-   clipped to +-tau_max, into a->settled. */
+   clipped to +-tau_max, into a->settled. The offset monitor now assumes ddq for the period. */
 void attitude_settle(attitude_ws *a, const double *ddq, double gain, const double *tau)
 {
     const int n = a->n_l;
     for (int i = 0; i < n; i++) a->fn_in[2 * n + i] = ddq[i];
+    if (a->offsets.active) {
+        for (int i = 0; i < n; i++) a->offsets.assumed[i] = ddq[i];
+        a->offsets.has_assumed = 1;
+    }
     a->terms(a->fn_in, a->fn_out);
     const double *tau_bar = a->fn_out + 36;
     for (int r = 0; r < 3; r++) {
@@ -177,6 +251,7 @@ typedef struct {
     const double *rate_bound, *tau_max;                    /* (3 n^2), (n) */
     const double *q, *dq, *omega, *domega, *q_ref, *dq_ref; /* this period's signals */
     double *phi, *phi_prev, *T;                             /* (3 n^2), (3 n^2), (n) */
+    offset_monitor offsets; /* velocity omega, assumed acceleration domega (inactive on a fixed base) */
 } arm_ws;
 
 /* The arm loop (eqs. 39-48): the arm terms at the measurement (the fixed-base model: omega = domega = 0,
@@ -185,6 +260,7 @@ typedef struct {
 int arm_prepare(arm_ws *a, tube_ws *t)
 {
     const int n = a->n_l, n2 = 2 * n, N = t->N;
+    const int monitored = offset_check(&a->offsets, a->omega, a->domega);
     for (int i = 0; i < n; i++) {
         a->fn_in[i] = a->q[i];
         a->fn_in[n + i] = a->dq[i];
@@ -205,10 +281,10 @@ int arm_prepare(arm_ws *a, tube_ws *t)
         x_ref[i] = a->q_ref[i];
         x_ref[n + i] = a->dq_ref[i];
     }
-    int flags = 0;
+    int flags = monitored;
     if (t->tube && t->has_prev && inside_tube(n2, x, t->prev_x + n2, t->prev_hull + n2)) flags |= LOOP_INSIDE;
     double *A = (double *)t->A, *B = (double *)t->B;
-    if (arm_lpv(n, a->dt, a->s_q, M, C, Q, A, B, a->phi)) return LOOP_SINGULAR;
+    if (arm_lpv(n, a->dt, a->s_q, M, C, Q, A, B, a->phi)) return LOOP_SINGULAR | monitored;
     for (int i = 1; i < N; i++) {
         for (int k = 0; k < n2 * n2; k++) A[i * n2 * n2 + k] = A[k];
         for (int k = 0; k < n2 * n; k++) B[i * n2 * n + k] = B[k];

@@ -14,6 +14,8 @@ import ctypes
 import numpy as np
 
 from aeromanip.controllers.kernels import bind, library, loop_step_supported
+from aeromanip.controllers.monitors import OffsetMonitor
+from aeromanip.controllers.tube.kernel import OffsetMonitorFields
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
 
@@ -31,6 +33,7 @@ class _Workspace(ctypes.Structure):
         (k, _P)
         for k in "terms fn_in fn_out rate_bound tau_max q dq omega domega q_ref dq_ref phi phi_prev T".split()
     ]
+    _fields_ += [("offsets", OffsetMonitorFields)]
 
 
 class ArmPrepare:
@@ -50,6 +53,8 @@ class ArmPrepare:
         (3 n²,) per-step bounds of φ's change.
     tau_max : numpy.ndarray
         (n,) joint torque limits, N·m.
+    offsets : OffsetMonitor or None, optional
+        The loop's offset monitor, whose check the call runs (ω against the assumed ω̇); None: none.
 
     Attributes
     ----------
@@ -67,6 +72,7 @@ class ArmPrepare:
         fixed_base: bool,
         rate_bound: np.ndarray,
         tau_max: np.ndarray,
+        offsets: OffsetMonitor | None = None,
     ):
         if not self.supported(model, mpc):
             raise ValueError("model, mpc: the compiled arm step needs compiled model functions and kernels")
@@ -89,6 +95,7 @@ class ArmPrepare:
         ws.f_rest = uam.m_total * uam.gravity  # the fixed base's proper acceleration g e3
         ws.terms = fn.address
         bind(ws, b)
+        self._monitor_buffers = ws.offsets.setup(offsets, 3)
         self._ws = ws
         self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
         self._c = lib.arm_step
@@ -115,8 +122,9 @@ class ArmPrepare:
         return loop_step_supported(model, "arm_terms", mpc)
 
     def reset(self) -> None:
-        """Forget the previous φ (the next call's rate check is skipped)."""
+        """Forget the previous φ and the offset monitor's past (the next call checks neither)."""
         self._ws.has_phi = 0
+        self._ws.offsets.has_velocity = self._ws.offsets.has_assumed = 0
 
     def __call__(
         self,

@@ -17,7 +17,14 @@ from aeromanip.controllers.arm.design import ArmDesign, ArmParameters
 from aeromanip.controllers.arm.kernel import ArmPrepare
 from aeromanip.controllers.contracts import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
-from aeromanip.controllers.tube.kernel import LOOP_INSIDE, LOOP_RATE, LOOP_SINGULAR, LOOP_TUBE_SHIFT
+from aeromanip.controllers.tube.kernel import (
+    LOOP_INSIDE,
+    LOOP_OFFSET,
+    LOOP_OFFSET_CHECKED,
+    LOOP_RATE,
+    LOOP_SINGULAR,
+    LOOP_TUBE_SHIFT,
+)
 from aeromanip.controllers.tube.mpc import TubeLPVMPC, loop_code_path, loop_info
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
@@ -83,7 +90,9 @@ class ArmTubeMPC:
         self._native: ArmPrepare | None = None
         if ArmPrepare.supported(model, self.mpc):
             rate_bound = self.design.rate_bound[: 3 * self.n * self.n]
-            self._native = ArmPrepare(model, self.mpc, self.dt, fixed_base, rate_bound, self.tau_max)
+            self._native = ArmPrepare(
+                model, self.mpc, self.dt, fixed_base, rate_bound, self.tau_max, offsets=self.offsets
+            )
         self.reset()
 
     @property
@@ -177,13 +186,13 @@ class ArmTubeMPC:
         """:meth:`__call__` as one compiled call, the solve included (same numbers)."""
         t0 = time.perf_counter()
         domega = sig.domega if self.domega_source is None else self.domega_source()
-        details = {}
-        if self.offsets is not None:
-            details["offset_exceeded"] = self.offsets(state.omega)
-            self.offsets.assume(domega)
         t_python = time.perf_counter() - t0
         nat = self._native
         flags = nat(state.q, state.dq, state.omega, domega, sig.f_z, ref.q, ref.dq)
+        details = {}
+        if self.offsets is not None:  # the call ran the monitor's check
+            checked, exceeded = bool(flags & LOOP_OFFSET_CHECKED), bool(flags & LOOP_OFFSET)
+            details["offset_exceeded"] = self.offsets.record(checked, exceeded)
         if flags & LOOP_SINGULAR:
             raise np.linalg.LinAlgError("arm LPV: the arm's mass matrix is singular")
         rate_exceeded = self.monitor.record(bool(flags & LOOP_RATE))

@@ -13,9 +13,13 @@ import ctypes
 
 import numpy as np
 
+from aeromanip.controllers.actuators import ActuatorLag
 from aeromanip.controllers.kernels import bind, library, loop_step_supported
+from aeromanip.controllers.monitors import OffsetMonitor
+from aeromanip.controllers.tube.kernel import OffsetMonitorFields
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
+from aeromanip.plant.allocation import Allocator
 
 __all__ = ["AttitudePrepare"]
 
@@ -34,6 +38,9 @@ class _Workspace(ctypes.Structure):
             "theta theta_prev offset settled"
         ).split()
     ]
+    _fields_ += [(k, ctypes.c_int) for k in ("lag_mode", "lag_done", "n_rot")]
+    _fields_ += [(k, ctypes.c_double) for k in ("lag_a", "f_z_cmd", "t_min", "t_max")]
+    _fields_ += [("alloc_P", _P), ("tau_cmd", _P), ("offsets", OffsetMonitorFields)]
 
 
 class AttitudePrepare:
@@ -47,12 +54,18 @@ class AttitudePrepare:
         The loop's MPC, with its fused step (:attr:`TubeLPVMPC.fused`).
     dt : float
         The loop's period, s.
-    lag_c : float or None
-        The rotor-lag share c of the design (None: no lag state).
+    lag : ActuatorLag or None
+        The rotor lag of the design (None: no lag state).
     rate_bound : numpy.ndarray
         (18,) per-step bounds of θ's change.
     tau_max : numpy.ndarray
         (3,) half-widths of the torque box, N·m.
+    allocator : Allocator or None, optional
+        The rotor plant's allocation, through which the lag model runs on the commanded torque; with a lag,
+        the call advances the lag model itself (:data:`~aeromanip.controllers.tube.kernel.LOOP_LAG_DEFERRED`
+        where the allocation is near a thrust limit). None: the caller advances it.
+    offsets : OffsetMonitor or None, optional
+        The loop's offset monitor, whose check the call runs (dq against the assumed q̈); None: none.
 
     Attributes
     ----------
@@ -61,7 +74,9 @@ class AttitudePrepare:
     theta : numpy.ndarray
         (18,) θ of the last call.
     tau_act : numpy.ndarray
-        (3,) the lag model's torque the call reads (the loop advances it before each call), N·m.
+        (3,) the lag model's torque, N·m.
+    tau_cmd : numpy.ndarray
+        (3,) the torque commanded last, which the lag model's step reads (the caller writes it), N·m.
     """
 
     def __init__(
@@ -69,9 +84,11 @@ class AttitudePrepare:
         model: UAMModel,
         mpc: TubeLPVMPC,
         dt: float,
-        lag_c: float | None,
+        lag: ActuatorLag | None,
         rate_bound: np.ndarray,
         tau_max: np.ndarray,
+        allocator: Allocator | None = None,
+        offsets: OffsetMonitor | None = None,
     ):
         if not self.supported(model, mpc):
             raise ValueError(
@@ -99,10 +116,16 @@ class AttitudePrepare:
             "theta_prev": np.zeros(18),
             "offset": np.zeros(3),
             "settled": np.zeros(3),
+            "tau_cmd": np.zeros(3),
+            "alloc_P": np.zeros((1, 4)) if allocator is None else np.ascontiguousarray(allocator.P),
         }
-        ws = _Workspace(n_l=n_l, has_theta=0, dt=float(dt), c_lag=0.0 if lag_c is None else float(lag_c))
+        ws = _Workspace(n_l=n_l, has_theta=0, dt=float(dt), c_lag=0.0 if lag is None else float(lag.c))
         ws.terms = fn.address
+        if lag is not None and allocator is not None:
+            ws.lag_mode, ws.n_rot, ws.lag_a = 1, b["alloc_P"].shape[0], float(lag.a)
+            ws.t_min, ws.t_max = float(allocator.t_min), float(allocator.t_max)
         bind(ws, b)
+        self._monitor_buffers = ws.offsets.setup(offsets, n_l)
         self._ws = ws
         self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
         self._c = lib.attitude_step
@@ -110,6 +133,7 @@ class AttitudePrepare:
         self._q, self._dq, self._ddq = b["q"], b["dq"], b["ddq"]
         self._omega, self._omega_ref, self.tau_act = b["omega"], b["omega_ref"], b["tau_act"]
         self.offset, self.theta, self._settled = b["offset"], b["theta"], b["settled"]
+        self.tau_cmd = b["tau_cmd"]
         self._tau_in = np.zeros(3)
 
     @staticmethod
@@ -132,8 +156,14 @@ class AttitudePrepare:
         return loop_step_supported(model, "reaction_torque_terms", mpc)
 
     def reset(self) -> None:
-        """Forget the previous θ (the next call's rate check is skipped)."""
+        """Forget the previous θ and the offset monitor's past (the next call checks neither)."""
         self._ws.has_theta = 0
+        self._ws.offsets.has_velocity = self._ws.offsets.has_assumed = 0
+
+    @property
+    def lag_mode(self) -> bool:
+        """Whether the call advances the lag model itself."""
+        return bool(self._ws.lag_mode)
 
     def __call__(
         self,
@@ -143,9 +173,17 @@ class AttitudePrepare:
         omega: np.ndarray,
         f_z: float,
         omega_ref: np.ndarray,
+        f_z_cmd: float = 0.0,
+        lag_done: bool = False,
     ) -> int:
-        """One period's step up to the plan; the lag state's torque is read from :attr:`tau_act` (write
-        it first). What is left is :meth:`~aeromanip.controllers.tube.TubeLPVMPC.complete`'s.
+        """One period's step up to the plan. What is left is
+        :meth:`~aeromanip.controllers.tube.TubeLPVMPC.complete`'s.
+
+        With :attr:`lag_mode`, the call first advances the lag model (:attr:`tau_act`) by the period of
+        :attr:`tau_cmd` at ``f_z_cmd`` that ended, unless ``lag_done``; where that allocation is within
+        1e-9 N of a thrust limit it returns ``LOOP_LAG_DEFERRED`` having done nothing, and the caller
+        advances the lag model and calls again with ``lag_done``. Without it, :attr:`tau_act` is read as
+        the caller wrote it.
 
         Parameters
         ----------
@@ -161,25 +199,31 @@ class AttitudePrepare:
             Collective thrust, N.
         omega_ref : numpy.ndarray
             (3,) the body-rate reference, rad/s.
+        f_z_cmd : float, default 0.0
+            The thrust commanded with :attr:`tau_cmd`, N (read with :attr:`lag_mode`).
+        lag_done : bool, default False
+            The caller advanced the lag model for this call.
 
         Returns
         -------
         int
             :data:`~aeromanip.controllers.tube.kernel.LOOP_SINGULAR`, ``LOOP_RATE``, ``LOOP_INSIDE``,
-            or-ed with the tube MPC's prepare flags shifted by ``LOOP_TUBE_SHIFT`` and its solve flags
-            (``SOLVE_OK``, ...) shifted by ``LOOP_SOLVE_SHIFT``.
+            ``LOOP_OFFSET_CHECKED``, ``LOOP_OFFSET``, or-ed with the tube MPC's prepare flags shifted by
+            ``LOOP_TUBE_SHIFT`` and its solve flags (``SOLVE_OK``, ...) shifted by ``LOOP_SOLVE_SHIFT``; or
+            ``LOOP_LAG_DEFERRED`` alone.
         """
         self._q[:] = q
         self._dq[:] = dq
         self._ddq[:] = ddq
         self._omega[:] = omega
         self._omega_ref[:] = omega_ref
-        self._ws.f_z = f_z
+        ws = self._ws
+        ws.f_z, ws.f_z_cmd, ws.lag_done = f_z, f_z_cmd, lag_done
         return self._c(*self._args)
 
     def settle(self, ddq: np.ndarray, gain: float, tau: np.ndarray) -> np.ndarray:
         """The settle step's torque (after this period's call): ``tau + gain (τ̄_old − τ̄(ddq))``, clipped
-        to the torque box.
+        to the torque box; the offset monitor assumes ``ddq`` from now on.
 
         Parameters
         ----------

@@ -25,7 +25,15 @@ from aeromanip.controllers.attitude.design import (
 from aeromanip.controllers.attitude.kernel import AttitudePrepare
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo
 from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
-from aeromanip.controllers.tube.kernel import LOOP_INSIDE, LOOP_RATE, LOOP_SINGULAR, LOOP_TUBE_SHIFT
+from aeromanip.controllers.tube.kernel import (
+    LOOP_INSIDE,
+    LOOP_LAG_DEFERRED,
+    LOOP_OFFSET,
+    LOOP_OFFSET_CHECKED,
+    LOOP_RATE,
+    LOOP_SINGULAR,
+    LOOP_TUBE_SHIFT,
+)
 from aeromanip.controllers.tube.mpc import TubeLPVMPC, loop_code_path, loop_info
 from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
@@ -128,9 +136,11 @@ class AttitudeTubeMPC:
                 model,
                 self.mpc,
                 self.dt,
-                None if self.lag is None else self.lag.c,
+                self.lag,
                 self.design.rate_bound[:18],
                 self.tau_max,
+                allocator=self._allocator,
+                offsets=self.offsets,
             )
         self.reset()
 
@@ -255,14 +265,18 @@ class AttitudeTubeMPC:
     ) -> tuple[np.ndarray, LoopInfo]:
         """:meth:`__call__` as one compiled call, the solve included (same numbers)."""
         t0 = time.perf_counter()
-        offset_exceeded = self.offsets(state.dq)
+        nat = self._native
         ddq = sig.ddq if self.ddq_source is None else self.ddq_source()
-        self.offsets.assume(ddq)
-        if self.lag is not None:
-            self._lag_step()
-            self._f_z = sig.f_z
+        if self.lag is not None:  # the call advances the lag model on the torque commanded last
+            nat.tau_cmd[:] = self._tau
         t_python = time.perf_counter() - t0
-        flags = self._native(state.q, state.dq, ddq, state.omega, sig.f_z, target.omega)
+        flags = nat(state.q, state.dq, ddq, state.omega, sig.f_z, target.omega, self._f_z)
+        if flags & LOOP_LAG_DEFERRED:  # near a thrust limit: the reference allocation decides
+            self._lag_step()
+            flags = nat(state.q, state.dq, ddq, state.omega, sig.f_z, target.omega, self._f_z, True)
+        if self.lag is not None:
+            self._f_z = sig.f_z
+        offset_exceeded = self.offsets.record(bool(flags & LOOP_OFFSET_CHECKED), bool(flags & LOOP_OFFSET))
         if flags & LOOP_SINGULAR:
             raise np.linalg.LinAlgError("attitude LPV: I_t - M_d is singular")
         rate_exceeded = self.monitor.record(bool(flags & LOOP_RATE))
@@ -307,8 +321,7 @@ class AttitudeTubeMPC:
         """
         if self.rigid or self._prev_step is None:
             return self._tau
-        if self._native is not None:  # the same numbers, in the compiled step's workspace
-            self.offsets.assume(ddq)
+        if self._native is not None:  # the same numbers (the monitor's assumption too), in its workspace
             self._tau = tau = self._native.settle(ddq, self._settle_gain, self._tau)
             return tau
         new = self.model.reaction_tau_bar(state, ddq, sig.f_z)

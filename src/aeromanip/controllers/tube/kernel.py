@@ -51,6 +51,34 @@ SOLVE_OK, SOLVE_TERMINAL_UNMET, SOLVE_LEFT_ASSUMED = 1, 2, 4
 #: Flags of the loops' compiled steps (``loops.c``); the tube MPC's prepare flags follow, shifted by
 #: LOOP_TUBE_SHIFT, then its solve flags, shifted by LOOP_SOLVE_SHIFT.
 LOOP_SINGULAR, LOOP_RATE, LOOP_INSIDE, LOOP_TUBE_SHIFT, LOOP_SOLVE_SHIFT = 1, 2, 4, 3, 6
+#: The offset monitor checked the period that ended; its verdict; the attitude step did nothing because
+#: its lag model's allocation is near a thrust limit (the caller advances the lag model and calls again).
+LOOP_OFFSET_CHECKED, LOOP_OFFSET, LOOP_LAG_DEFERRED = 512, 1024, 2048
+
+
+class OffsetMonitorFields(ctypes.Structure):
+    """``offset_monitor`` of ``loops.c``: a loop's offset monitor, run inside its compiled step (the same
+    arithmetic as :class:`~aeromanip.controllers.monitors.OffsetMonitor`, which counts its verdicts)."""
+
+    _fields_ = [(k, ctypes.c_int) for k in ("k", "active", "has_velocity", "has_assumed")]
+    _fields_ += [(k, ctypes.c_double) for k in ("dt", "bound")]
+    _fields_ += [(k, ctypes.c_void_p) for k in ("velocity", "assumed")]
+
+    def setup(self, monitor: object, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Activate it for ``monitor`` (an ``OffsetMonitor``, or None for none) over ``k`` entries.
+
+        Returns
+        -------
+        velocity, assumed : numpy.ndarray
+            (k,) its buffers (the caller keeps them alive as long as the workspace is used).
+        """
+        velocity, assumed = np.zeros(k), np.zeros(k)
+        self.k, self.active = k, int(monitor is not None)
+        if monitor is not None:
+            self.dt, self.bound = float(monitor.dt), float(monitor.bound)
+        self.velocity, self.assumed = velocity.ctypes.data, assumed.ctypes.data
+        self.has_velocity = self.has_assumed = 0
+        return velocity, assumed
 
 
 class _Workspace(ctypes.Structure):
