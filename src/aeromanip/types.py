@@ -172,6 +172,33 @@ class Inputs:
         object.__setattr__(self, "tau", _arr(self.tau, 3, "tau"))
         object.__setattr__(self, "tau_arm", _arr(self.tau_arm, None, "tau_arm"))
 
+    @classmethod
+    def owned(cls, f_z: float, tau: np.ndarray, tau_arm: np.ndarray) -> Inputs:
+        """The same inputs without the copies and checks: for a caller whose float arrays have the right
+        shapes and are its own (they are made read-only here, and must not be written after).
+
+        Parameters
+        ----------
+        f_z : float
+            Collective thrust along body z, N.
+        tau : numpy.ndarray
+            (3,) body torque, N·m, float.
+        tau_arm : numpy.ndarray
+            (n_l,) joint torques, N·m, float.
+
+        Returns
+        -------
+        Inputs
+            Holding ``tau`` and ``tau_arm`` themselves.
+        """
+        tau.setflags(write=False)
+        tau_arm.setflags(write=False)
+        inputs = object.__new__(cls)
+        object.__setattr__(inputs, "f_z", float(f_z))
+        object.__setattr__(inputs, "tau", tau)
+        object.__setattr__(inputs, "tau_arm", tau_arm)
+        return inputs
+
 
 @dataclass(frozen=True)
 class Accelerations:

@@ -337,7 +337,8 @@ class Cascade:
             if att_info is not None and self.settle is not None:
                 self._tau = self.settle(s, sig)
         f_rea, tau_rea = self.model.reaction_wrench(s, ddq, domega, self._f_z)
-        inputs = Inputs(f_z=self._f_z, tau=self._tau, tau_arm=self._tau_arm)
+        # The loops hand out a new array with each torque they compute: the inputs can hold them.
+        inputs = Inputs.owned(self._f_z, self._tau, self._tau_arm)
         info = CascadeInfo(
             outer=outer_info,
             attitude=att_info,

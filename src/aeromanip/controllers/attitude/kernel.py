@@ -135,6 +135,7 @@ class AttitudePrepare:
         self.offset, self.theta, self._settled = b["offset"], b["theta"], b["settled"]
         self.tau_cmd = b["tau_cmd"]
         self._tau_in = np.zeros(3)
+        self._settle_args = (self._args[0], self._ddq.ctypes.data, self._tau_in.ctypes.data)
 
     @staticmethod
     def supported(model: UAMModel, mpc: TubeLPVMPC) -> bool:
@@ -241,5 +242,6 @@ class AttitudePrepare:
         """
         self._ddq[:] = ddq
         self._tau_in[:] = tau
-        self._settle_c(self._args[0], self._ddq.ctypes.data, gain, self._tau_in.ctypes.data)
+        ws, ddq_in, tau_in = self._settle_args
+        self._settle_c(ws, ddq_in, gain, tau_in)
         return self._settled.copy()
