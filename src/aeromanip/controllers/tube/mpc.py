@@ -222,6 +222,10 @@ class TubeLPVMPC:
             self.qp_address = self._compiled_qp.address
             self._solution = qp.x_address
             self._solution_terminal = self.qp_terminal.x_address if self.qp_terminal is not None else 0
+            # The rare solve with the terminal rows imposed goes through the C API as well.
+            self._compiled_terminal = (
+                CompiledDAQP(self.qp_terminal, self.kernel._lib) if self.qp_terminal is not None else None
+            )
         self.reset()
 
     @property
@@ -245,6 +249,8 @@ class TubeLPVMPC:
         if self._fused is not None:
             self._fused.reset()
             self._compiled_qp.reset()
+            if self._compiled_terminal is not None:
+                self._compiled_terminal.reset()
 
     @property
     def previous_nominal(self) -> np.ndarray | None:
@@ -418,9 +424,8 @@ class TubeLPVMPC:
             left = bool(solved & SOLVE_LEFT_ASSUMED)
             if solved & SOLVE_TERMINAL_UNMET:
                 self.terminal_solves += 1
-                full = self._terminal_problem()
-                full.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
-                res_full = full.solve()
+                self._terminal_problem()
+                res_full = self._compiled_terminal.solve(matrices=True)
                 solution = self._solution
                 if res_full.status.ok:
                     qp_time, solution = res_full.solve_time, self._solution_terminal
