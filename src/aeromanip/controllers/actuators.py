@@ -205,8 +205,10 @@ class ActuatorLag:
 
         Parameters
         ----------
-        actual, command : numpy.ndarray
-            τ_a at the start of the period and τ_c, the same shape.
+        actual : numpy.ndarray
+            τ_a at the start of the period, any shape.
+        command : numpy.ndarray
+            τ_c, the same shape.
 
         Returns
         -------

@@ -68,8 +68,19 @@ class AttitudeDesign:
 
 
 def lag_theta(theta: np.ndarray) -> np.ndarray:
-    """[vec P1, vec P2] (..., 18) -> [vec P1, vec P2, vec P2] (..., 27): the parameters of the lag model
-    (:func:`attitude_entry_map`), where P2 acts on both the acting and the commanded torque."""
+    """The parameters of the lag model (:func:`attitude_entry_map`), where P2 acts on both the acting and
+    the commanded torque.
+
+    Parameters
+    ----------
+    theta : numpy.ndarray
+        (..., 18) [vec P1, vec P2].
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., 27) [vec P1, vec P2, vec P2].
+    """
     return np.concatenate([theta, theta[..., 9:]], axis=-1)
 
 

@@ -65,7 +65,14 @@ class OffsetMonitorFields(ctypes.Structure):
     _fields_ += [(k, ctypes.c_void_p) for k in ("velocity", "assumed")]
 
     def setup(self, monitor: object, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Activate it for ``monitor`` (an ``OffsetMonitor``, or None for none) over ``k`` entries.
+        """Activate it for ``monitor`` over ``k`` entries.
+
+        Parameters
+        ----------
+        monitor : OffsetMonitor or None
+            The loop's monitor (its ``dt`` and ``bound``); None: inactive.
+        k : int
+            Entries of the velocity.
 
         Returns
         -------
