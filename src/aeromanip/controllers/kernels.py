@@ -1,7 +1,8 @@
 """The controllers' compiled kernels, one library: ``tube.c`` (the tube MPC's stages), ``tube_step.c``
 (its step around the solve), ``lpv.c`` (the LPV evaluations), ``daqp.c`` (DAQP's C API), ``loops.c``
-(the attitude and arm loops' step) and ``lmpc.c`` (the translational LMPC's numbers), compiled in this
-order on first use (each file calls the functions of the earlier ones; see :mod:`aeromanip.native`).
+(the attitude and arm loops' step), ``lmpc.c`` (the translational LMPC's numbers) and ``outer.c`` (the
+outer loop's period around the LMPC's step), compiled in this order on first use (each file calls the
+functions of the earlier ones; see :mod:`aeromanip.native`).
 
 Every kernel has a NumPy/Python reference in the module that uses it, which is also what runs without a
 compiler.
@@ -17,7 +18,7 @@ from aeromanip import native
 __all__ = ["FILES", "bind", "library", "loop_step_supported"]
 
 #: The sources, in the order they are compiled into one library.
-FILES = ("tube.c", "tube_step.c", "lpv.c", "daqp.c", "loops.c", "lmpc.c")
+FILES = ("tube.c", "tube_step.c", "lpv.c", "daqp.c", "loops.c", "lmpc.c", "outer.c")
 
 _P, _I = ctypes.c_void_p, ctypes.c_int
 
@@ -40,6 +41,8 @@ _SIGNATURES = {
     "lmpc_prepare": ((_P, _I, _I), None),
     "lmpc_finish": ((_P, _P), None),
     "lmpc_step": ((_P, _P, _I, _I, _P), _I),
+    "outer_step": ((_P, _P, _P), _I),
+    "outer_finish": ((_P,), None),
 }
 
 

@@ -60,10 +60,10 @@ from aeromanip import native
 from aeromanip.config import load_config
 from aeromanip.controllers.kernels import bind
 from aeromanip.controllers.kernels import library as _kernels
-from aeromanip.controllers.qp import CompiledDAQP, DenseQP, QPStatus, compiled_daqp_supported
+from aeromanip.controllers.qp import CompiledDAQP, DenseQP, QPResult, QPStatus, compiled_daqp_supported
 from aeromanip.params import Config, TranslationMPCParams
 
-__all__ = ["TranslationalLMPC", "LMPCInfo", "translational_model", "augment"]
+__all__ = ["TranslationalLMPC", "LMPCBuffers", "LMPCInfo", "translational_model", "augment"]
 
 _INF = 1e30
 
@@ -105,6 +105,46 @@ class LMPCInfo:
     iterations: int
     predicted: np.ndarray
     inputs: np.ndarray
+
+
+@dataclass(frozen=True)
+class LMPCBuffers:
+    """The compiled LMPC's workspace and the arrays it reads and writes, for compiled callers.
+
+    Attributes
+    ----------
+    workspace : int
+        Address of the ``lmpc_ws`` of ``kernels/lmpc.c``.
+    qp : int
+        Address of the hard QP's ``qp_call`` (``kernels/daqp.c``).
+    x : numpy.ndarray
+        (6,) the measured ``[x, ẋ, y, ẏ, z, ż]`` the step reads, m and m/s.
+    ref : numpy.ndarray
+        (N, 6) the horizon reference it reads, m and m/s.
+    w : numpy.ndarray
+        (3,) the disturbance it reads, m/s².
+    u : numpy.ndarray
+        (3,) the step's force, N (the caller writes u(k-1) + Δu(0|k) on a solution).
+    u_prev : numpy.ndarray
+        (3,) u(k-1), N (the caller writes the step's force after it).
+    x_prev : numpy.ndarray
+        (6,) the last step's state (the caller writes this step's after it).
+    plan : numpy.ndarray
+        (3 N,) the last plan ΔU kept for the shifted fallback, N.
+    du : numpy.ndarray
+        (3 N,) the step's plan ΔU, N.
+    """
+
+    workspace: int
+    qp: int
+    x: np.ndarray
+    ref: np.ndarray
+    w: np.ndarray
+    u: np.ndarray
+    u_prev: np.ndarray
+    x_prev: np.ndarray
+    plan: np.ndarray
+    du: np.ndarray
 
 
 def translational_model(
@@ -509,6 +549,86 @@ class TranslationalLMPC:
         np.subtract(self._bu_const, shift, out=qp.bupper)
         np.subtract(self._bl_const, shift, out=qp.blower)
 
+    def incremental(self, t: float) -> bool:
+        """Whether a step at ``t`` takes the measured increment Δx_m(k) (the last step was one period ago).
+
+        Parameters
+        ----------
+        t : float
+            Time of the step, s.
+
+        Returns
+        -------
+        bool
+            True where x_ζ(k) = [x(k) - x(k-1); x(k)] with the last step's x; False: the model-consistent
+            increment (first step, irregular call).
+        """
+        return self._t_prev is not None and abs(t - self._t_prev - self.dt) <= 1e-9 + 1e-6 * self.dt
+
+    def buffers(self) -> LMPCBuffers:
+        """The compiled step's workspace and buffers, for a compiled caller that runs the step itself.
+
+        Returns
+        -------
+        LMPCBuffers
+            The addresses and arrays (see :class:`LMPCBuffers`).
+
+        Raises
+        ------
+        ValueError
+            Where the step is not compiled (:attr:`compiled` False).
+        """
+        if self._native is None:
+            raise ValueError("compiled: the LMPC's buffers exist only on its compiled path")
+        c = self._c_in
+        return LMPCBuffers(
+            workspace=self._native_ref,
+            qp=self._compiled_qp.address,
+            x=c["x"],
+            ref=c["ref"],
+            w=c["w"],
+            u=self._u_out,
+            u_prev=self._u_prev,
+            x_prev=self._x_prev,
+            plan=self._plan,
+            du=self._du,
+        )
+
+    def solved(self, t: float) -> None:
+        """Bookkeeping of a step a compiled caller ran to a solution of the hard QP (its plan, force and
+        state already written to :meth:`buffers`): the step's time, a fresh plan.
+
+        Parameters
+        ----------
+        t : float
+            Time of the step, s.
+        """
+        self._t_prev = float(t)
+        self._plan_age = 0
+
+    def unsolved(self, t0: float, t: float, flag: int) -> tuple[np.ndarray, LMPCInfo]:
+        """The rest of a step a compiled caller ran whose hard QP gave no solution (``lmpc_step`` returned
+        ``flag``): the softened QP, the fallbacks, the bookkeeping, as :meth:`__call__`.
+
+        Parameters
+        ----------
+        t0 : float
+            ``time.perf_counter()`` at the step's start, s.
+        t : float
+            Time of the step, s.
+        flag : int
+            What ``lmpc_step`` returned.
+
+        Returns
+        -------
+        u_star : numpy.ndarray
+            (3,) commanded force, N (a new array; also in :attr:`LMPCBuffers.u`).
+        info : LMPCInfo
+            What the step did.
+        """
+        res = self._compiled_qp.result(flag)
+        return self._complete(t0, t, self._c_in["x"], res, res.status.ok, True)
+
     def __call__(
         self,
         t: float,
@@ -542,20 +662,17 @@ class TranslationalLMPC:
             What the step did.
         """
         t0 = time.perf_counter()
-        N, nf = self.N, self._nf
+        N = self.N
         x = np.asarray(x, dtype=float)
         if u_prev is not None:
             self._u_prev[:] = u_prev
-        up = self._u_prev
-        z = self._z
         w = self._hover_w if disturbance is None else np.asarray(disturbance, dtype=float)
 
         ref = np.asarray(ref, dtype=float)
         traj = ref.ndim == 2
         if ref.shape != ((N, 6) if traj else (6,)):
             raise ValueError(f"ref: expected shape (6,) or ({N}, 6), got {ref.shape}")
-        # x_ζ(k) = [Δx_m(k); x_m(k)]: measured increment when the last call was one period ago.
-        incremental = self._t_prev is not None and abs(t - self._t_prev - self.dt) <= 1e-9 + 1e-6 * self.dt
+        incremental = self.incremental(t)
         qp = self.qp
         if self._native is not None:
             c = self._c_in
@@ -574,6 +691,15 @@ class TranslationalLMPC:
             res = qp.solve() if qp.update(f_changed=True, bounds_changed=True) else None
             finished = False
 
+        return self._complete(t0, t, x, res, finished, traj)
+
+    def _complete(
+        self, t0: float, t: float, x: np.ndarray, res: QPResult | None, finished: bool, traj: bool
+    ) -> tuple[np.ndarray, LMPCInfo]:
+        """The step after the hard QP's solve: the softened QP and the fallbacks where it failed, the
+        command, the predictions of the plan applied, the bookkeeping and the step's info (``finished``:
+        the compiled step already wrote the plan and its predictions)."""
+        N, nf, up, z, qp = self.N, self._nf, self._u_prev, self._z, self.qp
         kind = "none"
         iterations = 0
         qp_time = 0.0

@@ -3,7 +3,10 @@
 
 Every cascade of the project shares this loop; it is parameterised by where its reaction-force terms
 ``M_f, f̄`` of eq. (11) come from (:class:`ModelReactionForce` for the LPV-MPC and the geometric baseline;
-the ERTF baseline supplies its own).
+the ERTF baseline supplies its own). With :class:`ModelReactionForce` over compiled model functions, the
+plain :class:`AttitudeReference` and the compiled LMPC, a period is one compiled call
+(:class:`~aeromanip.controllers.outer_kernel.OuterStep`); the Python here is its reference and what runs
+otherwise.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from aeromanip import native
 from aeromanip.controllers.actuators import actuator_limits
 from aeromanip.controllers.attitude_reference import AttitudeReference
 from aeromanip.controllers.contracts import (
@@ -25,6 +29,7 @@ from aeromanip.controllers.contracts import (
     ReferencePreview,
 )
 from aeromanip.controllers.lmpc import LMPCInfo, TranslationalLMPC
+from aeromanip.controllers.outer_kernel import OuterStep, StepDetails, attitude_result, outer_step_supported
 from aeromanip.controllers.qp import QPStatus
 from aeromanip.params import Config
 from aeromanip.types import State
@@ -106,6 +111,12 @@ class OuterLoop:
         Overrides the default :class:`TranslationalLMPC` of ``cfg``.
     attitude_reference : AttitudeReference or None, optional
         Overrides the default :class:`AttitudeReference` of ``cfg``.
+    compiled : bool or None, optional
+        Run each period as one compiled call where it can be (``reaction_force`` a
+        :class:`ModelReactionForce` over compiled model functions, ``attitude_reference`` an
+        :class:`AttitudeReference`, the LMPC compiled); default: when
+        :func:`aeromanip.native.native_enabled`. The pieces are bound at construction: replacing
+        ``reaction_force`` or ``attitude_reference`` afterwards affects the Python path only.
 
     Notes
     -----
@@ -122,6 +133,7 @@ class OuterLoop:
         *,
         lmpc: TranslationalLMPC | None = None,
         attitude_reference: AttitudeReference | None = None,
+        compiled: bool | None = None,
     ):
         self.lmpc = TranslationalLMPC(cfg) if lmpc is None else lmpc
         self.attitude_reference = (
@@ -136,12 +148,40 @@ class OuterLoop:
         self._offsets = self.dt * np.arange(1, self.N + 1)  # horizon times relative to t, s
         self._x = np.zeros(6)
         self._traj = np.zeros((self.N, 6))
+        self._step: OuterStep | None = None
+        ar = self.attitude_reference
+        if (
+            native.wanted(compiled)
+            and type(reaction_force) is ModelReactionForce
+            and type(ar) is AttitudeReference
+            and outer_step_supported(self.lmpc, reaction_force.model)
+        ):
+            self._step = OuterStep(
+                self.lmpc,
+                reaction_force.model,
+                use_accelerations=reaction_force.use_accelerations,
+                gain=ar.gain,
+                feedforward=ar.feedforward,
+                f_min=self._f_min,
+                f_max=self._f_max,
+            )
+            self._lmpc_c = self.lmpc  # the compiled step's LMPC, whatever later wraps self.lmpc
         self.reset()
+
+    @property
+    def code_path(self) -> str:
+        """Which implementation a period runs: ``"compiled"`` (one compiled call, the LMPC's fallbacks
+        in Python), ``"compiled-lmpc"`` (the LMPC's step compiled, the rest in Python) or ``"numpy"``."""
+        if self._step is not None:
+            return "compiled"
+        return "compiled-lmpc" if getattr(self.lmpc, "compiled", False) else "numpy"
 
     def reset(self) -> None:
         """Forget the past (LMPC, attitude reference, the previous ω_r)."""
         self.lmpc.reset()
         self.attitude_reference.reset()
+        if self._step is not None:
+            self._step.reset()
         self._omega_prev: np.ndarray | None = None
         self._t_prev = 0.0
 
@@ -212,6 +252,8 @@ class OuterLoop:
             (:class:`LMPCInfo`), ``"attitude_reference"`` (its output), ``"M_f"`` and ``"f_bar"``.
         """
         t0 = time.perf_counter()
+        if self._step is not None:
+            return self._compiled_call(t0, t, state, ref, domega, ddq, preview)
         x = self._x
         x[0::2] = state.pos
         x[1::2] = state.vel
@@ -244,3 +286,42 @@ class OuterLoop:
             details={"lmpc": lmpc_info, "attitude_reference": ar, "M_f": M_f, "f_bar": f_bar},
         )
         return cmd, info
+
+    def _compiled_call(
+        self,
+        t0: float,
+        t: float,
+        state: State,
+        ref: Reference,
+        domega: np.ndarray | None,
+        ddq: np.ndarray | None,
+        preview: ReferencePreview | None,
+    ) -> tuple[OuterCommand, LoopInfo]:
+        """:meth:`__call__` as one compiled call (the LMPC's fallbacks in Python)."""
+        step, lmpc = self._step, self._lmpc_c
+        flag = step(t, state, ref, domega, ddq, preview)
+        if flag == 1 or flag == 2:
+            lmpc.solved(t)
+            status = "soft" if flag == 2 else "ok"
+            fallback = False
+            lmpc_info = None
+        else:  # the hard QP gave no solution: the LMPC's softened QP and fallbacks, then the rest in C
+            _, lmpc_info = lmpc.unsolved(t0, t, flag)
+            step.finish()
+            status, fallback = _lmpc_status(lmpc_info), lmpc_info.fallback
+        o = step.out.copy()
+        ok = step.ok
+        if not ok:
+            self.attitude_reference.failures += 1
+            status = "no_thrust_solution" if status == "ok" else status
+            fallback = True
+        cmd = OuterCommand(
+            f_z=step.f_z, u_star=o[0:3], target=AttitudeTarget(euler=o[3:6], omega=o[6:9], domega=o[9:12])
+        )
+        elapsed = time.perf_counter() - t0
+        if lmpc_info is None:
+            details = StepDetails(o, self.N, flag, lmpc.fallback_count, elapsed, ok)
+        else:
+            details = {"lmpc": lmpc_info, "attitude_reference": attitude_result(o, ok)}
+            details |= {"M_f": o[12:15], "f_bar": o[15:18]}
+        return cmd, LoopInfo(solve_time_s=elapsed, status=status, fallback=fallback, details=details)
