@@ -106,15 +106,16 @@ def code_path(controller: object) -> dict[str, str]:
     Returns
     -------
     dict of str to str
-        ``"outer"``: ``"compiled-lmpc"`` (the LMPC's numbers in C, the attitude reference in Python) or
-        ``"numpy"``; ``"attitude"`` and ``"arm"``: a tube loop's ``code_path`` (``"compiled"``,
+        ``"outer"``: the outer loop's ``code_path`` (``"compiled"``: the period one compiled call;
+        ``"compiled-lmpc"``: the LMPC's numbers in C, the attitude reference in Python; ``"numpy"``);
+        ``"attitude"`` and ``"arm"``: a tube loop's ``code_path`` (``"compiled"``,
         ``"compiled-mpc"``, ``"stages-c"``, ``"numpy"``), ``"python"`` for a loop without tube kernels;
         ``"model"``: the backend of the model's generated functions (``"c"`` or ``"python"``).
     """
     out = {}
-    lmpc = getattr(getattr(controller, "outer", None), "lmpc", None)
-    if lmpc is not None:
-        out["outer"] = "compiled-lmpc" if getattr(lmpc, "compiled", False) else "numpy"
+    outer = getattr(controller, "outer", None)
+    if getattr(outer, "code_path", None) is not None:
+        out["outer"] = outer.code_path
     for name in ("attitude", "arm"):
         loop = getattr(controller, name, None)
         if loop is not None:

@@ -594,6 +594,28 @@ class TranslationalLMPC:
             du=self._du,
         )
 
+    def predictions(self, z: np.ndarray, du: np.ndarray, u_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The predictions of a plan: y_m(i|k) = Φ_y x_ζ(k) + Φ_dy ε(k) + Γ_y ΔU, U = 1⊗u(k-1) + S ΔU.
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            (15,) ``[x_ζ(k); ε(k)]`` of the step.
+        du : numpy.ndarray
+            (3 N,) the plan ΔU, N.
+        u_prev : numpy.ndarray
+            (3,) u(k-1) of the step, N.
+
+        Returns
+        -------
+        predicted : numpy.ndarray
+            (N, 6) ``x_m(i|k)``, i = 1..N, m and m/s.
+        inputs : numpy.ndarray
+            (N, 3) ``u(i|k)``, i = 0..N-1, N.
+        """
+        N = self.N
+        return (self._Py @ z + self._Gy @ du).reshape(N, 6), (self._S @ du).reshape(N, 3) + u_prev
+
     def solved(self, t: float) -> None:
         """Bookkeeping of a step a compiled caller ran to a solution of the hard QP (its plan, force and
         state already written to :meth:`buffers`): the step's time, a fresh plan.
@@ -750,8 +772,7 @@ class TranslationalLMPC:
                 self._finish_c(self._native_ref, self._du_ptr)
             pred, inputs = self._c_in["pred"].copy(), self._c_in["inputs"].copy()
         else:
-            pred = (self._Py @ z[:15] + self._Gy @ du).reshape(N, 6)
-            inputs = (self._S @ du).reshape(N, 3) + up
+            pred, inputs = self.predictions(z[:15], du, up)
 
         # Remember for the next step.
         self._t_prev = float(t)

@@ -29,7 +29,13 @@ from aeromanip.controllers.contracts import (
     ReferencePreview,
 )
 from aeromanip.controllers.lmpc import LMPCInfo, TranslationalLMPC
-from aeromanip.controllers.outer_kernel import OuterStep, StepDetails, attitude_result, outer_step_supported
+from aeromanip.controllers.outer_kernel import (
+    OuterStep,
+    StepDetails,
+    attitude_result,
+    outer_step_supported,
+    record,
+)
 from aeromanip.controllers.qp import QPStatus
 from aeromanip.params import Config
 from aeromanip.types import State
@@ -315,13 +321,12 @@ class OuterLoop:
             self.attitude_reference.failures += 1
             status = "no_thrust_solution" if status == "ok" else status
             fallback = True
-        cmd = OuterCommand(
-            f_z=step.f_z, u_star=o[0:3], target=AttitudeTarget(euler=o[3:6], omega=o[6:9], domega=o[9:12])
-        )
+        target = record(AttitudeTarget, euler=o[3:6], omega=o[6:9], domega=o[9:12])
+        cmd = record(OuterCommand, f_z=step.f_z, u_star=o[0:3], target=target)
         elapsed = time.perf_counter() - t0
         if lmpc_info is None:
-            details = StepDetails(o, self.N, flag, lmpc.fallback_count, elapsed, ok)
+            details = StepDetails(o, lmpc, flag, lmpc.fallback_count, elapsed, ok)
         else:
             details = {"lmpc": lmpc_info, "attitude_reference": attitude_result(o, ok)}
             details |= {"M_f": o[12:15], "f_bar": o[15:18]}
-        return cmd, LoopInfo(solve_time_s=elapsed, status=status, fallback=fallback, details=details)
+        return cmd, record(LoopInfo, solve_time_s=elapsed, status=status, fallback=fallback, details=details)

@@ -27,14 +27,15 @@ from aeromanip.controllers.qp import QPStatus
 from aeromanip.scenarios.references import ScenarioReference
 from aeromanip.types import Reference, State
 
-__all__ = ["OuterStep", "StepDetails", "attitude_result", "outer_step_supported"]
+__all__ = ["OuterStep", "StepDetails", "attitude_result", "outer_step_supported", "record"]
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
 # Where the horizon reference comes from (OUTER_REF_* of outer.c).
 _REF_GIVEN, _REF_SCENARIO, _REF_TAYLOR = 0, 1, 2
 # Offsets into the step's output (OUT_* of outer.c).
-_U, _EULER, _OMEGA, _DOMEGA, _MF, _FBAR, _RATE, _FZ, _QP, _PRED = 0, 3, 6, 9, 12, 15, 18, 21, 22, 24
+_U, _EULER, _OMEGA, _DOMEGA, _MF, _FBAR, _RATE, _FZ, _QP, _Z, _DU = 0, 3, 6, 9, 12, 15, 18, 21, 22, 24, 39
+_new = object.__new__
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 
@@ -79,6 +80,31 @@ def outer_step_supported(lmpc: TranslationalLMPC, model: Any) -> bool:
     return isinstance(generated("reaction_force_terms"), CompiledFunction) and library() is not None
 
 
+def record(cls: type, **fields: Any) -> Any:
+    """An instance of the frozen dataclass ``cls`` holding ``fields`` (every field of ``cls``).
+
+    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__`` (about 0.3 µs a
+    field, 1 µs a record here); the compiled step builds three records a period from numbers it has
+    already checked, so it fills the instance's ``__dict__`` at once. For dataclasses without
+    ``__post_init__`` or ``__slots__`` only.
+
+    Parameters
+    ----------
+    cls : type
+        The dataclass.
+    **fields
+        Its fields, all of them.
+
+    Returns
+    -------
+    object
+        The instance (still frozen: assigning a field raises).
+    """
+    obj = _new(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
 def attitude_result(out: np.ndarray, ok: bool) -> AttitudeReferenceResult:
     """The attitude reference's output of a compiled step.
 
@@ -111,8 +137,8 @@ class StepDetails(Mapping):
     ----------
     out : numpy.ndarray
         A copy of the step's output (``OUT_*`` of ``outer.c``).
-    N : int
-        The LMPC's horizon.
+    lmpc : TranslationalLMPC
+        The step's LMPC (its predictions are computed from ``out`` when ``"lmpc"`` is read).
     flag : int
         DAQP's exit flag of the hard QP.
     fallback_count : int
@@ -123,18 +149,26 @@ class StepDetails(Mapping):
         (19)-(21) had a solution.
     """
 
-    __slots__ = ("_out", "_N", "_flag", "_count", "_time", "_ok")
+    __slots__ = ("_out", "_lmpc", "_flag", "_count", "_time", "_ok")
     _KEYS = ("lmpc", "attitude_reference", "M_f", "f_bar")
 
     def __init__(
-        self, out: np.ndarray, N: int, flag: int, fallback_count: int, solve_time_s: float, ok: bool
+        self,
+        out: np.ndarray,
+        lmpc: TranslationalLMPC,
+        flag: int,
+        fallback_count: int,
+        solve_time_s: float,
+        ok: bool,
     ):
-        self._out, self._N, self._flag = out, N, flag
+        self._out, self._lmpc, self._flag = out, lmpc, flag
         self._count, self._time, self._ok = fallback_count, solve_time_s, ok
 
     def __getitem__(self, key: str) -> Any:
-        o, N = self._out, self._N
+        o, N = self._out, self._lmpc.N
         if key == "lmpc":
+            nf = 3 * N
+            pred, inputs = self._lmpc.predictions(o[_Z:_DU], o[_DU : _DU + nf], o[_DU + nf : _DU + nf + 3])
             return LMPCInfo(
                 solve_time_s=self._time,
                 qp_time_s=float(o[_QP]),
@@ -143,8 +177,8 @@ class StepDetails(Mapping):
                 fallback_kind="none",
                 fallback_count=self._count,
                 iterations=int(o[_QP + 1]),
-                predicted=o[_PRED : _PRED + 6 * N].reshape(N, 6),
-                inputs=o[_PRED + 6 * N : _PRED + 9 * N].reshape(N, 3),
+                predicted=pred,
+                inputs=inputs,
             )
         if key == "attitude_reference":
             return attitude_result(o, self._ok)
@@ -231,7 +265,7 @@ class OuterStep:
             "eta_prev": np.zeros(3),
             "rate": np.zeros(3),
             "omega_prev": np.zeros(3),
-            "out": np.zeros(_PRED + 9 * N),
+            "out": np.zeros(_DU + 3 * N + 3),
         }
         ws = _Workspace(N=N, n_l=n, use_acc=int(use_accelerations), feedforward=int(feedforward))
         ws.dt, ws.f_min, ws.f_max = float(lmpc.dt), float(f_min), float(f_max)

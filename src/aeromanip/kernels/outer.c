@@ -32,7 +32,8 @@
 
 /* Offsets into out, what the period produced: u* (3), eta_r (3), w_r (3), its backward difference (3),
    M_f (3), f_bar (3), eta_dot_r (3), the reference's thrust before the clip (1), DAQP's solve time (s) and
-   iterations of the hard QP (1 each), then the LMPC's predictions (N, 6) and planned inputs (N, 3). */
+   iterations of the hard QP (1 each), then what the LMPC's predictions are computed from where they are
+   asked for: [x_zeta; eps] (15), the plan du (3 N), u(k-1) (3). */
 #define OUT_U 0
 #define OUT_EULER 3
 #define OUT_OMEGA 6
@@ -42,7 +43,8 @@
 #define OUT_RATE 18
 #define OUT_FZ 21
 #define OUT_QP 22
-#define OUT_PRED 24
+#define OUT_Z 24
+#define OUT_DU 39
 
 typedef struct {
     int N, n_l;
@@ -222,10 +224,11 @@ void outer_finish(outer_ws *o)
     o->f_z = o->f_max < lo ? o->f_max : lo;
 }
 
-/* One outer period: the LMPC's state and horizon reference, lmpc_step and, on a solution of the hard QP,
-   the LMPC's bookkeeping (u = u(k-1) + du(0), the plan kept, x and u remembered), its predictions into out,
-   then outer_finish. Returns lmpc_step's DAQP flag; below 1 (or a flag that is no solution) the caller
-   takes the LMPC's fallbacks and calls outer_finish. */
+/* One outer period: the LMPC's state and horizon reference, its QP's numbers (lmpc_prepare) and DAQP's
+   solve and, on a solution of the hard QP, the LMPC's bookkeeping (u = u(k-1) + du(0), the plan kept, x
+   and u remembered), then outer_finish. The predictions of the plan (lmpc_finish) are left to whoever
+   asks for them, from what out keeps. Returns DAQP's flag; where it is no solution (not 1 or 2) the
+   caller takes the LMPC's fallbacks and calls outer_finish. */
 int outer_step(outer_ws *o, lmpc_ws *w, qp_call *q)
 {
     const int N = o->N, nf = 3 * N;
@@ -236,18 +239,20 @@ int outer_step(outer_ws *o, lmpc_ws *w, qp_call *q)
         o->w_dist[r] = 0.0;
     }
     if (o->horizon != OUTER_REF_GIVEN) outer_horizon(o);
-    const int flag = lmpc_step(w, q, o->incremental, 1, o->du);
+    lmpc_prepare(w, o->incremental, 1);
+    const int flag = qp_solve(q, QP_UPDATE_VECTORS, 1);
     if (flag != 1 && flag != 2) return flag;
-    for (int a = 0; a < nf; a++) o->plan[a] = o->du[a];
+    double *out = o->out;
+    for (int a = 0; a < nf; a++) o->plan[a] = o->du[a] = out[OUT_DU + a] = q->res.x[a];
+    for (int r = 0; r < 15; r++) out[OUT_Z + r] = w->z[r];
     for (int r = 0; r < 3; r++) {
+        out[OUT_DU + nf + r] = o->u_prev[r];
         o->u[r] = o->u_prev[r] + o->du[r];
         o->u_prev[r] = o->u[r];
     }
     for (int r = 0; r < 6; r++) o->x_prev[r] = o->x[r];
-    o->out[OUT_QP] = q->res.solve_time;
-    o->out[OUT_QP + 1] = (double)q->res.iter;
-    for (int k = 0; k < 6 * N; k++) o->out[OUT_PRED + k] = w->pred[k];
-    for (int k = 0; k < 3 * N; k++) o->out[OUT_PRED + 6 * N + k] = w->inputs[k];
+    out[OUT_QP] = q->res.solve_time;
+    out[OUT_QP + 1] = (double)q->res.iter;
     outer_finish(o);
     return flag;
 }
