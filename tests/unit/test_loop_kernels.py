@@ -184,4 +184,4 @@ def test_another_daqp_release_runs_the_reference_path(monkeypatch):
     with pytest.warns(RuntimeWarning, match=r"pip install daqp==0\.11\.0"):
         cascade = make_controller("lpv-mpc", load_config("paper"))
     assert cascade.attitude.code_path == cascade.arm.code_path == "stages-c"
-    assert not cascade.outer.lmpc.compiled
+    assert not cascade.outer.lmpc.compiled and cascade.outer.code_path == "numpy"
