@@ -222,7 +222,7 @@ class _Workspace(ctypes.Structure):
     _fields_ += [
         (k, ctypes.c_void_p)
         for k in (
-            "K B_m Bd_m A_m_inv G_ref bu_const bl_const Py Gy S x w ref u_prev x_prev w_prev z fs xr fref "
+            "K B_m Bd_m A_m_inv G_traj bu_const bl_const Py Gy S x w ref u_prev x_prev w_prev z fs fref "
             "tmp6 f bu bl pred inputs"
         ).split()
     ]
@@ -337,6 +337,16 @@ class TranslationalLMPC:
         H = G @ Gam + np.diag(rbar)
         H = 0.5 * (H + H.T)
         self._G_ref = G  # for trajectory references: f -= Γ'Q̄ X_r
+        # The same term as a map of the (N, 6) reference r(1..N), X_r(i) = [r(i) - r(i-1); r(i)] with the
+        # first increment equal to the second (the compiled step's: half the products of Γ'Q̄ X_r).
+        T = np.zeros((N, nx, N, 6))
+        for i in range(N):
+            T[i, 6:, i] = np.eye(6)
+            lo = max(i, 1)  # X_r(0)'s increment is X_r(1)'s
+            if N > 1:
+                T[i, :6, lo] += np.eye(6)
+                T[i, :6, lo - 1] -= np.eye(6)
+        self._G_traj = np.ascontiguousarray(G @ T.reshape(N * nx, N * 6))
         # Constant reference X_r = [0; r] at every i: its term is a (3N, 6) matrix on r.
         G_const = G.reshape(N * nu, N, nx).sum(axis=1)[:, 6:]
 
@@ -444,7 +454,7 @@ class TranslationalLMPC:
             "B_m": np.ascontiguousarray(self.B_m, dtype=float),
             "Bd_m": np.ascontiguousarray(self.Bd_m, dtype=float),
             "A_m_inv": np.ascontiguousarray(self._A_m_inv, dtype=float),
-            "G_ref": np.ascontiguousarray(self._G_ref, dtype=float),
+            "G_traj": self._G_traj,
             "bu_const": self._bu_const,
             "bl_const": self._bl_const,
             "Py": self._Py,
@@ -453,7 +463,7 @@ class TranslationalLMPC:
         }
         ws = _Workspace(N=N, nf=nf, nb=nb, has_w_prev=0, g=self.g)
         bufs = {"u_prev": self._u_prev, "x_prev": self._x_prev, "z": self._z, "fs": self._fs}
-        bufs |= {"xr": self._xr_traj, "fref": self._fref, "tmp6": self._tmp6}
+        bufs |= {"fref": self._fref, "tmp6": self._tmp6}
         bufs |= {"f": self.qp.f, "bu": self.qp.bupper, "bl": self.qp.blower}
         bind(ws, self._c_in | self._c_const | bufs)
         self._native = ws

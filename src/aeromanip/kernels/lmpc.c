@@ -10,21 +10,24 @@ typedef struct {
     double g;        /* gravity, m/s^2 */
     const double *K; /* (nf + nb, 24): [f; shift] = K [x_zeta; eps; r; u(k-1)] */
     const double *B_m, *Bd_m, *A_m_inv; /* (6, 3), (6, 3), (6, 6) of the model (13), (15) */
-    const double *G_ref;                /* (nf, 12 N): Gam' Qbar, the trajectory reference's term */
+    const double *G_traj;               /* (nf, 6 N): Gam' Qbar X_r as a map of the (N, 6) reference */
     const double *bu_const, *bl_const;  /* (nb) the rows' bounds before the shift */
     const double *Py, *Gy, *S;          /* (6 N, 15), (6 N, nf), (nf, nf) predictions and inputs */
     const double *x, *w, *ref, *u_prev; /* (6), (3), (N, 6) or (6), (3): this step's signals */
     double *x_prev, *w_prev;            /* (6), (3): the previous call's */
-    double *z, *fs, *xr, *fref, *tmp6;  /* work: (24), (nf + nb), (N, 12), (nf), (6) */
+    double *z, *fs, *fref, *tmp6;       /* work: (24), (nf + nb), (nf), (6) */
     double *f, *bu, *bl;                /* DAQP's linear term and row bounds */
     double *pred, *inputs;              /* (N, 6), (N, 3) of lmpc_finish */
 } lmpc_ws;
 
 /* z = [x_zeta(k); eps(k); r; u(k-1)] with x_zeta = [dx_m; x_m]: the measured increment when incremental
    (the last call one period ago), else the model-consistent one x(k-1) = A^-1 (x - B u(k-1) - B_d (w - g e3));
-   eps = w - w(k-1) (0 on the first call). A trajectory reference (traj) enters f through Gam' Qbar X_r, the
-   first increment of X_r taken equal to the second; a constant one through z. Then [f; shift] = K z and
-   the row bounds are the constant ones less the shift, clipped to +-1e30. */
+   eps = w - w(k-1) (0 on the first call). A trajectory reference (traj) enters f through Gam' Qbar X_r, X_r
+   stacking [r(i) - r(i-1); r(i)] with the first increment taken equal to the second: a linear map of the
+   (N, 6) reference, G_traj, folded once by the caller; a constant one through z. Then [f; shift] = K z
+   and the row bounds are the constant ones less the shift, clipped to +-1e30. K's blocks are those the
+   caller builds: f's rows read [x_zeta; eps; r] (columns 0..20), the 5 N input rows u(k-1) alone (21..23),
+   the velocity rows [x_zeta; eps] (0..14); the products skip the zero blocks. */
 void lmpc_prepare(lmpc_ws *w, int incremental, int traj)
 {
     const int N = w->N, nf = w->nf, nb = w->nb, nz = 24;
@@ -53,25 +56,25 @@ void lmpc_prepare(lmpc_ws *w, int incremental, int traj)
     w->has_w_prev = 1;
     if (traj) {
         for (int r = 0; r < 6; r++) z[15 + r] = 0.0;
-        double *xr = w->xr;
-        for (int i = 0; i < N; i++)
-            for (int r = 0; r < 6; r++) {
-                xr[i * 12 + 6 + r] = w->ref[i * 6 + r];
-                if (i > 0) xr[i * 12 + r] = w->ref[i * 6 + r] - w->ref[(i - 1) * 6 + r];
-            }
-        for (int r = 0; r < 6; r++) xr[r] = N > 1 ? xr[12 + r] : 0.0;
         for (int a = 0; a < nf; a++) {
             double s = 0.0;
-            for (int c = 0; c < 12 * N; c++) s += w->G_ref[a * 12 * N + c] * xr[c];
+            for (int c = 0; c < 6 * N; c++) s += w->G_traj[a * 6 * N + c] * w->ref[c];
             w->fref[a] = s;
         }
     } else {
         for (int r = 0; r < 6; r++) z[15 + r] = w->ref[r];
     }
     for (int r = 0; r < 3; r++) z[21 + r] = w->u_prev[r];
+    const int ni = 5 * N, f_cols = traj ? 15 : 21;
     for (int a = 0; a < nf + nb; a++) {
+        const double *k = w->K + a * nz;
         double s = 0.0;
-        for (int c = 0; c < nz; c++) s += w->K[a * nz + c] * z[c];
+        if (a < nf)
+            for (int c = 0; c < f_cols; c++) s += k[c] * z[c];
+        else if (a < nf + ni)
+            for (int c = 21; c < nz; c++) s += k[c] * z[c];
+        else
+            for (int c = 0; c < 15; c++) s += k[c] * z[c];
         w->fs[a] = s;
     }
     for (int a = 0; a < nf; a++) w->f[a] = traj ? w->fs[a] - w->fref[a] : w->fs[a];
