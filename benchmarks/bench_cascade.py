@@ -19,7 +19,11 @@ design caches, generated modules, imports), then runs ``paper-s1`` for ``--durat
                                   ``glue`` (the loop's call minus the stages: Python between the native
                                   calls, DAQP's update, terminal rows, bookkeeping); the outer loop has
                                   ``model`` (reaction-force terms), ``qp`` (the LMPC's DAQP time) and ``glue``
-                                  (the rest of the LMPC and the attitude reference); ``cascade_glue``: the
+                                  (the rest of the LMPC and the attitude reference); on its compiled path
+                                  (``code_path`` ``compiled``) the stages inside its one call: ``lmpc``
+                                  (horizon reference, QP data, bookkeeping), ``qp`` (DAQP's update and
+                                  solve), ``model``, ``reference`` (the attitude reference), ``glue`` the
+                                  Python around it; ``cascade_glue``: the
                                   step minus its loops (the recorded reaction estimate, signal estimates).
                                   A loop on the compiled path (``code_path`` ``compiled``) times the same
                                   stages inside its one call (``TubeLPVMPC.stage_s``): ``model``, ``lpv``
@@ -32,8 +36,9 @@ design caches, generated modules, imports), then runs ``paper-s1`` for ``--durat
                                   physics and the recording): median of the repeats (``..._runs``: each)
   <controller>.code_path          which implementation ran, per loop (``compiled``: one compiled call per
                                   step, DAQP's solve included; ``compiled-mpc``: the tube MPC's step one
-                                  call, the model and LPV stage by stage; ``compiled-lmpc``: the outer
-                                  loop's LMPC one call; ``numpy``; ``python``: no tube kernels), and the
+                                  call, the model and LPV stage by stage; for the outer loop
+                                  ``compiled``: its period one call, ``compiled-lmpc``: its LMPC one
+                                  call; ``numpy``; ``python``: no tube kernels), and the
                                   model's code-generation backend
   <controller>.status             how the runs ended
   targets, met                    lpv-mpc: step mean <= 100 µs, p99 <= 300 µs, outer loop <= 25 µs, each tube
@@ -179,7 +184,12 @@ def _instrument(cascade, stages: _Stages) -> bool:
         stages.current.clear()
         lmpc_qp.clear()
         cmd, info = outer_call(*args, **kwargs)
-        stages.close("outer", info.solve_time_s, qp=sum(lmpc_qp))
+        inside = getattr(outer, "stage_s", None)
+        if inside is not None:  # one compiled call: its stages timed inside it
+            lmpc, daqp, model, reference = inside
+            stages.close("outer", info.solve_time_s, lmpc=lmpc, qp=daqp, model=model, reference=reference)
+        else:
+            stages.close("outer", info.solve_time_s, qp=sum(lmpc_qp))
         return cmd, info
 
     cascade.outer = _Proxy(outer, timed_outer)

@@ -175,6 +175,12 @@ class OuterLoop:
         self.reset()
 
     @property
+    def stage_s(self) -> tuple[float, ...] | None:
+        """The compiled period's stage times of the last step (:attr:`OuterStep.stage_s`), s; None on
+        the Python path."""
+        return None if self._step is None else self._step.stage_s
+
+    @property
     def code_path(self) -> str:
         """Which implementation a period runs: ``"compiled"`` (one compiled call, the LMPC's fallbacks
         in Python), ``"compiled-lmpc"`` (the LMPC's step compiled, the rest in Python) or ``"numpy"``."""

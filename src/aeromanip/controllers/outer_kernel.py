@@ -54,6 +54,7 @@ class _Workspace(ctypes.Structure):
             "omega_prev out"
         ).split()
     ]
+    _fields_ += [("stage_s", _D * 4)]
 
 
 def outer_step_supported(lmpc: TranslationalLMPC, model: Any) -> bool:
@@ -292,6 +293,14 @@ class OuterStep:
     def ok(self) -> bool:
         """Whether (19)-(21) had a solution in the last step."""
         return bool(self._ws.ok)
+
+    @property
+    def stage_s(self) -> tuple[float, float, float, float]:
+        """Wall time of the last step's stages inside the compiled call, s: the LMPC's numbers (horizon
+        reference, QP data, bookkeeping), DAQP's update and solve, the reaction-force terms, the attitude
+        reference (with ω_r's difference and the clip). Where the LMPC fell back, the first two are the
+        hard QP's only."""
+        return tuple(self._ws.stage_s)
 
     @property
     def f_z(self) -> float:

@@ -69,6 +69,8 @@ typedef struct {
     double *du;                         /* the LMPC's plan of this period (3 N) */
     double *eta, *eta_prev, *rate, *omega_prev; /* (3) each: the attitude reference's state */
     double *out;                                /* what the period produced (OUT_*) */
+    double stage_s[4]; /* out: wall time of the LMPC's numbers (horizon, QP data, bookkeeping), DAQP's
+                          update and solve, the reaction terms, the attitude reference, s */
 } outer_ws;
 
 /* x_m^r(i|k) at t + i dt, i = 1..N, into ref (N, 6) = [x, xdot, y, ydot, z, zdot]. */
@@ -148,7 +150,9 @@ void outer_finish(outer_ws *o)
         o->fn_in[3 * n + r] = sig[SIG_OMEGA + r];
         o->fn_in[3 * n + 3 + r] = o->use_acc ? sig[SIG_Q + 3 * n + r] : 0.0;
     }
+    const double c0 = tube_clock();
     o->force_terms(o->fn_in, o->fn_out);
+    const double c1 = tube_clock();
     const double *Mf = o->fn_out, *fb = o->fn_out + 3;
 
     /* (19)-(21); without a solution the previous thrust and attitude are held (hover, level, at first) */
@@ -222,6 +226,8 @@ void outer_finish(outer_ws *o)
     out[OUT_FZ] = f_z;
     const double lo = o->f_min > f_z ? o->f_min : f_z; /* min(max(f_z, f_min), f_max), NaN kept */
     o->f_z = o->f_max < lo ? o->f_max : lo;
+    o->stage_s[2] = c1 - c0;
+    o->stage_s[3] = tube_clock() - c1;
 }
 
 /* One outer period: the LMPC's state and horizon reference, its QP's numbers (lmpc_prepare) and DAQP's
@@ -233,6 +239,7 @@ int outer_step(outer_ws *o, lmpc_ws *w, qp_call *q)
 {
     const int N = o->N, nf = 3 * N;
     const double *sig = o->sig;
+    const double c0 = tube_clock();
     for (int r = 0; r < 3; r++) {
         o->x[2 * r] = sig[SIG_POS + r];
         o->x[2 * r + 1] = sig[SIG_VEL + r];
@@ -240,7 +247,11 @@ int outer_step(outer_ws *o, lmpc_ws *w, qp_call *q)
     }
     if (o->horizon != OUTER_REF_GIVEN) outer_horizon(o);
     lmpc_prepare(w, o->incremental, 1);
+    const double c1 = tube_clock();
     const int flag = qp_solve(q, QP_UPDATE_VECTORS, 1);
+    const double c2 = tube_clock();
+    o->stage_s[0] = c1 - c0;
+    o->stage_s[1] = c2 - c1;
     if (flag != 1 && flag != 2) return flag;
     double *out = o->out;
     for (int a = 0; a < nf; a++) o->plan[a] = o->du[a] = out[OUT_DU + a] = q->res.x[a];
@@ -253,6 +264,7 @@ int outer_step(outer_ws *o, lmpc_ws *w, qp_call *q)
     for (int r = 0; r < 6; r++) o->x_prev[r] = o->x[r];
     out[OUT_QP] = q->res.solve_time;
     out[OUT_QP + 1] = (double)q->res.iter;
+    o->stage_s[0] += tube_clock() - c2;
     outer_finish(o);
     return flag;
 }
