@@ -261,7 +261,9 @@ class OuterLoop:
             What the step did: status ``"ok"``, ``"soft"`` or ``"fallback_<kind>"`` of the LMPC, an
             ``"ok"`` turned ``"no_thrust_solution"`` where the attitude reference's ``ok`` is False;
             ``fallback`` True on an LMPC fallback or where ``ok`` is False; ``details`` holds ``"lmpc"``
-            (:class:`LMPCInfo`), ``"attitude_reference"`` (its output), ``"M_f"`` and ``"f_bar"``.
+            (:class:`LMPCInfo`), ``"attitude_reference"`` (its output), ``"M_f"`` and ``"f_bar"`` (on the
+            compiled path a mapping that builds them when read, :class:`StepDetails`). On the compiled
+            path the LMPC's ``solve_time_s`` is the whole step's.
         """
         t0 = time.perf_counter()
         if self._step is not None:

@@ -211,8 +211,10 @@ class OuterStep:
         (3,) K_η of the attitude error, 1/s.
     feedforward : bool
         η̇_r enters ω_r.
-    f_min, f_max : float
-        The thrust range of the actuator limits, N.
+    f_min : float
+        Lower end of the thrust range of the actuator limits, N.
+    f_max : float
+        Upper end of that range, N.
 
     Raises
     ------
