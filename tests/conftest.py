@@ -118,6 +118,22 @@ def random_inputs(rng: np.random.Generator, cfg: Config) -> Inputs:
     return Inputs(f_z=rng.uniform(0, 120), tau=rng.uniform(-3, 3, 3), tau_arm=rng.uniform(-lim, lim))
 
 
+def assert_records_agree(a, b, atol: float) -> int:
+    """Every signal of two records but the wall-clock ``time.*`` ones: floats within ``atol`` (NaN where
+    the other is NaN), the rest equal. Returns how many signals were compared."""
+    compared = 0
+    for key, x in a.signals.items():
+        if key.startswith("time."):
+            continue
+        x, y = np.asarray(x), np.asarray(b.signals[key])
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(x, y, rtol=0, atol=atol, equal_nan=True, err_msg=key)
+        else:
+            assert np.array_equal(x, y), key
+        compared += 1
+    return compared
+
+
 def config_with_arm(links: list[dict]) -> Config:
     return load_config("paper", overrides={"uam": {"arm": {"links": links}}})
 

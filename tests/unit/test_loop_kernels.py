@@ -25,6 +25,7 @@ import tomllib
 from aeromanip import load_config, native
 from aeromanip.controllers.registry import make_controller
 from aeromanip.experiment import run
+from conftest import assert_records_agree
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 STEP_TOL = 1e-12
@@ -165,17 +166,7 @@ def test_closed_loop_records_equal_the_reference(monkeypatch, config, scenario):
         assert deferred  # that path ran (measured: 41 of the 200 periods)
     b = run(scenario, reference, cfg, duration=5.0)
     assert a.status == b.status == "COMPLETE"
-    compared = 0
-    for key, x in a.signals.items():
-        if key.startswith("time."):
-            continue
-        x, y = np.asarray(x), np.asarray(b.signals[key])
-        if x.dtype.kind == "f":
-            np.testing.assert_allclose(x, y, rtol=0, atol=CLOSED_LOOP_TOL, equal_nan=True, err_msg=key)
-        else:
-            assert np.array_equal(x, y), key
-        compared += 1
-    assert compared > 30
+    assert assert_records_agree(a, b, CLOSED_LOOP_TOL) > 30
     assert set(np.asarray(a.signals["status.attitude"]).tolist()) >= {"ok"}
 
 

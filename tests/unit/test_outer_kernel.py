@@ -40,6 +40,7 @@ from aeromanip.controllers.registry import make_controller
 from aeromanip.experiment import run
 from aeromanip.modelling import UAMModel
 from aeromanip.types import State
+from conftest import assert_records_agree
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 STEP_TOL = 1e-12
@@ -283,17 +284,7 @@ def test_closed_loop_records_equal_the_reference(config, scenario):
     b = run(scenario, reference, cfg, duration=5.0)
     assert a.status == b.status == "COMPLETE"
     assert (a.meta.code_path["outer"], b.meta.code_path["outer"]) == ("compiled", "compiled-lmpc")
-    compared = 0
-    for key, x in a.signals.items():
-        if key.startswith("time."):
-            continue
-        x, y = np.asarray(x), np.asarray(b.signals[key])
-        if x.dtype.kind == "f":
-            np.testing.assert_allclose(x, y, rtol=0, atol=CLOSED_LOOP_TOL, equal_nan=True, err_msg=key)
-        else:
-            assert np.array_equal(x, y), key
-        compared += 1
-    assert compared > 30
+    assert assert_records_agree(a, b, CLOSED_LOOP_TOL) > 30
     statuses = np.asarray(a.signals["status.outer"])
     assert (statuses != "").sum() == round(5.0 / cfg.controller.translation.dt)  # every outer period
     assert "ok" in set(statuses.tolist())
