@@ -7,10 +7,38 @@ rad; ``omega`` body rates (p, q, r), rad/s; ``q``, ``dq`` joint angles (rad) and
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["State", "Inputs", "Accelerations", "Reference", "StateLayout"]
+__all__ = ["State", "Inputs", "Accelerations", "Reference", "StateLayout", "filled"]
+
+_T = TypeVar("_T")
+
+
+def filled(cls: type[_T], **fields: Any) -> _T:
+    """An instance of the frozen dataclass ``cls`` holding ``fields`` (every field of ``cls``), made
+    without its ``__init__``.
+
+    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__`` (about 0.3 µs a
+    field); code that builds records every control period from values it has checked itself fills the
+    instance's ``__dict__`` at once. For dataclasses without ``__post_init__`` or ``__slots__`` only.
+
+    Parameters
+    ----------
+    cls : type
+        The dataclass.
+    **fields
+        Its fields, all of them.
+
+    Returns
+    -------
+    object
+        The instance (still frozen: assigning a field raises).
+    """
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
 
 
 def _arr(x: object, n: int | None, name: str) -> np.ndarray:
@@ -216,11 +244,7 @@ class Inputs:
         """
         tau.setflags(write=False)
         tau_arm.setflags(write=False)
-        inputs = object.__new__(cls)
-        object.__setattr__(inputs, "f_z", float(f_z))
-        object.__setattr__(inputs, "tau", tau)
-        object.__setattr__(inputs, "tau_arm", tau_arm)
-        return inputs
+        return filled(cls, f_z=float(f_z), tau=tau, tau_arm=tau_arm)
 
 
 @dataclass(frozen=True)

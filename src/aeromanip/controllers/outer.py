@@ -34,11 +34,10 @@ from aeromanip.controllers.outer_kernel import (
     StepDetails,
     attitude_result,
     outer_step_supported,
-    record,
 )
 from aeromanip.controllers.qp import QPStatus
 from aeromanip.params import Config
-from aeromanip.types import State
+from aeromanip.types import State, filled
 
 __all__ = ["ModelReactionForce", "OuterLoop"]
 
@@ -329,12 +328,12 @@ class OuterLoop:
             self.attitude_reference.failures += 1
             status = "no_thrust_solution" if status == "ok" else status
             fallback = True
-        target = record(AttitudeTarget, euler=o[3:6], omega=o[6:9], domega=o[9:12])
-        cmd = record(OuterCommand, f_z=step.f_z, u_star=o[0:3], target=target)
+        target = filled(AttitudeTarget, euler=o[3:6], omega=o[6:9], domega=o[9:12])
+        cmd = filled(OuterCommand, f_z=step.f_z, u_star=o[0:3], target=target)
         elapsed = time.perf_counter() - t0
         if lmpc_info is None:
             details = StepDetails(o, lmpc, flag, lmpc.fallback_count, elapsed, ok)
         else:
             details = {"lmpc": lmpc_info, "attitude_reference": attitude_result(o, ok)}
             details |= {"M_f": o[12:15], "f_bar": o[15:18]}
-        return cmd, record(LoopInfo, solve_time_s=elapsed, status=status, fallback=fallback, details=details)
+        return cmd, filled(LoopInfo, solve_time_s=elapsed, status=status, fallback=fallback, details=details)

@@ -27,7 +27,7 @@ from aeromanip.controllers.qp import QPStatus
 from aeromanip.scenarios.references import ScenarioReference
 from aeromanip.types import Reference, State
 
-__all__ = ["OuterStep", "StepDetails", "attitude_result", "outer_step_supported", "record"]
+__all__ = ["OuterStep", "StepDetails", "attitude_result", "outer_step_supported"]
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 
@@ -35,7 +35,6 @@ _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
 _REF_GIVEN, _REF_SCENARIO, _REF_TAYLOR = 0, 1, 2
 # Offsets into the step's output (OUT_* of outer.c).
 _U, _EULER, _OMEGA, _DOMEGA, _MF, _FBAR, _RATE, _FZ, _QP, _Z, _DU = 0, 3, 6, 9, 12, 15, 18, 21, 22, 24, 39
-_new = object.__new__
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 
@@ -79,31 +78,6 @@ def outer_step_supported(lmpc: TranslationalLMPC, model: Any) -> bool:
     if not lmpc.compiled or generated is None:
         return False
     return isinstance(generated("reaction_force_terms"), CompiledFunction) and library() is not None
-
-
-def record(cls: type, **fields: Any) -> Any:
-    """An instance of the frozen dataclass ``cls`` holding ``fields`` (every field of ``cls``).
-
-    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__`` (about 0.3 µs a
-    field, 1 µs a record here); the compiled step builds three records a period from numbers it has
-    already checked, so it fills the instance's ``__dict__`` at once. For dataclasses without
-    ``__post_init__`` or ``__slots__`` only.
-
-    Parameters
-    ----------
-    cls : type
-        The dataclass.
-    **fields
-        Its fields, all of them.
-
-    Returns
-    -------
-    object
-        The instance (still frozen: assigning a field raises).
-    """
-    obj = _new(cls)
-    obj.__dict__.update(fields)
-    return obj
 
 
 def attitude_result(out: np.ndarray, ok: bool) -> AttitudeReferenceResult:

@@ -28,7 +28,7 @@ from aeromanip.controllers.tube.kernel import (
 from aeromanip.controllers.tube.mpc import TubeLPVMPC, loop_code_path, loop_info
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
-from aeromanip.types import State
+from aeromanip.types import State, filled
 
 __all__ = ["ArmTubeMPC"]
 
@@ -199,8 +199,9 @@ class ArmTubeMPC:
         prev = self._prev_step
         sample = None
         if self.mpc.tube and prev is not None:
-            sample = TubeSample(
-                prev.nominal_x[1], prev.tube_lo[1], prev.tube_hi[1], bool(flags & LOOP_INSIDE)
+            inside = bool(flags & LOOP_INSIDE)
+            sample = filled(
+                TubeSample, nominal=prev.nominal_x[1], lo=prev.tube_lo[1], hi=prev.tube_hi[1], inside=inside
             )
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
         self._prev_step = step

@@ -39,7 +39,7 @@ from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
 from aeromanip.params import Config
 from aeromanip.plant.allocation import Allocator
-from aeromanip.types import State
+from aeromanip.types import State, filled
 
 __all__ = ["AttitudeTubeMPC"]
 
@@ -283,8 +283,13 @@ class AttitudeTubeMPC:
         prev = self._prev_step
         sample = None
         if self.mpc.tube and prev is not None:
-            sample = TubeSample(
-                prev.nominal_x[1, :3], prev.tube_lo[1, :3], prev.tube_hi[1, :3], bool(flags & LOOP_INSIDE)
+            inside = bool(flags & LOOP_INSIDE)
+            sample = filled(
+                TubeSample,
+                nominal=prev.nominal_x[1, :3],
+                lo=prev.tube_lo[1, :3],
+                hi=prev.tube_hi[1, :3],
+                inside=inside,
             )
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
         self._prev_step = step

@@ -39,6 +39,7 @@ from aeromanip.controllers.tube.kernel import (
     TubeKernel,
 )
 from aeromanip.sets import tighten_box
+from aeromanip.types import filled
 
 __all__ = ["TubeStep", "TubeLPVMPC", "TERMINAL_CHECK_TOL", "loop_code_path", "loop_info"]
 
@@ -452,7 +453,8 @@ class TubeLPVMPC:
             hull = kern.hull
             lo, hi = Xn - hull, Xn + hull
         self._prev_x, self._prev_u = Xn, U
-        return TubeStep(
+        return filled(
+            TubeStep,
             u=u,
             status=status,
             nominal_x=Xn,
@@ -613,10 +615,17 @@ def loop_info(
     LoopInfo
         Status and fallback from the step, the wall time since ``t0``.
     """
-    return LoopInfo(
-        solve_time_s=time.perf_counter() - t0,
+    elapsed = time.perf_counter() - t0
+    details = {
+        "tube": step,
+        "tube_now": sample,
+        "rate_exceeded": rate_exceeded,
+        "lpv_time_s": lpv_time_s,
+    } | details
+    return filled(
+        LoopInfo,
+        solve_time_s=elapsed,
         status=step.status,
         fallback=step.status.startswith("fallback"),
-        details={"tube": step, "tube_now": sample, "rate_exceeded": rate_exceeded, "lpv_time_s": lpv_time_s}
-        | details,
+        details=details,
     )
