@@ -25,7 +25,7 @@ from aeromanip.controllers.tube.kernel import (
     LOOP_SINGULAR,
     LOOP_TUBE_SHIFT,
 )
-from aeromanip.controllers.tube.mpc import TubeLPVMPC, loop_code_path, loop_info
+from aeromanip.controllers.tube.mpc import TubeLPVMPC, TubeStep, loop_code_path, loop_info
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
 from aeromanip.types import State, filled
@@ -114,21 +114,21 @@ class ArmTubeMPC:
         if self._native is not None:
             self._native.reset()
         self._prev_step = None
+        self._plan_ddq = np.zeros((2, self.n))  # rows i = 0, 1: (q̃̇(i+1|k) − q̃̇(i|k))/dt, rad/s²
 
     def planned_ddq(self) -> np.ndarray:
         """q̈ over the period after this one from the latest nominal plan, (q̃̇(2|k) − q̃̇(1|k))/dt, rad/s²."""
-        return self._plan_ddq(1)
+        return self._plan_ddq[1]
 
     def current_ddq(self) -> np.ndarray:
         """q̈ over the current period from the latest nominal plan, (q̃̇(1|k) − q̇(k))/dt, rad/s² (0 before)."""
-        return self._plan_ddq(0)
+        return self._plan_ddq[0]
 
-    def _plan_ddq(self, i: int) -> np.ndarray:
-        """(q̃̇(i+1|k) − q̃̇(i|k))/dt of the latest nominal plan, rad/s² (0 before the first step)."""
-        st, n = self._prev_step, self.n
-        if st is None:
-            return np.zeros(n)
-        return (st.nominal_x[i + 1, n:] - st.nominal_x[i, n:]) / self.dt
+    def _keep(self, step: TubeStep) -> None:
+        """Keep ``step`` as the latest plan, and its first two joint accelerations (both are read every
+        period: one array per step, each read a view of it)."""
+        self._prev_step, n, X = step, self.n, step.nominal_x
+        self._plan_ddq = (X[1:3, n:] - X[0:2, n:]) / self.dt
 
     def __call__(
         self, t: float, state: State, ref: Reference, sig: CouplingSignals
@@ -175,7 +175,7 @@ class ArmTubeMPC:
         x_ref[:n], x_ref[n:] = ref.q, ref.dq
         sample = tube_sample(self._prev_step, x) if self.mpc.tube else None  # no tube: nothing to contain
         step = self.mpc(x, x_ref, self._A, self._B, self._neg_tau_max - lpv.T, self.tau_max - lpv.T)
-        self._prev_step = step
+        self._keep(step)
         # np.clip(v, -τ_max, τ_max): its values (max, then min) without its Python dispatch.
         tau = np.minimum(np.maximum(step.u + lpv.T, self._neg_tau_max), self.tau_max)
         return tau, loop_info(t0, step, sample, rate_exceeded, t_lpv, **details)
@@ -204,6 +204,6 @@ class ArmTubeMPC:
                 TubeSample, nominal=prev.nominal_x[1], lo=prev.tube_lo[1], hi=prev.tube_hi[1], inside=inside
             )
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
-        self._prev_step = step
+        self._keep(step)
         tau = np.minimum(np.maximum(step.u + nat.T, self._neg_tau_max), self.tau_max)
         return tau, loop_info(t0, step, sample, rate_exceeded, t_python, **details)
