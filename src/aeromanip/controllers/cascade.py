@@ -38,7 +38,7 @@ from aeromanip.controllers.contracts import (
 )
 from aeromanip.controllers.outer import OuterLoop
 from aeromanip.params import Config, ConfigError
-from aeromanip.types import Inputs, State
+from aeromanip.types import Inputs, State, filled
 
 __all__ = ["Cascade", "CascadeInfo", "LoopRates", "code_path", "loop_rates"]
 
@@ -330,7 +330,7 @@ class Cascade:
         if self._due(k, "outer"):
             cmd, outer_info = self.outer(t, s, ref, domega=domega, ddq=ddq, preview=preview)
             self._f_z, self._u_star, self._target = cmd.f_z, cmd.u_star, cmd.target
-        sig = CouplingSignals(f_z=self._f_z, domega=domega, ddq=ddq, ddq_ref=ref.ddq)
+        sig = filled(CouplingSignals, f_z=self._f_z, domega=domega, ddq=ddq, ddq_ref=ref.ddq)
         if self._due(k, "attitude"):
             self._tau, att_info = self.attitude(t, s, self._target, sig)
         if self._due(k, "arm"):
@@ -340,7 +340,8 @@ class Cascade:
         f_rea, tau_rea = self.model.reaction_wrench(s, ddq, domega, self._f_z)
         # The loops hand out a new array with each torque they compute: the inputs can hold them.
         inputs = Inputs.owned(self._f_z, self._tau, self._tau_arm)
-        info = CascadeInfo(
+        info = filled(
+            CascadeInfo,
             outer=outer_info,
             attitude=att_info,
             arm=arm_info,
