@@ -114,21 +114,27 @@ class ArmTubeMPC:
         if self._native is not None:
             self._native.reset()
         self._prev_step = None
-        self._plan_ddq = np.zeros((2, self.n))  # rows i = 0, 1: (q̃̇(i+1|k) − q̃̇(i|k))/dt, rad/s²
+        self._plan_rates: np.ndarray | None = np.zeros((2, self.n))
 
     def planned_ddq(self) -> np.ndarray:
         """q̈ over the period after this one from the latest nominal plan, (q̃̇(2|k) − q̃̇(1|k))/dt, rad/s²."""
-        return self._plan_ddq[1]
+        return self._plan_ddq()[1]
 
     def current_ddq(self) -> np.ndarray:
         """q̈ over the current period from the latest nominal plan, (q̃̇(1|k) − q̇(k))/dt, rad/s² (0 before)."""
-        return self._plan_ddq[0]
+        return self._plan_ddq()[0]
+
+    def _plan_ddq(self) -> np.ndarray:
+        """(2, n): rows i = 0, 1 of (q̃̇(i+1|k) − q̃̇(i|k))/dt of the latest nominal plan, rad/s² (0 before the
+        first step), computed at the first read after the step (the cascade reads both every period)."""
+        if self._plan_rates is None:
+            n, X = self.n, self._prev_step.nominal_x
+            self._plan_rates = (X[1:3, n:] - X[0:2, n:]) / self.dt
+        return self._plan_rates
 
     def _keep(self, step: TubeStep) -> None:
-        """Keep ``step`` as the latest plan, and its first two joint accelerations (both are read every
-        period: one array per step, each read a view of it)."""
-        self._prev_step, n, X = step, self.n, step.nominal_x
-        self._plan_ddq = (X[1:3, n:] - X[0:2, n:]) / self.dt
+        """Keep ``step`` as the latest plan."""
+        self._prev_step, self._plan_rates = step, None
 
     def __call__(
         self, t: float, state: State, ref: Reference, sig: CouplingSignals
