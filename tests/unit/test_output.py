@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import multiprocessing as mp
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -89,4 +91,27 @@ def test_concurrent_writers_leave_one_complete_result(tmp_path):
             assert p.exitcode == 0
         tags = {p.read_text() for p in target.iterdir()}
         assert len(tags) == 1 and len(os.listdir(target)) == 200
+    assert _leftovers(tmp_path) == []
+
+
+def test_a_target_moved_aside_while_clashing_is_retried(tmp_path, monkeypatch):
+    """Our rename onto an existing result fails; before we look, another writer moves that result aside.
+    The clash is told by its errno, so the write is retried and lands (it used to be reported as an error)."""
+    target = tmp_path / "run"
+    target.mkdir()
+    (target / "old.txt").write_text("old")
+    real_rename = os.rename
+    raced = []
+
+    def racing(src, dst):
+        if not raced and Path(dst) == target:
+            raced.append(True)
+            shutil.rmtree(target)  # the other writer's move, between our failed rename and our check
+            raise OSError(errno.ENOTEMPTY, "Directory not empty", str(src))
+        return real_rename(src, dst)
+
+    monkeypatch.setattr(os, "rename", racing)
+    with atomic_dir(target) as tmp:
+        (tmp / "new.txt").write_text("new")
+    assert raced and sorted(p.name for p in target.iterdir()) == ["new.txt"]
     assert _leftovers(tmp_path) == []

@@ -24,6 +24,7 @@ changed in place would change the old result too.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import tempfile
@@ -85,10 +86,12 @@ def _replace_dir(tmp: Path, target: Path) -> None:
             os.rename(tmp, target)  # succeeds when the target is absent (or an empty folder)
             return
         except OSError as exc:
-            if not target.exists():
-                raise  # not a clash with an existing result: a real error
-            if not target.is_dir():
-                raise NotADirectoryError(20, "exists and is not a folder", str(target)) from exc
+            # Only the errno tells a clash with an existing result from a real error: by the time the
+            # target is looked at, another writer may have moved it aside.
+            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                if target.exists() and not target.is_dir():
+                    raise NotADirectoryError(20, "exists and is not a folder", str(target)) from exc
+                raise
         old = Path(tempfile.mkdtemp(prefix=f".{target.name}{TEMP_MARKER}old-", dir=target.parent))
         try:
             os.rename(target, old / "result")
