@@ -2,13 +2,15 @@
    aeromanip/controllers/kernels.py; the loops' stage-by-stage Python is the reference). Compiled after
    tube.c, tube_step.c, lpv.c and daqp.c, whose functions it calls:
 
-     the model's generated terms (through the pointer of the compiled function: the reaction torque
+     the attitude's rotor-lag step on the torque commanded last and each loop's offset monitor, the
+     model's generated terms (through the pointer of the compiled function: the reaction torque
      decomposition (10) for the attitude, M, C, G, Q, T of (8)/(39) for the arm), the LPV model along
      the horizon ((24)-(25), (41)), the rate monitor of the scheduling parameters, the tube's
      containment of the measured state in the previous step's one-step tube, the MPC's state,
      reference and input box in its own input coordinates, then tube_prepare, DAQP's solve and
      tube_finish. What is left to the caller is rare: the terminal rows imposed when the plan without
-     them leaves X_f (-) R(N), and the fallback when the solve fails.
+     them leaves X_f (-) R(N), the fallback when the solve fails, and the lag step when the allocation
+     it goes through is within ALLOCATION_MARGIN of a thrust limit.
 
    Row-major doubles. */
 

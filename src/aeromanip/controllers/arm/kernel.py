@@ -1,8 +1,9 @@
 """The arm loop's step as one compiled call (``arm_step`` of ``aeromanip/kernels/loops.c``).
 
-It evaluates the arm terms M, C, G, Q, T (the model's generated C function, called through its address), the
-symplectic LPV model (41) frozen over the horizon, the rate monitor of φ and the measured state's containment
-in the previous one-step tube, writes the MPC's state, reference and input box, and runs the tube MPC's
+It runs the offset monitor's check, evaluates the arm terms M, C, G, Q, T (the model's generated C function,
+called through its address), the symplectic LPV model (41) frozen over the horizon, the rate monitor of φ
+and the measured state's containment in the previous one-step tube, writes the MPC's state, reference and
+input box, and runs the tube MPC's
 ``tube_prepare``, then DAQP's solve (its C API) and ``tube_finish``.
 :class:`~aeromanip.controllers.arm.loop.ArmTubeMPC` uses it where every piece is compiled; its stage-by-stage
 Python is the reference (tests/unit/test_loop_kernels.py)."""

@@ -1,8 +1,10 @@
 """The attitude loop's step as one compiled call (``attitude_step`` of ``aeromanip/kernels/loops.c``).
 
-It evaluates the reaction's torque decomposition (the model's generated C function, called through its
-address), the LPV model along the horizon, the rate monitor of θ and the measured ω's containment in the
-previous one-step tube, writes the MPC's state, reference and input box, and runs the tube MPC's
+It advances the rotor-lag model by the period that ended (unless the allocation of the torque commanded
+last is near a thrust limit: then the caller's reference does), runs the offset monitor's check, evaluates
+the reaction's torque decomposition (the model's generated C function, called through its address), the
+LPV model along the horizon, the rate monitor of θ and the measured ω's containment in the previous
+one-step tube, writes the MPC's state, reference and input box, and runs the tube MPC's
 ``tube_prepare``, then DAQP's solve (its C API) and ``tube_finish``.
 :class:`~aeromanip.controllers.attitude.loop.AttitudeTubeMPC` uses it where every piece is compiled; its
 stage-by-stage Python is the reference (tests/unit/test_loop_kernels.py)."""
