@@ -32,6 +32,11 @@ design caches, generated modules, imports), then runs ``paper-s1`` for ``--durat
                                   terminal check and the plan); ``glue`` is the Python around the call.
                                   Stage timers add about 0.2 µs per timed call; the headline figures come
                                   from the untimed repeats.
+  <controller>.rare_paths         from one more run: periods, ``terminal_periods`` (a loop imposed its
+                                  terminal rows: a second QP), how many of them took over 300 µs, the
+                                  p99 of the other periods (µs) and ``lag_deferred_periods`` (the
+                                  attitude's lag allocation within 1e-9 N of a thrust limit, left to the
+                                  Python reference); null without tube loops
   <controller>.real_time_factor   simulated / wall time of a ``--duration`` run (includes the plant's 1 kHz
                                   physics and the recording): median of the repeats (``..._runs``: each)
   <controller>.code_path          which implementation ran, per loop (``compiled``: one compiled call per
@@ -212,6 +217,50 @@ class _Proxy:
         setattr(self._inner, name, value)
 
 
+def _rare_paths(cascade, cfg, duration: float) -> dict[str, object] | None:
+    """One more run, counting the periods that take a rare path: the terminal rows imposed (a second QP),
+    and the lag model's allocation left to the Python reference near a thrust limit; with the p99 of the
+    other periods. None for a cascade without tube loops."""
+    mpcs = [
+        lp.mpc
+        for lp in (cascade.attitude, cascade.arm)
+        if hasattr(getattr(lp, "mpc", None), "terminal_solves")
+    ]
+    if not mpcs:
+        return None
+    deferred = [0]
+    attitude = cascade.attitude
+    if getattr(attitude, "compiled", False) and getattr(attitude, "lag", None) is not None:
+        lag_step = attitude._lag_step  # on the compiled path it runs only when the call defers to it
+
+        def counted_lag() -> None:
+            deferred[0] += 1
+            lag_step()
+
+        attitude._lag_step = counted_lag
+    terminal: list[bool] = []
+
+    def counted(*args, **kwargs):
+        before = sum(m.terminal_solves for m in mpcs)
+        result = cascade(*args, **kwargs)
+        terminal.append(sum(m.terminal_solves for m in mpcs) > before)
+        return result
+
+    try:
+        rec = run("paper-s1", _Proxy(cascade, counted), cfg, duration=duration, seed=0)
+    finally:
+        attitude.__dict__.pop("_lag_step", None)
+    flags = np.array(terminal)
+    step = np.asarray(rec["time.step"])[: flags.size]
+    return {
+        "periods": int(flags.size),
+        "terminal_periods": int(flags.sum()),
+        "terminal_periods_over_300us": int((step[flags] > 300e-6).sum()),
+        "step_p99_us_other_periods": _stats(step[~flags])["p99"],
+        "lag_deferred_periods": deferred[0],
+    }
+
+
 def _code_path(cascade) -> dict[str, object]:
     return {"native_enabled": native.native_enabled(), **code_path(cascade)}
 
@@ -246,6 +295,7 @@ def bench(name: str, duration: float, repeats: int) -> dict[str, object]:
         "status": sorted({r.meta.status for r in recs}),
         "integrator": cfg.sim.integrator,
     }
+    out["rare_paths"] = _rare_paths(cascade, cfg, duration)
     stages = _Stages()
     if _instrument(cascade, stages):
         timed = run("paper-s1", cascade, cfg, duration=duration, seed=0)

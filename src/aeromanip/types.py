@@ -20,9 +20,9 @@ def filled(cls: type[_T], **fields: Any) -> _T:
     """An instance of the frozen dataclass ``cls`` holding ``fields`` (every field of ``cls``), made
     without its ``__init__``.
 
-    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__`` (about 0.3 µs a
-    field); code that builds records every control period from values it has checked itself fills the
-    instance's ``__dict__`` at once. For dataclasses without ``__post_init__`` or ``__slots__`` only.
+    A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__``; code that builds
+    records every control period from values it has checked itself fills the instance's ``__dict__`` at
+    once, in about 60 % of the time. For dataclasses without ``__post_init__`` or ``__slots__`` only.
 
     Parameters
     ----------

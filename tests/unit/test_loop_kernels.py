@@ -163,7 +163,7 @@ def test_closed_loop_records_equal_the_reference(monkeypatch, config, scenario):
     monkeypatch.setattr(compiled.attitude, "_lag_step", lambda: deferred.append(lag_step()))
     a = run(scenario, compiled, cfg, duration=5.0)
     if scenario == "paper-s2":
-        assert deferred  # that path ran (measured: 41 of the 200 periods)
+        assert deferred  # that path ran
     b = run(scenario, reference, cfg, duration=5.0)
     assert a.status == b.status == "COMPLETE"
     assert assert_records_agree(a, b, CLOSED_LOOP_TOL) > 30

@@ -125,7 +125,7 @@ class ArmPrepare:
     def reset(self) -> None:
         """Forget the previous φ and the offset monitor's past (the next call checks neither)."""
         self._ws.has_phi = 0
-        self._ws.offsets.has_velocity = self._ws.offsets.has_assumed = 0
+        self._ws.offsets.forget()
 
     def __call__(
         self,

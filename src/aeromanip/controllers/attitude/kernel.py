@@ -161,7 +161,7 @@ class AttitudePrepare:
     def reset(self) -> None:
         """Forget the previous θ and the offset monitor's past (the next call checks neither)."""
         self._ws.has_theta = 0
-        self._ws.offsets.has_velocity = self._ws.offsets.has_assumed = 0
+        self._ws.offsets.forget()
 
     @property
     def lag_mode(self) -> bool:

@@ -182,7 +182,12 @@ class WholeBodyNMPC:
         self._lo, self._hi = np.array(m.bounds.lower), np.array(m.bounds.upper)
         # The rotors' lag over a held period (controller.actuator_lag, as the cascades): the plan's thrusts
         # are the period means, and the command that gives that mean is sent (module docstring).
-        self.lag = rotor_lag(cfg, p.period)
+        self.lag = lag = rotor_lag(cfg, p.period)
+        if lag is not None:  # the parts of the first node's box that the acting thrust does not move
+            nr = m.n_rotors
+            self._first_lo, self._first_hi = self._lo.copy(), self._hi.copy()
+            self._held_lo = (1.0 - lag.c) * self._lo[:nr]
+            self._held_hi = (1.0 - lag.c) * self._hi[:nr]
         self._build_problem()
         self._first = self.problem.runningModels[0]  # the node whose thrust box follows the acting thrust
         links = cfg.uam.arm.links
@@ -345,10 +350,10 @@ class WholeBodyNMPC:
         lag, lo, hi = self.lag, self._lo, self._hi
         if lag is not None:
             # The mean thrust a held command can give from the acting thrust: c a + (1 − c) [T_min, T_max].
-            lo, hi = self._lo.copy(), self._hi.copy()
-            lo[:nr] = lag.c * self._acting + (1.0 - lag.c) * self._lo[:nr]
-            hi[:nr] = lag.c * self._acting + (1.0 - lag.c) * self._hi[:nr]
-            self._first.u_lb, self._first.u_ub = lo, hi
+            lo, hi, carried = self._first_lo, self._first_hi, lag.c * self._acting
+            np.add(carried, self._held_lo, out=lo[:nr])
+            np.add(carried, self._held_hi, out=hi[:nr])
+            self._first.u_lb, self._first.u_ub = lo, hi  # Crocoddyl copies them
         if self._xs is None:
             xs = [x0] * (N + 1)
             us = [self._u_hover] * N

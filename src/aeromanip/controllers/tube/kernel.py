@@ -84,8 +84,12 @@ class OffsetMonitorFields(ctypes.Structure):
         if monitor is not None:
             self.dt, self.bound = float(monitor.dt), float(monitor.bound)
         self.velocity, self.assumed = velocity.ctypes.data, assumed.ctypes.data
-        self.has_velocity = self.has_assumed = 0
+        self.forget()
         return velocity, assumed
+
+    def forget(self) -> None:
+        """Forget the last velocity and the assumed acceleration (the next call checks nothing)."""
+        self.has_velocity = self.has_assumed = 0
 
 
 class _Workspace(ctypes.Structure):
