@@ -14,6 +14,7 @@ import pytest
 from aeromanip.modelling import UAMModel, codegen
 from aeromanip.modelling.derivation import ARGUMENTS
 from aeromanip.params import ConfigError
+from aeromanip.types import State
 
 # The argument groups of each generated function; arm_mcg is the leading part of arm_terms.
 GROUPS = dict(ARGUMENTS, arm_mcg=ARGUMENTS["arm_terms"])
@@ -86,3 +87,24 @@ def test_function_that_does_not_compile_falls_back_to_python(tmp_path, monkeypat
         f = fns["f"]
     value = f(np.array([0.7, 2.0]))
     assert abs(float(np.asarray(value).ravel()[0]) - (0.7 * 2.0 + np.sin(0.7))) <= 1e-15
+
+
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_reaction_rows_equal_one_call_per_row(paper_cfg, monkeypatch, backend):
+    """A block evaluation runs the very same function on each row: equal to the single calls exactly
+    (C: one compiled call per row at an offset; Python: the generated function per row)."""
+    monkeypatch.setenv("AEROMANIP_CODEGEN", backend)
+    model = UAMModel(paper_cfg.uam, "paper")
+    if model._fn.backend != backend:
+        pytest.skip("no working C compiler: only the Python backend exists here")
+    n, rows = paper_cfg.uam.n_joints, 7
+    rng = np.random.default_rng(5)
+    q, dq, ddq = rng.uniform(-2, 2, (rows, n)), rng.normal(size=(rows, n)), rng.normal(size=(rows, n))
+    omega, domega, f_z = rng.normal(size=(rows, 3)), rng.normal(size=(rows, 3)), rng.uniform(0, 90, rows)
+    force, torque = model.reaction_wrench_rows(q, dq, ddq, omega, domega, f_z)
+    assert force.shape == torque.shape == (rows, 3)
+    for i in range(rows):
+        s = State(pos=np.zeros(3), vel=np.zeros(3), euler=np.zeros(3), omega=omega[i], q=q[i], dq=dq[i])
+        f, tau = model.reaction_wrench(s, ddq[i], domega[i], f_z[i])
+        np.testing.assert_array_equal(force[i], f)
+        np.testing.assert_array_equal(torque[i], tau)

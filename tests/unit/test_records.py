@@ -57,3 +57,32 @@ def test_a_failed_write_keeps_the_previous_file(tmp_path, monkeypatch):
         write_atomic(p, b"new")
     assert p.read_bytes() == b"old"
     assert os.listdir(tmp_path) == ["f.json"]
+
+
+@pytest.mark.parametrize("streamed", [False, True])
+def test_recorded_reaction_is_the_models_estimate_at_each_sample(tmp_path, streamed):
+    """``reaction.*`` is filled a block at a time after the run's rows are written (across streamed
+    chunks of 8 samples too); each sample must equal the model's own single evaluation at that sample's
+    measured state (noisy: not the true state), signals and thrust, exactly (the same compiled function,
+    the same inputs), and stay NaN on the last sample, where no command was computed."""
+    from aeromanip.config import load_config
+    from aeromanip.controllers.registry import make_controller
+    from aeromanip.types import State
+
+    cfg = load_config("paper", overrides={"sim": {"noise_omega": 0.01, "noise_q": 0.002}})
+    cascade = make_controller("geometric", cfg)
+    out = tmp_path / "run" if streamed else None
+    rec = run("hover", cascade, cfg, duration=0.5, seed=4, out=out, chunk=8)
+    rec = load_record(out) if streamed else rec
+    assert not np.array_equal(rec["meas.q"], rec["state.q"])
+    assert np.isnan(rec["reaction.force"][-1]).all() and np.isnan(rec["reaction.torque"][-1]).all()
+    z3 = np.zeros(3)
+    for k in range(rec.t.size - 1):
+        s = State(
+            pos=z3, vel=z3, euler=z3, omega=rec["meas.omega"][k], q=rec["meas.q"][k], dq=rec["meas.dq"][k]
+        )
+        f, tau = cascade.model.reaction_wrench(
+            s, rec["signals.ddq"][k], rec["signals.domega"][k], rec["cmd.f_z"][k]
+        )
+        np.testing.assert_array_equal(rec["reaction.force"][k], f)
+        np.testing.assert_array_equal(rec["reaction.torque"][k], tau)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -177,11 +177,6 @@ class CascadeInfo:
         The attitude target held.
     signals : CouplingSignals
         The coupling signals of this call.
-    reaction_force : numpy.ndarray
-        (3,) reaction force on the UAV estimated by recursive Newton-Euler from the measured state and the
-        signals, body frame, N.
-    reaction_torque : numpy.ndarray
-        (3,) reaction torque, estimated likewise, body frame, N·m.
     step_time_s : float
         Wall time of the whole call, s.
     """
@@ -193,8 +188,6 @@ class CascadeInfo:
     u_star: np.ndarray
     target: AttitudeTarget
     signals: CouplingSignals
-    reaction_force: np.ndarray
-    reaction_torque: np.ndarray
     step_time_s: float
 
 
@@ -231,7 +224,7 @@ class Cascade:
     arm : ArmLoop
         An :class:`~aeromanip.controllers.contracts.ArmLoop`.
     model : UAMModel
-        The UAM model (``reaction_wrench`` for the recorded reaction estimate).
+        The UAM model (``reaction_wrench_rows`` for the recorded reaction estimate).
     cfg : Config
         Configuration (loop periods and the physics step).
     name : str, default ""
@@ -295,6 +288,39 @@ class Cascade:
         self._tau = np.zeros(3)
         self._tau_arm = np.zeros(self.n_joints)
 
+    def reaction_rows(
+        self,
+        meas: Mapping[str, np.ndarray],
+        ddq: np.ndarray,
+        domega: np.ndarray,
+        f_z: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The reaction wrench on the UAV estimated by recursive Newton-Euler, for a block of recorded
+        samples: the measured state with the cascade's signals and thrust of each sample.
+
+        A record's ``reaction.*`` signals come from here, a block of samples at a time, rather than from
+        each call: the estimate is recorded, never used by the loops.
+
+        Parameters
+        ----------
+        meas : mapping of str to numpy.ndarray
+            The measured ``"q"``, ``"dq"`` ((rows, n_l): rad, rad/s) and ``"omega"`` ((rows, 3), rad/s).
+        ddq : numpy.ndarray
+            (rows, n_l) the signals' q̈ (:attr:`CascadeInfo.signals`), rad/s².
+        domega : numpy.ndarray
+            (rows, 3) the signals' ω̇, rad/s².
+        f_z : numpy.ndarray
+            (rows,) the thrust of each call, N.
+
+        Returns
+        -------
+        force : numpy.ndarray
+            (rows, 3) reaction force, body frame, N.
+        torque : numpy.ndarray
+            (rows, 3) reaction torque, body frame, N·m.
+        """
+        return self.model.reaction_wrench_rows(meas["q"], meas["dq"], ddq, meas["omega"], domega, f_z)
+
     def _due(self, k: int, loop: str) -> bool:
         return k % self._every[loop] == 0
 
@@ -337,7 +363,6 @@ class Cascade:
             self._tau_arm, arm_info = self.arm(t, s, ref, sig)
             if att_info is not None and self.settle is not None:
                 self._tau = self.settle(s, sig)
-        f_rea, tau_rea = self.model.reaction_wrench(s, ddq, domega, self._f_z)
         # The loops hand out a new array with each torque they compute: the inputs can hold them.
         inputs = Inputs.owned(self._f_z, self._tau, self._tau_arm)
         info = filled(
@@ -349,8 +374,6 @@ class Cascade:
             u_star=self._u_star,
             target=self._target,
             signals=sig,
-            reaction_force=f_rea,
-            reaction_torque=tau_rea,
             step_time_s=time.perf_counter() - t0,
         )
         return inputs, info

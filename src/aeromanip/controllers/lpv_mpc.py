@@ -26,7 +26,6 @@ from aeromanip.controllers.arm import ArmTubeMPC, arm_design
 from aeromanip.controllers.attitude import AttitudeTubeMPC, attitude_design, attitude_lag
 from aeromanip.controllers.cascade import Cascade
 from aeromanip.controllers.outer import ModelReactionForce, OuterLoop
-from aeromanip.controllers.reaction import ReactionWrenchMemo
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
 
@@ -59,7 +58,7 @@ def make_lpv_mpc(
     -------
     Cascade : the controller.
     """
-    model = ReactionWrenchMemo(UAMModel(cfg.uam, coupling=coupling))
+    model = UAMModel(cfg.uam, coupling=coupling)
     outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False))
     attitude = AttitudeTubeMPC(
         cfg,

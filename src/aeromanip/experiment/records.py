@@ -22,7 +22,7 @@ import io
 import json
 import os
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -349,6 +349,9 @@ class RecordBuilder:
         Whether ``meas.*`` are copies of ``state.*`` (needs ``samples``).
     packs : Mapping of str to sequence of str, optional
         Pack name -> the signals it holds (each in at most one pack, none of the raw plant rows').
+    derive : callable, optional
+        ``derive(buffers, rows)`` fills signals computed from others (a block at a time, after the rows
+        are decoded), for the first ``rows`` rows of ``buffers`` (signal name -> array).
     """
 
     def __init__(
@@ -360,6 +363,7 @@ class RecordBuilder:
         samples: Any = None,
         meas_from_state: bool = False,
         packs: Mapping[str, Sequence[str]] | None = None,
+        derive: Callable[[dict[str, np.ndarray], int], None] | None = None,
     ):
         if meas_from_state and samples is None:
             raise ValueError("meas_from_state needs the raw plant samples")
@@ -377,6 +381,7 @@ class RecordBuilder:
                 self.buf[name] = np.full((capacity, *dims), np.nan)
         self.samples = samples
         self.meas_from_state = meas_from_state
+        self._derive = derive
         # NaN until written: a sample cut short (an interrupt) decodes to NaN as unwritten signals are.
         self.raw = None if samples is None else np.full((capacity, samples.width), np.nan)
         #: pack name -> (capacity, width) float rows; :meth:`columns` says where each signal sits.
@@ -451,20 +456,23 @@ class RecordBuilder:
         return j
 
     def _decode(self, rows: int) -> None:
-        """Fill the signals kept as raw plant rows or packed, for the first ``rows`` rows."""
+        """Fill the signals kept as raw plant rows or packed, then the derived ones, for the first ``rows``
+        rows."""
         if rows <= 0:
             return
         self._unpack(rows)
-        if self.samples is None:
-            return
-        d, b = self.samples.decode(self.raw[:rows]), self.buf
-        for key in ("pos", "vel", "omega", "q", "dq"):
-            b[f"state.{key}"][:rows] = getattr(d, key)
-        for key in ("thrusts", "f_z", "tau", "tau_arm"):
-            b[f"applied.{key}"][:rows] = getattr(d, key)
-        if self.meas_from_state:
-            for key in _STATE_KEYS:
-                b[f"meas.{key}"][:rows] = b[f"state.{key}"][:rows]
+        b = self.buf
+        if self.samples is not None:
+            d = self.samples.decode(self.raw[:rows])
+            for key in ("pos", "vel", "omega", "q", "dq"):
+                b[f"state.{key}"][:rows] = getattr(d, key)
+            for key in ("thrusts", "f_z", "tau", "tau_arm"):
+                b[f"applied.{key}"][:rows] = getattr(d, key)
+            if self.meas_from_state:
+                for key in _STATE_KEYS:
+                    b[f"meas.{key}"][:rows] = b[f"state.{key}"][:rows]
+        if self._derive is not None:
+            self._derive(b, rows)
 
     def _unpack(self, rows: int) -> None:
         """Copy the packed signals of the first ``rows`` rows into their buffers."""

@@ -12,8 +12,10 @@ Every base control period ``dt`` (the GCD of the loop periods; 0.025 s with the 
 
 A controller's command is a body wrench (:class:`~aeromanip.types.Inputs`, allocated to the rotors by the
 plant) or rotor thrusts (:class:`~aeromanip.plant.RotorCommand`, clipped to the thrust limits; on a
-wrench-mode plant the wrench they produce is applied). Its info may lack an attitude target, an LMPC force,
-coupling signals or a reaction estimate (``None``): those signals stay NaN in the record.
+wrench-mode plant the wrench they produce is applied). Its info may lack an attitude target, an LMPC force
+or coupling signals (``None``): those signals stay NaN in the record. A cascade's reaction estimate is
+recorded from the recorded signals, a block of samples at a time (:meth:`Cascade.reaction_rows`); a
+controller without one leaves ``reaction.*`` NaN.
 
 A run that stops early keeps its record up to and including the sample that stopped it.
 """
@@ -270,6 +272,7 @@ def run(
             samples=plant.sample_layout,
             meas_from_state=not plant.noise.active,
             packs={"sample": _SAMPLE_SIGNALS, "status": tuple(f"status.{lp}" for lp in LOOPS)},
+            derive=_reaction_signals(cascade),
         )
         if out is None:
             rec = RecordBuilder(steps + 1, n, n_rotors, **layout)
@@ -423,6 +426,25 @@ def run(
     return RecordFile(path=Path(out), meta=meta)
 
 
+def _reaction_signals(cascade: Cascade) -> Callable[[dict[str, np.ndarray], int], None] | None:
+    """The record's ``derive`` step that fills ``reaction.*`` from the measured state, the signals and the
+    thrust of each sample the cascade ran (:meth:`Cascade.reaction_rows`); None for a controller without
+    a reaction estimate."""
+    rows_of = getattr(cascade, "reaction_rows", None)
+    if rows_of is None:
+        return None
+
+    def derive(b: dict[str, np.ndarray], rows: int) -> None:
+        ran = np.flatnonzero(np.isfinite(b["cmd.f_z"][:rows]))  # the last sample has no command
+        if ran.size == 0:
+            return
+        meas = {key: b[f"meas.{key}"][ran] for key in ("q", "dq", "omega")}
+        force, torque = rows_of(meas, b["signals.ddq"][ran], b["signals.domega"][ran], b["cmd.f_z"][ran])
+        b["reaction.force"][ran], b["reaction.torque"][ran] = force, torque
+
+    return derive
+
+
 def _limits_of(cascade: Cascade) -> dict | None:
     limits = getattr(cascade, "limits", None)
     return None if limits is None else limits.to_json()
@@ -462,7 +484,7 @@ def _delay_steps(setting: str | float, call_s: float, h: float, period_steps: in
 
 
 class _CommandRows:
-    """The command, target, reaction and loop signals of one sample, written into the record buffers."""
+    """The command, target and loop signals of one sample, written into the record buffers."""
 
     def __init__(self, rec: RecordBuilder, cfg: Config):
         b = rec.buf
@@ -477,7 +499,6 @@ class _CommandRows:
         self._A = allocation_matrix(rot)
         self._t_min, self._t_max = rot.thrust_min, rot.thrust_max
         self.euler, self.omega = b["target.euler"], b["target.omega"]
-        self.force, self.torque = b["reaction.force"], b["reaction.torque"]
         self.domega, self.ddq, self.step = b["signals.domega"], b["signals.ddq"], b["time.step"]
         # The statuses go in as codes (a float write costs less than a string's); the builder decodes them.
         self._status_rows, status_cols = rec.packs["status"], rec.columns("status")
@@ -517,8 +538,6 @@ class _CommandRows:
             self.u_star[k] = u_star
         if (target := getattr(info, "target", None)) is not None:
             self.euler[k], self.omega[k] = target.euler, target.omega
-        if (force := getattr(info, "reaction_force", None)) is not None:
-            self.force[k], self.torque[k] = force, info.reaction_torque
         if (sig := getattr(info, "signals", None)) is not None:
             self.domega[k], self.ddq[k] = sig.domega, sig.ddq
         self.step[k] = info.step_time_s

@@ -297,6 +297,30 @@ class CompiledFunction:
         """(doubles in ``in``, doubles in ``out``) of the compiled function."""
         return self._in.shape[0], self._out.shape[0]
 
+    def rows(self, inputs: np.ndarray) -> np.ndarray:
+        """The function at each row of ``inputs``: one compiled call per row, no copies in between.
+
+        Parameters
+        ----------
+        inputs : numpy.ndarray
+            (rows, n_in) the argument groups of each evaluation side by side (``n_in`` = ``sizes[0]``).
+
+        Returns
+        -------
+        numpy.ndarray
+            (rows, n_out) the outputs, row by row (equal to calling the function on each row).
+        """
+        n_in, n_out = self.sizes
+        x = np.ascontiguousarray(inputs, dtype=float)
+        if x.ndim != 2 or x.shape[1] != n_in:
+            raise ValueError(f"{self.__name__}: expected inputs of shape (rows, {n_in}), got {x.shape}")
+        out = np.empty((x.shape[0], n_out))
+        fn, a, b = self._fn, x.ctypes.data, out.ctypes.data
+        step_in, step_out = 8 * n_in, 8 * n_out  # bytes per row (doubles)
+        for i in range(x.shape[0]):
+            fn(a + i * step_in, b + i * step_out)
+        return out
+
     def __call__(self, *groups) -> np.ndarray:
         if len(groups) != len(self._slices):
             raise TypeError(

@@ -328,6 +328,47 @@ class UAMModel:
         v = np.asarray(self._fn["reaction_wrench"](s.q, s.dq, ddq, s.omega, domega, (float(f_z),)))
         return v[:3], v[3:]
 
+    def reaction_wrench_rows(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        ddq: np.ndarray,
+        omega: np.ndarray,
+        domega: np.ndarray,
+        f_z: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`reaction_wrench` at each of a block of samples (the same numbers, row by row).
+
+        Parameters
+        ----------
+        q : numpy.ndarray
+            (rows, n) joint angles, rad.
+        dq : numpy.ndarray
+            (rows, n) joint rates, rad/s.
+        ddq : numpy.ndarray
+            (rows, n) joint accelerations, rad/s².
+        omega : numpy.ndarray
+            (rows, 3) body rates, rad/s.
+        domega : numpy.ndarray
+            (rows, 3) body angular accelerations, rad/s².
+        f_z : numpy.ndarray
+            (rows,) collective thrust, N.
+
+        Returns
+        -------
+        f_rea : numpy.ndarray
+            (rows, 3) reaction force, body frame, N.
+        tau_rea : numpy.ndarray
+            (rows, 3) reaction torque, body frame, N·m.
+        """
+        fn = self._fn["reaction_wrench"]
+        groups = (q, dq, ddq, omega, domega, np.reshape(f_z, (-1, 1)))
+        if isinstance(fn, codegen.CompiledFunction):
+            v = fn.rows(np.concatenate(groups, axis=1))
+        else:
+            v = np.array([fn(*(g[i] for g in groups)) for i in range(len(f_z))]).reshape(-1, 6)
+        return v[:, :3], v[:, 3:]
+
     def arm_terms(self, s: State, domega: np.ndarray, f_z: float) -> ArmTerms:
         """M, C, G, Q, T of eqs. (8) and (39) at ``s`` (ω from ``s``, ω̇ and f_z given).
 

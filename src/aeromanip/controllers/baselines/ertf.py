@@ -27,7 +27,6 @@ from aeromanip.controllers.attitude_reference import AttitudeReference
 from aeromanip.controllers.cascade import Cascade
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo, ReactionForceTerms
 from aeromanip.controllers.outer import OuterLoop
-from aeromanip.controllers.reaction import ReactionWrenchMemo
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
 from aeromanip.types import State
@@ -157,7 +156,7 @@ def make_ertf(
     e = cfg.controller.ertf
     accelerations = e.accelerations if accelerations is None else accelerations
     terminal = e.terminal if terminal is None else terminal
-    model = ReactionWrenchMemo(UAMModel(cfg.uam, coupling="exact"))
+    model = UAMModel(cfg.uam, coupling="exact")
     force = RNEReactionForce(
         model, cfg.uam.m_total * cfg.uam.gravity, quasi_static=accelerations == "quasi-static"
     )

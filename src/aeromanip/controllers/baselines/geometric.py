@@ -41,7 +41,6 @@ from aeromanip.controllers.contracts import (
     Reference,
 )
 from aeromanip.controllers.outer import ModelReactionForce, OuterLoop
-from aeromanip.controllers.reaction import ReactionWrenchMemo
 from aeromanip.params import Config, GeometricParams
 from aeromanip.rotations import euler_to_matrix
 from aeromanip.types import State
@@ -254,7 +253,6 @@ def make_geometric(cfg: Config, model: Any | None = None) -> Cascade:
         from aeromanip.modelling import UAMModel
 
         model = UAMModel(cfg.uam)
-    model = ReactionWrenchMemo(model)
     geo = cfg.controller.geometric or GeometricParams.default(cfg.uam.n_joints)
     reference = AttitudeReference(geo.attitude_gain, feedforward=cfg.controller.rate_feedforward)
     outer = OuterLoop(cfg, ModelReactionForce(model, use_accelerations=False), attitude_reference=reference)

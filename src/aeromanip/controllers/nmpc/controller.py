@@ -111,10 +111,6 @@ class WholeBodyInfo:
         Always None: this controller has no LMPC force.
     signals : None
         Always None: this controller has no cascade coupling signals.
-    reaction_force : None
-        Always None: this controller has no reaction-force estimate.
-    reaction_torque : None
-        Always None: this controller has no reaction-torque estimate.
     """
 
     whole_body: LoopInfo | None
@@ -128,8 +124,6 @@ class WholeBodyInfo:
     target: None = None
     u_star: None = None
     signals: None = None
-    reaction_force: None = None
-    reaction_torque: None = None
 
 
 class WholeBodyNMPC:
