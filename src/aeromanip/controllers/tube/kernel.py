@@ -217,6 +217,9 @@ class FusedStep:
         #: [X; X − hull; X + hull; U] of the last :meth:`finish`, (3 (N+1) n + N m,).
         self.out = np.zeros(3 * (N + 1) * n + N * m)
         self._out_ptr = ws.out = _ptr(self.out)
+        #: Views of :attr:`out`: (3, N+1, n) the plan and its tube's bounds, (N, m) the inputs.
+        self.out_x = self.out[: 3 * (N + 1) * n].reshape(3, N + 1, n)
+        self.out_u = self.out[3 * (N + 1) * n :].reshape(N, m)
         #: Wall time of the last compiled step's stages, s: the model's terms, the LPV model and the
         #: monitors, the tube and QP data (``tube_prepare``), DAQP's update and solve, the terminal check
         #: and the plan (``tube_finish``); the first two are 0 for a step whose model the caller wrote.

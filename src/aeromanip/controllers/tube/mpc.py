@@ -414,7 +414,7 @@ class TubeLPVMPC:
             What the step produced; x, the reference and the input box are those the call wrote into
             the kernel's buffers.
         """
-        N, n, m, fused, kern = self.N, self.n, self.m, self._fused, self.kernel
+        fused, kern = self._fused, self.kernel
         solved = flags >> LOOP_TUBE_SHIFT
         clamped, empty = bool(flags & PREPARE_CLAMPED), bool(flags & PREPARE_EMPTY)
         self.clamped_steps += clamped
@@ -439,11 +439,8 @@ class TubeLPVMPC:
             self._shifted_in_a_row = 0
             if status != "ok":
                 self.fallbacks[status] += 1
-            plan = fused.out.copy()  # this step's own arrays: the next step rewrites the buffer
-            size = (N + 1) * n
-            Xn = plan[:size].reshape(N + 1, n)
-            lo, hi = plan[size : 2 * size].reshape(N + 1, n), plan[2 * size : 3 * size].reshape(N + 1, n)
-            U = plan[3 * size :].reshape(N, m)
+            Xn, lo, hi = fused.out_x.copy()  # this step's own arrays: the next step rewrites the buffer
+            U = fused.out_u.copy()
             u = U[0]
         else:
             self._solved_without_terminal = False
