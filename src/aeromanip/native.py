@@ -9,7 +9,7 @@ The C sources are package data, one file per kernel under ``aeromanip/kernels/``
 :func:`kernel_source`), each commented with the equations it computes.
 
 Libraries are written to ``$AEROMANIP_CACHE`` (default ``~/.cache/aeromanip``) under a temporary name and
-renamed, so concurrent processes never load half a file. Flags: ``-O2 -ffp-contract=off`` (IEEE
+renamed, so concurrent processes never load half a file. Flags: ``-O3 -ffp-contract=off`` (IEEE
 arithmetic as written: no fast-math, no fused multiply-add whatever the CPU offers), ``$CC`` (default
 ``cc``) as the compiler.
 """
@@ -45,7 +45,7 @@ __all__ = [
     "write_atomic",
 ]
 
-CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
+CFLAGS = ("-O3", "-ffp-contract=off", "-fPIC", "-shared")
 
 _compiler_ok: dict[str, bool] = {}
 
