@@ -24,7 +24,8 @@ design caches, generated modules, imports), then runs ``paper-s1`` for ``--durat
                                   (horizon reference, QP data, bookkeeping), ``qp`` (DAQP's update and
                                   solve), ``model``, ``reference`` (the attitude reference), ``glue`` the
                                   Python around it; ``cascade_glue``: the
-                                  step minus its loops (the recorded reaction estimate, signal estimates).
+                                  step minus its loops (signal estimates, the settle step, the command
+                                  and info objects).
                                   A loop on the compiled path (``code_path`` ``compiled``) times the same
                                   stages inside its one call (``TubeLPVMPC.stage_s``): ``model``, ``lpv``
                                   (with the monitors), ``tightening`` (with the QP data), ``qp`` (DAQP's
