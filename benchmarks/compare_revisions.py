@@ -12,10 +12,12 @@ prints one JSON document:
   <controller>.<figure>    {old: {median, best, all}, new: {...}, ratio}: ``step_us.mean``,
                            ``step_us.p99``, ``step_with_outer_us.median``, ``step_without_outer_us.median``,
                            ``outer_us.median``, ``attitude_us.median``, ``arm_us.median``,
-                           ``real_time_factor`` and, where the tree's benchmark has it,
-                           ``split_us.cascade_glue``. ``best`` is the lowest value of the rounds (the
-                           highest for the real-time factor): the rounds least slowed by other work on
-                           the machine; ``ratio`` is new / old of the medians.
+                           ``real_time_factor`` and, where the tree's benchmark has them,
+                           ``split_us.cascade_glue`` and the tube loops' stages
+                           ``split_us.<attitude|arm>.<tightening|qp|plan|glue>``. ``best`` is the
+                           lowest value of the rounds (the highest for the real-time factor): the
+                           rounds least slowed by other work on the machine; ``ratio`` is new / old of
+                           the medians.
 
 A figure one tree's benchmark does not print is left out for both.
 
@@ -48,6 +50,10 @@ FIGURES = (
     ("arm_us.median", ("arm_us", "median"), False),
     ("real_time_factor", ("real_time_factor",), True),
     ("split_us.cascade_glue", ("split_us", "cascade_glue"), False),
+) + tuple(
+    (f"split_us.{loop}.{stage}", ("split_us", loop, stage), False)
+    for loop in ("attitude", "arm")
+    for stage in ("tightening", "qp", "plan", "glue")
 )
 
 
