@@ -86,3 +86,25 @@ def test_recorded_reaction_is_the_models_estimate_at_each_sample(tmp_path, strea
         )
         np.testing.assert_array_equal(rec["reaction.force"][k], f)
         np.testing.assert_array_equal(rec["reaction.torque"][k], tau)
+
+
+def test_reaction_rows_of_a_single_sample_model_equal_the_block_evaluation():
+    """A cascade whose model offers only the single-sample ``reaction_wrench`` records the same estimate,
+    exactly, as the block evaluation of ``reaction_wrench_rows`` (the same generated function)."""
+    from types import SimpleNamespace
+
+    from aeromanip.config import load_config
+    from aeromanip.controllers.registry import make_controller
+
+    cfg = load_config("paper")
+    cascade = make_controller("geometric", cfg)
+    rec = run("hover", cascade, cfg, duration=0.5, seed=2)
+    ran = slice(0, rec.t.size - 1)
+    meas = {key: rec[f"meas.{key}"][ran] for key in ("q", "dq", "omega")}
+    args = (meas, rec["signals.ddq"][ran], rec["signals.domega"][ran], rec["cmd.f_z"][ran])
+    block = cascade.reaction_rows(*args)
+    cascade.model = SimpleNamespace(reaction_wrench=cascade.model.reaction_wrench)
+    single = cascade.reaction_rows(*args)
+    for a, b in zip(block, single, strict=True):
+        assert a.shape == (rec.t.size - 1, 3)
+        np.testing.assert_array_equal(a, b)

@@ -76,8 +76,8 @@ class _Outer:
 
 
 class _Model:
-    def reaction_wrench_rows(self, q, dq, ddq, omega, domega, f_z):
-        return np.zeros((len(f_z), 3)), np.zeros((len(f_z), 3))
+    def reaction_wrench(self, s, ddq, domega, f_z):
+        return np.zeros(3), np.zeros(3)
 
 
 def _recording_cascade(cfg, log: list, **kw) -> Cascade:

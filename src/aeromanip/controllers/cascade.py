@@ -224,7 +224,8 @@ class Cascade:
     arm : ArmLoop
         An :class:`~aeromanip.controllers.contracts.ArmLoop`.
     model : UAMModel
-        The UAM model (``reaction_wrench_rows`` for the recorded reaction estimate).
+        The UAM model, for the recorded reaction estimate: ``reaction_wrench_rows`` (a block of samples)
+        or ``reaction_wrench`` (one sample).
     cfg : Config
         Configuration (loop periods and the physics step).
     name : str, default ""
@@ -319,7 +320,16 @@ class Cascade:
         torque : numpy.ndarray
             (rows, 3) reaction torque, body frame, N·m.
         """
-        return self.model.reaction_wrench_rows(meas["q"], meas["dq"], ddq, meas["omega"], domega, f_z)
+        rows_of = getattr(self.model, "reaction_wrench_rows", None)
+        if rows_of is not None:
+            return rows_of(meas["q"], meas["dq"], ddq, meas["omega"], domega, f_z)
+        # A model with the single-sample method only: one evaluation per sample.
+        z3 = np.zeros(3)
+        force, torque = np.empty((len(f_z), 3)), np.empty((len(f_z), 3))
+        for i in range(len(f_z)):
+            s = State(pos=z3, vel=z3, euler=z3, omega=meas["omega"][i], q=meas["q"][i], dq=meas["dq"][i])
+            force[i], torque[i] = self.model.reaction_wrench(s, ddq[i], domega[i], float(f_z[i]))
+        return force, torque
 
     def _due(self, k: int, loop: str) -> bool:
         return k % self._every[loop] == 0
