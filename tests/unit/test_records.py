@@ -108,3 +108,25 @@ def test_reaction_rows_of_a_single_sample_model_equal_the_block_evaluation():
     for a, b in zip(block, single, strict=True):
         assert a.shape == (rec.t.size - 1, 3)
         np.testing.assert_array_equal(a, b)
+
+
+def test_a_model_that_fails_the_reaction_estimate_keeps_the_record():
+    """The recorded estimate is a diagnostic: a model that raises on it leaves ``reaction.*`` NaN, warns
+    once naming the error, and the run completes with the rest of its record."""
+    from types import SimpleNamespace
+
+    from aeromanip.config import load_config
+    from aeromanip.controllers.registry import make_controller
+
+    def broken(s, ddq, domega, f_z):
+        raise ValueError("no reaction here")
+
+    cfg = load_config("paper")
+    cascade = make_controller("geometric", cfg)
+    cascade.model = SimpleNamespace(reaction_wrench=broken, load=lambda: None)
+    with pytest.warns(RuntimeWarning, match="reaction.force.*ValueError: no reaction here") as seen:
+        rec = run("hover", cascade, cfg, duration=0.5, seed=2)
+    assert len([w for w in seen if "reaction.force" in str(w.message)]) == 1
+    assert rec.meta.status == "COMPLETE"
+    assert np.isnan(rec["reaction.force"]).all() and np.isnan(rec["reaction.torque"]).all()
+    assert np.isfinite(rec["state.pos"]).all()

@@ -33,6 +33,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from importlib import metadata
@@ -429,17 +430,33 @@ def run(
 def _reaction_signals(cascade: Cascade) -> Callable[[dict[str, np.ndarray], int], None] | None:
     """The record's ``derive`` step that fills ``reaction.*`` from the measured state, the signals and the
     thrust of each sample the cascade ran (:meth:`Cascade.reaction_rows`); None for a controller without
-    a reaction estimate."""
+    a reaction estimate.
+
+    The estimate is a recorded diagnostic: where the model fails on a block, its rows stay NaN and a
+    ``RuntimeWarning`` (once per run) names the error, and the run's record is kept."""
     rows_of = getattr(cascade, "reaction_rows", None)
     if rows_of is None:
         return None
+    warned = False
 
     def derive(b: dict[str, np.ndarray], rows: int) -> None:
+        nonlocal warned
         ran = np.flatnonzero(np.isfinite(b["cmd.f_z"][:rows]))  # the last sample has no command
         if ran.size == 0:
             return
         meas = {key: b[f"meas.{key}"][ran] for key in ("q", "dq", "omega")}
-        force, torque = rows_of(meas, b["signals.ddq"][ran], b["signals.domega"][ran], b["cmd.f_z"][ran])
+        try:
+            force, torque = rows_of(meas, b["signals.ddq"][ran], b["signals.domega"][ran], b["cmd.f_z"][ran])
+        except Exception as exc:  # noqa: BLE001 - the record matters more than this diagnostic
+            if not warned:
+                warned = True
+                warnings.warn(
+                    f"reaction.force, reaction.torque: the controller's model failed to estimate them "
+                    f"({type(exc).__name__}: {exc}); they stay NaN in this record",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+            return
         b["reaction.force"][ran], b["reaction.torque"][ran] = force, torque
 
     return derive
