@@ -181,3 +181,25 @@ def test_another_daqp_release_runs_the_reference_path(monkeypatch):
         cascade = make_controller("lpv-mpc", load_config("paper"))
     assert cascade.attitude.code_path == cascade.arm.code_path == "stages-c"
     assert not cascade.outer.lmpc.compiled and cascade.outer.code_path == "numpy"
+
+
+def test_settle_step_in_the_arm_call_equals_the_cascades_own(monkeypatch):
+    """Both loops compiled: the settle step run inside the arm's call gives the records of the cascade
+    running it after the call, bit for bit (the same C arithmetic on the same numbers, the plan's q̈ a
+    subtraction and a division in either), on paper-s2 (whose lag deferrals and terminal rows leave some
+    periods to the cascade's own settle step); and it does run in the call in most periods."""
+    from aeromanip.controllers.arm.loop import ArmTubeMPC
+
+    cfg = load_config("paper")
+    in_call = make_controller("lpv-mpc", cfg)
+    with monkeypatch.context() as m:
+        m.setattr(ArmTubeMPC, "settle_in_call", lambda self, attitude: False)
+        after = make_controller("lpv-mpc", cfg)
+    taken = []
+    take = in_call.attitude.take_settled
+    monkeypatch.setattr(in_call.attitude, "take_settled", lambda: taken.append(1) or take())
+    a = run("paper-s2", in_call, cfg, duration=5.0)
+    b = run("paper-s2", after, cfg, duration=5.0)
+    assert a.status == b.status == "COMPLETE"
+    assert a.equal_signals(b, ignore=("time.",))
+    assert 100 <= len(taken) < 200  # of the 200 periods (148 measured)

@@ -72,7 +72,12 @@ def make_lpv_mpc(
     attitude.ddq_source = arm.planned_ddq
     arm.domega_source = attitude.planned_domega
 
+    # Where both loops are compiled, the arm's call runs the settle step itself (the same numbers).
+    in_call = settle and arm.settle_in_call(attitude)
+
     def settled(s, sig):
+        if in_call and arm.settled_attitude:
+            return attitude.take_settled()
         return attitude.settle(s, sig, arm.current_ddq())
 
     return Cascade(outer, attitude, arm, model, cfg, name=name, settle=settled if settle else None)

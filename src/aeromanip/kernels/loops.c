@@ -25,6 +25,7 @@ typedef void (*model_fn)(const double *in, double *out);
 #define LOOP_OFFSET 1024        /* ... and its mean acceleration was off the assumed one by more than the bound */
 #define LOOP_LAG_DEFERRED 2048  /* nothing done: the lag model's allocation is near a thrust limit (the caller
                                    advances the lag model and calls again with lag_done set) */
+#define LOOP_SETTLED 4096       /* the arm's call ran the cascade's settle step on the attitude's torque */
 
 /* Thrusts this close to a limit (N) leave the allocation's exactness to the caller's reference: C and the
    caller's matrix product round differently, and only well inside the limits do both tests agree. */
@@ -129,10 +130,11 @@ static int loop_tube_prepare(tube_ws *t, int flags, double c0, double c1)
     return flags;
 }
 
-/* After a loop's prepare (flags: what it returned): the solve and the plan, unless the model was singular. */
+/* After a loop's prepare (flags: what it returned): the solve and the plan, unless the model was singular
+   or the prepare did nothing (LOOP_LAG_DEFERRED). */
 static int loop_solve(int flags, tube_ws *t, qp_call *q)
 {
-    if (flags & LOOP_SINGULAR) return flags;
+    if (flags & (LOOP_SINGULAR | LOOP_LAG_DEFERRED)) return flags;
     return flags | (tube_solve(t, q, flags >> LOOP_TUBE_SHIFT) << LOOP_SOLVE_SHIFT);
 }
 
@@ -158,6 +160,10 @@ typedef struct {
     const double *alloc_P; /* (n_rot, 4) the allocation's pseudo-inverse */
     const double *tau_cmd; /* (3) the torque commanded last, N m */
     offset_monitor offsets; /* velocity dq, assumed acceleration ddq */
+    /* This period's torque u~(0|k) - tau_bar, where the call's plan is final (settle_pending = 1; else 0):
+       what the arm's call settles (arm_ws.settle). */
+    double *tau_now;
+    int settle_pending;
 } attitude_ws;
 
 /* The pseudo-inverse allocation of (f_z_cmd, tau_cmd) lies inside the thrust limits by ALLOCATION_MARGIN:
@@ -218,9 +224,21 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
     return loop_tube_prepare(t, flags, c0, c1);
 }
 
+/* Whether a loop's flags say its plan is final: solved, and meeting the terminal set without its rows
+   (else the caller imposes them or falls back, and changes the plan). */
+static int plan_final(int flags)
+{
+    const int solved = flags >> LOOP_SOLVE_SHIFT;
+    return !(flags & (LOOP_SINGULAR | LOOP_LAG_DEFERRED)) && (solved & SOLVE_OK) && !(solved & SOLVE_TERMINAL_UNMET);
+}
+
 int attitude_step(attitude_ws *a, tube_ws *t, qp_call *q)
 {
-    return loop_solve(attitude_prepare(a, t), t, q);
+    const int flags = loop_solve(attitude_prepare(a, t), t, q);
+    a->settle_pending = plan_final(flags);
+    if (a->settle_pending)
+        for (int r = 0; r < 3; r++) a->tau_now[r] = t->prev_u[r] - a->offset[r];
+    return flags;
 }
 
 /* The period's torque with tau_bar at the arm's plan ddq (the settle step, after this period's
@@ -254,6 +272,13 @@ typedef struct {
     const double *q, *dq, *omega, *domega, *q_ref, *dq_ref; /* this period's signals */
     double *phi, *phi_prev, *T;                             /* (3 n^2), (3 n^2), (n) */
     offset_monitor offsets; /* velocity omega, assumed acceleration domega (inactive on a fixed base) */
+    /* The cascade's settle step (controllers/cascade.py, step 5) where both loops are compiled and run in
+       every period: once this call's plan is final, the attitude's torque of the period (its
+       settle_pending) settled on the plan's q'' over the period, (dq~(1|k) - dq(k)) / dt, by
+       attitude_settle. 0: the caller settles. */
+    attitude_ws *settle;
+    double settle_gain;  /* 1 / (1 - c) of the attitude's lag */
+    double *settle_ddq;  /* (n) work: that q'' */
 } arm_ws;
 
 /* The arm loop (eqs. 39-48): the arm terms at the measurement (the fixed-base model: omega = domega = 0,
@@ -302,5 +327,14 @@ int arm_prepare(arm_ws *a, tube_ws *t)
 
 int arm_step(arm_ws *a, tube_ws *t, qp_call *q)
 {
-    return loop_solve(arm_prepare(a, t), t, q);
+    int flags = loop_solve(arm_prepare(a, t), t, q);
+    attitude_ws *s = a->settle;
+    if (s && s->settle_pending && plan_final(flags)) {
+        const int n = a->n_l, n2 = 2 * n; /* the plan's rows x~(i|k) = [q; dq] */
+        for (int i = 0; i < n; i++) a->settle_ddq[i] = (t->X[n2 + n + i] - t->X[n + i]) / a->dt;
+        attitude_settle(s, a->settle_ddq, a->settle_gain, s->tau_now);
+        s->settle_pending = 0;
+        flags |= LOOP_SETTLED;
+    }
+    return flags;
 }

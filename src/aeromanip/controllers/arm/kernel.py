@@ -11,6 +11,7 @@ Python is the reference (tests/unit/test_loop_kernels.py)."""
 from __future__ import annotations
 
 import ctypes
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from aeromanip.controllers.monitors import OffsetMonitor
 from aeromanip.controllers.tube.kernel import OffsetMonitorFields
 from aeromanip.controllers.tube.mpc import TubeLPVMPC
 from aeromanip.modelling import UAMModel
+
+if TYPE_CHECKING:
+    from aeromanip.controllers.attitude.kernel import AttitudePrepare
 
 __all__ = ["ArmPrepare"]
 
@@ -35,6 +39,7 @@ class _Workspace(ctypes.Structure):
         for k in "terms fn_in fn_out rate_bound tau_max q dq omega domega q_ref dq_ref phi phi_prev T".split()
     ]
     _fields_ += [("offsets", OffsetMonitorFields)]
+    _fields_ += [("settle", _P), ("settle_gain", ctypes.c_double), ("settle_ddq", _P)]
 
 
 class ArmPrepare:
@@ -102,6 +107,26 @@ class ArmPrepare:
         self._c = lib.arm_step
         self._in = tuple(b[k] for k in ("q", "dq", "omega", "domega", "q_ref", "dq_ref"))
         self.T, self.phi = b["T"], b["phi"]
+        self._settled_loop = None
+
+    def settle_attitude(self, attitude: AttitudePrepare, gain: float) -> None:
+        """Run the cascade's settle step in each call: once the call's plan is final, the attitude's torque
+        of the period (where its own call's plan was final) settled on the plan's q̈ over the period,
+        (q̃̇(1|k) − q̇(k))/dt, as :meth:`AttitudePrepare.settle` does; the call then returns
+        :data:`~aeromanip.controllers.tube.kernel.LOOP_SETTLED`. Only for loops that both run every
+        period, the attitude's first.
+
+        Parameters
+        ----------
+        attitude : AttitudePrepare
+            The attitude loop's compiled step.
+        gain : float
+            1 / (1 − c) of the attitude's lag (1 without it).
+        """
+        self._settled_loop = attitude  # keeps its workspace alive
+        self._buffers["settle_ddq"] = ddq = np.zeros(self._ws.n_l)
+        ws = self._ws
+        ws.settle, ws.settle_gain, ws.settle_ddq = attitude.address, float(gain), ddq.ctypes.data
 
     @staticmethod
     def supported(model: UAMModel, mpc: TubeLPVMPC) -> bool:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,7 @@ from aeromanip.controllers.tube.kernel import (
     LOOP_OFFSET,
     LOOP_OFFSET_CHECKED,
     LOOP_RATE,
+    LOOP_SETTLED,
     LOOP_SINGULAR,
     LOOP_TUBE_SHIFT,
 )
@@ -29,6 +31,9 @@ from aeromanip.controllers.tube.mpc import TubeLPVMPC, TubeStep, loop_code_path,
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
 from aeromanip.types import State, filled
+
+if TYPE_CHECKING:
+    from aeromanip.controllers.attitude.loop import AttitudeTubeMPC
 
 __all__ = ["ArmTubeMPC"]
 
@@ -55,6 +60,9 @@ class ArmTubeMPC:
     domega_source : callable or None
         Where ω̇ for the arm terms comes from, a callable returning (3,) rad/s²; None: the cascade's
         backward difference of the measured ω.
+    settled_attitude : bool
+        Whether the last call ran the cascade's settle step for the attitude loop (see
+        :meth:`settle_in_call`).
     """
 
     def __init__(
@@ -115,6 +123,31 @@ class ArmTubeMPC:
             self._native.reset()
         self._prev_step = None
         self._plan_rates: np.ndarray | None = np.zeros((2, self.n))
+        self.settled_attitude = False
+
+    def settle_in_call(self, attitude: AttitudeTubeMPC) -> bool:
+        """Run the cascade's settle step for ``attitude`` inside this loop's compiled call (the same
+        numbers as :meth:`AttitudeTubeMPC.settle` at :meth:`current_ddq`, without the Python around it).
+
+        Where it runs, a call sets :attr:`settled_attitude`, and :meth:`AttitudeTubeMPC.take_settled`
+        gives the torque. It needs both loops' compiled calls and equal periods (both loops run in every
+        period, the attitude's first); elsewhere nothing changes.
+
+        Parameters
+        ----------
+        attitude : AttitudeTubeMPC
+            The cascade's attitude loop.
+
+        Returns
+        -------
+        bool
+            Whether the settle step now runs in this loop's call.
+        """
+        partner = attitude.compiled_step
+        if self._native is None or partner is None or abs(self.dt - attitude.dt) > 1e-12:
+            return False
+        self._native.settle_attitude(partner, attitude.settle_gain)
+        return True
 
     def planned_ddq(self) -> np.ndarray:
         """q̈ over the period after this one from the latest nominal plan, (q̃̇(2|k) − q̃̇(1|k))/dt, rad/s²."""
@@ -202,6 +235,7 @@ class ArmTubeMPC:
         if flags & LOOP_SINGULAR:
             raise np.linalg.LinAlgError("arm LPV: the arm's mass matrix is singular")
         rate_exceeded = self.monitor.record(bool(flags & LOOP_RATE))
+        self.settled_attitude = bool(flags & LOOP_SETTLED)
         prev = self._prev_step
         sample = None
         if self.mpc.tube and prev is not None:

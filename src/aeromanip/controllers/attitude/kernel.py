@@ -43,6 +43,7 @@ class _Workspace(ctypes.Structure):
     _fields_ += [(k, ctypes.c_int) for k in ("lag_mode", "lag_done", "n_rot")]
     _fields_ += [(k, ctypes.c_double) for k in ("lag_a", "f_z_cmd", "t_min", "t_max")]
     _fields_ += [("alloc_P", _P), ("tau_cmd", _P), ("offsets", OffsetMonitorFields)]
+    _fields_ += [("tau_now", _P), ("settle_pending", ctypes.c_int)]
 
 
 class AttitudePrepare:
@@ -119,6 +120,7 @@ class AttitudePrepare:
             "offset": np.zeros(3),
             "settled": np.zeros(3),
             "tau_cmd": np.zeros(3),
+            "tau_now": np.zeros(3),
             "alloc_P": np.zeros((1, 4)) if allocator is None else np.ascontiguousarray(allocator.P),
         }
         ws = _Workspace(n_l=n_l, has_theta=0, dt=float(dt), c_lag=0.0 if lag is None else float(lag.c))
@@ -161,7 +163,17 @@ class AttitudePrepare:
     def reset(self) -> None:
         """Forget the previous θ and the offset monitor's past (the next call checks neither)."""
         self._ws.has_theta = 0
+        self._ws.settle_pending = 0
         self._ws.offsets.forget()
+
+    @property
+    def address(self) -> int:
+        """Address of the workspace (for the arm's step that settles this loop's torque)."""
+        return self._args[0]
+
+    def settled_torque(self) -> np.ndarray:
+        """The torque the last settle step wrote (here or in the arm's step), N·m (a new (3,) array)."""
+        return self._settled.copy()
 
     @property
     def lag_mode(self) -> bool:
@@ -246,4 +258,4 @@ class AttitudePrepare:
         self._tau_in[:] = tau
         ws, ddq_in, tau_in = self._settle_args
         self._settle_c(ws, ddq_in, gain, tau_in)
-        return self._settled.copy()
+        return self.settled_torque()

@@ -150,6 +150,29 @@ class AttitudeTubeMPC:
         return self._native is not None
 
     @property
+    def compiled_step(self) -> AttitudePrepare | None:
+        """The compiled step (None without one), for the arm's call that runs the settle step."""
+        return self._native
+
+    @property
+    def settle_gain(self) -> float:
+        """1 / (1 − c) of the lag (1 without it): how much of a change of τ̄ the settle step's command
+        carries."""
+        return self._settle_gain
+
+    def take_settled(self) -> np.ndarray:
+        """The torque the arm's compiled call settled for this period (``ArmTubeMPC.settle_in_call``),
+        which becomes this loop's torque, as :meth:`settle` returns it.
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) the torque to apply, N·m.
+        """
+        self._tau = tau = self._native.settled_torque()
+        return tau
+
+    @property
     def code_path(self) -> str:
         """Which implementation runs (:func:`~aeromanip.controllers.tube.mpc.loop_code_path`)."""
         return loop_code_path(self.compiled, self.mpc)
