@@ -26,6 +26,7 @@ typedef void (*model_fn)(const double *in, double *out);
 #define LOOP_LAG_DEFERRED 2048  /* nothing done: the lag model's allocation is near a thrust limit (the caller
                                    advances the lag model and calls again with lag_done set) */
 #define LOOP_SETTLED 4096       /* the arm's call ran the cascade's settle step on the attitude's torque */
+#define LOOP_PLAN_DDQ 8192      /* the arm's call wrote its final plan's accelerations (arm_ws.plan_ddq) */
 
 /* Thrusts this close to a limit (N) leave the allocation's exactness to the caller's reference: C and the
    caller's matrix product round differently, and only well inside the limits do both tests agree. */
@@ -272,13 +273,16 @@ typedef struct {
     const double *q, *dq, *omega, *domega, *q_ref, *dq_ref; /* this period's signals */
     double *phi, *phi_prev, *T;                             /* (3 n^2), (3 n^2), (n) */
     offset_monitor offsets; /* velocity omega, assumed acceleration domega (inactive on a fixed base) */
+    /* A final plan's accelerations (dq~(i+1|k) - dq~(i|k)) / dt, i = 0 .. plan_rows - 1 (plan_rows =
+       min(2, N)): what the cascade's coupling reads of the arm's plan. */
+    double *plan_ddq;
+    int plan_rows;
     /* The cascade's settle step (controllers/cascade.py, step 5) where both loops are compiled and run in
        every period: once this call's plan is final, the attitude's torque of the period (its
-       settle_pending) settled on the plan's q'' over the period, (dq~(1|k) - dq(k)) / dt, by
+       settle_pending) settled on the plan's q'' over the period, plan_ddq's first row, by
        attitude_settle. 0: the caller settles. */
     attitude_ws *settle;
-    double settle_gain;  /* 1 / (1 - c) of the attitude's lag */
-    double *settle_ddq;  /* (n) work: that q'' */
+    double settle_gain; /* 1 / (1 - c) of the attitude's lag */
 } arm_ws;
 
 /* The arm loop (eqs. 39-48): the arm terms at the measurement (the fixed-base model: omega = domega = 0,
@@ -328,11 +332,15 @@ int arm_prepare(arm_ws *a, tube_ws *t)
 int arm_step(arm_ws *a, tube_ws *t, qp_call *q)
 {
     int flags = loop_solve(arm_prepare(a, t), t, q);
+    if (!plan_final(flags)) return flags;
+    const int n = a->n_l, n2 = 2 * n; /* the plan's rows x~(i|k) = [q; dq] */
+    for (int i = 0; i < a->plan_rows; i++)
+        for (int j = 0; j < n; j++)
+            a->plan_ddq[i * n + j] = (t->X[(i + 1) * n2 + n + j] - t->X[i * n2 + n + j]) / a->dt;
+    flags |= LOOP_PLAN_DDQ;
     attitude_ws *s = a->settle;
-    if (s && s->settle_pending && plan_final(flags)) {
-        const int n = a->n_l, n2 = 2 * n; /* the plan's rows x~(i|k) = [q; dq] */
-        for (int i = 0; i < n; i++) a->settle_ddq[i] = (t->X[n2 + n + i] - t->X[n + i]) / a->dt;
-        attitude_settle(s, a->settle_ddq, a->settle_gain, s->tau_now);
+    if (s && s->settle_pending) {
+        attitude_settle(s, a->plan_ddq, a->settle_gain, s->tau_now);
         s->settle_pending = 0;
         flags |= LOOP_SETTLED;
     }

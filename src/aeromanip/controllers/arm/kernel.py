@@ -39,7 +39,8 @@ class _Workspace(ctypes.Structure):
         for k in "terms fn_in fn_out rate_bound tau_max q dq omega domega q_ref dq_ref phi phi_prev T".split()
     ]
     _fields_ += [("offsets", OffsetMonitorFields)]
-    _fields_ += [("settle", _P), ("settle_gain", ctypes.c_double), ("settle_ddq", _P)]
+    _fields_ += [("plan_ddq", _P), ("plan_rows", ctypes.c_int)]
+    _fields_ += [("settle", _P), ("settle_gain", ctypes.c_double)]
 
 
 class ArmPrepare:
@@ -68,6 +69,9 @@ class ArmPrepare:
         (n,) the input offset T of the last call, N·m (rewritten by every call).
     phi : numpy.ndarray
         (3 n²,) φ of the last call.
+    plan_ddq : numpy.ndarray
+        (min(2, N), n) the plan's accelerations (q̃̇(i+1|k) − q̃̇(i|k))/dt, rad/s², written by a call that
+        returns :data:`~aeromanip.controllers.tube.kernel.LOOP_PLAN_DDQ` (its plan final).
     """
 
     def __init__(
@@ -96,17 +100,19 @@ class ArmPrepare:
             "domega": np.zeros(3),
             "phi": np.zeros(3 * n * n),
             "phi_prev": np.zeros(3 * n * n),
+            "plan_ddq": np.zeros((min(2, mpc.N), n)),
         }
         ws = _Workspace(n_l=n, has_phi=0, fixed_base=int(fixed_base), dt=float(dt), s_q=float(dt) ** 2)
         ws.f_rest = uam.m_total * uam.gravity  # the fixed base's proper acceleration g e3
         ws.terms = fn.address
+        ws.plan_rows = b["plan_ddq"].shape[0]
         bind(ws, b)
         self._monitor_buffers = ws.offsets.setup(offsets, 3)
         self._ws = ws
         self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
         self._c = lib.arm_step
         self._in = tuple(b[k] for k in ("q", "dq", "omega", "domega", "q_ref", "dq_ref"))
-        self.T, self.phi = b["T"], b["phi"]
+        self.T, self.phi, self.plan_ddq = b["T"], b["phi"], b["plan_ddq"]
         self._settled_loop = None
 
     def settle_attitude(self, attitude: AttitudePrepare, gain: float) -> None:
@@ -124,9 +130,7 @@ class ArmPrepare:
             1 / (1 − c) of the attitude's lag (1 without it).
         """
         self._settled_loop = attitude  # keeps its workspace alive
-        self._buffers["settle_ddq"] = ddq = np.zeros(self._ws.n_l)
-        ws = self._ws
-        ws.settle, ws.settle_gain, ws.settle_ddq = attitude.address, float(gain), ddq.ctypes.data
+        self._ws.settle, self._ws.settle_gain = attitude.address, float(gain)
 
     @staticmethod
     def supported(model: UAMModel, mpc: TubeLPVMPC) -> bool:

@@ -22,6 +22,7 @@ from aeromanip.controllers.tube.kernel import (
     LOOP_INSIDE,
     LOOP_OFFSET,
     LOOP_OFFSET_CHECKED,
+    LOOP_PLAN_DDQ,
     LOOP_RATE,
     LOOP_SETTLED,
     LOOP_SINGULAR,
@@ -123,6 +124,7 @@ class ArmTubeMPC:
             self._native.reset()
         self._prev_step = None
         self._plan_rates: np.ndarray | None = np.zeros((2, self.n))
+        self._plan_ddq_in_call = False
         self.settled_attitude = False
 
     def settle_in_call(self, attitude: AttitudeTubeMPC) -> bool:
@@ -159,15 +161,20 @@ class ArmTubeMPC:
 
     def _plan_ddq(self) -> np.ndarray:
         """(2, n): rows i = 0, 1 of (q̃̇(i+1|k) − q̃̇(i|k))/dt of the latest nominal plan, rad/s² (0 before the
-        first step), computed at the first read after the step (the cascade reads both every period)."""
+        first step), computed at the first read after the step (the cascade reads both every period), or
+        taken from the compiled call that wrote them for that plan."""
         if self._plan_rates is None:
-            n, X = self.n, self._prev_step.nominal_x
-            self._plan_rates = (X[1:3, n:] - X[0:2, n:]) / self.dt
+            if self._plan_ddq_in_call:
+                self._plan_rates = self._native.plan_ddq.copy()
+            else:
+                n, X = self.n, self._prev_step.nominal_x
+                self._plan_rates = (X[1:3, n:] - X[0:2, n:]) / self.dt
         return self._plan_rates
 
-    def _keep(self, step: TubeStep) -> None:
-        """Keep ``step`` as the latest plan."""
-        self._prev_step, self._plan_rates = step, None
+    def _keep(self, step: TubeStep, plan_ddq_in_call: bool = False) -> None:
+        """Keep ``step`` as the latest plan (``plan_ddq_in_call``: the compiled call wrote its
+        accelerations)."""
+        self._prev_step, self._plan_rates, self._plan_ddq_in_call = step, None, plan_ddq_in_call
 
     def __call__(
         self, t: float, state: State, ref: Reference, sig: CouplingSignals
@@ -244,6 +251,6 @@ class ArmTubeMPC:
                 TubeSample, nominal=prev.nominal_x[1], lo=prev.tube_lo[1], hi=prev.tube_hi[1], inside=inside
             )
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
-        self._keep(step)
+        self._keep(step, bool(flags & LOOP_PLAN_DDQ))
         tau = np.minimum(np.maximum(step.u + nat.T, self._neg_tau_max), self.tau_max)
         return tau, loop_info(t0, step, sample, rate_exceeded, t_python, **details)

@@ -54,8 +54,9 @@ LOOP_SINGULAR, LOOP_RATE, LOOP_INSIDE, LOOP_TUBE_SHIFT, LOOP_SOLVE_SHIFT = 1, 2,
 #: The offset monitor checked the period that ended; its verdict; the attitude step did nothing because
 #: its lag model's allocation is near a thrust limit (the caller advances the lag model and calls again).
 LOOP_OFFSET_CHECKED, LOOP_OFFSET, LOOP_LAG_DEFERRED = 512, 1024, 2048
-#: The arm's step ran the cascade's settle step on the attitude's torque (``ArmPrepare.settle_attitude``).
-LOOP_SETTLED = 4096
+#: The arm's step ran the cascade's settle step on the attitude's torque (``ArmPrepare.settle_attitude``);
+#: it wrote its final plan's accelerations (``ArmPrepare.plan_ddq``).
+LOOP_SETTLED, LOOP_PLAN_DDQ = 4096, 8192
 
 
 class OffsetMonitorFields(ctypes.Structure):
