@@ -26,7 +26,8 @@ typedef void (*model_fn)(const double *in, double *out);
 #define LOOP_LAG_DEFERRED 2048  /* nothing done: the lag model's allocation is near a thrust limit (the caller
                                    advances the lag model and calls again with lag_done set) */
 #define LOOP_SETTLED 4096       /* the arm's call ran the cascade's settle step on the attitude's torque */
-#define LOOP_PLAN_DDQ 8192      /* the arm's call wrote its final plan's accelerations (arm_ws.plan_ddq) */
+#define LOOP_PLAN_RATES 8192    /* the call wrote its final plan's accelerations (attitude_ws.plan_domega,
+                                   arm_ws.plan_ddq) */
 
 /* Thrusts this close to a limit (N) leave the allocation's exactness to the caller's reference: C and the
    caller's matrix product round differently, and only well inside the limits do both tests agree. */
@@ -161,8 +162,10 @@ typedef struct {
     const double *alloc_P; /* (n_rot, 4) the allocation's pseudo-inverse */
     const double *tau_cmd; /* (3) the torque commanded last, N m */
     offset_monitor offsets; /* velocity dq, assumed acceleration ddq */
-    /* This period's torque u~(0|k) - tau_bar, where the call's plan is final (settle_pending = 1; else 0):
-       what the arm's call settles (arm_ws.settle). */
+    /* Where the call's plan is final: the plan's omega' over the coming period, (omega~(1|k) -
+       omega~(0|k)) / dt, what the arm's coupling reads; and this period's torque u~(0|k) - tau_bar with
+       settle_pending = 1 (else 0), what the arm's call settles (arm_ws.settle). */
+    double *plan_domega;
     double *tau_now;
     int settle_pending;
 } attitude_ws;
@@ -237,9 +240,12 @@ int attitude_step(attitude_ws *a, tube_ws *t, qp_call *q)
 {
     const int flags = loop_solve(attitude_prepare(a, t), t, q);
     a->settle_pending = plan_final(flags);
-    if (a->settle_pending)
-        for (int r = 0; r < 3; r++) a->tau_now[r] = t->prev_u[r] - a->offset[r];
-    return flags;
+    if (!a->settle_pending) return flags;
+    for (int r = 0; r < 3; r++) {
+        a->plan_domega[r] = (t->X[t->n + r] - t->X[r]) / a->dt;
+        a->tau_now[r] = t->prev_u[r] - a->offset[r];
+    }
+    return flags | LOOP_PLAN_RATES;
 }
 
 /* The period's torque with tau_bar at the arm's plan ddq (the settle step, after this period's
@@ -337,7 +343,7 @@ int arm_step(arm_ws *a, tube_ws *t, qp_call *q)
     for (int i = 0; i < a->plan_rows; i++)
         for (int j = 0; j < n; j++)
             a->plan_ddq[i * n + j] = (t->X[(i + 1) * n2 + n + j] - t->X[i * n2 + n + j]) / a->dt;
-    flags |= LOOP_PLAN_DDQ;
+    flags |= LOOP_PLAN_RATES;
     attitude_ws *s = a->settle;
     if (s && s->settle_pending) {
         attitude_settle(s, a->plan_ddq, a->settle_gain, s->tau_now);

@@ -71,7 +71,7 @@ class ArmPrepare:
         (3 n²,) φ of the last call.
     plan_ddq : numpy.ndarray
         (min(2, N), n) the plan's accelerations (q̃̇(i+1|k) − q̃̇(i|k))/dt, rad/s², written by a call that
-        returns :data:`~aeromanip.controllers.tube.kernel.LOOP_PLAN_DDQ` (its plan final).
+        returns :data:`~aeromanip.controllers.tube.kernel.LOOP_PLAN_RATES` (its plan final).
     """
 
     def __init__(

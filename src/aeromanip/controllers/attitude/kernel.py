@@ -43,7 +43,7 @@ class _Workspace(ctypes.Structure):
     _fields_ += [(k, ctypes.c_int) for k in ("lag_mode", "lag_done", "n_rot")]
     _fields_ += [(k, ctypes.c_double) for k in ("lag_a", "f_z_cmd", "t_min", "t_max")]
     _fields_ += [("alloc_P", _P), ("tau_cmd", _P), ("offsets", OffsetMonitorFields)]
-    _fields_ += [("tau_now", _P), ("settle_pending", ctypes.c_int)]
+    _fields_ += [("plan_domega", _P), ("tau_now", _P), ("settle_pending", ctypes.c_int)]
 
 
 class AttitudePrepare:
@@ -80,6 +80,9 @@ class AttitudePrepare:
         (3,) the lag model's torque, N·m.
     tau_cmd : numpy.ndarray
         (3,) the torque commanded last, which the lag model's step reads (the caller writes it), N·m.
+    plan_domega : numpy.ndarray
+        (3,) the plan's ω̇ over the coming period, (ω̃(1|k) − ω̃(0|k))/dt, rad/s², written by a call that
+        returns :data:`~aeromanip.controllers.tube.kernel.LOOP_PLAN_RATES` (its plan final).
     """
 
     def __init__(
@@ -121,6 +124,7 @@ class AttitudePrepare:
             "settled": np.zeros(3),
             "tau_cmd": np.zeros(3),
             "tau_now": np.zeros(3),
+            "plan_domega": np.zeros(3),
             "alloc_P": np.zeros((1, 4)) if allocator is None else np.ascontiguousarray(allocator.P),
         }
         ws = _Workspace(n_l=n_l, has_theta=0, dt=float(dt), c_lag=0.0 if lag is None else float(lag.c))
@@ -137,7 +141,7 @@ class AttitudePrepare:
         self._q, self._dq, self._ddq = b["q"], b["dq"], b["ddq"]
         self._omega, self._omega_ref, self.tau_act = b["omega"], b["omega_ref"], b["tau_act"]
         self.offset, self.theta, self._settled = b["offset"], b["theta"], b["settled"]
-        self.tau_cmd = b["tau_cmd"]
+        self.tau_cmd, self.plan_domega = b["tau_cmd"], b["plan_domega"]
         self._tau_in = np.zeros(3)
         self._settle_args = (self._args[0], self._ddq.ctypes.data, self._tau_in.ctypes.data)
 

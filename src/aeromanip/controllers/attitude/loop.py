@@ -30,6 +30,7 @@ from aeromanip.controllers.tube.kernel import (
     LOOP_LAG_DEFERRED,
     LOOP_OFFSET,
     LOOP_OFFSET_CHECKED,
+    LOOP_PLAN_RATES,
     LOOP_RATE,
     LOOP_SINGULAR,
     LOOP_TUBE_SHIFT,
@@ -185,6 +186,7 @@ class AttitudeTubeMPC:
         if self.offsets is not None:
             self.offsets.reset()
         self._prev_step = None
+        self._plan_domega_in_call = False
         # The rotors' torque by the lag model of the allocated commands, N·m (the compiled step reads it).
         if self._native is not None:
             self._native.reset()
@@ -199,7 +201,11 @@ class AttitudeTubeMPC:
     def planned_domega(self) -> np.ndarray:
         """ω̇ over the coming period from the latest nominal plan, (ω̃(1|k) − ω̃(0|k))/dt, rad/s² (0 before)."""
         st = self._prev_step
-        return np.zeros(3) if st is None else (st.nominal_x[1, :3] - st.nominal_x[0, :3]) / self.dt
+        if st is None:
+            return np.zeros(3)
+        if self._plan_domega_in_call:  # the compiled call wrote it for this plan
+            return self._native.plan_domega.copy()
+        return (st.nominal_x[1, :3] - st.nominal_x[0, :3]) / self.dt
 
     def __call__(
         self, t: float, state: State, target: AttitudeTarget, sig: CouplingSignals
@@ -270,7 +276,7 @@ class AttitudeTubeMPC:
         step = self.mpc(
             x, x_ref, self._A, self._B, offset - self.tau_max, offset + self.tau_max, row_lo, row_hi
         )
-        self._prev_step = step
+        self._prev_step, self._plan_domega_in_call = step, False
         self._tau = tau = step.u - offset
         self._offset = offset
         extra = {} if self.rigid else {"offset_exceeded": offset_exceeded}
@@ -315,7 +321,7 @@ class AttitudeTubeMPC:
                 inside=inside,
             )
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
-        self._prev_step = step
+        self._prev_step, self._plan_domega_in_call = step, bool(flags & LOOP_PLAN_RATES)
         self._offset = offset = self._native.offset.copy()
         self._tau = tau = step.u - offset
         info = loop_info(

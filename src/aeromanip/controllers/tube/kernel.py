@@ -55,8 +55,9 @@ LOOP_SINGULAR, LOOP_RATE, LOOP_INSIDE, LOOP_TUBE_SHIFT, LOOP_SOLVE_SHIFT = 1, 2,
 #: its lag model's allocation is near a thrust limit (the caller advances the lag model and calls again).
 LOOP_OFFSET_CHECKED, LOOP_OFFSET, LOOP_LAG_DEFERRED = 512, 1024, 2048
 #: The arm's step ran the cascade's settle step on the attitude's torque (``ArmPrepare.settle_attitude``);
-#: it wrote its final plan's accelerations (``ArmPrepare.plan_ddq``).
-LOOP_SETTLED, LOOP_PLAN_DDQ = 4096, 8192
+#: a loop's step wrote its final plan's accelerations (``AttitudePrepare.plan_domega``,
+#: ``ArmPrepare.plan_ddq``).
+LOOP_SETTLED, LOOP_PLAN_RATES = 4096, 8192
 
 
 class OffsetMonitorFields(ctypes.Structure):
