@@ -100,8 +100,8 @@ def test_reaction_rows_of_a_single_sample_model_equal_the_block_evaluation():
     cascade = make_controller("geometric", cfg)
     rec = run("hover", cascade, cfg, duration=0.5, seed=2)
     ran = slice(0, rec.t.size - 1)
-    meas = {key: rec[f"meas.{key}"][ran] for key in ("q", "dq", "omega")}
-    args = (meas, rec["signals.ddq"][ran], rec["signals.domega"][ran], rec["cmd.f_z"][ran])
+    names = ("meas.q", "meas.dq", "signals.ddq", "meas.omega", "signals.domega", "cmd.f_z")
+    args = [rec[name][ran] for name in names]
     block = cascade.reaction_rows(*args)
     cascade.model = SimpleNamespace(reaction_wrench=cascade.model.reaction_wrench)
     single = cascade.reaction_rows(*args)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -291,23 +291,31 @@ class Cascade:
 
     def reaction_rows(
         self,
-        meas: Mapping[str, np.ndarray],
+        q: np.ndarray,
+        dq: np.ndarray,
         ddq: np.ndarray,
+        omega: np.ndarray,
         domega: np.ndarray,
         f_z: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The reaction wrench on the UAV estimated by recursive Newton-Euler, for a block of recorded
-        samples: the measured state with the cascade's signals and thrust of each sample.
+        samples (the arguments of ``UAMModel.reaction_wrench_rows``): the measured state with the
+        cascade's signals and thrust of each sample.
 
         A record's ``reaction.*`` signals come from here, a block of samples at a time, rather than from
-        each call: the estimate is recorded, never used by the loops.
+        each call: the estimate is recorded, never used by the loops. A model with only the
+        single-sample ``reaction_wrench`` is evaluated one sample at a time.
 
         Parameters
         ----------
-        meas : mapping of str to numpy.ndarray
-            The measured ``"q"``, ``"dq"`` ((rows, n_l): rad, rad/s) and ``"omega"`` ((rows, 3), rad/s).
+        q : numpy.ndarray
+            (rows, n_l) measured joint angles, rad.
+        dq : numpy.ndarray
+            (rows, n_l) measured joint rates, rad/s.
         ddq : numpy.ndarray
             (rows, n_l) the signals' q̈ (:attr:`CascadeInfo.signals`), rad/s².
+        omega : numpy.ndarray
+            (rows, 3) measured body rates, rad/s.
         domega : numpy.ndarray
             (rows, 3) the signals' ω̇, rad/s².
         f_z : numpy.ndarray
@@ -322,12 +330,11 @@ class Cascade:
         """
         rows_of = getattr(self.model, "reaction_wrench_rows", None)
         if rows_of is not None:
-            return rows_of(meas["q"], meas["dq"], ddq, meas["omega"], domega, f_z)
-        # A model with the single-sample method only: one evaluation per sample.
+            return rows_of(q, dq, ddq, omega, domega, f_z)
         z3 = np.zeros(3)
         force, torque = np.empty((len(f_z), 3)), np.empty((len(f_z), 3))
         for i in range(len(f_z)):
-            s = State(pos=z3, vel=z3, euler=z3, omega=meas["omega"][i], q=meas["q"][i], dq=meas["dq"][i])
+            s = State(pos=z3, vel=z3, euler=z3, omega=omega[i], q=q[i], dq=dq[i])
             force[i], torque[i] = self.model.reaction_wrench(s, ddq[i], domega[i], float(f_z[i]))
         return force, torque
 

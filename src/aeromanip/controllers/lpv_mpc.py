@@ -73,10 +73,11 @@ def make_lpv_mpc(
     arm.domega_source = attitude.planned_domega
 
     # Where both loops are compiled, the arm's call runs the settle step itself (the same numbers).
-    in_call = settle and arm.settle_in_call(attitude)
+    if settle:
+        arm.settle_in_call(attitude)
 
     def settled(s, sig):
-        if in_call and arm.settled_attitude:
+        if arm.settled_attitude:
             return attitude.take_settled()
         return attitude.settle(s, sig, arm.current_ddq())
 

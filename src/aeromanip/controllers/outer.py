@@ -334,6 +334,10 @@ class OuterLoop:
         if lmpc_info is None:
             details = StepDetails(o, lmpc, flag, lmpc.fallback_count, elapsed, ok)
         else:
-            details = {"lmpc": lmpc_info, "attitude_reference": attitude_result(o, ok)}
-            details |= {"M_f": o[12:15], "f_bar": o[15:18]}
+            details = {
+                "lmpc": lmpc_info,
+                "attitude_reference": attitude_result(o, ok),
+                "M_f": o[12:15],
+                "f_bar": o[15:18],
+            }
         return cmd, filled(LoopInfo, solve_time_s=elapsed, status=status, fallback=fallback, details=details)

@@ -427,6 +427,10 @@ def run(
     return RecordFile(path=Path(out), meta=meta)
 
 
+#: The recorded signals the reaction estimate is computed from, in ``Cascade.reaction_rows``'s order.
+_REACTION_ARGS = ("meas.q", "meas.dq", "signals.ddq", "meas.omega", "signals.domega", "cmd.f_z")
+
+
 def _reaction_signals(cascade: Cascade) -> Callable[[dict[str, np.ndarray], int], None] | None:
     """The record's ``derive`` step that fills ``reaction.*`` from the measured state, the signals and the
     thrust of each sample the cascade ran (:meth:`Cascade.reaction_rows`); None for a controller without
@@ -444,9 +448,9 @@ def _reaction_signals(cascade: Cascade) -> Callable[[dict[str, np.ndarray], int]
         ran = np.flatnonzero(np.isfinite(b["cmd.f_z"][:rows]))  # the last sample has no command
         if ran.size == 0:
             return
-        meas = {key: b[f"meas.{key}"][ran] for key in ("q", "dq", "omega")}
+        args = [b[name][ran] for name in _REACTION_ARGS]
         try:
-            force, torque = rows_of(meas, b["signals.ddq"][ran], b["signals.domega"][ran], b["cmd.f_z"][ran])
+            force, torque = rows_of(*args)
         except Exception as exc:  # noqa: BLE001 - the record matters more than this diagnostic
             if not warned:
                 warned = True
