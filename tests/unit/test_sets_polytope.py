@@ -1,9 +1,11 @@
 """H-polytope operations: Pontryagin difference, emptiness, redundancy, preimage, intersection."""
 
+import itertools
+
 import numpy as np
 import pytest
 
-from aeromanip.sets import EmptySetError, HPolytope, Zonotope
+from aeromanip.sets import EmptySetError, HPolytope, Zonotope, inner_box
 
 
 def _random_polytope(rng, n, r):
@@ -192,3 +194,28 @@ def test_vertices_of_a_box():
     V = HPolytope.box([0.0, 0.0, 0.0], [1.0, 2.0, 3.0]).vertices()
     assert V.shape == (8, 3)
     assert {tuple(v) for v in V} == {(a, b, c) for a in (0.0, 1.0) for b in (0.0, 2.0) for c in (0.0, 3.0)}
+
+
+def test_inner_box_lies_inside_and_touches_a_row():
+    # Set property: every vertex of the box satisfies every row in floating point (no tolerance), and
+    # the box grown by 1e-6 puts a vertex outside some row (the scaling makes one row tight, up to the
+    # 1e-9 margin). Random bounded polytopes containing the origin, n = 2..6, up to 400 rows.
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 6):
+        signs = np.array(list(itertools.product((-1.0, 1.0), repeat=n)))
+        for r in (5, 40, 400):
+            P = _random_polytope(rng, n, r)
+            h = inner_box(P.F, P.f)
+            assert np.all(h > 0)
+            assert np.all(P.F @ (signs * h).T <= P.f[:, None])
+            assert np.any(P.F @ (signs * h * (1 + 1e-6)).T > P.f[:, None])
+
+
+def test_inner_box_of_unbounded_and_degenerate_sets():
+    # Closed form: a coordinate no row involves is unbounded (inf); an offset that is not positive (the
+    # origin on or outside the boundary) gives the empty box, which no point passes.
+    h = inner_box(np.array([[1.0, 0.0, 0.0], [0.0, -2.0, 0.0]]), np.array([1.0, 3.0]))
+    np.testing.assert_allclose(h[:2], [1.0, 1.5], rtol=1e-8)
+    assert h[2] == np.inf
+    np.testing.assert_array_equal(inner_box(np.eye(2), np.array([1.0, 0.0])), [-1.0, -1.0])
+    np.testing.assert_array_equal(inner_box(np.zeros((0, 2)), np.zeros(0)), [np.inf, np.inf])

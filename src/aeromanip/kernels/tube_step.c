@@ -24,6 +24,9 @@ typedef struct {
     const double *z_lo, *z_hi, *w_gain, *w_offset, *W_env;
     const int64_t *idx;
     const double *Ff, *absFf, *ff, *ff_tol, *ff_floor, *ff_floor_tol;
+    /* half-widths of boxes centred on the reference inside {F_f e <= ff_tol} and {F_f e <= ff_floor_tol}:
+       an error inside the first meets every row without tightening, inside the second every row with it */
+    const double *box_own, *box_tight;
     double term_tol; /* slack of the terminal check (TERMINAL_CHECK_TOL) */
     /* this step's inputs */
     const double *x, *x_ref, *A, *B, *u_lo, *u_hi;
@@ -35,7 +38,7 @@ typedef struct {
     double *H, *f, *qpA, *bu, *bl;
     /* work of the terminal check and the plan of tube_finish, and where tube_finish's callers in C
        have it write [X; X - hull; X + hull; U] */
-    double *term_e, *term_lhs, *X, *out;
+    double *term_e, *X, *out;
     /* wall time of the last compiled step's stages, s: the model's terms, the LPV model and monitors,
        tube_prepare, DAQP (update and solve), tube_finish (the first two 0 for tube_step) */
     double *stage_s;
@@ -84,7 +87,8 @@ int tube_prepare(tube_ws *w)
 }
 
 /* Whether the plan U ends in X_f (-) R(N) centred on the reference: F_f (x~(N) - r) <= offsets + tol
-   (tol folded into ff_tol, ff_floor_tol; term_tol on the exact support). With tight = 0 the offsets are X_f's own; else the interval hull
+   (tol folded into ff_tol, ff_floor_tol; term_tol on the exact support). An error inside box_own
+   (box_tight) passes at once: the box lies inside the rows' bounds. With tight = 0 the offsets are X_f's own; else the interval hull
    of R(N) gives a lower bound max(f_f - |F_f| hull(N), 10 % f_f) of each offset and only rows above it get
    the zonotope's exact support ||G(N)' F_r'||_1. */
 static int terminal_met(const tube_ws *w, const double *U, int tight)
@@ -97,10 +101,15 @@ static int terminal_met(const tube_ws *w, const double *U, int tight)
         for (int c = 0; c < Nm; c++) s += Gam_N[r * Nm + c] * U[c];
         w->term_e[r] = s - w->x_ref[r];
     }
+    /* Most plans end well inside X_f: a box inside every row's bound (the floor's, which no tightened
+       offset goes below) settles them with n comparisons instead of n_term dot products. */
+    const double *box = tight ? w->box_tight : w->box_own;
+    int r_in = 0;
+    while (r_in < n && fabs(w->term_e[r_in]) <= box[r_in]) r_in++;
+    if (r_in == n) return 1;
     for (int j = 0; j < w->n_term; j++) {
         double lhs = 0.0;
         for (int r = 0; r < n; r++) lhs += w->Ff[j * n + r] * w->term_e[r];
-        w->term_lhs[j] = lhs;
         if (!tight) {
             if (!(lhs <= w->ff_tol[j])) return 0;
             continue;

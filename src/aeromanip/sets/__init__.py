@@ -6,7 +6,7 @@ Pure numpy/scipy; the only LPs are HiGHS calls made offline (terminal set, redun
 
 from aeromanip.sets.disturbance import EntryMap, abs_bound, disturbance_box, disturbance_zonotope
 from aeromanip.sets.invariant import cache_key, cached, maximal_rpi
-from aeromanip.sets.polytope import EmptySetError, HPolytope, NotConvergedError, SetError
+from aeromanip.sets.polytope import EmptySetError, HPolytope, NotConvergedError, SetError, inner_box
 from aeromanip.sets.tightening import reachable_tube, tighten_box, tighten_inputs, tube_size
 from aeromanip.sets.zonotope import Zonotope, ZonotopeHull
 
@@ -17,6 +17,7 @@ __all__ = [
     "SetError",
     "EmptySetError",
     "NotConvergedError",
+    "inner_box",
     "EntryMap",
     "abs_bound",
     "disturbance_box",

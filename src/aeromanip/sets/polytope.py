@@ -20,7 +20,7 @@ from scipy.spatial import HalfspaceIntersection, QhullError
 
 from aeromanip.sets.zonotope import Zonotope
 
-__all__ = ["HPolytope", "SetError", "EmptySetError", "NotConvergedError"]
+__all__ = ["HPolytope", "SetError", "EmptySetError", "NotConvergedError", "inner_box"]
 
 
 #: How far (a distance: rows are unit-norm) a point that an LP found in P must violate a row to prove,
@@ -91,6 +91,42 @@ def _qhull_vertices(
     if not np.all(np.isfinite(points)) or np.any(_max_over(points, F) > f + 1e-7):
         return None
     return _Vertices(points, np.unique(np.concatenate([np.asarray(d) for d in hs.dual_facets])))
+
+
+def inner_box(F: np.ndarray, f: np.ndarray, margin: float = 1e-9) -> np.ndarray:
+    """Half-widths h of a box centred at the origin, ``{x : |x_r| <= h_r}``, inside ``{x : F x <= f}``.
+
+    The box has the proportions of the axis intercepts b_r = min_j f_j / |F_jr| (the largest |x_r| that
+    no row forbids on its own), scaled by α = min_j f_j / (|F_j| b) so that every row holds at every vertex:
+    for x in the box, F_j x <= |F_j| h <= (1 - margin) f_j. The margin is far above the round-off of a
+    6-term dot product, so a point inside the box passes a check ``F_j x <= f_j`` done in floating point
+    too. Closed form, O(r n); a sufficient test of membership in a polytope of many rows.
+
+    Parameters
+    ----------
+    F : numpy.ndarray
+        (r, n) the rows.
+    f : numpy.ndarray
+        (r,) their offsets.
+    margin : float, default 1e-9
+        Relative slack kept from every row.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) the half-widths; ``inf`` on a coordinate no row involves; all -1 (an empty box: no point
+        passes) where some offset is not positive, the origin then not strictly inside.
+    """
+    F, f = np.asarray(F, dtype=float), np.asarray(f, dtype=float).reshape(-1)
+    n = F.shape[1]
+    if np.any(~(f > 0.0)):
+        return np.full(n, -1.0)
+    absF = np.abs(F)
+    with np.errstate(divide="ignore"):  # f_j / 0 = inf: a row does not bound a coordinate it leaves out
+        intercept = np.min(f[:, None] / absF, axis=0, initial=np.inf)
+        free = np.isinf(intercept)
+        alpha = np.min(f / (absF[:, ~free] @ intercept[~free]), initial=1.0)
+    return np.where(free, np.inf, alpha * (1.0 - margin) * intercept)
 
 
 @dataclass(frozen=True)

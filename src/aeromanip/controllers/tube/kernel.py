@@ -30,6 +30,7 @@ import numpy as np
 from aeromanip import native
 from aeromanip.controllers.kernels import bind
 from aeromanip.controllers.kernels import library as _kernels
+from aeromanip.sets.polytope import inner_box
 
 __all__ = ["FusedStep", "TubeKernel"]
 
@@ -106,7 +107,7 @@ class _Workspace(ctypes.Structure):
             (k, _P)
             for k in (
                 "K absK Q P R x_max x_lim z_lo z_hi w_gain w_offset W_env idx Ff absFf ff ff_tol ff_floor "
-                "ff_floor_tol"
+                "ff_floor_tol box_own box_tight"
             ).split()
         ]
         + [("term_tol", ctypes.c_double)]
@@ -114,7 +115,7 @@ class _Workspace(ctypes.Structure):
             (k, _P)
             for k in (
                 "x x_ref A B u_lo u_hi prev_x prev_hull prev_u W z Phi Gam AK G u_margin hull freev QG E "
-                "H f qpA bu bl term_e term_lhs X out stage_s"
+                "H f qpA bu bl term_e X out stage_s"
             ).split()
         ]
     )
@@ -193,7 +194,6 @@ class FusedStep:
             "ff_floor": np.ascontiguousarray(ff_floor, dtype=float),
             "ff_floor_tol": np.ascontiguousarray(ff_floor, dtype=float) + tol,
             "term_e": np.zeros(n),
-            "term_lhs": np.zeros(max(t, 1)),
             "A_qp": A,
             "H": H,
             "f": f,
@@ -211,7 +211,9 @@ class FusedStep:
             "freev": k.free, "QG": k._QG, "E": k._E, "qpA": A, "X": k._X,
         }  # fmt: skip
         arrays.update({name: consts[name] for name in ("W_env", "Ff", "absFf", "ff", "ff_tol", "ff_floor")})
-        arrays.update({name: consts[name] for name in ("ff_floor_tol", "term_e", "term_lhs")})
+        consts["box_own"] = inner_box(consts["Ff"], consts["ff_tol"])
+        consts["box_tight"] = inner_box(consts["Ff"], consts["ff_floor_tol"])
+        arrays.update({name: consts[name] for name in ("ff_floor_tol", "box_own", "box_tight", "term_e")})
         arrays.update({"H": H, "f": f, "bu": bu, "bl": bl})
         bind(ws, arrays)
         self._ws = ws
