@@ -510,6 +510,7 @@ class CompiledDAQP:
         for field, name in _DAQP_FUNCTIONS.items():
             setattr(c, field, ctypes.cast(getattr(ext, name), _P).value)
         self._c, self._ext = c, ext
+        self._res = c.res  # a view of the struct's member: one attribute read per solve_time
         self.address = ctypes.addressof(c)
         self._solve, self._reset = library.qp_solve, library.qp_reset
         if not library.qp_open(self.address):
@@ -540,7 +541,7 @@ class CompiledDAQP:
     @property
     def solve_time(self) -> float:
         """DAQP's reported time of the last solve, s (made here or by compiled code)."""
-        return float(self._c.res.solve_time)
+        return self._res.solve_time
 
     def result(self, flag: int | None = None) -> QPResult:
         """The outcome of the last solve (made here or by compiled code).

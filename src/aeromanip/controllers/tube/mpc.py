@@ -439,7 +439,8 @@ class TubeLPVMPC:
             self._shifted_in_a_row = 0
             if status != "ok":
                 self.fallbacks[status] += 1
-            Xn, lo, hi = fused.out_x.copy()  # this step's own arrays: the next step rewrites the buffer
+            plan = fused.out_x.copy()  # this step's own arrays: the next step rewrites the buffer
+            Xn, lo, hi = plan[0], plan[1], plan[2]  # (indexing: unpacking iterates, at twice the cost)
             U = fused.out_u.copy()
             u = U[0]
         else:
