@@ -40,6 +40,10 @@ Produces the figures of docs/controllers.md and docs/plant.md (RK4 against impli
   terminal_law      {law: robust, rows, Chebyshev radius, P_source, ||P||, design s, note}: the arm's
                     terminal set for the ancillary K and for the computed-torque law with joint-rate
                     weights 100, 10 and 1, and with 10 at 95 % of the input share, each designed afresh
+  terminal_box      {scenario: {loop: rows of X_f, periods, periods whose terminal error x~(N) - r lies
+                    in the box the compiled terminal check tries first (inner_box of the rows' own
+                    offsets, or of the 10 % floor where the step tightened), the two boxes' half-widths}}:
+                    lpv-mpc, seed 0
 
 Usage: python benchmarks/tube_diagnostics.py [--duration 40] [--only SECTION ...]
 """
@@ -83,6 +87,7 @@ SECTIONS = (
     "terminal_region",
     "envelope",
     "terminal_law",
+    "terminal_box",
 )
 STATES = ("x", "y", "z", "phi", "theta", "psi", "q1", "q2", "q3")
 SCENARIOS = ("paper-s1", "paper-s2")
@@ -488,6 +493,35 @@ def terminal_law(duration: float) -> dict:
             "design_s": round(time.perf_counter() - t0, 1),
             "note": d.report["terminal_note"],
         }
+    return out
+
+
+def terminal_box(duration: float) -> dict:
+    """How often the compiled terminal check stops at its inner box: ``lpv-mpc``, both scenarios, seed 0.
+    The box test is repeated here on the error the check wrote (``term_e``) and the step's tightening."""
+    cfg = load_config("paper")
+    out = {}
+    for scenario in SCENARIOS:
+        cascade = make_lpv_mpc(cfg)
+        counts = {}
+        for name in ("attitude", "arm"):
+            mpc = getattr(cascade, name).mpc
+            keep = mpc._fused._keep  # the compiled step's constants and work arrays
+            tally = counts[name] = {"rows": int(keep["Ff"].shape[0]), "periods": 0, "inside_box": 0}
+            complete = mpc.complete
+
+            def counted(flags, call_time_s, mpc=mpc, keep=keep, tally=tally, complete=complete):
+                step = complete(flags, call_time_s)
+                box = keep["box_tight"] if mpc._terminal_tight else keep["box_own"]
+                tally["periods"] += 1
+                tally["inside_box"] += bool(np.all(np.abs(keep["term_e"]) <= box))
+                return step
+
+            mpc.complete = counted
+            tally["box_own"] = [float(f"{h:.4g}") for h in keep["box_own"]]
+            tally["box_tight"] = [float(f"{h:.4g}") for h in keep["box_tight"]]
+        run(scenario, cascade, cfg, duration=duration, seed=0)
+        out[scenario] = counts
     return out
 
 

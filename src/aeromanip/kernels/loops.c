@@ -27,7 +27,7 @@ typedef void (*model_fn)(const double *in, double *out);
                                    advances the lag model and calls again with lag_done set) */
 #define LOOP_SETTLED 4096       /* the arm's call ran the cascade's settle step on the attitude's torque */
 #define LOOP_PLAN_RATES 8192    /* the call wrote its final plan's accelerations (attitude_ws.plan_domega,
-                                   arm_ws.plan_ddq) */
+                                   arm_ws.plan_ddq) and the arm's its torque (arm_ws.tau) */
 
 /* Thrusts this close to a limit (N) leave the allocation's exactness to the caller's reference: C and the
    caller's matrix product round differently, and only well inside the limits do both tests agree. */
@@ -289,6 +289,8 @@ typedef struct {
        attitude_settle. 0: the caller settles. */
     attitude_ws *settle;
     double settle_gain; /* 1 / (1 - c) of the attitude's lag */
+    /* A final plan's joint torque tau_arm = u~(0|k) + T clipped to +-tau_max (n). */
+    double *tau;
 } arm_ws;
 
 /* The arm loop (eqs. 39-48): the arm terms at the measurement (the fixed-base model: omega = domega = 0,
@@ -343,6 +345,12 @@ int arm_step(arm_ws *a, tube_ws *t, qp_call *q)
     for (int i = 0; i < a->plan_rows; i++)
         for (int j = 0; j < n; j++)
             a->plan_ddq[i * n + j] = (t->X[(i + 1) * n2 + n + j] - t->X[i * n2 + n + j]) / a->dt;
+    for (int i = 0; i < n; i++) { /* as the loop's np.minimum(np.maximum(u + T, -tau_max), tau_max) */
+        double v = t->prev_u[i] + a->T[i];
+        if (v < -a->tau_max[i]) v = -a->tau_max[i];
+        if (v > a->tau_max[i]) v = a->tau_max[i];
+        a->tau[i] = v;
+    }
     flags |= LOOP_PLAN_RATES;
     attitude_ws *s = a->settle;
     if (s && s->settle_pending) {

@@ -40,7 +40,7 @@ class _Workspace(ctypes.Structure):
     ]
     _fields_ += [("offsets", OffsetMonitorFields)]
     _fields_ += [("plan_ddq", _P), ("plan_rows", ctypes.c_int)]
-    _fields_ += [("settle", _P), ("settle_gain", ctypes.c_double)]
+    _fields_ += [("settle", _P), ("settle_gain", ctypes.c_double), ("tau", _P)]
 
 
 class ArmPrepare:
@@ -72,6 +72,8 @@ class ArmPrepare:
     plan_ddq : numpy.ndarray
         (min(2, N), n) the plan's accelerations (q̃̇(i+1|k) − q̃̇(i|k))/dt, rad/s², written by a call that
         returns :data:`~aeromanip.controllers.tube.kernel.LOOP_PLAN_RATES` (its plan final).
+    tau : numpy.ndarray
+        (n,) that plan's joint torque ũ(0|k) + T clipped to ±τ_max, N·m, written by the same calls.
     """
 
     def __init__(
@@ -101,6 +103,7 @@ class ArmPrepare:
             "phi": np.zeros(3 * n * n),
             "phi_prev": np.zeros(3 * n * n),
             "plan_ddq": np.zeros((min(2, mpc.N), n)),
+            "tau": np.zeros(n),
         }
         ws = _Workspace(n_l=n, has_phi=0, fixed_base=int(fixed_base), dt=float(dt), s_q=float(dt) ** 2)
         ws.f_rest = uam.m_total * uam.gravity  # the fixed base's proper acceleration g e3
@@ -112,7 +115,7 @@ class ArmPrepare:
         self._args = (ctypes.addressof(ws), mpc.workspace_address, mpc.qp_address)
         self._c = lib.arm_step
         self._in = tuple(b[k] for k in ("q", "dq", "omega", "domega", "q_ref", "dq_ref"))
-        self.T, self.phi, self.plan_ddq = b["T"], b["phi"], b["plan_ddq"]
+        self.T, self.phi, self.plan_ddq, self.tau = b["T"], b["phi"], b["plan_ddq"], b["tau"]
         self._settled_loop = None
 
     def settle_attitude(self, attitude: AttitudePrepare, gain: float) -> None:

@@ -251,6 +251,11 @@ class ArmTubeMPC:
                 TubeSample, nominal=prev.nominal_x[1], lo=prev.tube_lo[1], hi=prev.tube_hi[1], inside=inside
             )
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
-        self._keep(step, bool(flags & LOOP_PLAN_RATES))
-        tau = np.minimum(np.maximum(step.u + nat.T, self._neg_tau_max), self.tau_max)
+        final = bool(flags & LOOP_PLAN_RATES)  # the call's plan is the step's: it wrote the torque too
+        self._keep(step, final)
+        tau = (
+            nat.tau.copy()
+            if final
+            else np.minimum(np.maximum(step.u + nat.T, self._neg_tau_max), self.tau_max)
+        )
         return tau, loop_info(t0, step, sample, rate_exceeded, t_python, **details)
