@@ -83,6 +83,8 @@ class AttitudePrepare:
     plan_domega : numpy.ndarray
         (3,) the plan's ω̇ over the coming period, (ω̃(1|k) − ω̃(0|k))/dt, rad/s², written by a call that
         returns :data:`~aeromanip.controllers.tube.kernel.LOOP_PLAN_RATES` (its plan final).
+    tau_now : numpy.ndarray
+        (3,) that plan's torque ũ(0|k) − τ̄, N·m, written by the same calls.
     """
 
     def __init__(
@@ -141,7 +143,7 @@ class AttitudePrepare:
         self._q, self._dq, self._ddq = b["q"], b["dq"], b["ddq"]
         self._omega, self._omega_ref, self.tau_act = b["omega"], b["omega_ref"], b["tau_act"]
         self.offset, self.theta, self._settled = b["offset"], b["theta"], b["settled"]
-        self.tau_cmd, self.plan_domega = b["tau_cmd"], b["plan_domega"]
+        self.tau_cmd, self.plan_domega, self.tau_now = b["tau_cmd"], b["plan_domega"], b["tau_now"]
         self._tau_in = np.zeros(3)
         self._settle_args = (self._args[0], self._ddq.ctypes.data, self._tau_in.ctypes.data)
 

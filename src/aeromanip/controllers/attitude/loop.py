@@ -321,9 +321,10 @@ class AttitudeTubeMPC:
                 inside=inside,
             )
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
-        self._prev_step, self._plan_domega_in_call = step, bool(flags & LOOP_PLAN_RATES)
-        self._offset = offset = self._native.offset.copy()
-        self._tau = tau = step.u - offset
+        final = bool(flags & LOOP_PLAN_RATES)  # the call's plan is the step's: it wrote the torque too
+        self._prev_step, self._plan_domega_in_call = step, final
+        self._offset = offset = nat.offset.copy()
+        self._tau = tau = nat.tau_now.copy() if final else step.u - offset
         info = loop_info(
             t0, step, sample, rate_exceeded, t_python, input_offset=offset, offset_exceeded=offset_exceeded
         )
