@@ -189,24 +189,59 @@ class OffsetMonitor:
 
 @dataclass(frozen=True)
 class TubeSample:
-    """The tube's cross-section for the current sample, predicted one step earlier.
+    """The tube's cross-section for the current sample, predicted one step earlier, held as one read-only
+    row ``[nominal, lo, hi, inside]``: a record stores it with one write, and a compiled loop hands over
+    the row its call wrote. :meth:`of` builds one from its parts.
 
     Parameters
     ----------
-    nominal : numpy.ndarray
-        (n,) x̃(1|k−1).
-    lo : numpy.ndarray
-        (n,) lower corner of the interval hull of x̃(1|k−1) ⊕ R(1|k−1).
-    hi : numpy.ndarray
-        (n,) upper corner of that interval hull.
-    inside : bool
-        The measured state lies in [lo, hi].
+    row : numpy.ndarray
+        (3 n + 1,) :attr:`nominal`, :attr:`lo`, :attr:`hi`, then 1.0 where :attr:`inside` holds, else 0.0.
     """
 
-    nominal: np.ndarray
-    lo: np.ndarray
-    hi: np.ndarray
-    inside: bool
+    row: np.ndarray
+
+    @classmethod
+    def of(cls, nominal: np.ndarray, lo: np.ndarray, hi: np.ndarray, inside: bool) -> TubeSample:
+        """The sample of these parts (copied into a new row).
+
+        Parameters
+        ----------
+        nominal, lo, hi : numpy.ndarray
+            (n,) each, as the properties of the same names.
+        inside : bool
+            As :attr:`inside`.
+
+        Returns
+        -------
+        TubeSample
+            Over a new read-only row.
+        """
+        row = np.concatenate((nominal, lo, hi, (1.0 if inside else 0.0,)))
+        row.setflags(write=False)
+        return cls(row)
+
+    @property
+    def nominal(self) -> np.ndarray:
+        """(n,) x̃(1|k−1) (a view of :attr:`row`)."""
+        return self.row[: (self.row.shape[0] - 1) // 3]
+
+    @property
+    def lo(self) -> np.ndarray:
+        """(n,) lower corner of the interval hull of x̃(1|k−1) ⊕ R(1|k−1) (a view of :attr:`row`)."""
+        n = (self.row.shape[0] - 1) // 3
+        return self.row[n : 2 * n]
+
+    @property
+    def hi(self) -> np.ndarray:
+        """(n,) upper corner of that interval hull (a view of :attr:`row`)."""
+        n = (self.row.shape[0] - 1) // 3
+        return self.row[2 * n : 3 * n]
+
+    @property
+    def inside(self) -> bool:
+        """The measured state lies in [:attr:`lo`, :attr:`hi`]."""
+        return bool(self.row[-1])
 
 
 class TubePlan(Protocol):
@@ -239,4 +274,4 @@ def tube_sample(prev: TubePlan | None, x: np.ndarray, tol: float = 1e-9) -> Tube
         return None
     n = x.shape[0]
     lo, hi = prev.tube_lo[1, :n], prev.tube_hi[1, :n]
-    return TubeSample(prev.nominal_x[1, :n], lo, hi, bool((x >= lo - tol).all() and (x <= hi + tol).all()))
+    return TubeSample.of(prev.nominal_x[1, :n], lo, hi, bool((x >= lo - tol).all() and (x <= hi + tol).all()))

@@ -169,6 +169,11 @@ _STATE_FIELDS = ("pos", "vel", "euler", "omega", "q", "dq")
 
 #: The signals of a sample known before the controller runs, packed into one row per sample.
 _SAMPLE_SIGNALS = ("t", "ref.pos", "ref.vel", "ref.acc", "ref.yaw", "ref.q", "ref.dq")
+#: A tube loop's sample goes in as its row, [nominal, lo, hi, inside] (``TubeSample.row``), in one write.
+_TUBE_PACKS = {
+    f"tube.{lp}": tuple(f"tube.{lp}.{part}" for part in ("nominal", "lo", "hi", "inside"))
+    for lp in ("attitude", "arm")
+}
 
 #: Samples whose reference is evaluated in one batch (1.6 s at 40 Hz).
 _REF_AHEAD = 64
@@ -272,7 +277,7 @@ def run(
         layout = dict(
             samples=plant.sample_layout,
             meas_from_state=not plant.noise.active,
-            packs={"sample": _SAMPLE_SIGNALS, "status": tuple(f"status.{lp}" for lp in LOOPS)},
+            packs={"sample": _SAMPLE_SIGNALS, "status": tuple(f"status.{lp}" for lp in LOOPS), **_TUBE_PACKS},
             derive=_reaction_signals(cascade),
         )
         if out is None:
@@ -525,14 +530,7 @@ class _CommandRows:
         self._status_rows, status_cols = rec.packs["status"], rec.columns("status")
         self._status_code, self._codes = rec.status_code, {}
         tubes = {
-            lp: (
-                b[f"tube.{lp}.nominal"],
-                b[f"tube.{lp}.lo"],
-                b[f"tube.{lp}.hi"],
-                b[f"tube.{lp}.inside"],
-                b[f"rate.{lp}.exceeded"],
-                b[f"offset.{lp}.exceeded"],
-            )
+            lp: (rec.packs[f"tube.{lp}"], b[f"rate.{lp}.exceeded"], b[f"offset.{lp}.exceeded"])
             for lp in ("attitude", "arm")
         }
         # Per loop its time, status column, fallback and (the tube loops) tube buffers: one pass per info.
@@ -575,10 +573,10 @@ class _CommandRows:
             b_fallback[k] = li.fallback
             if tube is None or not (details := li.details):
                 continue
-            nominal, lo, hi, inside, exceeded, offset_exceeded = tube
+            samples, exceeded, offset_exceeded = tube
             sample = details.get("tube_now")
             if sample is not None:
-                nominal[k], lo[k], hi[k], inside[k] = sample.nominal, sample.lo, sample.hi, sample.inside
+                samples[k] = sample.row
             if "rate_exceeded" in details:
                 exceeded[k] = details["rate_exceeded"]
             if "offset_exceeded" in details:

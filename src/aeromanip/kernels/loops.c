@@ -110,14 +110,21 @@ static int rate_exceeded(int p, const double *theta, double *prev, const double 
     return out;
 }
 
-/* x (k entries) within [x~(1|k-1) - hull(1), x~(1|k-1) + hull(1)] +- 1e-9 of the previous plan. */
-static int inside_tube(int k, const double *x, const double *prev_x1, const double *prev_hull1)
+/* The previous plan's tube at this sample (controllers/monitors.py tube_sample): into row (3 k + 1)
+   x~(1|k-1), x~(1|k-1) - hull(1), x~(1|k-1) + hull(1) (the first k states), then 1 if x (k entries) lies
+   within those bounds +- 1e-9, else 0; returns that verdict. */
+static int tube_sample(int k, const double *x, const double *prev_x1, const double *prev_hull1, double *row)
 {
+    int inside = 1;
     for (int r = 0; r < k; r++) {
         const double lo = prev_x1[r] - prev_hull1[r], hi = prev_x1[r] + prev_hull1[r];
-        if (!(x[r] >= lo - 1e-9) || !(x[r] <= hi + 1e-9)) return 0;
+        row[r] = prev_x1[r];
+        row[k + r] = lo;
+        row[2 * k + r] = hi;
+        if (!(x[r] >= lo - 1e-9) || !(x[r] <= hi + 1e-9)) inside = 0;
     }
-    return 1;
+    row[3 * k] = inside;
+    return inside;
 }
 
 /* The end of a loop's prepare: tube_prepare, and the stage times (c0: before the model's terms, c1: after
@@ -168,6 +175,8 @@ typedef struct {
     double *plan_domega;
     double *tau_now;
     int settle_pending;
+    double *sample; /* (10) the tube's cross-section at the measured omega (tube_sample), with a tube and
+                       a previous plan */
 } attitude_ws;
 
 /* The pseudo-inverse allocation of (f_z_cmd, tau_cmd) lies inside the thrust limits by ALLOCATION_MARGIN:
@@ -204,7 +213,8 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
     const double c1 = tube_clock();
     const double *tau_bar = a->fn_out + 36;
     int flags = monitored;
-    if (t->tube && t->has_prev && inside_tube(3, a->omega, t->prev_x + nx, t->prev_hull + nx)) flags |= LOOP_INSIDE;
+    if (t->tube && t->has_prev && tube_sample(3, a->omega, t->prev_x + nx, t->prev_hull + nx, a->sample))
+        flags |= LOOP_INSIDE;
     for (int r = 0; r < 3; r++) a->omegas[r] = a->omega[r];
     for (int i = 1; i < N; i++)
         for (int r = 0; r < 3; r++)
@@ -291,6 +301,8 @@ typedef struct {
     double settle_gain; /* 1 / (1 - c) of the attitude's lag */
     /* A final plan's joint torque tau_arm = u~(0|k) + T clipped to +-tau_max (n). */
     double *tau;
+    double *sample; /* (6 n + 1) the tube's cross-section at the measured state (tube_sample), with a
+                       tube and a previous plan */
 } arm_ws;
 
 /* The arm loop (eqs. 39-48): the arm terms at the measurement (the fixed-base model: omega = domega = 0,
@@ -321,7 +333,8 @@ int arm_prepare(arm_ws *a, tube_ws *t)
         x_ref[n + i] = a->dq_ref[i];
     }
     int flags = monitored;
-    if (t->tube && t->has_prev && inside_tube(n2, x, t->prev_x + n2, t->prev_hull + n2)) flags |= LOOP_INSIDE;
+    if (t->tube && t->has_prev && tube_sample(n2, x, t->prev_x + n2, t->prev_hull + n2, a->sample))
+        flags |= LOOP_INSIDE;
     double *A = (double *)t->A, *B = (double *)t->B;
     if (arm_lpv(n, a->dt, a->s_q, M, C, Q, A, B, a->phi)) return LOOP_SINGULAR | monitored;
     for (int i = 1; i < N; i++) {

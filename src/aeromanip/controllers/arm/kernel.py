@@ -40,7 +40,7 @@ class _Workspace(ctypes.Structure):
     ]
     _fields_ += [("offsets", OffsetMonitorFields)]
     _fields_ += [("plan_ddq", _P), ("plan_rows", ctypes.c_int)]
-    _fields_ += [("settle", _P), ("settle_gain", ctypes.c_double), ("tau", _P)]
+    _fields_ += [("settle", _P), ("settle_gain", ctypes.c_double), ("tau", _P), ("sample", _P)]
 
 
 class ArmPrepare:
@@ -74,6 +74,9 @@ class ArmPrepare:
         returns :data:`~aeromanip.controllers.tube.kernel.LOOP_PLAN_RATES` (its plan final).
     tau : numpy.ndarray
         (n,) that plan's joint torque ũ(0|k) + T clipped to ±τ_max, N·m, written by the same calls.
+    sample : numpy.ndarray
+        (6 n + 1,) the row of :class:`~aeromanip.controllers.monitors.TubeSample` at the measured state,
+        written by a call with a tube and a previous plan.
     """
 
     def __init__(
@@ -104,6 +107,7 @@ class ArmPrepare:
             "phi_prev": np.zeros(3 * n * n),
             "plan_ddq": np.zeros((min(2, mpc.N), n)),
             "tau": np.zeros(n),
+            "sample": np.zeros(6 * n + 1),
         }
         ws = _Workspace(n_l=n, has_phi=0, fixed_base=int(fixed_base), dt=float(dt), s_q=float(dt) ** 2)
         ws.f_rest = uam.m_total * uam.gravity  # the fixed base's proper acceleration g e3
@@ -116,6 +120,7 @@ class ArmPrepare:
         self._c = lib.arm_step
         self._in = tuple(b[k] for k in ("q", "dq", "omega", "domega", "q_ref", "dq_ref"))
         self.T, self.phi, self.plan_ddq, self.tau = b["T"], b["phi"], b["plan_ddq"], b["tau"]
+        self.sample = b["sample"]
         self._settled_loop = None
 
     def settle_attitude(self, attitude: AttitudePrepare, gain: float) -> None:

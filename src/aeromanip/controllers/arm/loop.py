@@ -19,7 +19,6 @@ from aeromanip.controllers.arm.kernel import ArmPrepare
 from aeromanip.controllers.contracts import CouplingSignals, LoopInfo, Reference
 from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
 from aeromanip.controllers.tube.kernel import (
-    LOOP_INSIDE,
     LOOP_OFFSET,
     LOOP_OFFSET_CHECKED,
     LOOP_PLAN_RATES,
@@ -243,13 +242,11 @@ class ArmTubeMPC:
             raise np.linalg.LinAlgError("arm LPV: the arm's mass matrix is singular")
         rate_exceeded = self.monitor.record(bool(flags & LOOP_RATE))
         self.settled_attitude = bool(flags & LOOP_SETTLED)
-        prev = self._prev_step
         sample = None
-        if self.mpc.tube and prev is not None:
-            inside = bool(flags & LOOP_INSIDE)
-            sample = filled(
-                TubeSample, nominal=prev.nominal_x[1], lo=prev.tube_lo[1], hi=prev.tube_hi[1], inside=inside
-            )
+        if self.mpc.tube and self._prev_step is not None:  # the call wrote the sample's row
+            row = nat.sample.copy()
+            row.setflags(write=False)
+            sample = filled(TubeSample, row=row)
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
         final = bool(flags & LOOP_PLAN_RATES)  # the call's plan is the step's: it wrote the torque too
         self._keep(step, final)

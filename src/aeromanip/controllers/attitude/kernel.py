@@ -43,7 +43,7 @@ class _Workspace(ctypes.Structure):
     _fields_ += [(k, ctypes.c_int) for k in ("lag_mode", "lag_done", "n_rot")]
     _fields_ += [(k, ctypes.c_double) for k in ("lag_a", "f_z_cmd", "t_min", "t_max")]
     _fields_ += [("alloc_P", _P), ("tau_cmd", _P), ("offsets", OffsetMonitorFields)]
-    _fields_ += [("plan_domega", _P), ("tau_now", _P), ("settle_pending", ctypes.c_int)]
+    _fields_ += [("plan_domega", _P), ("tau_now", _P), ("settle_pending", ctypes.c_int), ("sample", _P)]
 
 
 class AttitudePrepare:
@@ -85,6 +85,9 @@ class AttitudePrepare:
         returns :data:`~aeromanip.controllers.tube.kernel.LOOP_PLAN_RATES` (its plan final).
     tau_now : numpy.ndarray
         (3,) that plan's torque ũ(0|k) − τ̄, N·m, written by the same calls.
+    sample : numpy.ndarray
+        (10,) the row of :class:`~aeromanip.controllers.monitors.TubeSample` at the measured ω, written by
+        a call with a tube and a previous plan.
     """
 
     def __init__(
@@ -126,6 +129,7 @@ class AttitudePrepare:
             "settled": np.zeros(3),
             "tau_cmd": np.zeros(3),
             "tau_now": np.zeros(3),
+            "sample": np.zeros(10),
             "plan_domega": np.zeros(3),
             "alloc_P": np.zeros((1, 4)) if allocator is None else np.ascontiguousarray(allocator.P),
         }
@@ -144,6 +148,7 @@ class AttitudePrepare:
         self._omega, self._omega_ref, self.tau_act = b["omega"], b["omega_ref"], b["tau_act"]
         self.offset, self.theta, self._settled = b["offset"], b["theta"], b["settled"]
         self.tau_cmd, self.plan_domega, self.tau_now = b["tau_cmd"], b["plan_domega"], b["tau_now"]
+        self.sample = b["sample"]
         self._tau_in = np.zeros(3)
         self._settle_args = (self._args[0], self._ddq.ctypes.data, self._tau_in.ctypes.data)
 

@@ -26,7 +26,6 @@ from aeromanip.controllers.attitude.kernel import AttitudePrepare
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo
 from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
 from aeromanip.controllers.tube.kernel import (
-    LOOP_INSIDE,
     LOOP_LAG_DEFERRED,
     LOOP_OFFSET,
     LOOP_OFFSET_CHECKED,
@@ -309,17 +308,11 @@ class AttitudeTubeMPC:
         if flags & LOOP_SINGULAR:
             raise np.linalg.LinAlgError("attitude LPV: I_t - M_d is singular")
         rate_exceeded = self.monitor.record(bool(flags & LOOP_RATE))
-        prev = self._prev_step
         sample = None
-        if self.mpc.tube and prev is not None:
-            inside = bool(flags & LOOP_INSIDE)
-            sample = filled(
-                TubeSample,
-                nominal=prev.nominal_x[1, :3],
-                lo=prev.tube_lo[1, :3],
-                hi=prev.tube_hi[1, :3],
-                inside=inside,
-            )
+        if self.mpc.tube and self._prev_step is not None:  # the call wrote the sample's row
+            row = nat.sample.copy()
+            row.setflags(write=False)
+            sample = filled(TubeSample, row=row)
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
         final = bool(flags & LOOP_PLAN_RATES)  # the call's plan is the step's: it wrote the torque too
         self._prev_step, self._plan_domega_in_call = step, final
