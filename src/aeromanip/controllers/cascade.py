@@ -267,7 +267,7 @@ class Cascade:
             if abs(loop.dt - period * rates.physics_dt) > 1e-9:
                 raise ConfigError(path, f"the period of the {type(loop).__name__} ({loop.dt} s)", period)
         self.dt = rates.control_dt
-        self._every = {k: rates.every(k) for k in ("outer", "attitude", "arm")}
+        self._every = tuple(rates.every(k) for k in ("outer", "attitude", "arm"))  # base periods per call
         n = cfg.uam.n_joints
         self.n_joints = n
         self._d_omega = _BackwardDifference(3)
@@ -338,9 +338,6 @@ class Cascade:
             force[i], torque[i] = self.model.reaction_wrench(s, ddq[i], domega[i], float(f_z[i]))
         return force, torque
 
-    def _due(self, k: int, loop: str) -> bool:
-        return k % self._every[loop] == 0
-
     def __call__(
         self, t: float, measurement: State, ref: Reference, preview: ReferencePreview | None = None
     ) -> tuple[Inputs, CascadeInfo]:
@@ -370,13 +367,14 @@ class Cascade:
         domega = self._d_omega.update(t, s.omega)
         ddq = self._d_dq.update(t, s.dq)
         outer_info = att_info = arm_info = None
-        if self._due(k, "outer"):
+        every_outer, every_attitude, every_arm = self._every
+        if k % every_outer == 0:
             cmd, outer_info = self.outer(t, s, ref, domega=domega, ddq=ddq, preview=preview)
             self._f_z, self._u_star, self._target = cmd.f_z, cmd.u_star, cmd.target
         sig = filled(CouplingSignals, f_z=self._f_z, domega=domega, ddq=ddq, ddq_ref=ref.ddq)
-        if self._due(k, "attitude"):
+        if k % every_attitude == 0:
             self._tau, att_info = self.attitude(t, s, self._target, sig)
-        if self._due(k, "arm"):
+        if k % every_arm == 0:
             self._tau_arm, arm_info = self.arm(t, s, ref, sig)
             if att_info is not None and self.settle is not None:
                 self._tau = self.settle(s, sig)
