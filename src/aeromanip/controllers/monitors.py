@@ -207,8 +207,12 @@ class TubeSample:
 
         Parameters
         ----------
-        nominal, lo, hi : numpy.ndarray
-            (n,) each, as the properties of the same names.
+        nominal : numpy.ndarray
+            (n,) as :attr:`nominal`.
+        lo : numpy.ndarray
+            (n,) as :attr:`lo`.
+        hi : numpy.ndarray
+            (n,) as :attr:`hi`.
         inside : bool
             As :attr:`inside`.
 
