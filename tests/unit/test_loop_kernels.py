@@ -135,6 +135,8 @@ def test_one_step_equals_the_reference_on_recorded_inputs(monkeypatch):
         assert ia.details["rate_exceeded"] == ib.details["rate_exceeded"]
         na, nb = ia.details["tube_now"], ib.details["tube_now"]
         assert (na is None) == (nb is None) and (na is None or na.inside == nb.inside)
+        if na is not None:  # the compiled call's row against tube_sample on the NumPy path's plan
+            _close(na.row, nb.row, f"{name} tube sample at {args[0]}")
         if "input_offset" in ia.details:
             _close(ia.details["input_offset"], ib.details["input_offset"], f"offset at {args[0]}")
     # Counters the loops keep agree too.

@@ -16,7 +16,7 @@ from aeromanip.controllers.actuators import hover_torque_box
 from aeromanip.controllers.arm import ArmParameters, ArmTubeMPC, arm_design, symplectic_parameters
 from aeromanip.controllers.attitude import AttitudeParameters, AttitudeTubeMPC, attitude_design, attitude_lag
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, Reference
-from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor
+from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
 from aeromanip.controllers.tube import TubeLPVMPC
 from aeromanip.modelling import UAMModel
 from aeromanip.types import State
@@ -365,3 +365,22 @@ def test_offset_monitor_counts_exactly():
     assert mon.exceeded == 1 and mon.steps == 3
     mon.reset()
     assert mon.exceeded == 0 and mon(np.array([1.0])) is False
+
+
+def test_tube_sample_row_and_parts():
+    # Exact: the row is [nominal, lo, hi, inside] and the parts are its views; tube_sample's bounds are the
+    # previous plan's row 1 (its first n states), inside within 1e-9 of them and not beyond.
+    class Plan:
+        nominal_x = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]])
+        tube_lo = nominal_x - 0.5
+        tube_hi = nominal_x + 0.5
+
+    s = tube_sample(Plan, np.array([1.5 + 1e-10, 2.0]))
+    np.testing.assert_array_equal(s.row, [1.0, 2.0, 0.5, 1.5, 1.5, 2.5, 1.0])
+    np.testing.assert_array_equal(s.nominal, [1.0, 2.0])
+    np.testing.assert_array_equal(s.lo, [0.5, 1.5])
+    np.testing.assert_array_equal(s.hi, [1.5, 2.5])
+    assert s.inside and not s.row.flags.writeable
+    assert not tube_sample(Plan, np.array([1.5 + 1e-8, 2.0])).inside
+    assert tube_sample(None, np.zeros(2)) is None
+    assert not TubeSample.of(np.zeros(1), -np.ones(1), np.ones(1), False).inside

@@ -225,22 +225,24 @@ class TubeSample:
         row.setflags(write=False)
         return cls(row)
 
+    def _part(self, i: int) -> np.ndarray:
+        n = (self.row.shape[0] - 1) // 3
+        return self.row[i * n : (i + 1) * n]
+
     @property
     def nominal(self) -> np.ndarray:
         """(n,) x̃(1|k−1) (a view of :attr:`row`)."""
-        return self.row[: (self.row.shape[0] - 1) // 3]
+        return self._part(0)
 
     @property
     def lo(self) -> np.ndarray:
         """(n,) lower corner of the interval hull of x̃(1|k−1) ⊕ R(1|k−1) (a view of :attr:`row`)."""
-        n = (self.row.shape[0] - 1) // 3
-        return self.row[n : 2 * n]
+        return self._part(1)
 
     @property
     def hi(self) -> np.ndarray:
         """(n,) upper corner of that interval hull (a view of :attr:`row`)."""
-        n = (self.row.shape[0] - 1) // 3
-        return self.row[2 * n : 3 * n]
+        return self._part(2)
 
     @property
     def inside(self) -> bool:
