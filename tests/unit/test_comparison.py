@@ -6,14 +6,14 @@ from __future__ import annotations
 from aeromanip.reporting import comparison
 
 
-def _m(x, psi, q, ee, status="COMPLETE", step=0.3, violations=0):
+def _m(x, psi, q, ee, status="COMPLETE", step=0.3, violations=0, p99=None):
     iae = {"x": x, "y": 0.1, "z": 0.1, "phi": 0.01, "theta": 0.02, "psi": psi}
     iae |= {f"q{i + 1}": v for i, v in enumerate(q)}
     return {
         "status": status,
         "iae": iae,
         "end_effector": {"iae": ee},
-        "timing": {"control_step_ms": {"median": step}},
+        "timing": {"control_step_ms": {"median": step, "p99": 2 * step if p99 is None else p99}},
         "constraint_violations": {"joint_rate": violations, "joint_rate_max_excess": 0.5},
     }
 
@@ -52,7 +52,15 @@ def test_winner_sentences_per_category():
     (line,) = comparison.winner_sentences(METRICS, ["s"], ["lpv-mpc", "ertf", "nmpc"])
     assert "tracking: `lpv-mpc` (task cost 3.3)" in line
     assert "constraints: `lpv-mpc` (0 violating samples)" in line
-    assert "compute: `ertf` (0.2 ms median per control step)" in line
+    assert "compute: `ertf` (0.2 ms median, 0.4 ms p99 per control step)" in line
+
+
+def test_winner_sentence_names_both_compute_leaders_when_median_and_p99_differ():
+    # ertf has the lower median (0.2 against 0.3 ms), lpv-mpc the lower p99 (0.35 against 0.5 ms).
+    m = {"s": METRICS["s"] | {"ertf": _m(2.0, 0.05, [2.0, 0.5], 3.0, step=0.2, p99=0.5)}}
+    m["s"]["lpv-mpc"] = _m(1.0, 0.1, [1.0, 1.0], 2.0, step=0.3, p99=0.35)
+    (line,) = comparison.winner_sentences(m, ["s"], ["lpv-mpc", "ertf"])
+    assert "compute: `ertf` by median (0.2 ms per control step), `lpv-mpc` by p99 (0.35 ms)." in line
 
 
 def test_certificate_cell_is_null_when_mostly_clamped():

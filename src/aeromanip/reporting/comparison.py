@@ -248,10 +248,15 @@ def _violations(m: Mapping[str, Any]) -> int:
     return sum(int(v) for k, v in cv.items() if not k.endswith("_excess") and v is not None)
 
 
+def _step_ms(m: Mapping[str, Any], stat: str) -> float | None:
+    return ((m.get("timing") or {}).get("control_step_ms") or {}).get(stat)
+
+
 def winner_sentences(metrics: Metrics, scenarios: Sequence[str], controllers: Sequence[str]) -> list[str]:
     """Where each controller wins, per scenario, computed from data: the least task cost, the fewest
     samples with a violated constraint (velocity, tilt, joint angle, rate and torque limits), and the
-    least median compute per control step (this machine's wall time).
+    least compute per control step (this machine's wall time) by median and by p99, which name
+    different controllers where one is faster in most periods and slower in its rare ones.
 
     Parameters
     ----------
@@ -275,10 +280,8 @@ def winner_sentences(metrics: Metrics, scenarios: Sequence[str], controllers: Se
             continue
         cost = {c: _task_cost(m, names) for c, m in by.items()}
         viol = {c: _violations(m) for c, m in by.items()}
-        step = {
-            c: ((m.get("timing") or {}).get("control_step_ms") or {}).get("median") for c, m in by.items()
-        }
-        step = {c: v for c, v in step.items() if v is not None}
+        step, tail = ({c: _step_ms(m, stat) for c, m in by.items()} for stat in ("median", "p99"))
+        step, tail = ({c: v for c, v in d.items() if v is not None} for d in (step, tail))
         best = min(cost, key=cost.get)
         fewest = min(viol.values())
         clean = [c for c, v in viol.items() if v == fewest]
@@ -286,7 +289,15 @@ def winner_sentences(metrics: Metrics, scenarios: Sequence[str], controllers: Se
         parts.append("constraints: " + ", ".join(f"`{c}`" for c in clean) + f" ({fewest} violating samples)")
         if step:
             fast = min(step, key=step.get)
-            parts.append(f"compute: `{fast}` ({fmt_number(step[fast])} ms median per control step)")
+            steady = min(tail, key=tail.get) if tail else fast
+            if steady == fast:
+                p99 = f", {fmt_number(tail[fast])} ms p99" if fast in tail else ""
+                parts.append(f"compute: `{fast}` ({fmt_number(step[fast])} ms median{p99} per control step)")
+            else:  # the median hides the tail a real-time budget must hold: name both leaders
+                parts.append(
+                    f"compute: `{fast}` by median ({fmt_number(step[fast])} ms per control step), "
+                    f"`{steady}` by p99 ({fmt_number(tail[steady])} ms)"
+                )
         out.append(f"On {s}, among the complete runs, the best " + "; ".join(parts) + ".")
     return out
 
