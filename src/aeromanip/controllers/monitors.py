@@ -12,6 +12,8 @@ from typing import Protocol
 
 import numpy as np
 
+from aeromanip.types import filled
+
 __all__ = ["RateMonitor", "OffsetMonitor", "TubePlan", "TubeSample", "tube_sample"]
 
 
@@ -221,9 +223,25 @@ class TubeSample:
         TubeSample
             Over a new read-only row.
         """
-        row = np.concatenate((nominal, lo, hi, (1.0 if inside else 0.0,)))
+        return cls.copy_of(np.concatenate((nominal, lo, hi, (1.0 if inside else 0.0,))))
+
+    @classmethod
+    def copy_of(cls, row: np.ndarray) -> TubeSample:
+        """The sample over a read-only copy of ``row`` (a compiled loop's buffer, rewritten by its next call).
+
+        Parameters
+        ----------
+        row : numpy.ndarray
+            (3 n + 1,) as :attr:`row`.
+
+        Returns
+        -------
+        TubeSample
+            Over the copy.
+        """
+        row = row.copy()
         row.setflags(write=False)
-        return cls(row)
+        return filled(cls, row=row)
 
     def _part(self, i: int) -> np.ndarray:
         n = (self.row.shape[0] - 1) // 3

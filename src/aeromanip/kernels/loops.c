@@ -18,7 +18,8 @@ typedef void (*model_fn)(const double *in, double *out);
 
 #define LOOP_SINGULAR 1 /* the LPV model could not be formed (a singular matrix) */
 #define LOOP_RATE 2     /* some |theta - theta_prev| exceeded its bound */
-#define LOOP_INSIDE 4   /* the measured state lies in the previous one-step tube (with tube and a plan) */
+/* 4 is free: whether the measured state lies in the previous one-step tube is the last entry of the
+   tube sample's row (tube_sample) */
 #define LOOP_TUBE_SHIFT 3 /* tube_prepare's flags, shifted left by this */
 #define LOOP_SOLVE_SHIFT 6 /* tube_solve's flags, shifted left by this */
 #define LOOP_OFFSET_CHECKED 512 /* the offset monitor checked the period that ended */
@@ -112,8 +113,8 @@ static int rate_exceeded(int p, const double *theta, double *prev, const double 
 
 /* The previous plan's tube at this sample (controllers/monitors.py tube_sample): into row (3 k + 1)
    x~(1|k-1), x~(1|k-1) - hull(1), x~(1|k-1) + hull(1) (the first k states), then 1 if x (k entries) lies
-   within those bounds +- 1e-9, else 0; returns that verdict. */
-static int tube_sample(int k, const double *x, const double *prev_x1, const double *prev_hull1, double *row)
+   within those bounds +- 1e-9, else 0. */
+static void tube_sample(int k, const double *x, const double *prev_x1, const double *prev_hull1, double *row)
 {
     int inside = 1;
     for (int r = 0; r < k; r++) {
@@ -124,7 +125,6 @@ static int tube_sample(int k, const double *x, const double *prev_x1, const doub
         if (!(x[r] >= lo - 1e-9) || !(x[r] <= hi + 1e-9)) inside = 0;
     }
     row[3 * k] = inside;
-    return inside;
 }
 
 /* The end of a loop's prepare: tube_prepare, and the stage times (c0: before the model's terms, c1: after
@@ -213,8 +213,7 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
     const double c1 = tube_clock();
     const double *tau_bar = a->fn_out + 36;
     int flags = monitored;
-    if (t->tube && t->has_prev && tube_sample(3, a->omega, t->prev_x + nx, t->prev_hull + nx, a->sample))
-        flags |= LOOP_INSIDE;
+    if (t->tube && t->has_prev) tube_sample(3, a->omega, t->prev_x + nx, t->prev_hull + nx, a->sample);
     for (int r = 0; r < 3; r++) a->omegas[r] = a->omega[r];
     for (int i = 1; i < N; i++)
         for (int r = 0; r < 3; r++)
@@ -333,8 +332,7 @@ int arm_prepare(arm_ws *a, tube_ws *t)
         x_ref[n + i] = a->dq_ref[i];
     }
     int flags = monitored;
-    if (t->tube && t->has_prev && tube_sample(n2, x, t->prev_x + n2, t->prev_hull + n2, a->sample))
-        flags |= LOOP_INSIDE;
+    if (t->tube && t->has_prev) tube_sample(n2, x, t->prev_x + n2, t->prev_hull + n2, a->sample);
     double *A = (double *)t->A, *B = (double *)t->B;
     if (arm_lpv(n, a->dt, a->s_q, M, C, Q, A, B, a->phi)) return LOOP_SINGULAR | monitored;
     for (int i = 1; i < N; i++) {

@@ -30,7 +30,7 @@ from aeromanip.controllers.tube.kernel import (
 from aeromanip.controllers.tube.mpc import TubeLPVMPC, TubeStep, loop_code_path, loop_info
 from aeromanip.modelling import UAMModel
 from aeromanip.params import Config
-from aeromanip.types import State, filled
+from aeromanip.types import State
 
 if TYPE_CHECKING:
     from aeromanip.controllers.attitude.loop import AttitudeTubeMPC
@@ -244,9 +244,7 @@ class ArmTubeMPC:
         self.settled_attitude = bool(flags & LOOP_SETTLED)
         sample = None
         if self.mpc.tube and self._prev_step is not None:  # the call wrote the sample's row
-            row = nat.sample.copy()
-            row.setflags(write=False)
-            sample = filled(TubeSample, row=row)
+            sample = TubeSample.copy_of(nat.sample)
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
         final = bool(flags & LOOP_PLAN_RATES)  # the call's plan is the step's: it wrote the torque too
         self._keep(step, final)

@@ -233,7 +233,7 @@ class AttitudePrepare:
         Returns
         -------
         int
-            :data:`~aeromanip.controllers.tube.kernel.LOOP_SINGULAR`, ``LOOP_RATE``, ``LOOP_INSIDE``,
+            :data:`~aeromanip.controllers.tube.kernel.LOOP_SINGULAR`, ``LOOP_RATE``,
             ``LOOP_OFFSET_CHECKED``, ``LOOP_OFFSET``, or-ed with the tube MPC's prepare flags shifted by
             ``LOOP_TUBE_SHIFT`` and its solve flags (``SOLVE_OK``, ...) shifted by ``LOOP_SOLVE_SHIFT``; or
             ``LOOP_LAG_DEFERRED`` alone.

@@ -39,7 +39,7 @@ from aeromanip.modelling import UAMModel
 from aeromanip.modelling.lpv_kernel import AttitudeHorizon
 from aeromanip.params import Config
 from aeromanip.plant.allocation import Allocator
-from aeromanip.types import State, filled
+from aeromanip.types import State
 
 __all__ = ["AttitudeTubeMPC"]
 
@@ -310,9 +310,7 @@ class AttitudeTubeMPC:
         rate_exceeded = self.monitor.record(bool(flags & LOOP_RATE))
         sample = None
         if self.mpc.tube and self._prev_step is not None:  # the call wrote the sample's row
-            row = nat.sample.copy()
-            row.setflags(write=False)
-            sample = filled(TubeSample, row=row)
+            sample = TubeSample.copy_of(nat.sample)
         step = self.mpc.complete(flags >> LOOP_TUBE_SHIFT, time.perf_counter() - t0 - t_python)
         final = bool(flags & LOOP_PLAN_RATES)  # the call's plan is the step's: it wrote the torque too
         self._prev_step, self._plan_domega_in_call = step, final

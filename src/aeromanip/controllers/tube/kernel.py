@@ -50,8 +50,9 @@ FINISH_TERMINAL_UNMET, FINISH_LEFT_ASSUMED = 1, 2
 #: Flags of the compiled solve (``loops.c``: ``tube_solve``).
 SOLVE_OK, SOLVE_TERMINAL_UNMET, SOLVE_LEFT_ASSUMED = 1, 2, 4
 #: Flags of the loops' compiled steps (``loops.c``); the tube MPC's prepare flags follow, shifted by
-#: LOOP_TUBE_SHIFT, then its solve flags, shifted by LOOP_SOLVE_SHIFT.
-LOOP_SINGULAR, LOOP_RATE, LOOP_INSIDE, LOOP_TUBE_SHIFT, LOOP_SOLVE_SHIFT = 1, 2, 4, 3, 6
+#: LOOP_TUBE_SHIFT, then its solve flags, shifted by LOOP_SOLVE_SHIFT (4 is free: the measured state's
+#: containment in the previous tube is the call's tube sample, ``TubeSample.inside``).
+LOOP_SINGULAR, LOOP_RATE, LOOP_TUBE_SHIFT, LOOP_SOLVE_SHIFT = 1, 2, 3, 6
 #: The offset monitor checked the period that ended; its verdict; the attitude step did nothing because
 #: its lag model's allocation is near a thrust limit (the caller advances the lag model and calls again).
 LOOP_OFFSET_CHECKED, LOOP_OFFSET, LOOP_LAG_DEFERRED = 512, 1024, 2048
@@ -184,37 +185,25 @@ class FusedStep:
         if A.shape[1:] != (N * m,) or not A.flags.c_contiguous or A.shape[0] < (N - 1) * n:
             raise ValueError(f"A: expected a C-contiguous array of at least {(N - 1) * n} rows of {N * m}")
         t = Ff.shape[0]
-        # Everything the C side reads stays referenced here for the workspace's lifetime.
-        self._keep = consts = {
-            "W_env": np.ascontiguousarray(W_env, dtype=float),
-            "Ff": np.ascontiguousarray(Ff, dtype=float).reshape(t, n),
-            "absFf": np.abs(np.ascontiguousarray(Ff, dtype=float)).reshape(t, n),
-            "ff": np.ascontiguousarray(ff, dtype=float),
-            "ff_tol": np.ascontiguousarray(ff, dtype=float) + tol,
-            "ff_floor": np.ascontiguousarray(ff_floor, dtype=float),
-            "ff_floor_tol": np.ascontiguousarray(ff_floor, dtype=float) + tol,
-            "term_e": np.zeros(n),
-            "A_qp": A,
-            "H": H,
-            "f": f,
-            "bu": bu,
-            "bl": bl,
-        }
+        Ff = np.ascontiguousarray(Ff, dtype=float).reshape(t, n)
+        ff_tol = np.ascontiguousarray(ff, dtype=float) + tol
+        ff_floor_tol = np.ascontiguousarray(ff_floor, dtype=float) + tol
         ws = _Workspace(N=N, n=n, m=m, np_=k._xu_index.shape[0], tube=int(tube), n_term=t)
         ws.n_bounds, ws.has_prev, ws.term_tol = bu.shape[0], 0, float(tol)
-        arrays = {
+        # Everything the C side reads stays referenced here for the workspace's lifetime.
+        self._keep = arrays = {
             "K": k.K, "absK": k._absK, "Q": k.Q, "P": k.P, "R": k.R, "x_max": k._x_max, "x_lim": k._x_lim,
             "z_lo": k._lo, "z_hi": k._hi, "w_gain": k._w_gain, "w_offset": k._w_offset, "idx": k._xu_index,
             "x": k._x, "x_ref": k._x_ref, "A": k.A, "B": k.B, "u_lo": k._u_lo, "u_hi": k._u_hi,
             "prev_x": k.prev_x, "prev_hull": k.prev_hull, "prev_u": k.prev_u, "W": k.W, "z": k.xu,
             "Phi": k.Phi, "Gam": k.Gam, "AK": k.AK, "G": k.G, "u_margin": k.u_margin, "hull": k.hull,
-            "freev": k.free, "QG": k._QG, "E": k._E, "qpA": A, "X": k._X,
+            "freev": k.free, "QG": k._QG, "E": k._E, "X": k._X,
+            "qpA": A, "H": H, "f": f, "bu": bu, "bl": bl,
+            "W_env": np.ascontiguousarray(W_env, dtype=float), "Ff": Ff, "absFf": np.abs(Ff),
+            "ff": np.ascontiguousarray(ff, dtype=float), "ff_tol": ff_tol,
+            "ff_floor": np.ascontiguousarray(ff_floor, dtype=float), "ff_floor_tol": ff_floor_tol,
+            "box_own": inner_box(Ff, ff_tol), "box_tight": inner_box(Ff, ff_floor_tol), "term_e": np.zeros(n),
         }  # fmt: skip
-        arrays.update({name: consts[name] for name in ("W_env", "Ff", "absFf", "ff", "ff_tol", "ff_floor")})
-        consts["box_own"] = inner_box(consts["Ff"], consts["ff_tol"])
-        consts["box_tight"] = inner_box(consts["Ff"], consts["ff_floor_tol"])
-        arrays.update({name: consts[name] for name in ("ff_floor_tol", "box_own", "box_tight", "term_e")})
-        arrays.update({"H": H, "f": f, "bu": bu, "bl": bl})
         bind(ws, arrays)
         self._ws = ws
         self._ref = self.address = ctypes.addressof(ws)
