@@ -143,6 +143,7 @@ def test_one_step_equals_the_reference_on_recorded_inputs(monkeypatch):
     for a, b in loops.values():
         assert (a.monitor.steps, a.monitor.exceeded) == (b.monitor.steps, b.monitor.exceeded)
         assert a.mpc.fallbacks == b.mpc.fallbacks and a.mpc.terminal_solves == b.mpc.terminal_solves
+        assert (a.mpc.terminal_rounds, a.mpc.terminal_full) == (b.mpc.terminal_rounds, b.mpc.terminal_full)
         assert a.mpc.w_assumption_exceeded == b.mpc.w_assumption_exceeded
     assert len(calls) == 2 * 60, len(calls)  # 1.5 s at 40 Hz, both loops
     # The paths the comparison went through: terminal rows imposed, dropped ('no_terminal') and clamped

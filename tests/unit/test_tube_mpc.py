@@ -208,6 +208,74 @@ def _check_step(system: _System, st, x, A, B, u_lo, u_hi) -> int:
     return n_active
 
 
+def _imposing_steps(system: _System):
+    """Steps from STATE_FAR along the LPV model; yields after each step whose plan without the terminal
+    rows left X_f ⊖ R(N) (the rows were imposed), with that plan (the ``qp`` solution) and the step."""
+    mpc = system.mpc
+    mpc.reset()
+    x = system.x_of(STATE_FAR)
+    for _ in range(STEPS):
+        A, B, u_lo, u_hi = system.model_at(system.with_x(STATE_FAR, x))
+        imposed = mpc.terminal_solves
+        st = system.step(x, A, B, u_lo, u_hi)
+        if mpc.terminal_solves > imposed:
+            yield mpc.qp.solution.copy(), st
+        x = A @ x + B @ st.u
+
+
+def test_cutting_planes_solve_the_problem_with_every_terminal_row(system):
+    """Where the terminal rows are imposed (from STATE_FAR), the cutting planes end where DAQP ends with
+    every row imposed at once (``problem()``'s ``qp_terminal``, solved cold): the same plan (1e-9) or both
+    infeasible. The compiled rounds (``tube_cut.c``) and the NumPy rounds take the same number of rounds
+    to plans within 1e-12 (the same solver, on sums in another order). These steps' tubes are clamped
+    (X_f's own offsets); each is also solved as if tightened (X_f ⊖ R(N)'s, from the step's R(N))."""
+    mpc = system.mpc
+    outcomes = []
+    for U0, _ in _imposing_steps(system):
+        for tight in (mpc._terminal_tight, True):
+            mpc._terminal_tight = tight
+            ref, rounds, exhausted = mpc._cut_numpy(U0)
+            assert not exhausted and rounds >= 1
+            plan = ref.x.copy()
+            full = mpc._terminal_problem()
+            full.reset()
+            whole = full.solve()
+            assert whole.status.ok == ref.status.ok, (system.loop, whole.status, ref.status)
+            if whole.status.ok:
+                np.testing.assert_allclose(plan, whole.x, rtol=0, atol=1e-9)
+            if mpc.fused:
+                g = mpc._terminal_rhs.copy()
+                res, rounds_c, exhausted_c = mpc._cut_compiled(U0)
+                assert (rounds_c, exhausted_c, res.status.ok) == (rounds, exhausted, ref.status.ok)
+                # The rows' right-hand sides, the tightened offsets included.
+                np.testing.assert_allclose(mpc._terminal_cut._keep["g"], g, rtol=0, atol=1e-12)
+                if res.status.ok:
+                    np.testing.assert_allclose(res.x, plan, rtol=0, atol=1e-12)
+            outcomes.append((tight, ref.status.ok))
+    # Measured: the attitude's steps are infeasible with the rows either way; the arm's last one is
+    # feasible with X_f's own offsets, not with the tightened ones.
+    assert (True, False) in outcomes, outcomes
+    if system.loop == "arm":
+        assert (False, True) in outcomes, outcomes
+
+
+def test_cutting_planes_that_run_out_impose_every_row(system, cfg, model, monkeypatch):
+    """With room for one round only, the arm's rounds run out (its first imposing step from STATE_FAR
+    needs more than one) and the whole set is imposed: the same steps as with the default room (1e-9)."""
+    import aeromanip.controllers.tube.mpc as tube_mpc
+
+    default = [st for _, st in _imposing_steps(system)]
+    monkeypatch.setattr(tube_mpc, "TERMINAL_CUT_ROUNDS", 1)
+    narrow = _System(system.loop, cfg, model)
+    one_round = [st for _, st in _imposing_steps(narrow)]
+    assert len(one_round) == len(default)
+    for a, b in zip(default, one_round, strict=True):
+        assert a.status == b.status
+        np.testing.assert_allclose(a.nominal_u, b.nominal_u, rtol=0, atol=1e-9)
+    if system.loop == "arm":
+        assert narrow.mpc.terminal_full >= 1 and system.mpc.terminal_full == 0
+
+
 # --------------------------------------------------------------------------------------------- 4. fallbacks
 def _far(system: _System) -> np.ndarray:
     """A state far outside the state box (4x its half-widths): no input reaches the box in one step."""

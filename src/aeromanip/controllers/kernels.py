@@ -18,7 +18,7 @@ from aeromanip import native
 __all__ = ["FILES", "bind", "library", "loop_step_supported"]
 
 #: The sources, in the order they are compiled into one library.
-FILES = ("tube.c", "tube_step.c", "lpv.c", "daqp.c", "loops.c", "lmpc.c", "outer.c")
+FILES = ("tube.c", "tube_step.c", "lpv.c", "daqp.c", "tube_cut.c", "loops.c", "lmpc.c", "outer.c")
 
 _P, _I = ctypes.c_void_p, ctypes.c_int
 
@@ -31,6 +31,7 @@ _SIGNATURES = {
     "tube_nominal": ((_I, _I, _I, _I) + (_P,) * 8, _I),
     "tube_finish": ((_P, _P, _I, _I, _I, _P), _I),
     "tube_step": ((_P, _P), _I),
+    "tube_cut": ((_P, _P, _P, _I), _I),
     "attitude_step": ((_P, _P, _P), _I),
     "arm_step": ((_P, _P, _P), _I),
     "attitude_settle": ((_P, _P, ctypes.c_double, _P), None),

@@ -347,6 +347,11 @@ class DenseQP:
         return self._bu, self._bl
 
     @property
+    def solution(self) -> np.ndarray:
+        """(n,) the solution buffer every solve writes (a view: copy it to keep it)."""
+        return self._x
+
+    @property
     def x_address(self) -> int:
         """Address of the solution buffer :meth:`solve` writes (for compiled code that reads it)."""
         return self._x.ctypes.data
@@ -522,20 +527,24 @@ class CompiledDAQP:
         """Set the problem up again (as :meth:`DenseQP.reset`: the next solve is not warm-started)."""
         self._reset(self.address)
 
-    def solve(self, matrices: bool = True) -> QPResult:
+    def solve(self, matrices: bool = True, cold: bool = False) -> QPResult:
         """Hand the buffers' numbers over and solve (as :meth:`DenseQP.send` then :meth:`DenseQP.solve`).
 
         Parameters
         ----------
         matrices : bool, default True
             H and A changed too; False: f and the bounds only.
+        cold : bool, default False
+            With ``matrices``: start from the constraint states of the setup rather than from the last
+            solve's working set (as after :meth:`reset`, without setting the problem up again), for rows
+            whose meaning changed since that solve.
 
         Returns
         -------
         QPResult
             ``x`` is the DenseQP's solution buffer.
         """
-        flag = self._solve(self.address, 31 if matrices else 12, 1)
+        flag = self._solve(self.address, (63 if cold else 31) if matrices else 12, 1)
         return self.result(flag)
 
     @property

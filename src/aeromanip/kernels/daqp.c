@@ -65,6 +65,8 @@ typedef void (*daqp_work_fn)(daqp_workspace *work);
 
 #define QP_UPDATE_ALL 31     /* DAQP_UPDATE_Rinv | _M | _v | _d | _sense: H, A, f, bounds changed */
 #define QP_UPDATE_VECTORS 12 /* DAQP_UPDATE_v | _d: f and the bounds changed */
+#define QP_COLD 32           /* with H or A changed: start from the setup's constraint states, not the
+                                last solve's working set (rows whose meaning changed since) */
 #define QP_INVALID_DATA -100 /* the solver refused the numbers; nothing was solved */
 #define QP_NONFINITE -101    /* the solution has a NaN or an infinity */
 
@@ -129,8 +131,8 @@ void qp_close(qp_call *q)
     q->ready = q->allocated = 0;
 }
 
-/* Hand the buffers' numbers to the solver (mask: what changed) and, with solve, solve into q->res (x: the
-   caller's buffer). Returns (and keeps in q->status) DAQP's exit flag, QP_INVALID_DATA or QP_NONFINITE;
+/* Hand the buffers' numbers to the solver (mask: what changed, or-ed with QP_COLD for a cold start) and,
+   with solve, solve into q->res (x: the caller's buffer). Returns (and keeps in q->status) DAQP's exit flag, QP_INVALID_DATA or QP_NONFINITE;
    0 when only the numbers were handed over. */
 int qp_solve(qp_call *q, int mask, int solve)
 {
@@ -145,9 +147,10 @@ int qp_solve(qp_call *q, int mask, int solve)
         if (!qp_setup(q)) return q->status = QP_INVALID_DATA;
     } else {
         if (mask & 3) { /* H or A changed: the working set of the last solve warm-starts the update */
-            q->qp.sense = q->solved ? q->work->sense : q->sense0;
+            q->qp.sense = q->solved && !(mask & QP_COLD) ? q->work->sense : q->sense0;
             mask |= 16;
         }
+        mask &= 31;
         if (q->update(mask, q->work, &q->qp) < 0) {
             q->ready = 0;
             return q->status = QP_INVALID_DATA;

@@ -32,7 +32,7 @@ from aeromanip.controllers.kernels import bind
 from aeromanip.controllers.kernels import library as _kernels
 from aeromanip.sets.polytope import inner_box
 
-__all__ = ["FusedStep", "TubeKernel"]
+__all__ = ["FusedStep", "TerminalCut", "TubeKernel"]
 
 
 _P = ctypes.c_void_p
@@ -295,6 +295,106 @@ class FusedStep:
         np.copyto(k.prev_u, U)
         np.copyto(k.prev_hull, k.hull)
         self._ws.has_prev = 1
+
+
+#: Outcomes of the compiled cutting planes (``tube_cut.c``).
+CUT_MET, CUT_INFEASIBLE, CUT_FULL = 1, 2, 3
+
+
+class _CutWorkspace(ctypes.Structure):
+    """``tube_cut_ws`` of ``tube_cut.c`` (the field order is the C struct's)."""
+
+    _fields_ = [(k, _I) for k in ("per_round", "capacity", "rounds", "iterations")]
+    _fields_ += [("solve_time", ctypes.c_double)]
+    _fields_ += [(k, _P) for k in ("solver", "H", "f", "A", "bu", "bl", "x", "g", "left", "taken")]
+
+
+class TerminalCut:
+    """The cutting planes of :meth:`~aeromanip.controllers.tube.TubeLPVMPC.impose_terminal` as one
+    compiled call (``tube_cut.c``), after a :class:`FusedStep` step whose plan left X_f ⊖ R(N).
+
+    Parameters
+    ----------
+    fused : FusedStep
+        The step (its workspace holds the terminal rows, the prediction, the tube and the QP's numbers).
+    H, f, A, bu, bl, x : numpy.ndarray
+        The cut problem's buffers: Hessian (N m, N m), linear term (N m,), constraint matrix (the step's
+        state rows, ``capacity`` terminal rows, then its input rows), whole bound vectors (simple bounds
+        first) and solution (N m,).
+    solver_address : int
+        The :class:`~aeromanip.controllers.qp.CompiledDAQP` over those buffers.
+    per_round : int
+        Rows added per round.
+    capacity : int
+        Terminal rows the cut problem holds.
+    """
+
+    def __init__(
+        self,
+        fused: FusedStep,
+        H: np.ndarray,
+        f: np.ndarray,
+        A: np.ndarray,
+        bu: np.ndarray,
+        bl: np.ndarray,
+        x: np.ndarray,
+        solver_address: int,
+        *,
+        per_round: int,
+        capacity: int,
+    ):
+        ws = fused._ws
+        t, N, m = ws.n_term, ws.N, ws.m
+        native.check_buffer("H", H, (N * m, N * m))
+        native.check_buffer("f", f, (N * m,))
+        native.check_buffer("x", x, (N * m,))
+        native.check_buffer("A", A, (ws.n_bounds - N * m + capacity, N * m))
+        native.check_buffer("bu", bu, (ws.n_bounds + capacity,))
+        native.check_buffer("bl", bl, (ws.n_bounds + capacity,))
+        if not 0 < per_round <= capacity <= t:
+            raise ValueError(f"per_round, capacity: expected 0 < {per_round} <= {capacity} <= {t} rows")
+        self._keep = arrays = {
+            "H": H, "f": f, "A": A, "bu": bu, "bl": bl, "x": x,
+            "g": np.zeros(t), "left": np.zeros(per_round), "taken": np.zeros(per_round, dtype=np.intc),
+        }  # fmt: skip
+        c = _CutWorkspace(per_round=per_round, capacity=capacity, solver=solver_address)
+        bind(c, arrays)
+        self._ws, self._fused = c, fused
+        self._step_ref, self._ref = fused.address, ctypes.addressof(c)
+        self._cut_c = fused._kernel._lib.tube_cut
+
+    def __call__(self, U_address: int, tight: bool) -> int:
+        """Impose the terminal rows on this step's QP.
+
+        Parameters
+        ----------
+        U_address : int
+            Address of the (N m,) plan without them.
+        tight : bool
+            The step tightened by the tube (the offsets are X_f ⊖ R(N)'s, else X_f's).
+
+        Returns
+        -------
+        int
+            :data:`CUT_MET` (the plan is ``U`` when :attr:`rounds` is 0, else the cut problem's solution),
+            :data:`CUT_INFEASIBLE` or :data:`CUT_FULL`.
+        """
+        return self._cut_c(self._step_ref, self._ref, U_address, int(tight))
+
+    @property
+    def rounds(self) -> int:
+        """Solves of the last call."""
+        return self._ws.rounds
+
+    @property
+    def iterations(self) -> int:
+        """DAQP's iterations over the last call's solves."""
+        return self._ws.iterations
+
+    @property
+    def solve_time(self) -> float:
+        """DAQP's solve times over the last call's solves, s."""
+        return self._ws.solve_time
 
 
 class TubeKernel:

@@ -24,9 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from aeromanip.controllers.contracts import LoopInfo
-from aeromanip.controllers.qp import CompiledDAQP, DenseQP, compiled_daqp_supported
+from aeromanip.controllers.qp import CompiledDAQP, DenseQP, QPResult, QPStatus, compiled_daqp_supported
 from aeromanip.controllers.tube.design import TubeDesign
 from aeromanip.controllers.tube.kernel import (
+    CUT_FULL,
     FINISH_LEFT_ASSUMED,
     LOOP_TUBE_SHIFT,
     PREPARE_ASSUMED,
@@ -36,6 +37,7 @@ from aeromanip.controllers.tube.kernel import (
     SOLVE_OK,
     SOLVE_TERMINAL_UNMET,
     FusedStep,
+    TerminalCut,
     TubeKernel,
 )
 from aeromanip.sets import tighten_box
@@ -44,9 +46,13 @@ from aeromanip.types import filled
 __all__ = ["TubeStep", "TubeLPVMPC", "TERMINAL_CHECK_TOL", "loop_code_path", "loop_info"]
 
 
-#: How far (a distance: the rows of X_f are unit-norm) the plan without the terminal rows may end beyond
-#: X_f ⊖ R(N) and still be taken as the solution with them (DAQP's primal tolerance is 1e-10 here).
+#: How far (a distance: the rows of X_f are unit-norm) a plan solved without some of the terminal rows may
+#: end beyond X_f ⊖ R(N) and still be taken as the solution with them (DAQP's primal tolerance is 1e-10 here).
 TERMINAL_CHECK_TOL = 1e-9
+
+#: Rounds of cutting planes (:meth:`TubeLPVMPC.impose_terminal`, n rows each) before the whole terminal
+#: set is imposed at once.
+TERMINAL_CUT_ROUNDS = 4
 
 
 @dataclass(frozen=True)
@@ -70,7 +76,7 @@ class TubeStep:
     tube_hi : numpy.ndarray
         (N+1, n) upper corner of that interval hull.
     qp_time_s : float
-        DAQP's solve, s.
+        DAQP's solves, s (with the terminal rows imposed, all of the step's).
     tighten_time_s : float
         W, prediction, tube, QP data and bounds, s.
     tightened_empty : bool
@@ -146,14 +152,18 @@ class TubeLPVMPC:
         N = self.N
         # State rows x̃(1..N-1) (box) and the rows on ũ(0); inputs are DAQP simple bounds. The terminal
         # rows are checked before they are imposed: ``qp`` has none, and only when its plan ends outside
-        # X_f ⊖ R(N) is ``qp_terminal`` (the same rows with the terminal ones between them) solved. The
-        # terminal set is seldom active and has hundreds of rows (364 and 1174 in the paper's designs),
-        # which DAQP would otherwise transform every step (the Hessian changes with θ̃).
+        # X_f ⊖ R(N) are they imposed, by cutting planes on ``qp_cut`` (room for a few of them between the
+        # same rows: :meth:`impose_terminal`). The terminal set is seldom active and has hundreds of rows
+        # (364 and 1174 in the paper's designs), which DAQP would otherwise transform every step (the
+        # Hessian changes with θ̃). ``qp_terminal`` holds them all: the checks' reference problem, and
+        # the last resort of the cutting planes.
         self._n_state_rows = nsr = (N - 1) * n
         self._n_term = Ff.shape[0] if terminal else 0
         E = np.zeros((0, m)) if input_rows is None else np.atleast_2d(np.asarray(input_rows, float))
         self._n_input_rows = E.shape[0]
         self._term = slice(nsr, nsr + self._n_term)  # the terminal rows of qp_terminal
+        self._cut_per_round = min(n, self._n_term)
+        self._cut = slice(nsr, nsr + min(TERMINAL_CUT_ROUNDS * n, self._n_term))  # those of qp_cut
         self.kernel = TubeKernel(N, n, m, self.K, Q, design.P, R)
 
         def make_qp(rows: int) -> DenseQP:
@@ -172,11 +182,13 @@ class TubeLPVMPC:
 
         self.qp = make_qp(0)
         self.qp_terminal = make_qp(self._n_term) if self._n_term else None
+        self.qp_cut = make_qp(self._cut.stop - nsr) if self._n_term else None
         self._abs_Ff = np.abs(Ff)
         # Work buffers of the terminal check (no allocation per step): F_f (x̃(N) − r), the offsets' lower
-        # bound, and whether a row is within it.
+        # bound, and whether a row is within it; the right-hand sides of the terminal rows.
         self._terminal_e = np.zeros(n)
         self._terminal_lhs = np.zeros(self._n_term)
+        self._terminal_rhs = np.zeros(self._n_term)
         self._terminal_lower = np.zeros(self._n_term)
         self._terminal_ok = np.zeros(self._n_term, dtype=bool)
         self._terminal_tight = False
@@ -201,6 +213,7 @@ class TubeLPVMPC:
         # With the compiled kernel a step is one native call, the solve included (FusedStep); the
         # stage-by-stage path below is the reference (and what runs without a compiler).
         self._fused: FusedStep | None = None
+        self._terminal_cut: TerminalCut | None = None
         if self.kernel.compiled and compiled_daqp_supported():
             rows = slice(0, self._n_term)
             bu, bl = qp.bounds
@@ -222,11 +235,25 @@ class TubeLPVMPC:
             self._compiled_qp = CompiledDAQP(qp, self.kernel._lib)
             self.qp_address = self._compiled_qp.address
             self._solution = qp.x_address
-            self._solution_terminal = self.qp_terminal.x_address if self.qp_terminal is not None else 0
-            # The rare solve with the terminal rows imposed goes through the C API as well.
-            self._compiled_terminal = (
-                CompiledDAQP(self.qp_terminal, self.kernel._lib) if self.qp_terminal is not None else None
-            )
+            # The rare solves with the terminal rows imposed go through the C API as well.
+            self._compiled_cut = self._compiled_terminal = None
+            if self._n_term:
+                cut = self.qp_cut
+                self._compiled_cut = CompiledDAQP(cut, self.kernel._lib)
+                self._compiled_terminal = CompiledDAQP(self.qp_terminal, self.kernel._lib)
+                cut_bu, cut_bl = cut.bounds
+                self._terminal_cut = TerminalCut(
+                    self._fused,
+                    cut.H,
+                    cut.f,
+                    cut.A,
+                    cut_bu,
+                    cut_bl,
+                    cut.solution,
+                    self._compiled_cut.address,
+                    per_round=self._cut_per_round,
+                    capacity=self._cut.stop - self._cut.start,
+                )
         self.reset()
 
     @property
@@ -241,17 +268,20 @@ class TubeLPVMPC:
         self._shifted_in_a_row = 0
         self.w_assumption_exceeded = 0
         self.clamped_steps = 0
-        self.terminal_solves = 0  # steps whose plan needed the terminal rows imposed (qp_terminal)
+        self.terminal_solves = 0  # steps whose plan needed the terminal rows imposed
+        self.terminal_rounds = 0  # cutting-plane rounds over those steps (QPs solved with some rows)
+        self.terminal_full = 0  # of those steps, the ones that imposed the whole set (rounds ran out)
         self.fallbacks = {"tube_clamped": 0, "no_terminal": 0, "fallback_shifted": 0, "fallback_lqr": 0}
         # The solvers forget their working sets too: a reset MPC gives the numbers of a new one.
-        for qp in (self.qp, self.qp_terminal):
+        for qp in (self.qp, self.qp_terminal, self.qp_cut):
             if qp is not None:
                 qp.reset()
         if self._fused is not None:
             self._fused.reset()
             self._compiled_qp.reset()
-            if self._compiled_terminal is not None:
-                self._compiled_terminal.reset()
+            for solver in (self._compiled_cut, self._compiled_terminal):
+                if solver is not None:
+                    solver.reset()
 
     @property
     def previous_nominal(self) -> np.ndarray | None:
@@ -324,6 +354,7 @@ class TubeLPVMPC:
         self.clamped_steps += clamped
         qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
         res = qp.solve() if not empty else None
+        qp_time = res.solve_time if res is not None else 0.0
         status = "tube_clamped" if clamped else "ok"
         self._terminal_tight = self.tube and not clamped
         if res is not None and res.status.ok and self._n_term:
@@ -331,9 +362,8 @@ class TubeLPVMPC:
             # feasible set is smaller and contains it); otherwise they are imposed.
             if not self._meets_terminal(res.x):
                 self.terminal_solves += 1
-                full = self._terminal_problem()
-                full.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
-                res_full = full.solve()
+                res_full = self.impose_terminal(res.x)
+                qp_time += res_full.solve_time
                 if res_full.status.ok:
                     res = res_full
                 else:
@@ -363,7 +393,7 @@ class TubeLPVMPC:
             nominal_u=U,
             tube_lo=Xn - hull,
             tube_hi=Xn + hull,
-            qp_time_s=res.solve_time if res is not None else 0.0,
+            qp_time_s=qp_time,
             tighten_time_s=t_tight,
             tightened_empty=empty,
             clamped=clamped,
@@ -425,11 +455,11 @@ class TubeLPVMPC:
             left = bool(solved & SOLVE_LEFT_ASSUMED)
             if solved & SOLVE_TERMINAL_UNMET:
                 self.terminal_solves += 1
-                self._terminal_problem()
-                res_full = self._compiled_terminal.solve(matrices=True)
+                res_full = self.impose_terminal(self.qp.solution)
+                qp_time += res_full.solve_time
                 solution = self._solution
                 if res_full.status.ok:
-                    qp_time, solution = res_full.solve_time, self._solution_terminal
+                    solution = res_full.x.ctypes.data
                 else:
                     status = "no_terminal"
                 check = bool(flags & PREPARE_ASSUMED) and status == "ok"
@@ -495,20 +525,120 @@ class TubeLPVMPC:
         exact = np.maximum(tighten_box(self._Ff[rows], self._ff[rows], kern.G[self.N]), self._ff_floor[rows])
         return bool(np.all(lhs[rows] <= exact + TERMINAL_CHECK_TOL))
 
+    def impose_terminal(self, U: np.ndarray) -> QPResult:
+        """Solve this step's QP with x̃(N) ∈ X_f ⊖ R(N) imposed, by cutting planes.
+
+        Of the rows of X_f ⊖ R(N) that the plan U leaves, the n it leaves by most (the largest first) are
+        added to ``qp_cut``, which is solved again, until a plan meets every row to
+        :data:`TERMINAL_CHECK_TOL`. The problem with some of the rows has a feasible set that contains the
+        one with all of them: its optimum, once it meets them all, is the optimum with them all, and when
+        it is infeasible, so is the problem with them all. After :data:`TERMINAL_CUT_ROUNDS` rounds the
+        whole set is imposed at once (``qp_terminal``). A step's first round starts cold (the rows of
+        ``qp_cut`` stood for other rows at the last step); the later rounds start from the previous
+        round's working set. Compiled, the rounds are one call (``tube_cut.c``, :class:`TerminalCut`).
+
+        Parameters
+        ----------
+        U : numpy.ndarray
+            (N m,) the plan without the terminal rows (this step's ``qp`` solution).
+
+        Returns
+        -------
+        QPResult
+            The last solve's status and plan (``x``: U itself, or a solver's buffer, valid until its next
+            solve), the iterations and DAQP's solve time summed over the step's solves.
+        """
+        cut = self._cut_compiled if self._terminal_cut is not None else self._cut_numpy
+        res, rounds, exhausted = cut(U)
+        self.terminal_rounds += rounds
+        if not exhausted:
+            return res
+        self.terminal_full += 1
+        full = self._solve(self._terminal_problem(), self._compiled_terminal, cold=False)
+        iterations, solve_time = res.iterations + full.iterations, res.solve_time + full.solve_time
+        return QPResult(full.x, full.status, iterations, solve_time)
+
+    def _cut_compiled(self, U: np.ndarray) -> tuple[QPResult, int, bool]:
+        """:meth:`_cut_numpy` as one compiled call."""
+        cut = self._terminal_cut
+        outcome = cut(U.ctypes.data, self._terminal_tight)
+        rounds = cut.rounds
+        status = self._compiled_cut.result().status if rounds else QPStatus.OPTIMAL
+        x = self.qp_cut.solution if rounds else U
+        return QPResult(x, status, cut.iterations, cut.solve_time), rounds, outcome == CUT_FULL
+
+    def _cut_numpy(self, U: np.ndarray) -> tuple[QPResult, int, bool]:
+        """The rounds of :meth:`impose_terminal`: their last result (the iterations and solve times
+        summed), how many there were, and whether they ran out before a plan met every row."""
+        kern, n, Ff = self.kernel, self.n, self._Ff
+        cut, rows = self.qp_cut, self._cut
+        e, v, g = self._terminal_e, self._terminal_lhs, self._terminal_rhs
+        # The rows F_f Γ_N U <= g, g = offsets + F_f (r − Φ_N x), with x̃(N) = Φ_N x + Γ_N U.
+        np.subtract(self._terminal_ref, kern.free[-n:], out=e)
+        np.matmul(Ff, e, out=g)
+        g += self._terminal_offsets()
+        gam_N = kern.Gam[-n:]
+        self._copy_rows(cut, rows)
+        used, rounds, iterations, solve_time, status = rows.start, 0, 0, 0.0, QPStatus.OPTIMAL
+        exhausted = False
+        while True:
+            np.matmul(gam_N, U, out=e)
+            np.matmul(Ff, e, out=v)
+            v -= g
+            left = np.flatnonzero(v > TERMINAL_CHECK_TOL)
+            if left.size == 0:
+                break
+            if used == rows.stop:
+                exhausted = True
+                break
+            take = left[np.argsort(-v[left], kind="stable")[: min(self._cut_per_round, rows.stop - used)]]
+            new = slice(used, used + take.size)
+            np.matmul(Ff[take], gam_N, out=cut.A[new])
+            cut.bupper[new] = g[take]
+            cut.blower[new] = -1e30
+            if used == rows.start:  # the rows not cut yet: the first one again, unbounded (never active)
+                cut.A[new.stop : rows.stop] = cut.A[used]
+                cut.bupper[new.stop : rows.stop] = 1e30
+                cut.blower[new.stop : rows.stop] = -1e30
+            res = self._solve(cut, None, cold=used == rows.start)
+            used, rounds, status = new.stop, rounds + 1, res.status
+            iterations, solve_time = iterations + res.iterations, solve_time + res.solve_time
+            if not status.ok:
+                break
+            U = res.x
+        return QPResult(U, status, iterations, solve_time), rounds, exhausted
+
+    @staticmethod
+    def _solve(qp: DenseQP, compiled: CompiledDAQP | None, cold: bool) -> QPResult:
+        """Solve ``qp`` with the numbers in its buffers: through ``compiled`` (the C API) when given, else
+        the Python binding; ``cold``: from the setup's constraint states, not the last working set."""
+        if compiled is not None:
+            return compiled.solve(matrices=True, cold=cold)
+        if cold:
+            qp.reset()
+        else:
+            qp.update(f_changed=True, bounds_changed=True, H_changed=True, A_changed=True)
+        return qp.solve()
+
+    def _copy_rows(self, target: DenseQP, between: slice) -> None:
+        """``qp``'s H, f, bounds and rows into ``target``, whose rows ``between`` are left to the caller."""
+        qp, nsr = self.qp, self._n_state_rows
+        np.copyto(target.H, qp.H)
+        np.copyto(target.f, qp.f)
+        np.copyto(target.lb, qp.lb)
+        np.copyto(target.ub, qp.ub)
+        target.A[:nsr] = qp.A[:nsr]
+        for mine, theirs in ((target.blower, qp.blower), (target.bupper, qp.bupper)):
+            mine[:nsr] = theirs[:nsr]
+            mine[between.stop :] = theirs[nsr:]
+
     def _terminal_problem(self) -> DenseQP:
         """``qp_terminal`` with this step's numbers: ``qp``'s H, f, bounds and rows, and the terminal rows
         F_f Γ_N U <= offsets + F_f (r − Φ_N x), x̃(N) = Φ_N x + Γ_N U (written into its buffers; DAQP is
         not updated here)."""
-        qp, full, nsr, term = self.qp, self.qp_terminal, self._n_state_rows, self._term
-        np.copyto(full.H, qp.H)
-        np.copyto(full.f, qp.f)
-        np.copyto(full.lb, qp.lb)
-        np.copyto(full.ub, qp.ub)
-        full.A[:nsr] = qp.A[:nsr]
+        full, term = self.qp_terminal, self._term
+        self._copy_rows(full, term)
         np.matmul(self._Ff, self.kernel.Gam[-self.n :], out=full.A[term])
-        for mine, theirs in ((full.blower, qp.blower), (full.bupper, qp.bupper)):
-            mine[:nsr] = theirs[:nsr]
-            mine[term.stop :] = theirs[nsr:]
         Ff, ref, free = self._Ff, self._terminal_ref, self.kernel.free[-self.n :]
         np.subtract(self._terminal_offsets() + Ff @ ref, Ff @ free, out=full.bupper[term])
         full.blower[term] = -1e30
