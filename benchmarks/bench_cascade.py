@@ -34,10 +34,12 @@ design caches, generated modules, imports), then runs ``paper-s1`` for ``--durat
                                   Stage timers add about 0.2 µs per timed call; the headline figures come
                                   from the untimed repeats.
   <controller>.rare_paths         from one more run: periods, ``terminal_periods`` (a loop imposed its
-                                  terminal rows: a second QP), how many of them took over 300 µs, the
-                                  p99 of the other periods (µs) and ``lag_deferred_periods`` (the
-                                  attitude's lag allocation within 1e-9 N of a thrust limit, left to the
-                                  Python reference); null without tube loops
+                                  terminal rows: cutting-plane rounds), how many of them took over
+                                  300 µs, the p99 of the other periods (µs), ``terminal_rounds`` (QPs
+                                  solved with some of the rows, over the run), ``terminal_full`` (steps
+                                  whose rounds ran out: every row imposed) and ``lag_saturated_periods``
+                                  (the attitude's lag step through the allocation's saturating branch);
+                                  null without tube loops
   <controller>.real_time_factor   simulated / wall time of a ``--duration`` run (includes the plant's 1 kHz
                                   physics and the recording): median of the repeats (``..._runs``: each)
   <controller>.code_path          which implementation ran, per loop (``compiled``: one compiled call per
@@ -219,9 +221,9 @@ class _Proxy:
 
 
 def _rare_paths(cascade, cfg, duration: float) -> dict[str, object] | None:
-    """One more run, counting the periods that take a rare path: the terminal rows imposed (a second QP),
-    and the lag model's allocation left to the Python reference near a thrust limit; with the p99 of the
-    other periods. None for a cascade without tube loops."""
+    """One more run, counting the periods that take a rare path (the terminal rows imposed, with their
+    rounds) and the lag steps through a saturating allocation; with the p99 of the other periods. None for
+    a cascade without tube loops."""
     mpcs = [
         lp.mpc
         for lp in (cascade.attitude, cascade.arm)
@@ -229,16 +231,6 @@ def _rare_paths(cascade, cfg, duration: float) -> dict[str, object] | None:
     ]
     if not mpcs:
         return None
-    deferred = [0]
-    attitude = cascade.attitude
-    if getattr(attitude, "compiled", False) and getattr(attitude, "lag", None) is not None:
-        lag_step = attitude._lag_step  # on the compiled path it runs only when the call defers to it
-
-        def counted_lag() -> None:
-            deferred[0] += 1
-            lag_step()
-
-        attitude._lag_step = counted_lag
     terminal: list[bool] = []
 
     def counted(*args, **kwargs):
@@ -247,10 +239,7 @@ def _rare_paths(cascade, cfg, duration: float) -> dict[str, object] | None:
         terminal.append(sum(m.terminal_solves for m in mpcs) > before)
         return result
 
-    try:
-        rec = run("paper-s1", _Proxy(cascade, counted), cfg, duration=duration, seed=0)
-    finally:
-        attitude.__dict__.pop("_lag_step", None)
+    rec = run("paper-s1", _Proxy(cascade, counted), cfg, duration=duration, seed=0)
     flags = np.array(terminal)
     step = np.asarray(rec["time.step"])[: flags.size]
     return {
@@ -258,7 +247,9 @@ def _rare_paths(cascade, cfg, duration: float) -> dict[str, object] | None:
         "terminal_periods": int(flags.sum()),
         "terminal_periods_over_300us": int((step[flags] > 300e-6).sum()),
         "step_p99_us_other_periods": _stats(step[~flags])["p99"],
-        "lag_deferred_periods": deferred[0],
+        "terminal_rounds": sum(m.terminal_rounds for m in mpcs),
+        "terminal_full": sum(m.terminal_full for m in mpcs),
+        "lag_saturated_periods": getattr(cascade.attitude, "lag_saturations", None),
     }
 
 

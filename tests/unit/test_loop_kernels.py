@@ -24,6 +24,7 @@ import tomllib
 
 from aeromanip import load_config, native
 from aeromanip.controllers.registry import make_controller
+from aeromanip.controllers.tube.kernel import LOOP_LAG_SATURATED
 from aeromanip.experiment import run
 from conftest import assert_records_agree
 
@@ -152,6 +153,39 @@ def test_one_step_equals_the_reference_on_recorded_inputs(monkeypatch):
     assert loops["attitude"][0].mpc.terminal_solves > 10
 
 
+def test_lag_step_in_the_call_equals_the_reference_allocation():
+    """The attitude call's lag step on 200 random commands (thrust 0.3-1.7 x hover, torques up to 6 N·m
+    about x and y, 1 N·m about z; about half of them beyond a thrust limit): the lag model's torque equals
+    the reference's ``_lag_step`` through ``Allocator.allocate`` within 1e-12 N·m, and the call reports the
+    saturating branch exactly where the reference's allocation saturated (none of these commands lies
+    within 1e-6 N of a limit, where the two may decide differently)."""
+    cfg = load_config("paper")
+    attitude = make_controller("lpv-mpc", cfg).attitude
+    nat, allocator = attitude._native, attitude._allocator
+    assert nat.lag_mode
+    rng = np.random.default_rng(7)
+    hover = attitude._f_z_hover
+    z3, zl = np.zeros(3), np.zeros(attitude.model.n)
+    saturated = 0
+    for _ in range(200):
+        f_z = hover * rng.uniform(0.3, 1.7)
+        tau = rng.uniform(-1.0, 1.0, 3) * np.array([6.0, 6.0, 1.0])
+        thrusts = allocator.P @ np.concatenate([[f_z], tau])
+        if np.min(np.abs(np.concatenate([thrusts - allocator.t_min, thrusts - allocator.t_max]))) < 1e-6:
+            continue
+        attitude._tau, attitude._f_z, attitude._tau_act = tau.copy(), f_z, np.zeros(3)
+        attitude._lag_step()
+        expected = attitude._tau_act.copy()
+        nat.tau_act[:] = 0.0
+        nat.tau_cmd[:] = tau
+        flags = nat(zl, zl, zl, z3, hover, z3, f_z)
+        np.testing.assert_allclose(nat.tau_act, expected, rtol=0, atol=1e-12)
+        report = allocator.allocate(f_z, tau)[1]
+        assert bool(flags & LOOP_LAG_SATURATED) == report.saturated
+        saturated += report.saturated
+    assert 50 <= saturated <= 150, saturated
+
+
 @pytest.mark.parametrize(
     ("config", "scenario"),
     [("paper", "paper-s1"), ("paper", "paper-s2"), ("quad2", str(DATA / "hover2.toml"))],
@@ -161,12 +195,9 @@ def test_closed_loop_records_equal_the_reference(monkeypatch, config, scenario):
     cfg = _quad2() if config == "quad2" else load_config(config)
     compiled, reference = _pair(monkeypatch, "lpv-mpc", cfg)
     assert compiled.attitude.compiled and compiled.arm.compiled
-    deferred = []  # periods whose lag allocation was near a thrust limit: the reference decided
-    lag_step = compiled.attitude._lag_step
-    monkeypatch.setattr(compiled.attitude, "_lag_step", lambda: deferred.append(lag_step()))
     a = run(scenario, compiled, cfg, duration=5.0)
-    if scenario == "paper-s2":
-        assert deferred  # that path ran
+    if scenario == "paper-s2":  # the lag step's saturating allocation ran in the call
+        assert compiled.attitude.lag_saturations > 0
     b = run(scenario, reference, cfg, duration=5.0)
     assert a.status == b.status == "COMPLETE"
     assert assert_records_agree(a, b, CLOSED_LOOP_TOL) > 30

@@ -9,8 +9,7 @@
      containment of the measured state in the previous step's one-step tube, the MPC's state,
      reference and input box in its own input coordinates, then tube_prepare, DAQP's solve and
      tube_finish. What is left to the caller is rare: the terminal rows imposed when the plan without
-     them leaves X_f (-) R(N), the fallback when the solve fails, and the lag step when the allocation
-     it goes through is within ALLOCATION_MARGIN of a thrust limit.
+     them leaves X_f (-) R(N) (tube_cut.c), and the fallback when the solve fails.
 
    Row-major doubles. */
 
@@ -24,14 +23,15 @@ typedef void (*model_fn)(const double *in, double *out);
 #define LOOP_SOLVE_SHIFT 6 /* tube_solve's flags, shifted left by this */
 #define LOOP_OFFSET_CHECKED 512 /* the offset monitor checked the period that ended */
 #define LOOP_OFFSET 1024        /* ... and its mean acceleration was off the assumed one by more than the bound */
-#define LOOP_LAG_DEFERRED 2048  /* nothing done: the lag model's allocation is near a thrust limit (the caller
-                                   advances the lag model and calls again with lag_done set) */
+#define LOOP_LAG_SATURATED 2048 /* the lag model's allocation was not the pseudo-inverse's by ALLOCATION_MARGIN:
+                                   the call took the allocation's saturating branch */
 #define LOOP_SETTLED 4096       /* the arm's call ran the cascade's settle step on the attitude's torque */
 #define LOOP_PLAN_RATES 8192    /* the call wrote its final plan's accelerations (attitude_ws.plan_domega,
                                    arm_ws.plan_ddq) and the arm's its torque (arm_ws.tau) */
 
-/* Thrusts this close to a limit (N) leave the allocation's exactness to the caller's reference: C and the
-   caller's matrix product round differently, and only well inside the limits do both tests agree. */
+/* Thrusts at least this far inside the limits (N) are the pseudo-inverse's in C and in the caller's
+   reference alike, whose matrix products round differently; nearer a limit, or beyond it, the call takes the
+   saturating branch, which gives the pseudo-inverse's torque to round-off wherever that is in the limits. */
 #define ALLOCATION_MARGIN 1e-9
 
 /* The offset monitor of a tube loop (controllers/monitors.py OffsetMonitor, same arithmetic): the mean
@@ -140,10 +140,10 @@ static int loop_tube_prepare(tube_ws *t, int flags, double c0, double c1)
 }
 
 /* After a loop's prepare (flags: what it returned): the solve and the plan, unless the model was singular
-   or the prepare did nothing (LOOP_LAG_DEFERRED). */
+   (LOOP_SINGULAR). */
 static int loop_solve(int flags, tube_ws *t, qp_call *q)
 {
-    if (flags & (LOOP_SINGULAR | LOOP_LAG_DEFERRED)) return flags;
+    if (flags & LOOP_SINGULAR) return flags;
     return flags | (tube_solve(t, q, flags >> LOOP_TUBE_SHIFT) << LOOP_SOLVE_SHIFT);
 }
 
@@ -161,12 +161,14 @@ typedef struct {
     /* The lag model's step (controllers/attitude/loop.py _lag_step): the torque commanded last, through
        the plant's allocation, acts for the period that ended. */
     int lag_mode;          /* 1: advance tau_act here; 0: no lag state, or the caller advances it */
-    int lag_done;          /* 1: the caller advanced it for this call (after LOOP_LAG_DEFERRED) */
     int n_rot;             /* rotors */
     double lag_a;          /* exp(-dt / T) */
     double f_z_cmd;        /* the thrust commanded with tau_cmd, N */
     double t_min, t_max;   /* the rotors' thrust limits, N */
     const double *alloc_P; /* (n_rot, 4) the allocation's pseudo-inverse */
+    const double *alloc_A; /* (4, n_rot) the allocation matrix: the rotors' wrench [f_z; tau] */
+    double *alloc_work;    /* (3 n_rot) the saturating allocation's work */
+    double *alloc_given;   /* (3) the torque the rotors give under the saturating allocation */
     const double *tau_cmd; /* (3) the torque commanded last, N m */
     offset_monitor offsets; /* velocity dq, assumed acceleration ddq */
     /* Where the call's plan is final: the plan's omega' over the coming period, (omega~(1|k) -
@@ -191,17 +193,81 @@ static int allocation_exact(const attitude_ws *a)
     return 1;
 }
 
+/* The saturating allocation of w = (f_z_cmd, tau_cmd) (plant/allocation.py, Allocator._saturate, the same
+   operations in the same order), and the torque the rotors then give, tau_cmd - (w - A t)[1:3]: the roll
+   and pitch share r = P[:, 1:3] w[1:3] scaled by the largest alpha in [0, 1] that leaves a collective
+   keeping every rotor in [t_min, t_max]; the collective c, within the interval that does, nearest f_z_cmd;
+   the yaw share y = P[:, 3] w[3] scaled by the largest beta in [0, 1] that keeps every rotor in range;
+   the thrusts clipped (round-off only). u = P[:, 0], the thrust per newton of collective, is positive. */
+static void allocation_saturated(const attitude_ws *a, double *given)
+{
+    const int nr = a->n_rot;
+    const double lo = a->t_min, hi = a->t_max, *P = a->alloc_P, *A = a->alloc_A;
+    const double w[4] = {a->f_z_cmd, a->tau_cmd[0], a->tau_cmd[1], a->tau_cmd[2]};
+    double *r = a->alloc_work, *y = r + nr, *t = y + nr;
+    for (int i = 0; i < nr; i++) {
+        r[i] = P[4 * i + 1] * w[1] + P[4 * i + 2] * w[2];
+        y[i] = P[4 * i + 3] * w[3];
+    }
+    /* alpha (r_j/u_j - r_i/u_i) <= t_max/u_j - t_min/u_i for every pair i, j */
+    double alpha = 1.0, bound = HUGE_VAL;
+    int any = 0;
+    for (int i = 0; i < nr; i++)
+        for (int j = 0; j < nr; j++) {
+            const double ui = P[4 * i], uj = P[4 * j], coef = r[j] / uj - r[i] / ui;
+            if (!(coef > 0.0)) continue;
+            const double v = (hi / uj - lo / ui) / coef;
+            if (!any || v < bound) bound = v;
+            any = 1;
+        }
+    if (any && bound < alpha) alpha = bound;
+    if (alpha < 0.0) alpha = 0.0;
+    double c_lo = -HUGE_VAL, c_hi = HUGE_VAL;
+    for (int i = 0; i < nr; i++) {
+        const double base = alpha * r[i], lo_i = (lo - base) / P[4 * i], hi_i = (hi - base) / P[4 * i];
+        if (lo_i > c_lo) c_lo = lo_i;
+        if (hi_i < c_hi) c_hi = hi_i;
+    }
+    const double top = c_hi > c_lo ? c_hi : c_lo;
+    double c = w[0] > c_lo ? w[0] : c_lo;
+    if (top < c) c = top;
+    double beta = 1.0;
+    for (int i = 0; i < nr; i++) {
+        t[i] = alpha * r[i] + c * P[4 * i];
+        if (y[i] > 0.0 && (hi - t[i]) / y[i] < beta) beta = (hi - t[i]) / y[i];
+        if (y[i] < 0.0 && (lo - t[i]) / y[i] < beta) beta = (lo - t[i]) / y[i];
+    }
+    if (beta < 0.0) beta = 0.0;
+    for (int i = 0; i < nr; i++) {
+        double ti = t[i] + beta * y[i];
+        if (ti < lo) ti = lo;
+        if (ti > hi) ti = hi;
+        t[i] = ti;
+    }
+    for (int k = 1; k < 4; k++) {
+        double s = 0.0;
+        for (int i = 0; i < nr; i++) s += A[k * nr + i] * t[i];
+        given[k - 1] = w[k] - (w[k] - s);
+    }
+}
+
 /* The attitude loop (eqs. 22-38): tau_bar and the model along omega~(i|k) (i = 0 at the measurement,
    i >= 1 along the previous nominal, omega~(i+1|k-1)), x = [omega; tau_act + tau_bar] with the lag
    state, the box tau_bar +- tau_max of u = tau + tau_bar; then tube_prepare. */
 int attitude_prepare(attitude_ws *a, tube_ws *t)
 {
     const int n = a->n_l, N = t->N, nx = t->n;
-    if (a->lag_mode && !a->lag_done) {
-        if (!allocation_exact(a)) return LOOP_LAG_DEFERRED;
-        for (int r = 0; r < 3; r++) a->tau_act[r] = a->lag_a * a->tau_act[r] + (1.0 - a->lag_a) * a->tau_cmd[r];
+    int saturated = 0;
+    if (a->lag_mode) { /* controllers/attitude/loop.py _lag_step */
+        const double *given = a->tau_cmd;
+        if (!allocation_exact(a)) {
+            allocation_saturated(a, a->alloc_given);
+            given = a->alloc_given;
+            saturated = LOOP_LAG_SATURATED;
+        }
+        for (int r = 0; r < 3; r++) a->tau_act[r] = a->lag_a * a->tau_act[r] + (1.0 - a->lag_a) * given[r];
     }
-    const int monitored = offset_check(&a->offsets, a->dq, a->ddq);
+    const int monitored = offset_check(&a->offsets, a->dq, a->ddq) | saturated;
     for (int i = 0; i < n; i++) {
         a->fn_in[i] = a->q[i];
         a->fn_in[n + i] = a->dq[i];
@@ -242,7 +308,7 @@ int attitude_prepare(attitude_ws *a, tube_ws *t)
 static int plan_final(int flags)
 {
     const int solved = flags >> LOOP_SOLVE_SHIFT;
-    return !(flags & (LOOP_SINGULAR | LOOP_LAG_DEFERRED)) && (solved & SOLVE_OK) && !(solved & SOLVE_TERMINAL_UNMET);
+    return !(flags & LOOP_SINGULAR) && (solved & SOLVE_OK) && !(solved & SOLVE_TERMINAL_UNMET);
 }
 
 int attitude_step(attitude_ws *a, tube_ws *t, qp_call *q)

@@ -1,7 +1,7 @@
 """The attitude loop's step as one compiled call (``attitude_step`` of ``aeromanip/kernels/loops.c``).
 
-It advances the rotor-lag model by the period that ended (unless the allocation of the torque commanded
-last is near a thrust limit: then the caller's reference does), runs the offset monitor's check, evaluates
+It advances the rotor-lag model by the period that ended (the torque commanded last, through the plant's
+allocation, saturating where it must), runs the offset monitor's check, evaluates
 the reaction's torque decomposition (the model's generated C function, called through its address), the
 LPV model along the horizon, the rate monitor of θ and the measured ω's containment in the previous
 one-step tube, writes the MPC's state, reference and input box, and runs the tube MPC's
@@ -40,9 +40,10 @@ class _Workspace(ctypes.Structure):
             "theta theta_prev offset settled"
         ).split()
     ]
-    _fields_ += [(k, ctypes.c_int) for k in ("lag_mode", "lag_done", "n_rot")]
+    _fields_ += [(k, ctypes.c_int) for k in ("lag_mode", "n_rot")]
     _fields_ += [(k, ctypes.c_double) for k in ("lag_a", "f_z_cmd", "t_min", "t_max")]
-    _fields_ += [("alloc_P", _P), ("tau_cmd", _P), ("offsets", OffsetMonitorFields)]
+    _fields_ += [(k, _P) for k in ("alloc_P", "alloc_A", "alloc_work", "alloc_given", "tau_cmd")]
+    _fields_ += [("offsets", OffsetMonitorFields)]
     _fields_ += [("plan_domega", _P), ("tau_now", _P), ("settle_pending", ctypes.c_int), ("sample", _P)]
 
 
@@ -65,8 +66,8 @@ class AttitudePrepare:
         (3,) half-widths of the torque box, N·m.
     allocator : Allocator or None, optional
         The rotor plant's allocation, through which the lag model runs on the commanded torque; with a lag,
-        the call advances the lag model itself (:data:`~aeromanip.controllers.tube.kernel.LOOP_LAG_DEFERRED`
-        where the allocation is near a thrust limit). None: the caller advances it.
+        the call advances the lag model itself (:data:`~aeromanip.controllers.tube.kernel.LOOP_LAG_SATURATED`
+        where the allocation saturates). None: the caller advances it.
     offsets : OffsetMonitor or None, optional
         The loop's offset monitor, whose check the call runs (dq against the assumed q̈); None: none.
 
@@ -132,7 +133,10 @@ class AttitudePrepare:
             "sample": np.zeros(10),
             "plan_domega": np.zeros(3),
             "alloc_P": np.zeros((1, 4)) if allocator is None else np.ascontiguousarray(allocator.P),
+            "alloc_A": np.zeros((4, 1)) if allocator is None else np.ascontiguousarray(allocator.A),
+            "alloc_given": np.zeros(3),
         }
+        b["alloc_work"] = np.zeros(3 * b["alloc_P"].shape[0])
         ws = _Workspace(n_l=n_l, has_theta=0, dt=float(dt), c_lag=0.0 if lag is None else float(lag.c))
         ws.terms = fn.address
         if lag is not None and allocator is not None:
@@ -200,16 +204,14 @@ class AttitudePrepare:
         f_z: float,
         omega_ref: np.ndarray,
         f_z_cmd: float = 0.0,
-        lag_done: bool = False,
     ) -> int:
         """One period's step up to the plan. What is left is
         :meth:`~aeromanip.controllers.tube.TubeLPVMPC.complete`'s.
 
         With :attr:`lag_mode`, the call first advances the lag model (:attr:`tau_act`) by the period of
-        :attr:`tau_cmd` at ``f_z_cmd`` that ended, unless ``lag_done``; where that allocation is within
-        1e-9 N of a thrust limit it returns ``LOOP_LAG_DEFERRED`` having done nothing, and the caller
-        advances the lag model and calls again with ``lag_done``. Without it, :attr:`tau_act` is read as
-        the caller wrote it.
+        :attr:`tau_cmd` at ``f_z_cmd`` that ended, through the allocation; where that allocation is not
+        the pseudo-inverse's by 1e-9 N it takes the saturating branch and returns ``LOOP_LAG_SATURATED``
+        too. Without it, :attr:`tau_act` is read as the caller wrote it.
 
         Parameters
         ----------
@@ -227,16 +229,14 @@ class AttitudePrepare:
             (3,) the body-rate reference, rad/s.
         f_z_cmd : float, default 0.0
             The thrust commanded with :attr:`tau_cmd`, N (read with :attr:`lag_mode`).
-        lag_done : bool, default False
-            The caller advanced the lag model for this call.
 
         Returns
         -------
         int
             :data:`~aeromanip.controllers.tube.kernel.LOOP_SINGULAR`, ``LOOP_RATE``,
             ``LOOP_OFFSET_CHECKED``, ``LOOP_OFFSET``, or-ed with the tube MPC's prepare flags shifted by
-            ``LOOP_TUBE_SHIFT`` and its solve flags (``SOLVE_OK``, ...) shifted by ``LOOP_SOLVE_SHIFT``; or
-            ``LOOP_LAG_DEFERRED`` alone.
+            ``LOOP_TUBE_SHIFT`` and its solve flags (``SOLVE_OK``, ...) shifted by ``LOOP_SOLVE_SHIFT``, and
+            ``LOOP_LAG_SATURATED``.
         """
         self._q[:] = q
         self._dq[:] = dq
@@ -244,7 +244,7 @@ class AttitudePrepare:
         self._omega[:] = omega
         self._omega_ref[:] = omega_ref
         ws = self._ws
-        ws.f_z, ws.f_z_cmd, ws.lag_done = f_z, f_z_cmd, lag_done
+        ws.f_z, ws.f_z_cmd = f_z, f_z_cmd
         return self._c(*self._args)
 
     def settle(self, ddq: np.ndarray, gain: float, tau: np.ndarray) -> np.ndarray:

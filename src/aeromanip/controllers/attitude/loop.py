@@ -26,7 +26,7 @@ from aeromanip.controllers.attitude.kernel import AttitudePrepare
 from aeromanip.controllers.contracts import AttitudeTarget, CouplingSignals, LoopInfo
 from aeromanip.controllers.monitors import OffsetMonitor, RateMonitor, TubeSample, tube_sample
 from aeromanip.controllers.tube.kernel import (
-    LOOP_LAG_DEFERRED,
+    LOOP_LAG_SATURATED,
     LOOP_OFFSET,
     LOOP_OFFSET_CHECKED,
     LOOP_PLAN_RATES,
@@ -186,6 +186,10 @@ class AttitudeTubeMPC:
             self.offsets.reset()
         self._prev_step = None
         self._plan_domega_in_call = False
+        #: Periods whose lag step went through the allocation's saturating branch. The two paths decide on
+        #: their own sums, so a command exactly at a thrust limit may count on one and not on the other
+        #: (both branches give the same torque there, to round-off).
+        self.lag_saturations = 0
         # The rotors' torque by the lag model of the allocated commands, N·m (the compiled step reads it).
         if self._native is not None:
             self._native.reset()
@@ -285,7 +289,9 @@ class AttitudeTubeMPC:
         """Advance the lag model by the period that ended: the torque commanded last through the allocation
         (0 at the start) has acted for one period."""
         a = self.lag.a
-        given = self._tau - self._allocator.allocate(self._f_z, self._tau)[1].wrench_error[1:]
+        report = self._allocator.allocate(self._f_z, self._tau)[1]
+        self.lag_saturations += report.saturated
+        given = self._tau - report.wrench_error[1:]
         self._tau_act[:] = a * self._tau_act + (1.0 - a) * given
 
     def _compiled_call(
@@ -299,11 +305,9 @@ class AttitudeTubeMPC:
             nat.tau_cmd[:] = self._tau
         t_python = time.perf_counter() - t0
         flags = nat(state.q, state.dq, ddq, state.omega, sig.f_z, target.omega, self._f_z)
-        if flags & LOOP_LAG_DEFERRED:  # near a thrust limit: the reference allocation decides
-            self._lag_step()
-            flags = nat(state.q, state.dq, ddq, state.omega, sig.f_z, target.omega, self._f_z, True)
         if self.lag is not None:
             self._f_z = sig.f_z
+            self.lag_saturations += bool(flags & LOOP_LAG_SATURATED)
         offset_exceeded = self.offsets.record(bool(flags & LOOP_OFFSET_CHECKED), bool(flags & LOOP_OFFSET))
         if flags & LOOP_SINGULAR:
             raise np.linalg.LinAlgError("attitude LPV: I_t - M_d is singular")

@@ -53,9 +53,9 @@ SOLVE_OK, SOLVE_TERMINAL_UNMET, SOLVE_LEFT_ASSUMED = 1, 2, 4
 #: LOOP_TUBE_SHIFT, then its solve flags, shifted by LOOP_SOLVE_SHIFT (4 is free: the measured state's
 #: containment in the previous tube is the call's tube sample, ``TubeSample.inside``).
 LOOP_SINGULAR, LOOP_RATE, LOOP_TUBE_SHIFT, LOOP_SOLVE_SHIFT = 1, 2, 3, 6
-#: The offset monitor checked the period that ended; its verdict; the attitude step did nothing because
-#: its lag model's allocation is near a thrust limit (the caller advances the lag model and calls again).
-LOOP_OFFSET_CHECKED, LOOP_OFFSET, LOOP_LAG_DEFERRED = 512, 1024, 2048
+#: The offset monitor checked the period that ended; its verdict; the attitude step's lag model took the
+#: allocation's saturating branch.
+LOOP_OFFSET_CHECKED, LOOP_OFFSET, LOOP_LAG_SATURATED = 512, 1024, 2048
 #: The arm's step ran the cascade's settle step on the attitude's torque (``ArmPrepare.settle_attitude``);
 #: a loop's step wrote its final plan's accelerations (``AttitudePrepare.plan_domega``,
 #: ``ArmPrepare.plan_ddq``).
