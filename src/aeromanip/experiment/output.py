@@ -27,6 +27,7 @@ import contextlib
 import errno
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -37,6 +38,15 @@ __all__ = ["atomic_dir", "prepare_parent", "TEMP_MARKER"]
 TEMP_MARKER = ".tmp-"
 
 _MAX_SWAPS = 50
+
+
+def _not_a_folder(target: Path) -> bool:
+    """Whether ``target`` exists and is not a folder, from one ``stat`` (two would race with a writer that
+    moves the target aside between them: it would read as existing, then as not a folder)."""
+    try:
+        return not stat.S_ISDIR(os.stat(target).st_mode)
+    except FileNotFoundError:
+        return False
 
 
 def prepare_parent(target: str | Path) -> Path:
@@ -59,7 +69,7 @@ def prepare_parent(target: str | Path) -> Path:
         (:class:`NotADirectoryError`).
     """
     target = Path(target)
-    if target.exists() and not target.is_dir():
+    if _not_a_folder(target):
         raise NotADirectoryError(20, "exists and is not a folder", str(target))
     target.parent.mkdir(parents=True, exist_ok=True)
     probe = tempfile.mkdtemp(prefix=f".{target.name}{TEMP_MARKER}probe-", dir=target.parent)
@@ -89,7 +99,7 @@ def _replace_dir(tmp: Path, target: Path) -> None:
             # Only the errno tells a clash with an existing result from a real error: by the time the
             # target is looked at, another writer may have moved it aside.
             if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
-                if target.exists() and not target.is_dir():
+                if _not_a_folder(target):
                     raise NotADirectoryError(20, "exists and is not a folder", str(target)) from exc
                 raise
         old = Path(tempfile.mkdtemp(prefix=f".{target.name}{TEMP_MARKER}old-", dir=target.parent))
