@@ -317,10 +317,18 @@ class TerminalCut:
     ----------
     fused : FusedStep
         The step (its workspace holds the terminal rows, the prediction, the tube and the QP's numbers).
-    H, f, A, bu, bl, x : numpy.ndarray
-        The cut problem's buffers: Hessian (N m, N m), linear term (N m,), constraint matrix (the step's
-        state rows, ``capacity`` terminal rows, then its input rows), whole bound vectors (simple bounds
-        first) and solution (N m,).
+    H : numpy.ndarray
+        (N m, N m) the cut problem's Hessian buffer.
+    f : numpy.ndarray
+        (N m,) its linear term.
+    A : numpy.ndarray
+        Its constraint matrix: the step's state rows, ``capacity`` terminal rows, then its input rows.
+    bu : numpy.ndarray
+        Its whole upper bound vector (the simple bounds first).
+    bl : numpy.ndarray
+        Its whole lower bound vector.
+    x : numpy.ndarray
+        (N m,) its solution buffer.
     solver_address : int
         The :class:`~aeromanip.controllers.qp.CompiledDAQP` over those buffers.
     per_round : int
