@@ -30,6 +30,7 @@ import numpy as np
 from aeromanip import native
 from aeromanip.controllers.kernels import bind
 from aeromanip.controllers.kernels import library as _kernels
+from aeromanip.controllers.qp import CompiledDAQP, DenseQP
 from aeromanip.sets.polytope import inner_box
 
 __all__ = ["FusedStep", "TerminalCut", "TubeKernel"]
@@ -317,57 +318,33 @@ class TerminalCut:
     ----------
     fused : FusedStep
         The step (its workspace holds the terminal rows, the prediction, the tube and the QP's numbers).
-    H : numpy.ndarray
-        (N m, N m) the cut problem's Hessian buffer.
-    f : numpy.ndarray
-        (N m,) its linear term.
-    A : numpy.ndarray
-        Its constraint matrix: the step's state rows, ``capacity`` terminal rows, then its input rows.
-    bu : numpy.ndarray
-        Its whole upper bound vector (the simple bounds first).
-    bl : numpy.ndarray
-        Its whole lower bound vector.
-    x : numpy.ndarray
-        (N m,) its solution buffer.
-    solver_address : int
-        The :class:`~aeromanip.controllers.qp.CompiledDAQP` over those buffers.
+    qp : DenseQP
+        The cut problem, whose buffers the call writes: the step's state rows, ``capacity`` terminal rows,
+        then its input rows.
+    solver : CompiledDAQP
+        DAQP's C API over ``qp``'s buffers.
     per_round : int
         Rows added per round.
     capacity : int
-        Terminal rows the cut problem holds.
+        Terminal rows ``qp`` holds.
     """
 
-    def __init__(
-        self,
-        fused: FusedStep,
-        H: np.ndarray,
-        f: np.ndarray,
-        A: np.ndarray,
-        bu: np.ndarray,
-        bl: np.ndarray,
-        x: np.ndarray,
-        solver_address: int,
-        *,
-        per_round: int,
-        capacity: int,
-    ):
+    def __init__(self, fused: FusedStep, qp: DenseQP, solver: CompiledDAQP, *, per_round: int, capacity: int):
         ws = fused._ws
         t, N, m = ws.n_term, ws.N, ws.m
-        native.check_buffer("H", H, (N * m, N * m))
-        native.check_buffer("f", f, (N * m,))
-        native.check_buffer("x", x, (N * m,))
-        native.check_buffer("A", A, (ws.n_bounds - N * m + capacity, N * m))
-        native.check_buffer("bu", bu, (ws.n_bounds + capacity,))
-        native.check_buffer("bl", bl, (ws.n_bounds + capacity,))
         if not 0 < per_round <= capacity <= t:
             raise ValueError(f"per_round, capacity: expected 0 < {per_round} <= {capacity} <= {t} rows")
+        bu, bl = qp.bounds
+        native.check_buffer("H", qp.H, (N * m, N * m))
+        native.check_buffer("A", qp.A, (ws.n_bounds - N * m + capacity, N * m))
+        native.check_buffer("bu", bu, (ws.n_bounds + capacity,))
         self._keep = arrays = {
-            "H": H, "f": f, "A": A, "bu": bu, "bl": bl, "x": x,
+            "H": qp.H, "f": qp.f, "A": qp.A, "bu": bu, "bl": bl, "x": qp.solution,
             "g": np.zeros(t), "left": np.zeros(per_round), "taken": np.zeros(per_round, dtype=np.intc),
         }  # fmt: skip
-        c = _CutWorkspace(per_round=per_round, capacity=capacity, solver=solver_address)
+        c = _CutWorkspace(per_round=per_round, capacity=capacity, solver=solver.address)
         bind(c, arrays)
-        self._ws, self._fused = c, fused
+        self._ws, self._solver = c, solver
         self._step_ref, self._ref = fused.address, ctypes.addressof(c)
         self._cut_c = fused._kernel._lib.tube_cut
 

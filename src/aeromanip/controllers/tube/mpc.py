@@ -241,16 +241,10 @@ class TubeLPVMPC:
                 cut = self.qp_cut
                 self._compiled_cut = CompiledDAQP(cut, self.kernel._lib)
                 self._compiled_terminal = CompiledDAQP(self.qp_terminal, self.kernel._lib)
-                cut_bu, cut_bl = cut.bounds
                 self._terminal_cut = TerminalCut(
                     self._fused,
-                    cut.H,
-                    cut.f,
-                    cut.A,
-                    cut_bu,
-                    cut_bl,
-                    cut.solution,
-                    self._compiled_cut.address,
+                    cut,
+                    self._compiled_cut,
                     per_round=self._cut_per_round,
                     capacity=self._cut.stop - self._cut.start,
                 )
