@@ -259,14 +259,19 @@ def test_cutting_planes_solve_the_problem_with_every_terminal_row(system):
         assert (False, True) in outcomes, outcomes
 
 
-def test_cutting_planes_that_run_out_impose_every_row(system, cfg, model, monkeypatch):
+@pytest.mark.parametrize("compiled", [True, False])
+def test_cutting_planes_that_run_out_impose_every_row(system, cfg, model, monkeypatch, compiled):
     """With room for one round only, the arm's rounds run out (its first imposing step from STATE_FAR
-    needs more than one) and the whole set is imposed: the same steps as with the default room (1e-9)."""
+    needs more than one) and the whole set is imposed: the same steps as with the default room (1e-9),
+    on the compiled path and on the NumPy one."""
     import aeromanip.controllers.tube.mpc as tube_mpc
 
     default = [st for _, st in _imposing_steps(system)]
     monkeypatch.setattr(tube_mpc, "TERMINAL_CUT_ROUNDS", 1)
+    if not compiled:
+        monkeypatch.setenv("AEROMANIP_NATIVE", "0")
     narrow = _System(system.loop, cfg, model)
+    assert narrow.mpc.fused == (compiled and system.mpc.fused)
     one_round = [st for _, st in _imposing_steps(narrow)]
     assert len(one_round) == len(default)
     for a, b in zip(default, one_round, strict=True):

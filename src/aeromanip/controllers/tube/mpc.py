@@ -214,6 +214,7 @@ class TubeLPVMPC:
         # stage-by-stage path below is the reference (and what runs without a compiler).
         self._fused: FusedStep | None = None
         self._terminal_cut: TerminalCut | None = None
+        self._compiled_cut = self._compiled_terminal = None
         if self.kernel.compiled and compiled_daqp_supported():
             rows = slice(0, self._n_term)
             bu, bl = qp.bounds
@@ -236,7 +237,6 @@ class TubeLPVMPC:
             self.qp_address = self._compiled_qp.address
             self._solution = qp.x_address
             # The rare solves with the terminal rows imposed go through the C API as well.
-            self._compiled_cut = self._compiled_terminal = None
             if self._n_term:
                 cut = self.qp_cut
                 self._compiled_cut = CompiledDAQP(cut, self.kernel._lib)
