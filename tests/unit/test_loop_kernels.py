@@ -220,8 +220,8 @@ def test_another_daqp_release_runs_the_reference_path(monkeypatch):
 def test_settle_step_in_the_arm_call_equals_the_cascades_own(monkeypatch):
     """Both loops compiled: the settle step run inside the arm's call gives the records of the cascade
     running it after the call, bit for bit (the same C arithmetic on the same numbers, the plan's q̈ a
-    subtraction and a division in either), on paper-s2 (whose lag deferrals and terminal rows leave some
-    periods to the cascade's own settle step); and it does run in the call in most periods."""
+    subtraction and a division in either), on paper-s2 (whose attitude steps that impose the terminal rows
+    leave their periods to the cascade's own settle step); and it does run in the call in most periods."""
     from aeromanip.controllers.arm.loop import ArmTubeMPC
 
     cfg = load_config("paper")
@@ -236,4 +236,4 @@ def test_settle_step_in_the_arm_call_equals_the_cascades_own(monkeypatch):
     b = run("paper-s2", after, cfg, duration=5.0)
     assert a.status == b.status == "COMPLETE"
     assert a.equal_signals(b, ignore=("time.",))
-    assert 100 <= len(taken) < 200  # of the 200 periods (148 measured)
+    assert 100 <= len(taken) < 200  # of the 200 periods (measured: 148; the other 52 impose the rows)

@@ -1,6 +1,6 @@
 /* The terminal rows of the tube LPV-MPC imposed by cutting planes (loaded by
    aeromanip/controllers/tube/kernel.py as TerminalCut; the loop of TubeLPVMPC.impose_terminal in Python is
-   the reference). Compiled after tube_step.c and daqp.c, whose step workspace and solver call it uses.
+   the reference). Compiled after tube_step.c and daqp.c, whose step workspace, terminal offsets and solver call it uses.
 
    It runs when the plan U of the QP without the terminal rows ends outside X_f (-) R(N). The terminal rows
    are F_f Gam_N U <= g, g = offsets + F_f (r - Phi_N x), since x~(N) = Phi_N x + Gam_N U (the condensed
@@ -9,7 +9,6 @@
    its state rows and its input rows) and solves it again, until its plan meets every row to term_tol.
    The cut problem's feasible set contains the one with every row: once its optimum meets them all, it is
    the optimum with them all; when it is infeasible, so is the problem with every row. */
-#include <math.h>
 
 typedef struct {
     int per_round;          /* rows added per round */
@@ -31,31 +30,18 @@ typedef struct {
 
 int tube_cut(tube_ws *w, tube_cut_ws *c, const double *U, int tight)
 {
-    const int N = w->N, n = w->n, Nm = N * w->m, Nn = N * n, nsr = (N - 1) * n, t = w->n_term;
+    const int N = w->N, n = w->n, Nm = N * w->m, nsr = (N - 1) * n, t = w->n_term;
     const int cap = c->capacity, inputs = w->n_bounds - Nm - nsr; /* rows on u~(0) below the state rows */
-    const double *Gam_N = w->Gam + (N - 1) * n * Nm, *free_N = w->freev + (N - 1) * n;
-    const double *G_N = w->G + N * n * Nn, *F = w->Ff;
+    const double *Gam_N = w->Gam + (N - 1) * n * Nm, *free_N = w->freev + (N - 1) * n, *F = w->Ff;
     double *e = w->term_e;
     c->rounds = c->iterations = 0;
     c->solve_time = 0.0;
-    /* g = F_f (r - free_N) + offsets; the offsets X_f (-) R(N)'s, f_f - ||G(N)' F_j'||_1 (36) but at least
-       the floor, on a step the tube tightened, else X_f's own. */
+    /* g = F_f (r - free_N) + offsets: X_f (-) R(N)'s on a step the tube tightened, else X_f's own. */
     for (int r = 0; r < n; r++) e[r] = w->x_ref[r] - free_N[r];
     for (int j = 0; j < t; j++) {
         double s = 0.0;
         for (int r = 0; r < n; r++) s += F[j * n + r] * e[r];
-        double offset = w->ff[j];
-        if (tight) {
-            double support = 0.0;
-            for (int col = 0; col < Nn; col++) {
-                double d = 0.0;
-                for (int r = 0; r < n; r++) d += F[j * n + r] * G_N[r * Nn + col];
-                support += fabs(d);
-            }
-            offset = w->ff[j] - support;
-            if (offset < w->ff_floor[j]) offset = w->ff_floor[j];
-        }
-        c->g[j] = s + offset;
+        c->g[j] = s + (tight ? terminal_offset(w, j) : w->ff[j]);
     }
     /* The QP's numbers: H, f, the simple bounds, the state rows and the input rows (whose matrix rows are
        constant and were written once). */

@@ -86,6 +86,22 @@ int tube_prepare(tube_ws *w)
     return flags | (assumed ? TUBE_ASSUMED : 0);
 }
 
+/* Row j's offset in X_f (-) R(N) (36): f_j less the support of the zonotope R(N) along the row,
+   ||G(N)' F_j'||_1, but at least the floor (10 % of f_j: the tightened X_f may be empty). */
+static double terminal_offset(const tube_ws *w, int j)
+{
+    const int n = w->n, Nn = w->N * n;
+    const double *G_N = w->G + w->N * n * Nn;
+    double support = 0.0;
+    for (int c = 0; c < Nn; c++) {
+        double v = 0.0;
+        for (int r = 0; r < n; r++) v += w->Ff[j * n + r] * G_N[r * Nn + c];
+        support += fabs(v);
+    }
+    const double exact = w->ff[j] - support;
+    return exact < w->ff_floor[j] ? w->ff_floor[j] : exact;
+}
+
 /* Whether the plan U ends in X_f (-) R(N) centred on the reference: F_f (x~(N) - r) <= offsets + tol
    (tol folded into ff_tol, ff_floor_tol; term_tol on the exact support). An error inside box_own
    (box_tight) passes at once: the box lies inside the rows' bounds. With tight = 0 the offsets are X_f's own; else the interval hull
@@ -93,9 +109,9 @@ int tube_prepare(tube_ws *w)
    the zonotope's exact support ||G(N)' F_r'||_1. */
 static int terminal_met(const tube_ws *w, const double *U, int tight)
 {
-    const int N = w->N, n = w->n, Nm = N * w->m, Nn = N * n;
+    const int N = w->N, n = w->n, Nm = N * w->m;
     const double *Gam_N = w->Gam + (N - 1) * n * Nm, *free_N = w->freev + (N - 1) * n;
-    const double *hull_N = w->hull + N * n, *G_N = w->G + N * n * Nn;
+    const double *hull_N = w->hull + N * n;
     for (int r = 0; r < n; r++) {
         double s = free_N[r];
         for (int c = 0; c < Nm; c++) s += Gam_N[r * Nm + c] * U[c];
@@ -119,15 +135,7 @@ static int terminal_met(const tube_ws *w, const double *U, int tight)
         lower = w->ff_tol[j] - lower;
         if (lower < w->ff_floor_tol[j]) lower = w->ff_floor_tol[j];
         if (lhs <= lower) continue;
-        double support = 0.0;
-        for (int c = 0; c < Nn; c++) {
-            double v = 0.0;
-            for (int r = 0; r < n; r++) v += w->Ff[j * n + r] * G_N[r * Nn + c];
-            support += fabs(v);
-        }
-        double exact = w->ff[j] - support;
-        if (exact < w->ff_floor[j]) exact = w->ff_floor[j];
-        if (!(lhs <= exact + w->term_tol)) return 0;
+        if (!(lhs <= terminal_offset(w, j) + w->term_tol)) return 0;
     }
     return 1;
 }

@@ -567,10 +567,7 @@ class TubeLPVMPC:
         kern, n, Ff = self.kernel, self.n, self._Ff
         cut, rows = self.qp_cut, self._cut
         e, v, g = self._terminal_e, self._terminal_lhs, self._terminal_rhs
-        # The rows F_f Γ_N U <= g, g = offsets + F_f (r − Φ_N x), with x̃(N) = Φ_N x + Γ_N U.
-        np.subtract(self._terminal_ref, kern.free[-n:], out=e)
-        np.matmul(Ff, e, out=g)
-        g += self._terminal_offsets()
+        self._terminal_bounds(g)
         gam_N = kern.Gam[-n:]
         self._copy_rows(cut, rows)
         used, rounds, iterations, solve_time, status = rows.start, 0, 0, 0.0, QPStatus.OPTIMAL
@@ -626,15 +623,21 @@ class TubeLPVMPC:
             mine[:nsr] = theirs[:nsr]
             mine[between.stop :] = theirs[nsr:]
 
+    def _terminal_bounds(self, out: np.ndarray) -> None:
+        """The upper bounds of the terminal rows F_f Γ_N U <= g into ``out`` (n_term,):
+        g = offsets + F_f (r − Φ_N x), with x̃(N) = Φ_N x + Γ_N U (``tube_cut.c`` sums in the same order)."""
+        e = self._terminal_e
+        np.subtract(self._terminal_ref, self.kernel.free[-self.n :], out=e)
+        np.matmul(self._Ff, e, out=out)
+        out += self._terminal_offsets()
+
     def _terminal_problem(self) -> DenseQP:
         """``qp_terminal`` with this step's numbers: ``qp``'s H, f, bounds and rows, and the terminal rows
-        F_f Γ_N U <= offsets + F_f (r − Φ_N x), x̃(N) = Φ_N x + Γ_N U (written into its buffers; DAQP is
-        not updated here)."""
+        F_f Γ_N U <= g (:meth:`_terminal_bounds`; written into its buffers; DAQP is not updated here)."""
         full, term = self.qp_terminal, self._term
         self._copy_rows(full, term)
         np.matmul(self._Ff, self.kernel.Gam[-self.n :], out=full.A[term])
-        Ff, ref, free = self._Ff, self._terminal_ref, self.kernel.free[-self.n :]
-        np.subtract(self._terminal_offsets() + Ff @ ref, Ff @ free, out=full.bupper[term])
+        self._terminal_bounds(full.bupper[term])
         full.blower[term] = -1e30
         return full
 
