@@ -46,8 +46,9 @@ design caches, generated modules, imports), then runs ``paper-s1`` for ``--durat
                                   step, DAQP's solve included; ``compiled-mpc``: the tube MPC's step one
                                   call, the model and LPV stage by stage; for the outer loop
                                   ``compiled``: its period one call, ``compiled-lmpc``: its LMPC one
-                                  call; ``numpy``; ``python``: no tube kernels), and the
-                                  model's code-generation backend
+                                  call; ``numpy``; ``python``: no tube kernels), the
+                                  model's code-generation backend, and the plant's period
+                                  (``compiled`` or ``python``)
   <controller>.status             how the runs ended
   targets, met                    lpv-mpc: step mean <= 100 µs, p99 <= 300 µs, outer loop <= 25 µs, each tube
                                   loop <= 35 µs (medians), real-time factor >= 110 at 40 s
@@ -253,8 +254,9 @@ def _rare_paths(cascade, cfg, duration: float) -> dict[str, object] | None:
     }
 
 
-def _code_path(cascade) -> dict[str, object]:
-    return {"native_enabled": native.native_enabled(), **code_path(cascade)}
+def _code_path(cascade, rec) -> dict[str, object]:
+    plant = rec.meta.code_path["plant"]
+    return {"native_enabled": native.native_enabled(), **code_path(cascade), "plant": plant}
 
 
 def bench(name: str, duration: float, repeats: int) -> dict[str, object]:
@@ -275,7 +277,7 @@ def bench(name: str, duration: float, repeats: int) -> dict[str, object]:
 
     rtfs = [float(r.meta.real_time_factor) for r in recs]
     out: dict[str, object] = {
-        "code_path": _code_path(cascade),
+        "code_path": _code_path(cascade, recs[0]),
         "step_us": pooled("time.step"),
         "step_with_outer_us": pooled("time.step", "with"),
         "step_without_outer_us": pooled("time.step", "without"),

@@ -119,6 +119,8 @@ jobs = json.loads(sys.stdin.read())
 t0 = time.perf_counter()
 for job in jobs:
     make_controller(job["controller"], Config.from_dict(job["config"]))
+from aeromanip.plant.kernel import kernel_available
+kernel_available()  # the plant's compiled period, which every run loads
 build = time.perf_counter() - t0
 path = code_path()
 files = sorted(p for p in seen if os.path.isfile(root + p) and not p.endswith(".tmp"))

@@ -179,7 +179,8 @@ class RunMeta:
     plant_config_digest : str
         Hash of the plant's parsed configuration (equal to ``config_digest`` without mismatch).
     code_path : Mapping or None
-        Which implementation ran (:func:`aeromanip.controllers.cascade.code_path`), None when unknown.
+        Which implementation ran: the loops' and the model's (:func:`aeromanip.controllers.cascade.code_path`)
+        and ``"plant"``, the plant's period (:attr:`aeromanip.plant.Plant.code_path`); None when unknown.
     """
 
     scenario: str

@@ -423,7 +423,7 @@ def run(
             config_digest=config_digest(cfg),
             plant_config=None if plant_cfg is cfg else dict(plant_cfg.raw),
             plant_config_digest=config_digest(plant_cfg),
-            code_path=code_path(cascade),
+            code_path={**code_path(cascade), "plant": plant.code_path},
         )
         if out is None:
             return rec.finish(rows, meta)

@@ -27,6 +27,7 @@ in the command.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -89,6 +90,9 @@ class Allocator:
     rotors : RotorParams
         Rotor layout, yaw coefficient and thrust limits.
     """
+
+    #: The report of a command reproduced exactly (the pseudo-inverse thrusts fit the limits).
+    EXACT: ClassVar[AllocationReport] = _EXACT
 
     def __init__(self, rotors: RotorParams):
         self.A = allocation_matrix(rotors)
@@ -171,7 +175,7 @@ class Allocator:
         lo, hi = self.t_min, self.t_max
         # On Python floats: no NumPy reductions per call; a NaN fails the test (as NaN min/max would).
         if all(lo <= v <= hi for v in out.tolist()):
-            return _EXACT
+            return self.EXACT
         thrusts, report = self._saturate(w)
         out[:] = thrusts
         return report

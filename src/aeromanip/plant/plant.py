@@ -12,9 +12,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from aeromanip import native
 from aeromanip.params import Config
 from aeromanip.plant.allocation import AllocationReport, Allocator
 from aeromanip.plant.disturbances import GustModel, combine_payload
+from aeromanip.plant.kernel import PlantKernel, kernel_available
 from aeromanip.plant.mjcf import build_mjcf
 from aeromanip.plant.options import PayloadOptions, PlantOptions, RotorFailure
 from aeromanip.plant.render import OffscreenRenderer
@@ -119,6 +121,10 @@ class Plant:
     mode : {"rotors", "wrench"}, optional
         ``"rotors"`` (allocation, motor lag, thrust limits) or ``"wrench"`` ((f_z, tau) applied exactly at
         the body origin); default ``cfg.sim.mode``.
+    compiled : bool, optional
+        Run :meth:`step` through the compiled period (:mod:`aeromanip.plant.kernel`) where it can; False:
+        the Python path, the reference; default: where a C compiler works and ``AEROMANIP_NATIVE`` is not
+        ``0``. :attr:`code_path` says which runs.
 
     Notes
     -----
@@ -130,7 +136,14 @@ class Plant:
     both modes. Events (grasp, rotor failure, gust samples) take effect at physics-step boundaries.
     """
 
-    def __init__(self, cfg: Config, options: PlantOptions | None = None, mode: str | None = None):
+    def __init__(
+        self,
+        cfg: Config,
+        options: PlantOptions | None = None,
+        mode: str | None = None,
+        *,
+        compiled: bool | None = None,
+    ):
         self.cfg = cfg
         self.options = options if options is not None else PlantOptions()
         self.mode = cfg.sim.mode if mode is None else mode
@@ -190,6 +203,11 @@ class Plant:
         )
         self._thrust_cols = self.sample_layout.thrust_slice
         self._qv_cols = slice(0, m.nq + m.nv)
+        self._kernel: PlantKernel | None = None
+        if native.wanted(compiled) and kernel_available():
+            self._kernel = PlantKernel(
+                m, self.data, self.sample_layout, self.allocator, self._tau_lim, self._thrust_scale
+            )
         self.noise = SensorNoise(cfg.sim)
         self._noisy = self.noise.active
         self._gust: GustModel | None = None
@@ -209,6 +227,11 @@ class Plant:
     # ------------------------------------------------------------------------------------------
     # Simulation
     # ------------------------------------------------------------------------------------------
+    @property
+    def code_path(self) -> str:
+        """Which implementation :meth:`step` and :meth:`write_sample` run: ``"compiled"`` or ``"python"``."""
+        return "python" if self._kernel is None else "compiled"
+
     @property
     def time(self) -> float:
         """Simulated time since :meth:`reset`, s (counted in whole physics steps)."""
@@ -292,12 +315,45 @@ class Plant:
         State
             The measurement at the end (as :meth:`measure`).
         """
-        self._write_command(command, self._ctrl_thr, self._ctrl_arm)
-        self._advance(1 if duration is None else round(duration / self.dt))
-        # measure(), without its two calls: every step is read out (the runner records each state)
-        state = self._state = read_state_of(self._qpos, self._qvel, self._quat, self._nq, self._nv)
+        n = 1 if duration is None else round(duration / self.dt)
+        kernel = self._kernel
+        if kernel is None or type(command) is not Inputs:
+            self._write_command(command, self._ctrl_thr, self._ctrl_arm)
+            self._advance(n)
+            # measure(), without its two calls: every step is read out (the runner records each state)
+            state = self._state = read_state_of(self._qpos, self._qvel, self._quat, self._nq, self._nv)
+        else:
+            state = self._state = self._compiled_step(kernel, command, n)
         self._meas = self.noise.apply(state, self._noise_rng) if self._noisy else state
         return self._meas
+
+    def _compiled_step(self, kernel: PlantKernel, command: Inputs, n: int) -> State:
+        """:meth:`step` of an :class:`Inputs` command through the kernel: the command and the steps up to
+        the first event in one call, the stretches after each event in one call each (as
+        :meth:`_advance`); the read-out of the end."""
+        self._check_arm(command.tau_arm)
+        ev = self._events
+        k = min(n, ev.next_step - self._k)
+        if kernel.period(command.f_z, command.tau, command.tau_arm, k):
+            if self._rotor_mode:
+                self.last_allocation = Allocator.EXACT
+        else:  # near a thrust limit: the allocation is the reference's own
+            self._write_command(command, self._ctrl_thr, self._ctrl_arm)
+            kernel.advance(k)
+        self._k += k
+        n -= k
+        while True:
+            if self._k >= ev.next_step:  # events change the model and the forces, never qpos or qvel
+                self._fire_due()
+            if n == 0:
+                break
+            k = min(n, ev.next_step - self._k)
+            kernel.advance(k)
+            self._k += k
+            n -= k
+        buf = kernel.state.copy()
+        buf.setflags(write=False)
+        return State._over_buffer(buf, self._nq)
 
     def _advance(self, n: int) -> None:
         m, d, ev = self.model, self.data, self._events
@@ -326,12 +382,13 @@ class Plant:
             self.last_allocation = None
         else:
             raise TypeError(f"command: expected Inputs or RotorCommand, got {type(command).__name__}")
-        if command.tau_arm.shape != self._tau_lim.shape:
-            raise ValueError(
-                f"tau_arm: expected {self.n_joints} joint torques, got {command.tau_arm.shape[0]}"
-            )
+        self._check_arm(command.tau_arm)
         # = np.clip(tau_arm, -lim, lim, out=ctrl_arm), without np.clip's ~3 µs of Python dispatch
         np.minimum(np.maximum(command.tau_arm, self._neg_tau_lim, out=ctrl_arm), self._tau_lim, out=ctrl_arm)
+
+    def _check_arm(self, tau_arm: np.ndarray) -> None:
+        if tau_arm.shape != self._tau_lim.shape:
+            raise ValueError(f"tau_arm: expected {self.n_joints} joint torques, got {tau_arm.shape[0]}")
 
     # ------------------------------------------------------------------------------------------
     # Read-out
@@ -365,6 +422,8 @@ class Plant:
         bool
             Whether positions and velocities are finite (as :meth:`finite`).
         """
+        if self._kernel is not None:
+            return self._kernel.write_sample(row)
         mujoco.mj_getState(self.model, self.data, row, SAMPLE_STATE)
         if self._scaled:
             row[self._thrust_cols] *= self._thrust_scale
