@@ -9,6 +9,9 @@ Prints JSON. Sections (``--sections``, comma-separated; default all):
   attitude_reference_us    {median, p99}: one AttitudeReference step (eqs. 19-21 and the body-rate law)
   outer_loop_us            {median, p99}: the whole outer loop (preview, LMPC, reaction terms, reference)
   control_step_us          {median, p99}: one whole cascade call of geometric
+  outer_code_path          the outer loop's ``code_path``; where it is ``compiled`` the period calls
+                           neither the Python LMPC nor the attitude reference, and their figures are null
+                           (``bench_cascade.py``'s ``split_us`` splits the compiled call)
 ``integrators``
   real_time_factor         {RK4, implicitfast}: simulated / wall time of paper-s1 with geometric, plant
                            integrator RK4 and implicitfast (median of ``--repeats`` runs, each on a
@@ -25,9 +28,10 @@ Prints JSON. Sections (``--sections``, comma-separated; default all):
   physics_us_per_sim_s     MuJoCo's ``mj_step`` alone over the same commands (25 steps per period)
   glue_us_per_sim_s        runner - replay - physics: the Python work around the physics
   stages_us_per_period     one control period's pieces, each timed alone over the run's states: the plant's
-                           read-out (State, Euler angles), the command write (allocation, joint clip),
-                           the raw state/actuation sample, the reference (in the runner's batches of 64
-                           samples where the tree evaluates it ahead), the record of a command and its
+                           overhead (``Plant.step`` without a physics step: the command write and the
+                           read-out, on the plant's default path), the raw state/actuation sample, the
+                           reference (in the runner's batches of 64 samples where the tree evaluates it
+                           ahead), the record of a command and its
                            info (and its finiteness test, a stage apart in trees that time it apart);
                            ``rest`` is the glue none of them covers
                            (signal writes, checks, bookkeeping); ``sensor_noise_when_on`` (not in the
@@ -193,11 +197,9 @@ def _stages(cfg, capture: _Capture, reference, spec, dt: float) -> dict[str, flo
         plant.step(u, nstep * cfg.sim.physics_dt)
     states = [read_state(qp, qv) for qp, qv in qs]
     cmds = [(u, 0.0) for u, _ in capture.calls]
-    read_out = _per_call_us(read_state, qs)
     out = {
-        "read_out": read_out,
         # step(u, 0): the command write and the read-out after it (no physics step)
-        "command_write": _per_call_us(plant.step, cmds) - read_out,
+        "plant_overhead": _per_call_us(plant.step, cmds),
         "reference": _reference_us(reference, len(cmds), dt),
     }
     if hasattr(plant, "write_sample"):
@@ -205,6 +207,7 @@ def _stages(cfg, capture: _Capture, reference, spec, dt: float) -> dict[str, flo
         out["sample"] = _per_call_us(plant.write_sample, [(row,)] * len(cmds))
     if hasattr(runner_mod, "_SAMPLE_SIGNALS"):  # statuses as codes in a pack
         packs = {"status": tuple(f"status.{lp}" for lp in runner_mod.LOOPS)}
+        packs.update(getattr(runner_mod, "_TUBE_PACKS", {}))
         rec = RecordBuilder(len(cmds), cfg.uam.n_joints, cfg.uam.uav.rotors.count, packs=packs)
         rows = runner_mod._CommandRows(rec, cfg)
     else:
@@ -301,9 +304,11 @@ def cascade_section(duration: float) -> dict[str, object]:
     lmpc = cascade.outer.lmpc = _Timed(cascade.outer.lmpc)
     aref = cascade.outer.attitude_reference = _Timed(cascade.outer.attitude_reference)
     rec = run("paper-s1", cascade, cfg, duration=duration)
+    # A compiled outer period calls neither Python object (bench_cascade.py splits its one call).
     return {
-        "lmpc_step_us": _stats(lmpc.samples),
-        "attitude_reference_us": _stats(aref.samples),
+        "outer_code_path": cascade.outer.code_path,
+        "lmpc_step_us": _stats(lmpc.samples) if lmpc.samples else None,
+        "attitude_reference_us": _stats(aref.samples) if aref.samples else None,
         "outer_loop_us": _stats([s for s in rec["time.outer"] if np.isfinite(s)]),
         "control_step_us": _stats([s for s in rec["time.step"] if np.isfinite(s)]),
     }

@@ -1,14 +1,19 @@
-"""Benchmark of the MuJoCo plant (paper config: hexarotor, 3-link arm, RK4 at 1 kHz).
+"""Benchmark of the MuJoCo plant (paper config: hexarotor, 3-link arm, 1 kHz physics).
 
 Prints JSON:
-  physics_step_us            one 1 kHz physics step in rotor mode (6 rotors with motor lag, 3 joint
-                             motors), stepped inside MuJoCo (how Plant.step runs a control period)
+  physics_step_us            one 1 kHz physics step under RK4 in rotor mode (6 rotors with motor lag, 3
+                             joint motors), stepped inside MuJoCo (how Plant.step runs a control period)
   physics_step_wrench_us     the same in wrench mode (no rotors, no lag)
   physics_step_implicitfast_us  rotor mode with PlantOptions(integrator="implicitfast") (which the plant
                              steps as Euler, the same step)
   control_period_us          one 25-step (40 Hz) control period: command write (allocation), 25 physics
-                             steps, measurement read (State), as a closed loop calls it
+                             steps, measurement read (State), as a closed loop calls it (the config's
+                             integrator, ``integrator``; the plant's default path)
   control_period_per_step_us control_period_us / 25
+  period_paths               the plant's two paths, Plant(compiled=True) and (compiled=False), alternated:
+                             {compiled, python} each with period_us (Plant.step over 25 physics steps),
+                             overhead_us (Plant.step without a physics step: command and read-out alone)
+                             and write_sample_us; only ``python`` without a compiler
   python_step_1ms_us         Plant.step(command, 1 ms) called once per physics step (Python per step)
   simulation_model           one implicitfast physics step of the model as written (geoms, cameras, light,
                              MuJoCo's implicitfast) against the plant's simulation model (no visual
@@ -79,6 +84,33 @@ def _simulation_model(cfg) -> dict[str, float]:
     return out
 
 
+def _period_paths(cfg, u: Inputs, s0: State, repeats: int) -> dict[str, dict[str, float]]:
+    """The compiled and the Python period of the plant, alternated ``repeats`` times."""
+    from aeromanip.plant.kernel import kernel_available
+
+    paths = {"compiled": True, "python": False} if kernel_available() else {"python": False}
+    plants = {name: Plant(cfg, compiled=flag) for name, flag in paths.items()}
+    raw = np.empty(next(iter(plants.values())).sample_layout.width)
+    samples: dict[str, dict[str, list[float]]] = {
+        name: {"period_us": [], "overhead_us": [], "write_sample_us": []} for name in plants
+    }
+
+    def timed(fn, n: int) -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        return (time.perf_counter() - t0) / n * 1e6
+
+    for _ in range(repeats):
+        for name, plant in plants.items():
+            plant.reset(s0, seed=0)
+            out = samples[name]
+            out["period_us"].append(timed(lambda p=plant: p.step(u, 0.025), 200))
+            out["overhead_us"].append(timed(lambda p=plant: p.step(u, 0.0), 2000))
+            out["write_sample_us"].append(timed(lambda p=plant: p.write_sample(raw), 2000))
+    return {name: {k: statistics.median(v) for k, v in fig.items()} for name, fig in samples.items()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
@@ -116,9 +148,10 @@ def main() -> None:
 
     plant.reset(s0, seed=0)
     out["python_step_1ms_us"] = _median_us(single_steps, 1000, args.repeats)
+    out["period_paths"] = _period_paths(cfg, u, s0, args.repeats)
     out["simulation_model"] = _simulation_model(cfg)
     out["target_physics_step_us"] = 10.0
-    out["integrator"] = "RK4"
+    out["integrator"] = cfg.sim.integrator
     out["physics_dt_s"] = cfg.sim.physics_dt
     out["repeats"] = args.repeats
     out["mujoco"] = mujoco.__version__
