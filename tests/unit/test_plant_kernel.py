@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aeromanip import Inputs, State, load_config
+from aeromanip import Inputs, State, load_config, native
 from aeromanip.experiment import run
 from aeromanip.plant import Plant, PlantOptions, RotorCommand, RotorFailure, WindOptions
 from aeromanip.plant.kernel import kernel_available
@@ -144,6 +144,7 @@ def test_compiled_sample_flags_a_non_finite_state():
         assert plant.write_sample(raw) is False
 
 
+@pytest.mark.skipif(not native.native_enabled(), reason="the runner's plant takes the Python path")
 def test_closed_loop_record_is_the_same_on_both_plant_paths(monkeypatch):
     """5 s of paper-s1 with a 0.3 kg grasp at 2 s, gusts and a 30 % thrust loss at 3 s, under the tube
     LPV-MPC: every recorded signal but the timings within 1e-12 and the same statuses, whichever path the
