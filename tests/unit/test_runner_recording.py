@@ -195,3 +195,62 @@ def test_a_run_stopping_early_keeps_the_reference_up_to_its_last_sample(tmp_path
         assert rec["ref.yaw"][k] == r.yaw
     streamed = run("paper-s1", "geometric", CFG, duration=5.0, limits=limits, out=tmp_path / "r", chunk=chunk)
     assert load_record(streamed.path).equal_signals(rec)
+
+
+def _signal_self(name: str) -> None:
+    """Send this process ``name`` and give Python the bytecodes at which its handler runs."""
+    import os
+    import signal
+    import time
+
+    os.kill(os.getpid(), getattr(signal, name))
+    for _ in range(100):
+        time.sleep(0.001)
+
+
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGINT"])
+def test_a_stop_signal_during_a_chunk_hand_over_waits_for_it(monkeypatch, tmp_path, name):
+    """A stop that arrives while the second chunk (of 8 samples) is written lands after the chunk is
+    written and counted: the record holds 16 samples, as many as its metadata says, each once (the
+    sample times are 0, dt, ..., 15 dt); before the hand-over was held, the chunk was written again."""
+    import json
+
+    from aeromanip.experiment import stream
+    from aeromanip.experiment.records import load_record
+
+    write = stream.ParquetSink.write
+    calls = []
+
+    def write_then_stop(self, buffers, rows):
+        write(self, buffers, rows)
+        calls.append(rows)
+        if len(calls) == 2:
+            _signal_self(name)
+
+    monkeypatch.setattr(stream.ParquetSink, "write", write_then_stop)
+    res = run("hover", "geometric", CFG, duration=1.0, out=tmp_path / "run", chunk=8)
+    meta = json.loads((tmp_path / "run" / "meta.json").read_text())
+    rec = load_record(tmp_path / "run")
+    assert res.status is ExitStatus.INTERRUPTED and meta["steps"] == 16
+    assert (f" by {name}" in meta["message"]) is (name != "SIGINT")
+    np.testing.assert_allclose(rec["t"], np.arange(16) * CFG.controller.attitude.dt, rtol=0, atol=1e-12)
+
+
+def test_a_stop_signal_while_the_record_is_finished_comes_after_it(monkeypatch, tmp_path):
+    """SIGTERM while the last chunk and the metadata are written: run() raises KeyboardInterrupt once the
+    folder is in place, with the whole 1 s run in it (41 samples, COMPLETE)."""
+    import json
+
+    from aeromanip.experiment.records import load_record
+
+    finish = RecordBuilder.finish_stream
+
+    def stop_then_finish(self, steps):
+        _signal_self("SIGTERM")
+        finish(self, steps)
+
+    monkeypatch.setattr(RecordBuilder, "finish_stream", stop_then_finish)
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+        run("hover", "geometric", CFG, duration=1.0, out=tmp_path / "run", chunk=8)
+    meta = json.loads((tmp_path / "run" / "meta.json").read_text())
+    assert meta["status"] == "COMPLETE" and meta["steps"] == 41 == load_record(tmp_path / "run")["t"].size

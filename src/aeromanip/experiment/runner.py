@@ -34,7 +34,7 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from importlib import metadata
 from pathlib import Path
@@ -59,6 +59,7 @@ __all__ = [
     "git_commit",
     "package_versions",
     "catch_stop_signals",
+    "stop_signals_held",
     "STOP_SIGNALS",
     "config_digest",
 ]
@@ -269,7 +270,10 @@ def run(
         )
     plant = Plant(plant_cfg, spec.disturbances.plant_options(plant_cfg.sim.integrator))
 
-    with contextlib.ExitStack() as stack:
+    # Entered as the loop ends: a stop signal then waits until the record is complete (and its folder in
+    # place), and the handlers are restored last.
+    finishing = contextlib.ExitStack()
+    with finishing, contextlib.ExitStack() as stack:
         steps = plan.steps
         n_rotors = cfg.uam.uav.rotors.count
         # The true state and the acting wrench go in as one raw plant row per sample; without sensor noise
@@ -315,13 +319,14 @@ def run(
         k = 0
         rows = 0  # samples whose state and reference are written: what the record keeps, however it ends
         wall0 = time.perf_counter()
-        restore_signals = catch_stop_signals()
+        finishing.callback(catch_stop_signals())
         try:
             while True:
                 t = k * dt
                 j = k - rec.base  # the buffer row of sample k; past the chunk, slot() starts a new one
                 if j >= capacity:
-                    j = rec.slot(k)
+                    with stop_signals_held():  # the chunk is written and counted, or neither
+                        j = rec.slot(k)
                 if k >= ahead_end:
                     ahead = min(_REF_AHEAD, capacity - j, steps + 1 - k)
                     times = [(k + i) * dt for i in range(ahead)]
@@ -387,8 +392,7 @@ def run(
         except KeyboardInterrupt as exc:
             how = f" by {exc.args[0]}" if exc.args else ""
             status, message = ExitStatus.INTERRUPTED, f"interrupted{how} at t = {k * dt:.3f} s"
-        finally:
-            restore_signals()
+        finishing.enter_context(stop_signals_held())
         wall = time.perf_counter() - wall0
         raw = None  # the builder frees its raw rows once decoded: the record's copy does not add to them
         plant.close()
@@ -480,25 +484,76 @@ def _limits_of(cascade: Cascade) -> dict | None:
 STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
+class _StopSignals:
+    """The handler of the stop signals: ``KeyboardInterrupt`` at once, or at the end of a :meth:`held`
+    block for a signal that arrives inside one."""
+
+    def __init__(self) -> None:
+        self._depth = 0
+        self._pending: int | None = None
+
+    def handle(self, signum: int, frame: object) -> None:
+        if self._depth:
+            self._pending = signum
+            return
+        raise self.interrupt(signum)
+
+    @staticmethod
+    def interrupt(signum: int) -> KeyboardInterrupt:
+        # SIGINT as Python's own handler raises it; the others carry their name for the run's message.
+        if signum == signal.SIGINT:
+            return KeyboardInterrupt()
+        return KeyboardInterrupt(signal.Signals(signum).name)
+
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        self._depth += 1
+        try:
+            yield
+        finally:
+            self._depth -= 1
+        if not self._depth and self._pending is not None:
+            signum, self._pending = self._pending, None
+            raise self.interrupt(signum)
+
+
+_STOPS = _StopSignals()
 
 
 def catch_stop_signals() -> Callable[[], None]:
     """Make SIGTERM and SIGHUP raise ``KeyboardInterrupt(signal name)`` as SIGINT does; returns the
     function that restores the previous handlers.
 
-    Only in the main thread (Python delivers signals there); elsewhere nothing changes.
+    SIGINT is taken over too where Python's own handler has it (it still raises a bare
+    ``KeyboardInterrupt``), so that :func:`stop_signals_held` can hold back any of the three. Only in the
+    main thread (Python delivers signals there); elsewhere nothing changes.
     """
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
-    previous = {s: signal.signal(s, _raise_interrupt) for s in STOP_SIGNALS}
+    taken = list(STOP_SIGNALS)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        taken.append(signal.SIGINT)
+    previous = {s: signal.signal(s, _STOPS.handle) for s in taken}
 
     def restore() -> None:
         for s, h in previous.items():
             signal.signal(s, h)
 
     return restore
+
+
+def stop_signals_held() -> contextlib.AbstractContextManager[None]:
+    """A block that a stop signal caught by :func:`catch_stop_signals` does not interrupt: its
+    ``KeyboardInterrupt`` is raised when the block ends (where the block ends without an exception of its
+    own). The runner hands a full chunk to the record's file inside one, so a stop never leaves the
+    chunk written but not counted.
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        The block.
+    """
+    return _STOPS.held()
 
 
 def _delay_steps(setting: str | float, call_s: float, h: float, period_steps: int) -> int:
