@@ -254,3 +254,21 @@ def test_a_stop_signal_while_the_record_is_finished_comes_after_it(monkeypatch, 
         run("hover", "geometric", CFG, duration=1.0, out=tmp_path / "run", chunk=8)
     meta = json.loads((tmp_path / "run" / "meta.json").read_text())
     assert meta["status"] == "COMPLETE" and meta["steps"] == 41 == load_record(tmp_path / "run")["t"].size
+
+
+def test_a_held_stop_surfaces_over_an_error_and_is_not_kept():
+    """A stop held while the block fails surfaces as the KeyboardInterrupt (the error its context), and
+    the next held block ends without one."""
+    from aeromanip.experiment.runner import catch_stop_signals, stop_signals_held
+
+    restore = catch_stop_signals()
+    try:
+        with pytest.raises(KeyboardInterrupt, match="SIGTERM") as caught:
+            with stop_signals_held():
+                _signal_self("SIGTERM")
+                raise OSError("disk full")
+        assert isinstance(caught.value.__context__, OSError)
+        with stop_signals_held():
+            pass
+    finally:
+        restore()

@@ -512,9 +512,11 @@ class _StopSignals:
             yield
         finally:
             self._depth -= 1
-        if not self._depth and self._pending is not None:
-            signum, self._pending = self._pending, None
-            raise self.interrupt(signum)
+            # Raised however the block ends (over an exception of its own, which becomes its context), so
+            # that a held stop is never left over for a later block.
+            if not self._depth and self._pending is not None:
+                signum, self._pending = self._pending, None
+                raise self.interrupt(signum)
 
 
 _STOPS = _StopSignals()
@@ -544,9 +546,9 @@ def catch_stop_signals() -> Callable[[], None]:
 
 def stop_signals_held() -> contextlib.AbstractContextManager[None]:
     """A block that a stop signal caught by :func:`catch_stop_signals` does not interrupt: its
-    ``KeyboardInterrupt`` is raised when the block ends (where the block ends without an exception of its
-    own). The runner hands a full chunk to the record's file inside one, so a stop never leaves the
-    chunk written but not counted.
+    ``KeyboardInterrupt`` is raised when the outermost such block ends, however it ends (an exception of
+    the block's own becomes the interrupt's context). The runner hands a full chunk to the record's file
+    inside one, so a stop never leaves the chunk written but not counted.
 
     Returns
     -------
