@@ -14,6 +14,12 @@ Prints JSON:
                              {compiled, python} each with period_us (Plant.step over 25 physics steps),
                              overhead_us (Plant.step without a physics step: command and read-out alone)
                              and write_sample_us; only ``python`` without a compiler
+  path_agreement             where the compiled plant's numbers are the Python path's bit for bit:
+                             ``allocation`` {commands, compiled (those the kernel allocated itself, not
+                             within 1e-9 N of a limit), identical (of those, controls equal bit for bit),
+                             max_abs_diff_N}, and ``closed_loop`` {scenario: {controller: {identical,
+                             max_abs_diff}}} over every recorded signal but ``time.*`` of a 40 s run;
+                             null without a compiler
   python_step_1ms_us         Plant.step(command, 1 ms) called once per physics step (Python per step)
   simulation_model           one implicitfast physics step of the model as written (geoms, cameras, light,
                              MuJoCo's implicitfast) against the plant's simulation model (no visual
@@ -111,6 +117,54 @@ def _period_paths(cfg, u: Inputs, s0: State, repeats: int) -> dict[str, dict[str
     return {name: {k: statistics.median(v) for k, v in fig.items()} for name, fig in samples.items()}
 
 
+def _path_agreement(cfg, commands: int = 30000) -> dict[str, object] | None:
+    """Compare the compiled plant with the Python one: the controls of random commands, and closed loops."""
+    from unittest import mock
+
+    from aeromanip.experiment import run
+    from aeromanip.plant.kernel import kernel_available
+
+    if not kernel_available():
+        return None
+    compiled, python = Plant(cfg, compiled=True), Plant(cfg, compiled=False)
+    alloc = python.allocator
+    rng = np.random.default_rng(0)
+    hover = cfg.uam.m_total * cfg.uam.gravity
+    own = identical = 0
+    worst = 0.0
+    for _ in range(commands):
+        u = Inputs(hover * (1 + 0.1 * rng.standard_normal()), 0.3 * rng.standard_normal(3), np.zeros(3))
+        thrusts = alloc.P @ np.concatenate(([u.f_z], u.tau))
+        if not np.all((thrusts >= alloc.t_min + 1e-9) & (thrusts <= alloc.t_max - 1e-9)):
+            continue  # the kernel leaves these to the Python allocation
+        compiled.step(u, 0.0)
+        python.step(u, 0.0)
+        own += 1
+        identical += bool(np.array_equal(compiled.data.ctrl, python.data.ctrl))
+        worst = max(worst, float(np.max(np.abs(compiled.data.ctrl - python.data.ctrl))))
+    loops: dict[str, dict[str, object]] = {}
+    for scenario in ("paper-s1", "paper-s2"):
+        for controller in ("lpv-mpc", "ertf", "geometric", "nmpc"):
+            a = run(scenario, controller, cfg, duration=40.0, seed=0)
+            with mock.patch("aeromanip.plant.plant.kernel_available", return_value=False):
+                b = run(scenario, controller, cfg, duration=40.0, seed=0)
+            assert (a.meta.code_path["plant"], b.meta.code_path["plant"]) == ("compiled", "python")
+            same, diff = True, 0.0
+            for key, x in b.signals.items():
+                if key.startswith("time."):
+                    continue
+                x, y = np.asarray(x), np.asarray(a.signals[key])
+                if x.dtype.kind == "f":
+                    same &= bool(np.array_equal(x, y, equal_nan=True))
+                    both = np.isfinite(x) & np.isfinite(y)
+                    diff = max(diff, float(np.max(np.abs(x[both] - y[both]), initial=0.0)))
+                else:
+                    same &= bool(np.array_equal(x, y))
+            loops.setdefault(scenario, {})[controller] = {"identical": same, "max_abs_diff": diff}
+    allocation = {"commands": commands, "compiled": own, "identical": identical, "max_abs_diff_N": worst}
+    return {"allocation": allocation, "closed_loop": loops}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
@@ -149,6 +203,7 @@ def main() -> None:
     plant.reset(s0, seed=0)
     out["python_step_1ms_us"] = _median_us(single_steps, 1000, args.repeats)
     out["period_paths"] = _period_paths(cfg, u, s0, args.repeats)
+    out["path_agreement"] = _path_agreement(cfg)
     out["simulation_model"] = _simulation_model(cfg)
     out["target_physics_step_us"] = 10.0
     out["integrator"] = cfg.sim.integrator

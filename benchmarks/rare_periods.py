@@ -97,19 +97,19 @@ def main() -> None:
         marks.clear()
         impose.clear()
         rec = run(args.scenario, _Proxy(cascade, marked), cfg, duration=40.0, seed=0)
-        m = np.array(marks)
-        us = {k: 1e6 * np.asarray(rec[f"time.{k}"])[: len(m)] for k in ("step", "attitude", "arm")}
-
+        marked_as = np.array(marks)
+        terminal, saturated = marked_as[:, 0], marked_as[:, 1]
+        us = {k: 1e6 * np.asarray(rec[f"time.{k}"])[: len(marked_as)] for k in ("step", "attitude", "arm")}
         runs.append(
             {
-                "terminal_periods": int(m[:, 0].sum()),
-                "lag_saturated_periods": int(m[:, 1].sum()),
-                "terminal": _medians(us, m[:, 0]),
-                "lag_saturated": _medians(us, m[:, 1]),
-                "other": _medians(us, ~m[:, 0] & ~m[:, 1]),
+                "terminal_periods": int(terminal.sum()),
+                "lag_saturated_periods": int(saturated.sum()),
+                "terminal": _medians(us, terminal),
+                "lag_saturated": _medians(us, saturated),
+                "other": _medians(us, ~terminal & ~saturated),
                 "impose_us": round(1e6 * float(np.median(impose)), 1) if impose else None,
-                "terminal_rounds": sum(getattr(m, "terminal_rounds", 0) for m in mpcs),
-                "no_terminal": sum(m.fallbacks["no_terminal"] for m in mpcs),
+                "terminal_rounds": sum(getattr(mpc, "terminal_rounds", 0) for mpc in mpcs),
+                "no_terminal": sum(mpc.fallbacks["no_terminal"] for mpc in mpcs),
             }
         )
     print(json.dumps(runs, indent=1))

@@ -120,8 +120,9 @@ def test_compiled_read_out_is_the_python_read_out_of_any_quaternion():
     hold = Inputs(0.0, np.zeros(3), np.zeros(3))
     for i in range(500):
         quat = rng.standard_normal(4) * rng.uniform(0.5, 2.0)
-        if i < 50:  # pitch ±90°: w = ±y, x = ±z
-            quat = np.array([1.0, 0.3, np.sign(i - 25) or 1.0, 0.3]) * rng.uniform(0.5, 2.0)
+        if i < 50:  # pitch ∓90°: 2 (x z − w y) = ±|q|² for w = 1, y = ∓1, x = ∓z
+            s = 1.0 if i < 25 else -1.0
+            quat = np.array([1.0, -s * 0.3, s, 0.3]) * rng.uniform(0.5, 2.0)
         plant.data.qpos[3:7] = quat
         plant.data.qpos[7:] = rng.uniform(-1, 1, 3)
         plant.data.qvel[:] = rng.standard_normal(9)

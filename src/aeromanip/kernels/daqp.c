@@ -132,8 +132,8 @@ void qp_close(qp_call *q)
 }
 
 /* Hand the buffers' numbers to the solver (mask: what changed, or-ed with QP_COLD for a cold start) and,
-   with solve, solve into q->res (x: the caller's buffer). Returns (and keeps in q->status) DAQP's exit flag, QP_INVALID_DATA or QP_NONFINITE;
-   0 when only the numbers were handed over. */
+   with solve, solve into q->res (x: the caller's buffer). Returns (and keeps in q->status) DAQP's exit
+   flag, QP_INVALID_DATA or QP_NONFINITE; 0 when only the numbers were handed over. */
 int qp_solve(qp_call *q, int mask, int solve)
 {
     q->res.solve_time = 0.0;

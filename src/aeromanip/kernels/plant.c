@@ -1,10 +1,11 @@
-/* The plant's period around MuJoCo's step, one call (loaded through aeromanip/plant/kernel.py; Plant's
-   Python path, plant.py and state_io.py, is the reference):
+/* The plant's period around MuJoCo's step (loaded through aeromanip/plant/kernel.py; Plant's Python path,
+   plant.py and state_io.py, is the reference), in two calls:
 
-     the command written to the actuators (the pseudo-inverse allocation of the body wrench to the rotor
-     thrusts, or the wrench itself in wrench mode; joint torques clipped to their limits), MuJoCo's step
-     repeated for the stretch, and the read-out of the state that ends it: [qpos, qvel, ZYX Euler angles of
-     the normalised quaternion]. A second function copies the raw sample row (mj_getState) and tests it.
+     plant_command: the command written to the actuators (the pseudo-inverse allocation of the body wrench
+     to the rotor thrusts, or the wrench itself in wrench mode; joint torques clipped to their limits);
+     plant_advance: MuJoCo's step repeated for a stretch between events.
+   Each reads the state out as it leaves it: [qpos, qvel, ZYX Euler angles of the normalised quaternion].
+   plant_sample copies the raw sample row (mj_getState) and tests it.
 
    MuJoCo is reached through the addresses of its own mj_step and mj_getState in the library the Python
    bindings loaded, on the bindings' mjModel and mjData; no MuJoCo header is needed. Row-major doubles. */
@@ -15,9 +16,9 @@ typedef void (*mj_step_fn)(const void *m, void *d);
 typedef void (*mj_get_state_fn)(const void *m, const void *d, double *state, int sig);
 
 #define PLANT_FINITE 1   /* plant_sample: every position and velocity is finite */
-#define PLANT_DEFERRED 2 /* plant_period: the pseudo-inverse thrusts come within ALLOCATION_MARGIN of a
-                            thrust limit (or beyond it, or NaN): nothing was written or stepped, the
-                            caller allocates */
+#define PLANT_DEFERRED 2 /* plant_command: the pseudo-inverse thrusts come within ALLOCATION_MARGIN of a
+                            thrust limit (or beyond it, or NaN): nothing was written, the caller
+                            allocates */
 
 /* Thrusts at least this far inside the limits (N) are the pseudo-inverse's here and in the reference
    (Allocator.allocate_into, whose matrix product may round differently); nearer a limit the caller decides,
@@ -89,19 +90,20 @@ static void read_out(const plant_ws *w)
     s[nq + nv + 2] = atan2(r10, r00);
 }
 
+/* Write the command into the controls and read the state out; PLANT_DEFERRED (nothing written) where the
+   caller allocates. */
+int plant_command(const plant_ws *w)
+{
+    const int written = write_command(w);
+    read_out(w);
+    return written ? 0 : PLANT_DEFERRED;
+}
+
 /* Step MuJoCo nstep times with the controls as they are and read the state out. */
 void plant_advance(const plant_ws *w, int nstep)
 {
     for (int k = 0; k < nstep; k++) w->step(w->model, w->data);
     read_out(w);
-}
-
-/* One stretch: the command, nstep MuJoCo steps, the read-out; PLANT_DEFERRED where the caller allocates. */
-int plant_period(const plant_ws *w, int nstep)
-{
-    if (!write_command(w)) return PLANT_DEFERRED;
-    plant_advance(w, nstep);
-    return 0;
 }
 
 /* The raw sample row of now (Plant.write_sample), the thrusts acting scaled by each rotor's share;

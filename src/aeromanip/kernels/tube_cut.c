@@ -1,6 +1,7 @@
 /* The terminal rows of the tube LPV-MPC imposed by cutting planes (loaded by
    aeromanip/controllers/tube/kernel.py as TerminalCut; the loop of TubeLPVMPC.impose_terminal in Python is
-   the reference). Compiled after tube_step.c and daqp.c, whose step workspace, terminal offsets and solver call it uses.
+   the reference). Compiled after tube_step.c and daqp.c, whose step workspace, terminal offsets and
+   solver call it uses.
 
    It runs when the plan U of the QP without the terminal rows ends outside X_f (-) R(N). The terminal rows
    are F_f Gam_N U <= g, g = offsets + F_f (r - Phi_N x), since x~(N) = Phi_N x + Gam_N U (the condensed

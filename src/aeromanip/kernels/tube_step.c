@@ -104,9 +104,9 @@ static double terminal_offset(const tube_ws *w, int j)
 
 /* Whether the plan U ends in X_f (-) R(N) centred on the reference: F_f (x~(N) - r) <= offsets + tol
    (tol folded into ff_tol, ff_floor_tol; term_tol on the exact support). An error inside box_own
-   (box_tight) passes at once: the box lies inside the rows' bounds. With tight = 0 the offsets are X_f's own; else the interval hull
-   of R(N) gives a lower bound max(f_f - |F_f| hull(N), 10 % f_f) of each offset and only rows above it get
-   the zonotope's exact support ||G(N)' F_r'||_1. */
+   (box_tight) passes at once: the box lies inside the rows' bounds. With tight = 0 the offsets are X_f's
+   own; else the interval hull of R(N) gives a lower bound max(f_f - |F_f| hull(N), 10 % f_f) of each
+   offset and only rows above it get the zonotope's exact support ||G(N)' F_r'||_1. */
 static int terminal_met(const tube_ws *w, const double *U, int tight)
 {
     const int N = w->N, n = w->n, Nm = N * w->m;

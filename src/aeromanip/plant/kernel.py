@@ -1,5 +1,5 @@
-"""The plant's period as one compiled call (``aeromanip/kernels/plant.c``): command, MuJoCo's steps and
-the read-out of the state.
+"""The plant's period in compiled calls (``aeromanip/kernels/plant.c``): the command, then MuJoCo's steps
+to each event, each call reading the state out.
 
 Through the Python bindings a period is a dozen small calls around ``mujoco.mj_step``: the allocation's
 matrix product, the torque clip, the step, the quaternion's Euler angles, the state's buffer, the raw
@@ -27,7 +27,7 @@ from aeromanip.plant.samples import SAMPLE_STATE, SampleLayout
 
 __all__ = ["PLANT_DEFERRED", "PLANT_FINITE", "PlantKernel", "kernel_available", "mujoco_functions"]
 
-#: ``plant_sample``: positions and velocities are finite; ``plant_period``: the allocation is the caller's.
+#: ``plant_sample``: positions and velocities are finite; ``plant_command``: the allocation is the caller's.
 PLANT_FINITE, PLANT_DEFERRED = 1, 2
 
 _P, _I, _D = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
@@ -95,14 +95,14 @@ def kernel_available() -> bool:
 
 def _load() -> ctypes.CDLL:
     lib = native.library_for(native.kernel_source("plant.c"), "plant_kernel")
-    lib.plant_period.argtypes, lib.plant_period.restype = (_P, _I), _I
+    lib.plant_command.argtypes, lib.plant_command.restype = (_P,), _I
     lib.plant_advance.argtypes, lib.plant_advance.restype = (_P, _I), None
     lib.plant_sample.argtypes, lib.plant_sample.restype = (_P,), _I
     return lib
 
 
 class PlantKernel:
-    """One plant's period in C over its MuJoCo model and data.
+    """One plant's command and steps in C over its MuJoCo model and data.
 
     Parameters
     ----------
@@ -122,10 +122,8 @@ class PlantKernel:
 
     Attributes
     ----------
-    command : numpy.ndarray
-        (4 + n_l,) ``[f_z, tau, tau_arm]`` the next :meth:`period` writes, N and N·m.
     state : numpy.ndarray
-        (nq + nv + 3,) ``[qpos, qvel, euler]`` after the last :meth:`period` or :meth:`advance`.
+        (nq + nv + 3,) ``[qpos, qvel, euler]`` after the last :meth:`command` or :meth:`advance`.
     sample : numpy.ndarray
         (layout.width,) the row of the last :meth:`write_sample`.
     """
@@ -143,7 +141,7 @@ class PlantKernel:
             raise RuntimeError("the plant's compiled period needs a C compiler and MuJoCo's library")
         lib, functions = _library(), mujoco_functions()
         n = layout.n_joints
-        self.command = np.zeros(4 + n)
+        self._cmd = np.zeros(4 + n)  # [f_z, tau, tau_arm], N and N·m: what command() writes
         self.state = np.zeros(model.nq + model.nv + 3)
         self.sample = np.zeros(layout.width)
         thrusts = layout.thrust_slice
@@ -171,17 +169,17 @@ class PlantKernel:
             P=self._keep[0].ctypes.data,
             tau_lim=self._keep[1].ctypes.data,
             scale=thrust_scale.ctypes.data,
-            command=self.command.ctypes.data,
+            command=self._cmd.ctypes.data,
             state=self.state.ctypes.data,
             sample=self.sample.ctypes.data,
         )
         self._ws, self._ref = ws, ctypes.addressof(ws)
         # The model and data own the memory the workspace points into.
         self._owners = (model, data)
-        self._period, self._advance, self._sample = lib.plant_period, lib.plant_advance, lib.plant_sample
+        self._command, self._advance, self._sample = lib.plant_command, lib.plant_advance, lib.plant_sample
 
-    def period(self, f_z: float, tau: np.ndarray, tau_arm: np.ndarray, nstep: int) -> bool:
-        """Write the command, step MuJoCo ``nstep`` times and read the state out into :attr:`state`.
+    def command(self, f_z: float, tau: np.ndarray, tau_arm: np.ndarray) -> bool:
+        """Write the command into the controls and read the state out into :attr:`state`.
 
         Parameters
         ----------
@@ -191,21 +189,18 @@ class PlantKernel:
             (3,) body torque, N·m.
         tau_arm : numpy.ndarray
             (n_l,) joint torques, N·m (clipped to the limits).
-        nstep : int
-            Physics steps.
 
         Returns
         -------
         bool
-            True where it ran; False where the pseudo-inverse thrusts come within 1e-9 N of a thrust limit
-            (or beyond, or are NaN): then nothing was written or stepped, and the caller allocates and
-            calls :meth:`advance`.
+            True where it wrote the controls; False where the pseudo-inverse thrusts come within 1e-9 N of
+            a thrust limit (or beyond, or are NaN): then nothing was written and the caller allocates.
         """
-        c = self.command
+        c = self._cmd
         c[0] = f_z
         c[1:4] = tau
         c[4:] = tau_arm
-        return self._period(self._ref, nstep) != PLANT_DEFERRED
+        return self._command(self._ref) != PLANT_DEFERRED
 
     def advance(self, nstep: int) -> None:
         """Step MuJoCo ``nstep`` times with the controls as they are and read the state out.

@@ -6,7 +6,9 @@ outside sees :class:`~aeromanip.types.State`, :class:`~aeromanip.types.Inputs` a
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -167,6 +169,7 @@ class Plant:
         self._quat, self._nq, self._nv = self._qpos[3:7], self.model.nq, self.model.nv
         self._rotor_mode = self.mode == "rotors"
         self._scratch = mujoco.MjData(self.model)  # for forward_dynamics and mj_setConst
+        self._mj_steps = functools.partial(mujoco.mj_step, self.model, self.data)  # (nstep)
         n = self.n_joints
         # Actuators: n joint motors, then 6 rotors or 4 wrench actuators (see mjcf.py).
         self._ctrl_arm = self.data.ctrl[:n]
@@ -317,49 +320,33 @@ class Plant:
         """
         n = 1 if duration is None else round(duration / self.dt)
         kernel = self._kernel
-        if kernel is None or type(command) is not Inputs:
+        if kernel is not None and type(command) is Inputs:  # the compiled calls
+            self._check_arm(command.tau_arm)
+            if kernel.command(command.f_z, command.tau, command.tau_arm):
+                if self._rotor_mode:
+                    self.last_allocation = Allocator.EXACT
+            else:  # near a thrust limit: the allocation is the reference's own
+                self._write_command(command, self._ctrl_thr, self._ctrl_arm)
+            self._advance(n, kernel.advance)
+            buf = kernel.state.copy()
+            buf.setflags(write=False)
+            state = self._state = State._over_buffer(buf, self._nq)
+        else:
             self._write_command(command, self._ctrl_thr, self._ctrl_arm)
             self._advance(n)
             # measure(), without its two calls: every step is read out (the runner records each state)
             state = self._state = read_state_of(self._qpos, self._qvel, self._quat, self._nq, self._nv)
-        else:
-            state = self._state = self._compiled_step(kernel, command, n)
         self._meas = self.noise.apply(state, self._noise_rng) if self._noisy else state
         return self._meas
 
-    def _compiled_step(self, kernel: PlantKernel, command: Inputs, n: int) -> State:
-        """:meth:`step` of an :class:`Inputs` command through the kernel: the command and the steps up to
-        the first event in one call, the stretches after each event in one call each (as
-        :meth:`_advance`); the read-out of the end."""
-        self._check_arm(command.tau_arm)
+    def _advance(self, n: int, stretch: Callable[[int], None] | None = None) -> None:
+        """``n`` physics steps in stretches that end at the events (fired after theirs); ``stretch(k)``
+        steps k of them, by default MuJoCo's ``mj_step`` through the bindings."""
+        stretch = self._mj_steps if stretch is None else stretch
         ev = self._events
-        k = min(n, ev.next_step - self._k)
-        if kernel.period(command.f_z, command.tau, command.tau_arm, k):
-            if self._rotor_mode:
-                self.last_allocation = Allocator.EXACT
-        else:  # near a thrust limit: the allocation is the reference's own
-            self._write_command(command, self._ctrl_thr, self._ctrl_arm)
-            kernel.advance(k)
-        self._k += k
-        n -= k
-        while True:
-            if self._k >= ev.next_step:  # events change the model and the forces, never qpos or qvel
-                self._fire_due()
-            if n == 0:
-                break
-            k = min(n, ev.next_step - self._k)
-            kernel.advance(k)
-            self._k += k
-            n -= k
-        buf = kernel.state.copy()
-        buf.setflags(write=False)
-        return State._over_buffer(buf, self._nq)
-
-    def _advance(self, n: int) -> None:
-        m, d, ev = self.model, self.data, self._events
         while n > 0:
             k = min(n, ev.next_step - self._k)
-            mujoco.mj_step(m, d, k)  # the whole stretch in C: no Python work per physics step
+            stretch(k)  # the whole stretch in C: no Python work per physics step
             self._k += k
             n -= k
             if self._k >= ev.next_step:

@@ -489,12 +489,13 @@ class TubeLPVMPC:
             clamped=clamped,
         )
 
-    def _terminal_offsets(self) -> np.ndarray:
+    def _terminal_offsets(self, rows: slice | np.ndarray = slice(None)) -> np.ndarray:
         """This step's offsets of X_f ⊖ R(N) (at least 10 % of X_f's: the tightened X_f may be empty), or
-        X_f's own on steps without tightening."""
+        X_f's own on steps without tightening; of the terminal rows ``rows`` (default all)."""
         if not self._terminal_tight:
-            return self._ff
-        return np.maximum(tighten_box(self._Ff, self._ff, self.kernel.G[self.N]), self._ff_floor)
+            return self._ff[rows]
+        Ff, ff = self._Ff[rows], self._ff[rows]
+        return np.maximum(tighten_box(Ff, ff, self.kernel.G[self.N]), self._ff_floor[rows])
 
     def _meets_terminal(self, U: np.ndarray) -> bool:
         """Whether the plan U (N m,) ends in X_f ⊖ R(N) centred on the reference (tracking: X_f is the LQR's
@@ -516,8 +517,7 @@ class TubeLPVMPC:
         if np.less_equal(lhs, lower, out=ok).all():
             return True
         rows = np.flatnonzero(~ok)
-        exact = np.maximum(tighten_box(self._Ff[rows], self._ff[rows], kern.G[self.N]), self._ff_floor[rows])
-        return bool(np.all(lhs[rows] <= exact + TERMINAL_CHECK_TOL))
+        return bool(np.all(lhs[rows] <= self._terminal_offsets(rows) + TERMINAL_CHECK_TOL))
 
     def impose_terminal(self, U: np.ndarray) -> QPResult:
         """Solve this step's QP with x̃(N) ∈ X_f ⊖ R(N) imposed, by cutting planes.
